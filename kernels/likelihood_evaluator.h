@@ -1,0 +1,59 @@
+// kernels/likelihood_evaluator.h
+// One interface over every exemplar log-likelihood kernel (scalar/SIMD, full/bail-out, sparse),
+// so the classifier picks one by config and benchmarks compare them (SPEC section 4).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string_view>
+#include <vector>
+
+#include "kernels/exemplar_model.h"
+
+namespace ul::kernels {
+
+enum class LikelihoodKernel {
+  kScalarFull,     ///< "scalar_full": every exemplar, every word (the reference)
+  kScalarBailout,  ///< "scalar_bailout": lockstep blocks, Bennett-bound bail-out, plain C++
+  kSimdFull,       ///< "simd_full": exemplars across SIMD lanes, every word
+  kSimdBailout,    ///< "simd_bailout": SIMD lockstep with batched bounds and compaction
+  kSparseExact,    ///< "sparse_exact": per-exemplar constant + inverted-index corrections
+};
+
+/// "scalar_full", "scalar_bailout", "simd_full", "simd_bailout", "sparse_exact".
+const char* LikelihoodKernelName(LikelihoodKernel kernel);
+std::optional<LikelihoodKernel> ParseLikelihoodKernel(std::string_view name);
+std::vector<LikelihoodKernel> AllLikelihoodKernels();
+
+/// Bail-out settings (paper Sect. 5.6, SPEC section 4).
+struct BailoutOptions {
+  double epsilon = 1e-6;    ///< discard when P(trailing exemplar catches up) < epsilon
+  bool hoeffding = false;   ///< Hoeffding instead of Bennett (cruder)
+  uint32_t block_words = 0; ///< words per lockstep block; 0 picks a default
+};
+
+struct LikelihoodOutput {
+  /// ln p(z | C_i) per exemplar (eq. 11), the same function as ExemplarLogLikelihoodsRef;
+  /// -infinity for exemplars a bail-out kernel discarded.
+  std::vector<double> log_lik;
+  uint64_t terms_evaluated = 0;  ///< exemplar-word terms actually summed (E * V for full kernels)
+};
+
+/// Evaluates one model with one kernel. Built once per model (it may precompute layouts);
+/// Evaluate() is const and thread-safe. The model must outlive the evaluator.
+class LikelihoodEvaluator {
+ public:
+  virtual ~LikelihoodEvaluator() = default;
+  /// `observed`: words with z_q = 1, sorted ascending, no duplicates, all < V.
+  virtual void Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const = 0;
+  virtual LikelihoodKernel kind() const = 0;
+};
+
+/// The evaluator for `kernel`. The model must be valid (ValidateExemplarModel() == "").
+std::unique_ptr<LikelihoodEvaluator> MakeLikelihoodEvaluator(LikelihoodKernel kernel,
+                                                             const ExemplarModel& model,
+                                                             const BailoutOptions& options = {});
+
+}  // namespace ul::kernels
