@@ -1,0 +1,112 @@
+// bench/synth_bench.cc
+// Synthetic city frame cost on one core (issue 3 target: image + scan + labels <= 0.3 s at the
+// default 1241x376, 64 beams), split into camera, lidar and file encoding.
+#include <benchmark/benchmark.h>
+#include <tbb/global_control.h>
+
+#include <memory>
+#include <opencv2/imgcodecs.hpp>
+
+#include "engine/synth/generator.h"
+#include "simd/targets.h"
+
+namespace {
+
+using ul::synth::SynthOptions;
+using ul::synth::SynthSequence;
+
+// One default-size sequence, built once (city + BVH are per sequence, not per frame).
+const SynthSequence* DefaultSequence() {
+  static std::unique_ptr<SynthSequence> seq = [] {
+    SynthOptions options;
+    options.frames = 64;
+    auto device = ul::synth::RayDevice::Create();
+    auto s = SynthSequence::Create(options, 0, device.value());
+    return s.ok() ? std::move(s).value() : nullptr;
+  }();
+  return seq.get();
+}
+
+void Context(benchmark::State& state) {
+  state.SetLabel("1241x376, 64 beams, 0.17 deg");
+  state.counters["threads"] = 1;
+  static const bool once = [] {
+    benchmark::AddCustomContext("simd_target", ul::simd::DispatchedTargetName());
+    return true;
+  }();
+  (void)once;
+}
+
+// Everything a frame needs except files: traffic scene, camera image + labels, lidar scan + labels.
+void BM_SynthFrame(benchmark::State& state) {
+  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  const SynthSequence* seq = DefaultSequence();
+  if (seq == nullptr) return state.SkipWithError("cannot build the synthetic sequence");
+  int f = 0;
+  size_t points = 0;
+  for (auto _ : state) {
+    auto frame = seq->Render(f++ % 64);
+    if (!frame.ok()) return state.SkipWithError(frame.status().message().c_str());
+    points += frame->scan.points.size();
+    benchmark::DoNotOptimize(frame->image.bgr.data);
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.counters["points_per_frame"] = static_cast<double>(points) / state.iterations();
+  Context(state);
+}
+BENCHMARK(BM_SynthFrame)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_SynthCamera(benchmark::State& state) {
+  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  const SynthSequence* seq = DefaultSequence();
+  if (seq == nullptr) return state.SkipWithError("cannot build the synthetic sequence");
+  ul::synth::TriangleMesh mesh;
+  ul::synth::RayScene traffic;
+  auto view = seq->ViewAt(10, &mesh, &traffic);
+  if (!view.ok()) return state.SkipWithError(view.status().message().c_str());
+  const Eigen::Matrix4d T = ul::synth::WorldFromBody(seq->drive()[10]) * seq->rig().T_body_cam0;
+  for (auto _ : state) {
+    auto image = ul::synth::RenderCamera(*view, seq->rig().K, T, seq->LightingAt(10), 1);
+    benchmark::DoNotOptimize(image.bgr.data);
+  }
+  state.SetItemsProcessed(state.iterations());
+  Context(state);
+}
+BENCHMARK(BM_SynthCamera)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_SynthLidar(benchmark::State& state) {
+  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+  const SynthSequence* seq = DefaultSequence();
+  if (seq == nullptr) return state.SkipWithError("cannot build the synthetic sequence");
+  ul::synth::TriangleMesh mesh;
+  ul::synth::RayScene traffic;
+  auto view = seq->ViewAt(10, &mesh, &traffic);
+  if (!view.ok()) return state.SkipWithError(view.status().message().c_str());
+  const Eigen::Matrix4d T = ul::synth::WorldFromBody(seq->drive()[10]) * seq->rig().T_body_lidar;
+  for (auto _ : state) {
+    auto scan = ul::synth::ScanLidar(*view, seq->lidar(), T, 1);
+    benchmark::DoNotOptimize(scan.points.data());
+  }
+  state.SetItemsProcessed(state.iterations());
+  Context(state);
+}
+BENCHMARK(BM_SynthLidar)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// PNG encoding of the two images (what WriteSynthFrame adds on top of rendering).
+void BM_SynthEncode(benchmark::State& state) {
+  const SynthSequence* seq = DefaultSequence();
+  if (seq == nullptr) return state.SkipWithError("cannot build the synthetic sequence");
+  auto frame = seq->Render(10);
+  if (!frame.ok()) return state.SkipWithError(frame.status().message().c_str());
+  std::vector<uint8_t> bytes;
+  for (auto _ : state) {
+    cv::imencode(".png", frame->image.bgr, bytes);
+    cv::imencode(".png", frame->image.labels, bytes);
+    benchmark::DoNotOptimize(bytes.data());
+  }
+  state.SetItemsProcessed(state.iterations());
+  Context(state);
+}
+BENCHMARK(BM_SynthEncode)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
