@@ -56,7 +56,9 @@ void BM_SynthFrame(benchmark::State& state) {
 }
 BENCHMARK(BM_SynthFrame)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-void BM_SynthCamera(benchmark::State& state) {
+// Times one sensor (camera or lidar) of frame 10, with its traffic scene built outside the loop.
+template <typename Sensor>
+void RunSensor(benchmark::State& state, const Sensor& sensor) {
   tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
   const SynthSequence* seq = DefaultSequence();
   if (seq == nullptr) return state.SkipWithError("cannot build the synthetic sequence");
@@ -64,31 +66,25 @@ void BM_SynthCamera(benchmark::State& state) {
   ul::synth::RayScene traffic;
   auto view = seq->ViewAt(10, &mesh, &traffic);
   if (!view.ok()) return state.SkipWithError(view.status().message().c_str());
-  const Eigen::Matrix4d T = ul::synth::WorldFromBody(seq->drive()[10]) * seq->rig().T_body_cam0;
-  for (auto _ : state) {
-    auto image = ul::synth::RenderCamera(*view, seq->rig().K, T, seq->LightingAt(10), 1);
-    benchmark::DoNotOptimize(image.bgr.data);
-  }
+  const Eigen::Matrix4d T_world_body = ul::synth::WorldFromBody(seq->drive()[10]);
+  for (auto _ : state) sensor(*seq, *view, T_world_body);
   state.SetItemsProcessed(state.iterations());
   Context(state);
+}
+
+void BM_SynthCamera(benchmark::State& state) {
+  RunSensor(state, [](const SynthSequence& seq, const ul::synth::SceneView& view, const Eigen::Matrix4d& T) {
+    auto image = ul::synth::RenderCamera(view, seq.rig().K, T * seq.rig().T_body_cam0, seq.LightingAt(10), 1);
+    benchmark::DoNotOptimize(image.bgr.data);
+  });
 }
 BENCHMARK(BM_SynthCamera)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_SynthLidar(benchmark::State& state) {
-  tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
-  const SynthSequence* seq = DefaultSequence();
-  if (seq == nullptr) return state.SkipWithError("cannot build the synthetic sequence");
-  ul::synth::TriangleMesh mesh;
-  ul::synth::RayScene traffic;
-  auto view = seq->ViewAt(10, &mesh, &traffic);
-  if (!view.ok()) return state.SkipWithError(view.status().message().c_str());
-  const Eigen::Matrix4d T = ul::synth::WorldFromBody(seq->drive()[10]) * seq->rig().T_body_lidar;
-  for (auto _ : state) {
-    auto scan = ul::synth::ScanLidar(*view, seq->lidar(), T, 1);
+  RunSensor(state, [](const SynthSequence& seq, const ul::synth::SceneView& view, const Eigen::Matrix4d& T) {
+    auto scan = ul::synth::ScanLidar(view, seq.lidar(), T * seq.rig().T_body_lidar, 1);
     benchmark::DoNotOptimize(scan.points.data());
-  }
-  state.SetItemsProcessed(state.iterations());
-  Context(state);
+  });
 }
 BENCHMARK(BM_SynthLidar)->Unit(benchmark::kMillisecond)->UseRealTime();
 
