@@ -2,7 +2,8 @@
 function(ul_defaults tgt)
   target_compile_features(${tgt} PUBLIC cxx_std_20)
   set_target_properties(${tgt} PROPERTIES CXX_EXTENSIONS OFF POSITION_INDEPENDENT_CODE ON)
-  target_compile_options(${tgt} PRIVATE -Wall -Wextra)
+  # -Wno-restrict: GCC 12 false positive on `"literal" + std::string` (GCC PR 105329).
+  target_compile_options(${tgt} PRIVATE -Wall -Wextra -Wno-restrict)
   if(UL_WERROR)
     target_compile_options(${tgt} PRIVATE -Werror)
   endif()
