@@ -1,12 +1,15 @@
+// engine/io/kitti.cc
+// Data layer (SPEC section 1): KITTI odometry text files (calib, poses, times), scans, labels,
+// images, and the P2 * Tr projection. Every fault names the file and, for text, the line.
 #include "engine/io/kitti.h"
 
 #include <Eigen/LU>
+#include <charconv>
 #include <cmath>
 #include <cstring>
-#include <fstream>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
-#include <sstream>
+#include <string_view>
 
 #include "engine/io/atomic_file.h"
 
@@ -15,14 +18,59 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// Parses exactly `count` numbers from `text`; false on anything else.
-bool ParseNumbers(const std::string& text, size_t count, std::vector<double>* out) {
-  std::istringstream in(text);
+std::string Quoted(const fs::path& p) { return std::string("'") + p.string() + "'"; }
+
+bool IsSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\f'; }
+
+// Splits `text` at '\n' and calls fn(line, 1-based line number) for each line that holds
+// anything but whitespace; stops at the first error.
+template <typename Fn>
+Status ForEachLine(std::string_view text, Fn&& fn) {
+  size_t line_no = 0;
+  size_t start = 0;
+  while (start < text.size()) {
+    size_t end = text.find('\n', start);
+    if (end == std::string_view::npos) end = text.size();
+    ++line_no;
+    const std::string_view line = text.substr(start, end - start);
+    start = end + 1;
+    bool blank = true;
+    for (char c : line) blank = blank && IsSpace(c);
+    if (blank) continue;
+    UL_RETURN_IF_ERROR(fn(line, line_no));
+  }
+  return Status::Ok();
+}
+
+// Parses whitespace-separated finite numbers. On a token that is not one, returns false and
+// sets *bad_token. std::from_chars: locale-independent, and strict about trailing garbage.
+bool ParseNumbers(std::string_view text, std::vector<double>* out, std::string* bad_token) {
   out->clear();
-  double v;
-  while (in >> v) out->push_back(v);
-  if (!in.eof()) return false;  // a token that is not a number
-  return out->size() == count;
+  size_t i = 0;
+  while (i < text.size()) {
+    while (i < text.size() && IsSpace(text[i])) ++i;
+    if (i == text.size()) break;
+    size_t j = i;
+    while (j < text.size() && !IsSpace(text[j])) ++j;
+    std::string_view token = text.substr(i, j - i);
+    i = j;
+    std::string_view digits = token;
+    if (digits.size() > 1 && digits[0] == '+') digits.remove_prefix(1);  // from_chars rejects '+'
+    double v = 0.0;
+    const auto [end, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), v);
+    if (ec != std::errc() || end != digits.data() + digits.size() || !std::isfinite(v)) {
+      *bad_token = std::string(token);
+      return false;
+    }
+    out->push_back(v);
+  }
+  return true;
+}
+
+Status MalformedLine(const std::string& what, const fs::path& file, size_t line_no,
+                     const std::string& detail) {
+  return Status(ErrorCode::kCorruptData, what + " " + Quoted(file) + " line " +
+                                             std::to_string(line_no) + ": " + detail);
 }
 
 Eigen::Matrix4d To4x4(const std::vector<double>& row_major_3x4) {
@@ -35,75 +83,124 @@ Eigen::Matrix4d To4x4(const std::vector<double>& row_major_3x4) {
 }  // namespace
 
 Result<Calibration> LoadCalibration(const fs::path& calib_txt) {
-  std::ifstream in(calib_txt);
-  if (!in) {
-    return Status(ErrorCode::kNotFound, "calibration '" + calib_txt.string() + "' cannot be opened");
+  auto text = ReadFile(calib_txt);
+  if (!text.ok()) {
+    return Status(text.status().code(), "calibration: " + text.status().message());
   }
-  std::map<std::string, std::vector<double>> entries;
-  std::string line;
-  int line_no = 0;
-  while (std::getline(in, line)) {
-    ++line_no;
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+  std::map<std::string, std::vector<double>, std::less<>> entries;
+  std::vector<double> values;
+  std::string bad;
+  UL_RETURN_IF_ERROR(ForEachLine(*text, [&](std::string_view line, size_t line_no) -> Status {
     const auto colon = line.find(':');
-    if (colon == std::string::npos) {
-      return Status(ErrorCode::kCorruptData, "calibration '" + calib_txt.string() + "' line " +
-                                                 std::to_string(line_no) + ": expected 'KEY: 12 numbers'");
+    if (colon == std::string_view::npos) {
+      return MalformedLine("calibration", calib_txt, line_no, "expected 'KEY: numbers'");
     }
-    std::string key = line.substr(0, colon);
-    key.erase(key.find_last_not_of(" \t") + 1);
-    std::vector<double> values;
-    if (!ParseNumbers(line.substr(colon + 1), 12, &values)) {
-      return Status(ErrorCode::kCorruptData, "calibration '" + calib_txt.string() + "' line " +
-                                                 std::to_string(line_no) + " (" + key +
-                                                 "): expected 12 numbers");
+    std::string_view key = line.substr(0, colon);
+    while (!key.empty() && IsSpace(key.front())) key.remove_prefix(1);
+    while (!key.empty() && IsSpace(key.back())) key.remove_suffix(1);
+    if (!ParseNumbers(line.substr(colon + 1), &values, &bad)) {
+      return MalformedLine("calibration", calib_txt, line_no,
+                           std::string(key) + ": '" + bad + "' is not a finite number");
     }
-    entries[key] = std::move(values);
-  }
+    entries[std::string(key)] = values;
+    return Status::Ok();
+  }));
+
+  const auto get12 = [&](std::initializer_list<const char*> keys,
+                         const std::string& what) -> Result<std::vector<double>> {
+    for (const char* key : keys) {
+      const auto it = entries.find(std::string_view(key));
+      if (it == entries.end()) continue;
+      if (it->second.size() != 12) {
+        return Status(ErrorCode::kCorruptData,
+                      "calibration " + Quoted(calib_txt) + ": " + key + " has " +
+                          std::to_string(it->second.size()) + " numbers; expected 12 (3x4)");
+      }
+      return it->second;
+    }
+    return Status(ErrorCode::kCorruptData, "calibration " + Quoted(calib_txt) + " has no " + what +
+                                               " line");
+  };
   Calibration calib;
-  auto p2 = entries.find("P2");
-  if (p2 == entries.end()) {
-    return Status(ErrorCode::kCorruptData, "calibration '" + calib_txt.string() + "' has no P2 line");
-  }
+  UL_ASSIGN_OR_RETURN(const std::vector<double> p2, get12({"P2"}, "P2"));
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 4; ++c) calib.P2(r, c) = p2->second[r * 4 + c];
-  auto tr = entries.find("Tr");
-  if (tr == entries.end()) tr = entries.find("Tr_velo_to_cam");
-  if (tr == entries.end()) {
-    return Status(ErrorCode::kCorruptData, "calibration '" + calib_txt.string() +
-                                               "' has no Tr (or Tr_velo_to_cam) line");
+    for (int c = 0; c < 4; ++c) calib.P2(r, c) = p2[r * 4 + c];
+  UL_ASSIGN_OR_RETURN(const std::vector<double> tr,
+                      get12({"Tr", "Tr_velo_to_cam"}, "Tr (or Tr_velo_to_cam)"));
+  calib.T_cam0_lidar = To4x4(tr);
+  // A Tr that is not a rigid motion (a transposed or mistyped matrix) would project every point
+  // to nonsense; catch it here rather than as an empty camera view later.
+  const Eigen::Matrix3d R = calib.T_cam0_lidar.topLeftCorner<3, 3>();
+  const double orthogonality_error = (R * R.transpose() - Eigen::Matrix3d::Identity()).norm();
+  if (!(orthogonality_error < 1e-2) || !(R.determinant() > 0.0)) {
+    return Status(ErrorCode::kCorruptData,
+                  "calibration " + Quoted(calib_txt) +
+                      ": the rotation part of Tr is not a rotation (|R R^T - I| = " +
+                      std::to_string(orthogonality_error) +
+                      ", det = " + std::to_string(R.determinant()) + ")");
   }
-  calib.T_cam0_lidar = To4x4(tr->second);
+  if (calib.P2.row(2).head<3>().norm() == 0.0) {
+    return Status(ErrorCode::kCorruptData,
+                  "calibration " + Quoted(calib_txt) + ": P2's third row is zero (no depth)");
+  }
   return calib;
 }
 
 Result<std::vector<Eigen::Matrix4d>> LoadPoses(const fs::path& poses_txt) {
-  std::ifstream in(poses_txt);
-  if (!in) return Status(ErrorCode::kNotFound, "poses '" + poses_txt.string() + "' cannot be opened");
+  auto text = ReadFile(poses_txt);
+  if (!text.ok()) return Status(text.status().code(), "poses: " + text.status().message());
   std::vector<Eigen::Matrix4d> poses;
-  std::string line;
+  poses.reserve(text->size() / 120);  // a KITTI pose line is ~150 characters
   std::vector<double> values;
-  while (std::getline(in, line)) {
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    if (!ParseNumbers(line, 12, &values)) {
-      return Status(ErrorCode::kCorruptData, "poses '" + poses_txt.string() + "' line " +
-                                                 std::to_string(poses.size() + 1) +
-                                                 ": expected 12 numbers (3x4 row-major)");
+  std::string bad;
+  UL_RETURN_IF_ERROR(ForEachLine(*text, [&](std::string_view line, size_t line_no) -> Status {
+    if (!ParseNumbers(line, &values, &bad)) {
+      return MalformedLine("poses", poses_txt, line_no, "'" + bad + "' is not a finite number");
+    }
+    if (values.size() != 12) {
+      return MalformedLine("poses", poses_txt, line_no,
+                           std::to_string(values.size()) + " numbers; expected 12 (3x4 row-major)");
     }
     poses.push_back(To4x4(values));
-  }
+    return Status::Ok();
+  }));
   return poses;
 }
 
+Result<std::vector<double>> LoadTimes(const fs::path& times_txt) {
+  auto text = ReadFile(times_txt);
+  if (!text.ok()) return Status(text.status().code(), "times: " + text.status().message());
+  std::vector<double> times;
+  std::vector<double> values;
+  std::string bad;
+  UL_RETURN_IF_ERROR(ForEachLine(*text, [&](std::string_view line, size_t line_no) -> Status {
+    if (!ParseNumbers(line, &values, &bad)) {
+      return MalformedLine("times", times_txt, line_no, "'" + bad + "' is not a finite number");
+    }
+    if (values.size() != 1) {
+      return MalformedLine("times", times_txt, line_no,
+                           std::to_string(values.size()) + " numbers; expected 1 (seconds)");
+    }
+    times.push_back(values[0]);
+    return Status::Ok();
+  }));
+  return times;
+}
+
 Status LoadScan(const fs::path& bin, Scene* scene) {
-  UL_ASSIGN_OR_RETURN(const std::string bytes, ReadFile(bin));
-  if (bytes.size() % sizeof(LidarPoint) != 0) {
+  auto bytes = ReadFile(bin);
+  if (!bytes.ok()) return Status(bytes.status().code(), "scan: " + bytes.status().message());
+  if (bytes->size() % sizeof(LidarPoint) != 0) {
     return Status(ErrorCode::kCorruptData,
-                  "scan '" + bin.string() + "' has " + std::to_string(bytes.size()) +
+                  "scan " + Quoted(bin) + " has " + std::to_string(bytes->size()) +
                       " bytes; expected a multiple of 16 (x, y, z, reflectance as float32)");
   }
-  const size_t n = bytes.size() / sizeof(LidarPoint);
-  if (n == 0) return Status(ErrorCode::kCorruptData, "scan '" + bin.string() + "' is empty");
+  const size_t n = bytes->size() / sizeof(LidarPoint);
+  if (n == 0) return Status(ErrorCode::kCorruptData, "scan " + Quoted(bin) + " is empty (0 points)");
+  if (n > UINT32_MAX) {
+    return Status(ErrorCode::kCorruptData, "scan " + Quoted(bin) + " has " + std::to_string(n) +
+                                               " points; at most 2^32 - 1 are supported");
+  }
   scene->num_file_points = n;
   scene->points.clear();
   scene->source_index.clear();
@@ -111,53 +208,73 @@ Status LoadScan(const fs::path& bin, Scene* scene) {
   scene->source_index.reserve(n);
   for (size_t i = 0; i < n; ++i) {
     LidarPoint p;
-    std::memcpy(&p, bytes.data() + i * sizeof(LidarPoint), sizeof(LidarPoint));
+    std::memcpy(&p, bytes->data() + i * sizeof(LidarPoint), sizeof(LidarPoint));
     if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
     scene->points.push_back(p);
     scene->source_index.push_back(static_cast<uint32_t>(i));
   }
   scene->nonfinite_dropped = n - scene->points.size();
+  if (scene->points.empty()) {
+    return Status(ErrorCode::kCorruptData, "scan " + Quoted(bin) + " has " + std::to_string(n) +
+                                               " points and none is finite");
+  }
   return Status::Ok();
 }
 
 Result<std::vector<uint32_t>> LoadLabels(const fs::path& label_file, size_t expected_count) {
-  UL_ASSIGN_OR_RETURN(const std::string bytes, ReadFile(label_file));
-  if (bytes.size() % sizeof(uint32_t) != 0 || bytes.size() / sizeof(uint32_t) != expected_count) {
+  auto bytes = ReadFile(label_file);
+  if (!bytes.ok()) return Status(bytes.status().code(), "labels: " + bytes.status().message());
+  if (bytes->size() % sizeof(uint32_t) != 0 || bytes->size() / sizeof(uint32_t) != expected_count) {
     return Status(ErrorCode::kCorruptData,
-                  "labels '" + label_file.string() + "' hold " + std::to_string(bytes.size()) +
-                      " bytes; expected " + std::to_string(expected_count) +
-                      " uint32 labels (one per point of the scan)");
+                  "labels " + Quoted(label_file) + " hold " + std::to_string(bytes->size()) +
+                      " bytes; expected " + std::to_string(expected_count * sizeof(uint32_t)) +
+                      " (" + std::to_string(expected_count) +
+                      " uint32 labels, one per point of the scan)");
   }
   std::vector<uint32_t> labels(expected_count);
-  std::memcpy(labels.data(), bytes.data(), bytes.size());
+  std::memcpy(labels.data(), bytes->data(), bytes->size());
   return labels;
+}
+
+Result<cv::Mat> LoadImage(const fs::path& image_file) {
+  auto bytes = ReadFile(image_file);
+  if (!bytes.ok()) return Status(bytes.status().code(), "image: " + bytes.status().message());
+  cv::Mat image;
+  try {
+    const cv::Mat buffer(1, static_cast<int>(bytes->size()), CV_8UC1, bytes->data());
+    image = cv::imdecode(buffer, cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {
+    return Status(ErrorCode::kCorruptData, "image " + Quoted(image_file) + ": " + e.what());
+  }
+  if (image.empty()) {
+    return Status(ErrorCode::kCorruptData, "image " + Quoted(image_file) + " (" +
+                                               std::to_string(bytes->size()) +
+                                               " bytes) cannot be decoded as an image");
+  }
+  return image;
 }
 
 Result<Scene> LoadScene(const fs::path& seq_dir, const std::string& frame, size_t frame_index,
                         const Calibration& calib, const Eigen::Matrix4d& T_world_cam0) {
+  return LoadScene(seq_dir, frame, frame_index, calib, T_world_cam0, SceneParts{});
+}
+
+Result<Scene> LoadScene(const fs::path& seq_dir, const std::string& frame, size_t frame_index,
+                        const Calibration& calib, const Eigen::Matrix4d& T_world_cam0,
+                        const SceneParts& parts) {
   Scene scene;
   scene.sequence = seq_dir.filename().string();
   scene.frame = frame;
   scene.frame_index = frame_index;
   scene.calib = calib;
   scene.T_world_cam0 = T_world_cam0;
-  const fs::path image_path = seq_dir / "image_2" / (frame + ".png");
-  std::error_code ec;
-  if (!fs::exists(image_path, ec)) {
-    return Status(ErrorCode::kNotFound, "image '" + image_path.string() + "' does not exist");
-  }
-  try {
-    scene.image = cv::imread(image_path.string(), cv::IMREAD_COLOR);
-  } catch (const cv::Exception& e) {
-    return Status(ErrorCode::kCorruptData, "image '" + image_path.string() + "': " + e.what());
-  }
-  if (scene.image.empty()) {
-    return Status(ErrorCode::kCorruptData,
-                  "image '" + image_path.string() + "' cannot be decoded as PNG");
+  if (parts.image) {
+    UL_ASSIGN_OR_RETURN(scene.image, LoadImage(seq_dir / "image_2" / (frame + ".png")));
   }
   UL_RETURN_IF_ERROR(LoadScan(seq_dir / "velodyne" / (frame + ".bin"), &scene));
   const fs::path label_path = seq_dir / "labels" / (frame + ".label");
-  if (fs::exists(label_path, ec)) {
+  std::error_code ec;
+  if (parts.labels && fs::exists(label_path, ec)) {
     UL_ASSIGN_OR_RETURN(std::vector<uint32_t> file_labels,
                         LoadLabels(label_path, scene.num_file_points));
     scene.labels.resize(scene.points.size());

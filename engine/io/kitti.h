@@ -1,7 +1,7 @@
 // engine/io/kitti.h
-// Reads one frame of the KITTI odometry layout (SPEC section 1): image_2/<f>.png,
-// velodyne/<f>.bin, labels/<f>.label, calib.txt, poses.txt; and projects lidar points
-// into the left colour camera (pixel = P2 * Tr * X).
+// Data layer (SPEC section 1): reads one frame of the KITTI odometry layout (image_2/<f>.png,
+// velodyne/<f>.bin, labels/<f>.label, calib.txt, poses.txt, times.txt) and projects lidar points
+// into the left colour camera (pixel = P2 * Tr * X). Sequence/Dataset enumeration: dataset.h.
 #pragma once
 
 #include <Eigen/Core>
@@ -35,7 +35,7 @@ struct Scene {
   std::string sequence;                ///< "00"
   std::string frame;                   ///< "000123" (file stem)
   size_t frame_index = 0;              ///< line of poses.txt / times.txt
-  cv::Mat image;                       ///< CV_8UC3, BGR
+  cv::Mat image;                       ///< CV_8UC3, BGR; empty when loaded without the image
   std::vector<LidarPoint> points;      ///< finite points only
   std::vector<uint32_t> source_index;  ///< points[i] was point source_index[i] of the file
   size_t num_file_points = 0;          ///< points in the .bin, finite or not
@@ -43,28 +43,53 @@ struct Scene {
   std::vector<uint32_t> labels;        ///< raw uint32 label of points[i]; empty without labels
   Eigen::Matrix4d T_world_cam0 = Eigen::Matrix4d::Identity();  ///< poses.txt row
   Calibration calib;
+  std::optional<double> time_s;        ///< times.txt row, when the sequence has times.txt
 };
 
-/// Parses calib.txt: needs P2 and Tr (also accepts "Tr_velo_to_cam"). kNotFound / kCorruptData
-/// naming the file and the missing key or malformed line.
+/// Which parts of a frame LoadScene reads (the scan is always read).
+struct SceneParts {
+  bool image = true;   ///< false: Scene::image stays empty (no PNG decode)
+  bool labels = true;  ///< false: labels/<frame>.label is not read even when it exists
+};
+
+/// Parses calib.txt ("KEY: numbers" per line; P0..P3, Tr, any other keys are parsed and ignored).
+/// Needs P2 and Tr (also accepts "Tr_velo_to_cam") with 12 numbers each. kNotFound when the file
+/// is missing; kCorruptData naming the file and the missing key, or the line and the token that
+/// is not a finite number, or a Tr whose rotation part is not a rotation.
 Result<Calibration> LoadCalibration(const std::filesystem::path& calib_txt);
 
-/// Parses poses.txt (or any file of 3x4 row-major matrices, one per line).
+/// Parses poses.txt (or any file of 3x4 row-major matrices, one per line; blank lines skipped).
+/// kCorruptData naming the file, the line and the token when a line does not hold 12 finite
+/// numbers.
 Result<std::vector<Eigen::Matrix4d>> LoadPoses(const std::filesystem::path& poses_txt);
 
-/// Reads a .bin scan. kCorruptData when the size is not a multiple of 16 or the scan is empty.
-/// Non-finite points are dropped and counted in the returned Scene fields.
+/// Parses times.txt: one finite number (seconds) per non-blank line. kCorruptData naming the file
+/// and the line otherwise.
+Result<std::vector<double>> LoadTimes(const std::filesystem::path& times_txt);
+
+/// Reads a .bin scan. kCorruptData when the size is not a multiple of 16, the scan is empty, or
+/// no point of it is finite. Non-finite points are dropped and counted in the returned Scene
+/// fields (num_file_points, nonfinite_dropped, source_index).
 Status LoadScan(const std::filesystem::path& bin, Scene* scene);
 
 /// Reads a .label file of one uint32 per point of the file; kCorruptData if the count differs.
 Result<std::vector<uint32_t>> LoadLabels(const std::filesystem::path& label_file,
                                          size_t expected_count);
 
+/// Decodes a colour image into CV_8UC3 BGR. kNotFound when missing, kCorruptData naming the file
+/// when it cannot be decoded.
+Result<cv::Mat> LoadImage(const std::filesystem::path& image_file);
+
 /// Loads frame `frame` ("000005") of the sequence folder `seq_dir` (…/sequences/00).
 /// `frame_index` selects the poses.txt row. Labels are read when labels/<frame>.label exists.
 Result<Scene> LoadScene(const std::filesystem::path& seq_dir, const std::string& frame,
                         size_t frame_index, const Calibration& calib,
                         const Eigen::Matrix4d& T_world_cam0);
+
+/// As above, reading only `parts` (the scan is always read).
+Result<Scene> LoadScene(const std::filesystem::path& seq_dir, const std::string& frame,
+                        size_t frame_index, const Calibration& calib,
+                        const Eigen::Matrix4d& T_world_cam0, const SceneParts& parts);
 
 /// Points of a scan that the camera sees, in the scan's point order.
 struct CameraView {
