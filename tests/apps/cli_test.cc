@@ -1,0 +1,204 @@
+// Tests the `urbanlabel` CLI as a user runs it (UL_CLI_PATH): --help on every subcommand exits 0,
+// usage errors exit 2, runtime failures exit 1 with "urbanlabel: <message>"; and `info` on the
+// real data and on a fabricated dataset with a bad frame (listed, the rest summarised, exit 1).
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "engine/io/atomic_file.h"
+#include "tests/engine/io/fake_kitti.h"
+#include "tests/testing/shared_data.h"
+
+namespace ul::app {
+namespace {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+struct CliRun {
+  int exit_code = -1;
+  std::string output;  // stdout and stderr together
+};
+
+std::string ShellQuote(const std::string& s) {
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+CliRun RunCli(const std::vector<std::string>& args) {
+  std::string cmd = ShellQuote(UL_CLI_PATH);
+  for (const auto& a : args) cmd += " " + ShellQuote(a);
+  cmd += " 2>&1";
+  CliRun run;
+  FILE* pipe = ::popen(cmd.c_str(), "r");
+  if (pipe == nullptr) return run;
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof(buf), pipe)) > 0) run.output.append(buf, n);
+  const int status = ::pclose(pipe);
+  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  return run;
+}
+
+bool Contains(const std::string& haystack, const std::string& needle) {
+  return haystack.find(needle) != std::string::npos;
+}
+
+// Names listed under "Subcommands:" in CLI11's help text.
+std::vector<std::string> Subcommands(const std::string& help) {
+  std::vector<std::string> names;
+  std::istringstream in(help);
+  std::string line;
+  bool in_section = false;
+  while (std::getline(in, line)) {
+    if (line.rfind("Subcommands:", 0) == 0) {
+      in_section = true;
+      continue;
+    }
+    if (!in_section) continue;
+    if (line.empty() || line[0] != ' ') break;
+    std::istringstream words(line);
+    std::string name;
+    if (words >> name) names.push_back(name);
+  }
+  return names;
+}
+
+TEST(CliTest, HelpOnEverySubcommandExitsZero) {
+  const CliRun top = RunCli({"--help"});
+  ASSERT_EQ(top.exit_code, 0) << top.output;
+  std::vector<std::vector<std::string>> pending;
+  for (const auto& name : Subcommands(top.output)) pending.push_back({name});
+  std::set<std::string> seen;
+  while (!pending.empty()) {
+    std::vector<std::string> path = pending.back();
+    pending.pop_back();
+    std::vector<std::string> args = path;
+    args.push_back("--help");
+    const CliRun run = RunCli(args);
+    std::string joined;
+    for (const auto& p : path) joined += (joined.empty() ? "" : " ") + p;
+    seen.insert(joined);
+    EXPECT_EQ(run.exit_code, 0) << joined << ":\n" << run.output;
+    EXPECT_TRUE(Contains(run.output, "Usage:")) << joined;
+    for (const auto& child : Subcommands(run.output)) {
+      auto deeper = path;
+      deeper.push_back(child);
+      pending.push_back(deeper);
+    }
+  }
+  EXPECT_TRUE(seen.count("info")) << "info is not listed in --help";
+}
+
+TEST(CliTest, UsageErrorsExitTwo) {
+  for (const std::vector<std::string>& args :
+       {std::vector<std::string>{"info", "/tmp", "--no-such-option"},
+        std::vector<std::string>{"info"},  // root is required
+        std::vector<std::string>{"no-such-command"}, std::vector<std::string>{},
+        std::vector<std::string>{"info", "/tmp", "--threads", "-3"}}) {
+    const CliRun run = RunCli(args);
+    std::string joined;
+    for (const auto& a : args) joined += " " + a;
+    EXPECT_EQ(run.exit_code, 2) << joined << ":\n" << run.output;
+  }
+}
+
+TEST(CliTest, RuntimeFailuresExitOneWithPrefixedMessage) {
+  const fs::path dir = ul::testing::MakeTempDir("cli_fail");
+  const CliRun missing = RunCli({"info", (dir / "nope").string()});
+  EXPECT_EQ(missing.exit_code, 1) << missing.output;
+  EXPECT_TRUE(Contains(missing.output, "urbanlabel: dataset root '" + (dir / "nope").string() +
+                                           "' does not exist"))
+      << missing.output;
+  const CliRun no_sequences = RunCli({"info", dir.string()});
+  EXPECT_EQ(no_sequences.exit_code, 1);
+  EXPECT_TRUE(Contains(no_sequences.output, "urbanlabel: ")) << no_sequences.output;
+  EXPECT_TRUE(Contains(no_sequences.output, "sequences/")) << no_sequences.output;
+
+  ul::testing::WriteFakeSequence(dir, "00", 1);
+  const CliRun bad_map = RunCli({"info", dir.string(), "--classmap", "no_such_map"});
+  EXPECT_EQ(bad_map.exit_code, 1);
+  EXPECT_TRUE(Contains(bad_map.output, "urbanlabel: class map 'no_such_map' not found"))
+      << bad_map.output;
+  const CliRun bad_seq = RunCli({"info", dir.string(), "--sequences", "00,05"});
+  EXPECT_EQ(bad_seq.exit_code, 1);
+  EXPECT_TRUE(Contains(bad_seq.output, "urbanlabel: sequence '05' not found")) << bad_seq.output;
+  fs::remove_all(dir);
+}
+
+TEST(CliTest, InfoReportsBadFrameAndCarriesOn) {
+  const fs::path dir = ul::testing::MakeTempDir("cli_bad_frame");
+  const fs::path seq00 = ul::testing::WriteFakeSequence(dir, "00", 3);
+  ul::testing::WriteFakeSequence(dir, "02", 2);
+  const fs::path bad_label = seq00 / "labels" / "000001.label";
+  ul::testing::WriteLabelsRaw(bad_label, std::vector<uint32_t>(7, 40));
+  // A second sequence that cannot be opened at all is reported too.
+  const fs::path seq03 = ul::testing::WriteFakeSequence(dir, "03", 1);
+  fs::remove(seq03 / "poses.txt");
+  const fs::path json_path = dir / "out" / "info.json";
+  const CliRun run = RunCli({"info", dir.string(), "--json", json_path.string(), "--threads", "2"});
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_TRUE(Contains(run.output, "BAD FRAME 00/000001")) << run.output;
+  EXPECT_TRUE(Contains(run.output, bad_label.string())) << run.output;
+  EXPECT_TRUE(Contains(run.output, "BAD SEQUENCE")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "sequence 02: 2 frames (2 read, 0 bad)")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "urbanlabel: 1 bad frames and 1 bad sequences")) << run.output;
+  // Everything is printed before the failure: the summary line precedes the error.
+  EXPECT_LT(run.output.find("5 frames, 1 bad frames"), run.output.find("urbanlabel: 1 bad"));
+
+  auto text = io::ReadFile(json_path);
+  ASSERT_TRUE(text.ok()) << text.status().ToString();
+  const json doc = json::parse(*text);
+  EXPECT_EQ(doc["bad_frames"], 1);
+  ASSERT_EQ(doc["sequences"].size(), 2u);
+  const json& s00 = doc["sequences"][0];
+  EXPECT_EQ(s00["name"], "00");
+  EXPECT_EQ(s00["frames"], 3);
+  EXPECT_EQ(s00["frames_ok"], 2);
+  EXPECT_EQ(s00["bad_frames"][0]["frame"], "000001");
+  EXPECT_TRUE(Contains(s00["bad_frames"][0]["error"].get<std::string>(), bad_label.string()));
+  EXPECT_EQ(s00["in_view_points"], 2 * ul::testing::kFakeInView);
+  EXPECT_EQ(doc["bad_sequences"][0]["name"], "03");
+  EXPECT_TRUE(Contains(doc["bad_sequences"][0]["error"].get<std::string>(), "poses.txt"));
+  fs::remove_all(dir);
+}
+
+TEST(CliTest, InfoOnRealDataWritesJson) {
+  UL_REQUIRE_KITTI_MINI(root);
+  const fs::path dir = ul::testing::MakeTempDir("cli_real");
+  const fs::path json_path = dir / "info.json";
+  const CliRun run =
+      RunCli({"info", root.string(), "--sequences", "00,02", "--json", json_path.string()});
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, "sequence 00: 10 frames")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "1241 x 376")) << run.output;
+  auto text = io::ReadFile(json_path);
+  ASSERT_TRUE(text.ok()) << text.status().ToString();
+  const json doc = json::parse(*text);
+  EXPECT_EQ(doc["frames"], 20);
+  EXPECT_EQ(doc["bad_frames"], 0);
+  EXPECT_EQ(doc["class_map"]["name"], "semantickitti");
+  ASSERT_EQ(doc["sequences"].size(), 2u);
+  for (const json& s : doc["sequences"]) {
+    SCOPED_TRACE(s["name"].get<std::string>());
+    EXPECT_EQ(s["frames_ok"], 10);
+    EXPECT_EQ(s["image"]["width"], 1241);
+    EXPECT_GT(s["in_view_fraction"].get<double>(), 0.10);
+    EXPECT_LT(s["in_view_fraction"].get<double>(), 0.25);
+    EXPECT_EQ(s["checks"]["in_view_fraction"]["pass"], true);
+    EXPECT_EQ(s["checks"]["road_lower_half"]["pass"], true);
+    EXPECT_EQ(s["labels"]["classes"].size(), 5u);
+    EXPECT_LE(s["points_per_scan"]["min"].get<double>(), s["points_per_scan"]["median"].get<double>());
+  }
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace ul::app
