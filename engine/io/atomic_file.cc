@@ -1,3 +1,6 @@
+// engine/io/atomic_file.cc
+// Data layer: atomic writes (temporary file, fsync, rename) so a killed run never leaves a
+// partial output, and whole-file reads sized from the file.
 #include "engine/io/atomic_file.h"
 
 #include <fcntl.h>
@@ -6,8 +9,6 @@
 #include <atomic>
 #include <cerrno>
 #include <cstring>
-#include <fstream>
-#include <sstream>
 #include <string>
 
 namespace ul::io {
@@ -66,12 +67,35 @@ Result<std::string> ReadFile(const fs::path& path) {
   if (!fs::exists(path, ec)) {
     return Status(ErrorCode::kNotFound, "'" + path.string() + "' does not exist");
   }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return Status(ErrorCode::kIoError, "cannot open '" + path.string() + "'");
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  if (in.bad()) return Status(ErrorCode::kIoError, "error reading '" + path.string() + "'");
-  return buffer.str();
+  if (fs::is_directory(path, ec)) {
+    return Status(ErrorCode::kIoError, "'" + path.string() + "' is a folder, not a file");
+  }
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return Status(ErrorCode::kIoError, "cannot open '" + path.string() + "': " + Errno());
+  // One read into a buffer sized from the file: scans are read per frame, so no stream copies.
+  std::string bytes;
+  const auto size = fs::file_size(path, ec);
+  if (!ec) bytes.resize(size);
+  size_t got = 0;
+  char spill[4096];  // past the expected size (a growing file, or /proc): read on, append
+  while (true) {
+    const bool full = got == bytes.size();
+    char* dst = full ? spill : bytes.data() + got;
+    const size_t room = full ? sizeof(spill) : bytes.size() - got;
+    const ssize_t n = ::read(fd, dst, room);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      const std::string why = Errno();
+      ::close(fd);
+      return Status(ErrorCode::kIoError, "error reading '" + path.string() + "': " + why);
+    }
+    if (n == 0) break;
+    if (full) bytes.append(spill, static_cast<size_t>(n));
+    got += static_cast<size_t>(n);
+  }
+  ::close(fd);
+  bytes.resize(got);
+  return bytes;
 }
 
 }  // namespace ul::io

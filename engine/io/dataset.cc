@@ -3,8 +3,13 @@
 // directory listing per sequence plus the text files; nothing per point is read until LoadFrame.
 #include "engine/io/dataset.h"
 
+#include <dirent.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <charconv>
+#include <cstring>
+#include <string_view>
 
 namespace ul::io {
 namespace fs = std::filesystem;
@@ -28,20 +33,26 @@ Result<std::vector<std::string>> ListFrameIds(const fs::path& velodyne_dir) {
     return Status(ErrorCode::kNotFound,
                   "sequence scan folder " + Quoted(velodyne_dir) + " does not exist");
   }
+  // readdir rather than fs::directory_iterator: no path object per entry, which is most of the
+  // cost of listing 100,000 frames.
+  DIR* dir = ::opendir(velodyne_dir.c_str());
+  if (dir == nullptr) {
+    return Status(ErrorCode::kIoError,
+                  "cannot list " + Quoted(velodyne_dir) + ": " + std::strerror(errno));
+  }
   std::vector<std::string> ids;
-  fs::directory_iterator it(velodyne_dir, ec);
-  if (ec) {
-    return Status(ErrorCode::kIoError,
-                  "cannot list " + Quoted(velodyne_dir) + ": " + ec.message());
+  errno = 0;
+  while (const dirent* entry = ::readdir(dir)) {
+    const std::string_view name(entry->d_name);
+    if (name.size() > 4 && name.substr(name.size() - 4) == ".bin") {
+      ids.emplace_back(name.substr(0, name.size() - 4));
+    }
   }
-  for (; it != fs::directory_iterator(); it.increment(ec)) {
-    if (ec) break;
-    const fs::path& p = it->path();
-    if (p.extension() == ".bin") ids.push_back(p.stem().string());
-  }
-  if (ec) {
+  const int listing_errno = errno;
+  ::closedir(dir);
+  if (listing_errno != 0) {
     return Status(ErrorCode::kIoError,
-                  "error listing " + Quoted(velodyne_dir) + ": " + ec.message());
+                  "error listing " + Quoted(velodyne_dir) + ": " + std::strerror(listing_errno));
   }
   return ids;
 }

@@ -47,9 +47,7 @@ CliRun RunCli(const std::vector<std::string>& args) {
   return run;
 }
 
-bool Contains(const std::string& haystack, const std::string& needle) {
-  return haystack.find(needle) != std::string::npos;
-}
+using ::ul::testing::Contains;
 
 // Names listed under "Subcommands:" in CLI11's help text.
 std::vector<std::string> Subcommands(const std::string& help) {

@@ -51,5 +51,22 @@ TEST(AtomicFileTest, ReadMissingFileIsNotFound) {
   EXPECT_NE(r.status().message().find("/nonexistent/urbanlabel/file.txt"), std::string::npos);
 }
 
+TEST(AtomicFileTest, ReadsFilesWhoseSizeIsUnknownAndRejectsFolders) {
+  // /proc files report size 0 but hold text: the read must go past the reported size.
+  auto status = ReadFile("/proc/self/status");
+  ASSERT_TRUE(status.ok()) << status.status().ToString();
+  EXPECT_NE(status->find("Pid:"), std::string::npos);
+  const fs::path dir = testing::MakeTempDir("atomic_dir");
+  auto folder = ReadFile(dir);
+  ASSERT_FALSE(folder.ok());
+  EXPECT_EQ(folder.status().code(), ErrorCode::kIoError);
+  EXPECT_NE(folder.status().message().find(dir.string()), std::string::npos);
+  ASSERT_TRUE(WriteFileAtomic(dir / "empty", "").ok());
+  auto empty = ReadFile(dir / "empty");
+  ASSERT_TRUE(empty.ok());
+  EXPECT_TRUE(empty->empty());
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace ul::io

@@ -17,12 +17,6 @@ namespace fs = std::filesystem;
 using ::ul::testing::MakeTempDir;
 using ::ul::testing::WriteText;
 
-bool Contains(const std::string& haystack, const std::string& needle) {
-  return haystack.find(needle) != std::string::npos;
-}
-#define EXPECT_MESSAGE_HAS(status, text) \
-  EXPECT_TRUE(Contains((status).message(), (text))) << (status).message()
-
 int Class(const ClassMap& map, const char* name) {
   const auto k = map.FindClass(name);
   EXPECT_TRUE(k.has_value()) << name;

@@ -17,12 +17,6 @@ using ::ul::testing::MakeTempDir;
 using ::ul::testing::WriteFakeSequence;
 using ::ul::testing::WriteText;
 
-bool Contains(const std::string& haystack, const std::string& needle) {
-  return haystack.find(needle) != std::string::npos;
-}
-#define EXPECT_MESSAGE_HAS(status, text) \
-  EXPECT_TRUE(Contains((status).message(), (text))) << (status).message()
-
 TEST(DatasetRealTest, OpensBothSequencesWithOnePosePerFrame) {
   UL_REQUIRE_KITTI_MINI(root);
   auto dataset = Dataset::Open(root);

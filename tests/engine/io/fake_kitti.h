@@ -18,6 +18,14 @@
 
 namespace ul::testing {
 
+/// True when `haystack` holds `needle`: error messages must name the file and the fault.
+inline bool Contains(const std::string& haystack, const std::string& needle) {
+  return haystack.find(needle) != std::string::npos;
+}
+#define EXPECT_MESSAGE_HAS(status, text)                                    \
+  EXPECT_TRUE(::ul::testing::Contains((status).message(), (text)))        \
+      << (status).message()
+
 /// Image of the fake camera: f = 32 px, principal point at the centre, so +-45 degrees across.
 inline constexpr int kFakeWidth = 64;
 inline constexpr int kFakeHeight = 48;

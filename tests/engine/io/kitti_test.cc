@@ -22,13 +22,6 @@ using ::ul::testing::MakeFakeScan;
 using ::ul::testing::MakeTempDir;
 using ::ul::testing::WriteText;
 
-bool Contains(const std::string& haystack, const std::string& needle) {
-  return haystack.find(needle) != std::string::npos;
-}
-
-#define EXPECT_MESSAGE_HAS(status, text) \
-  EXPECT_TRUE(Contains((status).message(), (text))) << (status).message()
-
 // ---- Real frames -------------------------------------------------------------------------
 
 TEST(KittiRealTest, FramesMatchTheirFiles) {

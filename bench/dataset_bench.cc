@@ -1,0 +1,146 @@
+// bench/dataset_bench.cc
+// Data layer (SPEC section 1): opening a KITTI-layout archive must be instant and flat in memory
+// (only frame ids are listed; poses parsed once), and reading a real frame costs what its files
+// cost. Sizes: 1,000 and 100,000 frames of empty .bin files (never read by Open).
+#include <benchmark/benchmark.h>
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <string>
+
+#include "engine/io/atomic_file.h"
+#include "engine/io/classmap.h"
+#include "engine/io/dataset.h"
+#include "engine/io/dataset_summary.h"
+#include "simd/targets.h"
+
+namespace {
+namespace fs = std::filesystem;
+
+// Global context, added once (benchmark warns on a repeated key). No kernel here dispatches on
+// SIMD; the target is recorded so every row of ul_bench says what it ran on.
+void AddSimdContext() {
+  static const bool added = [] {
+    benchmark::AddCustomContext("simd_target", ul::simd::DispatchedTargetName());
+    return true;
+  }();
+  (void)added;
+}
+
+// A sequence folder with `frames` empty scans and a full poses.txt; built once per size.
+fs::path SyntheticArchive(size_t frames) {
+  // Removed at exit: 100,000 files must not stay behind in the temporary folder.
+  static struct Built : std::map<size_t, fs::path> {
+    ~Built() {
+      std::error_code ec;
+      for (const auto& [n, root] : *this) fs::remove_all(root, ec);
+    }
+  } built;
+  if (auto it = built.find(frames); it != built.end()) return it->second;
+  const fs::path root = fs::temp_directory_path() /
+                        ("ul_bench_archive_" + std::to_string(frames) + "_" + std::to_string(::getpid()));
+  const fs::path seq = root / "sequences" / "00";
+  fs::create_directories(seq / "velodyne");
+  std::string poses;
+  poses.reserve(frames * 160);
+  char id[32];
+  for (size_t i = 0; i < frames; ++i) {
+    std::snprintf(id, sizeof(id), "%06zu.bin", i);
+    const int fd = ::open((seq / "velodyne" / id).c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fd >= 0) ::close(fd);
+    poses += "1.000000e+00 9.043680e-12 2.326809e-11 5.551115e-17 9.043683e-12 1.000000e+00 "
+             "2.392370e-10 3.330669e-16 2.326810e-11 2.392370e-10 9.999999e-01 " +
+             std::to_string(0.8 * double(i)) + "\n";
+  }
+  (void)ul::io::WriteFileAtomic(seq / "poses.txt", poses);
+  (void)ul::io::WriteFileAtomic(
+      seq / "calib.txt",
+      "P2: 718.856 0 607.1928 45.38225 0 718.856 185.2157 -0.1130887 0 0 1 0.003779761\n"
+      "Tr: 0.0004276802 -0.9999672 -0.008084492 -0.0119846 -0.007210627 0.008081198 -0.9999413 "
+      "-0.05403985 0.9999739 0.0004859486 -0.007206934 -0.2921969\n");
+  built[frames] = root;
+  return root;
+}
+
+void BM_DatasetOpen(benchmark::State& state) {
+  const size_t frames = static_cast<size_t>(state.range(0));
+  const fs::path root = SyntheticArchive(frames);
+  for (auto _ : state) {
+    auto dataset = ul::io::Dataset::Open(root);
+    if (!dataset.ok() || dataset->num_frames() != frames) {
+      state.SkipWithError(dataset.ok() ? "wrong frame count" : dataset.status().message().c_str());
+      break;
+    }
+    benchmark::DoNotOptimize(dataset);
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<int64_t>(frames));
+  state.counters["frames"] = static_cast<double>(frames);
+  AddSimdContext();
+}
+BENCHMARK(BM_DatasetOpen)->Arg(1000)->Arg(100000)->Unit(benchmark::kMillisecond)->MinTime(0.5);
+
+std::optional<fs::path> KittiMini() {
+  for (const char* c : {"../shared/data/semantickitti-mini", "/work/shared/data/semantickitti-mini"}) {
+    if (fs::is_directory(fs::path(c) / "sequences")) return fs::path(c);
+  }
+  if (const char* env = std::getenv("UL_SHARED_DATA")) {
+    const fs::path p = fs::path(env) / "semantickitti-mini";
+    if (fs::is_directory(p / "sequences")) return p;
+  }
+  return std::nullopt;
+}
+
+// Reading one real frame (PNG decode, 2 MB scan, labels) and projecting it.
+void BM_LoadRealFrame(benchmark::State& state) {
+  const auto root = KittiMini();
+  if (!root) {
+    state.SkipWithError("../shared/data/semantickitti-mini not found");
+    return;
+  }
+  auto seq = ul::io::Sequence::Open(*root / "sequences" / "00");
+  if (!seq.ok()) {
+    state.SkipWithError(seq.status().message().c_str());
+    return;
+  }
+  size_t i = 0;
+  for (auto _ : state) {
+    auto scene = seq->LoadFrame(i++ % seq->size());
+    if (!scene.ok()) {
+      state.SkipWithError(scene.status().message().c_str());
+      break;
+    }
+    benchmark::DoNotOptimize(
+        ul::io::ProjectToCamera(scene->calib, scene->points, scene->image.cols, scene->image.rows));
+  }
+  state.SetItemsProcessed(state.iterations());
+  AddSimdContext();
+}
+BENCHMARK(BM_LoadRealFrame)->Unit(benchmark::kMillisecond)->MinTime(0.5);
+
+// `urbanlabel info` on sequence 00 with 1 and 2 threads (frames read in parallel by TBB).
+void BM_SummarizeRealSequence(benchmark::State& state) {
+  const auto root = KittiMini();
+  auto map = ul::io::ClassMap::Load("semantickitti");
+  if (!root || !map.ok()) {
+    state.SkipWithError("../shared/data/semantickitti-mini or the class map not found");
+    return;
+  }
+  auto seq = ul::io::Sequence::Open(*root / "sequences" / "00");
+  if (!seq.ok()) {
+    state.SkipWithError(seq.status().message().c_str());
+    return;
+  }
+  ul::io::SummaryOptions options;
+  options.max_threads = static_cast<int>(state.range(0));
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(ul::io::SummarizeSequence(*seq, *map, options));
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<int64_t>(seq->size()));
+  AddSimdContext();
+}
+BENCHMARK(BM_SummarizeRealSequence)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
