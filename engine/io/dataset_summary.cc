@@ -108,62 +108,67 @@ SequenceSummary SummarizeSequence(const Sequence& seq, const ClassMap& class_map
   s.class_points.assign(K, 0);
   s.class_points_in_view.assign(K, 0);
 
-  std::vector<FrameTally> tallies(s.num_frames);
   const int threads =
       options.max_threads > 0 ? options.max_threads : tbb::this_task_arena::max_concurrency();
   tbb::task_arena arena(threads);
-  arena.execute([&] {
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, s.num_frames, 1),  // Range: one frame a task
-                      [&](const tbb::blocked_range<size_t>& r) {       // Body
-                        for (size_t i = r.begin(); i != r.end(); ++i) {
-                          tallies[i] = TallyFrame(seq, i, class_map, s.road_class);
-                        }
-                      });
-  });
-
+  // Chunks of frames: tallied in parallel, folded in frame order, then dropped, so memory stays
+  // flat in the number of frames (apart from one point count per frame for the median).
+  const size_t chunk = 64 * static_cast<size_t>(threads);
+  std::vector<FrameTally> tallies;
   std::vector<size_t> points_per_scan;
   points_per_scan.reserve(s.num_frames);
   bool first = true;
-  for (size_t i = 0; i < s.num_frames; ++i) {
-    FrameTally& t = tallies[i];
-    if (!t.ok) {
-      s.bad_frames.push_back({seq.frame_id(i), std::move(t.fault)});
-      continue;
-    }
-    ++s.frames_ok;
-    const double frac = t.finite == 0 ? 0.0 : double(t.in_view) / double(t.finite);
-    if (first) {
-      s.image_width = t.width;
-      s.image_height = t.height;
-      s.points_min = s.points_max = t.file_points;
-      s.in_view_fraction_min = s.in_view_fraction_max = frac;
-      first = false;
-    }
-    s.image_size_varies |= (t.width != s.image_width || t.height != s.image_height);
-    s.points_min = std::min(s.points_min, t.file_points);
-    s.points_max = std::max(s.points_max, t.file_points);
-    s.in_view_fraction_min = std::min(s.in_view_fraction_min, frac);
-    s.in_view_fraction_max = std::max(s.in_view_fraction_max, frac);
-    points_per_scan.push_back(t.file_points);
-    s.file_points += t.file_points;
-    s.nonfinite_dropped += t.nonfinite;
-    s.finite_points += t.finite;
-    s.in_view_points += t.in_view;
-    if (t.labelled) {
-      ++s.labelled_frames;
-      s.labelled_points += t.finite;
-      for (int k = 0; k < K; ++k) {
-        s.class_points[k] += t.cls_all[k];
-        s.class_points_in_view[k] += t.cls_view[k];
-        s.labelled_in_view += t.cls_view[k];
+  for (size_t begin = 0; begin < s.num_frames; begin += chunk) {
+    const size_t end = std::min(s.num_frames, begin + chunk);
+    tallies.assign(end - begin, FrameTally{});
+    arena.execute([&] {
+      tbb::parallel_for(tbb::blocked_range<size_t>(begin, end, 1),  // Range: one frame a task
+                        [&](const tbb::blocked_range<size_t>& r) {   // Body
+                          for (size_t i = r.begin(); i != r.end(); ++i) {
+                            tallies[i - begin] = TallyFrame(seq, i, class_map, s.road_class);
+                          }
+                        });
+    });
+    for (size_t i = begin; i < end; ++i) {
+      FrameTally& t = tallies[i - begin];
+      if (!t.ok) {
+        s.bad_frames.push_back({seq.frame_id(i), std::move(t.fault)});
+        continue;
       }
-      s.ignore_points += t.cls_all[K];
-      s.ignore_in_view += t.cls_view[K];
-      s.labelled_in_view += t.cls_view[K];
-      s.road_in_view += t.road_view;
-      s.road_in_lower_half += t.road_lower;
+      ++s.frames_ok;
+      const double frac = t.finite == 0 ? 0.0 : double(t.in_view) / double(t.finite);
+      if (first) {
+        s.image_width = t.width;
+        s.image_height = t.height;
+        s.points_min = s.points_max = t.file_points;
+        s.in_view_fraction_min = s.in_view_fraction_max = frac;
+        first = false;
+      }
+      s.image_size_varies |= (t.width != s.image_width || t.height != s.image_height);
+      s.points_min = std::min(s.points_min, t.file_points);
+      s.points_max = std::max(s.points_max, t.file_points);
+      s.in_view_fraction_min = std::min(s.in_view_fraction_min, frac);
+      s.in_view_fraction_max = std::max(s.in_view_fraction_max, frac);
+      points_per_scan.push_back(t.file_points);
+      s.file_points += t.file_points;
+      s.nonfinite_dropped += t.nonfinite;
+      s.finite_points += t.finite;
+      s.in_view_points += t.in_view;
+      if (t.labelled) {
+        ++s.labelled_frames;
+        s.labelled_points += t.finite;
+        for (int k = 0; k < K; ++k) {
+          s.class_points[k] += t.cls_all[k];
+          s.class_points_in_view[k] += t.cls_view[k];
+          s.labelled_in_view += t.cls_view[k];
+        }
+        s.ignore_points += t.cls_all[K];
+        s.ignore_in_view += t.cls_view[K];
+        s.labelled_in_view += t.cls_view[K];
+        s.road_in_view += t.road_view;
+        s.road_in_lower_half += t.road_lower;
+      }
     }
-    t = FrameTally{};  // free the histograms as we go
   }
   s.points_median = Median(std::move(points_per_scan));
   return s;

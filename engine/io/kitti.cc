@@ -73,6 +73,29 @@ Status MalformedLine(const std::string& what, const fs::path& file, size_t line_
                                              std::to_string(line_no) + ": " + detail);
 }
 
+// Reads `file` (`what` names it in messages) as rows of exactly `count` finite numbers, blank
+// lines skipped, and calls on_row(values) per row; the first bad line is the error.
+template <typename OnRow>
+Status ForEachNumberRow(const fs::path& file, const char* what, size_t count, const char* layout,
+                        OnRow&& on_row) {
+  auto text = ReadFile(file);
+  if (!text.ok()) return Status(text.status().code(), what + (": " + text.status().message()));
+  std::vector<double> values;
+  std::string bad;
+  return ForEachLine(*text, [&](std::string_view line, size_t line_no) -> Status {
+    if (!ParseNumbers(line, &values, &bad)) {
+      return MalformedLine(what, file, line_no, "'" + bad + "' is not a finite number");
+    }
+    if (values.size() != count) {
+      return MalformedLine(what, file, line_no,
+                           std::to_string(values.size()) + " numbers; expected " +
+                               std::to_string(count) + " (" + layout + ")");
+    }
+    on_row(values);
+    return Status::Ok();
+  });
+}
+
 Eigen::Matrix4d To4x4(const std::vector<double>& row_major_3x4) {
   Eigen::Matrix4d m = Eigen::Matrix4d::Identity();
   for (int r = 0; r < 3; ++r)
@@ -147,43 +170,20 @@ Result<Calibration> LoadCalibration(const fs::path& calib_txt) {
 }
 
 Result<std::vector<Eigen::Matrix4d>> LoadPoses(const fs::path& poses_txt) {
-  auto text = ReadFile(poses_txt);
-  if (!text.ok()) return Status(text.status().code(), "poses: " + text.status().message());
   std::vector<Eigen::Matrix4d> poses;
-  poses.reserve(text->size() / 120);  // a KITTI pose line is ~150 characters
-  std::vector<double> values;
-  std::string bad;
-  UL_RETURN_IF_ERROR(ForEachLine(*text, [&](std::string_view line, size_t line_no) -> Status {
-    if (!ParseNumbers(line, &values, &bad)) {
-      return MalformedLine("poses", poses_txt, line_no, "'" + bad + "' is not a finite number");
-    }
-    if (values.size() != 12) {
-      return MalformedLine("poses", poses_txt, line_no,
-                           std::to_string(values.size()) + " numbers; expected 12 (3x4 row-major)");
-    }
-    poses.push_back(To4x4(values));
-    return Status::Ok();
-  }));
+  UL_RETURN_IF_ERROR(ForEachNumberRow(poses_txt, "poses", 12, "3x4 row-major",
+                                      [&](const std::vector<double>& row) {
+                                        poses.push_back(To4x4(row));
+                                      }));
   return poses;
 }
 
 Result<std::vector<double>> LoadTimes(const fs::path& times_txt) {
-  auto text = ReadFile(times_txt);
-  if (!text.ok()) return Status(text.status().code(), "times: " + text.status().message());
   std::vector<double> times;
-  std::vector<double> values;
-  std::string bad;
-  UL_RETURN_IF_ERROR(ForEachLine(*text, [&](std::string_view line, size_t line_no) -> Status {
-    if (!ParseNumbers(line, &values, &bad)) {
-      return MalformedLine("times", times_txt, line_no, "'" + bad + "' is not a finite number");
-    }
-    if (values.size() != 1) {
-      return MalformedLine("times", times_txt, line_no,
-                           std::to_string(values.size()) + " numbers; expected 1 (seconds)");
-    }
-    times.push_back(values[0]);
-    return Status::Ok();
-  }));
+  UL_RETURN_IF_ERROR(ForEachNumberRow(times_txt, "times", 1, "seconds",
+                                      [&](const std::vector<double>& row) {
+                                        times.push_back(row[0]);
+                                      }));
   return times;
 }
 

@@ -137,11 +137,20 @@ TEST_F(SummaryTest, MaxFramesAndMissingLabels) {
 }
 
 TEST_F(SummaryTest, ParallelEqualsOneThreadWithBadFrames) {
+  // 150 frames: more than one chunk (64 frames per thread) at 1 and 2 threads.
+  seq_dir_ = ul::testing::WriteFakeSequence(root_, "01", 150);
   WriteText(seq_dir_ / "velodyne" / "000002.bin", "");
-  fs::remove(seq_dir_ / "image_2" / "000000.png");
+  WriteText(seq_dir_ / "velodyne" / "000131.bin", "xyz");
+  fs::remove(seq_dir_ / "image_2" / "000070.png");
   const SequenceSummary one = Summarize(1);
-  EXPECT_EQ(one.bad_frames.size(), 2u);
+  ASSERT_EQ(one.bad_frames.size(), 3u);
+  EXPECT_EQ(one.bad_frames[0].frame, "000002");
+  EXPECT_EQ(one.bad_frames[1].frame, "000070");
+  EXPECT_EQ(one.bad_frames[2].frame, "000131");
+  EXPECT_EQ(one.frames_ok, 147u);
+  EXPECT_EQ(one.in_view_points, 147u * ul::testing::kFakeInView);
   EXPECT_EQ(Summarize(2), one);
+  EXPECT_EQ(Summarize(3), one);
   EXPECT_EQ(Summarize(0), one);
 }
 
