@@ -1,0 +1,45 @@
+// kernels/bailout_bounds.cc
+// Bennett / Hoeffding catch-up thresholds for the bail-out (paper eq. 15 as corrected in
+// SPEC section 4).
+#include "kernels/bailout_bounds.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace ul::kernels {
+namespace {
+
+// -ln of the Bennett bound at Delta: (Delta/M) f - (sigma^2/M^2)(cosh f - 1), using
+// cosh(asinh x) = sqrt(1 + x^2) and sqrt(1 + x^2) - 1 = x^2 / (sqrt(1 + x^2) + 1) so that
+// neither overflow nor cancellation occurs for any x.
+double BennettExponent(double delta, double var, double m) {
+  const double x = delta * m / var;
+  const double f = std::asinh(x);
+  const double root = std::sqrt(1.0 + x * x);
+  return delta * f / m - (var / (m * m)) * (x * x / (root + 1.0));
+}
+
+}  // namespace
+
+double CatchUpDelta(const RemainingWordStats& s, double epsilon, bool hoeffding) {
+  if (s.sum_abs <= 0 || s.max_abs <= 0) return 0.0;
+  const double log_inv_eps = -std::log(epsilon);
+  double delta;
+  if (hoeffding || s.var_sum <= 0) {
+    delta = std::sqrt(2.0 * s.sum_sq * log_inv_eps);
+  } else {
+    const double var = s.var_sum, m = s.max_abs;
+    // The exponent is increasing and convex in Delta with derivative f/M, and below the
+    // Gaussian exponent Delta^2 / (2 sigma^2): Newton from the Gaussian root converges from above.
+    delta = std::sqrt(2.0 * var * log_inv_eps);
+    for (int it = 0; it < 50; ++it) {
+      const double f = std::asinh(delta * m / var);
+      const double step = (log_inv_eps - BennettExponent(delta, var, m)) * m / f;
+      delta += step;
+      if (std::abs(step) <= 1e-9 * delta) break;
+    }
+  }
+  return std::min(delta, s.sum_abs);
+}
+
+}  // namespace ul::kernels

@@ -1,0 +1,185 @@
+// kernels/bailout_kernels.cc
+// scalar_bailout and simd_bailout: the block structure of kernels/bailout_schedule.h, in plain
+// C++ and on the SIMD lockstep kernels (paper Sect. 5.6; SPEC section 4).
+#include "kernels/bailout_kernels.h"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <vector>
+
+#include "kernels/lockstep_kernels.h"
+
+namespace ul::kernels {
+namespace {
+
+constexpr float kNegInf = -std::numeric_limits<float>::infinity();
+
+// Words of default positions [p0, p1) not skipped (p0 a multiple of 32).
+uint32_t UnskippedCount(const uint32_t* skip, uint32_t p0, uint32_t p1) {
+  uint32_t skipped = 0;
+  for (uint32_t w = p0 / 32; w * 32 < p1; ++w) skipped += static_cast<uint32_t>(std::popcount(skip[w]));
+  return (p1 - p0) - skipped;
+}
+
+}  // namespace
+
+void ScalarBailout(const ExemplarModel& model, const WordTermTables& tables,
+                   const BailoutSchedule& schedule, std::span<const uint32_t> observed,
+                   LikelihoodOutput* out) {
+  BailoutPlan plan;
+  schedule.Plan(observed, &plan);
+  const uint32_t E = tables.num_exemplars(), V = tables.num_words();
+  std::vector<uint32_t> alive(E);
+  std::iota(alive.begin(), alive.end(), 0u);
+  std::vector<float> total(E, 0.0f);
+  uint64_t terms = 0;
+  auto test = [&](float threshold) {
+    if (std::isinf(threshold)) return;
+    float best = kNegInf;
+    for (uint32_t e : alive) best = std::max(best, total[e]);
+    std::erase_if(alive, [&](uint32_t e) { return !(best - total[e] <= threshold); });
+  };
+  size_t begin = 0;
+  for (size_t b = 0; b < plan.block_end.size(); ++b) {
+    const size_t end = plan.block_end[b];
+    for (uint32_t e : alive) {
+      const uint8_t* level = &model.exemplars.levels[size_t{e} * V];
+      float s = 0.0f;
+      for (size_t k = begin; k < end; ++k) s += plan.rows[k][level[plan.words[k]]];
+      total[e] += s;
+    }
+    terms += alive.size() * (end - begin);
+    test(plan.block_threshold[b]);
+    begin = end;
+  }
+  const uint32_t chunk = schedule.chunk_positions();
+  for (uint32_t c = 0; c < schedule.num_chunks(); ++c) {
+    const uint32_t p0 = c * chunk, p1 = std::min(p0 + chunk, V);
+    for (uint32_t e : alive) {
+      float s = 0.0f;
+      for (uint32_t p = p0; p < p1; ++p) {
+        if ((plan.skip[p / 32] >> (p % 32)) & 1u) continue;
+        s += tables.DefaultRow(p)[tables.ExemplarMajorLevel(e, p)];
+      }
+      total[e] += s;
+    }
+    terms += alive.size() * UnskippedCount(plan.skip.data(), p0, p1);
+    test(schedule.chunk_threshold(c));
+  }
+  out->log_lik.assign(E, -std::numeric_limits<double>::infinity());
+  for (uint32_t e : alive) out->log_lik[e] = total[e];
+  out->terms_evaluated = terms;
+}
+
+namespace {
+
+// Lanes of one pass: (exemplar id, patch index, running total), padded for full vectors.
+struct Lanes {
+  std::vector<int32_t> ids, patches;
+  std::vector<float> totals;
+  size_t count = 0;
+  void Reserve(size_t n) {
+    ids.assign(n + kLanePadding, 0);
+    patches.assign(n + kLanePadding, 0);
+    totals.assign(n + kLanePadding, 0.0f);
+  }
+};
+
+void SimdBailoutPass(const WordTermTables& tables, const BailoutSchedule& schedule,
+                     std::span<const std::span<const uint32_t>> observations,
+                     std::span<LikelihoodOutput> outs) {
+  const LockstepLayout layout = MakeLockstepLayout(tables);
+  const uint32_t E = tables.num_exemplars(), V = tables.num_words();
+  const size_t P = observations.size();
+  const uint32_t skip_stride = tables.position_words();
+  std::vector<uint32_t> skip(P * skip_stride + kLanePadding, 0u);
+  std::vector<uint64_t> terms(P, 0);
+  Lanes pool;
+  pool.Reserve(P * size_t{E});
+  std::vector<float> all(tables.padded_exemplars());
+  Lanes one;
+  one.Reserve(E);
+  BailoutPlan plan;
+  for (size_t i = 0; i < P; ++i) {
+    // Phase A, this patch alone: the first block over consecutive lanes, then compacted ones.
+    schedule.Plan(observations[i], &plan);
+    std::copy(plan.skip.begin(), plan.skip.end(), &skip[i * skip_stride]);
+    std::fill(all.begin(), all.end(), 0.0f);
+    size_t begin = 0;
+    for (size_t b = 0; b < plan.block_end.size(); ++b) {
+      const size_t end = plan.block_end[b];
+      if (b == 0) {
+        LockstepAccumulateAll(layout, plan.words.data(), plan.rows.data(), end, all.data());
+      } else {
+        LockstepAccumulateSurvivors(layout, one.ids.data(), one.count, plan.words.data() + begin,
+                                    plan.rows.data() + begin, end - begin, one.totals.data());
+      }
+      terms[i] += (b == 0 ? E : one.count) * (end - begin);
+      if (b == 0) {
+        std::iota(one.ids.begin(), one.ids.begin() + E, 0);
+        std::copy_n(all.begin(), E, one.totals.begin());
+        one.count = E;
+      }
+      const float best = *std::max_element(one.totals.begin(), one.totals.begin() + one.count);
+      one.count = LockstepCompact(one.ids.data(), one.patches.data(), one.totals.data(), one.count,
+                                  &best, plan.block_threshold[b]);
+      begin = end;
+    }
+    if (plan.block_end.empty()) {
+      std::iota(one.ids.begin(), one.ids.begin() + E, 0);
+      std::fill_n(one.totals.begin(), E, 0.0f);
+      one.count = E;
+    }
+    std::copy_n(one.ids.begin(), one.count, pool.ids.begin() + pool.count);
+    std::fill_n(pool.patches.begin() + pool.count, one.count, static_cast<int32_t>(i));
+    std::copy_n(one.totals.begin(), one.count, pool.totals.begin() + pool.count);
+    pool.count += one.count;
+  }
+
+  // Phase B, pooled over the patches: lanes stay full however few each patch keeps.
+  std::vector<float> best(P);
+  std::vector<uint64_t> alive(P);
+  auto count_alive = [&] {
+    std::fill(alive.begin(), alive.end(), 0);
+    for (size_t j = 0; j < pool.count; ++j) ++alive[pool.patches[j]];
+  };
+  count_alive();
+  const uint32_t chunk = schedule.chunk_positions();
+  for (uint32_t c = 0; c < schedule.num_chunks(); ++c) {
+    const uint32_t p0 = c * chunk, p1 = std::min(p0 + chunk, V);
+    LockstepAccumulateDefault(layout, pool.ids.data(), pool.patches.data(), pool.count, p0, p1,
+                              skip.data(), skip_stride, pool.totals.data());
+    for (size_t i = 0; i < P; ++i) terms[i] += alive[i] * UnskippedCount(&skip[i * skip_stride], p0, p1);
+    const float threshold = schedule.chunk_threshold(c);
+    if (std::isinf(threshold)) continue;
+    std::fill(best.begin(), best.end(), kNegInf);
+    for (size_t j = 0; j < pool.count; ++j) {
+      best[pool.patches[j]] = std::max(best[pool.patches[j]], pool.totals[j]);
+    }
+    const size_t before = pool.count;
+    pool.count = LockstepCompact(pool.ids.data(), pool.patches.data(), pool.totals.data(),
+                                 pool.count, best.data(), threshold);
+    if (pool.count != before) count_alive();
+  }
+  for (size_t i = 0; i < P; ++i) {
+    outs[i].log_lik.assign(E, -std::numeric_limits<double>::infinity());
+    outs[i].terms_evaluated = terms[i];
+  }
+  for (size_t j = 0; j < pool.count; ++j) outs[pool.patches[j]].log_lik[pool.ids[j]] = pool.totals[j];
+}
+
+}  // namespace
+
+void SimdBailoutBatch(const WordTermTables& tables, const BailoutSchedule& schedule,
+                      std::span<const std::span<const uint32_t>> observations,
+                      std::span<LikelihoodOutput> outs) {
+  for (size_t i = 0; i < observations.size(); i += kMaxBatch) {
+    const size_t n = std::min(kMaxBatch, observations.size() - i);
+    SimdBailoutPass(tables, schedule, observations.subspan(i, n), outs.subspan(i, n));
+  }
+}
+
+}  // namespace ul::kernels

@@ -1,0 +1,301 @@
+// kernels/lockstep_kernels.cc
+// Per-target SIMD lockstep accumulation and survivor compaction (see the header for the cost
+// model; paper Sect. 5.6, SPEC sections 4 and 7).
+#include "kernels/lockstep_kernels.h"
+
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "kernels/lockstep_kernels.cc"
+#include "hwy/foreach_target.h"  // IWYU pragma: keep (re-includes this file)
+#include "hwy/highway.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace ul::kernels {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+using DF = hn::ScalableTag<float>;
+using DU = hn::RebindToUnsigned<DF>;
+using DI = hn::RebindToSigned<DF>;
+using VF = hn::Vec<DF>;
+using VU = hn::Vec<DU>;
+using VI = hn::Vec<DI>;
+
+// Lane groups interleaved per tile: four independent add chains hide the add latency.
+constexpr size_t kTile = 4;
+
+HWY_ALIGN constexpr uint32_t kOneHot[16] = {1u << 0,  1u << 1,  1u << 2,  1u << 3,
+                                            1u << 4,  1u << 5,  1u << 6,  1u << 7,
+                                            1u << 8,  1u << 9,  1u << 10, 1u << 11,
+                                            1u << 12, 1u << 13, 1u << 14, 1u << 15};
+
+// Mask of the N consecutive exemplars from e0 (a multiple of N) in a 1-bit word-major row.
+HWY_INLINE hn::Mask<DF> RowMask(DF df, const uint32_t* row, size_t e0) {
+  if constexpr (hn::MaxLanes(DF()) >= 8) {
+    // x86 is little-endian: the row's bytes hold the bits in exemplar order.
+    return hn::LoadMaskBits(df, reinterpret_cast<const uint8_t*>(row) + e0 / 8);
+  } else {
+    const DU du;
+    const VU w = hn::Set(du, row[e0 / 32] >> (e0 % 32));
+    return hn::RebindMask(df, hn::TestBit(w, hn::Load(du, kOneHot)));
+  }
+}
+
+// The word's term for each lane's level (nibble levels): an in-register table when the L
+// level terms fit one vector, else a gather from the row.
+HWY_INLINE VF LevelTerm(DF df, const float* row, VU level, uint32_t num_levels) {
+  const VI idx = hn::BitCast(DI(), level);
+  if (num_levels <= hn::Lanes(df)) {
+    return hn::TableLookupLanes(hn::LoadU(df, row), hn::IndicesFromVec(df, idx));
+  }
+  return hn::GatherIndex(df, row, idx);
+}
+
+HWY_INLINE VF BitTerm(DF df, const float* row, hn::Mask<DF> bit) {
+  return hn::IfThenElse(bit, hn::Set(df, row[1]), hn::Set(df, row[0]));
+}
+
+// ---- All exemplars, consecutive lanes (simd_full and the first phase-A block).
+template <int kBits, size_t kGroups>
+HWY_INLINE void AllTile(DF df, const LockstepLayout& lay, const uint32_t* words,
+                        const float* const* rows, size_t n, size_t e0, float* totals) {
+  const DU du;
+  const DI di;
+  const size_t N = hn::Lanes(df);
+  VF acc[kGroups];
+  VI widx[kGroups];
+  VU shift[kGroups];
+  for (size_t j = 0; j < kGroups; ++j) {
+    acc[j] = hn::Zero(df);
+    const VI e = hn::Iota(di, static_cast<int32_t>(e0 + j * N));
+    widx[j] = hn::ShiftRight<3>(e);
+    shift[j] = hn::BitCast(du, hn::ShiftLeft<2>(hn::And(e, hn::Set(di, 7))));
+  }
+  for (size_t k = 0; k < n; ++k) {
+    const uint32_t* row = lay.word_major + size_t{words[k]} * lay.wm_stride;
+    const float* t = rows[k];
+    for (size_t j = 0; j < kGroups; ++j) {
+      if constexpr (kBits == 1) {
+        acc[j] = hn::Add(acc[j], BitTerm(df, t, RowMask(df, row, e0 + j * N)));
+      } else {
+        const VU level = hn::And(hn::GatherIndex(du, row, widx[j]) >> shift[j], hn::Set(du, 15));
+        acc[j] = hn::Add(acc[j], LevelTerm(df, t, level, lay.num_levels));
+      }
+    }
+  }
+  for (size_t j = 0; j < kGroups; ++j) {
+    float* out = totals + e0 + j * N;
+    hn::StoreU(hn::Add(hn::LoadU(df, out), acc[j]), df, out);
+  }
+}
+
+template <int kBits>
+void AccumulateAll(const LockstepLayout& lay, const uint32_t* words, const float* const* rows,
+                   size_t n, float* totals) {
+  const DF df;
+  const size_t N = hn::Lanes(df);
+  const size_t groups = (lay.num_exemplars + N - 1) / N;
+  size_t g = 0;
+  for (; g + kTile <= groups; g += kTile) AllTile<kBits, kTile>(df, lay, words, rows, n, g * N, totals);
+  for (; g < groups; ++g) AllTile<kBits, 1>(df, lay, words, rows, n, g * N, totals);
+}
+
+void LockstepAccumulateAllImpl(const LockstepLayout& lay, const uint32_t* words,
+                               const float* const* rows, size_t n, float* totals) {
+  if (lay.level_bits == 1) {
+    AccumulateAll<1>(lay, words, rows, n, totals);
+  } else {
+    AccumulateAll<4>(lay, words, rows, n, totals);
+  }
+}
+
+// ---- Compacted survivors of one patch: a 32-bit gather per word and lane group.
+template <int kBits>
+void AccumulateSurvivors(const LockstepLayout& lay, const int32_t* ids, size_t num_lanes,
+                         const uint32_t* words, const float* const* rows, size_t n,
+                         float* totals) {
+  const DF df;
+  const DU du;
+  const DI di;
+  const size_t N = hn::Lanes(df);
+  for (size_t i = 0; i < num_lanes; i += N) {
+    const VI id = hn::LoadU(di, ids + i);
+    const VI widx = kBits == 1 ? hn::ShiftRight<5>(id) : hn::ShiftRight<3>(id);
+    const VU sub = hn::BitCast(du, kBits == 1 ? hn::And(id, hn::Set(di, 31))
+                                              : hn::ShiftLeft<2>(hn::And(id, hn::Set(di, 7))));
+    const VU bit = hn::Set(du, 1u) << sub;
+    VF acc = hn::Zero(df);
+    for (size_t k = 0; k < n; ++k) {
+      const VU w = hn::GatherIndex(du, lay.word_major + size_t{words[k]} * lay.wm_stride, widx);
+      if constexpr (kBits == 1) {
+        acc = hn::Add(acc, BitTerm(df, rows[k], hn::RebindMask(df, hn::TestBit(w, bit))));
+      } else {
+        acc = hn::Add(acc, LevelTerm(df, rows[k], hn::And(w >> sub, hn::Set(du, 15)), lay.num_levels));
+      }
+    }
+    hn::StoreU(hn::Add(hn::LoadU(df, totals + i), acc), df, totals + i);
+  }
+}
+
+void LockstepAccumulateSurvivorsImpl(const LockstepLayout& lay, const int32_t* ids,
+                                     size_t num_lanes, const uint32_t* words,
+                                     const float* const* rows, size_t n, float* totals) {
+  if (lay.level_bits == 1) {
+    AccumulateSurvivors<1>(lay, ids, num_lanes, words, rows, n, totals);
+  } else {
+    AccumulateSurvivors<4>(lay, ids, num_lanes, words, rows, n, totals);
+  }
+}
+
+// ---- Phase B: pooled (exemplar, patch) lanes over default positions, exemplar-major levels.
+template <int kBits, size_t kGroups>
+HWY_INLINE void DefaultTile(DF df, const LockstepLayout& lay, const int32_t* ids,
+                            const int32_t* patches, uint32_t p_begin, uint32_t p_end,
+                            const uint32_t* skip, uint32_t skip_stride, float* totals) {
+  const DU du;
+  const DI di;
+  const size_t N = hn::Lanes(df);
+  VF acc[kGroups];
+  VI em_base[kGroups], skip_base[kGroups];
+  for (size_t j = 0; j < kGroups; ++j) {
+    acc[j] = hn::Zero(df);
+    em_base[j] = hn::Mul(hn::LoadU(di, ids + j * N), hn::Set(di, static_cast<int32_t>(lay.em_stride)));
+    skip_base[j] = hn::Mul(hn::LoadU(di, patches + j * N), hn::Set(di, static_cast<int32_t>(skip_stride)));
+  }
+  for (uint32_t p0 = p_begin; p0 < p_end; p0 += 32) {
+    const uint32_t count = p_end - p0 < 32 ? p_end - p0 : 32;
+    VU skipped[kGroups];
+    for (size_t j = 0; j < kGroups; ++j) {
+      skipped[j] = hn::GatherIndex(du, skip, hn::Add(skip_base[j], hn::Set(di, static_cast<int32_t>(p0 / 32))));
+    }
+    // 32 / kBits positions per packed uint32.
+    constexpr uint32_t kPerWord = 32 / kBits;
+    for (uint32_t s = 0; s * kPerWord < count; ++s) {
+      VU packed[kGroups];
+      const int32_t word = static_cast<int32_t>((p0 + s * kPerWord) / kPerWord);
+      for (size_t j = 0; j < kGroups; ++j) {
+        packed[j] = hn::GatherIndex(du, lay.exemplar_major, hn::Add(em_base[j], hn::Set(di, word)));
+      }
+      const uint32_t m = count - s * kPerWord < kPerWord ? count - s * kPerWord : kPerWord;
+      for (uint32_t jj = 0; jj < m; ++jj) {
+        const uint32_t j32 = s * kPerWord + jj;
+        const float* t = lay.default_rows + size_t{p0 + j32} * lay.row_stride;
+        const VU skip_bit = hn::Set(du, 1u << j32);
+        for (size_t j = 0; j < kGroups; ++j) {
+          VF term;
+          if constexpr (kBits == 1) {
+            term = BitTerm(df, t, hn::RebindMask(df, hn::TestBit(packed[j], skip_bit)));
+          } else {
+            const VU level = hn::And(hn::ShiftRightSame(packed[j], static_cast<int>(4 * jj)), hn::Set(du, 15));
+            term = LevelTerm(df, t, level, lay.num_levels);
+          }
+          // Skipped words add +0.0f, which leaves the float sum unchanged (same as skipping).
+          acc[j] = hn::Add(acc[j], hn::IfThenZeroElse(hn::RebindMask(df, hn::TestBit(skipped[j], skip_bit)), term));
+        }
+      }
+    }
+  }
+  for (size_t j = 0; j < kGroups; ++j) {
+    float* out = totals + j * N;
+    hn::StoreU(hn::Add(hn::LoadU(df, out), acc[j]), df, out);
+  }
+}
+
+template <int kBits>
+void AccumulateDefault(const LockstepLayout& lay, const int32_t* ids, const int32_t* patches,
+                       size_t num_lanes, uint32_t p_begin, uint32_t p_end, const uint32_t* skip,
+                       uint32_t skip_stride, float* totals) {
+  const DF df;
+  const size_t N = hn::Lanes(df);
+  size_t i = 0;
+  for (; i + kTile * N <= num_lanes; i += kTile * N) {
+    DefaultTile<kBits, kTile>(df, lay, ids + i, patches + i, p_begin, p_end, skip, skip_stride, totals + i);
+  }
+  for (; i < num_lanes; i += N) {
+    DefaultTile<kBits, 1>(df, lay, ids + i, patches + i, p_begin, p_end, skip, skip_stride, totals + i);
+  }
+}
+
+void LockstepAccumulateDefaultImpl(const LockstepLayout& lay, const int32_t* ids,
+                                   const int32_t* patches, size_t num_lanes, uint32_t p_begin,
+                                   uint32_t p_end, const uint32_t* skip, uint32_t skip_stride,
+                                   float* totals) {
+  if (lay.level_bits == 1) {
+    AccumulateDefault<1>(lay, ids, patches, num_lanes, p_begin, p_end, skip, skip_stride, totals);
+  } else {
+    AccumulateDefault<4>(lay, ids, patches, num_lanes, p_begin, p_end, skip, skip_stride, totals);
+  }
+}
+
+// ---- Bail-out test and compaction: one compare per lane group.
+size_t LockstepCompactImpl(int32_t* ids, int32_t* patches, float* totals, size_t num_lanes,
+                           const float* best, float threshold) {
+  const DF df;
+  const DI di;
+  const size_t N = hn::Lanes(df);
+  const VF thr = hn::Set(df, threshold);
+  size_t kept = 0;
+  for (size_t i = 0; i < num_lanes; i += N) {
+    const VI id = hn::LoadU(di, ids + i);
+    const VI patch = hn::LoadU(di, patches + i);
+    const VF total = hn::LoadU(df, totals + i);
+    auto keep = hn::Le(hn::Sub(hn::GatherIndex(df, best, patch), total), thr);
+    if (num_lanes - i < N) keep = hn::And(keep, hn::FirstN(df, num_lanes - i));
+    const auto keep_i = hn::RebindMask(di, keep);
+    // In place is safe: the stores land at or below lane i, whose lanes are already loaded.
+    hn::CompressStore(id, keep_i, di, ids + kept);
+    hn::CompressStore(patch, keep_i, di, patches + kept);
+    kept += hn::CompressStore(total, keep, df, totals + kept);
+  }
+  // Lanes past the survivors must stay valid ids and patches for the next padded group.
+  for (size_t j = kept; j < kept + N; ++j) {
+    ids[j] = 0;
+    patches[j] = 0;
+    totals[j] = 0.0f;
+  }
+  return kept;
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace ul::kernels
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace ul::kernels {
+
+HWY_EXPORT(LockstepAccumulateAllImpl);
+HWY_EXPORT(LockstepAccumulateSurvivorsImpl);
+HWY_EXPORT(LockstepAccumulateDefaultImpl);
+HWY_EXPORT(LockstepCompactImpl);
+
+LockstepLayout MakeLockstepLayout(const WordTermTables& t) {
+  return {t.word_major(), t.wm_stride(), t.exemplar_major(), t.em_stride(), t.DefaultRow(0),
+          t.row_stride(),  t.level_bits(), t.num_levels(),    t.num_exemplars()};
+}
+
+void LockstepAccumulateAll(const LockstepLayout& layout, const uint32_t* words,
+                           const float* const* rows, size_t num_words, float* totals) {
+  HWY_DYNAMIC_DISPATCH(LockstepAccumulateAllImpl)(layout, words, rows, num_words, totals);
+}
+
+void LockstepAccumulateSurvivors(const LockstepLayout& layout, const int32_t* ids,
+                                 size_t num_lanes, const uint32_t* words,
+                                 const float* const* rows, size_t num_words, float* totals) {
+  HWY_DYNAMIC_DISPATCH(LockstepAccumulateSurvivorsImpl)(layout, ids, num_lanes, words, rows,
+                                                        num_words, totals);
+}
+
+void LockstepAccumulateDefault(const LockstepLayout& layout, const int32_t* ids,
+                               const int32_t* patches, size_t num_lanes, uint32_t p_begin,
+                               uint32_t p_end, const uint32_t* skip, uint32_t skip_stride,
+                               float* totals) {
+  HWY_DYNAMIC_DISPATCH(LockstepAccumulateDefaultImpl)(layout, ids, patches, num_lanes, p_begin,
+                                                      p_end, skip, skip_stride, totals);
+}
+
+size_t LockstepCompact(int32_t* ids, int32_t* patches, float* totals, size_t num_lanes,
+                       const float* best, float threshold) {
+  return HWY_DYNAMIC_DISPATCH(LockstepCompactImpl)(ids, patches, totals, num_lanes, best, threshold);
+}
+
+}  // namespace ul::kernels
+#endif  // HWY_ONCE

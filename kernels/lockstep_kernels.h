@@ -1,0 +1,76 @@
+// kernels/lockstep_kernels.h
+// SIMD lockstep accumulation of exemplar log-likelihoods (paper eqs. 11-13, Sect. 5.6; SPEC
+// sections 4 and 7): exemplars across lanes, one word at a time, levels read from packed
+// bits (2 levels: a mask selects between the word's two terms) or nibbles (up to 16 levels:
+// an in-register TableLookupLanes of the word's level terms). Highway, dynamic dispatch.
+//
+// Every function adds, per lane, a float block sum (from +0.0f, over the given words in the
+// given order) to the lane's running total: the summation order kernels/bailout_schedule.h
+// defines, which the scalar bail-out reproduces exactly.
+//
+// Cost model (2 levels, E exemplars, V words, N float lanes; AVX-512: N = 16):
+//  * LockstepAccumulateAll (simd_full, first phase-A block): per word and N exemplars one mask
+//    load (N bits), one blend of two broadcast terms, one add; E*V/N such steps per patch
+//    (1,055 x 6,500 / 16 = 430 k) streaming E*V/8 bytes of bits (860 kB, L2-resident). Four
+//    lane groups per tile hide the add latency; the limit is the blend+add issue rate (about
+//    two vector ops per N terms), not memory.
+//  * LockstepAccumulateSurvivors (later phase-A blocks): one 32-bit gather per word and lane
+//    group (the survivors' ids are arbitrary), so about 4x the cost per term of the above;
+//    only a few hundred touched words ever take this path.
+//  * LockstepAccumulateDefault (phase B): lanes carry (exemplar, patch) pairs pooled over a
+//    batch of patches so lanes stay full even when each patch keeps only a handful of
+//    survivors; one gather of 32 packed levels and one of 32 skip bits per lane group serve
+//    32 words; per word a bit test, a blend, a masked add. Limit: ~4 vector ops per N terms.
+//  * LockstepCompact: one compare against the block's threshold per lane group, then
+//    CompressStore of ids, patches and totals (lanes stay full).
+// Multi-level: nibbles; the level term comes from TableLookupLanes when L <= N, else a gather.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+#include "kernels/word_term_tables.h"
+
+namespace ul::kernels {
+
+/// Raw views of WordTermTables for the per-target code (no Highway or STL types cross).
+struct LockstepLayout {
+  const uint32_t* word_major;
+  uint32_t wm_stride;
+  const uint32_t* exemplar_major;
+  uint32_t em_stride;
+  const float* default_rows;
+  uint32_t row_stride;
+  uint32_t level_bits;  ///< 1 or 4
+  uint32_t num_levels;
+  uint32_t num_exemplars;
+};
+LockstepLayout MakeLockstepLayout(const WordTermTables& tables);
+
+/// Lane arrays (ids, patches, totals) need this many entries beyond their count.
+inline constexpr size_t kLanePadding = 16;
+
+/// totals[e] += block sum over `words` (term rows `rows`) for all e < E, lanes = consecutive
+/// exemplars. `totals` has padded_exemplars() entries.
+void LockstepAccumulateAll(const LockstepLayout& layout, const uint32_t* words,
+                           const float* const* rows, size_t num_words, float* totals);
+
+/// totals[i] += block sum for exemplar ids[i], i < num_lanes (ids padded with valid ids).
+void LockstepAccumulateSurvivors(const LockstepLayout& layout, const int32_t* ids,
+                                 size_t num_lanes, const uint32_t* words,
+                                 const float* const* rows, size_t num_words, float* totals);
+
+/// Phase B: totals[i] += block sum over default positions [p_begin, p_end) (p_begin a multiple
+/// of 32) at state-0 terms, skipping positions whose bit is set in patch patches[i]'s skip set
+/// (skip + patches[i] * skip_stride).
+void LockstepAccumulateDefault(const LockstepLayout& layout, const int32_t* ids,
+                               const int32_t* patches, size_t num_lanes, uint32_t p_begin,
+                               uint32_t p_end, const uint32_t* skip, uint32_t skip_stride,
+                               float* totals);
+
+/// Keeps lane i iff best[patches[i]] - totals[i] <= threshold (float), compacting ids, patches
+/// and totals in place in lane order; returns the number kept.
+size_t LockstepCompact(int32_t* ids, int32_t* patches, float* totals, size_t num_lanes,
+                       const float* best, float threshold);
+
+}  // namespace ul::kernels

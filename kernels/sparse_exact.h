@@ -1,0 +1,43 @@
+// kernels/sparse_exact.h
+// sparse_exact (SPEC section 4): ln p(z | C_i) = K_i + sum over touched words q (observed, or
+// whose parent is observed) of d_q(l_iq | z) - d_q(l_iq | 0), where K_i is exemplar i's
+// log-likelihood of the all-zero observation (built once). The corrections split into one
+// common term per touched word (at the word's base level, its most frequent one) plus an
+// inverted index over the exemplars whose level differs from the base. Exact for any sensor
+// model and any level count (untouched words have the same term as in the all-zero case).
+//
+// Cost model per patch: O(T log T) to find the T touched words (observed words and their
+// children), T common corrections, sum over touched words of their posting-list lengths
+// (a double add each; ~E * f_q per word, f_q the share of exemplars off the base level), and
+// E double writes for K_i + common. Bytes: E * 8 for the constants plus 8 bytes per posting.
+// Limit: the E-wide output write for sparse observations; nothing scales with V.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "kernels/likelihood_evaluator.h"
+#include "kernels/word_term_tables.h"
+
+namespace ul::kernels {
+
+/// Immutable after construction; Evaluate() is thread-safe. `tables` must outlive it.
+class SparseExactIndex {
+ public:
+  SparseExactIndex(const ExemplarModel& model, const WordTermTables& tables);
+  void Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const;
+
+ private:
+  struct Posting {
+    uint32_t exemplar;
+    uint32_t level;
+  };
+  const WordTermTables& tables_;
+  std::vector<double> constant_;      ///< K_i: sum over words of d_q(l_iq | all-zero observation)
+  std::vector<uint8_t> base_level_;   ///< per word, its most frequent level
+  std::vector<uint32_t> posting_begin_;  ///< CSR over words
+  std::vector<Posting> postings_;     ///< exemplars off the word's base level
+};
+
+}  // namespace ul::kernels

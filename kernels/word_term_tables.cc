@@ -1,0 +1,163 @@
+// kernels/word_term_tables.cc
+// Build-time word-term tables, bound statistics, default word order and packed levels for the
+// fast likelihood kernels (SPEC section 4; paper eqs. 9, 12).
+#include "kernels/word_term_tables.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "engine/status.h"
+
+namespace ul::kernels {
+namespace {
+
+void SetPacked(uint32_t* row, size_t index, uint32_t level, uint32_t bits) {
+  const size_t bit = index * bits;
+  row[bit / 32] |= level << (bit % 32);
+}
+
+// Tree depth of every word (root 0), without recursion: parents need not precede children.
+std::vector<uint32_t> Depths(const std::vector<int32_t>& parent) {
+  const size_t V = parent.size();
+  constexpr uint32_t kUnknown = ~0u;
+  std::vector<uint32_t> depth(V, kUnknown), path;
+  for (size_t q = 0; q < V; ++q) {
+    size_t u = q;
+    path.clear();
+    while (depth[u] == kUnknown && parent[u] >= 0) {
+      path.push_back(u);
+      u = static_cast<size_t>(parent[u]);
+    }
+    if (depth[u] == kUnknown) depth[u] = 0;  // the root
+    uint32_t d = depth[u];
+    for (auto it = path.rbegin(); it != path.rend(); ++it) depth[*it] = ++d;
+  }
+  return depth;
+}
+
+}  // namespace
+
+WordTermTables::WordTermTables(const ExemplarModel& model) {
+  const auto& ex = model.exemplars;
+  V_ = ex.num_words;
+  L_ = ex.num_levels;
+  E_ = static_cast<uint32_t>(ex.num_exemplars());
+  UL_CHECK(V_ > 0 && L_ >= 1 && L_ <= 16);
+  stride_ = L_ <= 2 ? 2 : 16;
+  bits_ = L_ <= 2 ? 1 : 4;
+  E_pad_ = (E_ + 63) / 64 * 64;
+  parent_ = model.tree.parent;
+
+  // Four observations realise all four states of every word: none, all, and the words at even
+  // (odd) tree depth, which puts every other word at (1, 0) and the rest at (0, 1). The terms
+  // come from ComputeWordTerms itself, so they are bit-identical to the reference's.
+  const std::vector<uint32_t> depth = Depths(parent_);
+  std::vector<std::vector<uint32_t>> observations(4);
+  for (uint32_t q = 0; q < V_; ++q) {
+    observations[1].push_back(q);
+    observations[2 + depth[q] % 2].push_back(q);
+  }
+  std::vector<float> buf(size_t{V_} * L_);
+  for (auto& t : terms_) t.assign(size_t{V_} * stride_ + 16, 0.0f);
+  for (const auto& obs : observations) {
+    ComputeWordTerms(model, obs, buf.data());
+    std::vector<uint8_t> z(V_, 0);
+    for (uint32_t q : obs) z[q] = 1;
+    for (uint32_t q = 0; q < V_; ++q) {
+      const int32_t p = parent_[q];
+      const uint8_t s = WordState(z[q], p >= 0 && z[p]);
+      // The root's term ignores its (absent) parent: fill both parent states.
+      for (uint8_t st : p >= 0 ? std::vector<uint8_t>{s} : std::vector<uint8_t>{s, uint8_t(s | 1)}) {
+        float* row = &terms_[st][size_t{q} * stride_];
+        for (uint32_t l = 0; l < stride_; ++l) row[l] = buf[size_t{q} * L_ + (l < L_ ? l : 0)];
+      }
+    }
+  }
+
+  // Bound statistics over the exemplars' level distribution (SPEC 4: E[X^2] = 2 Var).
+  std::vector<uint32_t> counts(size_t{V_} * L_, 0);
+  for (uint32_t e = 0; e < E_; ++e) {
+    for (uint32_t q = 0; q < V_; ++q) ++counts[size_t{q} * L_ + ex.level(e, q)];
+  }
+  for (uint8_t s = 0; s < 4; ++s) {
+    max_abs_[s].resize(V_);
+    var2_[s].resize(V_);
+    for (uint32_t q = 0; q < V_; ++q) {
+      const float* row = Row(s, q);
+      double lo = INFINITY, hi = -INFINITY, mean = 0, sq = 0;
+      for (uint32_t l = 0; l < L_; ++l) {
+        const uint32_t c = counts[size_t{q} * L_ + l];
+        if (c == 0) continue;
+        lo = std::min<double>(lo, row[l]);
+        hi = std::max<double>(hi, row[l]);
+        mean += double(c) * row[l];
+        sq += double(c) * row[l] * row[l];
+      }
+      mean /= E_;
+      sq /= E_;
+      max_abs_[s][q] = static_cast<float>(hi - lo);
+      var2_[s][q] = static_cast<float>(2.0 * std::max(0.0, sq - mean * mean));
+    }
+  }
+
+  order_.resize(V_);
+  std::iota(order_.begin(), order_.end(), 0u);
+  std::sort(order_.begin(), order_.end(), [&](uint32_t a, uint32_t b) {
+    return var2_[0][a] != var2_[0][b] ? var2_[0][a] > var2_[0][b] : a < b;
+  });
+  position_.resize(V_);
+  default_rows_.assign(size_t{V_} * stride_ + 16, 0.0f);
+  for (uint32_t p = 0; p < V_; ++p) {
+    position_[order_[p]] = p;
+    std::copy_n(Row(0, order_[p]), stride_, &default_rows_[size_t{p} * stride_]);
+  }
+  suffix_.assign(V_ + 1, RemainingWordStats{});
+  for (uint32_t p = V_; p-- > 0;) {
+    const uint32_t q = order_[p];
+    const double m = max_abs_[0][q];
+    suffix_[p] = {suffix_[p + 1].var_sum + var2_[0][q], std::max(suffix_[p + 1].max_abs, m),
+                  suffix_[p + 1].sum_abs + m, suffix_[p + 1].sum_sq + m * m};
+  }
+
+  child_begin_.assign(V_ + 1, 0);
+  for (uint32_t q = 0; q < V_; ++q) {
+    if (parent_[q] >= 0) ++child_begin_[parent_[q] + 1];
+  }
+  std::partial_sum(child_begin_.begin(), child_begin_.end(), child_begin_.begin());
+  children_.resize(child_begin_[V_]);
+  std::vector<uint32_t> fill(child_begin_.begin(), child_begin_.end() - 1);
+  for (uint32_t q = 0; q < V_; ++q) {
+    if (parent_[q] >= 0) children_[fill[parent_[q]]++] = q;
+  }
+
+  wm_stride_ = E_pad_ * bits_ / 32;
+  em_stride_ = (V_ + 31) / 32 * bits_;
+  word_major_.assign(size_t{V_} * wm_stride_ + 16, 0u);
+  exemplar_major_.assign(size_t{E_} * em_stride_ + 16, 0u);
+  for (uint32_t e = 0; e < E_; ++e) {
+    for (uint32_t q = 0; q < V_; ++q) {
+      const uint32_t l = ex.level(e, q);
+      if (l == 0) continue;
+      SetPacked(&word_major_[size_t{q} * wm_stride_], e, l, bits_);
+      SetPacked(&exemplar_major_[size_t{e} * em_stride_], position_[q], l, bits_);
+    }
+  }
+}
+
+void WordTermTables::FindTouched(std::span<const uint32_t> observed,
+                                 std::vector<TouchedWord>* out) const {
+  std::vector<uint32_t> words(observed.begin(), observed.end());
+  for (uint32_t q : observed) {
+    for (uint32_t c : Children(q)) words.push_back(c);
+  }
+  std::sort(words.begin(), words.end());
+  words.erase(std::unique(words.begin(), words.end()), words.end());
+  auto is_observed = [&](int32_t q) {
+    return q >= 0 && std::binary_search(observed.begin(), observed.end(), static_cast<uint32_t>(q));
+  };
+  out->clear();
+  for (uint32_t q : words) out->push_back({q, WordState(is_observed(q), is_observed(parent_[q]))});
+}
+
+}  // namespace ul::kernels

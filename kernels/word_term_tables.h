@@ -1,0 +1,94 @@
+// kernels/word_term_tables.h
+// Build-time tables shared by the fast likelihood kernels (SPEC section 4): the word terms
+// d_q(level) of eq. (12) for each of the four (z_q, z_parent) states, so that no logarithm is
+// taken per observation; per-word bound statistics; the observation-independent word order;
+// and the exemplar levels packed word-major (lanes = exemplars) and exemplar-major.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "kernels/bailout_bounds.h"
+#include "kernels/exemplar_model.h"
+
+namespace ul::kernels {
+
+/// A word's observation state: 2 * z_q + z_parent (the root counts its parent as 0). The
+/// word term d_q depends on the observation only through it (eq. 9).
+inline uint8_t WordState(bool z_q, bool z_parent) { return static_cast<uint8_t>(2 * z_q + z_parent); }
+
+/// One word whose state differs from the all-zero observation's (observed, or its parent is).
+struct TouchedWord {
+  uint32_t word;
+  uint8_t state;
+};
+
+/// Immutable after construction; every accessor is thread-safe. Keeps no reference to the model.
+class WordTermTables {
+ public:
+  explicit WordTermTables(const ExemplarModel& model);
+
+  uint32_t num_words() const { return V_; }
+  uint32_t num_levels() const { return L_; }
+  uint32_t num_exemplars() const { return E_; }
+  /// Floats per term row: 2 when L <= 2 (level 1 of a 1-level model repeats level 0), else 16
+  /// so a row loads as one table vector on every target.
+  uint32_t row_stride() const { return stride_; }
+  /// Bits per packed level: 1 for L <= 2, 4 (a nibble) otherwise.
+  uint32_t level_bits() const { return bits_; }
+  /// E rounded up to 64 (4 AVX-512 vectors): the padded exemplar count of word-major rows.
+  uint32_t padded_exemplars() const { return E_pad_; }
+
+  /// d_q(l) for l < L at observation state `state`, bit-identical to ComputeWordTerms().
+  const float* Row(uint8_t state, uint32_t q) const { return &terms_[state][size_t{q} * stride_]; }
+  /// Spread max_l d - min_l d over the levels some exemplar uses, and 2 Var over exemplars.
+  float MaxAbs(uint8_t state, uint32_t q) const { return max_abs_[state][q]; }
+  float Var2(uint8_t state, uint32_t q) const { return var2_[state][q]; }
+
+  /// Default order: words sorted by informativeness at state 0 (2 Var, descending; ties by id).
+  /// Words untouched by an observation are evaluated in this order, so it is fixed at build.
+  uint32_t DefaultWord(uint32_t position) const { return order_[position]; }
+  uint32_t DefaultPosition(uint32_t q) const { return position_[q]; }
+  /// Row(0, DefaultWord(p)), stored contiguously in default order.
+  const float* DefaultRow(uint32_t p) const { return &default_rows_[size_t{p} * stride_]; }
+  /// Statistics of the state-0 words at default positions >= p (p <= V).
+  RemainingWordStats DefaultSuffix(uint32_t p) const { return suffix_[p]; }
+
+  std::span<const uint32_t> Children(uint32_t q) const {
+    return {&children_[child_begin_[q]], child_begin_[q + 1] - child_begin_[q]};
+  }
+  int32_t Parent(uint32_t q) const { return parent_[q]; }
+
+  /// Observed words and their children with their states, sorted by word id.
+  void FindTouched(std::span<const uint32_t> observed, std::vector<TouchedWord>* out) const;
+
+  /// Word-major packed levels: word q's row holds E_pad entries of level_bits() bits, entry e
+  /// at bit (e * bits) of the little-endian row; wm_stride() uint32 per row.
+  const uint32_t* WordMajor(uint32_t q) const { return &word_major_[size_t{q} * wm_stride_]; }
+  const uint32_t* word_major() const { return word_major_.data(); }
+  uint32_t wm_stride() const { return wm_stride_; }
+  /// Exemplar-major packed levels in default order: exemplar e's row holds V rounded up to 32
+  /// entries, position p at bit (p * bits); em_stride() uint32 per row.
+  const uint32_t* exemplar_major() const { return exemplar_major_.data(); }
+  uint32_t em_stride() const { return em_stride_; }
+  uint32_t ExemplarMajorLevel(uint32_t e, uint32_t p) const {
+    const uint32_t bit = p * bits_;
+    return (exemplar_major_[size_t{e} * em_stride_ + bit / 32] >> (bit % 32)) & ((1u << bits_) - 1);
+  }
+  /// uint32 words of a per-observation bit set over default positions.
+  uint32_t position_words() const { return (V_ + 31) / 32; }
+
+ private:
+  uint32_t V_, L_, E_, stride_, bits_, E_pad_, wm_stride_, em_stride_;
+  std::vector<float> terms_[4];
+  std::vector<float> max_abs_[4], var2_[4];
+  std::vector<uint32_t> order_, position_;
+  std::vector<float> default_rows_;
+  std::vector<RemainingWordStats> suffix_;
+  std::vector<int32_t> parent_;
+  std::vector<uint32_t> child_begin_, children_;
+  std::vector<uint32_t> word_major_, exemplar_major_;
+};
+
+}  // namespace ul::kernels

@@ -1,0 +1,152 @@
+// Compares every likelihood kernel with the scalar reference (ExemplarLogLikelihoodsRef), once
+// per compiled Highway target, on random models whose vocabulary and exemplar counts straddle
+// the vector widths (1..64 lanes' worth), with 1, 2 and up to 16 levels, FP = 0 and FP > 0.
+// Tolerances: the reference sums floats in double; the SIMD and bail-out kernels sum the same
+// float terms (all <= 0) in float, block by block, so their relative error is at most
+// (block + V / block) * 2^-24 < 1e-5 for these sizes; sparse_exact sums in double (~1e-12).
+// The two bail-out kernels must agree exactly (same survivors, bit-identical totals), since
+// they implement one summation order and one set of float tests (kernels/bailout_schedule.h).
+#include "kernels/likelihood_evaluator.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "hwy/tests/hwy_gtest.h"
+#include "kernels/random_model.h"
+
+namespace ul::kernels {
+namespace {
+
+struct Case {
+  uint32_t words, exemplars, levels;
+  float fp;
+};
+
+std::vector<Case> Cases() {
+  std::vector<Case> cases;
+  const uint32_t sizes[] = {1, 3, 15, 16, 17, 31, 33, 64, 100};
+  for (size_t i = 0; i < std::size(sizes); ++i) {
+    const uint32_t levels[] = {2, 16, 5, 1};
+    // Vocabulary and exemplar counts both straddle the widths, paired so every size of each
+    // meets several of the other.
+    for (size_t j : {i, (i + 3) % std::size(sizes), (i + 7) % std::size(sizes)}) {
+      cases.push_back({sizes[i] == 1 ? 1u : sizes[i] * 3 - 1, sizes[j], levels[(i + j) % 4],
+                       (i + j) % 2 ? 0.0f : 0.05f});
+    }
+  }
+  cases.push_back({257, 33, 2, 0.0f});
+  cases.push_back({300, 70, 16, 0.0f});
+  return cases;
+}
+
+std::vector<std::vector<uint32_t>> Observations(const ExemplarModel& m, const RandomModelOptions& o) {
+  std::vector<std::vector<uint32_t>> obs;
+  for (uint64_t k = 0; k < 6; ++k) obs.push_back(RandomObservation(m, o, k));
+  obs.push_back({});  // the all-zero observation
+  std::vector<uint32_t> all(m.exemplars.num_words);
+  for (uint32_t q = 0; q < all.size(); ++q) all[q] = q;
+  obs.push_back(all);
+  return obs;
+}
+
+double RelErr(double got, double want) { return std::abs(got - want) / std::max(1.0, std::abs(want)); }
+
+class LikelihoodKernelTest : public hwy::TestWithParamTarget {};
+HWY_TARGET_INSTANTIATE_TEST_SUITE_P(LikelihoodKernelTest);
+
+TEST_P(LikelihoodKernelTest, EveryKernelMatchesScalarReference) {
+  for (const Case& c : Cases()) {
+    RandomModelOptions o;
+    o.num_words = c.words;
+    o.num_exemplars = c.exemplars;
+    o.num_levels = c.levels;
+    o.false_positive = c.fp;
+    o.min_words = 4;
+    o.max_words = 24;
+    o.seed = c.words * 1000 + c.exemplars;
+    const ExemplarModel model = RandomExemplarModel(o);
+    ASSERT_EQ(ValidateExemplarModel(model), "");
+    BailoutOptions bo;
+    bo.block_words = c.words % 2 ? 4 : 0;  // many small blocks, or the default
+    auto simd_full = MakeLikelihoodEvaluator(LikelihoodKernel::kSimdFull, model, bo);
+    auto sparse = MakeLikelihoodEvaluator(LikelihoodKernel::kSparseExact, model, bo);
+    auto scalar_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kScalarBailout, model, bo);
+    auto simd_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kSimdBailout, model, bo);
+    for (const auto& obs : Observations(model, o)) {
+      SCOPED_TRACE(testing::Message() << "V=" << c.words << " E=" << c.exemplars << " L="
+                                      << c.levels << " FP=" << c.fp << " |z|=" << obs.size());
+      std::vector<double> want(model.exemplars.num_exemplars());
+      ExemplarLogLikelihoodsRef(model, obs, want.data());
+      const size_t best = std::max_element(want.begin(), want.end()) - want.begin();
+      LikelihoodOutput full, sp, sb, vb;
+      simd_full->Evaluate(obs, &full);
+      sparse->Evaluate(obs, &sp);
+      scalar_bail->Evaluate(obs, &sb);
+      simd_bail->Evaluate(obs, &vb);
+      ASSERT_EQ(full.log_lik.size(), want.size());
+      ASSERT_EQ(sp.log_lik.size(), want.size());
+      EXPECT_EQ(full.terms_evaluated, uint64_t{c.words} * c.exemplars);
+      for (size_t e = 0; e < want.size(); ++e) {
+        ASSERT_TRUE(std::isfinite(want[e]));
+        EXPECT_LE(RelErr(full.log_lik[e], want[e]), 1e-5) << "simd_full e=" << e;
+        EXPECT_LE(RelErr(sp.log_lik[e], want[e]), 1e-5) << "sparse_exact e=" << e;
+        // Same survivors, bit-identical running totals.
+        EXPECT_EQ(sb.log_lik[e], vb.log_lik[e]) << "bail-out kernels differ at e=" << e;
+        if (std::isfinite(sb.log_lik[e])) {
+          EXPECT_LE(RelErr(sb.log_lik[e], want[e]), 1e-5) << e;
+        }
+      }
+      EXPECT_TRUE(std::isfinite(sb.log_lik[best])) << "the best exemplar " << best << " was discarded";
+      EXPECT_EQ(sb.terms_evaluated, vb.terms_evaluated);
+      EXPECT_LE(sb.terms_evaluated, uint64_t{c.words} * c.exemplars);
+    }
+  }
+}
+
+TEST_P(LikelihoodKernelTest, BailoutKernelsAgreeUnderEveryOptionAndInBatches) {
+  RandomModelOptions o;
+  o.num_words = 700;
+  o.num_exemplars = 90;
+  o.seed = 7;
+  const ExemplarModel model = RandomExemplarModel(o);
+  std::vector<std::vector<uint32_t>> obs;
+  for (uint64_t k = 0; k < 21; ++k) obs.push_back(RandomObservation(model, o, k));  // > kMaxBatch
+  std::vector<std::span<const uint32_t>> spans(obs.begin(), obs.end());
+  for (BailoutOptions bo : {BailoutOptions{}, BailoutOptions{1e-3, false, 8, 0.0},
+                            BailoutOptions{1e-6, true, 64, 0.0}, BailoutOptions{1e-6, false, 32, 5.0}}) {
+    SCOPED_TRACE(testing::Message() << "eps=" << bo.epsilon << " hoeffding=" << bo.hoeffding
+                                    << " block=" << bo.block_words << " margin=" << bo.margin_nats);
+    auto scalar_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kScalarBailout, model, bo);
+    auto simd_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kSimdBailout, model, bo);
+    std::vector<LikelihoodOutput> batch(obs.size());
+    simd_bail->EvaluateBatch(spans, batch);
+    uint64_t terms = 0;
+    for (size_t k = 0; k < obs.size(); ++k) {
+      LikelihoodOutput sb;
+      scalar_bail->Evaluate(obs[k], &sb);
+      ASSERT_EQ(sb.log_lik, batch[k].log_lik) << "patch " << k;
+      EXPECT_EQ(sb.terms_evaluated, batch[k].terms_evaluated);
+      std::vector<double> want(model.exemplars.num_exemplars());
+      ExemplarLogLikelihoodsRef(model, obs[k], want.data());
+      const size_t best = std::max_element(want.begin(), want.end()) - want.begin();
+      EXPECT_TRUE(std::isfinite(sb.log_lik[best])) << "patch " << k;
+      terms += sb.terms_evaluated;
+    }
+    // The bail-out must actually bite on these clustered models (else the test proves little).
+    EXPECT_LT(terms, obs.size() * uint64_t{o.num_words} * o.num_exemplars / 2);
+  }
+}
+
+TEST(LikelihoodEvaluatorTest, NamesRoundTrip) {
+  for (LikelihoodKernel k : AllLikelihoodKernels()) {
+    EXPECT_EQ(ParseLikelihoodKernel(LikelihoodKernelName(k)), k);
+  }
+  EXPECT_EQ(ParseLikelihoodKernel("simd_fast"), std::nullopt);
+  EXPECT_EQ(AllLikelihoodKernels().size(), 5u);
+}
+
+}  // namespace
+}  // namespace ul::kernels

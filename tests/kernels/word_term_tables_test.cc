@@ -1,0 +1,57 @@
+// Tests kernels/word_term_tables: the four per-state tables reproduce ComputeWordTerms bit for
+// bit for any observation (the word term depends only on z_q and z_parent), the default order
+// is sorted by informativeness, and both packed layouts hold the model's levels.
+#include "kernels/word_term_tables.h"
+
+#include <gtest/gtest.h>
+
+#include "kernels/random_model.h"
+
+namespace ul::kernels {
+namespace {
+
+TEST(WordTermTablesTest, TablesEqualComputeWordTermsAndLayoutsHoldLevels) {
+  for (uint32_t levels : {1u, 2u, 7u, 16u}) {
+    RandomModelOptions o;
+    o.num_words = 203;
+    o.num_exemplars = 37;
+    o.num_levels = levels;
+    o.false_positive = levels == 7 ? 0.02f : 0.0f;
+    o.min_words = 5;
+    o.max_words = 30;
+    const ExemplarModel m = RandomExemplarModel(o);
+    ASSERT_EQ(ValidateExemplarModel(m), "");
+    const WordTermTables t(m);
+    const uint32_t V = o.num_words, L = levels;
+    std::vector<float> terms(size_t{V} * L);
+    for (uint64_t k = 0; k < 5; ++k) {
+      const auto obs = RandomObservation(m, o, k);
+      ComputeWordTerms(m, obs, terms.data());
+      std::vector<uint8_t> z(V, 0);
+      for (uint32_t q : obs) z[q] = 1;
+      for (uint32_t q = 0; q < V; ++q) {
+        const int32_t p = m.tree.parent[q];
+        const float* row = t.Row(WordState(z[q], p >= 0 && z[p]), q);
+        for (uint32_t l = 0; l < L; ++l) ASSERT_EQ(row[l], terms[size_t{q} * L + l]) << q << " " << l;
+      }
+      std::vector<TouchedWord> touched;
+      t.FindTouched(obs, &touched);
+      for (const auto [q, s] : touched) EXPECT_NE(s, 0) << q;
+    }
+    for (uint32_t p = 0; p + 1 < V; ++p) {
+      EXPECT_GE(t.Var2(0, t.DefaultWord(p)), t.Var2(0, t.DefaultWord(p + 1)));
+      EXPECT_EQ(t.DefaultPosition(t.DefaultWord(p)), p);
+    }
+    for (uint32_t e = 0; e < o.num_exemplars; ++e) {
+      for (uint32_t q = 0; q < V; ++q) {
+        const uint32_t bit = e * t.level_bits();
+        const uint32_t wm = (t.WordMajor(q)[bit / 32] >> (bit % 32)) & ((1u << t.level_bits()) - 1);
+        ASSERT_EQ(wm, m.exemplars.level(e, q));
+        ASSERT_EQ(t.ExemplarMajorLevel(e, t.DefaultPosition(q)), m.exemplars.level(e, q));
+      }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace ul::kernels
