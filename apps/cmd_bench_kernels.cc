@@ -1,0 +1,137 @@
+// apps/cmd_bench_kernels.cc
+// `urbanlabel bench kernels`: speed and outcome of every likelihood kernel against scalar_full
+// on the same patches (SPEC sections 4 and 7; paper Sect. 5.6), on a random paper-sized model.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "apps/command_registry.h"
+#include "engine/io/atomic_file.h"
+#include "kernels/kernel_comparison.h"
+#include "kernels/random_model.h"
+#include "simd/targets.h"
+
+namespace ul::app {
+namespace {
+
+struct BenchKernelsArgs {
+  bool random = false;
+  std::string model, data, sequences, simd_target, json;
+  kernels::RandomModelOptions model_options;
+  kernels::BailoutOptions bailout;
+  uint32_t patches = 100;
+  double min_seconds = 0.3;
+};
+
+int RunBenchKernels(const BenchKernelsArgs& a) {
+  if (!a.model.empty() || !a.data.empty() || !a.sequences.empty()) {
+    // The trained-model mode needs the learning engine's model file (engine/learn), which has
+    // not landed on this branch; refuse clearly rather than guess its format.
+    throw CommandError{"bench kernels: --model/--data/--sequences need a trained model file "
+                       "(engine/learn), which this build cannot read yet; use --random"};
+  }
+  if (!a.random) throw CommandError{"bench kernels: give --random (or --model M --data ROOT --sequences S)"};
+  if (!a.simd_target.empty() && !simd::ForceTarget(a.simd_target)) {
+    std::string have;
+    for (const auto& t : simd::AvailableTargetNames()) have += (have.empty() ? "" : ", ") + t;
+    throw CommandError{"bench kernels: --simd-target '" + a.simd_target +
+                       "' is not available on this machine (available: " + have + ")"};
+  }
+  const kernels::ExemplarModel model = kernels::RandomExemplarModel(a.model_options);
+  std::vector<std::vector<uint32_t>> patches;
+  double observed = 0;
+  for (uint32_t i = 0; i < a.patches; ++i) {
+    patches.push_back(kernels::RandomObservation(model, a.model_options, i));
+    observed += patches.back().size();
+  }
+  kernels::KernelComparisonOptions options;
+  options.bailout = a.bailout;
+  options.min_seconds = a.min_seconds;
+  const auto stats = kernels::CompareKernels(model, patches, options);
+
+  std::printf("bench kernels: random model, %u words, %zu exemplars, %u levels, %u classes, "
+              "TP %.2f FP %.2f; %u patches, %.1f observed words on average; SIMD target %s\n",
+              model.exemplars.num_words, model.exemplars.num_exemplars(),
+              model.exemplars.num_levels, a.model_options.num_classes, model.sensor.true_positive,
+              model.sensor.false_positive, a.patches, a.patches ? observed / a.patches : 0.0,
+              simd::DispatchedTargetName().c_str());
+  std::printf("bail-out: epsilon %g, %s, block %u words, margin %g nats\n", a.bailout.epsilon,
+              a.bailout.hoeffding ? "Hoeffding" : "Bennett",
+              a.bailout.block_words ? a.bailout.block_words : 32u, a.bailout.margin_nats);
+  std::printf("%-15s %12s %9s %11s %10s %14s %s\n", "kernel", "patches/s", "speedup", "terms",
+              "top-class", "max-post-diff", "target");
+  nlohmann::json json = nlohmann::json::object();
+  for (const auto& s : stats) {
+    const char* name = kernels::LikelihoodKernelName(s.kernel);
+    std::printf("%-15s %12.1f %8.2fx %10.4f%% %9.2f%% %14.3g %s\n", name, s.patches_per_s,
+                s.speedup, 100 * s.terms_evaluated, 100 * s.top_class_agreement,
+                s.max_posterior_diff, s.simd_target.c_str());
+    json[name] = {{"patches_per_s", s.patches_per_s},
+                  {"speedup", s.speedup},
+                  {"terms_evaluated", s.terms_evaluated},
+                  {"top_class_agreement", s.top_class_agreement},
+                  {"max_posterior_diff", s.max_posterior_diff},
+                  {"simd_target", s.simd_target}};
+  }
+  auto rate = [&](kernels::LikelihoodKernel k) {
+    for (const auto& s : stats) {
+      if (s.kernel == k) return s.patches_per_s;
+    }
+    return 0.0;
+  };
+  using K = kernels::LikelihoodKernel;
+  std::printf("ratios: simd_full/scalar_full %.1fx, simd_bailout/scalar_bailout %.1fx, "
+              "scalar_bailout/scalar_full %.1fx, simd_bailout/simd_full %.1fx, "
+              "sparse_exact/simd_bailout %.1fx\n",
+              rate(K::kSimdFull) / rate(K::kScalarFull), rate(K::kSimdBailout) / rate(K::kScalarBailout),
+              rate(K::kScalarBailout) / rate(K::kScalarFull), rate(K::kSimdBailout) / rate(K::kSimdFull),
+              rate(K::kSparseExact) / rate(K::kSimdBailout));
+  if (!a.json.empty()) {
+    const Status st = io::WriteFileAtomic(a.json, json.dump(2) + "\n");
+    if (!st.ok()) throw CommandError{"bench kernels: --json: " + st.ToString()};
+  }
+  return 0;
+}
+
+const CommandRegistrar kRegistrar{
+    "bench kernels",
+    "Compare the likelihood kernels (scalar/SIMD, full/bail-out, sparse) against scalar_full",
+    [](CLI::App* sub) {
+      auto a = std::make_shared<BenchKernelsArgs>();
+      sub->add_flag("--random", a->random, "Use a random paper-sized model (kernels/random_model.h)");
+      sub->add_option("--model", a->model, "Trained model file (needs engine/learn)");
+      sub->add_option("--data", a->data, "KITTI-layout data root (with --model)");
+      sub->add_option("--sequences", a->sequences, "Sequences to take patches from (with --model)");
+      sub->add_option("--simd-target", a->simd_target,
+                      "Force a Highway target: avx512|avx2|sse4|ssse3|scalar (default: best; also "
+                      "env UL_SIMD_TARGET)");
+      sub->add_option("--json", a->json, "Write the table as JSON, one object per kernel");
+      sub->add_option("--patches", a->patches, "Patches (observations) to evaluate")
+          ->default_val(100)->check(CLI::Range(1u, 100000u));
+      sub->add_option("--words", a->model_options.num_words, "Random model: vocabulary size")
+          ->default_val(6500)->check(CLI::Range(1u, 1000000u));
+      sub->add_option("--exemplars", a->model_options.num_exemplars, "Random model: exemplars")
+          ->default_val(1055)->check(CLI::Range(1u, 1000000u));
+      sub->add_option("--levels", a->model_options.num_levels, "Random model: existence levels")
+          ->default_val(2)->check(CLI::Range(1u, 16u));
+      sub->add_option("--classes", a->model_options.num_classes, "Random model: classes")
+          ->default_val(7)->check(CLI::Range(1u, 1000u));
+      sub->add_option("--false-positive", a->model_options.false_positive, "Sensor FP rate")
+          ->default_val(0.0)->check(CLI::Range(0.0, 1.0));
+      sub->add_option("--seed", a->model_options.seed, "Random model seed")->default_val(1);
+      sub->add_option("--epsilon", a->bailout.epsilon, "Bail-out probability")
+          ->default_val(1e-6)->check(CLI::Range(1e-300, 0.999999));
+      sub->add_flag("--hoeffding", a->bailout.hoeffding, "Hoeffding instead of Bennett");
+      sub->add_option("--block-words", a->bailout.block_words, "Words per bail-out block (0: 32)")
+          ->default_val(0)->check(CLI::Range(0u, 1u << 20));
+      sub->add_option("--margin", a->bailout.margin_nats, "Extra nats on every threshold")
+          ->default_val(0.0)->check(CLI::Range(0.0, 1e6));
+      sub->add_option("--min-seconds", a->min_seconds, "Minimum timing per kernel")
+          ->default_val(0.3)->check(CLI::Range(0.0, 600.0));
+      return [a] { return RunBenchKernels(*a); };
+    }};
+
+}  // namespace
+}  // namespace ul::app

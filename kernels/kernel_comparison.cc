@@ -1,0 +1,99 @@
+// kernels/kernel_comparison.cc
+// Timing and outcome comparison of the likelihood kernels against scalar_full (SPEC 4, 7).
+#include "kernels/kernel_comparison.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include "simd/targets.h"
+
+namespace ul::kernels {
+
+std::vector<double> ClassPosterior(std::span<const uint16_t> exemplar_class, uint32_t num_classes,
+                                   std::span<const double> log_lik) {
+  constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+  std::vector<double> max_ll(num_classes, kNegInf), sum(num_classes, 0.0), count(num_classes, 0.0);
+  for (size_t i = 0; i < log_lik.size(); ++i) {
+    const uint16_t k = exemplar_class[i];
+    count[k] += 1;
+    max_ll[k] = std::max(max_ll[k], log_lik[i]);
+  }
+  for (size_t i = 0; i < log_lik.size(); ++i) {
+    const uint16_t k = exemplar_class[i];
+    if (std::isfinite(log_lik[i])) sum[k] += std::exp(log_lik[i] - max_ll[k]);
+  }
+  // ln p(z | C^k) = max + ln(sum / n_k); then normalise over classes.
+  std::vector<double> log_class(num_classes, kNegInf);
+  double top = kNegInf;
+  for (uint32_t k = 0; k < num_classes; ++k) {
+    if (sum[k] > 0) log_class[k] = max_ll[k] + std::log(sum[k] / count[k]);
+    top = std::max(top, log_class[k]);
+  }
+  std::vector<double> post(num_classes, 0.0);
+  if (!std::isfinite(top)) return post;
+  double norm = 0;
+  for (uint32_t k = 0; k < num_classes; ++k) norm += (post[k] = std::exp(log_class[k] - top));
+  for (double& p : post) p /= norm;
+  return post;
+}
+
+std::vector<KernelRunStats> CompareKernels(const ExemplarModel& model,
+                                           const std::vector<std::vector<uint32_t>>& patches,
+                                           const KernelComparisonOptions& options) {
+  using Clock = std::chrono::steady_clock;
+  std::vector<LikelihoodKernel> kernels = {LikelihoodKernel::kScalarFull};
+  for (LikelihoodKernel k : options.kernels) {
+    if (k != LikelihoodKernel::kScalarFull) kernels.push_back(k);
+  }
+  const auto& classes = model.exemplars.exemplar_class;
+  uint32_t num_classes = 0;
+  for (uint16_t c : classes) num_classes = std::max<uint32_t>(num_classes, c + 1u);
+  const std::vector<std::span<const uint32_t>> spans(patches.begin(), patches.end());
+  const double all_terms = double(model.exemplars.num_exemplars()) * model.exemplars.num_words *
+                           double(patches.size());
+
+  std::vector<std::vector<double>> ref_post;
+  std::vector<size_t> ref_top;
+  std::vector<KernelRunStats> stats;
+  for (LikelihoodKernel kernel : kernels) {
+    const auto evaluator = MakeLikelihoodEvaluator(kernel, model, options.bailout);
+    std::vector<LikelihoodOutput> outs(patches.size());
+    std::vector<double> pass_s;
+    const auto start = Clock::now();
+    while (pass_s.size() < static_cast<size_t>(std::max(options.min_passes, 1)) ||
+           std::chrono::duration<double>(Clock::now() - start).count() < options.min_seconds) {
+      const auto t0 = Clock::now();
+      evaluator->EvaluateBatch(spans, outs);
+      pass_s.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
+    }
+    std::nth_element(pass_s.begin(), pass_s.begin() + pass_s.size() / 2, pass_s.end());
+    KernelRunStats s;
+    s.kernel = kernel;
+    s.seconds_per_pass = pass_s[pass_s.size() / 2];
+    s.patches_per_s = patches.size() / std::max(s.seconds_per_pass, 1e-12);
+    s.simd_target = simd::DispatchedTargetName();
+    double terms = 0, agree = 0;
+    for (size_t i = 0; i < patches.size(); ++i) {
+      terms += double(outs[i].terms_evaluated);
+      const auto post = ClassPosterior(classes, num_classes, outs[i].log_lik);
+      const size_t top = std::max_element(post.begin(), post.end()) - post.begin();
+      if (kernel == LikelihoodKernel::kScalarFull) {
+        ref_post.push_back(post);
+        ref_top.push_back(top);
+      }
+      agree += top == ref_top[i];
+      for (uint32_t k = 0; k < num_classes; ++k) {
+        s.max_posterior_diff = std::max(s.max_posterior_diff, std::abs(post[k] - ref_post[i][k]));
+      }
+    }
+    s.terms_evaluated = all_terms > 0 ? terms / all_terms : 0;
+    s.top_class_agreement = patches.empty() ? 1.0 : agree / patches.size();
+    s.speedup = stats.empty() ? 1.0 : stats[0].seconds_per_pass / std::max(s.seconds_per_pass, 1e-12);
+    stats.push_back(s);
+  }
+  return stats;
+}
+
+}  // namespace ul::kernels
