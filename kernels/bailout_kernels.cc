@@ -4,7 +4,6 @@
 #include "kernels/bailout_kernels.h"
 
 #include <algorithm>
-#include <bit>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -17,16 +16,9 @@ namespace {
 
 constexpr float kNegInf = -std::numeric_limits<float>::infinity();
 
-// Words of default positions [p0, p1) not skipped (p0 a multiple of 32).
-uint32_t UnskippedCount(const uint32_t* skip, uint32_t p0, uint32_t p1) {
-  uint32_t skipped = 0;
-  for (uint32_t w = p0 / 32; w * 32 < p1; ++w) skipped += static_cast<uint32_t>(std::popcount(skip[w]));
-  return (p1 - p0) - skipped;
-}
-
 }  // namespace
 
-void ScalarBailout(const ExemplarModel& model, const WordTermTables& tables,
+void ScalarBailout(const WordTermTables& tables,
                    const BailoutSchedule& schedule, std::span<const uint32_t> observed,
                    LikelihoodOutput* out) {
   BailoutPlan plan;
@@ -36,6 +28,7 @@ void ScalarBailout(const ExemplarModel& model, const WordTermTables& tables,
   std::iota(alive.begin(), alive.end(), 0u);
   std::vector<float> total(E, 0.0f);
   uint64_t terms = 0;
+  const uint32_t bits = tables.level_bits(), mask = (1u << bits) - 1;
   auto test = [&](float threshold) {
     if (std::isinf(threshold)) return;
     float best = kNegInf;
@@ -45,10 +38,14 @@ void ScalarBailout(const ExemplarModel& model, const WordTermTables& tables,
   size_t begin = 0;
   for (size_t b = 0; b < plan.block_end.size(); ++b) {
     const size_t end = plan.block_end[b];
+    // Levels from the word-major packed rows (the block's rows stay in L1 across exemplars).
     for (uint32_t e : alive) {
-      const uint8_t* level = &model.exemplars.levels[size_t{e} * V];
+      const uint32_t bit = e * bits;
       float s = 0.0f;
-      for (size_t k = begin; k < end; ++k) s += plan.rows[k][level[plan.words[k]]];
+      for (size_t k = begin; k < end; ++k) {
+        const uint32_t level = (tables.WordMajor(plan.words[k])[bit / 32] >> (bit % 32)) & mask;
+        s += plan.rows[k][level];
+      }
       total[e] += s;
     }
     terms += alive.size() * (end - begin);
@@ -66,7 +63,7 @@ void ScalarBailout(const ExemplarModel& model, const WordTermTables& tables,
       }
       total[e] += s;
     }
-    terms += alive.size() * UnskippedCount(plan.skip.data(), p0, p1);
+    terms += alive.size() * ((p1 - p0) - plan.chunk_skipped[c]);
     test(schedule.chunk_threshold(c));
   }
   out->log_lik.assign(E, -std::numeric_limits<double>::infinity());
@@ -97,8 +94,11 @@ void SimdBailoutPass(const WordTermTables& tables, const BailoutSchedule& schedu
   const uint32_t skip_stride = tables.position_words();
   std::vector<uint32_t> skip(P * skip_stride + kLanePadding, 0u);
   std::vector<uint64_t> terms(P, 0);
-  Lanes pool;
-  pool.Reserve(P * size_t{E});
+  const uint32_t chunks = schedule.num_chunks();
+  std::vector<uint32_t> chunk_skipped(P * chunks);
+  // Phase-A survivors of each patch, pooled below.
+  std::vector<int32_t> pooled_ids, pooled_patches;
+  std::vector<float> pooled_totals;
   std::vector<float> all(tables.padded_exemplars());
   Lanes one;
   one.Reserve(E);
@@ -107,6 +107,7 @@ void SimdBailoutPass(const WordTermTables& tables, const BailoutSchedule& schedu
     // Phase A, this patch alone: the first block over consecutive lanes, then compacted ones.
     schedule.Plan(observations[i], &plan);
     std::copy(plan.skip.begin(), plan.skip.end(), &skip[i * skip_stride]);
+    std::copy(plan.chunk_skipped.begin(), plan.chunk_skipped.end(), &chunk_skipped[i * chunks]);
     std::fill(all.begin(), all.end(), 0.0f);
     size_t begin = 0;
     for (size_t b = 0; b < plan.block_end.size(); ++b) {
@@ -133,11 +134,16 @@ void SimdBailoutPass(const WordTermTables& tables, const BailoutSchedule& schedu
       std::fill_n(one.totals.begin(), E, 0.0f);
       one.count = E;
     }
-    std::copy_n(one.ids.begin(), one.count, pool.ids.begin() + pool.count);
-    std::fill_n(pool.patches.begin() + pool.count, one.count, static_cast<int32_t>(i));
-    std::copy_n(one.totals.begin(), one.count, pool.totals.begin() + pool.count);
-    pool.count += one.count;
+    pooled_ids.insert(pooled_ids.end(), one.ids.begin(), one.ids.begin() + one.count);
+    pooled_patches.insert(pooled_patches.end(), one.count, static_cast<int32_t>(i));
+    pooled_totals.insert(pooled_totals.end(), one.totals.begin(), one.totals.begin() + one.count);
   }
+  Lanes pool;
+  pool.Reserve(pooled_ids.size());
+  pool.count = pooled_ids.size();
+  std::copy(pooled_ids.begin(), pooled_ids.end(), pool.ids.begin());
+  std::copy(pooled_patches.begin(), pooled_patches.end(), pool.patches.begin());
+  std::copy(pooled_totals.begin(), pooled_totals.end(), pool.totals.begin());
 
   // Phase B, pooled over the patches: lanes stay full however few each patch keeps.
   std::vector<float> best(P);
@@ -152,7 +158,7 @@ void SimdBailoutPass(const WordTermTables& tables, const BailoutSchedule& schedu
     const uint32_t p0 = c * chunk, p1 = std::min(p0 + chunk, V);
     LockstepAccumulateDefault(layout, pool.ids.data(), pool.patches.data(), pool.count, p0, p1,
                               skip.data(), skip_stride, pool.totals.data());
-    for (size_t i = 0; i < P; ++i) terms[i] += alive[i] * UnskippedCount(&skip[i * skip_stride], p0, p1);
+    for (size_t i = 0; i < P; ++i) terms[i] += alive[i] * ((p1 - p0) - chunk_skipped[i * chunks + c]);
     const float threshold = schedule.chunk_threshold(c);
     if (std::isinf(threshold)) continue;
     std::fill(best.begin(), best.end(), kNegInf);

@@ -7,9 +7,10 @@
 // exemplars; paper-sized: T ~ 100-250, E = 1,055, V = 6,500):
 //  * both: Plan() is O(T log T) plus O(T / block) Bennett solves (each a few Newton steps);
 //    phase B thresholds were solved at build.
-//  * scalar_bailout: E * block + sum_b S_b * words_b term loads (a byte level load and a
-//    dependent float add, ~1 ns each); phase B reads 1 bit per term from the exemplar-major
-//    packed rows. Limit: the serial add chain per exemplar and the level extraction.
+//  * scalar_bailout: E * block + sum_b S_b * words_b terms, each a bit (nibble) extraction
+//    from the same packed rows the SIMD kernel reads (word-major in phase A, whose block rows
+//    stay in L1; exemplar-major in phase B) and a dependent float add (~1 ns). Limit: the
+//    serial add chain per exemplar and the level extraction.
 //  * simd_bailout: the same terms in N-lane groups; phase B pools the survivors of up to
 //    kMaxBatch patches into full lanes (one 32-bit gather per 32 terms per lane). Limit: the
 //    per-word blend/add issue rate in phase B and, for tiny survivor sets, the per-block
@@ -28,8 +29,8 @@ namespace ul::kernels {
 /// Patches pooled per simd_bailout pass.
 inline constexpr size_t kMaxBatch = 16;
 
-/// scalar_bailout for one observation. `model` and `tables` describe the same model.
-void ScalarBailout(const ExemplarModel& model, const WordTermTables& tables,
+/// scalar_bailout for one observation.
+void ScalarBailout(const WordTermTables& tables,
                    const BailoutSchedule& schedule, std::span<const uint32_t> observed,
                    LikelihoodOutput* out);
 

@@ -4,6 +4,7 @@
 #include "kernels/bailout_schedule.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 
@@ -36,25 +37,37 @@ float BailoutSchedule::Threshold(const RemainingWordStats& stats) const {
 }
 
 void BailoutSchedule::Plan(std::span<const uint32_t> observed, BailoutPlan* plan) const {
-  std::vector<TouchedWord> touched;
+  thread_local std::vector<TouchedWord> touched;
   tables_.FindTouched(observed, &touched);
-  std::sort(touched.begin(), touched.end(), [&](const TouchedWord& a, const TouchedWord& b) {
-    const float va = tables_.Var2(a.state, a.word), vb = tables_.Var2(b.state, b.word);
-    return va != vb ? va > vb : a.word < b.word;
-  });
+  // Sort keys: informativeness descending, then word id, with the state in the low bits
+  // (Var2 >= 0, so its float bits order like the value; V < 2^30).
+  thread_local std::vector<uint64_t> keys;
+  keys.resize(touched.size());
+  for (size_t k = 0; k < touched.size(); ++k) {
+    const auto [q, s] = touched[k];
+    const uint32_t var_bits = std::bit_cast<uint32_t>(tables_.Var2(s, q));
+    keys[k] = uint64_t{~var_bits} << 32 | uint64_t{q} << 2 | s;
+  }
+  std::sort(keys.begin(), keys.end());
+  for (size_t k = 0; k < touched.size(); ++k) {
+    touched[k] = {static_cast<uint32_t>(keys[k] >> 2) & 0x3FFFFFFFu, static_cast<uint8_t>(keys[k] & 3)};
+  }
   const size_t n = touched.size();
   plan->words.resize(n);
   plan->rows.resize(n);
   plan->skip.assign(tables_.position_words(), 0u);
+  plan->chunk_skipped.assign(num_chunks(), 0u);
   for (size_t k = 0; k < n; ++k) {
     const auto [q, s] = touched[k];
     plan->words[k] = q;
     plan->rows[k] = tables_.Row(s, q);
     const uint32_t p = tables_.DefaultPosition(q);
     plan->skip[p / 32] |= 1u << (p % 32);
+    ++plan->chunk_skipped[p / chunk_];
   }
   // Suffix statistics of the touched words, then one threshold per phase-A block.
-  std::vector<RemainingWordStats> suffix(n + 1);
+  thread_local std::vector<RemainingWordStats> suffix;
+  suffix.assign(n + 1, RemainingWordStats{});
   for (size_t k = n; k-- > 0;) {
     const auto [q, s] = touched[k];
     const double m = tables_.MaxAbs(s, q);

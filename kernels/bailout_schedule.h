@@ -37,6 +37,7 @@ struct BailoutPlan {
   std::vector<uint32_t> block_end;      ///< phase-A block b is words [block_end[b-1], block_end[b])
   std::vector<float> block_threshold;   ///< phase-A threshold after block b
   std::vector<uint32_t> skip;           ///< bit p set: default position p was a touched word
+  std::vector<uint32_t> chunk_skipped;  ///< per phase-B chunk, how many of its positions are skipped
 };
 
 /// Immutable after construction; Plan() is thread-safe. `tables` must outlive it.

@@ -48,7 +48,8 @@ class ScalarFullEvaluator final : public LikelihoodEvaluator {
 constexpr size_t kFullBlockWords = 64;
 
 // simd_full: all exemplars across lanes, every word in vocabulary order (cost model in
-// kernels/lockstep_kernels.h).
+// kernels/lockstep_kernels.h). Two levels: a per-observation constant plus one masked add per
+// term, four patches per pass; more levels: a table look-up per term.
 class SimdFullEvaluator final : public LikelihoodEvaluator {
  public:
   explicit SimdFullEvaluator(const ExemplarModel& model)
@@ -56,25 +57,62 @@ class SimdFullEvaluator final : public LikelihoodEvaluator {
     std::iota(words_.begin(), words_.end(), 0u);
   }
   void Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const override {
+    const std::span<const uint32_t> one[1] = {observed};
+    EvaluateBatch(one, {out, 1});
+  }
+  void EvaluateBatch(std::span<const std::span<const uint32_t>> observations,
+                     std::span<LikelihoodOutput> outs) const override {
     const uint32_t V = tables_.num_words(), E = tables_.num_exemplars();
-    std::vector<uint8_t> z(V, 0);
-    for (uint32_t q : observed) z[q] = 1;
     std::vector<const float*> rows(V);
-    for (uint32_t q = 0; q < V; ++q) {
-      const int32_t p = tables_.Parent(q);
-      rows[q] = tables_.Row(WordState(z[q], p >= 0 && z[p]), q);
+    std::vector<float> totals[kMaskedSumPatches], weights[kMaskedSumPatches];
+    for (size_t i = 0, P = 0; i < observations.size(); i += P) {
+      P = tables_.level_bits() == 1 ? std::min(kMaskedSumPatches, observations.size() - i) : 1;
+      double base[kMaskedSumPatches] = {};
+      float* total_ptr[kMaskedSumPatches];
+      for (size_t p = 0; p < P; ++p) {
+        RowsFor(observations[i + p], rows.data());
+        totals[p].assign(tables_.padded_exemplars(), 0.0f);
+        total_ptr[p] = totals[p].data();
+        if (tables_.level_bits() == 1) {
+          weights[p].resize(V);
+          for (uint32_t q = 0; q < V; ++q) {
+            base[p] += rows[q][0];
+            weights[p][q] = static_cast<float>(double(rows[q][1]) - double(rows[q][0]));
+          }
+        }
+      }
+      for (size_t begin = 0; begin < V; begin += kFullBlockWords) {
+        const size_t n = std::min<size_t>(kFullBlockWords, V - begin);
+        if (tables_.level_bits() == 1) {
+          const float* w[kMaskedSumPatches];
+          for (size_t p = 0; p < P; ++p) w[p] = weights[p].data() + begin;
+          LockstepMaskedSumAll(layout_, &words_[begin], n, w, P, total_ptr);
+        } else {
+          LockstepAccumulateAll(layout_, &words_[begin], &rows[begin], n, total_ptr[0]);
+        }
+      }
+      for (size_t p = 0; p < P; ++p) {
+        LikelihoodOutput& out = outs[i + p];
+        out.log_lik.resize(E);
+        for (uint32_t e = 0; e < E; ++e) out.log_lik[e] = base[p] + totals[p][e];
+        out.terms_evaluated = uint64_t{E} * V;
+      }
     }
-    std::vector<float> totals(tables_.padded_exemplars(), 0.0f);
-    for (size_t begin = 0; begin < V; begin += kFullBlockWords) {
-      const size_t n = std::min<size_t>(kFullBlockWords, V - begin);
-      LockstepAccumulateAll(layout_, &words_[begin], &rows[begin], n, totals.data());
-    }
-    out->log_lik.assign(totals.begin(), totals.begin() + E);
-    out->terms_evaluated = uint64_t{E} * V;
   }
   LikelihoodKernel kind() const override { return LikelihoodKernel::kSimdFull; }
 
  private:
+  // Term row of every word for this observation.
+  void RowsFor(std::span<const uint32_t> observed, const float** rows) const {
+    const uint32_t V = tables_.num_words();
+    std::vector<uint8_t> z(V, 0);
+    for (uint32_t q : observed) z[q] = 1;
+    for (uint32_t q = 0; q < V; ++q) {
+      const int32_t p = tables_.Parent(q);
+      rows[q] = tables_.Row(WordState(z[q], p >= 0 && z[p]), q);
+    }
+  }
+
   WordTermTables tables_;
   LockstepLayout layout_;
   std::vector<uint32_t> words_;
@@ -84,10 +122,10 @@ class SimdFullEvaluator final : public LikelihoodEvaluator {
 class BailoutEvaluator final : public LikelihoodEvaluator {
  public:
   BailoutEvaluator(LikelihoodKernel kind, const ExemplarModel& model, const BailoutOptions& options)
-      : kind_(kind), model_(model), tables_(model), schedule_(tables_, options) {}
+      : kind_(kind), tables_(model), schedule_(tables_, options) {}
   void Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const override {
     if (kind_ == LikelihoodKernel::kScalarBailout) {
-      ScalarBailout(model_, tables_, schedule_, observed, out);
+      ScalarBailout(tables_, schedule_, observed, out);
     } else {
       const std::span<const uint32_t> one[1] = {observed};
       SimdBailoutBatch(tables_, schedule_, one, {out, 1});
@@ -105,7 +143,6 @@ class BailoutEvaluator final : public LikelihoodEvaluator {
 
  private:
   LikelihoodKernel kind_;
-  const ExemplarModel& model_;
   WordTermTables tables_;
   BailoutSchedule schedule_;
 };

@@ -108,6 +108,58 @@ void LockstepAccumulateAllImpl(const LockstepLayout& lay, const uint32_t* words,
   }
 }
 
+// ---- simd_full, 2 levels: one masked add per term, kP patches per exemplar-bit load.
+template <size_t kGroups, size_t kP>
+HWY_INLINE void MaskedSumTile(DF df, const LockstepLayout& lay, const uint32_t* words, size_t n,
+                              const float* const* weights, size_t e0, float* const* totals) {
+  const size_t N = hn::Lanes(df);
+  VF acc[kGroups][kP];
+  for (size_t j = 0; j < kGroups; ++j) {
+    for (size_t p = 0; p < kP; ++p) acc[j][p] = hn::Zero(df);
+  }
+  for (size_t k = 0; k < n; ++k) {
+    const uint32_t* row = lay.word_major + size_t{words[k]} * lay.wm_stride;
+    hn::Mask<DF> bit[kGroups];
+    for (size_t j = 0; j < kGroups; ++j) bit[j] = RowMask(df, row, e0 + j * N);
+    for (size_t p = 0; p < kP; ++p) {
+      const VF w = hn::Set(df, weights[p][k]);
+      for (size_t j = 0; j < kGroups; ++j) acc[j][p] = hn::Add(acc[j][p], hn::IfThenElseZero(bit[j], w));
+    }
+  }
+  for (size_t j = 0; j < kGroups; ++j) {
+    for (size_t p = 0; p < kP; ++p) {
+      float* out = totals[p] + e0 + j * N;
+      hn::StoreU(hn::Add(hn::LoadU(df, out), acc[j][p]), df, out);
+    }
+  }
+}
+
+template <size_t kP>
+void MaskedSumAll(const LockstepLayout& lay, const uint32_t* words, size_t n,
+                  const float* const* weights, float* const* totals) {
+  const DF df;
+  const size_t N = hn::Lanes(df);
+  // Accumulators: kGroups * kP vectors, within the register file of every target.
+  constexpr size_t kGroups = kP >= 4 ? 2 : 4;
+  const size_t groups = (lay.num_exemplars + N - 1) / N;
+  size_t g = 0;
+  for (; g + kGroups <= groups; g += kGroups) {
+    MaskedSumTile<kGroups, kP>(df, lay, words, n, weights, g * N, totals);
+  }
+  for (; g < groups; ++g) MaskedSumTile<1, kP>(df, lay, words, n, weights, g * N, totals);
+}
+
+void LockstepMaskedSumAllImpl(const LockstepLayout& lay, const uint32_t* words, size_t n,
+                              const float* const* weights, size_t num_patches,
+                              float* const* totals) {
+  switch (num_patches) {
+    case 1: return MaskedSumAll<1>(lay, words, n, weights, totals);
+    case 2: return MaskedSumAll<2>(lay, words, n, weights, totals);
+    case 3: return MaskedSumAll<3>(lay, words, n, weights, totals);
+    default: return MaskedSumAll<4>(lay, words, n, weights, totals);
+  }
+}
+
 // ---- Compacted survivors of one patch: a 32-bit gather per word and lane group.
 template <int kBits>
 void AccumulateSurvivors(const LockstepLayout& lay, const int32_t* ids, size_t num_lanes,
@@ -263,6 +315,7 @@ HWY_AFTER_NAMESPACE();
 namespace ul::kernels {
 
 HWY_EXPORT(LockstepAccumulateAllImpl);
+HWY_EXPORT(LockstepMaskedSumAllImpl);
 HWY_EXPORT(LockstepAccumulateSurvivorsImpl);
 HWY_EXPORT(LockstepAccumulateDefaultImpl);
 HWY_EXPORT(LockstepCompactImpl);
@@ -275,6 +328,12 @@ LockstepLayout MakeLockstepLayout(const WordTermTables& t) {
 void LockstepAccumulateAll(const LockstepLayout& layout, const uint32_t* words,
                            const float* const* rows, size_t num_words, float* totals) {
   HWY_DYNAMIC_DISPATCH(LockstepAccumulateAllImpl)(layout, words, rows, num_words, totals);
+}
+
+void LockstepMaskedSumAll(const LockstepLayout& layout, const uint32_t* words, size_t num_words,
+                          const float* const* weights, size_t num_patches, float* const* totals) {
+  HWY_DYNAMIC_DISPATCH(LockstepMaskedSumAllImpl)(layout, words, num_words, weights, num_patches,
+                                                 totals);
 }
 
 void LockstepAccumulateSurvivors(const LockstepLayout& layout, const int32_t* ids,

@@ -9,11 +9,13 @@
 // defines, which the scalar bail-out reproduces exactly.
 //
 // Cost model (2 levels, E exemplars, V words, N float lanes; AVX-512: N = 16):
-//  * LockstepAccumulateAll (simd_full, first phase-A block): per word and N exemplars one mask
-//    load (N bits), one blend of two broadcast terms, one add; E*V/N such steps per patch
-//    (1,055 x 6,500 / 16 = 430 k) streaming E*V/8 bytes of bits (860 kB, L2-resident). Four
-//    lane groups per tile hide the add latency; the limit is the blend+add issue rate (about
-//    two vector ops per N terms), not memory.
+//  * LockstepMaskedSumAll (simd_full, 2 levels): per word and N exemplars one mask load (N
+//    bits) shared by 4 patches, then one masked add per patch; E*V/N = 1,055 x 6,500 / 16 =
+//    430 k mask loads per 4 patches and 430 k masked adds per patch, streaming E*V/8 bytes of
+//    bits (860 kB, L2-resident) once per 4 patches. Limit: the masked-add issue rate.
+//  * LockstepAccumulateAll (simd_full with more levels, first phase-A block): per word and N
+//    exemplars one mask load (or a nibble gather), one blend of two broadcast terms (or a
+//    table look-up), one add. Four lane groups per tile hide the add latency.
 //  * LockstepAccumulateSurvivors (later phase-A blocks): one 32-bit gather per word and lane
 //    group (the survivors' ids are arbitrary), so about 4x the cost per term of the above;
 //    only a few hundred touched words ever take this path.
@@ -54,6 +56,17 @@ inline constexpr size_t kLanePadding = 16;
 /// exemplars. `totals` has padded_exemplars() entries.
 void LockstepAccumulateAll(const LockstepLayout& layout, const uint32_t* words,
                            const float* const* rows, size_t num_words, float* totals);
+
+/// Patches per LockstepMaskedSumAll pass.
+inline constexpr size_t kMaskedSumPatches = 4;
+
+/// simd_full with 2 levels (level_bits() == 1): ln p(z|C_e) = sum_q v0_q + sum_{q: level 1} w_q
+/// with w_q = v1_q - v0_q (SPEC section 3), so each term is one masked add. For each patch
+/// p < num_patches <= kMaskedSumPatches: totals[p][e] += float sum, in `words` order, of
+/// weights[p][k] over the words k where exemplar e has level 1; each exemplar-bit load serves
+/// all the patches. `totals[p]` has padded_exemplars() entries.
+void LockstepMaskedSumAll(const LockstepLayout& layout, const uint32_t* words, size_t num_words,
+                          const float* const* weights, size_t num_patches, float* const* totals);
 
 /// totals[i] += block sum for exemplar ids[i], i < num_lanes (ids padded with valid ids).
 void LockstepAccumulateSurvivors(const LockstepLayout& layout, const int32_t* ids,

@@ -29,15 +29,13 @@ class SparseExactIndex {
   void Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const;
 
  private:
-  struct Posting {
-    uint32_t exemplar;
-    uint32_t level;
-  };
   const WordTermTables& tables_;
+  uint32_t num_levels_;
   std::vector<double> constant_;      ///< K_i: sum over words of d_q(l_iq | all-zero observation)
   std::vector<uint8_t> base_level_;   ///< per word, its most frequent level
   std::vector<uint32_t> posting_begin_;  ///< CSR over words
-  std::vector<Posting> postings_;     ///< exemplars off the word's base level
+  std::vector<uint32_t> posting_exemplar_;  ///< exemplars off the word's base level
+  std::vector<uint8_t> posting_level_;      ///< and their levels (unused for 2 levels: the other one)
 };
 
 }  // namespace ul::kernels

@@ -43,7 +43,7 @@ WordTermTables::WordTermTables(const ExemplarModel& model) {
   V_ = ex.num_words;
   L_ = ex.num_levels;
   E_ = static_cast<uint32_t>(ex.num_exemplars());
-  UL_CHECK(V_ > 0 && L_ >= 1 && L_ <= 16);
+  UL_CHECK(V_ > 0 && V_ < (1u << 30) && L_ >= 1 && L_ <= 16);
   stride_ = L_ <= 2 ? 2 : 16;
   bits_ = L_ <= 2 ? 1 : 4;
   E_pad_ = (E_ + 63) / 64 * 64;
@@ -147,17 +147,30 @@ WordTermTables::WordTermTables(const ExemplarModel& model) {
 
 void WordTermTables::FindTouched(std::span<const uint32_t> observed,
                                  std::vector<TouchedWord>* out) const {
-  std::vector<uint32_t> words(observed.begin(), observed.end());
-  for (uint32_t q : observed) {
-    for (uint32_t c : Children(q)) words.push_back(c);
+  // Per-thread bit sets over the vocabulary (observed, already listed), cleared again before
+  // returning, so the cost is proportional to the observation, not to V.
+  thread_local std::vector<uint64_t> seen, listed;
+  const size_t words64 = (V_ + 63) / 64;
+  if (seen.size() < words64) {
+    seen.assign(words64, 0);
+    listed.assign(words64, 0);
   }
-  std::sort(words.begin(), words.end());
-  words.erase(std::unique(words.begin(), words.end()), words.end());
-  auto is_observed = [&](int32_t q) {
-    return q >= 0 && std::binary_search(observed.begin(), observed.end(), static_cast<uint32_t>(q));
-  };
+  auto test = [](const std::vector<uint64_t>& bits, uint32_t q) { return (bits[q / 64] >> (q % 64)) & 1u; };
+  auto set = [](std::vector<uint64_t>& bits, uint32_t q) { bits[q / 64] |= uint64_t{1} << (q % 64); };
+  for (uint32_t q : observed) set(seen, q);
   out->clear();
-  for (uint32_t q : words) out->push_back({q, WordState(is_observed(q), is_observed(parent_[q]))});
+  auto add = [&](uint32_t q) {
+    if (test(listed, q)) return;
+    set(listed, q);
+    const int32_t p = parent_[q];
+    out->push_back({q, WordState(test(seen, q), p >= 0 && test(seen, static_cast<uint32_t>(p)))});
+  };
+  for (uint32_t q : observed) {
+    add(q);
+    for (uint32_t c : Children(q)) add(c);
+  }
+  for (uint32_t q : observed) seen[q / 64] = 0;
+  for (const TouchedWord& t : *out) listed[t.word / 64] = 0;
 }
 
 }  // namespace ul::kernels

@@ -60,7 +60,8 @@ class WordTermTables {
   }
   int32_t Parent(uint32_t q) const { return parent_[q]; }
 
-  /// Observed words and their children with their states, sorted by word id.
+  /// Observed words and their children with their states, each once, in a deterministic order
+  /// (observed order, each followed by its new children). O(observation) time. Thread-safe.
   void FindTouched(std::span<const uint32_t> observed, std::vector<TouchedWord>* out) const;
 
   /// Word-major packed levels: word q's row holds E_pad entries of level_bits() bits, entry e
