@@ -3,7 +3,7 @@
 #include "kernels/kernel_comparison.h"
 
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 #include <cmath>
 #include <limits>
 
@@ -39,10 +39,21 @@ std::vector<double> ClassPosterior(std::span<const uint16_t> exemplar_class, uin
   return post;
 }
 
+namespace {
+
+// CPU seconds of the calling thread: on a shared machine the wall clock also counts the time
+// other processes hold the core, which differs between kernels run minutes apart.
+double ThreadSeconds() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+
+}  // namespace
+
 std::vector<KernelRunStats> CompareKernels(const ExemplarModel& model,
                                            const std::vector<std::vector<uint32_t>>& patches,
                                            const KernelComparisonOptions& options) {
-  using Clock = std::chrono::steady_clock;
   std::vector<LikelihoodKernel> kernels = {LikelihoodKernel::kScalarFull};
   for (LikelihoodKernel k : options.kernels) {
     if (k != LikelihoodKernel::kScalarFull) kernels.push_back(k);
@@ -61,12 +72,12 @@ std::vector<KernelRunStats> CompareKernels(const ExemplarModel& model,
     const auto evaluator = MakeLikelihoodEvaluator(kernel, model, options.bailout);
     std::vector<LikelihoodOutput> outs(patches.size());
     std::vector<double> pass_s;
-    const auto start = Clock::now();
+    const double start = ThreadSeconds();
     while (pass_s.size() < static_cast<size_t>(std::max(options.min_passes, 1)) ||
-           std::chrono::duration<double>(Clock::now() - start).count() < options.min_seconds) {
-      const auto t0 = Clock::now();
+           ThreadSeconds() - start < options.min_seconds) {
+      const double t0 = ThreadSeconds();
       evaluator->EvaluateBatch(spans, outs);
-      pass_s.push_back(std::chrono::duration<double>(Clock::now() - t0).count());
+      pass_s.push_back(ThreadSeconds() - t0);
     }
     std::nth_element(pass_s.begin(), pass_s.begin() + pass_s.size() / 2, pass_s.end());
     KernelRunStats s;

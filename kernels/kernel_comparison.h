@@ -21,7 +21,7 @@ std::vector<double> ClassPosterior(std::span<const uint16_t> exemplar_class, uin
 
 struct KernelRunStats {
   LikelihoodKernel kernel;
-  double seconds_per_pass = 0;      ///< median over passes over all patches
+  double seconds_per_pass = 0;      ///< thread CPU seconds, median over passes over all patches
   double patches_per_s = 0;
   double speedup = 0;               ///< over scalar_full, same run
   double terms_evaluated = 0;       ///< share of the E * V * patches exemplar-word terms summed
@@ -33,11 +33,12 @@ struct KernelRunStats {
 struct KernelComparisonOptions {
   BailoutOptions bailout;
   std::vector<LikelihoodKernel> kernels = AllLikelihoodKernels();  ///< scalar_full is always run
-  double min_seconds = 0.3;  ///< per kernel: passes repeat until this much time has passed
+  double min_seconds = 0.3;  ///< per kernel: passes repeat until this much CPU time has passed
   int min_passes = 3;
 };
 
-/// Times each kernel (EvaluateBatch over all patches per pass; median pass) and compares its
+/// Times each kernel (EvaluateBatch over all patches per pass; median pass, in thread CPU time
+/// so that other processes on a shared machine do not count) and compares its
 /// outputs with scalar_full's. The model must be valid; patches as for Evaluate().
 std::vector<KernelRunStats> CompareKernels(const ExemplarModel& model,
                                            const std::vector<std::vector<uint32_t>>& patches,

@@ -24,15 +24,29 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
     constant_[e] = sum;
   }
   base_level_.resize(V);
-  posting_begin_.assign(V + 1, 0);
+  words_.resize(V);
+  uint32_t next = 0;
   for (uint32_t q = 0; q < V; ++q) {
     const uint32_t* c = &counts[size_t{q} * L];
-    base_level_[q] = static_cast<uint8_t>(std::max_element(c, c + L) - c);
-    posting_begin_[q + 1] = posting_begin_[q] + static_cast<uint32_t>(E - c[base_level_[q]]);
+    const uint8_t b = static_cast<uint8_t>(std::max_element(c, c + L) - c);
+    base_level_[q] = b;
+    WordEntry& w = words_[q];
+    w.posting_begin = next;
+    next += static_cast<uint32_t>(E - c[b]);
+    w.posting_end = next;
+    const uint8_t other = L <= 2 ? 1 - b : b;
+    w.base_delta[0] = 0.0;
+    for (uint8_t st = 1; st < 4; ++st) {
+      const float* row = tables.Row(st, q);
+      const float* row0 = tables.Row(0, q);
+      w.base_delta[st] = double(row[b]) - double(row0[b]);
+      w.other_delta[st - 1] = (double(row[other]) - double(row0[other])) - w.base_delta[st];
+    }
   }
-  posting_exemplar_.resize(posting_begin_[V]);
-  posting_level_.resize(posting_begin_[V]);
-  std::vector<uint32_t> fill(posting_begin_.begin(), posting_begin_.end() - 1);
+  posting_exemplar_.resize(next);
+  posting_level_.resize(next);
+  std::vector<uint32_t> fill(V);
+  for (uint32_t q = 0; q < V; ++q) fill[q] = words_[q].posting_begin;
   for (size_t e = 0; e < E; ++e) {
     for (uint32_t q = 0; q < V; ++q) {
       const uint8_t l = ex.level(e, q);
@@ -51,8 +65,8 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
   // `common`); the postings add the difference of their own level's correction to it.
   double common = 0.0;
   for (const auto [q, s] : touched) {
-    const uint8_t b = base_level_[q];
-    common += double(tables_.Row(s, q)[b]) - double(tables_.Row(0, q)[b]);
+    const WordEntry& w = words_[q];
+    common += w.base_delta[s];
   }
   const size_t E = constant_.size();
   out->log_lik.resize(E);
@@ -61,20 +75,21 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
   uint64_t terms = touched.size();
   double delta[16];
   for (const auto [q, s] : touched) {
-    const float* row = tables_.Row(s, q);
-    const float* row0 = tables_.Row(0, q);
-    const uint8_t b = base_level_[q];
-    const double base_delta = double(row[b]) - double(row0[b]);
-    const uint32_t begin = posting_begin_[q], end = posting_begin_[q + 1];
-    terms += end - begin;
+    const WordEntry& w = words_[q];
+    terms += w.posting_end - w.posting_begin;
     if (num_levels_ <= 2) {
       // Two levels: every posting holds the other level, so one delta serves the whole list.
-      const uint32_t other = 1u - b;
-      const double d = (double(row[other]) - double(row0[other])) - base_delta;
-      for (uint32_t k = begin; k < end; ++k) ll[posting_exemplar_[k]] += d;
+      const double d = w.other_delta[s - 1];
+      for (uint32_t k = w.posting_begin; k < w.posting_end; ++k) ll[posting_exemplar_[k]] += d;
     } else {
-      for (uint32_t l = 0; l < num_levels_; ++l) delta[l] = (double(row[l]) - double(row0[l])) - base_delta;
-      for (uint32_t k = begin; k < end; ++k) ll[posting_exemplar_[k]] += delta[posting_level_[k]];
+      const float* row = tables_.Row(s, q);
+      const float* row0 = tables_.Row(0, q);
+      for (uint32_t l = 0; l < num_levels_; ++l) {
+        delta[l] = (double(row[l]) - double(row0[l])) - w.base_delta[s];
+      }
+      for (uint32_t k = w.posting_begin; k < w.posting_end; ++k) {
+        ll[posting_exemplar_[k]] += delta[posting_level_[k]];
+      }
     }
   }
   out->terms_evaluated = terms;

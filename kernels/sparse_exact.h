@@ -29,12 +29,20 @@ class SparseExactIndex {
   void Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const;
 
  private:
+  // Everything one touched word needs, in one cache line: the postings range, the correction
+  // at the base level per state, and (2 levels) the extra correction at the other level.
+  struct alignas(64) WordEntry {
+    uint32_t posting_begin, posting_end;
+    double base_delta[4];   ///< [state]; state 0 unused (no correction)
+    double other_delta[3];  ///< [state - 1]
+  };
+  static_assert(sizeof(WordEntry) == 64);
   const WordTermTables& tables_;
   uint32_t num_levels_;
-  std::vector<double> constant_;      ///< K_i: sum over words of d_q(l_iq | all-zero observation)
-  std::vector<uint8_t> base_level_;   ///< per word, its most frequent level
-  std::vector<uint32_t> posting_begin_;  ///< CSR over words
-  std::vector<uint32_t> posting_exemplar_;  ///< exemplars off the word's base level
+  std::vector<double> constant_;        ///< K_i: sum over words of d_q(l_iq | all-zero observation)
+  std::vector<uint8_t> base_level_;     ///< per word, its most frequent level
+  std::vector<WordEntry> words_;
+  std::vector<uint32_t> posting_exemplar_;  ///< exemplars off the word's base level, by word
   std::vector<uint8_t> posting_level_;      ///< and their levels (unused for 2 levels: the other one)
 };
 

@@ -147,30 +147,22 @@ WordTermTables::WordTermTables(const ExemplarModel& model) {
 
 void WordTermTables::FindTouched(std::span<const uint32_t> observed,
                                  std::vector<TouchedWord>* out) const {
-  // Per-thread bit sets over the vocabulary (observed, already listed), cleared again before
-  // returning, so the cost is proportional to the observation, not to V.
-  thread_local std::vector<uint64_t> seen, listed;
-  const size_t words64 = (V_ + 63) / 64;
-  if (seen.size() < words64) {
-    seen.assign(words64, 0);
-    listed.assign(words64, 0);
-  }
-  auto test = [](const std::vector<uint64_t>& bits, uint32_t q) { return (bits[q / 64] >> (q % 64)) & 1u; };
-  auto set = [](std::vector<uint64_t>& bits, uint32_t q) { bits[q / 64] |= uint64_t{1} << (q % 64); };
-  for (uint32_t q : observed) set(seen, q);
+  // A per-thread bit set of the observed words, cleared again before returning, so the cost
+  // is proportional to the observation, not to V. Each word has one parent, so an unobserved
+  // child is reached exactly once and the list has no duplicates.
+  thread_local std::vector<uint64_t> seen;
+  if (seen.size() < (V_ + 63) / 64) seen.assign((V_ + 63) / 64, 0);
+  auto test = [&](uint32_t q) { return (seen[q / 64] >> (q % 64)) & 1u; };
+  for (uint32_t q : observed) seen[q / 64] |= uint64_t{1} << (q % 64);
   out->clear();
-  auto add = [&](uint32_t q) {
-    if (test(listed, q)) return;
-    set(listed, q);
-    const int32_t p = parent_[q];
-    out->push_back({q, WordState(test(seen, q), p >= 0 && test(seen, static_cast<uint32_t>(p)))});
-  };
   for (uint32_t q : observed) {
-    add(q);
-    for (uint32_t c : Children(q)) add(c);
+    const int32_t p = parent_[q];
+    out->push_back({q, WordState(true, p >= 0 && test(static_cast<uint32_t>(p)))});
+    for (uint32_t c : Children(q)) {
+      if (!test(c)) out->push_back({c, WordState(false, true)});
+    }
   }
   for (uint32_t q : observed) seen[q / 64] = 0;
-  for (const TouchedWord& t : *out) listed[t.word / 64] = 0;
 }
 
 }  // namespace ul::kernels
