@@ -99,40 +99,33 @@ void SimdBailoutPass(const WordTermTables& tables, const BailoutSchedule& schedu
   // Phase-A survivors of each patch, pooled below.
   std::vector<int32_t> pooled_ids, pooled_patches;
   std::vector<float> pooled_totals;
-  std::vector<float> all(tables.padded_exemplars());
   Lanes one;
-  one.Reserve(E);
+  one.Reserve(tables.padded_exemplars());
+  std::vector<int32_t> identity(E);
+  std::iota(identity.begin(), identity.end(), 0);
   BailoutPlan plan;
   for (size_t i = 0; i < P; ++i) {
     // Phase A, this patch alone: the first block over consecutive lanes, then compacted ones.
     schedule.Plan(observations[i], &plan);
     std::copy(plan.skip.begin(), plan.skip.end(), &skip[i * skip_stride]);
     std::copy(plan.chunk_skipped.begin(), plan.chunk_skipped.end(), &chunk_skipped[i * chunks]);
-    std::fill(all.begin(), all.end(), 0.0f);
+    std::copy(identity.begin(), identity.end(), one.ids.begin());
+    std::fill_n(one.totals.begin(), tables.padded_exemplars(), 0.0f);
+    one.count = E;
     size_t begin = 0;
     for (size_t b = 0; b < plan.block_end.size(); ++b) {
       const size_t end = plan.block_end[b];
       if (b == 0) {
-        LockstepAccumulateAll(layout, plan.words.data(), plan.rows.data(), end, all.data());
+        LockstepAccumulateAll(layout, plan.words.data(), plan.rows.data(), end, one.totals.data());
       } else {
         LockstepAccumulateSurvivors(layout, one.ids.data(), one.count, plan.words.data() + begin,
                                     plan.rows.data() + begin, end - begin, one.totals.data());
       }
-      terms[i] += (b == 0 ? E : one.count) * (end - begin);
-      if (b == 0) {
-        std::iota(one.ids.begin(), one.ids.begin() + E, 0);
-        std::copy_n(all.begin(), E, one.totals.begin());
-        one.count = E;
-      }
-      const float best = *std::max_element(one.totals.begin(), one.totals.begin() + one.count);
+      terms[i] += one.count * (end - begin);
+      const float best = LockstepMax(one.totals.data(), one.count);
       one.count = LockstepCompact(one.ids.data(), one.patches.data(), one.totals.data(), one.count,
                                   &best, plan.block_threshold[b]);
       begin = end;
-    }
-    if (plan.block_end.empty()) {
-      std::iota(one.ids.begin(), one.ids.begin() + E, 0);
-      std::fill_n(one.totals.begin(), E, 0.0f);
-      one.count = E;
     }
     pooled_ids.insert(pooled_ids.end(), one.ids.begin(), one.ids.begin() + one.count);
     pooled_patches.insert(pooled_patches.end(), one.count, static_cast<int32_t>(i));

@@ -3,6 +3,8 @@
 // model; paper Sect. 5.6, SPEC sections 4 and 7).
 #include "kernels/lockstep_kernels.h"
 
+#include <limits>
+
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "kernels/lockstep_kernels.cc"
 #include "hwy/foreach_target.h"  // IWYU pragma: keep (re-includes this file)
@@ -278,6 +280,24 @@ void LockstepAccumulateDefaultImpl(const LockstepLayout& lay, const int32_t* ids
   }
 }
 
+float LockstepMaxImpl(const float* totals, size_t n) {
+  const DF df;
+  const size_t N = hn::Lanes(df);
+  const VF neg_inf = hn::Set(df, -std::numeric_limits<float>::infinity());
+  VF m0 = neg_inf, m1 = neg_inf;
+  size_t i = 0;
+  // Two chains halve the dependent max latency.
+  for (; i + 2 * N <= n; i += 2 * N) {
+    m0 = hn::Max(m0, hn::LoadU(df, totals + i));
+    m1 = hn::Max(m1, hn::LoadU(df, totals + i + N));
+  }
+  for (; i < n; i += N) {
+    const VF v = hn::LoadU(df, totals + i);
+    m0 = hn::Max(m0, hn::IfThenElse(hn::FirstN(df, n - i), v, neg_inf));
+  }
+  return hn::GetLane(hn::MaxOfLanes(df, hn::Max(m0, m1)));
+}
+
 // ---- Bail-out test and compaction: one compare per lane group.
 size_t LockstepCompactImpl(int32_t* ids, int32_t* patches, float* totals, size_t num_lanes,
                            const float* best, float threshold) {
@@ -319,6 +339,11 @@ HWY_EXPORT(LockstepMaskedSumAllImpl);
 HWY_EXPORT(LockstepAccumulateSurvivorsImpl);
 HWY_EXPORT(LockstepAccumulateDefaultImpl);
 HWY_EXPORT(LockstepCompactImpl);
+HWY_EXPORT(LockstepMaxImpl);
+
+float LockstepMax(const float* totals, size_t n) {
+  return HWY_DYNAMIC_DISPATCH(LockstepMaxImpl)(totals, n);
+}
 
 LockstepLayout MakeLockstepLayout(const WordTermTables& t) {
   return {t.word_major(), t.wm_stride(), t.exemplar_major(), t.em_stride(), t.DefaultRow(0),

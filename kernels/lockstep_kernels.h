@@ -81,6 +81,9 @@ void LockstepAccumulateDefault(const LockstepLayout& layout, const int32_t* ids,
                                uint32_t p_end, const uint32_t* skip, uint32_t skip_stride,
                                float* totals);
 
+/// max(totals[0..n)), n >= 1 (the bail-out's current best, one vector max per lane group).
+float LockstepMax(const float* totals, size_t n);
+
 /// Keeps lane i iff best[patches[i]] - totals[i] <= threshold (float), compacting ids, patches
 /// and totals in place in lane order; returns the number kept.
 size_t LockstepCompact(int32_t* ids, int32_t* patches, float* totals, size_t num_lanes,
