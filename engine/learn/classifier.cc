@@ -1,0 +1,98 @@
+// engine/learn/classifier.cc
+// Class posterior by log-sum-exp over exemplar likelihoods (SPEC section 3, eqs. 1 and 4).
+#include "engine/learn/classifier.h"
+
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "engine/learn/exemplars.h"
+
+namespace ul::learn {
+
+std::vector<double> PosteriorFromLogLikelihoods(std::span<const double> log_lik,
+                                                std::span<const uint16_t> exemplar_class,
+                                                std::span<const double> priors) {
+  const size_t K = priors.size();
+  constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+  // Per class: the maximum, then sum exp(l - max), so no exponent overflows or underflows to 0
+  // for the leading exemplar.
+  std::vector<double> peak(K, kNegInf);
+  std::vector<size_t> members(K, 0);
+  for (size_t i = 0; i < log_lik.size(); ++i) {
+    const uint16_t k = exemplar_class[i];
+    ++members[k];
+    if (log_lik[i] > peak[k]) peak[k] = log_lik[i];
+  }
+  std::vector<double> sum(K, 0.0);
+  for (size_t i = 0; i < log_lik.size(); ++i) {
+    const uint16_t k = exemplar_class[i];
+    if (log_lik[i] != kNegInf) sum[k] += std::exp(log_lik[i] - peak[k]);
+  }
+  std::vector<double> score(K, kNegInf);  // ln p(C^k) + ln((1/n_k) sum_i p(z | C_i^k))
+  double best = kNegInf;
+  for (size_t k = 0; k < K; ++k) {
+    if (members[k] == 0 || !(priors[k] > 0.0) || peak[k] == kNegInf) continue;
+    score[k] = std::log(priors[k]) + peak[k] + std::log(sum[k]) - std::log(static_cast<double>(members[k]));
+    if (score[k] > best) best = score[k];
+  }
+  std::vector<double> posterior(K, 0.0);
+  if (best == kNegInf) return posterior;
+  double total = 0.0;
+  for (size_t k = 0; k < K; ++k) {
+    if (score[k] != kNegInf) total += posterior[k] = std::exp(score[k] - best);
+  }
+  for (double& p : posterior) p /= total;
+  return posterior;
+}
+
+Result<ExemplarClassifier> ExemplarClassifier::Create(kernels::ExemplarModel model, std::vector<double> priors,
+                                                      const ClassifierConfig& config) {
+  if (const std::string why = kernels::ValidateExemplarModel(model); !why.empty()) {
+    return Status(ErrorCode::kInvalidArgument, "ExemplarClassifier: invalid model: " + why);
+  }
+  double total = 0.0;
+  for (size_t k = 0; k < priors.size(); ++k) {
+    if (!(priors[k] >= 0.0) || !std::isfinite(priors[k])) {
+      return Status(ErrorCode::kInvalidArgument, "ExemplarClassifier: prior of class " + std::to_string(k) +
+                                                     " is " + std::to_string(priors[k]) + "; expected >= 0");
+    }
+    total += priors[k];
+  }
+  if (!(total > 0.0)) return Status(ErrorCode::kInvalidArgument, "ExemplarClassifier: the class priors sum to 0");
+  for (uint16_t k : model.exemplars.exemplar_class) {
+    if (k >= priors.size()) {
+      return Status(ErrorCode::kInvalidArgument, "ExemplarClassifier: an exemplar has class " + std::to_string(k) +
+                                                     " but there are " + std::to_string(priors.size()) + " classes");
+    }
+  }
+  ExemplarClassifier c;
+  c.model_ = std::make_unique<kernels::ExemplarModel>(std::move(model));
+  c.priors_ = std::move(priors);
+  c.config_ = config;
+  c.evaluator_ = kernels::MakeLikelihoodEvaluator(config.kernel, *c.model_, config.bailout);
+  return c;
+}
+
+Result<std::vector<double>> ExemplarClassifier::Posterior(std::span<const uint32_t> observed) const {
+  const size_t V = model_->tree.num_words();
+  for (size_t i = 0; i < observed.size(); ++i) {
+    if (observed[i] >= V || (i > 0 && observed[i] <= observed[i - 1])) {
+      return Status(ErrorCode::kInvalidArgument,
+                    "ExemplarClassifier::Posterior: observed words must be sorted, unique and below " +
+                        std::to_string(V) + "; entry " + std::to_string(i) + " is " + std::to_string(observed[i]));
+    }
+  }
+  kernels::LikelihoodOutput out;
+  evaluator_->Evaluate(observed, &out);
+  return PosteriorFromLogLikelihoods(out.log_lik, model_->exemplars.exemplar_class, priors_);
+}
+
+Status ExemplarClassifier::AddExemplar(std::span<const uint32_t> observed, uint16_t class_index) {
+  evaluator_.reset();  // it refers to the exemplar arrays that the append may reallocate
+  const Status s = AppendExemplar(&model_->exemplars, observed, class_index, priors_.size());
+  evaluator_ = kernels::MakeLikelihoodEvaluator(config_.kernel, *model_, config_.bailout);
+  return s;
+}
+
+}  // namespace ul::learn

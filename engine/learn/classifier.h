@@ -1,0 +1,59 @@
+// engine/learn/classifier.h
+// The generative exemplar classifier (SPEC section 3; paper eqs. 1 and 4): class posterior
+// p(C^k | z) proportional to p(C^k) (1/n_k) sum_i p(z | C_i^k), in the log domain by log-sum-exp
+// over the exemplar log-likelihoods of a kernels::LikelihoodEvaluator.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "engine/status.h"
+#include "kernels/exemplar_model.h"
+#include "kernels/likelihood_evaluator.h"
+
+namespace ul::learn {
+
+struct ClassifierConfig {
+  kernels::LikelihoodKernel kernel = kernels::LikelihoodKernel::kScalarFull;  ///< evaluator kind
+  kernels::BailoutOptions bailout;  ///< paper: epsilon 1e-6
+};
+
+/// Eqs. (1), (4): posterior[k] = prior_k * mean_{i in class k} exp(log_lik[i]), normalised.
+/// Exemplars with log_lik = -inf (discarded by a bail-out) contribute nothing; classes without
+/// exemplars or with prior 0 get 0. Sums to 1 whenever some class has a finite score; all zeros
+/// otherwise. `exemplar_class[i] < priors.size()`.
+std::vector<double> PosteriorFromLogLikelihoods(std::span<const double> log_lik,
+                                                std::span<const uint16_t> exemplar_class,
+                                                std::span<const double> priors);
+
+/// Owns its model; Posterior() is const and thread-safe; AddExemplar() is not (it rebuilds the
+/// evaluator). Movable.
+class ExemplarClassifier {
+ public:
+  /// kInvalidArgument when the model is invalid (ValidateExemplarModel), a prior is negative or
+  /// not finite, the priors sum to 0, or an exemplar's class is >= priors.size().
+  static Result<ExemplarClassifier> Create(kernels::ExemplarModel model, std::vector<double> priors,
+                                           const ClassifierConfig& config);
+
+  /// Class posterior for one observation (words with z_q = 1, sorted ascending, unique, < V).
+  /// kInvalidArgument otherwise.
+  Result<std::vector<double>> Posterior(std::span<const uint32_t> observed) const;
+
+  /// Online class update (SPEC section 3): appends a two-level exemplar for `observed`.
+  Status AddExemplar(std::span<const uint32_t> observed, uint16_t class_index);
+
+  const kernels::ExemplarModel& model() const { return *model_; }
+  const std::vector<double>& priors() const { return priors_; }
+  size_t num_classes() const { return priors_.size(); }
+  const ClassifierConfig& config() const { return config_; }
+
+ private:
+  std::unique_ptr<kernels::ExemplarModel> model_;  // stable address: the evaluator refers to it
+  std::unique_ptr<kernels::LikelihoodEvaluator> evaluator_;
+  std::vector<double> priors_;
+  ClassifierConfig config_;
+};
+
+}  // namespace ul::learn

@@ -1,0 +1,177 @@
+// engine/learn/config.cc
+// JSON <-> LearnConfig (nlohmann), with key-naming errors.
+#include "engine/learn/config.h"
+
+#include <nlohmann/json.hpp>
+
+#include <set>
+
+#include "engine/io/atomic_file.h"
+
+namespace ul::learn {
+namespace {
+
+using nlohmann::json;
+
+// Reads `key` of `obj` into `out` when present; remembers that the key is known.
+class Section {
+ public:
+  Section(const json& root, const char* name, Status* status) : name_(name), status_(status) {
+    if (root.contains(name)) {
+      obj_ = &root.at(name);
+      if (!obj_->is_object()) Fail(std::string("'") + name + "' must be an object");
+    }
+  }
+  template <typename T>
+  void Get(const char* key, T* out) {
+    known_.insert(key);
+    if (obj_ == nullptr || !status_->ok() || !obj_->contains(key)) return;
+    try {
+      *out = obj_->at(key).get<T>();
+    } catch (const json::exception&) {
+      Fail(std::string("'") + name_ + "." + key + "' has the wrong type");
+    }
+  }
+  void Check(bool ok, const char* key, const std::string& expected) {
+    if (!ok && status_->ok()) Fail(std::string("'") + name_ + "." + key + "' must be " + expected);
+  }
+  void RejectUnknown() {
+    if (obj_ == nullptr || !status_->ok()) return;
+    for (const auto& item : obj_->items()) {
+      if (!known_.count(item.key())) Fail(std::string("unknown key '") + name_ + "." + item.key() + "'");
+    }
+  }
+
+ private:
+  void Fail(const std::string& msg) {
+    if (status_->ok()) *status_ = Status(ErrorCode::kInvalidArgument, "learn config: " + msg);
+  }
+  const char* name_;
+  Status* status_;
+  const json* obj_ = nullptr;
+  std::set<std::string> known_;
+};
+
+}  // namespace
+
+Result<LearnConfig> ParseLearnConfig(std::string_view text) {
+  json root;
+  try {
+    root = json::parse(text.begin(), text.end());
+  } catch (const json::parse_error& e) {
+    return Status(ErrorCode::kCorruptData, std::string("learn config: malformed JSON: ") + e.what());
+  }
+  if (!root.is_object()) return Status(ErrorCode::kInvalidArgument, "learn config: the document must be an object");
+  static const std::set<std::string> kSections = {"vocabulary", "quantiser", "chow_liu",
+                                                  "sensor",     "exemplars", "classifier"};
+  for (const auto& item : root.items()) {
+    if (!kSections.count(item.key())) {
+      return Status(ErrorCode::kInvalidArgument, "learn config: unknown section '" + item.key() + "'");
+    }
+  }
+  LearnConfig c;
+  Status status;
+  {
+    Section s(root, "vocabulary", &status);
+    s.Get("tau", &c.vocabulary.tau);
+    s.Get("learning_rate", &c.vocabulary.learning_rate);
+    s.Get("seed", &c.vocabulary.seed);
+    s.Get("batch_size", &c.vocabulary.batch_size);
+    s.Get("max_words", &c.vocabulary.max_words);
+    s.Get("max_training_points", &c.max_training_points);
+    s.Check(c.vocabulary.tau > 0.0f, "tau", "> 0");
+    s.Check(c.vocabulary.learning_rate >= 0.0f && c.vocabulary.learning_rate <= 1.0f, "learning_rate", "in [0, 1]");
+    s.Check(c.vocabulary.batch_size >= 1, "batch_size", ">= 1");
+    s.RejectUnknown();
+  }
+  {
+    Section s(root, "quantiser", &status);
+    std::string kind = QuantiserKindName(c.quantiser.kind);
+    s.Get("kind", &kind);
+    const auto parsed = ParseQuantiserKind(kind);
+    s.Check(parsed.has_value(), "kind", "\"flat\", \"hnsw\" or \"ivf\"");
+    if (parsed) c.quantiser.kind = *parsed;
+    s.Get("hnsw_m", &c.quantiser.hnsw_m);
+    s.Get("hnsw_ef_construction", &c.quantiser.hnsw_ef_construction);
+    s.Get("hnsw_ef_search", &c.quantiser.hnsw_ef_search);
+    s.Get("ivf_nlist", &c.quantiser.ivf_nlist);
+    s.Get("ivf_nprobe", &c.quantiser.ivf_nprobe);
+    s.Get("seed", &c.quantiser.seed);
+    s.Check(c.quantiser.hnsw_m >= 2, "hnsw_m", ">= 2");
+    s.Check(c.quantiser.hnsw_ef_construction >= 1, "hnsw_ef_construction", ">= 1");
+    s.Check(c.quantiser.hnsw_ef_search >= 1, "hnsw_ef_search", ">= 1");
+    s.Check(c.quantiser.ivf_nlist >= 0, "ivf_nlist", ">= 0");
+    s.Check(c.quantiser.ivf_nprobe >= 1, "ivf_nprobe", ">= 1");
+    s.RejectUnknown();
+  }
+  {
+    Section s(root, "chow_liu", &status);
+    s.Get("smoothing", &c.chow_liu.smoothing);
+    s.Check(c.chow_liu.smoothing > 0.0, "smoothing", "> 0");
+    s.RejectUnknown();
+  }
+  {
+    Section s(root, "sensor", &status);
+    s.Get("true_positive", &c.sensor.true_positive);
+    s.Get("false_positive", &c.sensor.false_positive);
+    s.Check(c.sensor.true_positive > 0.0f && c.sensor.true_positive <= 1.0f, "true_positive", "in (0, 1]");
+    s.Check(c.sensor.false_positive >= 0.0f && c.sensor.false_positive < c.sensor.true_positive, "false_positive",
+            "in [0, true_positive)");
+    s.RejectUnknown();
+  }
+  {
+    Section s(root, "exemplars", &status);
+    s.Get("min_purity", &c.min_purity);
+    s.Check(c.min_purity > 0.0 && c.min_purity <= 1.0, "min_purity", "in (0, 1]");
+    s.RejectUnknown();
+  }
+  {
+    Section s(root, "classifier", &status);
+    std::string kernel = kernels::LikelihoodKernelName(c.classifier.kernel);
+    s.Get("kernel", &kernel);
+    const auto parsed = kernels::ParseLikelihoodKernel(kernel);
+    s.Check(parsed.has_value(), "kernel", "one of scalar_full, scalar_bailout, simd_full, simd_bailout, sparse_exact");
+    if (parsed) c.classifier.kernel = *parsed;
+    s.Get("bailout_epsilon", &c.classifier.bailout.epsilon);
+    s.Get("hoeffding", &c.classifier.bailout.hoeffding);
+    s.Get("block_words", &c.classifier.bailout.block_words);
+    s.Check(c.classifier.bailout.epsilon > 0.0 && c.classifier.bailout.epsilon < 1.0, "bailout_epsilon", "in (0, 1)");
+    s.RejectUnknown();
+  }
+  if (!status.ok()) return status;
+  return c;
+}
+
+Result<LearnConfig> LoadLearnConfig(const std::string& path) {
+  UL_ASSIGN_OR_RETURN(const std::string text, io::ReadFile(path));
+  auto parsed = ParseLearnConfig(text);
+  if (!parsed.ok()) return Status(parsed.status().code(), "'" + path + "': " + parsed.status().message());
+  return parsed;
+}
+
+std::string LearnConfigToJson(const LearnConfig& c) {
+  json root;
+  root["vocabulary"] = {{"tau", c.vocabulary.tau},
+                        {"learning_rate", c.vocabulary.learning_rate},
+                        {"seed", c.vocabulary.seed},
+                        {"batch_size", c.vocabulary.batch_size},
+                        {"max_words", c.vocabulary.max_words},
+                        {"max_training_points", c.max_training_points}};
+  root["quantiser"] = {{"kind", QuantiserKindName(c.quantiser.kind)},
+                       {"hnsw_m", c.quantiser.hnsw_m},
+                       {"hnsw_ef_construction", c.quantiser.hnsw_ef_construction},
+                       {"hnsw_ef_search", c.quantiser.hnsw_ef_search},
+                       {"ivf_nlist", c.quantiser.ivf_nlist},
+                       {"ivf_nprobe", c.quantiser.ivf_nprobe},
+                       {"seed", c.quantiser.seed}};
+  root["chow_liu"] = {{"smoothing", c.chow_liu.smoothing}};
+  root["sensor"] = {{"true_positive", c.sensor.true_positive}, {"false_positive", c.sensor.false_positive}};
+  root["exemplars"] = {{"min_purity", c.min_purity}};
+  root["classifier"] = {{"kernel", kernels::LikelihoodKernelName(c.classifier.kernel)},
+                        {"bailout_epsilon", c.classifier.bailout.epsilon},
+                        {"hoeffding", c.classifier.bailout.hoeffding},
+                        {"block_words", c.classifier.bailout.block_words}};
+  return root.dump(2);
+}
+
+}  // namespace ul::learn

@@ -1,0 +1,77 @@
+// engine/learn/exemplars.cc
+// Building and extending the exemplar set (SPEC section 3, eq. 10).
+#include "engine/learn/exemplars.h"
+
+#include <string>
+
+namespace ul::learn {
+
+std::vector<float> TwoLevelExistence(const kernels::ChowLiuTables& tree, const kernels::SensorModel& sensor) {
+  const size_t V = tree.num_words();
+  std::vector<float> pe1(V * 2);
+  for (size_t q = 0; q < V; ++q) {
+    pe1[q * 2 + 0] = kernels::ExistenceGivenObservation(sensor, tree.p_z1[q], false);
+    pe1[q * 2 + 1] = kernels::ExistenceGivenObservation(sensor, tree.p_z1[q], true);
+  }
+  return pe1;
+}
+
+kernels::ExemplarSet MakeExemplarSet(const kernels::ChowLiuTables& tree, const kernels::SensorModel& sensor) {
+  kernels::ExemplarSet set;
+  set.num_words = static_cast<uint32_t>(tree.num_words());
+  set.num_levels = 2;
+  set.level_pe1 = TwoLevelExistence(tree, sensor);
+  return set;
+}
+
+Status AppendExemplar(kernels::ExemplarSet* set, std::span<const uint32_t> observed, uint16_t class_index,
+                      size_t num_classes) {
+  if (set->num_levels != 2) {
+    return Status(ErrorCode::kInvalidArgument, "AppendExemplar: the exemplar set has " +
+                                                   std::to_string(set->num_levels) + " levels; expected 2");
+  }
+  if (class_index >= num_classes) {
+    return Status(ErrorCode::kInvalidArgument, "AppendExemplar: class " + std::to_string(class_index) +
+                                                   " is not below the number of classes " +
+                                                   std::to_string(num_classes));
+  }
+  for (uint32_t q : observed) {
+    if (q >= set->num_words) {
+      return Status(ErrorCode::kInvalidArgument, "AppendExemplar: word " + std::to_string(q) +
+                                                     " is not below the vocabulary size " +
+                                                     std::to_string(set->num_words));
+    }
+  }
+  const size_t base = set->levels.size();
+  set->levels.resize(base + set->num_words, 0);
+  for (uint32_t q : observed) set->levels[base + q] = 1;
+  set->exemplar_class.push_back(class_index);
+  return Status::Ok();
+}
+
+Status AppendExemplars(kernels::ExemplarSet* set, const Observations& obs, std::span<const uint32_t> rows,
+                       std::span<const uint16_t> classes, size_t num_classes) {
+  if (rows.size() != classes.size()) {
+    return Status(ErrorCode::kInvalidArgument, "AppendExemplars: " + std::to_string(rows.size()) + " rows but " +
+                                                   std::to_string(classes.size()) + " classes");
+  }
+  set->levels.reserve(set->levels.size() + rows.size() * set->num_words);
+  for (size_t i = 0; i < rows.size(); ++i) {
+    if (rows[i] >= obs.size()) {
+      return Status(ErrorCode::kInvalidArgument, "AppendExemplars: row " + std::to_string(rows[i]) +
+                                                     " is not below " + std::to_string(obs.size()));
+    }
+    UL_RETURN_IF_ERROR(AppendExemplar(set, obs.row(rows[i]), classes[i], num_classes));
+  }
+  return Status::Ok();
+}
+
+std::vector<uint32_t> ExemplarWords(const kernels::ExemplarSet& set, size_t exemplar) {
+  std::vector<uint32_t> words;
+  for (uint32_t q = 0; q < set.num_words; ++q) {
+    if (set.level(exemplar, q) != 0) words.push_back(q);
+  }
+  return words;
+}
+
+}  // namespace ul::learn

@@ -1,0 +1,36 @@
+// engine/learn/exemplars.h
+// Exemplars of the generative classifier (SPEC section 3; paper Sect. 5.2, eq. 10): one per
+// labelled training patch, stored as two existence levels per word (word absent / present).
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "engine/learn/observations.h"
+#include "engine/status.h"
+#include "kernels/exemplar_model.h"
+
+namespace ul::learn {
+
+/// Per-word level values for single-observation exemplars: level_pe1[q * 2 + b] = pi_q(b) by
+/// eq. (10), prior m_q = tree.p_z1[q] (SPEC section 3).
+std::vector<float> TwoLevelExistence(const kernels::ChowLiuTables& tree, const kernels::SensorModel& sensor);
+
+/// An empty two-level exemplar set for the tree and sensor model.
+kernels::ExemplarSet MakeExemplarSet(const kernels::ChowLiuTables& tree, const kernels::SensorModel& sensor);
+
+/// Appends one exemplar (the online class update of SPEC section 3): level 1 for the words in
+/// `observed` (sorted or not), 0 elsewhere. kInvalidArgument when a word is >= V, the set does
+/// not have two levels, or class_index >= num_classes.
+Status AppendExemplar(kernels::ExemplarSet* set, std::span<const uint32_t> observed, uint16_t class_index,
+                      size_t num_classes);
+
+/// Appends one exemplar per selected observation: rows[i] of `obs` with class classes[i].
+Status AppendExemplars(kernels::ExemplarSet* set, const Observations& obs, std::span<const uint32_t> rows,
+                       std::span<const uint16_t> classes, size_t num_classes);
+
+/// The words (level 1) of exemplar i of a two-level set, ascending.
+std::vector<uint32_t> ExemplarWords(const kernels::ExemplarSet& set, size_t exemplar);
+
+}  // namespace ul::learn

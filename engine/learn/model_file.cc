@@ -1,0 +1,251 @@
+// engine/learn/model_file.cc
+// The versioned, checksummed binary model file (.ulm).
+#include "engine/learn/model_file.h"
+
+#include <cstring>
+#include <type_traits>
+
+#include "engine/io/atomic_file.h"
+
+namespace ul::learn {
+namespace {
+
+constexpr char kMagic[8] = {'U', 'L', 'M', 'O', 'D', 'E', 'L', '\0'};
+constexpr size_t kHeaderBytes = 28;
+
+uint64_t Fnv1a64(std::string_view bytes) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : bytes) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  return h;
+}
+
+class Writer {
+ public:
+  template <typename T>
+  void Pod(const T& v) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    out_.append(reinterpret_cast<const char*>(&v), sizeof(T));
+  }
+  template <typename T>
+  void Array(const std::vector<T>& v) {
+    Pod<uint64_t>(v.size());
+    out_.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+  }
+  void String(std::string_view s) {
+    Pod<uint64_t>(s.size());
+    out_.append(s);
+  }
+  std::string& bytes() { return out_; }
+
+ private:
+  std::string out_;
+};
+
+// Every read is bounds-checked; the first failure sticks and names what was being read.
+class Reader {
+ public:
+  explicit Reader(std::string_view in) : in_(in) {}
+  template <typename T>
+  T Pod(const char* what) {
+    T v{};
+    if (!Take(sizeof(T), what)) return v;
+    std::memcpy(&v, in_.data() + pos_ - sizeof(T), sizeof(T));
+    return v;
+  }
+  template <typename T>
+  std::vector<T> Array(const char* what) {
+    const auto n = Pod<uint64_t>(what);
+    std::vector<T> v;
+    if (!ok() || n > (in_.size() - pos_) / sizeof(T)) {
+      Fail(what);
+      return v;
+    }
+    v.resize(n);
+    std::memcpy(v.data(), in_.data() + pos_, n * sizeof(T));
+    pos_ += n * sizeof(T);
+    return v;
+  }
+  std::string String(const char* what) {
+    const auto n = Pod<uint64_t>(what);
+    if (!ok() || n > in_.size() - pos_) {
+      Fail(what);
+      return {};
+    }
+    pos_ += n;
+    return std::string(in_.substr(pos_ - n, n));
+  }
+  bool ok() const { return failed_ == nullptr; }
+  const char* failed() const { return failed_; }
+  bool at_end() const { return pos_ == in_.size(); }
+
+ private:
+  bool Take(size_t n, const char* what) {
+    if (!ok() || in_.size() - pos_ < n) {
+      Fail(what);
+      return false;
+    }
+    pos_ += n;
+    return true;
+  }
+  void Fail(const char* what) {
+    if (failed_ == nullptr) failed_ = what;
+  }
+  std::string_view in_;
+  size_t pos_ = 0;
+  const char* failed_ = nullptr;
+};
+
+Status Corrupt(const std::string& where, const std::string& what) {
+  return Status(ErrorCode::kCorruptData, "model file '" + where + "': " + what);
+}
+
+}  // namespace
+
+std::string SerializeModel(const TrainedModel& m) {
+  Writer w;
+  w.String(LearnConfigToJson(m.config));
+  w.String(m.class_map_name);
+  w.Pod<uint64_t>(m.class_names.size());
+  for (const auto& name : m.class_names) w.String(name);
+  w.Array(m.standardiser.mean);
+  w.Array(m.standardiser.inv_std);
+  w.Pod<uint32_t>(m.vocabulary.dim);
+  w.Array(m.vocabulary.centres);
+  w.Array(m.vocabulary.counts);
+  w.Pod<uint32_t>(static_cast<uint32_t>(m.quantiser.config().kind));
+  w.String(m.quantiser.Serialize());
+  const auto& t = m.exemplar_model.tree;
+  w.Array(t.parent);
+  w.Array(t.p_z1);
+  w.Array(t.p_z1_given_p0);
+  w.Array(t.p_z1_given_p1);
+  w.Pod<float>(m.exemplar_model.sensor.true_positive);
+  w.Pod<float>(m.exemplar_model.sensor.false_positive);
+  const auto& e = m.exemplar_model.exemplars;
+  w.Pod<uint32_t>(e.num_words);
+  w.Pod<uint32_t>(e.num_levels);
+  w.Array(e.level_pe1);
+  w.Array(e.levels);
+  w.Array(e.exemplar_class);
+  w.Array(m.class_priors);
+  w.Pod<uint32_t>(m.spatial.num_classes);
+  w.Array(m.spatial.counts);
+  w.Array(m.spatial.per_class);
+  w.Pod<uint64_t>(m.spatial.edges);
+  w.Pod<uint64_t>(m.training_observations);
+  const std::string& payload = w.bytes();
+
+  std::string file(kMagic, sizeof(kMagic));
+  Writer h;
+  h.Pod<uint32_t>(kModelFormatVersion);
+  h.Pod<uint64_t>(payload.size());
+  h.Pod<uint64_t>(Fnv1a64(payload));
+  file += h.bytes();
+  file += payload;
+  return file;
+}
+
+Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where) {
+  if (bytes.size() < kHeaderBytes) {
+    return Corrupt(where, "has " + std::to_string(bytes.size()) + " bytes, fewer than the " +
+                              std::to_string(kHeaderBytes) + "-byte header (truncated or not a model file)");
+  }
+  if (std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0) {
+    return Corrupt(where, "does not start with the magic \"ULMODEL\" (not an urbanlabel model file)");
+  }
+  Reader header(bytes.substr(sizeof(kMagic), kHeaderBytes - sizeof(kMagic)));
+  const auto version = header.Pod<uint32_t>("version");
+  const auto payload_size = header.Pod<uint64_t>("payload size");
+  const auto checksum = header.Pod<uint64_t>("checksum");
+  if (version != kModelFormatVersion) {
+    return Status(ErrorCode::kUnsupported, "model file '" + where + "': format version " + std::to_string(version) +
+                                               "; this build reads version " + std::to_string(kModelFormatVersion));
+  }
+  const std::string_view payload = bytes.substr(kHeaderBytes);
+  if (payload.size() != payload_size) {
+    return Corrupt(where, "the header promises " + std::to_string(payload_size) + " payload bytes but " +
+                              std::to_string(payload.size()) + " follow (truncated or padded)");
+  }
+  if (Fnv1a64(payload) != checksum) return Corrupt(where, "checksum mismatch (the file is damaged)");
+
+  Reader r(payload);
+  TrainedModel m;
+  const std::string config_json = r.String("config");
+  m.class_map_name = r.String("class map name");
+  const auto num_classes = r.Pod<uint64_t>("class count");
+  if (r.ok() && num_classes > payload.size()) return Corrupt(where, "implausible class count");
+  for (uint64_t k = 0; r.ok() && k < num_classes; ++k) m.class_names.push_back(r.String("class name"));
+  m.standardiser.mean = r.Array<float>("standardiser mean");
+  m.standardiser.inv_std = r.Array<float>("standardiser scale");
+  m.vocabulary.dim = r.Pod<uint32_t>("vocabulary dim");
+  m.vocabulary.centres = r.Array<float>("vocabulary centres");
+  m.vocabulary.counts = r.Array<uint32_t>("vocabulary counts");
+  const auto kind = r.Pod<uint32_t>("quantiser kind");
+  const std::string index_bytes = r.String("quantiser index");
+  auto& t = m.exemplar_model.tree;
+  t.parent = r.Array<int32_t>("tree parents");
+  t.p_z1 = r.Array<float>("tree marginals");
+  t.p_z1_given_p0 = r.Array<float>("tree conditionals p0");
+  t.p_z1_given_p1 = r.Array<float>("tree conditionals p1");
+  m.exemplar_model.sensor.true_positive = r.Pod<float>("sensor TP");
+  m.exemplar_model.sensor.false_positive = r.Pod<float>("sensor FP");
+  auto& e = m.exemplar_model.exemplars;
+  e.num_words = r.Pod<uint32_t>("exemplar word count");
+  e.num_levels = r.Pod<uint32_t>("exemplar level count");
+  e.level_pe1 = r.Array<float>("exemplar level values");
+  e.levels = r.Array<uint8_t>("exemplar levels");
+  e.exemplar_class = r.Array<uint16_t>("exemplar classes");
+  m.class_priors = r.Array<double>("class priors");
+  m.spatial.num_classes = r.Pod<uint32_t>("spatial class count");
+  m.spatial.counts = r.Array<uint64_t>("spatial counts");
+  m.spatial.per_class = r.Array<uint64_t>("spatial per-class counts");
+  m.spatial.edges = r.Pod<uint64_t>("spatial edge count");
+  m.training_observations = r.Pod<uint64_t>("training observation count");
+  if (!r.ok()) return Corrupt(where, std::string("truncated while reading the ") + r.failed());
+  if (!r.at_end()) return Corrupt(where, "trailing bytes after the last section");
+
+  // Consistency: every size agrees with every other, so nothing downstream indexes out of range.
+  auto config = ParseLearnConfig(config_json);
+  if (!config.ok()) return Corrupt(where, "stored config: " + config.status().message());
+  m.config = std::move(*config);
+  const size_t K = m.class_names.size();
+  const size_t V = m.vocabulary.counts.size();
+  const size_t d = m.vocabulary.dim;
+  if (K == 0 || m.class_priors.size() != K || m.spatial.num_classes != K || m.spatial.counts.size() != K * K ||
+      m.spatial.per_class.size() != K) {
+    return Corrupt(where, "class count, priors and spatial counts disagree");
+  }
+  if (d == 0 || m.standardiser.mean.size() != d || m.standardiser.inv_std.size() != d ||
+      m.vocabulary.centres.size() != V * d) {
+    return Corrupt(where, "feature dimension, standardiser and vocabulary disagree");
+  }
+  if (const std::string why = kernels::ValidateExemplarModel(m.exemplar_model); !why.empty()) {
+    return Corrupt(where, "exemplar model: " + why);
+  }
+  if (m.exemplar_model.tree.num_words() != V) return Corrupt(where, "tree and vocabulary sizes differ");
+  for (uint16_t k : e.exemplar_class) {
+    if (k >= K) return Corrupt(where, "an exemplar has class " + std::to_string(k) + " >= " + std::to_string(K));
+  }
+  if (kind > static_cast<uint32_t>(QuantiserKind::kIvf) || kind != static_cast<uint32_t>(m.config.quantiser.kind)) {
+    return Corrupt(where, "quantiser kind " + std::to_string(kind) + " does not match the stored config");
+  }
+  auto quantiser = Quantiser::Deserialize(index_bytes, m.config.quantiser);
+  if (!quantiser.ok()) return Corrupt(where, quantiser.status().message());
+  if (quantiser->size() != V || quantiser->dim() != d) return Corrupt(where, "quantiser and vocabulary disagree");
+  m.quantiser = std::move(*quantiser);
+  return m;
+}
+
+Status SaveModel(const TrainedModel& model, const std::filesystem::path& path) {
+  return io::WriteFileAtomic(path, SerializeModel(model));
+}
+
+Result<TrainedModel> LoadModel(const std::filesystem::path& path) {
+  UL_ASSIGN_OR_RETURN(const std::string bytes, io::ReadFile(path));
+  return ParseModel(bytes, path.string());
+}
+
+}  // namespace ul::learn

@@ -1,0 +1,59 @@
+// engine/learn/model_file.h
+// The trained model (SPEC sections 2-3 and 5) and its versioned binary file (.ulm): everything
+// `urbanlabel label` needs to turn a frame's features into class posteriors, plus the MRF's
+// spatial co-occurrence counts.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "engine/learn/config.h"
+#include "engine/learn/patch_labels.h"
+#include "engine/learn/quantiser.h"
+#include "engine/learn/standardiser.h"
+#include "engine/learn/vocabulary.h"
+#include "engine/status.h"
+#include "kernels/exemplar_model.h"
+
+namespace ul::learn {
+
+struct TrainedModel {
+  LearnConfig config;                    ///< the config it was trained with
+  std::string class_map_name;            ///< e.g. "semantickitti"
+  std::vector<std::string> class_names;  ///< class index -> name
+  Standardiser standardiser;
+  Vocabulary vocabulary;
+  Quantiser quantiser;                   ///< nearest word, built over vocabulary.centres
+  kernels::ExemplarModel exemplar_model; ///< Chow-Liu tables, sensor model, exemplars
+  std::vector<double> class_priors;      ///< from labelled patch counts, sums to 1
+  SpatialCooccurrence spatial;           ///< L_ij for the MRF (eq. 22)
+  uint64_t training_observations = 0;    ///< patches the tree was learned from
+};
+
+/// File layout, little-endian:
+///   bytes 0-7   magic "ULMODEL\0"
+///   bytes 8-11  uint32 format version (kModelFormatVersion)
+///   bytes 12-19 uint64 payload size in bytes
+///   bytes 20-27 uint64 FNV-1a 64 checksum of the payload
+///   bytes 28-   payload: config JSON, class map name and names, standardiser, vocabulary,
+///               quantiser (kind + FAISS index bytes), tree tables, sensor model, exemplar set
+///               (levels as one byte per exemplar and word), priors, spatial counts, in that
+///               order; each array as uint64 count then raw elements, each string as uint64
+///               length then bytes.
+inline constexpr uint32_t kModelFormatVersion = 1;
+
+/// The file's bytes.
+std::string SerializeModel(const TrainedModel& model);
+/// Parses SerializeModel's bytes. kCorruptData for a wrong magic, a truncated file, a checksum
+/// mismatch or inconsistent contents; kUnsupported for another format version. `where` (a path)
+/// prefixes every message.
+Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where);
+
+/// Atomic write (engine/io/atomic_file.h).
+Status SaveModel(const TrainedModel& model, const std::filesystem::path& path);
+Result<TrainedModel> LoadModel(const std::filesystem::path& path);
+
+}  // namespace ul::learn

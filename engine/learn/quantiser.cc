@@ -1,0 +1,130 @@
+// engine/learn/quantiser.cc
+// Nearest-word look-up through FAISS (SPEC section 2, steps 5-6).
+#include "engine/learn/quantiser.h"
+
+#include <faiss/IndexFlat.h>
+#include <faiss/IndexHNSW.h>
+#include <faiss/IndexIVFFlat.h>
+#include <faiss/impl/FaissException.h>
+#include <faiss/impl/io.h>
+#include <faiss/index_io.h>
+
+#include <cmath>
+#include <vector>
+
+namespace ul::learn {
+namespace {
+
+using FaissIdx = faiss::Index::idx_t;
+
+constexpr const char* kKindNames[] = {"flat", "hnsw", "ivf"};
+
+// Applies the query-time parameters, which FAISS does not serialise for every index type.
+void ApplySearchParameters(faiss::Index* index, const QuantiserConfig& config) {
+  if (auto* hnsw = dynamic_cast<faiss::IndexHNSW*>(index)) hnsw->hnsw.efSearch = config.hnsw_ef_search;
+  if (auto* ivf = dynamic_cast<faiss::IndexIVF*>(index)) ivf->nprobe = static_cast<size_t>(config.ivf_nprobe);
+}
+
+}  // namespace
+
+const char* QuantiserKindName(QuantiserKind kind) { return kKindNames[static_cast<int>(kind)]; }
+
+std::optional<QuantiserKind> ParseQuantiserKind(std::string_view name) {
+  for (int i = 0; i < 3; ++i) {
+    if (name == kKindNames[i]) return static_cast<QuantiserKind>(i);
+  }
+  return std::nullopt;
+}
+
+Result<Quantiser> Quantiser::Build(const Vocabulary& vocabulary, const QuantiserConfig& config) {
+  const size_t V = vocabulary.size();
+  const size_t d = vocabulary.dim;
+  if (V == 0 || d == 0 || vocabulary.centres.size() != V * d) {
+    return Status(ErrorCode::kInvalidArgument, "Quantiser::Build: the vocabulary is empty or inconsistent (" +
+                                                   std::to_string(V) + " words, dim " + std::to_string(d) +
+                                                   ", " + std::to_string(vocabulary.centres.size()) + " floats)");
+  }
+  if (config.hnsw_m < 2 || config.hnsw_ef_construction < 1 || config.hnsw_ef_search < 1 ||
+      config.ivf_nlist < 0 || config.ivf_nprobe < 1) {
+    return Status(ErrorCode::kInvalidArgument,
+                  "Quantiser::Build: hnsw_m must be >= 2 and ef/nprobe >= 1; got hnsw_m=" +
+                      std::to_string(config.hnsw_m) + ", ef_search=" + std::to_string(config.hnsw_ef_search) +
+                      ", nprobe=" + std::to_string(config.ivf_nprobe));
+  }
+  Quantiser q;
+  q.config_ = config;
+  q.dim_ = static_cast<uint32_t>(d);
+  q.size_ = V;
+  const auto fd = static_cast<FaissIdx>(d);
+  const auto fV = static_cast<FaissIdx>(V);
+  try {
+    switch (config.kind) {
+      case QuantiserKind::kFlat:
+        q.index_ = std::make_shared<faiss::IndexFlatL2>(fd);
+        break;
+      case QuantiserKind::kHnsw: {
+        auto hnsw = std::make_shared<faiss::IndexHNSWFlat>(static_cast<int>(d), config.hnsw_m);
+        hnsw->hnsw.efConstruction = config.hnsw_ef_construction;
+        q.index_ = hnsw;
+        break;
+      }
+      case QuantiserKind::kIvf: {
+        size_t nlist = config.ivf_nlist > 0 ? static_cast<size_t>(config.ivf_nlist)
+                                            : static_cast<size_t>(4.0 * std::sqrt(static_cast<double>(V)));
+        nlist = std::max<size_t>(1, std::min(nlist, V));
+        auto ivf = std::make_shared<faiss::IndexIVFFlat>(new faiss::IndexFlatL2(fd), d, nlist);
+        ivf->own_fields = true;
+        ivf->cp.seed = config.seed;
+        // Cells with fewer than a few centres each still train; silence FAISS's warning.
+        ivf->cp.min_points_per_centroid = 1;
+        ivf->train(fV, vocabulary.centres.data());
+        q.index_ = ivf;
+        break;
+      }
+    }
+    q.index_->add(fV, vocabulary.centres.data());
+    ApplySearchParameters(q.index_.get(), config);
+  } catch (const faiss::FaissException& e) {
+    return Status(ErrorCode::kInternal, std::string("Quantiser::Build: FAISS failed: ") + e.what());
+  }
+  return q;
+}
+
+std::string Quantiser::Serialize() const {
+  faiss::VectorIOWriter writer;
+  faiss::write_index(index_.get(), &writer);
+  return std::string(writer.data.begin(), writer.data.end());
+}
+
+Result<Quantiser> Quantiser::Deserialize(std::string_view bytes, const QuantiserConfig& config) {
+  faiss::VectorIOReader reader;
+  reader.data.assign(bytes.begin(), bytes.end());
+  Quantiser q;
+  q.config_ = config;
+  try {
+    q.index_.reset(faiss::read_index(&reader));
+  } catch (const faiss::FaissException& e) {
+    return Status(ErrorCode::kCorruptData, std::string("Quantiser: the stored FAISS index is unreadable: ") + e.what());
+  }
+  if (q.index_ == nullptr || q.index_->ntotal <= 0 || q.index_->d <= 0) {
+    return Status(ErrorCode::kCorruptData, "Quantiser: the stored FAISS index is empty");
+  }
+  q.dim_ = static_cast<uint32_t>(q.index_->d);
+  q.size_ = static_cast<size_t>(q.index_->ntotal);
+  ApplySearchParameters(q.index_.get(), config);
+  return q;
+}
+
+void Quantiser::Assign(const float* x, size_t n, uint32_t* words) const {
+  if (n == 0) return;
+  std::vector<float> dist(n);
+  std::vector<FaissIdx> label(n);
+  index_->search(static_cast<FaissIdx>(n), x, 1, dist.data(), label.data());
+  for (size_t i = 0; i < n; ++i) {
+    // Approximate indexes may find nothing for a query (an empty probe); word 0 is then as good
+    // a guess as any and keeps the output in range.
+    words[i] = label[i] >= 0 ? static_cast<uint32_t>(label[i]) : 0u;
+  }
+}
+
+}  // namespace ul::learn

@@ -1,0 +1,248 @@
+// engine/learn/training.cc
+// Training orchestration and frame classification (SPEC sections 2-3, 5).
+#include "engine/learn/training.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <random>
+#include <sstream>
+
+#include "engine/learn/exemplars.h"
+
+namespace ul::learn {
+namespace {
+
+class StepTimer {
+ public:
+  explicit StepTimer(std::vector<StepTime>* times) : times_(times) {}
+  void Done(const std::string& step) {
+    const auto now = std::chrono::steady_clock::now();
+    times_->push_back({step, std::chrono::duration<double>(now - start_).count()});
+    start_ = now;
+  }
+
+ private:
+  std::vector<StepTime>* times_;
+  std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
+};
+
+}  // namespace
+
+Status ValidateTrainingFrame(const TrainingFrame& f, size_t index) {
+  const std::string where = "training frame " + std::to_string(index) + ": ";
+  if (f.feature_dim == 0) return Status(ErrorCode::kInvalidArgument, where + "feature_dim is 0");
+  if (f.features.size() != f.point_patch.size() * f.feature_dim) {
+    return Status(ErrorCode::kInvalidArgument, where + std::to_string(f.features.size()) + " feature values for " +
+                                                   std::to_string(f.point_patch.size()) + " points of dimension " +
+                                                   std::to_string(f.feature_dim));
+  }
+  for (size_t i = 0; i < f.point_patch.size(); ++i) {
+    if (f.point_patch[i] != kNoPatch && f.point_patch[i] >= f.num_patches()) {
+      return Status(ErrorCode::kInvalidArgument, where + "point " + std::to_string(i) + " has patch " +
+                                                     std::to_string(f.point_patch[i]) + " but there are " +
+                                                     std::to_string(f.num_patches()) + " patches");
+    }
+  }
+  for (float v : f.features) {
+    if (!std::isfinite(v)) return Status(ErrorCode::kInvalidArgument, where + "a feature value is not finite");
+  }
+  for (const auto& [a, b] : f.patch_edges) {
+    if (a >= f.num_patches() || b >= f.num_patches()) {
+      return Status(ErrorCode::kInvalidArgument, where + "edge (" + std::to_string(a) + ", " + std::to_string(b) +
+                                                     ") names a patch >= " + std::to_string(f.num_patches()));
+    }
+  }
+  return Status::Ok();
+}
+
+std::string TrainingSummary::ToString(const std::vector<std::string>& class_names) const {
+  std::ostringstream s;
+  s << "frames " << frames << ", points " << points << ", patches " << patches << " (" << labelled_patches
+    << " labelled)\n";
+  s << "vocabulary: " << vocabulary_size << " words from " << vocabulary_points << " points\n";
+  s << "exemplars per class:";
+  for (size_t k = 0; k < exemplars_per_class.size(); ++k) {
+    s << " " << (k < class_names.size() ? class_names[k] : std::to_string(k)) << "=" << exemplars_per_class[k];
+  }
+  s << "\nChow-Liu tree: " << tree.num_words << " words (" << tree.unseen_words << " unseen), "
+    << tree.num_observations << " observations, total MI " << tree.total_mi_nats << " nats, depth " << tree.depth
+    << ", leaves " << tree.leaves << ", max children " << tree.max_children << "\n";
+  s << "spatial co-occurrence: " << spatial_edges << " labelled edges\n";
+  s << "time per step:";
+  for (const auto& t : times) s << " " << t.step << "=" << t.seconds << "s";
+  s << "\n";
+  return s.str();
+}
+
+Result<std::vector<uint32_t>> QuantiseFeatures(const TrainedModel& model, std::span<const float> features) {
+  const size_t d = model.standardiser.dim();
+  if (d == 0 || features.size() % d != 0) {
+    return Status(ErrorCode::kInvalidArgument, "QuantiseFeatures: " + std::to_string(features.size()) +
+                                                   " values are not a multiple of the model's feature dimension " +
+                                                   std::to_string(d));
+  }
+  const size_t n = features.size() / d;
+  std::vector<float> x(features.begin(), features.end());
+  model.standardiser.Apply(x.data(), n);
+  std::vector<uint32_t> words(n);
+  model.quantiser.Assign(x.data(), n, words.data());
+  return words;
+}
+
+Result<ExemplarClassifier> MakeClassifier(const TrainedModel& model) {
+  return ExemplarClassifier::Create(model.exemplar_model, model.class_priors, model.config.classifier);
+}
+
+Result<FramePosteriors> ClassifyFrame(const TrainedModel& model, const ExemplarClassifier& classifier,
+                                      std::span<const float> features, std::span<const uint32_t> point_patch,
+                                      size_t num_patches) {
+  UL_ASSIGN_OR_RETURN(std::vector<uint32_t> words, QuantiseFeatures(model, features));
+  if (words.size() != point_patch.size()) {
+    return Status(ErrorCode::kInvalidArgument, "ClassifyFrame: " + std::to_string(words.size()) +
+                                                   " feature vectors but " + std::to_string(point_patch.size()) +
+                                                   " patch indices");
+  }
+  FramePosteriors out;
+  out.observations = ObservationsFromPointWords(words, point_patch, num_patches,
+                                                static_cast<uint32_t>(model.vocabulary.size()));
+  out.posteriors.resize(num_patches);
+  for (size_t p = 0; p < num_patches; ++p) {
+    if (out.observations.row(p).empty()) {
+      out.posteriors[p].assign(classifier.num_classes(), 0.0);
+      continue;
+    }
+    UL_ASSIGN_OR_RETURN(out.posteriors[p], classifier.Posterior(out.observations.row(p)));
+  }
+  return out;
+}
+
+Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const ClassMap& class_map,
+                             const LearnConfig& config, const ProgressFn& progress) {
+  auto say = [&](const std::string& msg) {
+    if (progress) progress(msg);
+  };
+  if (frames.empty()) return Status(ErrorCode::kInvalidArgument, "Train: no training frames");
+  if (class_map.num_classes() == 0) return Status(ErrorCode::kInvalidArgument, "Train: the class map has no classes");
+  const uint32_t d = frames[0].feature_dim;
+  for (size_t f = 0; f < frames.size(); ++f) {
+    UL_RETURN_IF_ERROR(ValidateTrainingFrame(frames[f], f));
+    if (frames[f].feature_dim != d) {
+      return Status(ErrorCode::kInvalidArgument, "Train: frame " + std::to_string(f) + " has feature dimension " +
+                                                     std::to_string(frames[f].feature_dim) + ", frame 0 has " +
+                                                     std::to_string(d));
+    }
+  }
+  TrainingResult result;
+  TrainingSummary& sum = result.summary;
+  TrainedModel& model = result.model;
+  model.config = config;
+  model.class_map_name = class_map.name;
+  model.class_names = class_map.class_names;
+  StepTimer timer(&sum.times);
+  sum.frames = frames.size();
+
+  // All features in one standardised array.
+  std::vector<float> x;
+  for (const auto& f : frames) x.insert(x.end(), f.features.begin(), f.features.end());
+  const size_t n = x.size() / d;
+  sum.points = n;
+  if (n == 0) return Status(ErrorCode::kInvalidArgument, "Train: the training frames hold no points");
+  UL_ASSIGN_OR_RETURN(model.standardiser, FitStandardiser(x.data(), n, d));
+  model.standardiser.Apply(x.data(), n);
+  timer.Done("standardise");
+
+  // Vocabulary from all points, or a seeded sample of them.
+  std::vector<float> sample;
+  const float* vocab_x = x.data();
+  size_t vocab_n = n;
+  if (config.max_training_points > 0 && config.max_training_points < n) {
+    std::vector<uint32_t> idx(n);
+    for (size_t i = 0; i < n; ++i) idx[i] = static_cast<uint32_t>(i);
+    std::mt19937_64 rng(config.vocabulary.seed + 0x9E3779B97F4A7C15ull);
+    for (size_t i = 0; i < config.max_training_points; ++i) {
+      std::swap(idx[i], idx[i + static_cast<size_t>(rng() % (n - i))]);
+    }
+    idx.resize(config.max_training_points);
+    std::sort(idx.begin(), idx.end());
+    sample.reserve(idx.size() * d);
+    for (uint32_t i : idx) sample.insert(sample.end(), x.begin() + i * d, x.begin() + (i + 1) * d);
+    vocab_x = sample.data();
+    vocab_n = idx.size();
+  }
+  UL_ASSIGN_OR_RETURN(model.vocabulary, LeaderFollower(vocab_x, vocab_n, d, config.vocabulary));
+  sum.vocabulary_points = vocab_n;
+  sum.vocabulary_size = model.vocabulary.size();
+  timer.Done("vocabulary");
+  say("vocabulary: " + std::to_string(sum.vocabulary_size) + " words from " + std::to_string(vocab_n) +
+      " points (tau " + std::to_string(config.vocabulary.tau) + ")");
+
+  UL_ASSIGN_OR_RETURN(model.quantiser, Quantiser::Build(model.vocabulary, config.quantiser));
+  std::vector<uint32_t> words(n);
+  model.quantiser.Assign(x.data(), n, words.data());
+  timer.Done("quantise");
+  say(std::string("quantised ") + std::to_string(n) + " points (" + QuantiserKindName(config.quantiser.kind) + ")");
+
+  // Observations and labels of every patch, frame after frame.
+  const auto V = static_cast<uint32_t>(model.vocabulary.size());
+  Observations obs;
+  obs.num_words = V;
+  std::vector<int32_t> patch_class;
+  std::vector<uint32_t> exemplar_rows;
+  std::vector<uint16_t> exemplar_classes;
+  std::vector<uint64_t> labelled_count(class_map.num_classes(), 0);
+  model.spatial.num_classes = static_cast<uint32_t>(class_map.num_classes());
+  size_t point_base = 0;
+  for (const auto& f : frames) {
+    const std::span<const uint32_t> frame_words(words.data() + point_base, f.num_points());
+    const Observations frame_obs = ObservationsFromPointWords(frame_words, f.point_patch, f.num_patches(), V);
+    const size_t row_base = obs.size();
+    std::vector<int32_t> frame_labels(f.num_patches(), -1);
+    for (size_t p = 0; p < f.num_patches(); ++p) {
+      const auto row = frame_obs.row(p);
+      obs.words.insert(obs.words.end(), row.begin(), row.end());
+      obs.offsets.push_back(obs.words.size());
+      const PatchLabel label = LabelPatch(f.patch_raw_labels[p], class_map);
+      // A patch without laser points has no observation to learn from.
+      if (label.majority < 0 || row.empty()) continue;
+      frame_labels[p] = label.majority;
+      ++labelled_count[static_cast<size_t>(label.majority)];
+      if (label.purity >= config.min_purity) {
+        exemplar_rows.push_back(static_cast<uint32_t>(row_base + p));
+        exemplar_classes.push_back(static_cast<uint16_t>(label.majority));
+      }
+    }
+    UL_RETURN_IF_ERROR(model.spatial.Add(f.patch_edges, frame_labels));
+    point_base += f.num_points();
+  }
+  sum.patches = obs.size();
+  for (uint64_t c : labelled_count) sum.labelled_patches += c;
+  sum.spatial_edges = model.spatial.edges;
+  timer.Done("observations");
+
+  UL_ASSIGN_OR_RETURN(model.exemplar_model.tree, LearnChowLiuTree(obs, config.chow_liu, &sum.tree));
+  model.training_observations = obs.size();
+  timer.Done("chow_liu");
+  say("Chow-Liu tree over " + std::to_string(V) + " words from " + std::to_string(obs.size()) + " observations");
+
+  if (exemplar_rows.empty()) {
+    return Status(ErrorCode::kInvalidArgument,
+                  "Train: no labelled patch reaches purity " + std::to_string(config.min_purity) + "; no exemplars");
+  }
+  model.exemplar_model.sensor = config.sensor;
+  model.exemplar_model.exemplars = MakeExemplarSet(model.exemplar_model.tree, config.sensor);
+  UL_RETURN_IF_ERROR(AppendExemplars(&model.exemplar_model.exemplars, obs, exemplar_rows, exemplar_classes,
+                                     class_map.num_classes()));
+  sum.exemplars_per_class.assign(class_map.num_classes(), 0);
+  for (uint16_t k : exemplar_classes) ++sum.exemplars_per_class[k];
+  model.class_priors.assign(class_map.num_classes(), 0.0);
+  for (size_t k = 0; k < labelled_count.size(); ++k) {
+    model.class_priors[k] = static_cast<double>(labelled_count[k]) / static_cast<double>(sum.labelled_patches);
+  }
+  timer.Done("exemplars");
+  say("exemplars: " + std::to_string(exemplar_rows.size()) + " of " + std::to_string(sum.labelled_patches) +
+      " labelled patches");
+  return result;
+}
+
+}  // namespace ul::learn

@@ -1,0 +1,94 @@
+// engine/learn/training.h
+// Training orchestration (SPEC section 2 steps 5-7, section 3, section 5): from labelled training
+// frames in plain arrays (the front end's output) to a TrainedModel, and the per-patch posteriors
+// of one frame with a trained model.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <span>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "engine/learn/chow_liu.h"
+#include "engine/learn/classifier.h"
+#include "engine/learn/config.h"
+#include "engine/learn/model_file.h"
+#include "engine/learn/observations.h"
+#include "engine/learn/patch_labels.h"
+#include "engine/status.h"
+
+namespace ul::learn {
+
+/// Points outside every patch carry this patch index.
+inline constexpr uint32_t kNoPatch = 0xFFFFFFFFu;
+
+/// One training frame as the front end produces it.
+struct TrainingFrame {
+  uint32_t feature_dim = 35;
+  std::vector<float> features;        ///< num_points x feature_dim, raw (not standardised), row-major
+  std::vector<uint32_t> point_patch;  ///< per point: its patch, or kNoPatch
+  /// Per patch: the raw ground-truth ids of its points (any order); size() = number of patches.
+  std::vector<std::vector<uint32_t>> patch_raw_labels;
+  std::vector<std::pair<uint32_t, uint32_t>> patch_edges;  ///< spatially adjacent patch pairs
+  size_t num_points() const { return point_patch.size(); }
+  size_t num_patches() const { return patch_raw_labels.size(); }
+};
+
+/// kInvalidArgument naming the frame and the fault (sizes, a patch index out of range, a
+/// non-finite feature) or "" style Ok.
+Status ValidateTrainingFrame(const TrainingFrame& frame, size_t frame_index);
+
+struct StepTime {
+  std::string step;
+  double seconds = 0.0;
+};
+
+struct TrainingSummary {
+  size_t frames = 0, points = 0, patches = 0, labelled_patches = 0;
+  size_t vocabulary_points = 0;  ///< points the vocabulary was clustered from
+  size_t vocabulary_size = 0;
+  std::vector<size_t> exemplars_per_class;
+  ChowLiuStats tree;
+  uint64_t spatial_edges = 0;
+  std::vector<StepTime> times;
+  /// Multi-line human-readable summary (vocabulary, exemplars per class, tree, times).
+  std::string ToString(const std::vector<std::string>& class_names) const;
+};
+
+struct TrainingResult {
+  TrainedModel model;
+  TrainingSummary summary;
+};
+
+/// Progress messages ("vocabulary: 6512 words from 180000 points"), one per step.
+using ProgressFn = std::function<void(std::string_view)>;
+
+/// Learns everything: standardisation, vocabulary, quantiser, observations of every patch, the
+/// Chow-Liu tree (all patches), exemplars (labelled patches with purity >= min_purity), class
+/// priors (labelled patch counts), spatial co-occurrence (edges between labelled patches).
+/// kInvalidArgument for no frames, a bad frame, a feature-dimension mismatch, no exemplars, or
+/// a bad config; errors of the steps pass through.
+Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const ClassMap& class_map,
+                             const LearnConfig& config, const ProgressFn& progress = {});
+
+/// Standardises and quantises a frame's raw features (num_points x dim): one word per point.
+/// kInvalidArgument when the feature count is not a multiple of the model's dimension.
+Result<std::vector<uint32_t>> QuantiseFeatures(const TrainedModel& model, std::span<const float> features);
+
+/// A classifier over the model's exemplars, priors and config.classifier.
+Result<ExemplarClassifier> MakeClassifier(const TrainedModel& model);
+
+/// Per-patch observations and posteriors of one frame. posteriors[p] has K entries (all zero
+/// for a patch without points).
+struct FramePosteriors {
+  Observations observations;
+  std::vector<std::vector<double>> posteriors;
+};
+Result<FramePosteriors> ClassifyFrame(const TrainedModel& model, const ExemplarClassifier& classifier,
+                                      std::span<const float> features, std::span<const uint32_t> point_patch,
+                                      size_t num_patches);
+
+}  // namespace ul::learn
