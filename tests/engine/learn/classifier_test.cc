@@ -1,0 +1,102 @@
+// tests/engine/learn/classifier_test.cc
+// Posterior by eqs. (1) and (4): against a hand computation in plain probabilities; sums to 1;
+// FP = 0 gives finite scores; bail-out -inf entries drop out; an online exemplar append shifts
+// the posterior towards its class. Hand values agree to 1e-12 (a few exp/log in double).
+#include "engine/learn/classifier.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "engine/learn/chow_liu.h"
+#include "engine/learn/exemplars.h"
+#include "engine/learn/synthetic_data.h"
+
+namespace ul::learn {
+namespace {
+
+TEST(PosteriorTest, MatchesHandComputation) {
+  const std::vector<double> ll = {-3.0, -5.0, -4.0, -200.0};
+  const std::vector<uint16_t> cls = {0, 0, 1, 2};
+  const std::vector<double> priors = {0.5, 0.3, 0.2};
+  const auto post = PosteriorFromLogLikelihoods(ll, cls, priors);
+  const double s0 = 0.5 * (std::exp(-3.0) + std::exp(-5.0)) / 2.0;
+  const double s1 = 0.3 * std::exp(-4.0);
+  const double s2 = 0.2 * std::exp(-200.0);
+  const double z = s0 + s1 + s2;
+  EXPECT_NEAR(post[0], s0 / z, 1e-12);
+  EXPECT_NEAR(post[1], s1 / z, 1e-12);
+  EXPECT_NEAR(post[2], s2 / z, 1e-12);
+}
+
+TEST(PosteriorTest, LargeNegativeScoresAndDiscardedExemplars) {
+  constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+  // exp(-5000) underflows: log-sum-exp must still give the exact ratio.
+  const std::vector<double> ll = {-5000.0, kNegInf, -5001.0, kNegInf};
+  const std::vector<uint16_t> cls = {0, 0, 1, 2};
+  const auto post = PosteriorFromLogLikelihoods(ll, cls, std::vector<double>{1.0, 1.0, 1.0});
+  // Class 0 averages over its 2 exemplars (one discarded counts in n_k but adds nothing).
+  const double r = (0.5) / (0.5 + std::exp(-1.0));
+  EXPECT_NEAR(post[0], r, 1e-12);
+  EXPECT_NEAR(post[1], 1.0 - r, 1e-12);
+  EXPECT_EQ(post[2], 0.0);
+}
+
+kernels::ExemplarModel SmallModel(float fp, uint64_t seed) {
+  const Observations obs = TopicObservations(300, 60, 4, 8, seed);
+  kernels::ExemplarModel m;
+  m.tree = *LearnChowLiuTree(obs, {});
+  m.sensor.false_positive = fp;
+  m.exemplars = MakeExemplarSet(m.tree, m.sensor);
+  for (size_t r = 0; r < 30; ++r) {
+    EXPECT_TRUE(AppendExemplar(&m.exemplars, obs.row(r), static_cast<uint16_t>(r % 3), 3).ok());
+  }
+  return m;
+}
+
+TEST(ExemplarClassifierTest, PosteriorsSumToOneIncludingFpZero) {
+  for (float fp : {0.0f, 0.01f}) {
+    auto c = ExemplarClassifier::Create(SmallModel(fp, 3), {0.2, 0.3, 0.5}, {});
+    ASSERT_TRUE(c.ok()) << c.status().message();
+    const Observations probe = TopicObservations(40, 60, 4, 8, 99);
+    for (size_t r = 0; r < probe.size(); ++r) {
+      auto post = c->Posterior(probe.row(r));
+      ASSERT_TRUE(post.ok());
+      double total = 0.0;
+      for (double p : *post) {
+        ASSERT_TRUE(std::isfinite(p));
+        EXPECT_GE(p, 0.0);
+        total += p;
+      }
+      EXPECT_NEAR(total, 1.0, 1e-12) << "fp=" << fp;
+    }
+  }
+}
+
+TEST(ExemplarClassifierTest, OnlineExemplarAppendFavoursItsClass) {
+  auto c = ExemplarClassifier::Create(SmallModel(0.0f, 5), {1.0 / 3, 1.0 / 3, 1.0 / 3}, {});
+  ASSERT_TRUE(c.ok());
+  const std::vector<uint32_t> z = {1, 7, 19, 33, 50};
+  const auto before = *c->Posterior(z);
+  ASSERT_TRUE(c->AddExemplar(z, 2).ok());
+  const auto after = *c->Posterior(z);
+  EXPECT_GT(after[2], before[2]);
+  EXPECT_EQ(c->model().exemplars.num_exemplars(), 31u);
+  EXPECT_EQ(ExemplarWords(c->model().exemplars, 30), z);
+  EXPECT_FALSE(c->AddExemplar(z, 3).ok());                          // no such class
+  EXPECT_FALSE(c->AddExemplar(std::vector<uint32_t>{60}, 0).ok());  // no such word
+}
+
+TEST(ExemplarClassifierTest, RejectsBadInput) {
+  EXPECT_FALSE(ExemplarClassifier::Create(SmallModel(0.0f, 1), {0.5, 0.5}, {}).ok());  // class 2 has no prior
+  EXPECT_FALSE(ExemplarClassifier::Create(SmallModel(0.0f, 1), {0.0, 0.0, 0.0}, {}).ok());
+  auto c = ExemplarClassifier::Create(SmallModel(0.0f, 1), {0.2, 0.3, 0.5}, {});
+  ASSERT_TRUE(c.ok());
+  EXPECT_FALSE(c->Posterior(std::vector<uint32_t>{5, 3}).ok());   // unsorted
+  EXPECT_FALSE(c->Posterior(std::vector<uint32_t>{600}).ok());    // out of range
+}
+
+}  // namespace
+}  // namespace ul::learn

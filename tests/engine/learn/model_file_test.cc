@@ -1,0 +1,103 @@
+// tests/engine/learn/model_file_test.cc
+// The .ulm model file: save -> load -> classify gives bit-identical posteriors (every table is
+// stored as raw bytes, the FAISS index too); truncated, bit-flipped, wrong-magic and
+// wrong-version files fail with a message naming the fault; online appends survive a save.
+#include "engine/learn/model_file.h"
+
+#include <gtest/gtest.h>
+
+#include <cstring>
+
+#include "engine/learn/synthetic_data.h"
+#include "engine/learn/training.h"
+#include "tests/testing/shared_data.h"
+
+namespace ul::learn {
+namespace {
+
+struct Fixture {
+  std::vector<TrainingFrame> frames;
+  TrainedModel model;
+};
+
+const Fixture& Trained() {
+  static const Fixture f = [] {
+    Fixture x;
+    x.frames = SyntheticTrainingFrames(3, 30, 3, 5, 30, 0.1f, 8);
+    LearnConfig c;
+    c.vocabulary.tau = 1.5f;
+    c.quantiser.kind = QuantiserKind::kHnsw;  // the stored index must reproduce the assignments
+    auto r = Train(std::span(x.frames).first(2), SyntheticClassMap(3), c);
+    UL_CHECK(r.ok());
+    x.model = std::move(r->model);
+    return x;
+  }();
+  return f;
+}
+
+std::vector<std::vector<double>> Classify(const TrainedModel& m, const TrainingFrame& f) {
+  auto c = MakeClassifier(m);
+  EXPECT_TRUE(c.ok());
+  auto out = ClassifyFrame(m, *c, f.features, f.point_patch, f.num_patches());
+  EXPECT_TRUE(out.ok());
+  return out->posteriors;
+}
+
+TEST(ModelFileTest, SaveLoadClassifyIsBitIdentical) {
+  const Fixture& f = Trained();
+  const auto dir = ul::testing::MakeTempDir("learn_model");
+  const auto path = dir / "model.ulm";
+  ASSERT_TRUE(SaveModel(f.model, path).ok());
+  auto loaded = LoadModel(path);
+  ASSERT_TRUE(loaded.ok()) << loaded.status().message();
+  EXPECT_EQ(loaded->class_names, f.model.class_names);
+  EXPECT_EQ(loaded->spatial.counts, f.model.spatial.counts);
+  EXPECT_EQ(SerializeModel(*loaded), SerializeModel(f.model));
+  const auto want = Classify(f.model, f.frames[2]);
+  const auto got = Classify(*loaded, f.frames[2]);
+  ASSERT_EQ(want.size(), got.size());
+  for (size_t p = 0; p < want.size(); ++p) {
+    ASSERT_EQ(want[p].size(), got[p].size());
+    EXPECT_EQ(std::memcmp(want[p].data(), got[p].data(), want[p].size() * sizeof(double)), 0) << "patch " << p;
+  }
+}
+
+TEST(ModelFileTest, DamagedFilesFailCleanly) {
+  const std::string good = SerializeModel(Trained().model);
+  auto expect_error = [](const std::string& bytes, ErrorCode code, const std::string& needle) {
+    auto r = ParseModel(bytes, "m.ulm");
+    ASSERT_FALSE(r.ok()) << needle;
+    EXPECT_EQ(r.status().code(), code) << r.status().message();
+    EXPECT_NE(r.status().message().find("m.ulm"), std::string::npos);
+    EXPECT_NE(r.status().message().find(needle), std::string::npos) << r.status().message();
+  };
+  expect_error(good.substr(0, 10), ErrorCode::kCorruptData, "header");
+  expect_error(good.substr(0, good.size() / 2), ErrorCode::kCorruptData, "truncated");
+  expect_error(good.substr(0, good.size() - 1), ErrorCode::kCorruptData, "truncated");
+  std::string flipped = good;
+  flipped[good.size() / 3] ^= 0x10;
+  expect_error(flipped, ErrorCode::kCorruptData, "checksum");
+  std::string magic = good;
+  magic[0] = 'X';
+  expect_error(magic, ErrorCode::kCorruptData, "magic");
+  std::string version = good;
+  version[8] = 7;
+  expect_error(version, ErrorCode::kUnsupported, "version 7");
+  expect_error(good + "x", ErrorCode::kCorruptData, "padded");
+  EXPECT_EQ(LoadModel("/nonexistent/model.ulm").status().code(), ErrorCode::kNotFound);
+}
+
+TEST(ModelFileTest, OnlineAppendSurvivesSave) {
+  TrainedModel m = ParseModel(SerializeModel(Trained().model), "copy").value();
+  auto c = MakeClassifier(m);
+  ASSERT_TRUE(c.ok());
+  const std::vector<uint32_t> z = {0, 2, 4};
+  ASSERT_TRUE(c->AddExemplar(z, 1).ok());
+  m.exemplar_model = c->model();
+  auto again = ParseModel(SerializeModel(m), "appended");
+  ASSERT_TRUE(again.ok()) << again.status().message();
+  EXPECT_EQ(again->exemplar_model.exemplars.num_exemplars(), Trained().model.exemplar_model.exemplars.num_exemplars() + 1);
+}
+
+}  // namespace
+}  // namespace ul::learn

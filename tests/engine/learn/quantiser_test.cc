@@ -1,0 +1,77 @@
+// tests/engine/learn/quantiser_test.cc
+// The FAISS quantisers against a brute-force nearest centre: flat is exact (up to exact float
+// ties, which random data does not produce), HNSW and IVF reach high recall on clustered data,
+// and a serialised index assigns exactly as the original.
+#include "engine/learn/quantiser.h"
+
+#include <gtest/gtest.h>
+
+#include <limits>
+
+#include "engine/learn/synthetic_data.h"
+
+namespace ul::learn {
+namespace {
+
+std::vector<uint32_t> BruteNearest(const Vocabulary& v, const std::vector<float>& x) {
+  const size_t n = x.size() / v.dim;
+  std::vector<uint32_t> out(n);
+  for (size_t i = 0; i < n; ++i) {
+    double best = std::numeric_limits<double>::infinity();
+    for (size_t c = 0; c < v.size(); ++c) {
+      const double d = SquaredDistance(&x[i * v.dim], &v.centres[c * v.dim], v.dim);
+      if (d < best) {
+        best = d;
+        out[i] = static_cast<uint32_t>(c);
+      }
+    }
+  }
+  return out;
+}
+
+Vocabulary MakeVocabulary() {
+  Vocabulary v;
+  v.dim = 35;
+  v.centres = ClusteredFeatures(1000, 35, 50, 1.0f, 21);
+  v.counts.assign(1000, 1);
+  return v;
+}
+
+TEST(QuantiserTest, FlatIsExactApproximateHaveHighRecall) {
+  const Vocabulary v = MakeVocabulary();
+  const std::vector<float> x = ClusteredFeatures(500, 35, 50, 1.0f, 21 + 1);
+  const std::vector<uint32_t> want = BruteNearest(v, x);
+  for (QuantiserKind kind : {QuantiserKind::kFlat, QuantiserKind::kHnsw, QuantiserKind::kIvf}) {
+    QuantiserConfig c;
+    c.kind = kind;
+    c.hnsw_ef_search = 64;
+    c.ivf_nprobe = 16;
+    auto q = Quantiser::Build(v, c);
+    ASSERT_TRUE(q.ok()) << q.status().message();
+    std::vector<uint32_t> got(500);
+    q->Assign(x.data(), 500, got.data());
+    size_t hits = 0;
+    for (size_t i = 0; i < 500; ++i) hits += got[i] == want[i];
+    if (kind == QuantiserKind::kFlat) {
+      EXPECT_EQ(hits, 500u);
+    } else {
+      EXPECT_GE(hits, 450u) << QuantiserKindName(kind);
+    }
+    auto restored = Quantiser::Deserialize(q->Serialize(), c);
+    ASSERT_TRUE(restored.ok());
+    EXPECT_EQ(restored->size(), 1000u);
+    std::vector<uint32_t> again(500);
+    restored->Assign(x.data(), 500, again.data());
+    EXPECT_EQ(again, got) << QuantiserKindName(kind);
+  }
+}
+
+TEST(QuantiserTest, RejectsBadInput) {
+  EXPECT_FALSE(Quantiser::Build(Vocabulary{}, {}).ok());
+  EXPECT_FALSE(Quantiser::Deserialize("not a faiss index", {}).ok());
+  EXPECT_EQ(ParseQuantiserKind("hnsw"), QuantiserKind::kHnsw);
+  EXPECT_FALSE(ParseQuantiserKind("kdtree").has_value());
+}
+
+}  // namespace
+}  // namespace ul::learn
