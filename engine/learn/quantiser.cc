@@ -70,7 +70,7 @@ Result<Quantiser> Quantiser::Build(const Vocabulary& vocabulary, const Quantiser
       }
       case QuantiserKind::kIvf: {
         size_t nlist = config.ivf_nlist > 0 ? static_cast<size_t>(config.ivf_nlist)
-                                            : static_cast<size_t>(4.0 * std::sqrt(static_cast<double>(V)));
+                                            : static_cast<size_t>(2.0 * std::sqrt(static_cast<double>(V)));
         nlist = std::max<size_t>(1, std::min(nlist, V));
         auto ivf = std::make_shared<faiss::IndexIVFFlat>(new faiss::IndexFlatL2(fd), d, nlist);
         ivf->own_fields = true;

@@ -27,14 +27,14 @@ const char* QuantiserKindName(QuantiserKind kind);
 std::optional<QuantiserKind> ParseQuantiserKind(std::string_view name);
 
 struct QuantiserConfig {
-  /// Flat is exact and, for vocabularies of a few thousand words, measured faster than
-  /// the approximate indexes at recall >= 0.95 (bench/RESULTS.md, "learn").
-  QuantiserKind kind = QuantiserKind::kFlat;
+  /// IVF with one probe: at 6,500 words it is the only kind measured near 1 us per point at
+  /// recall@1 >= 0.95 (flat ~28 us, HNSW >= 4 us; bench/RESULTS.md, "learn").
+  QuantiserKind kind = QuantiserKind::kIvf;
   int hnsw_m = 16;                ///< HNSW graph degree
   int hnsw_ef_construction = 40;  ///< HNSW build beam
   int hnsw_ef_search = 16;        ///< HNSW query beam (recall/speed trade-off)
-  int ivf_nlist = 0;              ///< IVF coarse cells; 0: about 4 * sqrt(vocabulary size)
-  int ivf_nprobe = 8;             ///< IVF cells visited per query
+  int ivf_nlist = 0;              ///< IVF coarse cells; 0: about 2 * sqrt(vocabulary size)
+  int ivf_nprobe = 1;             ///< IVF cells visited per query
   int seed = 1234;                ///< IVF k-means seed
 };
 

@@ -68,9 +68,10 @@ class Clusters {
 
   // `best` = nearest centre (-1 if none), `best_sq` its exact squared distance. Returns the
   // centre the vector joined or founded.
+  bool full() const { return config_.max_words != 0 && size() >= config_.max_words; }
+
   uint32_t Absorb(const float* x, int64_t best, double best_sq) {
-    const bool full = config_.max_words != 0 && size() >= config_.max_words;
-    if (best >= 0 && (best_sq <= tau_sq_ || full)) {
+    if (best >= 0 && (best_sq <= tau_sq_ || full())) {
       const auto c = static_cast<size_t>(best);
       const float rate = config_.learning_rate > 0.0f ? config_.learning_rate
                                                       : 1.0f / static_cast<float>(counts_[c] + 1);
@@ -149,6 +150,7 @@ Result<Vocabulary> LeaderFollower(const float* x, size_t n, size_t dim, const Le
   UL_RETURN_IF_ERROR(ValidateInput("LeaderFollower", x, n, dim, config));
   const std::vector<uint32_t> order = PresentationOrder(n, config.seed);
   const size_t batch = std::max<uint32_t>(config.batch_size, 1);
+  const double tau_sq = static_cast<double>(config.tau) * static_cast<double>(config.tau);
   Clusters clusters(dim, config);
   try {
     faiss::IndexFlatL2 index(static_cast<FaissIdx>(dim));
@@ -183,11 +185,16 @@ Result<Vocabulary> LeaderFollower(const float* x, size_t n, size_t dim, const Le
         if (static_cast<size_t>(k) < indexed) {
           // Every indexed centre outside the top-k has FAISS distance >= the k-th one. FAISS
           // computes |x|^2 + |c|^2 - 2 x.c in float, so its error is a small multiple of
-          // eps * (|x|^2 + |c|^2) * dim; the margin below is far above that. When the best
-          // exact candidate is not strictly nearer than that bound, scan everything exactly.
+          // eps * (|x|^2 + |c|^2) * dim; the margin below is far above that, so `bound` is a
+          // lower bound on the exact distance of every centre not examined. The candidates
+          // decide exactly when the winner is strictly nearer than the bound, or when nothing
+          // is within tau and the bound says nothing unexamined is either (the vector then
+          // founds a centre whichever centre is nearest). Otherwise scan everything exactly.
           const double kth = dist[j * k + k - 1];
           const double margin = 1e-4 * (SquaredNorm(v, dim) + max_centre_norm_sq) + 1e-6;
-          if (!(best_sq < kth - margin)) {
+          const double bound = kth - margin;
+          const bool founds = best_sq > tau_sq && tau_sq < bound && !clusters.full();
+          if (!(best_sq < bound) && !founds) {
             best_sq = std::numeric_limits<double>::infinity();
             best = -1;
             ExactScan(clusters, v, dim, &best_sq, &best);
