@@ -1,0 +1,117 @@
+// engine/mrf/potentials.cc
+// Eqs. (20)-(24) of the paper, as cost vectors and matrices for PairwiseModel.
+#include "engine/mrf/potentials.h"
+
+#include <cmath>
+#include <string>
+
+namespace ul::mrf {
+
+Result<std::vector<float>> UnaryFromPosterior(std::span<const float> posterior) {
+  if (posterior.empty()) {
+    return Status(ErrorCode::kInvalidArgument, "UnaryFromPosterior: empty posterior");
+  }
+  double sum = 0.0;
+  std::vector<float> cost(posterior.size());
+  for (size_t k = 0; k < posterior.size(); ++k) {
+    const float p = posterior[k];
+    if (!(p >= 0.0f && p <= 1.0f)) {
+      return Status(ErrorCode::kInvalidArgument,
+                    "UnaryFromPosterior: p[" + std::to_string(k) + "] = " + std::to_string(p) +
+                        "; expected a probability in [0, 1]");
+    }
+    sum += p;
+    cost[k] = 1.0f - p;
+  }
+  if (std::abs(sum - 1.0) > 1e-3) {
+    return Status(ErrorCode::kInvalidArgument, "UnaryFromPosterior: the posterior sums to " +
+                                                   std::to_string(sum) + "; expected 1");
+  }
+  return cost;
+}
+
+LabelCooccurrence::LabelCooccurrence(int num_classes)
+    : k_(num_classes), counts_(size_t(num_classes) * num_classes, 0.0) {
+  UL_CHECK(num_classes >= 1);
+}
+
+Result<LabelCooccurrence> LabelCooccurrence::FromCounts(int num_classes,
+                                                        std::span<const double> counts) {
+  if (num_classes < 1 || counts.size() != size_t(num_classes) * num_classes) {
+    return Status(ErrorCode::kInvalidArgument,
+                  "LabelCooccurrence: " + std::to_string(counts.size()) +
+                      " counts for K = " + std::to_string(num_classes) + "; expected K*K");
+  }
+  LabelCooccurrence out(num_classes);
+  for (int a = 0; a < num_classes; ++a) {
+    for (int b = 0; b < num_classes; ++b) {
+      const double v = counts[size_t(a) * num_classes + b];
+      if (!(std::isfinite(v) && v >= 0.0) || v != counts[size_t(b) * num_classes + a]) {
+        return Status(ErrorCode::kInvalidArgument,
+                      "LabelCooccurrence: count (" + std::to_string(a) + ", " +
+                          std::to_string(b) + ") = " + std::to_string(v) +
+                          "; expected a finite count >= 0 equal to its transpose");
+      }
+      out.counts_[size_t(a) * num_classes + b] = v;
+    }
+  }
+  return out;
+}
+
+void LabelCooccurrence::AddEdge(int a, int b) {
+  UL_CHECK(a >= 0 && b >= 0 && a < k_ && b < k_);
+  counts_[size_t(a) * k_ + b] += 1.0;
+  if (a != b) counts_[size_t(b) * k_ + a] += 1.0;
+}
+
+double LabelCooccurrence::edges_touching(int a) const {
+  double s = 0.0;
+  for (int b = 0; b < k_; ++b) s += count(a, b);
+  return s;
+}
+
+double LabelCooccurrence::Phi(int a, int b) const {
+  const double joint = count(a, b);
+  const double either = edges_touching(a) + edges_touching(b) - joint;
+  return either > 0.0 ? joint / either : 0.0;
+}
+
+namespace {
+Status CheckLambda(const char* fn, float lambda) {
+  if (!(std::isfinite(lambda) && lambda >= 0.0f)) {
+    return Status(ErrorCode::kInvalidArgument, std::string(fn) + ": lambda = " +
+                                                   std::to_string(lambda) +
+                                                   "; expected a finite weight >= 0");
+  }
+  return Status::Ok();
+}
+}  // namespace
+
+Result<std::vector<float>> SpatialCostMatrix(const LabelCooccurrence& cooccurrence,
+                                             float lambda_s) {
+  UL_RETURN_IF_ERROR(CheckLambda("SpatialCostMatrix", lambda_s));
+  const int K = cooccurrence.num_classes();
+  std::vector<float> m(size_t(K) * K);
+  for (int a = 0; a < K; ++a) {
+    for (int b = 0; b < K; ++b) {
+      m[size_t(a) * K + b] = float(lambda_s * (1.0 - cooccurrence.Phi(a, b)));
+    }
+  }
+  return m;
+}
+
+Result<std::vector<float>> TemporalPottsMatrix(int num_classes, float lambda_t) {
+  UL_RETURN_IF_ERROR(CheckLambda("TemporalPottsMatrix", lambda_t));
+  if (num_classes < 1) {
+    return Status(ErrorCode::kInvalidArgument, "TemporalPottsMatrix: K = " +
+                                                   std::to_string(num_classes) +
+                                                   "; expected >= 1");
+  }
+  std::vector<float> m(size_t(num_classes) * num_classes, 0.0f);
+  for (int a = 0; a < num_classes; ++a) {
+    for (int b = 0; b < num_classes; ++b) m[size_t(a) * num_classes + b] = a == b ? 0.0f : lambda_t;
+  }
+  return m;
+}
+
+}  // namespace ul::mrf
