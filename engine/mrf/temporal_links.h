@@ -1,0 +1,137 @@
+// engine/mrf/temporal_links.h
+// Temporal edges of the spatio-temporal MRF (paper Sect. 6.1, SPEC section 5): frame i's laser
+// points are moved into frame i-d by odometry and cast with Embree against a triangle mesh of
+// frame i-d's scan; patches sharing more than 20% of the smaller patch's points are linked.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <span>
+#include <vector>
+
+#include "engine/io/kitti.h"
+#include "engine/status.h"
+
+namespace ul::mrf {
+
+/// One frame's scan as temporal linking needs it. The spans must outlive the call they are
+/// passed to (ScanScene copies what it keeps).
+struct LinkFrame {
+  /// Lidar frame, in file order: ring by ring (one laser after the other), each ring in azimuth
+  /// order, as KITTI HDL-64 scans and the synthetic city store them.
+  std::span<const io::LidarPoint> points;
+  std::span<const int32_t> patch_of_point;  ///< patch id per point, -1 for points in no patch
+  Eigen::Matrix4d T_world_cam0 = Eigen::Matrix4d::Identity();  ///< poses.txt row
+  Eigen::Matrix4d T_cam0_lidar = Eigen::Matrix4d::Identity();  ///< Calibration::T_cam0_lidar
+};
+
+/// Ring boundaries of a ring-ordered scan: ring r is points [start[r], start[r+1]). Rings are
+/// rebuilt from azimuth wrap-around: the sensor turns one way (the sign of most consecutive
+/// azimuth steps), a ring ends where the azimuth jumps by more than pi against that way (the
+/// laser's next ring starting over at the back), and a ring also ends where the azimuth
+/// travelled since its start exceeds 2 pi. Returns {0, n} for scans under 2 points.
+std::vector<uint32_t> FindRings(std::span<const io::LidarPoint> points);
+
+struct ScanMeshOptions {
+  /// A triangle is dropped when an edge is longer than max(max_edge_m, max_edge_rel * the
+  /// nearer vertex's range): depth discontinuities are not surfaces, while ground rings spread
+  /// with range.
+  float max_edge_m = 0.5f;
+  float max_edge_rel = 0.15f;
+  float min_range_m = 1.0f;  ///< points nearer the sensor (the vehicle itself) form no triangles
+  /// Only the azimuth sector covered by the frame's own patch points, widened by this margin
+  /// on each side, is meshed: later frames' patch points fall there, and the camera sees about
+  /// a quarter of a KITTI scan. Negative: mesh the whole scan.
+  float sector_margin_rad = 0.35f;
+};
+
+/// The Embree scene of one frame's scan: triangles between neighbouring rings and azimuth
+/// steps, each carrying the patch ids of its three points. Built once per frame and shared (via
+/// shared_ptr) by every window that uses the frame as the earlier frame. Cast() is thread-safe.
+class ScanScene {
+ public:
+  /// kInvalidArgument if patch_of_point's size differs from points' or a point is not finite;
+  /// kInternal naming Embree's error if Embree fails.
+  static Result<std::shared_ptr<const ScanScene>> Build(const LinkFrame& frame,
+                                                        const ScanMeshOptions& options = {});
+  ~ScanScene();
+  ScanScene(const ScanScene&) = delete;
+  ScanScene& operator=(const ScanScene&) = delete;
+
+  size_t num_triangles() const { return triangle_patches_.size() / 3; }
+  size_t num_rings() const { return num_rings_; }
+  /// Points of patch p in this frame (0 for unknown ids).
+  int32_t patch_size(int32_t p) const;
+  const Eigen::Matrix4d& T_world_lidar() const { return T_world_lidar_; }
+
+  struct Hit {
+    bool hit = false;
+    float distance_m = 0.0f;  ///< along the ray, from the sensor
+    int32_t patch = -1;       ///< patch of the hit triangle's vertex nearest the hit point
+  };
+  /// First surface along the ray from the sensor origin in `direction` (unit, lidar frame of
+  /// this scan) up to max_distance_m.
+  Hit Cast(const Eigen::Vector3f& direction, float max_distance_m) const;
+
+ private:
+  ScanScene() = default;
+  void* scene_ = nullptr;                 // RTCScene
+  std::vector<int32_t> triangle_patches_;  // 3 per triangle
+  std::vector<int32_t> patch_size_;
+  size_t num_rings_ = 0;
+  Eigen::Matrix4d T_world_lidar_ = Eigen::Matrix4d::Identity();
+};
+
+struct TemporalLinkOptions {
+  /// A ray that hits within max(range_tolerance_m, range_tolerance_rel * range) of the moved
+  /// point's range lands on the hit patch; one that hits nearer is occluded.
+  float range_tolerance_m = 0.3f;
+  float range_tolerance_rel = 0.02f;
+  float min_shared_fraction = 0.2f;  ///< paper: > 20% of the smaller patch's points
+};
+
+/// A temporal edge between patch `earlier` of frame i-d and patch `later` of frame i.
+struct PatchLink {
+  int32_t earlier = -1;
+  int32_t later = -1;
+  int32_t shared_points = 0;  ///< points of `later` that landed on `earlier`
+};
+
+struct LinkStats {
+  size_t rays = 0;      ///< points of frame i in a patch that were cast
+  size_t landed = 0;    ///< hit a surface within tolerance
+  size_t occluded = 0;  ///< hit something nearer: hidden from frame i-d
+  size_t missed = 0;    ///< no surface (outside the earlier mesh)
+};
+
+/// Links the patches of `later` (frame i) to those of the scene of frame i-d: each patch point
+/// goes lidar_i -> cam0_i -> world -> cam0_{i-d} -> lidar_{i-d} and is cast from frame i-d's
+/// sensor. Links sorted by (earlier, later). kInvalidArgument on size mismatches or non-finite
+/// poses.
+Result<std::vector<PatchLink>> LinkPatches(const ScanScene& earlier, const LinkFrame& later,
+                                           const TemporalLinkOptions& options = {},
+                                           LinkStats* stats = nullptr);
+
+/// Scenes by frame index, so a frame's mesh is built once however many windows use it. Keeps
+/// the `capacity` most recently used. Thread-safe.
+class ScanSceneCache {
+ public:
+  explicit ScanSceneCache(size_t capacity = 4) : capacity_(capacity) {}
+  /// The cached scene of `frame_index`, or Build(frame) stored under it.
+  Result<std::shared_ptr<const ScanScene>> Get(size_t frame_index, const LinkFrame& frame,
+                                               const ScanMeshOptions& options = {});
+  size_t builds() const { return builds_; }
+
+ private:
+  size_t capacity_;
+  size_t builds_ = 0;
+  uint64_t tick_ = 0;
+  std::mutex mu_;
+  std::map<size_t, std::pair<uint64_t, std::shared_ptr<const ScanScene>>> scenes_;
+};
+
+}  // namespace ul::mrf

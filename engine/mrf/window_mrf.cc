@@ -1,0 +1,99 @@
+// engine/mrf/window_mrf.cc
+// Window assembly: nodes frame by frame, unary from posteriors, one shared matrix per edge kind.
+#include "engine/mrf/window_mrf.h"
+
+#include <algorithm>
+#include <string>
+
+#include "engine/mrf/potentials.h"
+#include "engine/mrf/uai.h"
+
+namespace ul::mrf {
+
+Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
+                                 std::span<const WindowLinks> temporal,
+                                 const WindowPotentials& potentials, int num_classes) {
+  const int K = num_classes;
+  const size_t k2 = size_t(K) * K;
+  if (K < 1 || potentials.spatial.size() != k2 || potentials.temporal.size() != k2) {
+    return Status(ErrorCode::kInvalidArgument,
+                  "BuildWindowMrf: potentials of " + std::to_string(potentials.spatial.size()) +
+                      " and " + std::to_string(potentials.temporal.size()) +
+                      " entries; expected K*K = " + std::to_string(k2));
+  }
+  WindowMrf w;
+  w.frame_begin.push_back(0);
+  for (size_t f = 0; f < frames.size(); ++f) {
+    const WindowFrame& fr = frames[f];
+    if (fr.num_patches < 0 || fr.posteriors.size() != size_t(fr.num_patches) * K) {
+      return Status(ErrorCode::kInvalidArgument,
+                    "BuildWindowMrf: frame " + std::to_string(f) + " has " +
+                        std::to_string(fr.posteriors.size()) + " posterior values for " +
+                        std::to_string(fr.num_patches) + " patches x " + std::to_string(K) +
+                        " classes");
+    }
+    w.frame_begin.push_back(w.frame_begin.back() + fr.num_patches);
+  }
+  w.model = PairwiseModel(w.frame_begin.back(), K);
+  UL_ASSIGN_OR_RETURN(const int spatial, w.model.AddMatrix(potentials.spatial));
+  UL_ASSIGN_OR_RETURN(const int temporal_id, w.model.AddMatrix(potentials.temporal));
+  for (size_t f = 0; f < frames.size(); ++f) {
+    const WindowFrame& fr = frames[f];
+    for (int32_t p = 0; p < fr.num_patches; ++p) {
+      auto cost = UnaryFromPosterior(fr.posteriors.subspan(size_t(p) * K, K));
+      if (!cost.ok()) {
+        return Status(ErrorCode::kInvalidArgument, "BuildWindowMrf: frame " + std::to_string(f) +
+                                                       ", patch " + std::to_string(p) + ": " +
+                                                       cost.status().message());
+      }
+      std::copy(cost->begin(), cost->end(), w.model.unary(w.node(int32_t(f), p)).begin());
+    }
+    std::vector<std::pair<int32_t, int32_t>> edges;
+    edges.reserve(fr.spatial_edges.size());
+    for (auto [a, b] : fr.spatial_edges) {
+      if (a < 0 || b < 0 || a >= fr.num_patches || b >= fr.num_patches || a == b) {
+        return Status(ErrorCode::kInvalidArgument,
+                      "BuildWindowMrf: frame " + std::to_string(f) + " spatial edge (" +
+                          std::to_string(a) + ", " + std::to_string(b) +
+                          ") needs two distinct patches in [0, " +
+                          std::to_string(fr.num_patches) + ")");
+      }
+      edges.emplace_back(std::min(a, b), std::max(a, b));
+    }
+    std::sort(edges.begin(), edges.end());
+    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+    for (auto [a, b] : edges) {
+      UL_RETURN_IF_ERROR(w.model.AddEdge(w.node(int32_t(f), a), w.node(int32_t(f), b), spatial));
+    }
+    w.num_spatial_edges += edges.size();
+  }
+  const int32_t W = int32_t(frames.size());
+  for (const WindowLinks& set : temporal) {
+    if (set.earlier < 0 || set.later < 0 || set.earlier >= W || set.later >= W ||
+        set.earlier == set.later) {
+      return Status(ErrorCode::kInvalidArgument,
+                    "BuildWindowMrf: temporal links between frames " +
+                        std::to_string(set.earlier) + " and " + std::to_string(set.later) +
+                        " of a " + std::to_string(W) + "-frame window");
+    }
+    for (const PatchLink& link : set.links) {
+      if (link.earlier < 0 || link.earlier >= frames[set.earlier].num_patches ||
+          link.later < 0 || link.later >= frames[set.later].num_patches) {
+        return Status(ErrorCode::kInvalidArgument,
+                      "BuildWindowMrf: temporal link (" + std::to_string(link.earlier) + ", " +
+                          std::to_string(link.later) + ") names a patch missing from frame " +
+                          std::to_string(set.earlier) + " or " + std::to_string(set.later));
+      }
+      UL_RETURN_IF_ERROR(w.model.AddEdge(w.node(set.earlier, link.earlier),
+                                         w.node(set.later, link.later), temporal_id));
+      ++w.num_temporal_edges;
+    }
+  }
+  return w;
+}
+
+Status WriteWindowUai(const WindowMrf& window, const std::filesystem::path& path) {
+  return WriteUai(window.model, path);
+}
+
+}  // namespace ul::mrf

@@ -1,0 +1,243 @@
+// tests/engine/mrf/temporal_links_test.cc
+// Temporal links on constructed geometry: a tiny ring-ordered scan generator (32 beams, 0.4 deg
+// azimuth steps, KITTI-like ring-by-ring order) casts rays at a ground plane and boxes with
+// exact poses. Patches are (object, 3 m cell of the frame's own lidar frame), so patch borders
+// move between frames as a real segmentation's would, but every patch has one true object.
+#include "engine/mrf/temporal_links.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <map>
+#include <random>
+#include <tuple>
+
+namespace ul::mrf {
+namespace {
+
+struct Box {
+  Eigen::Vector3d lo, hi;
+};
+
+// World: ground z = 0 (object 0), boxes are objects 1.. . Sensor 1.7 m above the ground.
+struct World {
+  std::vector<Box> boxes;
+};
+
+// Ray/AABB slab test; returns the entry distance or -1.
+double HitBox(const Box& b, const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
+  double t0 = 0.0, t1 = 1e9;
+  for (int k = 0; k < 3; ++k) {
+    if (std::abs(d[k]) < 1e-12) {
+      if (o[k] < b.lo[k] || o[k] > b.hi[k]) return -1;
+      continue;
+    }
+    double a = (b.lo[k] - o[k]) / d[k], c = (b.hi[k] - o[k]) / d[k];
+    if (a > c) std::swap(a, c);
+    t0 = std::max(t0, a);
+    t1 = std::min(t1, c);
+  }
+  return t0 <= t1 && t0 > 1e-6 ? t0 : -1;
+}
+
+// Kitti-like lidar -> cam0 (x forward -> z forward, y left -> -x, z up -> -y).
+Eigen::Matrix4d TCam0Lidar() {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T.topLeftCorner<3, 3>() << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+  T.topRightCorner<3, 1>() << 0.0, -0.08, -0.27;
+  return T;
+}
+
+struct Frame {
+  std::vector<io::LidarPoint> points;
+  std::vector<int32_t> object;  // per point
+  std::vector<int32_t> patch;   // per point
+  std::vector<int32_t> patch_object;
+  Eigen::Matrix4d T_world_lidar;
+  Eigen::Matrix4d T_world_cam0;
+};
+
+Frame Scan(const World& world, double x, double y, double yaw_rad) {
+  Frame f;
+  f.T_world_lidar = Eigen::Matrix4d::Identity();
+  f.T_world_lidar.topLeftCorner<3, 3>() =
+      Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  f.T_world_lidar.topRightCorner<3, 1>() << x, y, 1.7;
+  f.T_world_cam0 = f.T_world_lidar * TCam0Lidar().inverse();
+  const Eigen::Matrix3d R = f.T_world_lidar.topLeftCorner<3, 3>();
+  const Eigen::Vector3d o = f.T_world_lidar.topRightCorner<3, 1>();
+  constexpr int kRings = 32, kSteps = 900;
+  for (int r = 0; r < kRings; ++r) {
+    const double elev = (2.0 - 26.8 * r / (kRings - 1)) * M_PI / 180.0;
+    for (int s = 0; s < kSteps; ++s) {
+      const double az = M_PI - 2.0 * M_PI * (s + 0.5) / kSteps;  // turning clockwise from the back
+      const Eigen::Vector3d dl(std::cos(elev) * std::cos(az), std::cos(elev) * std::sin(az),
+                               std::sin(elev));
+      const Eigen::Vector3d dw = R * dl;
+      double best = dw.z() < -1e-9 ? -o.z() / dw.z() : 1e9;
+      int obj = best < 1e9 ? 0 : -1;
+      for (size_t b = 0; b < world.boxes.size(); ++b) {
+        const double t = HitBox(world.boxes[b], o, dw);
+        if (t > 0 && t < best) best = t, obj = int(b) + 1;
+      }
+      if (obj < 0 || best > 60.0) continue;
+      const Eigen::Vector3d p = best * dl;
+      f.points.push_back({float(p.x()), float(p.y()), float(p.z()), 0.5f});
+      f.object.push_back(obj);
+    }
+  }
+  std::map<std::tuple<int, int, int, int>, int32_t> ids;
+  std::map<int32_t, int> size;
+  std::vector<int32_t> raw(f.points.size());
+  for (size_t k = 0; k < f.points.size(); ++k) {
+    const auto key = std::make_tuple(f.object[k], int(std::floor(f.points[k].x / 3.0)),
+                                     int(std::floor(f.points[k].y / 3.0)),
+                                     int(std::floor(f.points[k].z / 3.0)));
+    auto [it, inserted] = ids.try_emplace(key, int32_t(ids.size()));
+    raw[k] = it->second;
+    ++size[it->second];
+  }
+  std::map<int32_t, int32_t> compact;
+  f.patch.assign(f.points.size(), -1);
+  for (size_t k = 0; k < f.points.size(); ++k) {
+    if (size[raw[k]] < 8) continue;
+    auto [it, inserted] = compact.try_emplace(raw[k], int32_t(compact.size()));
+    if (inserted) f.patch_object.push_back(f.object[k]);
+    f.patch[k] = it->second;
+  }
+  return f;
+}
+
+LinkFrame AsLink(const Frame& f, const Eigen::Matrix4d& T_world_cam0) {
+  return {f.points, f.patch, T_world_cam0, TCam0Lidar()};
+}
+
+World Street() {
+  World w;
+  w.boxes.push_back({{-30, 8, 0}, {60, 9, 6}});      // wall on the left
+  w.boxes.push_back({{-30, -10, 0}, {60, -9, 8}});   // wall on the right
+  w.boxes.push_back({{10, 3, 0}, {14.5, 5, 1.5}});   // a parked car
+  w.boxes.push_back({{18, -6, 0}, {22.5, -4, 1.6}}); // another
+  w.boxes.push_back({{30, -1, 0}, {31, 1, 3}});      // a kiosk ahead
+  return w;
+}
+
+double Precision(const std::vector<PatchLink>& links, const Frame& a, const Frame& b) {
+  if (links.empty()) return 0.0;
+  int good = 0;
+  for (const auto& l : links) good += a.patch_object[l.earlier] == b.patch_object[l.later];
+  return double(good) / double(links.size());
+}
+
+TEST(MrfTemporalLinks, RingsOfGeneratedScan) {
+  const Frame f = Scan(Street(), 0, 0, 0);
+  const auto rings = FindRings(f.points);
+  EXPECT_EQ(rings.size(), 33u);  // 32 rings, every beam hits something in this street
+  EXPECT_EQ(rings.back(), f.points.size());
+}
+
+TEST(MrfTemporalLinks, LinksJoinTheSameObjectWithExactPoses) {
+  const World w = Street();
+  const Frame a = Scan(w, 0, 0, 0);
+  const Frame b = Scan(w, 1.2, 0.1, 0.03);  // 1.2 m on, slight turn
+  auto scene = ScanScene::Build(AsLink(a, a.T_world_cam0)).value();
+  EXPECT_GT(scene->num_triangles(), 1000u);
+  LinkStats stats;
+  const auto links = LinkPatches(*scene, AsLink(b, b.T_world_cam0), {}, &stats).value();
+  ASSERT_GE(links.size(), 30u);
+  const double precision = Precision(links, a, b);
+  EXPECT_GE(precision, 0.95);
+  EXPECT_GT(stats.landed, stats.rays * 8 / 10);
+  RecordProperty("precision_exact_poses", std::to_string(precision));
+  // The 20% rule: every link carries more than a fifth of the smaller patch.
+  for (const auto& l : links) {
+    int later_size = 0;
+    for (int32_t p : b.patch) later_size += p == l.later;
+    EXPECT_GT(double(l.shared_points), 0.2 * std::min(scene->patch_size(l.earlier), later_size));
+  }
+}
+
+TEST(MrfTemporalLinks, PrecisionUnderPoseNoise) {
+  const World w = Street();
+  const Frame a = Scan(w, 0, 0, 0);
+  const Frame b = Scan(w, 1.2, 0.1, 0.03);
+  auto scene = ScanScene::Build(AsLink(a, a.T_world_cam0)).value();
+  std::mt19937 rng(11);
+  for (const double sigma_m : {0.0, 0.05, 0.1, 0.2, 0.4}) {
+    const double sigma_rad = sigma_m * 0.05;  // 0.05 m with 0.14 deg, ...
+    double sum = 0.0;
+    const int kTrials = 4;
+    for (int t = 0; t < kTrials; ++t) {
+      std::normal_distribution<double> n(0.0, 1.0);
+      Eigen::Matrix4d noise = Eigen::Matrix4d::Identity();
+      noise.topLeftCorner<3, 3>() =
+          (Eigen::AngleAxisd(sigma_rad * n(rng), Eigen::Vector3d::UnitZ()) *
+           Eigen::AngleAxisd(sigma_rad * n(rng), Eigen::Vector3d::UnitY()))
+              .toRotationMatrix();
+      noise.topRightCorner<3, 1>() << sigma_m * n(rng), sigma_m * n(rng), sigma_m * n(rng);
+      const auto links =
+          LinkPatches(*scene, AsLink(b, noise * b.T_world_cam0)).value();
+      sum += Precision(links, a, b);
+    }
+    const double precision = sum / kTrials;
+    std::printf("pose noise %.2f m, %.2f deg: link precision %.3f\n", sigma_m,
+                sigma_rad * 180 / M_PI, precision);
+    RecordProperty("precision_noise_" + std::to_string(int(sigma_m * 100)) + "cm",
+                   std::to_string(precision));
+    if (sigma_m <= 0.1) {
+      EXPECT_GE(precision, 0.9) << "noise " << sigma_m;
+    }
+  }
+}
+
+TEST(MrfTemporalLinks, PointHiddenBehindWallIsNotLinked) {
+  World w;
+  w.boxes.push_back({{10, -6, 0}, {10.3, 2, 4.7}});    // wall (object 1)
+  w.boxes.push_back({{14, -4, 0}, {16.5, -2, 1.5}});   // car behind it from the origin (2)
+  const Frame a = Scan(w, 0, 0, 0);
+  const Frame b = Scan(w, 8, -10, 0);  // from here the car is in plain view
+  for (int32_t o : a.object) ASSERT_NE(o, 2) << "the car must be hidden from frame a";
+  int car_points_b = 0;
+  for (int32_t o : b.object) car_points_b += o == 2;
+  ASSERT_GT(car_points_b, 50);
+  auto scene = ScanScene::Build(AsLink(a, a.T_world_cam0)).value();
+  LinkStats stats;
+  const auto links = LinkPatches(*scene, AsLink(b, b.T_world_cam0), {}, &stats).value();
+  EXPECT_GE(stats.occluded, size_t(car_points_b) * 9 / 10);
+  for (const auto& l : links) {
+    EXPECT_NE(b.patch_object[l.later], 2) << "car patch " << l.later << " linked to patch "
+                                          << l.earlier << " (object "
+                                          << a.patch_object[l.earlier] << ")";
+  }
+}
+
+TEST(MrfTemporalLinks, SceneCacheBuildsOncePerFrame) {
+  const Frame a = Scan(Street(), 0, 0, 0);
+  ScanSceneCache cache(2);
+  auto s1 = cache.Get(7, AsLink(a, a.T_world_cam0)).value();
+  auto s2 = cache.Get(7, AsLink(a, a.T_world_cam0)).value();
+  EXPECT_EQ(s1.get(), s2.get());
+  EXPECT_EQ(cache.builds(), 1u);
+  (void)cache.Get(8, AsLink(a, a.T_world_cam0)).value();
+  (void)cache.Get(9, AsLink(a, a.T_world_cam0)).value();  // evicts 7
+  (void)cache.Get(7, AsLink(a, a.T_world_cam0)).value();
+  EXPECT_EQ(cache.builds(), 4u);
+}
+
+TEST(MrfTemporalLinks, RejectsBadInput) {
+  const Frame a = Scan(Street(), 0, 0, 0);
+  std::vector<int32_t> short_ids(a.points.size() - 1, 0);
+  LinkFrame bad{a.points, short_ids, a.T_world_cam0, TCam0Lidar()};
+  const auto r = ScanScene::Build(bad);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("patch ids"), std::string::npos);
+  auto scene = ScanScene::Build(AsLink(a, a.T_world_cam0)).value();
+  Eigen::Matrix4d nan_pose = a.T_world_cam0;
+  nan_pose(0, 3) = std::nan("");
+  EXPECT_EQ(LinkPatches(*scene, AsLink(a, nan_pose)).status().code(), ErrorCode::kInvalidArgument);
+  EXPECT_EQ(LinkPatches(*scene, bad).status().code(), ErrorCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace ul::mrf
