@@ -12,7 +12,7 @@ namespace ul::mrf {
 struct IcmOptions {
   int max_iterations = 100;  ///< sweeps over all nodes, >= 1
   /// Start labelling (N labels in [0, L)); empty: each node's cheapest unary label.
-  std::vector<int> initial;
+  std::vector<int> initial = {};
 };
 
 /// Sweeps nodes in order, giving each the label that minimises its local energy given its

@@ -2,6 +2,9 @@
 // Padded, two-orientation layout of a pairwise model for the message-passing solvers.
 #include "engine/mrf/message_graph.h"
 
+#include <tuple>
+#include <utility>
+
 
 namespace ul::mrf::internal {
 
@@ -13,38 +16,75 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
   g.num_nodes = N;
   g.num_labels = L;
   g.padded = P;
-  const size_t p2 = size_t(P) * P;
+  const size_t lp = size_t(L) * P;  // one oriented matrix: L rows of P
+  const size_t E = model.num_edges();
 
-  // Pool: for matrix m, entry 2m is rows-by-s, 2m+1 its transpose (rows-by-t).
-  const size_t num_matrices = model.num_matrices();
-  g.pool.assign(2 * num_matrices * p2, 0.0f);
-  for (size_t m = 0; m < num_matrices; ++m) {
-    const auto src = model.matrix(int(m));
-    float* fwd = g.pool.data() + 2 * m * p2;
-    float* bwd = fwd + p2;
+  // Internal order: by (lower node, higher node).
+  g.model_edge.resize(E);
+  std::vector<std::pair<int32_t, int32_t>> ends(E);
+  for (size_t e = 0; e < E; ++e) {
+    const Edge& edge = model.edges()[e];
+    ends[e] = {std::min(edge.s, edge.t), std::max(edge.s, edge.t)};
+    g.model_edge[e] = int32_t(e);
+  }
+  std::stable_sort(g.model_edge.begin(), g.model_edge.end(),
+                   [&](int32_t x, int32_t y) { return ends[x] < ends[y]; });
+  g.a.resize(E);
+  g.b.resize(E);
+  for (size_t e = 0; e < E; ++e) std::tie(g.a[e], g.b[e]) = ends[g.model_edge[e]];
+
+  // Writes matrix m of the model, oriented rows-by-s (or rows-by-t when transposed), to dst.
+  auto write = [&](int m, bool transposed, float* dst) {
+    const auto src = model.matrix(m);
     for (int r = 0; r < L; ++r) {
       for (int c = 0; c < L; ++c) {
-        fwd[size_t(r) * P + c] = src[size_t(r) * L + c];
-        bwd[size_t(c) * P + r] = src[size_t(r) * L + c];
+        dst[size_t(r) * P + c] = transposed ? src[size_t(c) * L + r] : src[size_t(r) * L + c];
       }
+    }
+  };
+  const size_t num_matrices = model.num_matrices();
+  const bool shared = num_matrices < E;
+  g.forward.resize(E);
+  g.backward.resize(E);
+  if (shared) {
+    // For matrix m: slot 2m rows-by-s, slot 2m+1 rows-by-t.
+    g.pool.assign(2 * num_matrices * lp, 0.0f);
+    for (size_t m = 0; m < num_matrices; ++m) {
+      write(int(m), false, g.pool.data() + 2 * m * lp);
+      write(int(m), true, g.pool.data() + (2 * m + 1) * lp);
+    }
+    for (size_t e = 0; e < E; ++e) {
+      const Edge& edge = model.edges()[g.model_edge[e]];
+      const float* st = g.pool.data() + 2 * size_t(edge.matrix) * lp;
+      const float* ts = st + lp;
+      g.forward[e] = edge.s < edge.t ? st : ts;
+      g.backward[e] = edge.s < edge.t ? ts : st;
+    }
+  } else {
+    // Forward matrices in internal order; backward ones in order of (b, a).
+    g.pool.assign(2 * E * lp, 0.0f);
+    std::vector<int32_t> by_b(E);
+    for (size_t e = 0; e < E; ++e) by_b[e] = int32_t(e);
+    std::stable_sort(by_b.begin(), by_b.end(), [&](int32_t x, int32_t y) {
+      return std::make_pair(g.b[x], g.a[x]) < std::make_pair(g.b[y], g.a[y]);
+    });
+    for (size_t e = 0; e < E; ++e) {
+      const Edge& edge = model.edges()[g.model_edge[e]];
+      float* fwd = g.pool.data() + e * lp;
+      write(edge.matrix, edge.s > edge.t, fwd);
+      g.forward[e] = fwd;
+    }
+    for (size_t k = 0; k < E; ++k) {
+      const int32_t e = by_b[k];
+      const Edge& edge = model.edges()[g.model_edge[e]];
+      float* bwd = g.pool.data() + (E + k) * lp;
+      write(edge.matrix, edge.s < edge.t, bwd);
+      g.backward[e] = bwd;
     }
   }
 
-  const size_t E = model.num_edges();
-  g.a.resize(E);
-  g.b.resize(E);
-  g.forward.resize(E);
-  g.backward.resize(E);
   std::vector<int32_t> lower_count(N, 0), higher_count(N, 0);
   for (size_t e = 0; e < E; ++e) {
-    const Edge& edge = model.edges()[e];
-    const float* st = g.pool.data() + 2 * size_t(edge.matrix) * p2;
-    const float* ts = st + p2;
-    if (edge.s < edge.t) {
-      g.a[e] = edge.s, g.b[e] = edge.t, g.forward[e] = st, g.backward[e] = ts;
-    } else {
-      g.a[e] = edge.t, g.b[e] = edge.s, g.forward[e] = ts, g.backward[e] = st;
-    }
     ++higher_count[g.a[e]];
     ++lower_count[g.b[e]];
   }

@@ -19,9 +19,13 @@ struct MessageGraph {
   int num_nodes = 0;
   int num_labels = 0;  ///< L
   int padded = 0;      ///< P >= L
-  /// Edges with a < b. forward[e] is P x P (rows: label of a, columns: label of b), backward[e]
-  /// its transpose; both point into `pool`. Padding entries are 0.
+  /// Edges renumbered in order of (a, b) with a < b, so the forward pass streams through them.
+  /// forward[e] is L x P (rows: label of a, columns: label of b), backward[e] L x P the
+  /// transpose; padding columns are 0. Shared model matrices stay shared; models with a matrix
+  /// per edge get their forward matrices laid out in forward-pass order and their backward ones
+  /// in backward-pass order, since the passes are bound by streaming them from memory.
   std::vector<int32_t> a, b;
+  std::vector<int32_t> model_edge;  ///< internal edge -> index in the model
   std::vector<const float*> forward, backward;
   std::vector<float> pool;
   std::vector<float> unary;  ///< N x P, padding 0
@@ -33,7 +37,7 @@ struct MessageGraph {
 /// Builds the layout; every distinct model matrix is padded and transposed once.
 MessageGraph BuildMessageGraph(const PairwiseModel& model);
 
-/// out[c] = min_r (h[r] + M[r * P + c]) - m for c < L, with m the minimum over c < L, which it
+/// out[c] = min_r (h[r] + M[r * P + c]) - m for c < L (M has L rows of P), with m the minimum over c < L, which it
 /// returns; out[c] = 0 for L <= c < P. Rows r < L only. The loop over c has a compile-time width
 /// so the compiler keeps `acc` in registers and vectorises the min.
 template <int P>

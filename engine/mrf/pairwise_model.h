@@ -86,6 +86,9 @@ struct SolveResult {
   bool converged = false;              ///< stopped on a tolerance, not the iteration limit
   std::vector<double> bound_history;   ///< bound after each iteration (TRW-S)
   std::vector<double> energy_history;  ///< best energy after each iteration
+  /// Wall time of the iterations divided by their number (TRW-S, BP), milliseconds; excludes
+  /// building the padded message layout. For benchmarks.
+  double ms_per_iteration = 0.0;
 };
 
 }  // namespace ul::mrf

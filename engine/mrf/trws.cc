@@ -5,6 +5,7 @@
 #include "engine/mrf/trws.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -14,15 +15,15 @@
 
 namespace ul::mrf {
 
-Result<SolveResult> SolveTrws(const PairwiseModel& model, const TrwsOptions& options) {
-  UL_RETURN_IF_ERROR(model.Validate());
-  if (options.max_iterations < 1) {
-    return Status(ErrorCode::kInvalidArgument, "SolveTrws: max_iterations is " +
-                                                   std::to_string(options.max_iterations) +
-                                                   "; expected >= 1");
-  }
-  const internal::MessageGraph g = internal::BuildMessageGraph(model);
-  const int N = g.num_nodes, L = g.num_labels, P = g.padded;
+namespace {
+
+// The iterations, with the padded width P fixed at compile time when kP > 0 so that every
+// per-label loop is a fixed number of vector operations; kP = 0 reads P from the graph.
+template <int kP>
+SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
+                    const TrwsOptions& options) {
+  const int N = g.num_nodes, L = g.num_labels;
+  const int P = kP > 0 ? kP : g.padded;
 
   // gamma_i = 1 / n_i, n_i = number of monotone chains through i (Kolmogorov 2006, Sect. 4).
   std::vector<float> gamma(N, 1.0f);
@@ -32,9 +33,11 @@ Result<SolveResult> SolveTrws(const PairwiseModel& model, const TrwsOptions& opt
     gamma[i] = 1.0f / float(std::max(1, std::max(lower, higher)));
   }
   std::vector<float> msg(g.a.size() * P, 0.0f);
-  std::vector<float> d(P), h(P);
+  std::vector<float> d_store(P), h_store(P);
+  float* d = d_store.data();
+  float* h = h_store.data();
 
-  // D_i = theta_i + all messages into i; returns it in `d`.
+  // D_i = theta_i + all messages into i.
   auto belief = [&](int i) {
     const float* u = g.unary.data() + size_t(i) * P;
     for (int c = 0; c < P; ++c) d[c] = u[c];
@@ -48,10 +51,16 @@ Result<SolveResult> SolveTrws(const PairwiseModel& model, const TrwsOptions& opt
     float* m = msg.data() + size_t(e) * P;
     const float gi = gamma[i];
     for (int c = 0; c < P; ++c) h[c] = gi * d[c] - m[c];
-    return internal::MinConvolve(h.data(), matrix, L, P, m);
+    if constexpr (kP > 0) {
+      return internal::MinConvolveFixed<kP>(h, matrix, L, m);
+    } else {
+      return internal::MinConvolve(h, matrix, L, P, m);
+    }
   };
 
   SolveResult result;
+  result.energy = std::numeric_limits<double>::infinity();
+  result.lower_bound = -std::numeric_limits<double>::infinity();
   auto consider = [&](std::vector<int> labels) {
     const double energy = model.Energy(labels);
     if (energy < result.energy) {
@@ -60,9 +69,12 @@ Result<SolveResult> SolveTrws(const PairwiseModel& model, const TrwsOptions& opt
     }
   };
   auto stored = [&](int e) { return static_cast<const float*>(msg.data() + size_t(e) * P); };
-  result.energy = std::numeric_limits<double>::infinity();
-  result.lower_bound = -std::numeric_limits<double>::infinity();
+  const auto t0 = std::chrono::steady_clock::now();
+  const int every = std::max(1, options.labels_every);
   for (int iter = 1; iter <= options.max_iterations; ++iter) {
+    // Labels this iteration? The last iteration is not known in advance when a tolerance may
+    // stop it, so tolerance stops are only taken on labelling iterations.
+    const bool label_now = iter % every == 0 || iter == options.max_iterations;
     for (int i = 0; i < N; ++i) {  // forward pass: messages to higher nodes
       belief(i);
       for (int k = g.adj_mid[i]; k < g.adj_begin[i + 1]; ++k) {
@@ -71,7 +83,7 @@ Result<SolveResult> SolveTrws(const PairwiseModel& model, const TrwsOptions& opt
       }
     }
     // Every stored message now points to the higher node: a labelling in descending order.
-    consider(internal::ExtractLabels(g, /*descending=*/true, stored));
+    if (label_now) consider(internal::ExtractLabels(g, /*descending=*/true, stored));
     double bound = model.constant();
     for (int i = N - 1; i >= 0; --i) {  // backward pass: messages to lower nodes, and the bound
       belief(i);
@@ -84,12 +96,13 @@ Result<SolveResult> SolveTrws(const PairwiseModel& model, const TrwsOptions& opt
         bound += send(i, e, g.backward[e]);
       }
     }
-    consider(internal::ExtractLabels(g, /*descending=*/false, stored));
+    if (label_now) consider(internal::ExtractLabels(g, /*descending=*/false, stored));
     const double previous = result.lower_bound;
     result.lower_bound = bound;
     result.iterations = iter;
     result.bound_history.push_back(bound);
     result.energy_history.push_back(result.energy);
+    if (!label_now) continue;
     if (options.gap_tolerance >= 0 &&
         result.energy - bound <= options.gap_tolerance * std::max(1.0, std::abs(result.energy))) {
       result.converged = true;
@@ -101,6 +114,25 @@ Result<SolveResult> SolveTrws(const PairwiseModel& model, const TrwsOptions& opt
       break;
     }
   }
+  result.ms_per_iteration =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() /
+      std::max(1, result.iterations);
+  return result;
+}
+
+}  // namespace
+
+Result<SolveResult> SolveTrws(const PairwiseModel& model, const TrwsOptions& options) {
+  UL_RETURN_IF_ERROR(model.Validate());
+  if (options.max_iterations < 1) {
+    return Status(ErrorCode::kInvalidArgument, "SolveTrws: max_iterations is " +
+                                                   std::to_string(options.max_iterations) +
+                                                   "; expected >= 1");
+  }
+  const internal::MessageGraph g = internal::BuildMessageGraph(model);
+  SolveResult result = g.padded == 8    ? RunTrws<8>(model, g, options)
+                       : g.padded == 16 ? RunTrws<16>(model, g, options)
+                                        : RunTrws<0>(model, g, options);
   if (options.polish_sweeps > 0 && !result.labels.empty()) {
     UL_ASSIGN_OR_RETURN(SolveResult icm,
                         SolveIcm(model, {.max_iterations = options.polish_sweeps,

@@ -19,6 +19,9 @@ struct TrwsOptions {
   /// own labelling is read off messages of a bound that is not tight on frustrated graphs; on
   /// small random models these sweeps halve its mean excess over the optimum. 0: none.
   int polish_sweeps = 5;
+  /// Labellings are read off the messages (twice: after each pass) every this many iterations
+  /// and at the last one; they cost about a third of an iteration. The gap test runs then.
+  int labels_every = 1;
 };
 
 /// Runs TRW-S with the node order as the monotone-chain order (nodes numbered frame by frame
