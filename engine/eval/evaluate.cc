@@ -38,9 +38,11 @@ const char* StageTitle(Stage stage) {
 Result<std::vector<uint32_t>> ReadLabelFile(const fs::path& path) {
   UL_ASSIGN_OR_RETURN(const std::string bytes, io::ReadFile(path));
   if (bytes.size() % 4 != 0) {
-    return Status(ErrorCode::kCorruptData, "'" + path.string() + "' has " +
-                                               std::to_string(bytes.size()) +
-                                               " bytes; expected a multiple of 4 (uint32 per point)");
+    std::string message = "'";  // built stepwise: g++ 12 warns (-Wrestrict) on "'" + temporary
+    message += path.string();
+    message += "' has " + std::to_string(bytes.size()) +
+               " bytes; expected a multiple of 4 (uint32 per point)";
+    return Status(ErrorCode::kCorruptData, message);
   }
   std::vector<uint32_t> labels(bytes.size() / 4);
   if (!labels.empty()) std::memcpy(labels.data(), bytes.data(), bytes.size());

@@ -1,0 +1,366 @@
+// engine/pipeline/batch_runner.cc
+// tbb::parallel_pipeline over frame jobs: serial input -> parallel compute -> serial in-order
+// emit + atomic writes + done marker; resume, failures.json and progress (batch_runner.h).
+#include "engine/pipeline/batch_runner.h"
+
+#include <signal.h>
+#include <tbb/parallel_pipeline.h>
+#include <tbb/task_arena.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <chrono>
+#include <exception>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <regex>
+#include <set>
+#include <sstream>
+
+#include "engine/io/atomic_file.h"
+
+namespace ul::pipeline {
+namespace fs = std::filesystem;
+
+fs::path DoneMarkerPath(const fs::path& out_dir, const FrameJob& job) {
+  return out_dir / ".ul_done" / job.sequence / (job.frame + ".done");
+}
+
+fs::path FailuresPath(const fs::path& out_dir) { return out_dir / "failures.json"; }
+
+bool IsFrameDone(const fs::path& out_dir, const FrameJob& job) {
+  auto marker = io::ReadFile(DoneMarkerPath(out_dir, job));
+  if (!marker.ok()) return false;
+  std::istringstream in(*marker);
+  std::string header;
+  if (!std::getline(in, header) || header != "ul_done 1") return false;
+  uintmax_t bytes = 0;
+  std::string rel;
+  while (in >> bytes) {
+    in.get();  // the single space before the path
+    if (!std::getline(in, rel) || rel.empty()) return false;
+    std::error_code ec;
+    const uintmax_t size = fs::file_size(out_dir / rel, ec);
+    if (ec || size != bytes) return false;
+  }
+  return in.eof();
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::string FormatDuration(double seconds) {
+  if (!(seconds >= 0.0) || seconds > 1e8) return "?";
+  const long s = static_cast<long>(seconds + 0.5);
+  char buf[32];
+  if (s >= 3600) {
+    std::snprintf(buf, sizeof(buf), "%ldh%02ldm", s / 3600, (s % 3600) / 60);
+  } else if (s >= 60) {
+    std::snprintf(buf, sizeof(buf), "%ldm%02lds", s / 60, s % 60);
+  } else {
+    std::snprintf(buf, sizeof(buf), "%lds", s);
+  }
+  return buf;
+}
+
+// Progress lines; called from the serial output stage only, so it needs no lock.
+class Progress {
+ public:
+  Progress(const BatchOptions& options, size_t total, size_t skipped)
+      : stream_(options.progress_stream), label_(options.progress_label), total_(total),
+        skipped_(skipped), interval_s_(options.plain_interval_s), start_(Clock::now()),
+        last_(start_) {
+    mode_ = options.progress;
+    if (stream_ == nullptr) mode_ = ProgressMode::kOff;
+    if (mode_ == ProgressMode::kAuto) {
+      mode_ = ::isatty(::fileno(stream_)) ? ProgressMode::kTerminal : ProgressMode::kPlain;
+    }
+    next_tenth_ = skipped_ + total_ / 10;
+  }
+
+  void Update(size_t processed, size_t failed, bool final) {
+    if (mode_ == ProgressMode::kOff) return;
+    const auto now = Clock::now();
+    const double since_last = std::chrono::duration<double>(now - last_).count();
+    const size_t done = skipped_ + processed + failed;
+    if (!final) {
+      if (mode_ == ProgressMode::kTerminal && since_last < 0.25) return;
+      if (mode_ == ProgressMode::kPlain && since_last < interval_s_ && done < next_tenth_) return;
+    }
+    last_ = now;
+    while (next_tenth_ <= done && total_ >= 10) next_tenth_ += total_ / 10;
+    const double elapsed = std::chrono::duration<double>(now - start_).count();
+    const double rate = elapsed > 0.0 ? static_cast<double>(processed + failed) / elapsed : 0.0;
+    const double eta = rate > 0.0 ? static_cast<double>(total_ - done) / rate : -1.0;
+    char line[256];
+    std::snprintf(line, sizeof(line), "%s: %zu/%zu done (%zu skipped, %zu failed), %.1f frames/s, %s %s",
+                  label_.c_str(), done, total_, skipped_, failed, rate,
+                  final ? "elapsed" : "ETA", FormatDuration(final ? elapsed : eta).c_str());
+    if (mode_ == ProgressMode::kTerminal) {
+      std::fprintf(stream_, "\r%s\033[K%s", line, final ? "\n" : "");
+    } else {
+      std::fprintf(stream_, "%s\n", line);
+    }
+    std::fflush(stream_);
+  }
+
+ private:
+  std::FILE* stream_;
+  std::string label_;
+  size_t total_, skipped_;
+  double interval_s_;
+  ProgressMode mode_;
+  size_t next_tenth_ = 0;
+  Clock::time_point start_, last_;
+};
+
+// The first '...'-quoted text of a message that looks like a path (STYLE.md quotes paths).
+std::string QuotedPath(const std::string& message) {
+  size_t pos = 0;
+  while ((pos = message.find('\'', pos)) != std::string::npos) {
+    const size_t end = message.find('\'', pos + 1);
+    if (end == std::string::npos) break;
+    const std::string inner = message.substr(pos + 1, end - pos - 1);
+    if (inner.find('/') != std::string::npos || inner.find('.') != std::string::npos) return inner;
+    pos = end + 1;
+  }
+  return {};
+}
+
+FrameFailure MakeFailure(const FrameJob& job, const char* stage, const std::string& message) {
+  std::string file = QuotedPath(message);
+  if (file.empty()) file = job.input_file;
+  return {job.sequence, job.frame, file, stage, message};
+}
+
+Status WriteFailures(const fs::path& out_dir, size_t total,
+                     const std::vector<FrameFailure>& failures) {
+  nlohmann::json j;
+  j["total_frames"] = total;
+  j["failed"] = failures.size();
+  nlohmann::json list = nlohmann::json::array();
+  for (const auto& f : failures) {
+    list.push_back({{"sequence", f.sequence},
+                    {"frame", f.frame},
+                    {"file", f.file},
+                    {"stage", f.stage},
+                    {"message", f.message}});
+  }
+  j["failures"] = std::move(list);
+  return io::WriteFileAtomic(FailuresPath(out_dir), j.dump(2) + "\n");
+}
+
+// Temporary files of io::WriteFileAtomic ("<name>.tmp.<pid>.<n>") left by a killed run: never
+// outputs, removed on resume when their writer is gone.
+void RemoveStaleTemporaries(const fs::path& out_dir) {
+  static const std::regex kTemp(R"(.*\.tmp\.([0-9]+)\.[0-9]+$)");
+  std::error_code ec;
+  std::vector<fs::path> stale;
+  for (auto it = fs::recursive_directory_iterator(out_dir, ec);
+       !ec && it != fs::recursive_directory_iterator(); it.increment(ec)) {
+    std::smatch m;
+    const std::string name = it->path().filename().string();
+    if (!it->is_regular_file(ec) || !std::regex_match(name, m, kTemp)) continue;
+    const long pid = std::stol(m[1].str());
+    if (pid != ::getpid() && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH) {
+      stale.push_back(it->path());
+    }
+  }
+  for (const auto& p : stale) fs::remove(p, ec);
+}
+
+struct Item {
+  size_t job = 0;
+  std::optional<Result<std::shared_ptr<void>>> value;
+  std::string exception;  // what() of an exception thrown by compute
+};
+
+}  // namespace
+
+Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
+                                    const ErasedFrameStages& stages, const BatchOptions& options) {
+  if (options.out_dir.empty()) {
+    return Status(ErrorCode::kInvalidArgument, "RunBatch: no output folder given");
+  }
+  if (options.threads < 0 || options.tokens < 0 || options.context_frames < 0) {
+    return Status(ErrorCode::kInvalidArgument,
+                  "RunBatch: threads " + std::to_string(options.threads) + ", tokens " +
+                      std::to_string(options.tokens) + ", context frames " +
+                      std::to_string(options.context_frames) + "; expected >= 0");
+  }
+  if (!stages.compute || !stages.emit) {
+    return Status(ErrorCode::kInvalidArgument, "RunBatch: compute and emit must both be set");
+  }
+  std::set<std::pair<std::string, std::string>> seen;
+  for (const auto& job : jobs) {
+    if (!seen.insert({job.sequence, job.frame}).second) {
+      return Status(ErrorCode::kInvalidArgument, "RunBatch: sequence " + job.sequence +
+                                                     " frame " + job.frame + " is listed twice");
+    }
+  }
+  std::error_code ec;
+  fs::create_directories(options.out_dir, ec);
+  if (ec) {
+    return Status(ErrorCode::kIoError, "RunBatch: cannot create '" + options.out_dir.string() +
+                                           "': " + ec.message());
+  }
+  const auto start = Clock::now();
+
+  // Plan: which jobs run, which only feed context to a later one.
+  enum class Plan { kSkip, kRun, kContext };
+  std::vector<Plan> plan(jobs.size(), Plan::kRun);
+  BatchSummary summary;
+  summary.total = jobs.size();
+  if (options.resume) {
+    RemoveStaleTemporaries(options.out_dir);
+    for (size_t i = 0; i < jobs.size(); ++i) {
+      if (IsFrameDone(options.out_dir, jobs[i])) plan[i] = Plan::kSkip;
+    }
+    for (size_t i = 0; i < jobs.size(); ++i) {
+      if (plan[i] != Plan::kRun) continue;
+      for (size_t back = 1; back <= static_cast<size_t>(options.context_frames) && back <= i;
+           ++back) {
+        const size_t j = i - back;
+        if (jobs[j].sequence != jobs[i].sequence) break;
+        if (plan[j] == Plan::kSkip) plan[j] = Plan::kContext;
+      }
+    }
+    // Context frames count as skipped too: their outputs stay as they were.
+    for (Plan p : plan) summary.skipped += p != Plan::kRun ? 1 : 0;
+  }
+
+  tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
+  const int concurrency = arena.max_concurrency();
+  const size_t tokens =
+      static_cast<size_t>(options.tokens > 0 ? options.tokens : 2 * std::max(concurrency, 1));
+
+  Progress progress(options, jobs.size(), summary.skipped);
+  Status fatal;
+  std::atomic<bool> stop{false};
+  size_t next = 0;
+
+  auto record_failure = [&](FrameFailure failure) {
+    summary.failures.push_back(std::move(failure));
+    ++summary.failed;
+    // Rewritten at each failure so a killed run still shows what failed so far.
+    const Status s = WriteFailures(options.out_dir, jobs.size(), summary.failures);
+    if (!s.ok() && fatal.ok()) {
+      fatal = s;
+      stop = true;
+    }
+  };
+
+  auto write_frame = [&](const FrameJob& job, const FrameOutputs& outputs) -> Status {
+    std::string marker = "ul_done 1\n";
+    for (const auto& file : outputs.files) {
+      if (file.relative_path.empty() || file.relative_path.is_absolute()) {
+        return Status(ErrorCode::kInvalidArgument,
+                      "RunBatch: output path '" + file.relative_path.string() +
+                          "' must be relative to OUT");
+      }
+      UL_RETURN_IF_ERROR(io::WriteFileAtomic(options.out_dir / file.relative_path, file.bytes));
+      marker += std::to_string(file.bytes.size()) + " " + file.relative_path.generic_string() + "\n";
+    }
+    // Last: the marker says every file above is complete.
+    return io::WriteFileAtomic(DoneMarkerPath(options.out_dir, job), marker);
+  };
+
+  arena.execute([&] {
+    tbb::parallel_pipeline(
+        tokens,
+        tbb::make_filter<void, Item*>(
+            tbb::filter_mode::serial_in_order,
+            [&](tbb::flow_control& fc) -> Item* {
+              while (next < jobs.size() && plan[next] == Plan::kSkip) ++next;
+              if (next >= jobs.size() || stop.load()) {
+                fc.stop();
+                return nullptr;
+              }
+              auto* item = new Item;
+              item->job = next++;
+              return item;
+            }) &
+            tbb::make_filter<Item*, Item*>(
+                tbb::filter_mode::parallel,
+                [&](Item* item) -> Item* {
+                  if (stop.load()) return item;
+                  FrameJob job = jobs[item->job];
+                  job.context_only = plan[item->job] == Plan::kContext;
+                  try {
+                    item->value.emplace(stages.compute(job));
+                  } catch (const std::exception& e) {
+                    item->exception = e.what();
+                  } catch (...) {
+                    item->exception = "unknown exception";
+                  }
+                  return item;
+                }) &
+            tbb::make_filter<Item*, void>(
+                tbb::filter_mode::serial_in_order, [&](Item* raw) {
+                  std::unique_ptr<Item> item(raw);
+                  if (stop.load()) return;
+                  FrameJob job = jobs[item->job];
+                  job.context_only = plan[item->job] == Plan::kContext;
+                  if (!item->value) {
+                    if (!job.context_only) record_failure(MakeFailure(job, "compute", item->exception));
+                  } else if (!item->value->ok()) {
+                    if (!job.context_only) {
+                      record_failure(MakeFailure(job, "compute", item->value->status().ToString()));
+                    }
+                  } else {
+                    std::optional<Result<FrameOutputs>> outputs;
+                    std::string what;
+                    try {
+                      outputs.emplace(stages.emit(job, std::move(item->value->value())));
+                    } catch (const std::exception& e) {
+                      what = e.what();
+                    } catch (...) {
+                      what = "unknown exception";
+                    }
+                    item.reset();  // the frame's result is dead before its outputs are written
+                    if (job.context_only) {
+                      // Done already; its outputs are on disk from the earlier run.
+                    } else if (!outputs) {
+                      record_failure(MakeFailure(job, "emit", what));
+                    } else if (!outputs->ok()) {
+                      record_failure(MakeFailure(job, "emit", outputs->status().ToString()));
+                    } else {
+                      const Status written = write_frame(job, outputs->value());
+                      if (written.code() == ErrorCode::kInvalidArgument) {
+                        record_failure(MakeFailure(job, "emit", written.ToString()));
+                      } else if (!written.ok()) {
+                        fatal = written;
+                        stop = true;
+                        return;
+                      } else {
+                        ++summary.processed;
+                      }
+                    }
+                  }
+                  progress.Update(summary.processed, summary.failed, false);
+                }));
+  });
+  if (!fatal.ok()) return fatal;
+  if (summary.failures.empty()) {
+    // Always present, so its bytes match between a resumed and an uninterrupted run.
+    UL_RETURN_IF_ERROR(WriteFailures(options.out_dir, jobs.size(), summary.failures));
+  }
+  summary.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  progress.Update(summary.processed, summary.failed, true);
+  return summary;
+}
+
+Result<BatchSummary> RunBatch(const std::vector<FrameJob>& jobs,
+                              std::function<Result<FrameOutputs>(const FrameJob&)> per_frame,
+                              const BatchOptions& options) {
+  FrameStages<FrameOutputs> stages;
+  stages.compute = std::move(per_frame);
+  stages.emit = [](const FrameJob&, FrameOutputs&& outputs) -> Result<FrameOutputs> {
+    return std::move(outputs);
+  };
+  return RunBatch<FrameOutputs>(jobs, std::move(stages), options);
+}
+
+}  // namespace ul::pipeline

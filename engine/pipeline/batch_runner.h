@@ -1,0 +1,140 @@
+// engine/pipeline/batch_runner.h
+// Runs a per-frame function over an ordered list of (sequence, frame) jobs with a bounded TBB
+// pipeline (parallel compute, in-order serial write), the bulk-archive driver of
+// `urbanlabel label` (issue 8): resumable after SIGKILL, failures recorded and skipped,
+// progress on stderr. Knows nothing of the labelling stages.
+//
+// Outputs of a frame are files relative to OUT, each written atomically (io::WriteFileAtomic),
+// then the frame's done marker OUT/.ul_done/<seq>/<frame>.done (also atomic) listing
+// "<bytes> <relative path>" per file. A frame is done iff its marker parses and every file it
+// lists exists with that size; --resume skips done frames, so a run killed at any instant and
+// resumed ends with the same bytes as an uninterrupted run. OUT/failures.json (atomic) lists the
+// failed frames of the run in job order.
+#pragma once
+
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "engine/status.h"
+
+namespace ul::pipeline {
+
+struct FrameJob {
+  std::string sequence;     ///< "02"
+  std::string frame;        ///< "000003" (file stem)
+  size_t frame_index = 0;   ///< row of poses.txt, for the caller
+  std::string input_file;   ///< named in failures.json when the error message quotes no path
+  /// Set by the runner, never by the caller: the frame is done and is recomputed only because a
+  /// later frame of its sequence needs it as context (BatchOptions::context_frames); the
+  /// outputs that emit returns for it are discarded.
+  bool context_only = false;
+};
+
+struct OutputFile {
+  std::filesystem::path relative_path;  ///< under OUT, e.g. sequences/02/labels/000003.label
+  std::string bytes;
+};
+
+struct FrameOutputs {
+  std::vector<OutputFile> files;  ///< written in this order, then the done marker
+};
+
+struct FrameFailure {
+  std::string sequence;
+  std::string frame;
+  std::string file;     ///< the path the message names, else FrameJob::input_file
+  std::string stage;    ///< "compute" or "emit"
+  std::string message;  ///< Status::ToString() or the exception's what()
+};
+
+enum class ProgressMode {
+  kAuto,      ///< kTerminal when the stream is a terminal (isatty), else kPlain
+  kTerminal,  ///< one live line: done/total, rate, ETA (rewritten with '\r')
+  kPlain,     ///< a line every `plain_interval_s` seconds or every 10% of the frames
+  kOff,
+};
+
+struct BatchOptions {
+  std::filesystem::path out_dir;  ///< OUT; created when missing
+  int threads = 0;                ///< task_arena size; 0: all cores
+  int tokens = 0;                 ///< frames in flight at once (bounds memory); 0: 2 x threads
+  bool resume = false;            ///< skip done frames (see the file comment)
+  /// With resume: for each frame to redo, also recompute (context_only) up to this many done
+  /// frames before it in its sequence, so an emit stage with a window sees the same history as
+  /// in an uninterrupted run. 0: none.
+  int context_frames = 0;
+  ProgressMode progress = ProgressMode::kAuto;
+  double plain_interval_s = 10.0;
+  std::FILE* progress_stream = stderr;
+  std::string progress_label = "frames";  ///< first word of progress lines
+};
+
+struct BatchSummary {
+  size_t total = 0;      ///< jobs given
+  size_t skipped = 0;    ///< done before the run (resume), context frames included
+  size_t processed = 0;  ///< computed and written in this run (context frames not counted)
+  size_t failed = 0;
+  double seconds = 0.0;
+  std::vector<FrameFailure> failures;  ///< job order
+  bool all_ok() const { return failed == 0; }
+};
+
+/// The type-erased form of FrameStages<T>; use RunBatch.
+struct ErasedFrameStages {
+  std::function<Result<std::shared_ptr<void>>(const FrameJob&)> compute;
+  std::function<Result<FrameOutputs>(const FrameJob&, std::shared_ptr<void>)> emit;
+};
+
+/// `compute` runs in parallel on several jobs at once (must be thread-safe); `emit` runs
+/// serially, in job order, once per computed job (not for jobs whose compute failed) and may keep
+/// state across frames (a temporal window). The T of at most `tokens` jobs are alive at once.
+template <typename T>
+struct FrameStages {
+  std::function<Result<T>(const FrameJob&)> compute;
+  std::function<Result<FrameOutputs>(const FrameJob&, T&&)> emit;
+};
+
+/// Runs the jobs (grouped by sequence, frames in order: the caller's order is kept). A job whose
+/// compute or emit returns an error (or throws) is recorded in failures and skipped; the run
+/// carries on. Fails only for a bad request (empty out_dir, duplicate job, threads < 0) or when
+/// an output cannot be written (disk full: continuing would fail every frame).
+/// Outputs do not depend on `threads` or `tokens`.
+Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
+                                    const ErasedFrameStages& stages, const BatchOptions& options);
+
+template <typename T>
+Result<BatchSummary> RunBatch(const std::vector<FrameJob>& jobs, FrameStages<T> stages,
+                              const BatchOptions& options) {
+  ErasedFrameStages erased;
+  erased.compute = [compute = std::move(stages.compute)](
+                       const FrameJob& job) -> Result<std::shared_ptr<void>> {
+    Result<T> r = compute(job);
+    if (!r.ok()) return r.status();
+    return std::shared_ptr<void>(std::make_shared<T>(std::move(r).value()));
+  };
+  erased.emit = [emit = std::move(stages.emit)](const FrameJob& job,
+                                                std::shared_ptr<void> value) {
+    std::shared_ptr<T> typed = std::static_pointer_cast<T>(std::move(value));
+    return emit(job, std::move(*typed));
+  };
+  return RunBatchErased(jobs, erased, options);
+}
+
+/// The simple form: one thread-safe function per frame, its outputs written in job order.
+Result<BatchSummary> RunBatch(const std::vector<FrameJob>& jobs,
+                              std::function<Result<FrameOutputs>(const FrameJob&)> per_frame,
+                              const BatchOptions& options);
+
+/// OUT/.ul_done/<seq>/<frame>.done
+std::filesystem::path DoneMarkerPath(const std::filesystem::path& out_dir, const FrameJob& job);
+/// Whether the frame's marker parses and every file it lists exists with the listed size.
+bool IsFrameDone(const std::filesystem::path& out_dir, const FrameJob& job);
+/// OUT/failures.json
+std::filesystem::path FailuresPath(const std::filesystem::path& out_dir);
+
+}  // namespace ul::pipeline
