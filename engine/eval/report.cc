@@ -22,6 +22,8 @@ std::string Fixed(double v, int width, int decimals) {
   return buf;
 }
 
+std::string Dash(int width) { return std::string(static_cast<size_t>(width - 1), ' ') + "-"; }
+
 std::string Pad(const std::string& s, size_t width) {
   return s.size() >= width ? s : s + std::string(width - s.size(), ' ');
 }
@@ -91,14 +93,14 @@ std::string FileName(const std::string& level, const std::string& stage, const c
 
 std::string FormatClassTable(const ClassTable& classes, const std::vector<TableColumn>& columns,
                              const std::string& unit) {
-  constexpr size_t kGroup = 24;  // " P[%]   R[%]   F0.5  " per stage
+  constexpr size_t kGroup = 27;  // "| P[%]   R[%]   F0.5   " per stage, padded for the title
   std::ostringstream out;
   const size_t name_width = 18;
   std::string head1 = Pad("Class", name_width) + Pad("", 11);
   std::string head2 = Pad("Name", name_width) + Pad("# " + unit, 11);
   for (const auto& col : columns) {
     head1 += "| " + Center(col.title, kGroup - 2);
-    head2 += "| P[%]   R[%]   F0.5   ";
+    head2 += "|  P[%]    R[%]    F0.5   ";
   }
   head1 += "| Prior";
   head2 += "| F0.5";
@@ -106,25 +108,32 @@ std::string FormatClassTable(const ClassTable& classes, const std::vector<TableC
 
   std::vector<StageScores> scores;
   for (const auto& col : columns) scores.push_back(ScoreConfusion(*col.counts));
-  const StageScores prior = ClassPriorScores(*columns.front().counts);
+  // Support and priors come from the first column that scored anything (a run without patch
+  // records has only its label files).
+  size_t ref = 0;
+  while (ref + 1 < columns.size() && columns[ref].counts->Total() == 0) ++ref;
+  const StageScores prior = ClassPriorScores(*columns[ref].counts);
   for (int c = 0; c < classes.num_classes(); ++c) {
     const size_t ci = static_cast<size_t>(c);
     std::string line = Pad(classes.cls(c).display, name_width) +
-                       Pad(std::to_string(scores.front().classes[ci].support), 11);
+                       Pad(std::to_string(scores[ref].classes[ci].support), 11);
     for (const auto& s : scores) {
       const ClassScores& cs = s.classes[ci];
-      line += "| " + Fixed(100 * cs.precision, 5, 1) + "  " + Fixed(100 * cs.recall, 5, 1) + "  " +
-              Fixed(100 * cs.f05, 5, 1) + "  ";
+      // Undefined ratios print as "-": precision of a class never predicted, recall and F0.5
+      // of a class absent from the ground truth.
+      line += "| " + (cs.predicted > 0 ? Fixed(100 * cs.precision, 6, 1) : Dash(6)) + "  " +
+              (cs.support > 0 ? Fixed(100 * cs.recall, 6, 1) : Dash(6)) + "  " +
+              (cs.support > 0 ? Fixed(100 * cs.f05, 6, 1) : Dash(6)) + "   ";
     }
-    line += "| " + Fixed(100 * prior.classes[ci].f05, 5, 1);
+    line += "| " + (prior.classes[ci].support > 0 ? Fixed(100 * prior.classes[ci].f05, 5, 1) : Dash(5));
     out << line << '\n';
   }
   std::string mean = Pad("Mean F0.5 (present)", name_width + 11);
   auto mean_text = [](const StageScores& s) {
-    return s.mean_f05 ? Fixed(100 * *s.mean_f05, 5, 1) : std::string("    -");
+    return s.mean_f05 ? Fixed(100 * *s.mean_f05, 6, 1) : Dash(6);
   };
-  for (const auto& s : scores) mean += "|               " + mean_text(s) + "  ";
-  mean += "| " + mean_text(prior);
+  for (const auto& s : scores) mean += "|                 " + mean_text(s) + "   ";
+  mean += "| " + mean_text(prior).substr(1);
   out << mean << '\n';
   return out.str();
 }

@@ -24,7 +24,7 @@ struct TableColumn {
 
 /// Table 3 layout: Name | # <unit> | per column P[%] R[%] F0.5 | Prior F0.5; then a row with the
 /// mean F0.5 over the classes present in the ground truth. F0.5 is printed x100 as in the paper.
-/// The prior column uses the first column's ground truth.
+/// The support and prior columns use the ground truth of the first column that scored anything.
 std::string FormatClassTable(const ClassTable& classes, const std::vector<TableColumn>& columns,
                              const std::string& unit);
 
