@@ -88,8 +88,8 @@ int RunEval(const EvalArgs& args) {
     std::printf("\nJSON report: %s\n", args.json.c_str());
   }
   if (!args.plots.empty()) {
-    const auto written = Unwrap(eval::WriteConfusionPlots(args.plots, evaluation, classes));
-    std::printf("Confusion matrices: %zu PNG files in %s\n", written.size(), args.plots.c_str());
+    const auto written = Unwrap(eval::WriteEvalPlots(args.plots, evaluation, classes));
+    std::printf("Plots (confusion matrices, F0.5 charts): %zu PNG files in %s\n", written.size(), args.plots.c_str());
   }
   if (!args.csv.empty()) {
     ExportCsv(args, classes);

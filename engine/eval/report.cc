@@ -85,6 +85,17 @@ nlohmann::json LevelJson(const std::array<ConfusionMatrix, kNumStages>& stages,
   return j;
 }
 
+// The three stages side by side; per point also the .label files as written.
+std::vector<TableColumn> StageColumns(const Evaluation& eval, bool per_point) {
+  std::vector<TableColumn> cols;
+  for (int s = 0; s < kNumStages; ++s) {
+    const auto& m = per_point ? eval.per_point[static_cast<size_t>(s)] : eval.per_patch[static_cast<size_t>(s)];
+    cols.push_back({StageTitle(static_cast<Stage>(s)), &m});
+  }
+  if (per_point) cols.push_back({"Label files", &eval.label_files});
+  return cols;
+}
+
 std::string FileName(const std::string& level, const std::string& stage, const char* view) {
   return "confusion_" + level + "_" + stage + "_" + view + ".png";
 }
@@ -141,12 +152,8 @@ std::string FormatClassTable(const ClassTable& classes, const std::vector<TableC
 std::string FormatReport(const Evaluation& eval, const ClassTable& classes, double min_purity,
                          const std::vector<StageTimingRow>& timings) {
   std::ostringstream out;
-  std::vector<TableColumn> patch_cols, point_cols;
-  for (int s = 0; s < kNumStages; ++s) {
-    patch_cols.push_back({StageTitle(static_cast<Stage>(s)), &eval.per_patch[static_cast<size_t>(s)]});
-    point_cols.push_back({StageTitle(static_cast<Stage>(s)), &eval.per_point[static_cast<size_t>(s)]});
-  }
-  point_cols.push_back({"Label files", &eval.label_files});
+  const std::vector<TableColumn> patch_cols = StageColumns(eval, false);
+  const std::vector<TableColumn> point_cols = StageColumns(eval, true);
   out << "Evaluation of " << eval.frames << " frames (" << eval.frames_with_patches
       << " with patch records), class map '" << classes.name() << "'\n\n";
   out << "Per patch (ground truth = majority class of the patch's points, purity >= "
@@ -206,6 +213,10 @@ std::string ReportJson(const Evaluation& eval, const ClassTable& classes, double
   j["timings"] = std::move(t);
   return j.dump(2) + "\n";
 }
+
+namespace {
+Status WritePng(const fs::path& path, const cv::Mat& img, const char* who);
+}  // namespace
 
 Status WriteConfusionPng(const fs::path& path, const std::vector<double>& matrix,
                          const ClassTable& classes, const std::string& title) {
@@ -270,23 +281,96 @@ Status WriteConfusionPng(const fs::path& path, const std::vector<double>& matrix
                   cv::LINE_AA);
     }
   }
+  return WritePng(path, img, "WriteConfusionPng");
+}
+
+namespace {
+Status WritePng(const fs::path& path, const cv::Mat& img, const char* who) {
   std::vector<uchar> png;
   try {
     if (!cv::imencode(".png", img, png)) {
-      return Status(ErrorCode::kInternal, "WriteConfusionPng: OpenCV cannot encode '" +
-                                              path.string() + "'");
+      return Status(ErrorCode::kInternal,
+                    std::string(who) + ": OpenCV cannot encode '" + path.string() + "'");
     }
   } catch (const cv::Exception& e) {
-    return Status(ErrorCode::kInternal,
-                  "WriteConfusionPng: '" + path.string() + "': " + e.what());
+    return Status(ErrorCode::kInternal, std::string(who) + ": '" + path.string() + "': " + e.what());
   }
   return io::WriteFileAtomic(
       path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
 }
+}  // namespace
 
-Result<std::vector<fs::path>> WriteConfusionPlots(const fs::path& dir, const Evaluation& eval,
+Status WriteF05Chart(const fs::path& path, const std::vector<TableColumn>& columns,
+                     const ClassTable& classes, const std::string& title) {
+  if (columns.empty()) return Status(ErrorCode::kInvalidArgument, "WriteF05Chart: no columns");
+  std::vector<StageScores> scores;
+  for (const auto& col : columns) scores.push_back(ScoreConfusion(*col.counts));
+  size_t ref = 0;
+  while (ref + 1 < columns.size() && columns[ref].counts->Total() == 0) ++ref;
+  const StageScores prior = ClassPriorScores(*columns[ref].counts);
+  std::vector<int> present;
+  for (int c = 0; c < classes.num_classes(); ++c) {
+    if (prior.classes[static_cast<size_t>(c)].support > 0) present.push_back(c);
+  }
+  const int font = cv::FONT_HERSHEY_SIMPLEX;
+  constexpr int kBar = 18, kGap = 26, kPlotH = 260, kLeft = 50, kTop = 40;
+  const int group = static_cast<int>(columns.size()) * kBar;
+  const int legend_h = 22 * static_cast<int>(columns.size() + 1) + 10;
+  const int width = std::max(kLeft + static_cast<int>(present.size()) * (group + kGap) + 20, 460);
+  const int height = kTop + kPlotH + 40 + legend_h;
+  cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  cv::putText(img, title, {10, 24}, font, 0.55, {0, 0, 0}, 1, cv::LINE_AA);
+  // Axis with ticks at 0, 0.25, ..., 1.
+  for (int i = 0; i <= 4; ++i) {
+    const int y = kTop + kPlotH - i * kPlotH / 4;
+    cv::line(img, {kLeft, y}, {width - 10, y}, {225, 225, 225}, 1);
+    cv::putText(img, Fixed(i * 0.25, 0, 2), {8, y + 4}, font, 0.4, {60, 60, 60}, 1, cv::LINE_AA);
+  }
+  const cv::Scalar palette[] = {{60, 140, 230}, {80, 180, 80}, {170, 80, 40}, {150, 150, 150}};
+  for (size_t g = 0; g < present.size(); ++g) {
+    const int c = present[g];
+    const int x0 = kLeft + 10 + static_cast<int>(g) * (group + kGap);
+    for (size_t s = 0; s < scores.size(); ++s) {
+      const double f = scores[s].classes[static_cast<size_t>(c)].f05;
+      const int h = static_cast<int>(f * kPlotH + 0.5);
+      const int x = x0 + static_cast<int>(s) * kBar;
+      cv::rectangle(img, cv::Rect(x, kTop + kPlotH - h, kBar - 3, std::max(h, 1)),
+                    palette[s % 4], cv::FILLED);
+    }
+    const int yp = kTop + kPlotH - static_cast<int>(prior.classes[static_cast<size_t>(c)].f05 * kPlotH + 0.5);
+    cv::line(img, {x0 - 3, yp}, {x0 + group, yp}, {0, 0, 0}, 2);
+    double scale = 0.42;
+    int baseline = 0;
+    cv::Size sz = cv::getTextSize(classes.cls(c).name, font, scale, 1, &baseline);
+    if (sz.width > group + kGap - 4) {
+      scale *= static_cast<double>(group + kGap - 4) / sz.width;
+      sz = cv::getTextSize(classes.cls(c).name, font, scale, 1, &baseline);
+    }
+    cv::putText(img, classes.cls(c).name, {x0 + (group - sz.width) / 2, kTop + kPlotH + 18}, font,
+                scale, {0, 0, 0}, 1, cv::LINE_AA);
+  }
+  int y = kTop + kPlotH + 44;
+  for (size_t s = 0; s < columns.size(); ++s, y += 22) {
+    cv::rectangle(img, cv::Rect(kLeft, y - 11, 14, 14), palette[s % 4], cv::FILLED);
+    cv::putText(img, columns[s].title, {kLeft + 22, y}, font, 0.45, {0, 0, 0}, 1, cv::LINE_AA);
+  }
+  cv::line(img, {kLeft, y - 4}, {kLeft + 14, y - 4}, {0, 0, 0}, 2);
+  cv::putText(img, "class prior (expected F0.5 = p_k)", {kLeft + 22, y}, font, 0.45, {0, 0, 0}, 1,
+              cv::LINE_AA);
+  return WritePng(path, img, "WriteF05Chart");
+}
+
+Result<std::vector<fs::path>> WriteEvalPlots(const fs::path& dir, const Evaluation& eval,
                                                   const ClassTable& classes) {
   std::vector<fs::path> written;
+  const std::vector<TableColumn> patch_cols = StageColumns(eval, false);
+  const std::vector<TableColumn> point_cols = StageColumns(eval, true);
+  UL_RETURN_IF_ERROR(WriteF05Chart(dir / "f05_per_patch.png", patch_cols, classes,
+                                   "F0.5 per class, per patch (Fig. 9)"));
+  UL_RETURN_IF_ERROR(WriteF05Chart(dir / "f05_per_point.png", point_cols, classes,
+                                   "F0.5 per class, per point (Fig. 9)"));
+  written.push_back(dir / "f05_per_patch.png");
+  written.push_back(dir / "f05_per_point.png");
   auto write_pair = [&](const ConfusionMatrix& m, const std::string& level,
                         const std::string& stage, const std::string& title) -> Status {
     const fs::path precision = dir / FileName(level, stage, "precision");

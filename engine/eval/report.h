@@ -48,9 +48,15 @@ std::string ReportJson(const Evaluation& eval, const ClassTable& classes, double
 Status WriteConfusionPng(const std::filesystem::path& path, const std::vector<double>& matrix,
                          const ClassTable& classes, const std::string& title);
 
-/// Writes confusion_<per_patch|per_point>_<stage>_<precision|recall>.png for the three stages
+/// Fig. 9: per class, one bar per column (F0.5 of each stage), with the class-prior F0.5 as a
+/// black tick across the group; classes absent from the ground truth are left out.
+Status WriteF05Chart(const std::filesystem::path& path, const std::vector<TableColumn>& columns,
+                     const ClassTable& classes, const std::string& title);
+
+/// Writes f05_per_patch.png and f05_per_point.png (Fig. 9) and
+/// confusion_<per_patch|per_point>_<stage>_<precision|recall>.png for the three stages
 /// (per_point also label_files) into `dir`; returns the paths written.
-Result<std::vector<std::filesystem::path>> WriteConfusionPlots(const std::filesystem::path& dir,
+Result<std::vector<std::filesystem::path>> WriteEvalPlots(const std::filesystem::path& dir,
                                                                const Evaluation& eval,
                                                                const ClassTable& classes);
 

@@ -112,6 +112,23 @@ TEST(EvaluateTest, HandCountedConfusions) {
   EXPECT_NEAR(*pre.mean_f05, F05(0.5, 1.0) / 3, 1e-12);
   EXPECT_NEAR(*ScoreConfusion(e->per_patch[1]).mean_f05, 1.0, 1e-12);
 
+  // Frame-parallel counting does not depend on the thread count.
+  for (int threads : {1, 2}) {
+    EvaluateOptions t = o;
+    t.max_threads = threads;
+    auto again = Evaluate(t, classes);
+    ASSERT_TRUE(again.ok());
+    for (int s = 0; s < kNumStages; ++s) {
+      for (int p = 0; p < 5; ++p) {
+        for (int q = 0; q < 5; ++q) {
+          EXPECT_EQ(again->per_point[s].at(p, q), e->per_point[s].at(p, q));
+          EXPECT_EQ(again->per_patch[s].at(p, q), e->per_patch[s].at(p, q));
+        }
+      }
+    }
+    EXPECT_EQ(again->label_files.Total(), e->label_files.Total());
+  }
+
   // A stricter purity drops C per patch but not per point.
   o.min_purity = 0.6;
   auto strict = Evaluate(o, classes);
@@ -240,12 +257,15 @@ TEST(EvalCliTest, JsonTablesAndPlots) {
   for (const auto& e : fs::directory_iterator(dir / "plots")) {
     const cv::Mat img = cv::imread(e.path().string());
     ASSERT_FALSE(img.empty()) << e.path();
-    EXPECT_GT(img.cols, 5 * 84);
-    EXPECT_GT(img.rows, 5 * 84);
+    if (e.path().filename().string().rfind("confusion_", 0) == 0) {
+      EXPECT_GT(img.cols, 5 * 84);  // five 84-pixel cells plus the names
+      EXPECT_GT(img.rows, 5 * 84);
+    }
     ++pngs;
   }
-  EXPECT_EQ(pngs, 14);
+  EXPECT_EQ(pngs, 16);
   EXPECT_TRUE(fs::exists(dir / "plots" / "confusion_per_patch_spatiotemporal_recall.png"));
+  EXPECT_TRUE(fs::exists(dir / "plots" / "f05_per_patch.png"));
   auto csv = io::ReadFile(dir / "csv" / "02" / "000000.csv");
   ASSERT_TRUE(csv.ok());
   EXPECT_NE(csv->find("posterior_vehicle"), std::string::npos);
