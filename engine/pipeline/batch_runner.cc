@@ -8,11 +8,16 @@
 #include <tbb/task_arena.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <exception>
 #include <nlohmann/json.hpp>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
 #include <optional>
 #include <regex>
 #include <set>
@@ -65,7 +70,7 @@ std::string FormatDuration(double seconds) {
   return buf;
 }
 
-// Progress lines; called from the serial output stage only, so it needs no lock.
+// Progress lines; called with the runner's mutex held, so it keeps no lock of its own.
 class Progress {
  public:
   Progress(const BatchOptions& options, size_t total, size_t skipped)
@@ -171,10 +176,66 @@ void RemoveStaleTemporaries(const fs::path& out_dir) {
   for (const auto& p : stale) fs::remove(p, ec);
 }
 
+// One frame in flight: its compute result until emit, then its outputs until written.
 struct Item {
   size_t job = 0;
   std::optional<Result<std::shared_ptr<void>>> value;
-  std::string exception;  // what() of an exception thrown by compute
+  std::optional<Result<FrameOutputs>> outputs;
+  std::string error;  // what() of an exception thrown by compute or emit
+};
+
+// A few threads that write finished frames, fed through a bounded queue.
+class WriterPool {
+ public:
+  WriterPool(int threads, size_t capacity, std::function<void(std::unique_ptr<Item>)> work)
+      : capacity_(std::max<size_t>(capacity, 1)), work_(std::move(work)) {
+    for (int i = 0; i < threads; ++i) threads_.emplace_back([this] { Loop(); });
+  }
+  ~WriterPool() { Finish(); }
+
+  /// Blocks while the queue is full.
+  void Push(std::unique_ptr<Item> item) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    not_full_.wait(lock, [this] { return queue_.size() < capacity_; });
+    queue_.push_back(std::move(item));
+    not_empty_.notify_one();
+  }
+
+  /// Writes what is queued, then joins the threads.
+  void Finish() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      closed_ = true;
+    }
+    not_empty_.notify_all();
+    for (auto& t : threads_) {
+      if (t.joinable()) t.join();
+    }
+  }
+
+ private:
+  void Loop() {
+    for (;;) {
+      std::unique_ptr<Item> item;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        not_empty_.wait(lock, [this] { return closed_ || !queue_.empty(); });
+        if (queue_.empty()) return;
+        item = std::move(queue_.front());
+        queue_.pop_front();
+        not_full_.notify_one();
+      }
+      work_(std::move(item));
+    }
+  }
+
+  const size_t capacity_;
+  std::function<void(std::unique_ptr<Item>)> work_;
+  std::mutex mutex_;
+  std::condition_variable not_full_, not_empty_;
+  std::deque<std::unique_ptr<Item>> queue_;
+  bool closed_ = false;
+  std::vector<std::thread> threads_;
 };
 
 }  // namespace
@@ -237,19 +298,30 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
       static_cast<size_t>(options.tokens > 0 ? options.tokens : 2 * std::max(concurrency, 1));
 
   Progress progress(options, jobs.size(), summary.skipped);
+  // Shared by the emit stage (serial) and the write stage (parallel).
+  std::mutex mutex;
   Status fatal;
   std::atomic<bool> stop{false};
+  std::vector<std::pair<size_t, FrameFailure>> failures;  // (job, failure)
   size_t next = 0;
 
-  auto record_failure = [&](FrameFailure failure) {
-    summary.failures.push_back(std::move(failure));
+  auto set_fatal = [&](const Status& s) {  // caller holds `mutex`
+    if (fatal.ok()) fatal = s;
+    stop = true;
+  };
+  auto record_failure = [&](size_t job, FrameFailure failure) {
+    std::lock_guard<std::mutex> lock(mutex);
+    failures.emplace_back(job, std::move(failure));
     ++summary.failed;
-    // Rewritten at each failure so a killed run still shows what failed so far.
+    // Rewritten at each failure so a killed run still shows what failed so far; job order,
+    // whatever order the write stage finished in.
+    std::sort(failures.begin(), failures.end(),
+              [](const auto& a, const auto& b) { return a.first < b.first; });
+    summary.failures.clear();
+    for (const auto& f : failures) summary.failures.push_back(f.second);
     const Status s = WriteFailures(options.out_dir, jobs.size(), summary.failures);
-    if (!s.ok() && fatal.ok()) {
-      fatal = s;
-      stop = true;
-    }
+    if (!s.ok()) set_fatal(s);
+    progress.Update(summary.processed, summary.failed, false);
   };
 
   auto write_frame = [&](const FrameJob& job, const FrameOutputs& outputs) -> Status {
@@ -267,9 +339,38 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
     return io::WriteFileAtomic(DoneMarkerPath(options.out_dir, job), marker);
   };
 
+  auto job_of = [&](const Item& item) {
+    FrameJob job = jobs[item.job];
+    job.context_only = plan[item.job] == Plan::kContext;
+    return job;
+  };
+
+  // Order of writes does not matter: each frame's bytes are fixed by emit and its marker goes
+  // last, so any subset of finished frames is a valid state to resume from.
+  WriterPool writers(options.io_threads > 0 ? options.io_threads : 4, tokens,
+                     [&](std::unique_ptr<Item> item) {
+                       if (stop.load()) return;
+                       const size_t index = item->job;
+                       const FrameJob job = job_of(*item);
+                       const Status written = write_frame(job, item->outputs->value());
+                       item.reset();
+                       if (written.code() == ErrorCode::kInvalidArgument) {
+                         record_failure(index, MakeFailure(job, "emit", written.ToString()));
+                         return;
+                       }
+                       std::lock_guard<std::mutex> lock(mutex);
+                       if (!written.ok()) {
+                         set_fatal(written);
+                         return;
+                       }
+                       ++summary.processed;
+                       progress.Update(summary.processed, summary.failed, false);
+                     });
+
   arena.execute([&] {
     tbb::parallel_pipeline(
         tokens,
+        // Input: the next job to (re)compute.
         tbb::make_filter<void, Item*>(
             tbb::filter_mode::serial_in_order,
             [&](tbb::flow_control& fc) -> Item* {
@@ -282,66 +383,69 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
               item->job = next++;
               return item;
             }) &
+            // Compute: the caller's per-frame work, several frames at once.
             tbb::make_filter<Item*, Item*>(
                 tbb::filter_mode::parallel,
                 [&](Item* item) -> Item* {
                   if (stop.load()) return item;
-                  FrameJob job = jobs[item->job];
-                  job.context_only = plan[item->job] == Plan::kContext;
                   try {
-                    item->value.emplace(stages.compute(job));
+                    item->value.emplace(stages.compute(job_of(*item)));
                   } catch (const std::exception& e) {
-                    item->exception = e.what();
+                    item->error = e.what();
                   } catch (...) {
-                    item->exception = "unknown exception";
+                    item->error = "unknown exception";
                   }
                   return item;
                 }) &
-            tbb::make_filter<Item*, void>(
-                tbb::filter_mode::serial_in_order, [&](Item* raw) {
-                  std::unique_ptr<Item> item(raw);
-                  if (stop.load()) return;
-                  FrameJob job = jobs[item->job];
-                  job.context_only = plan[item->job] == Plan::kContext;
+            // Emit: in job order, so windowed state sees frames in sequence.
+            tbb::make_filter<Item*, Item*>(
+                tbb::filter_mode::serial_in_order,
+                [&](Item* item) -> Item* {
+                  if (stop.load()) return item;
+                  const FrameJob job = job_of(*item);
                   if (!item->value) {
-                    if (!job.context_only) record_failure(MakeFailure(job, "compute", item->exception));
-                  } else if (!item->value->ok()) {
-                    if (!job.context_only) {
-                      record_failure(MakeFailure(job, "compute", item->value->status().ToString()));
-                    }
-                  } else {
-                    std::optional<Result<FrameOutputs>> outputs;
-                    std::string what;
-                    try {
-                      outputs.emplace(stages.emit(job, std::move(item->value->value())));
-                    } catch (const std::exception& e) {
-                      what = e.what();
-                    } catch (...) {
-                      what = "unknown exception";
-                    }
-                    item.reset();  // the frame's result is dead before its outputs are written
-                    if (job.context_only) {
-                      // Done already; its outputs are on disk from the earlier run.
-                    } else if (!outputs) {
-                      record_failure(MakeFailure(job, "emit", what));
-                    } else if (!outputs->ok()) {
-                      record_failure(MakeFailure(job, "emit", outputs->status().ToString()));
-                    } else {
-                      const Status written = write_frame(job, outputs->value());
-                      if (written.code() == ErrorCode::kInvalidArgument) {
-                        record_failure(MakeFailure(job, "emit", written.ToString()));
-                      } else if (!written.ok()) {
-                        fatal = written;
-                        stop = true;
-                        return;
-                      } else {
-                        ++summary.processed;
-                      }
-                    }
+                    if (!job.context_only) record_failure(item->job, MakeFailure(job, "compute", item->error));
+                    return item;
                   }
-                  progress.Update(summary.processed, summary.failed, false);
+                  if (!item->value->ok()) {
+                    if (!job.context_only) {
+                      record_failure(item->job,
+                                     MakeFailure(job, "compute", item->value->status().ToString()));
+                    }
+                    item->value.reset();
+                    return item;
+                  }
+                  std::shared_ptr<void> value = std::move(item->value->value());
+                  item->value.reset();
+                  try {
+                    item->outputs.emplace(stages.emit(job, std::move(value)));
+                  } catch (const std::exception& e) {
+                    item->error = e.what();
+                  } catch (...) {
+                    item->error = "unknown exception";
+                  }
+                  if (job.context_only) {
+                    item->outputs.reset();  // done already: its outputs are on disk
+                  } else if (!item->outputs) {
+                    record_failure(item->job, MakeFailure(job, "emit", item->error));
+                  } else if (!item->outputs->ok()) {
+                    record_failure(item->job,
+                                   MakeFailure(job, "emit", item->outputs->status().ToString()));
+                    item->outputs.reset();
+                  }
+                  return item;
+                }) &
+            // Hand-off to the writer threads: fsync waits on the disk, not a core, so writing
+            // outside the arena lets compute keep every core busy. Blocks while the queue holds
+            // `tokens` frames, which bounds memory.
+            tbb::make_filter<Item*, void>(
+                tbb::filter_mode::parallel, [&](Item* raw) {
+                  std::unique_ptr<Item> item(raw);
+                  if (stop.load() || !item->outputs) return;
+                  writers.Push(std::move(item));
                 }));
   });
+  writers.Finish();
   if (!fatal.ok()) return fatal;
   if (summary.failures.empty()) {
     // Always present, so its bytes match between a resumed and an uninterrupted run.

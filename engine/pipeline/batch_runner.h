@@ -1,6 +1,6 @@
 // engine/pipeline/batch_runner.h
 // Runs a per-frame function over an ordered list of (sequence, frame) jobs with a bounded TBB
-// pipeline (parallel compute, in-order serial write), the bulk-archive driver of
+// pipeline (parallel compute, serial in-order emit, writer threads), the driver of
 // `urbanlabel label` (issue 8): resumable after SIGKILL, failures recorded and skipped,
 // progress on stderr. Knows nothing of the labelling stages.
 //
@@ -63,6 +63,7 @@ struct BatchOptions {
   std::filesystem::path out_dir;  ///< OUT; created when missing
   int threads = 0;                ///< task_arena size; 0: all cores
   int tokens = 0;                 ///< frames in flight at once (bounds memory); 0: 2 x threads
+  int io_threads = 0;             ///< writer threads outside the arena (fsync waits); 0: 4
   bool resume = false;            ///< skip done frames (see the file comment)
   /// With resume: for each frame to redo, also recompute (context_only) up to this many done
   /// frames before it in its sequence, so an emit stage with a window sees the same history as
@@ -92,7 +93,10 @@ struct ErasedFrameStages {
 
 /// `compute` runs in parallel on several jobs at once (must be thread-safe); `emit` runs
 /// serially, in job order, once per computed job (not for jobs whose compute failed) and may keep
-/// state across frames (a temporal window). The T of at most `tokens` jobs are alive at once.
+/// state across frames (a temporal window); the T it receives is destroyed when it returns. The
+/// returned files are then queued to `io_threads` writer threads outside the arena (fsync waits
+/// on the disk, not a core). At most `tokens` T are alive at once, and at most
+/// 2 x tokens + io_threads frames' outputs (pipeline + queue + being written).
 template <typename T>
 struct FrameStages {
   std::function<Result<T>(const FrameJob&)> compute;

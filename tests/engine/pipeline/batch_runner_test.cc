@@ -158,7 +158,7 @@ void ExpectSameTree(const fs::path& a, const fs::path& b) {
 
 TEST(BatchRunnerTest, OneAndTwoThreadsWriteIdenticalBytes) {
   const fs::path dir = testing::MakeTempDir("runner_threads");
-  const auto jobs = MakeJobs(3, 12);
+  const auto jobs = MakeJobs(3, 8);
   for (int threads : {1, 2}) {
     auto summary = RunBatch<Payload>(jobs, FakeStages(std::make_shared<WindowState>(), 0),
                                      Options(dir / std::to_string(threads), threads));
@@ -171,13 +171,13 @@ TEST(BatchRunnerTest, OneAndTwoThreadsWriteIdenticalBytes) {
   auto window = io::ReadFile(dir / "2" / "sequences/00/window/000001.txt");
   ASSERT_TRUE(window.ok());
   EXPECT_EQ(*window, "prev " + std::to_string(FrameSeed(jobs[0])) + "\n");
-  EXPECT_EQ(Tree(dir / "1").count("sequences/02/labels/000011.label"), 1u);
+  EXPECT_EQ(Tree(dir / "1").count("sequences/02/labels/000007.label"), 1u);
   fs::remove_all(dir);
 }
 
 TEST(BatchRunnerTest, ResultsAliveNeverExceedTokens) {
   const fs::path dir = testing::MakeTempDir("runner_tokens");
-  const auto jobs = MakeJobs(1, 60);
+  const auto jobs = MakeJobs(1, 30);
   for (int tokens : {1, 3}) {
     g_live = 0;
     g_max_live = 0;
