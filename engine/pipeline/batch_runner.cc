@@ -245,11 +245,13 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
   if (options.out_dir.empty()) {
     return Status(ErrorCode::kInvalidArgument, "RunBatch: no output folder given");
   }
-  if (options.threads < 0 || options.tokens < 0 || options.context_frames < 0) {
+  if (options.threads < 0 || options.tokens < 0 || options.context_frames < 0 ||
+      options.io_threads < 0) {
     return Status(ErrorCode::kInvalidArgument,
                   "RunBatch: threads " + std::to_string(options.threads) + ", tokens " +
                       std::to_string(options.tokens) + ", context frames " +
-                      std::to_string(options.context_frames) + "; expected >= 0");
+                      std::to_string(options.context_frames) + ", io threads " +
+                      std::to_string(options.io_threads) + "; expected >= 0");
   }
   if (!stages.compute || !stages.emit) {
     return Status(ErrorCode::kInvalidArgument, "RunBatch: compute and emit must both be set");
@@ -352,7 +354,13 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
                        if (stop.load()) return;
                        const size_t index = item->job;
                        const FrameJob job = job_of(*item);
-                       const Status written = write_frame(job, item->outputs->value());
+                       Status written;
+                       try {
+                         written = write_frame(job, item->outputs->value());
+                       } catch (const std::exception& e) {  // bad_alloc, filesystem_error
+                         written = Status(ErrorCode::kIoError, std::string("RunBatch: writing frame ") +
+                                                                   job.frame + ": " + e.what());
+                       }
                        item.reset();
                        if (written.code() == ErrorCode::kInvalidArgument) {
                          record_failure(index, MakeFailure(job, "emit", written.ToString()));

@@ -362,6 +362,32 @@ TEST(BatchRunnerTest, BadRequestsAreRejected) {
   fs::remove_all(o.out_dir);
 }
 
+TEST(BatchRunnerTest, UnwritableOutputStopsTheRun) {
+  const fs::path dir = testing::MakeTempDir("runner_unwritable");
+  // "sequences" is a file, so no output folder can be created under it: a disk-full-like fault
+  // that would fail every frame, so the run stops with the write error.
+  ASSERT_TRUE(io::WriteFileAtomic(dir / "sequences", "not a folder").ok());
+  auto summary = RunBatch<Payload>(MakeJobs(1, 6), FakeStages(std::make_shared<WindowState>(), 0),
+                                   Options(dir, 2));
+  ASSERT_FALSE(summary.ok());
+  EXPECT_EQ(summary.status().code(), ErrorCode::kIoError);
+  EXPECT_NE(summary.status().message().find("sequences"), std::string::npos);
+  // A relative path escaping is the frame's fault, not the disk's: recorded, run goes on.
+  auto bad_path = RunBatch(
+      MakeJobs(1, 3),
+      [&](const FrameJob& job) -> Result<FrameOutputs> {
+        FrameOutputs out;
+        out.files.push_back({job.frame == "000001" ? fs::path("/abs/x") : fs::path("ok") / job.frame,
+                             "x"});
+        return out;
+      },
+      Options(dir / "second", 1));
+  ASSERT_TRUE(bad_path.ok());
+  EXPECT_EQ(bad_path->failed, 1u);
+  EXPECT_EQ(bad_path->processed, 2u);
+  fs::remove_all(dir);
+}
+
 TEST(BatchRunnerTest, SimpleFormWritesEachFrame) {
   const fs::path dir = testing::MakeTempDir("runner_simple");
   const auto jobs = MakeJobs(2, 3);
