@@ -1,0 +1,396 @@
+#include "engine/label/labeller.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstring>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "engine/eval/output_layout.h"
+#include "engine/eval/patch_records.h"
+#include "engine/io/label_file.h"
+#include "engine/learn/scene_frames.h"
+#include "engine/mrf/potentials.h"
+#include "engine/mrf/window_mrf.h"
+
+namespace ul::label {
+namespace fs = std::filesystem;
+
+namespace {
+
+int ArgMax(std::span<const float> values) {
+  return static_cast<int>(std::max_element(values.begin(), values.end()) - values.begin());
+}
+
+Status Invalid(const std::string& what) {
+  return Status(ErrorCode::kInvalidArgument, "label: " + what);
+}
+
+// The frame's data as temporal linking needs it (spans into `f`, which must outlive the use).
+mrf::LinkFrame LinkFrameOf(const FrameResult& f) {
+  mrf::LinkFrame lf;
+  lf.points = f.scene.points;
+  lf.patch_of_point = f.patch_of_scene_point;
+  lf.T_world_cam0 = f.scene.T_world_cam0;
+  lf.T_cam0_lidar = f.scene.calib.T_cam0_lidar;
+  return lf;
+}
+
+}  // namespace
+
+Labeller::Labeller(learn::TrainedModel model, LabelConfig config, io::ClassMap class_map,
+                   learn::ExemplarClassifier classifier, std::vector<float> spatial_costs,
+                   std::vector<float> temporal_costs)
+    : model_(std::move(model)),
+      config_(std::move(config)),
+      class_map_(std::move(class_map)),
+      classifier_(std::move(classifier)),
+      spatial_costs_(std::move(spatial_costs)),
+      temporal_costs_(std::move(temporal_costs)) {}
+
+Result<std::unique_ptr<Labeller>> Labeller::Create(learn::TrainedModel model, LabelConfig config) {
+  if (config.window < 1) return Invalid("--window must be >= 1, got " + std::to_string(config.window));
+  if (config.history < 0 || (config.window > 1 && config.history >= config.window) ||
+      (config.window == 1 && config.history != 0 && config.history != 1))
+    return Invalid("--history must be in 0.." + std::to_string(std::max(0, config.window - 1)) +
+                   " for a window of " + std::to_string(config.window) + ", got " +
+                   std::to_string(config.history));
+  if (config.window == 1) config.history = 0;
+  if (!(config.lambda_s >= 0) || !(config.lambda_t >= 0))
+    return Invalid("lambda_s and lambda_t must be >= 0");
+  if (!config.kernel.empty()) {
+    auto kernel = kernels::ParseLikelihoodKernel(config.kernel);
+    if (!kernel) return Invalid("unknown kernel '" + config.kernel + "'");
+    model.config.classifier.kernel = *kernel;
+  }
+  UL_ASSIGN_OR_RETURN(io::ClassMap class_map, io::ClassMap::Load(model.class_map_name));
+  if (class_map.num_classes() != static_cast<int>(model.class_names.size())) {
+    return Invalid("the model has " + std::to_string(model.class_names.size()) +
+                   " classes but class map '" + model.class_map_name + "' (" + class_map.source() +
+                   ") has " + std::to_string(class_map.num_classes()));
+  }
+  UL_ASSIGN_OR_RETURN(learn::ExemplarClassifier classifier, learn::MakeClassifier(model));
+  const int K = class_map.num_classes();
+  std::vector<double> counts(model.spatial.counts.begin(), model.spatial.counts.end());
+  if (counts.size() != size_t(K) * K) counts.assign(size_t(K) * K, 0.0);
+  UL_ASSIGN_OR_RETURN(mrf::LabelCooccurrence cooc, mrf::LabelCooccurrence::FromCounts(K, counts));
+  UL_ASSIGN_OR_RETURN(std::vector<float> spatial, mrf::SpatialCostMatrix(cooc, config.lambda_s));
+  UL_ASSIGN_OR_RETURN(std::vector<float> temporal, mrf::TemporalPottsMatrix(K, config.lambda_t));
+  return std::unique_ptr<Labeller>(new Labeller(std::move(model), std::move(config),
+                                                std::move(class_map), std::move(classifier),
+                                                std::move(spatial), std::move(temporal)));
+}
+
+Result<FrameResult> Labeller::ComputeFrame(const io::Sequence& sequence, size_t index) const {
+  FrameResult r;
+  r.sequence = sequence.name();
+  r.frame = sequence.frame_id(index);
+  r.frame_index = sequence.pose_row(index);
+  r.timings.sequence = r.sequence;
+  r.timings.frame = r.frame;
+  const auto start = std::chrono::steady_clock::now();
+  {
+    eval::ScopedStageTimer t(&r.timings, "load");
+    UL_ASSIGN_OR_RETURN(r.scene, sequence.LoadFrame(index));
+  }
+  io::CameraView view;
+  auto fe_or = frontend::RunFrontend(r.scene, config_.frontend, &view);
+  if (!fe_or.ok()) {
+    return Status(fe_or.status().code(), sequence.ScanPath(index).string() + ": front end: " +
+                                             fe_or.status().message());
+  }
+  const frontend::FrontendResult& fe = *fe_or;
+  r.timings.Add("image_segmentation", fe.timings.superpixels_ms);
+  r.timings.Add("plane_extraction", fe.timings.planes_ms);
+  r.timings.Add("patches", fe.timings.patches_ms);
+  r.timings.Add("feature_extraction", fe.timings.features_ms);
+
+  const int K = class_map_.num_classes();
+  r.num_classes = K;
+  r.view_point = view.point;
+  r.view_pixel = view.pixel;
+  r.superpixels = fe.superpixels.labels;
+  const auto& patches = fe.patches.patches;
+  r.num_patches = static_cast<int>(patches.size());
+  r.patch_points.resize(patches.size());
+  r.patch_superpixel.resize(patches.size());
+  r.patch_pixels.resize(patches.size());
+  r.patch_of_scene_point.assign(r.scene.points.size(), -1);
+  r.truth.resize(patches.size());
+  for (size_t p = 0; p < patches.size(); ++p) {
+    r.patch_superpixel[p] = patches[p].superpixel;
+    r.patch_pixels[p] = patches[p].pixel_support;
+    auto& pts = r.patch_points[p];
+    pts.reserve(patches[p].points.size());
+    std::vector<uint32_t> raw;
+    for (uint32_t v : patches[p].points) {
+      const uint32_t sp = view.point[v];
+      pts.push_back(sp);
+      r.patch_of_scene_point[sp] = static_cast<int32_t>(p);
+      if (!r.scene.labels.empty()) raw.push_back(r.scene.labels[sp]);
+    }
+    r.truth[p] = learn::LabelPatch(raw, class_map_);
+  }
+  for (const auto& [a, b] : fe.patches.edges) r.spatial_edges.emplace_back(a, b);
+
+  {
+    eval::ScopedStageTimer t(&r.timings, "classification");
+    std::vector<uint32_t> row_patch(fe.feature_point.size());
+    for (size_t row = 0; row < fe.feature_point.size(); ++row) {
+      const int32_t p = fe.patches.patch_of_point[fe.feature_point[row]];
+      row_patch[row] = p < 0 ? learn::kNoPatch : static_cast<uint32_t>(p);
+    }
+    UL_ASSIGN_OR_RETURN(learn::FramePosteriors post,
+                        learn::ClassifyFrame(model_, classifier_, fe.features, row_patch,
+                                             patches.size()));
+    r.posteriors.resize(patches.size() * K);
+    r.pre_mrf_labels.resize(patches.size());
+    for (size_t p = 0; p < patches.size(); ++p) {
+      double sum = 0;
+      for (double v : post.posteriors[p]) sum += v;
+      for (int k = 0; k < K; ++k) {
+        // A patch no exemplar explains at all gets the prior-free uniform distribution.
+        r.posteriors[p * K + k] =
+            sum > 0 ? static_cast<float>(post.posteriors[p][k] / sum) : 1.0f / float(K);
+      }
+      r.pre_mrf_labels[p] = ArgMax({&r.posteriors[p * K], size_t(K)});
+    }
+  }
+  {
+    eval::ScopedStageTimer t(&r.timings, "spatial_mrf");
+    auto self = std::make_shared<FrameResult>();  // a one-frame window over this frame's data
+    self->num_patches = r.num_patches;
+    self->posteriors = r.posteriors;
+    self->spatial_edges = r.spatial_edges;
+    UL_ASSIGN_OR_RETURN(r.spatial_labels, SolveWindow({self}, /*temporal=*/false, ""));
+  }
+  if (config_.window > 1 && config_.history > 0) {
+    eval::ScopedStageTimer t(&r.timings, "mrf_construction");
+    UL_ASSIGN_OR_RETURN(r.scan_scene, mrf::ScanScene::Build(LinkFrameOf(r), config_.mesh));
+  }
+  r.timings.total_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return r;
+}
+
+Result<std::vector<int>> Labeller::SolveWindow(
+    const std::vector<std::shared_ptr<FrameResult>>& frames, bool temporal,
+    const std::string& dump_name) const {
+  const int K = class_map_.num_classes();
+  std::vector<mrf::WindowFrame> wf(frames.size());
+  for (size_t f = 0; f < frames.size(); ++f) {
+    wf[f].num_patches = frames[f]->num_patches;
+    wf[f].posteriors = frames[f]->posteriors;
+    wf[f].spatial_edges = frames[f]->spatial_edges;
+  }
+  std::vector<mrf::WindowLinks> links;
+  if (temporal) {
+    for (size_t f = 0; f < frames.size(); ++f) {
+      for (size_t d = 1; d <= frames[f]->links_to_earlier.size() && d <= f; ++d) {
+        links.push_back({static_cast<int32_t>(f - d), static_cast<int32_t>(f),
+                         frames[f]->links_to_earlier[d - 1]});
+      }
+    }
+  }
+  mrf::WindowPotentials potentials{spatial_costs_, temporal_costs_};
+  UL_ASSIGN_OR_RETURN(mrf::WindowMrf window, mrf::BuildWindowMrf(wf, links, potentials, K));
+  if (!dump_name.empty() && !config_.dump_mrf_dir.empty()) {
+    UL_RETURN_IF_ERROR(mrf::WriteWindowUai(window, config_.dump_mrf_dir / (dump_name + ".uai")));
+  }
+  const int32_t newest = static_cast<int32_t>(frames.size()) - 1;
+  if (frames.back()->num_patches == 0) return std::vector<int>{};
+  UL_ASSIGN_OR_RETURN(mrf::SolveResult solved, mrf::SolveTrws(window.model, config_.trws));
+  return std::vector<int>(solved.labels.begin() + window.frame_begin[newest],
+                          solved.labels.begin() + window.frame_begin[newest + 1]);
+}
+
+std::vector<uint32_t> Labeller::PointLabels(const FrameResult& f,
+                                            const std::vector<int>& labels) const {
+  // In-view points outside every patch (too few points in their plane x superpixel group) take
+  // the label of the largest patch of their superpixel, so every point in view that lies on a
+  // labelled region gets a class; the rest stay 0 (unlabelled).
+  std::map<int, int> superpixel_label;
+  std::map<int, size_t> superpixel_best;
+  for (int p = 0; p < f.num_patches; ++p) {
+    auto& best = superpixel_best[f.patch_superpixel[p]];
+    if (f.patch_points[p].size() > best) {
+      best = f.patch_points[p].size();
+      superpixel_label[f.patch_superpixel[p]] = labels[p];
+    }
+  }
+  std::vector<uint32_t> points;
+  std::vector<int> classes;
+  points.reserve(f.view_point.size());
+  classes.reserve(f.view_point.size());
+  for (size_t j = 0; j < f.view_point.size(); ++j) {
+    const uint32_t sp = f.view_point[j];
+    const int32_t patch = f.patch_of_scene_point[sp];
+    int cls = io::ClassMap::kIgnore;
+    if (patch >= 0) {
+      cls = labels[patch];
+    } else {
+      const int px = std::clamp(int(f.view_pixel[j].x()), 0, f.superpixels.cols - 1);
+      const int py = std::clamp(int(f.view_pixel[j].y()), 0, f.superpixels.rows - 1);
+      auto it = superpixel_label.find(f.superpixels.at<int32_t>(py, px));
+      if (it != superpixel_label.end()) cls = it->second;
+    }
+    points.push_back(sp);
+    classes.push_back(cls);
+  }
+  auto expanded = io::ExpandToFilePoints(f.scene, points, classes, class_map_);
+  UL_CHECK(expanded.ok());  // indices come from the scene itself
+  return std::move(expanded).value();
+}
+
+std::string Labeller::Overlay(const FrameResult& f) const {
+  // Top: the image with each patch's superpixel tinted by its final class. Bottom: against
+  // ground truth, green = correct, red = wrong (as Fig. 1 of the paper), grey = no truth.
+  const cv::Mat& img = f.scene.image;
+  std::map<int, int> superpixel_patch;
+  std::map<int, size_t> superpixel_best;
+  for (int p = 0; p < f.num_patches; ++p) {
+    auto& best = superpixel_best[f.patch_superpixel[p]];
+    if (f.patch_points[p].size() > best) {
+      best = f.patch_points[p].size();
+      superpixel_patch[f.patch_superpixel[p]] = p;
+    }
+  }
+  cv::Mat top = img.clone(), bottom = img.clone();
+  for (int y = 0; y < img.rows; ++y) {
+    for (int x = 0; x < img.cols; ++x) {
+      auto it = superpixel_patch.find(f.superpixels.at<int32_t>(y, x));
+      if (it == superpixel_patch.end()) continue;
+      const int p = it->second;
+      const int label = f.spatiotemporal_labels[p];
+      const auto& rgb = class_map_.color_rgb(label);
+      cv::Vec3b& a = top.at<cv::Vec3b>(y, x);
+      a = cv::Vec3b(uchar((a[0] + rgb[2]) / 2), uchar((a[1] + rgb[1]) / 2), uchar((a[2] + rgb[0]) / 2));
+      cv::Vec3b& b = bottom.at<cv::Vec3b>(y, x);
+      const int truth = f.truth[p].majority;
+      const cv::Vec3b tint = truth < 0 ? cv::Vec3b(128, 128, 128)
+                             : truth == label ? cv::Vec3b(0, 200, 0) : cv::Vec3b(0, 0, 230);
+      b = cv::Vec3b(uchar((b[0] + tint[0]) / 2), uchar((b[1] + tint[1]) / 2), uchar((b[2] + tint[2]) / 2));
+    }
+  }
+  cv::Mat sheet;
+  cv::vconcat(top, bottom, sheet);
+  std::vector<uchar> png;
+  cv::imencode(".png", sheet, png);
+  return std::string(png.begin(), png.end());
+}
+
+Result<pipeline::FrameOutputs> Labeller::EmitFrame(FrameResult frame, SequenceWindow* window) const {
+  auto current = std::make_shared<FrameResult>(std::move(frame));
+  auto& frames = window->frames();
+  // Frames of another sequence, or too old for this window, leave it.
+  while (!frames.empty() &&
+         (frames.front()->sequence != current->sequence ||
+          frames.front()->frame_index >= current->frame_index ||
+          current->frame_index - frames.front()->frame_index >= size_t(config_.window))) {
+    frames.pop_front();
+  }
+  {
+    eval::ScopedStageTimer t(&current->timings, "mrf_construction");
+    current->links_to_earlier.assign(size_t(config_.history), {});
+    const mrf::LinkFrame later = LinkFrameOf(*current);
+    for (const auto& earlier : frames) {
+      const size_t d = current->frame_index - earlier->frame_index;
+      if (d < 1 || d > size_t(config_.history) || !earlier->scan_scene) continue;
+      UL_ASSIGN_OR_RETURN(current->links_to_earlier[d - 1],
+                          mrf::LinkPatches(*earlier->scan_scene, later, config_.links));
+    }
+  }
+  frames.push_back(current);
+  {
+    eval::ScopedStageTimer t(&current->timings, "inference");
+    std::vector<std::shared_ptr<FrameResult>> in_window(frames.begin(), frames.end());
+    UL_ASSIGN_OR_RETURN(current->spatiotemporal_labels,
+                        SolveWindow(in_window, config_.window > 1,
+                                    current->sequence + "_" + current->frame));
+  }
+  // The point cloud, image and mesh of frames still needed by later windows stay; nothing else
+  // of this frame is needed beyond its outputs.
+  const FrameResult& f = *current;
+  pipeline::FrameOutputs out;
+  const std::vector<uint32_t> point_labels = PointLabels(f, f.spatiotemporal_labels);
+  {
+    std::string bytes(point_labels.size() * sizeof(uint32_t), '\0');
+    std::memcpy(bytes.data(), point_labels.data(), bytes.size());
+    out.files.push_back({fs::path("sequences") / f.sequence / "labels" / (f.frame + ".label"),
+                         std::move(bytes)});
+  }
+  eval::PatchRecordTable table;
+  table.num_classes = f.num_classes;
+  for (int p = 0; p < f.num_patches; ++p) {
+    eval::PatchRecord row;
+    row.frame_index = static_cast<uint32_t>(f.frame_index);
+    row.patch_id = static_cast<uint32_t>(p);
+    row.pixel_count = static_cast<uint32_t>(f.patch_pixels[p]);
+    row.gt_class = f.truth[p].majority;
+    row.gt_purity = f.truth[p].purity;
+    row.pre_mrf_label = f.pre_mrf_labels[p];
+    row.posterior.assign(f.posteriors.begin() + size_t(p) * f.num_classes,
+                         f.posteriors.begin() + size_t(p + 1) * f.num_classes);
+    row.spatial_label = f.spatial_labels[p];
+    row.spatiotemporal_label = f.spatiotemporal_labels[p];
+    std::vector<uint32_t> file_points;
+    file_points.reserve(f.patch_points[p].size());
+    for (uint32_t sp : f.patch_points[p]) file_points.push_back(f.scene.source_index[sp]);
+    table.Add(std::move(row), file_points);
+  }
+  auto records = eval::EncodePatchRecords(table);
+  if (!records.ok()) return records.status();
+  out.files.push_back({fs::path("sequences") / f.sequence / "patches" / (f.frame + ".patches"),
+                       std::move(records).value()});
+  if (config_.overlays) {
+    out.files.push_back({fs::path("sequences") / f.sequence / "overlays" / (f.frame + ".png"),
+                         Overlay(f)});
+  }
+  return out;
+}
+
+Result<pipeline::BatchSummary> LabelDataset(const Labeller& labeller, const fs::path& data_root,
+                                            const LabelRunOptions& options) {
+  UL_ASSIGN_OR_RETURN(io::Dataset dataset, io::Dataset::Open(data_root, options.sequences));
+  std::vector<pipeline::FrameJob> jobs;
+  std::map<std::string, const io::Sequence*> by_name;
+  for (const auto& seq : dataset.sequences()) {
+    by_name[seq.name()] = &seq;
+    for (size_t i = 0; i < seq.size(); ++i) {
+      pipeline::FrameJob job;
+      job.sequence = seq.name();
+      job.frame = seq.frame_id(i);
+      job.frame_index = i;  // position in the sequence (the pose row is seq.pose_row(i))
+      job.input_file = seq.ScanPath(i).string();
+      jobs.push_back(std::move(job));
+    }
+  }
+  pipeline::BatchOptions batch = options.batch;
+  batch.context_frames = std::max(0, labeller.config().window - 1);
+  UL_ASSIGN_OR_RETURN(eval::TimingsWriter timings,
+                      eval::TimingsWriter::Open(eval::TimingsPath(batch.out_dir)));
+  SequenceWindow window;
+  pipeline::FrameStages<FrameResult> stages;
+  stages.compute = [&](const pipeline::FrameJob& job) {
+    return labeller.ComputeFrame(*by_name.at(job.sequence), job.frame_index);
+  };
+  stages.emit = [&](const pipeline::FrameJob& job,
+                    FrameResult&& frame) -> Result<pipeline::FrameOutputs> {
+    eval::FrameTimings times = frame.timings;
+    const auto start = std::chrono::steady_clock::now();
+    auto out = labeller.EmitFrame(std::move(frame), &window);
+    if (!out.ok()) return out.status();
+    const double emit_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    // The emit stage's own stage times were recorded on the frame kept in the window.
+    const auto& kept = *window.frames().back();
+    times.stages = kept.timings.stages;
+    times.total_ms = kept.timings.total_ms + emit_ms;
+    if (!job.context_only) UL_RETURN_IF_ERROR(timings.Append(times));
+    return out;
+  };
+  return pipeline::RunBatch<FrameResult>(jobs, std::move(stages), batch);
+}
+
+}  // namespace ul::label

@@ -1,0 +1,127 @@
+// engine/label/labeller.h
+// The end-to-end labeller (issue 8): per frame the front end (SPEC 2, steps 1-4), the exemplar
+// classifier (eqs. 1, 4) and a spatial-only MRF; per window of W frames the spatio-temporal MRF
+// (eq. 19, Embree temporal links, TRW-S); outputs per point (.label), per patch (records) and
+// overlays, driven over whole archives by pipeline::RunBatch (parallel, in order, resumable).
+#pragma once
+
+#include <deque>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "engine/eval/timings.h"
+#include "engine/frontend/frontend.h"
+#include "engine/io/classmap.h"
+#include "engine/io/dataset.h"
+#include "engine/learn/model_file.h"
+#include "engine/learn/training.h"
+#include "engine/mrf/temporal_links.h"
+#include "engine/mrf/trws.h"
+#include "engine/pipeline/batch_runner.h"
+#include "engine/status.h"
+
+namespace ul::label {
+
+struct LabelConfig {
+  int window = 3;          ///< W frames per joint MRF (paper's best: 3)
+  int history = 1;         ///< temporal edges to frames i-1 .. i-history (paper: 1)
+  float lambda_s = 1.0f;   ///< weight of the spatial pairwise term (eq. 21)
+  float lambda_t = 1.0f;   ///< weight of the temporal Potts term
+  mrf::TrwsOptions trws;   ///< TRW-S stopping rules
+  mrf::ScanMeshOptions mesh;
+  mrf::TemporalLinkOptions links;
+  frontend::FrontendConfig frontend;  ///< must match the one the model was trained with
+  /// Overrides the model's classifier kernel (e.g. "sparse_exact"); empty keeps the model's.
+  std::string kernel;
+  bool overlays = false;              ///< write OUT/sequences/<seq>/overlays/<frame>.png
+  std::filesystem::path dump_mrf_dir; ///< when set, each window's MRF as UAI: <dir>/<seq>_<frame>.uai
+};
+
+/// Everything a frame contributes to its own outputs and to the windows that include it.
+struct FrameResult {
+  std::string sequence, frame;
+  size_t frame_index = 0;
+  io::Scene scene;                        ///< image, finite points, labels, pose, calibration
+  std::vector<uint32_t> view_point;       ///< in-view points (indices into scene.points)
+  std::vector<Eigen::Vector2f> view_pixel;
+  cv::Mat superpixels;                    ///< CV_32S superpixel labels
+  int num_patches = 0;
+  int num_classes = 0;
+  std::vector<std::vector<uint32_t>> patch_points;  ///< per patch: indices into scene.points
+  std::vector<int> patch_superpixel;
+  std::vector<int> patch_pixels;
+  std::vector<float> posteriors;          ///< num_patches x K, p(C^k | z)
+  std::vector<int> pre_mrf_labels;        ///< argmax posterior
+  std::vector<int> spatial_labels;        ///< spatial-only MRF
+  std::vector<std::pair<int32_t, int32_t>> spatial_edges;
+  std::vector<int32_t> patch_of_scene_point;  ///< per scene point: patch or -1
+  std::vector<learn::PatchLabel> truth;   ///< per patch (majority -1 when unlabelled)
+  std::shared_ptr<const mrf::ScanScene> scan_scene;  ///< frame's mesh, for later frames' links
+  /// links_to_earlier[d - 1]: links from this frame's patches to frame (index - d)'s; filled
+  /// when the frame enters a window.
+  std::vector<std::vector<mrf::PatchLink>> links_to_earlier;
+  std::vector<int> spatiotemporal_labels;
+  eval::FrameTimings timings;
+};
+
+/// The window state of one sequence, fed frames in order (online mode: each frame is labelled
+/// from the W - 1 frames before it and itself).
+class SequenceWindow {
+ public:
+  void Reset() { frames_.clear(); }
+  std::deque<std::shared_ptr<FrameResult>>& frames() { return frames_; }
+
+ private:
+  std::deque<std::shared_ptr<FrameResult>> frames_;
+};
+
+/// Immutable after Create(); ComputeFrame() is thread-safe, EmitFrame() is called serially.
+class Labeller {
+ public:
+  /// kInvalidArgument for a bad config (window < 1, history < 0 or >= window, negative
+  /// lambdas, unknown kernel); the class map named by the model must load.
+  static Result<std::unique_ptr<Labeller>> Create(learn::TrainedModel model, LabelConfig config);
+
+  /// Load, front end, classification, spatial MRF, scan mesh (the parallel part).
+  Result<FrameResult> ComputeFrame(const io::Sequence& sequence, size_t index) const;
+  /// Temporal links, the window's MRF, outputs (.label, patch records, overlay) of the newest
+  /// frame. Keeps `frame` in `window` for the next frames.
+  Result<pipeline::FrameOutputs> EmitFrame(FrameResult frame, SequenceWindow* window) const;
+
+  const io::ClassMap& class_map() const { return class_map_; }
+  const learn::TrainedModel& model() const { return model_; }
+  const LabelConfig& config() const { return config_; }
+
+ private:
+  Labeller(learn::TrainedModel model, LabelConfig config, io::ClassMap class_map,
+           learn::ExemplarClassifier classifier, std::vector<float> spatial_costs,
+           std::vector<float> temporal_costs);
+  Result<std::vector<int>> SolveWindow(const std::vector<std::shared_ptr<FrameResult>>& frames,
+                                       bool temporal, const std::string& dump_name) const;
+  std::vector<uint32_t> PointLabels(const FrameResult& frame, const std::vector<int>& labels) const;
+  std::string Overlay(const FrameResult& frame) const;
+
+  learn::TrainedModel model_;
+  LabelConfig config_;
+  io::ClassMap class_map_;
+  learn::ExemplarClassifier classifier_;
+  std::vector<float> spatial_costs_;   // K x K, lambda_s (1 - phi_ij)
+  std::vector<float> temporal_costs_;  // K x K, lambda_t [i != j]
+};
+
+struct LabelRunOptions {
+  std::optional<std::vector<std::string>> sequences;
+  pipeline::BatchOptions batch;  ///< out_dir, threads, resume, progress
+};
+
+/// Labels every frame of the chosen sequences of `data_root` into options.batch.out_dir and
+/// appends per-frame timings to OUT/timings.jsonl. Failed frames are in the summary (and
+/// OUT/failures.json); the Status is an error only when nothing can run (dataset, writes).
+Result<pipeline::BatchSummary> LabelDataset(const Labeller& labeller,
+                                            const std::filesystem::path& data_root,
+                                            const LabelRunOptions& options);
+
+}  // namespace ul::label
