@@ -128,6 +128,7 @@ Result<Sequence> Sequence::Open(const fs::path& seq_dir) {
 }
 
 size_t Sequence::pose_row(size_t i) const {
+  UL_DCHECK(i < frame_ids_.size());
   return numeric_ids_ ? *DecimalId(frame_ids_[i]) : i;
 }
 
