@@ -213,9 +213,15 @@ int RunInfo(const InfoArgs& args) {
   }
   std::fflush(stdout);
   if (bad_frames > 0 || !bad_sequences.empty()) {
-    throw CommandError{std::to_string(bad_frames) + " bad frames and " +
-                       std::to_string(bad_sequences.size()) +
-                       " bad sequences in '" + args.root + "' (listed above)"};
+    const auto count = [](size_t n, const char* what) {
+      return std::to_string(n) + " bad " + what + (n == 1 ? "" : "s");
+    };
+    std::string what;
+    if (bad_frames > 0) what = count(bad_frames, "frame");
+    if (!bad_sequences.empty()) {
+      what += (what.empty() ? "" : " and ") + count(bad_sequences.size(), "sequence");
+    }
+    throw CommandError{what + " in '" + args.root + "' (listed above)"};
   }
   return 0;
 }

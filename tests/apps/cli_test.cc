@@ -147,9 +147,9 @@ TEST(CliTest, InfoReportsBadFrameAndCarriesOn) {
   EXPECT_TRUE(Contains(run.output, bad_label.string())) << run.output;
   EXPECT_TRUE(Contains(run.output, "BAD SEQUENCE")) << run.output;
   EXPECT_TRUE(Contains(run.output, "sequence 02: 2 frames (2 read, 0 bad)")) << run.output;
-  EXPECT_TRUE(Contains(run.output, "urbanlabel: 1 bad frames and 1 bad sequences")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "urbanlabel: 1 bad frame and 1 bad sequence in")) << run.output;
   // Everything is printed before the failure: the summary line precedes the error.
-  EXPECT_LT(run.output.find("5 frames, 1 bad frames"), run.output.find("urbanlabel: 1 bad"));
+  EXPECT_LT(run.output.find("5 frames, 1 bad frames"), run.output.find("urbanlabel: 1 bad frame"));
 
   auto text = io::ReadFile(json_path);
   ASSERT_TRUE(text.ok()) << text.status().ToString();
