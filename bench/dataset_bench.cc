@@ -9,7 +9,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include "engine/io/atomic_file.h"
 #include "engine/io/classmap.h"
@@ -82,29 +84,28 @@ void BM_DatasetOpen(benchmark::State& state) {
 }
 BENCHMARK(BM_DatasetOpen)->Arg(1000)->Arg(100000)->Unit(benchmark::kMillisecond)->MinTime(0.5);
 
-std::optional<fs::path> KittiMini() {
-  for (const char* c : {"../shared/data/semantickitti-mini", "/work/shared/data/semantickitti-mini"}) {
-    if (fs::is_directory(fs::path(c) / "sequences")) return fs::path(c);
-  }
+// Real sequence 00 of ../shared/data/semantickitti-mini, or nullopt after SkipWithError.
+std::optional<ul::io::Sequence> RealSequence00(benchmark::State& state) {
+  std::vector<fs::path> roots = {"../shared/data/semantickitti-mini",
+                                 "/work/shared/data/semantickitti-mini"};
   if (const char* env = std::getenv("UL_SHARED_DATA")) {
-    const fs::path p = fs::path(env) / "semantickitti-mini";
-    if (fs::is_directory(p / "sequences")) return p;
+    roots.insert(roots.begin(), fs::path(env) / "semantickitti-mini");
   }
+  for (const fs::path& root : roots) {
+    if (!fs::is_directory(root / "sequences")) continue;
+    auto seq = ul::io::Sequence::Open(root / "sequences" / "00");
+    if (seq.ok()) return std::move(seq).value();
+    state.SkipWithError(seq.status().message().c_str());
+    return std::nullopt;
+  }
+  state.SkipWithError("../shared/data/semantickitti-mini not found");
   return std::nullopt;
 }
 
 // Reading one real frame (PNG decode, 2 MB scan, labels) and projecting it.
 void BM_LoadRealFrame(benchmark::State& state) {
-  const auto root = KittiMini();
-  if (!root) {
-    state.SkipWithError("../shared/data/semantickitti-mini not found");
-    return;
-  }
-  auto seq = ul::io::Sequence::Open(*root / "sequences" / "00");
-  if (!seq.ok()) {
-    state.SkipWithError(seq.status().message().c_str());
-    return;
-  }
+  const auto seq = RealSequence00(state);
+  if (!seq) return;
   size_t i = 0;
   for (auto _ : state) {
     auto scene = seq->LoadFrame(i++ % seq->size());
@@ -122,15 +123,11 @@ BENCHMARK(BM_LoadRealFrame)->Unit(benchmark::kMillisecond)->MinTime(0.5);
 
 // `urbanlabel info` on sequence 00 with 1 and 2 threads (frames read in parallel by TBB).
 void BM_SummarizeRealSequence(benchmark::State& state) {
-  const auto root = KittiMini();
+  const auto seq = RealSequence00(state);
+  if (!seq) return;
   auto map = ul::io::ClassMap::Load("semantickitti");
-  if (!root || !map.ok()) {
-    state.SkipWithError("../shared/data/semantickitti-mini or the class map not found");
-    return;
-  }
-  auto seq = ul::io::Sequence::Open(*root / "sequences" / "00");
-  if (!seq.ok()) {
-    state.SkipWithError(seq.status().message().c_str());
+  if (!map.ok()) {
+    state.SkipWithError(map.status().message().c_str());
     return;
   }
   ul::io::SummaryOptions options;
