@@ -198,8 +198,10 @@ class CityBuilder {
     std::array<uint16_t, 4> verge_mats;
     std::array<bool, 4> green_verge;
     for (int s = 0; s < 4; ++s) {
-      green_verge[s] = rng_.Bernoulli(0.45f);
-      verge_mats[s] = green_verge[s] ? Grass() : p_.pavement;
+      // Grass verge, worn dirt verge, or paved to the kerb.
+      const float r = rng_.Uniform(0.0f, 1.0f);
+      green_verge[s] = r < 0.62f;
+      verge_mats[s] = r < 0.5f ? Grass() : (r < 0.62f ? p_.dirt[rng_.UniformInt(0, 1)] : p_.pavement);
     }
     AddRing(x0, y0, x1, y1, verge, hk, verge_mats);
     const float pave = rng_.Uniform(1.5f, 2.8f);
@@ -211,7 +213,7 @@ class CityBuilder {
     for (int s = 0; s < 4; ++s) {
       const float r = rng_.Uniform(0.0f, 1.0f);
       setback_grass[s] = r < 0.45f;
-      setback_mats[s] = r < 0.45f ? Grass() : (r < 0.75f ? p_.pavement : p_.dirt[rng_.UniformInt(0, 1)]);
+      setback_mats[s] = r < 0.45f ? Grass() : (r < 0.68f ? p_.pavement : p_.dirt[rng_.UniformInt(0, 1)]);
     }
     AddRing(x0 + o1, y0 + o1, x1 - o1, y1 - o1, setback, hk, setback_mats);
     const float cx0 = x0 + o1 + setback, cy0 = y0 + o1 + setback, cx1 = x1 - o1 - setback, cy1 = y1 - o1 - setback;
@@ -327,7 +329,7 @@ class CityBuilder {
             else m.AddRect(c - 0.07f, t, c + 0.07f, t + 3.0f, 0.004f, p_.marking);
           }
           for (int side : {-1, 1}) {
-            const float occupancy = rng_.Uniform(0.2f, 0.65f);
+            const float occupancy = rng_.Uniform(0.12f, 0.5f);
             for (float t = lo + 6.0f + rng_.Uniform(0, 3); t < hi - 8.0f;) {
               const bool van = rng_.Bernoulli(0.2f);
               const float half = van ? 2.5f : 2.15f;

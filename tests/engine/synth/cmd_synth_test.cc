@@ -1,5 +1,5 @@
 // Tests the `urbanlabel synth` CLI (apps/cmd_synth.cc): a small run succeeds and writes the KITTI
-// layout plus the preview; corrupt options exit 1 (runtime) or 2 (usage) with a message naming
+// layout plus the preview, which `urbanlabel info` reads; corrupt options exit 1 (runtime) or 2 (usage) with a message naming
 // the fault.
 #include <gtest/gtest.h>
 
@@ -19,9 +19,9 @@ struct CliRun {
   std::string output;
 };
 
-CliRun RunCli(const std::string& args, const fs::path& dir) {
+CliRun RunCli(const std::string& args, const fs::path& dir, const std::string& command = "synth") {
   const fs::path log = dir / "cli.log";
-  const std::string cmd = std::string(UL_CLI_PATH) + " synth " + args + " > '" + log.string() + "' 2>&1";
+  const std::string cmd = std::string(UL_CLI_PATH) + " " + command + " " + args + " > '" + log.string() + "' 2>&1";
   const int rc = std::system(cmd.c_str());
   std::ifstream in(log);
   std::stringstream ss;
@@ -40,6 +40,10 @@ TEST(CmdSynthTest, SmallRunWritesLayoutAndPreview) {
   }
   EXPECT_TRUE(fs::exists(dir / "sheet.png"));
   EXPECT_NE(r.output.find("tarmac"), std::string::npos) << r.output;
+  // The project's own reader summarises it without complaint.
+  const CliRun info = RunCli("'" + (dir / "out").string() + "' --classmap paper7", dir, "info");
+  EXPECT_EQ(info.exit_code, 0) << info.output;
+  EXPECT_NE(info.output.find("0 bad frames"), std::string::npos) << info.output;
   fs::remove_all(dir);
 }
 
