@@ -3,6 +3,7 @@
 // io::WriteFileAtomic. Randomness is seeded per (sequence, frame), never shared between tasks.
 #include "engine/synth/generator.h"
 
+#include <tbb/info.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
@@ -256,7 +257,9 @@ Result<SynthSummary> WriteSynthDataset(const fs::path& out, const SynthOptions& 
     }
   }
 
-  tbb::task_arena arena(options.threads == 0 ? tbb::task_arena::automatic : options.threads);
+  // More threads than cores only makes TBB warn; the output does not depend on the count.
+  const int cores = tbb::info::default_concurrency();
+  tbb::task_arena arena(options.threads == 0 ? cores : std::min(options.threads, cores));
   arena.execute([&] {
     tbb::parallel_for(0, S, [&](int s) {
       auto seq = SynthSequence::Create(options, s, device);
