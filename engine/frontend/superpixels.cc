@@ -1,17 +1,20 @@
 // engine/frontend/superpixels.cc
 // Felzenszwalb-Huttenlocher segmentation (IJCV 2004, Algorithm 1 with the min-size post pass),
 // front end step 1. The comparison sort of ~1.9 M float edges that dominates OpenCV's version is
-// replaced by a counting sort of integer weights; the union-find is a flat array.
+// replaced by an LSD radix sort of the weights' IEEE bit patterns (non-negative floats order as
+// their bits), which keeps the exact float order and, being stable, the generation-order
+// tie-break; the union-find is a flat array.
 #include "engine/frontend/superpixels.h"
 
 #include <algorithm>
+#include <cstring>
 #include <opencv2/imgproc.hpp>
 #include <string>
 
 namespace ul::frontend {
 namespace {
 
-constexpr uint16_t kNoEdge = 0xFFFF;
+constexpr float kNoEdge = -1.0f;  // slot whose neighbour is outside the image
 
 Status ValidateImage(const cv::Mat& bgr, const char* where) {
   if (bgr.empty()) {
@@ -55,16 +58,16 @@ struct Grid {
   int dy[4] = {0, 1, 1, 1};
 };
 
-// Quantised weights of every slot d * n + p (kNoEdge where the neighbour is outside), row by
-// row through the SIMD kernel on the three colour planes.
-void ComputeSlotWeights(const cv::Mat& smoothed, float scale, std::vector<uint16_t>* weights) {
+// Weights of every slot d * n + p (kNoEdge where the neighbour is outside), row by row through
+// the SIMD kernel on the three colour planes.
+void ComputeSlotWeights(const cv::Mat& smoothed, std::vector<float>* weights) {
   const Grid g{smoothed.cols, smoothed.rows};
   const size_t n = static_cast<size_t>(g.width) * g.height;
   cv::Mat planes[3];
   cv::split(smoothed, planes);
   weights->assign(4 * n, kNoEdge);
   for (int d = 0; d < 4; ++d) {
-    uint16_t* out = weights->data() + d * n;
+    float* out = weights->data() + d * n;
     const int x0 = std::max(0, -g.dx[d]);
     const int x1 = g.width - std::max(0, g.dx[d]);
     for (int y = 0; y + g.dy[d] < g.height; ++y) {
@@ -72,8 +75,7 @@ void ComputeSlotWeights(const cv::Mat& smoothed, float scale, std::vector<uint16
       kernels::EdgeWeights(planes[0].ptr<float>(y) + x0, planes[1].ptr<float>(y) + x0,
                            planes[2].ptr<float>(y) + x0, planes[0].ptr<float>(y2) + x2,
                            planes[1].ptr<float>(y2) + x2, planes[2].ptr<float>(y2) + x2,
-                           static_cast<size_t>(x1 - x0), scale,
-                           out + static_cast<size_t>(y) * g.width + x0);
+                           static_cast<size_t>(x1 - x0), out + static_cast<size_t>(y) * g.width + x0);
     }
   }
 }
@@ -94,36 +96,51 @@ Status ValidateConfig(const SuperpixelConfig& c) {
     return Status(ErrorCode::kInvalidArgument,
                   "ComputeSuperpixels: k = " + std::to_string(c.k) + "; expected a finite value > 0");
   }
+  if (c.weight_drop_bits < 0 || c.weight_drop_bits > 23) {
+    return Status(ErrorCode::kInvalidArgument, "ComputeSuperpixels: weight_drop_bits = " +
+                                                   std::to_string(c.weight_drop_bits) + "; expected 0..23");
+  }
   if (c.min_size < 0) {
     return Status(ErrorCode::kInvalidArgument,
                   "ComputeSuperpixels: min_size = " + std::to_string(c.min_size) + "; expected >= 0");
-  }
-  if (c.weight_scale < 1 || c.weight_scale > 128) {
-    return Status(ErrorCode::kInvalidArgument, "ComputeSuperpixels: weight_scale = " +
-                                                   std::to_string(c.weight_scale) +
-                                                   "; expected 1..128 (weights must fit 16 bits)");
   }
   return Status::Ok();
 }
 
 }  // namespace
 
-std::vector<GridEdge> BuildGridEdges(const cv::Mat& smoothed, int weight_scale) {
+float TruncateWeight(float weight, int drop_bits) {
+  uint32_t bits;
+  std::memcpy(&bits, &weight, sizeof(bits));
+  bits &= ~((uint32_t{1} << drop_bits) - 1);
+  std::memcpy(&weight, &bits, sizeof(weight));
+  return weight;
+}
+
+// Reused between calls on one thread: the ~40 MB of edge buffers would otherwise be fresh pages
+// (page faults and zeroing) for every image.
+struct Workspace {
+  std::vector<float> slot_weight;
+  std::vector<uint64_t> sorted, scratch;
+  std::vector<int32_t> parent, size;
+  std::vector<float> threshold;
+};
+
+std::vector<GridEdge> BuildGridEdges(const cv::Mat& smoothed) {
   UL_CHECK(smoothed.type() == CV_32FC3);
   const Grid g{smoothed.cols, smoothed.rows};
   std::vector<GridEdge> edges;
   edges.reserve(static_cast<size_t>(g.width) * g.height * 4);
-  for (int d = 0; d < 4; ++d) {
-    for (int y = 0; y < g.height; ++y) {
-      for (int x = 0; x < g.width; ++x) {
+  for (int y = 0; y < g.height; ++y) {
+    for (int x = 0; x < g.width; ++x) {
+      for (int d = 0; d < 4; ++d) {
         const int x2 = x + g.dx[d], y2 = y + g.dy[d];
         if (x2 < 0 || x2 >= g.width || y2 >= g.height) continue;
         const uint32_t a = static_cast<uint32_t>(y * g.width + x);
         const uint32_t b = static_cast<uint32_t>(y2 * g.width + x2);
-        edges.push_back({a, b,
-                         QuantiseWeight(smoothed.ptr<float>(y) + 3 * x,
-                                        smoothed.ptr<float>(y2) + 3 * x2,
-                                        static_cast<float>(weight_scale))});
+        const float* p = smoothed.ptr<float>(y) + 3 * x;
+        const float* q = smoothed.ptr<float>(y2) + 3 * x2;
+        edges.push_back({a, b, kernels::EdgeWeightScalar(p[0] - q[0], p[1] - q[1], p[2] - q[2])});
       }
     }
   }
@@ -136,59 +153,80 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   UL_ASSIGN_OR_RETURN(cv::Mat smoothed, SmoothForSegmentation(bgr, config.sigma));
   const int width = bgr.cols, height = bgr.rows;
   const size_t n = static_cast<size_t>(width) * height;
-  const float scale = static_cast<float>(config.weight_scale);
 
-  std::vector<uint16_t> slot_weight;
-  ComputeSlotWeights(smoothed, scale, &slot_weight);
+  thread_local Workspace ws;
+  ComputeSlotWeights(smoothed, &ws.slot_weight);
 
-  // Counting sort of the slots by weight. Slots are visited in generation order, so equal
-  // weights keep that order: the same tie-break as a stable sort of BuildGridEdges.
-  const size_t num_buckets = static_cast<size_t>(std::ceil(441.673f * scale)) + 2;
-  std::vector<uint32_t> bucket_start(num_buckets + 1, 0);
-  for (const uint16_t w : slot_weight) {
-    if (w != kNoEdge) ++bucket_start[w + 1];
-  }
-  for (size_t q = 0; q < num_buckets; ++q) bucket_start[q + 1] += bucket_start[q];
-  const size_t num_edges = bucket_start[num_buckets];
-  // Sorted edges as pixel << 2 | direction.
-  std::vector<uint32_t> sorted(num_edges);
-  {
-    std::vector<uint32_t> cursor(bucket_start.begin(), bucket_start.end() - 1);
+  // Edges as (weight bits << 32 | pixel << 2 | direction), in generation order, with the
+  // histograms of the radix digits of the truncated weight bits (bit 31, the sign, is 0) in the
+  // same pass. Weights are < 2^9, so no bit of the key is wasted below the drop.
+  constexpr int kDigit = 11;
+  constexpr uint32_t kBuckets = 1u << kDigit;
+  const int drop = config.weight_drop_bits;
+  const int num_passes = (31 - drop + kDigit - 1) / kDigit;
+  const uint32_t keep_mask = ~((uint32_t{1} << drop) - 1);
+  std::vector<uint32_t> hist(static_cast<size_t>(num_passes) * kBuckets, 0);
+  std::vector<uint64_t>& sorted = ws.sorted;
+  std::vector<uint64_t>& scratch = ws.scratch;
+  sorted.resize(4 * n);
+  size_t num_edges = 0;
+  const float* slot_weight = ws.slot_weight.data();
+  for (uint32_t p = 0; p < n; ++p) {
     for (uint32_t d = 0; d < 4; ++d) {
-      const uint16_t* w = slot_weight.data() + d * n;
-      for (uint32_t p = 0; p < n; ++p) {
-        if (w[p] != kNoEdge) sorted[cursor[w[p]]++] = (p << 2) | d;
-      }
+      const float w = slot_weight[d * n + p];
+      if (w == kNoEdge) continue;
+      uint32_t bits;
+      std::memcpy(&bits, &w, sizeof(bits));
+      bits &= keep_mask;
+      for (int r = 0; r < num_passes; ++r) ++hist[r * kBuckets + ((bits >> (drop + r * kDigit)) & (kBuckets - 1))];
+      sorted[num_edges++] = (static_cast<uint64_t>(bits) << 32) | (p << 2) | d;
     }
   }
-  slot_weight.clear();
-  slot_weight.shrink_to_fit();
+  sorted.resize(num_edges);
+  scratch.resize(num_edges);
+  for (int r = 0; r < num_passes; ++r) {
+    uint32_t* h = hist.data() + r * kBuckets;
+    const int shift = 32 + drop + r * kDigit;
+    // A digit that is the same for every edge leaves the order as it is: skip its pass.
+    if (std::count(h, h + kBuckets, 0u) == static_cast<std::ptrdiff_t>(kBuckets) - 1) continue;
+    uint32_t run = 0;
+    for (uint32_t b = 0; b < kBuckets; ++b) {
+      const uint32_t c = h[b];
+      h[b] = run;
+      run += c;
+    }
+    for (const uint64_t e : sorted) scratch[h[(e >> shift) & (kBuckets - 1)]++] = e;
+    sorted.swap(scratch);
+  }
 
   const int32_t offset[4] = {1, width, width + 1, width - 1};
-  std::vector<int32_t> parent(n), size(n, 1);
-  std::vector<float> threshold(n, config.k);  // Int(C) = 0 for singletons
-  for (size_t i = 0; i < n; ++i) parent[i] = static_cast<int32_t>(i);
-  int32_t* par = parent.data();
+  ws.parent.resize(n);
+  ws.size.assign(n, 1);
+  ws.threshold.assign(n, config.k);  // Int(C) = 0 for singletons
+  int32_t* par = ws.parent.data();
+  int32_t* size = ws.size.data();
+  float* threshold = ws.threshold.data();
+  for (size_t i = 0; i < n; ++i) par[i] = static_cast<int32_t>(i);
 
-  for (size_t q = 0; q < num_buckets; ++q) {
-    const float w = static_cast<float>(q) / scale;
-    for (uint32_t e = bucket_start[q]; e < bucket_start[q + 1]; ++e) {
-      const int32_t p = static_cast<int32_t>(sorted[e] >> 2);
-      int32_t a = Find(par, p);
-      int32_t b = Find(par, p + offset[sorted[e] & 3]);
-      if (a == b || w > threshold[a] || w > threshold[b]) continue;
-      if (size[a] < size[b]) std::swap(a, b);
-      par[b] = a;
-      size[a] += size[b];
-      // Edges arrive in weight order, so w is the largest MST weight of the merged component.
-      threshold[a] = w + config.k / static_cast<float>(size[a]);
-    }
+  for (size_t e = 0; e < num_edges; ++e) {
+    const uint32_t bits = static_cast<uint32_t>(sorted[e] >> 32);
+    float w;
+    std::memcpy(&w, &bits, sizeof(w));
+    const int32_t p = static_cast<int32_t>((sorted[e] & 0xFFFFFFFFu) >> 2);
+    int32_t a = Find(par, p);
+    int32_t b = Find(par, p + offset[sorted[e] & 3]);
+    if (a == b || w > threshold[a] || w > threshold[b]) continue;
+    if (size[a] < size[b]) std::swap(a, b);
+    par[b] = a;
+    size[a] += size[b];
+    // Edges arrive in weight order, so w is the largest MST weight of the merged component.
+    threshold[a] = w + config.k / static_cast<float>(size[a]);
   }
   if (config.min_size > 1) {
     // Flatten every tree first so the second pass's finds are one hop.
     for (size_t i = 0; i < n; ++i) par[i] = Find(par, static_cast<int32_t>(i));
     for (size_t e = 0; e < num_edges; ++e) {
-      const int32_t p = static_cast<int32_t>(sorted[e] >> 2);
+      const int32_t p = static_cast<int32_t>((sorted[e] & 0xFFFFFFFFu) >> 2);
       int32_t a = Find(par, p);
       int32_t b = Find(par, p + offset[sorted[e] & 3]);
       if (a == b || (size[a] >= config.min_size && size[b] >= config.min_size)) continue;
