@@ -4,7 +4,7 @@
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <opencv2/ximgproc/segmentation.hpp>
@@ -27,11 +27,25 @@ double Median(std::vector<double> v) {
   return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
 }
 
+// Thread CPU time, not wall time: the machines this runs on are shared, and CPU time of the one
+// thread doing the work is what a one-core figure means. Both implementations are timed alike.
+double CpuMs() {
+  timespec t;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) * 1e3 + static_cast<double>(t.tv_nsec) * 1e-6;
+}
+
 template <typename F>
 double TimeMs(F&& f) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const double t0 = CpuMs();
   f();
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return CpuMs() - t0;
+}
+
+template <typename T>
+T Check(Result<T> r, const std::string& where) {
+  if (!r.ok()) throw CommandError{where + ": " + r.status().ToString()};
+  return std::move(r).value();
 }
 
 struct Options {
@@ -66,20 +80,30 @@ int Run(const Options& opt) {
     std::vector<double> t_ours, t_cv, t_planes, t_all, t_patches, t_feat, t_total;
     frontend::FrontendResult last;
     cv::Mat cv_labels;
+    const std::string where = ref.sequence + "/" + ref.frame;
     for (int r = 0; r < opt.repeats; ++r) {
-      auto result = frontend::RunFrontend(scene.image, view, up, config);
-      if (!result.ok()) throw CommandError{ref.sequence + "/" + ref.frame + ": " + result.status().ToString()};
-      t_ours.push_back(result->timings.superpixels_ms);
-      t_planes.push_back(result->timings.planes_ms);
-      t_patches.push_back(result->timings.patches_ms);
-      t_feat.push_back(result->timings.features_ms);
-      t_total.push_back(result->timings.total_ms());
-      last = std::move(result).value();
-      t_cv.push_back(TimeMs([&] { opencv_seg->processImage(scene.image, cv_labels); }));
-      t_all.push_back(TimeMs([&] {
-        auto all = frontend::SegmentPlanes(all_cam0, config.planes);
-        if (!all.ok()) throw CommandError{all.status().ToString()};
+      // The stages of frontend::RunFrontend, each timed on its own.
+      t_ours.push_back(TimeMs([&] {
+        last.superpixels = Check(frontend::ComputeSuperpixels(scene.image, config.superpixels), where);
       }));
+      t_planes.push_back(TimeMs([&] { last.planes = Check(frontend::SegmentPlanes(view.xyz_cam0, config.planes), where); }));
+      t_patches.push_back(TimeMs([&] {
+        last.patches = Check(frontend::BuildPatches(last.superpixels, view.pixel, view.xyz_cam0,
+                                                    last.planes.segment, config.patches), where);
+      }));
+      t_feat.push_back(TimeMs([&] {
+        std::vector<Eigen::Vector2f> px;
+        std::vector<Eigen::Vector3f> normals;
+        for (size_t i = 0; i < view.size(); ++i) {
+          if (last.patches.patch_of_point[i] < 0) continue;
+          px.push_back(view.pixel[i]);
+          normals.push_back(last.planes.normal[i]);
+        }
+        last.features = Check(frontend::ComputePointFeatures(scene.image, px, normals, up), where);
+      }));
+      t_total.push_back(t_ours.back() + t_planes.back() + t_patches.back() + t_feat.back());
+      t_cv.push_back(TimeMs([&] { opencv_seg->processImage(scene.image, cv_labels); }));
+      t_all.push_back(TimeMs([&] { Check(frontend::SegmentPlanes(all_cam0, config.planes), where); }));
     }
     ours.push_back(Median(t_ours));
     theirs.push_back(Median(t_cv));
@@ -101,7 +125,7 @@ int Run(const Options& opt) {
                 last.superpixels.count, last.patches.patches.size(), view.size());
   }
   const double ratio = Median(theirs) / std::max(1e-9, Median(ours));
-  std::printf("\nfront end, median per frame over %zu KITTI frames (%d repeats each), one core, SIMD %s\n",
+  std::printf("\nfront end, median per frame over %zu KITTI frames (%d repeats each), thread CPU time on one core, SIMD %s\n",
               num_frames, opt.repeats, simd::DispatchedTargetName().c_str());
   std::printf("  superpixels (ours)          %8.2f ms\n", Median(ours));
   std::printf("  superpixels (OpenCV)        %8.2f ms   ratio OpenCV/ours %.2fx\n", Median(theirs), ratio);

@@ -119,7 +119,10 @@ int Run(const Options& opt) {
     auto centre = [&](int p) {
       return cv::Point(static_cast<int>(patches[p].centroid_px.x()), static_cast<int>(patches[p].centroid_px.y()));
     };
-    for (const auto& [a, b] : r.patches.edges) cv::line(img, centre(a), centre(b), cv::Scalar(0, 255, 255), 1, cv::LINE_AA);
+    // Edges are many (patches sharing a large superpixel are all linked): drawn at 25% opacity.
+    cv::Mat lines = img.clone();
+    for (const auto& [a, b] : r.patches.edges) cv::line(lines, centre(a), centre(b), cv::Scalar(0, 255, 255), 1, cv::LINE_AA);
+    cv::addWeighted(img, 0.75, lines, 0.25, 0.0, img);
     for (size_t p = 0; p < patches.size(); ++p) {
       cv::circle(img, centre(static_cast<int>(p)), 3, cv::Scalar(0, 0, 255), cv::FILLED, cv::LINE_AA);
     }

@@ -9,7 +9,6 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
-#include <random>
 #include <string>
 
 namespace ul::frontend {
@@ -61,6 +60,25 @@ struct Cell {
   Moments inliers;
 };
 
+// SplitMix64: a per-cell generator that costs nothing to seed (std::mt19937 fills 624 words per
+// seeding, which dominated small cells).
+class CellRng {
+ public:
+  explicit CellRng(uint64_t seed) : state_(seed) {}
+  /// Uniform in [0, n) by multiply-shift (bias < n / 2^32, irrelevant for sampling).
+  int Below(int n) {
+    state_ += 0x9E3779B97F4A7C15ull;
+    uint64_t z = state_;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    z ^= z >> 31;
+    return static_cast<int>(((z >> 32) * static_cast<uint64_t>(n)) >> 32);
+  }
+
+ private:
+  uint64_t state_;
+};
+
 inline int32_t Find(std::vector<int32_t>& parent, int32_t x) {
   while (parent[x] != x) {
     parent[x] = parent[parent[x]];
@@ -97,7 +115,7 @@ inline Eigen::Vector3f FaceOrigin(const Eigen::Vector3f& n, const Eigen::Vector3
 // MLESAC on one cell: returns the best hypothesis (unit normal, offset) by the negative
 // log-likelihood of the Gaussian-inlier / uniform-outlier mixture; false if every sample was
 // degenerate.
-bool Mlesac(const std::vector<Eigen::Vector3f>& pts, const PlaneConfig& c, std::mt19937* rng,
+bool Mlesac(const std::vector<Eigen::Vector3f>& pts, const PlaneConfig& c, CellRng* rng,
             Eigen::Vector3f* best_normal, float* best_offset) {
   const int n = static_cast<int>(pts.size());
   // Score on an evenly strided subset: the likelihood of a few dozen points ranks hypotheses as
@@ -115,10 +133,9 @@ bool Mlesac(const std::vector<Eigen::Vector3f>& pts, const PlaneConfig& c, std::
 
   float best_cost = INFINITY;
   int needed = c.max_iterations;
-  std::uniform_int_distribution<int> pick(0, n - 1);
   for (int it = 0; it < needed && it < c.max_iterations; ++it) {
-    const int i0 = pick(*rng);
-    int i1 = pick(*rng), i2 = pick(*rng);
+    const int i0 = rng->Below(n);
+    const int i1 = rng->Below(n), i2 = rng->Below(n);
     if (i1 == i0 || i2 == i0 || i2 == i1) continue;
     Eigen::Vector3f nrm = (pts[i1] - pts[i0]).cross(pts[i2] - pts[i0]);
     const float len = nrm.norm();
@@ -273,7 +290,7 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
     float l0 = 0, l1 = 0;
     if (count >= config.min_cell_points) {
       // A per-cell seed keeps each cell's fit independent of the others (and of their order).
-      std::mt19937 rng(config.seed ^ static_cast<uint32_t>(cell.key * 0x9E3779B97F4A7C15ull >> 32));
+      CellRng rng((static_cast<uint64_t>(config.seed) << 40) ^ cell.key);
       Eigen::Vector3f nrm;
       float off;
       if (Mlesac(pts, config, &rng, &nrm, &off)) {

@@ -213,8 +213,12 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
     float w;
     std::memcpy(&w, &bits, sizeof(w));
     const int32_t p = static_cast<int32_t>((sorted[e] & 0xFFFFFFFFu) >> 2);
+    const int32_t q = p + offset[sorted[e] & 3];
+    // Most edges lie inside a component, and flat trees make their ends share a parent: a
+    // cheap exit before the two finds.
+    if (par[p] == par[q]) continue;
     int32_t a = Find(par, p);
-    int32_t b = Find(par, p + offset[sorted[e] & 3]);
+    int32_t b = Find(par, q);
     if (a == b || w > threshold[a] || w > threshold[b]) continue;
     if (size[a] < size[b]) std::swap(a, b);
     par[b] = a;
@@ -227,8 +231,10 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
     for (size_t i = 0; i < n; ++i) par[i] = Find(par, static_cast<int32_t>(i));
     for (size_t e = 0; e < num_edges; ++e) {
       const int32_t p = static_cast<int32_t>((sorted[e] & 0xFFFFFFFFu) >> 2);
+      const int32_t q = p + offset[sorted[e] & 3];
+      if (par[p] == par[q]) continue;
       int32_t a = Find(par, p);
-      int32_t b = Find(par, p + offset[sorted[e] & 3]);
+      int32_t b = Find(par, q);
       if (a == b || (size[a] >= config.min_size && size[b] >= config.min_size)) continue;
       if (size[a] < size[b]) std::swap(a, b);
       par[b] = a;
