@@ -157,44 +157,62 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   thread_local Workspace ws;
   ComputeSlotWeights(smoothed, &ws.slot_weight);
 
-  // Edges as (weight bits << 32 | pixel << 2 | direction), in generation order, with the
-  // histograms of the radix digits of the truncated weight bits (bit 31, the sign, is 0) in the
-  // same pass. Weights are < 2^9, so no bit of the key is wasted below the drop.
+  // Edges are sorted as (weight bits << 32 | pixel << 2 | direction) by an LSD radix sort on the
+  // truncated weight bits (bit 31, the sign, is 0), 11 bits a pass. The digit histograms come
+  // from the weights alone, so the first pass scatters straight from them in generation order
+  // (its stable input order) without materialising an unsorted edge list.
   constexpr int kDigit = 11;
   constexpr uint32_t kBuckets = 1u << kDigit;
   const int drop = config.weight_drop_bits;
   const int num_passes = (31 - drop + kDigit - 1) / kDigit;
   const uint32_t keep_mask = ~((uint32_t{1} << drop) - 1);
-  std::vector<uint32_t> hist(static_cast<size_t>(num_passes) * kBuckets, 0);
-  std::vector<uint64_t>& sorted = ws.sorted;
-  std::vector<uint64_t>& scratch = ws.scratch;
-  sorted.resize(4 * n);
-  size_t num_edges = 0;
   const float* slot_weight = ws.slot_weight.data();
-  for (uint32_t p = 0; p < n; ++p) {
-    for (uint32_t d = 0; d < 4; ++d) {
-      const float w = slot_weight[d * n + p];
-      if (w == kNoEdge) continue;
-      uint32_t bits;
-      std::memcpy(&bits, &w, sizeof(bits));
-      bits &= keep_mask;
-      for (int r = 0; r < num_passes; ++r) ++hist[r * kBuckets + ((bits >> (drop + r * kDigit)) & (kBuckets - 1))];
-      sorted[num_edges++] = (static_cast<uint64_t>(bits) << 32) | (p << 2) | d;
-    }
+  auto key_bits = [&](float w) {
+    uint32_t bits;
+    std::memcpy(&bits, &w, sizeof(bits));
+    return bits & keep_mask;
+  };
+  std::vector<uint32_t> hist(static_cast<size_t>(num_passes) * kBuckets, 0);
+  size_t num_edges = 0;
+  for (size_t i = 0; i < 4 * n; ++i) {
+    if (slot_weight[i] == kNoEdge) continue;
+    const uint32_t bits = key_bits(slot_weight[i]);
+    ++num_edges;
+    for (int r = 0; r < num_passes; ++r) ++hist[r * kBuckets + ((bits >> (drop + r * kDigit)) & (kBuckets - 1))];
   }
-  sorted.resize(num_edges);
-  scratch.resize(num_edges);
+  std::vector<int> passes;  // digits that differ between edges; the others leave the order as is
   for (int r = 0; r < num_passes; ++r) {
     uint32_t* h = hist.data() + r * kBuckets;
-    const int shift = 32 + drop + r * kDigit;
-    // A digit that is the same for every edge leaves the order as it is: skip its pass.
     if (std::count(h, h + kBuckets, 0u) == static_cast<std::ptrdiff_t>(kBuckets) - 1) continue;
+    passes.push_back(r);
     uint32_t run = 0;
     for (uint32_t b = 0; b < kBuckets; ++b) {
       const uint32_t c = h[b];
       h[b] = run;
       run += c;
     }
+  }
+  std::vector<uint64_t>& sorted = ws.sorted;
+  std::vector<uint64_t>& scratch = ws.scratch;
+  sorted.resize(num_edges);
+  scratch.resize(num_edges);
+  {
+    uint32_t* h = passes.empty() ? nullptr : hist.data() + passes[0] * kBuckets;
+    const int digit_shift = passes.empty() ? 0 : drop + passes[0] * kDigit;
+    size_t next = 0;
+    for (uint32_t p = 0; p < n; ++p) {
+      for (uint32_t d = 0; d < 4; ++d) {
+        const float w = slot_weight[d * n + p];
+        if (w == kNoEdge) continue;
+        const uint32_t bits = key_bits(w);
+        const uint64_t e = (static_cast<uint64_t>(bits) << 32) | (p << 2) | d;
+        sorted[h != nullptr ? h[(bits >> digit_shift) & (kBuckets - 1)]++ : next++] = e;
+      }
+    }
+  }
+  for (size_t k = 1; k < passes.size(); ++k) {
+    uint32_t* h = hist.data() + passes[k] * kBuckets;
+    const int shift = 32 + drop + passes[k] * kDigit;
     for (const uint64_t e : sorted) scratch[h[(e >> shift) & (kBuckets - 1)]++] = e;
     sorted.swap(scratch);
   }
