@@ -1,0 +1,72 @@
+// bench/kernels_bench.cc
+// Google Benchmark versions of `urbanlabel bench kernels`: each likelihood kernel on the same
+// paper-sized random model (6,500 words, 1,055 exemplars, 2 levels) and 64 realistic patches
+// (SPEC sections 4 and 7); items = patches, rates in CPU time (the machines are shared).
+// Kernels are compared as ratios within one run.
+#include <benchmark/benchmark.h>
+
+#include <memory>
+#include <vector>
+
+#include "engine/status.h"
+#include "kernels/likelihood_evaluator.h"
+#include "kernels/random_model.h"
+#include "simd/targets.h"
+
+namespace {
+
+using ul::kernels::LikelihoodKernel;
+
+struct Fixture {
+  ul::kernels::RandomModelOptions options;
+  ul::kernels::ExemplarModel model;
+  std::vector<std::vector<uint32_t>> patches;
+  std::vector<std::span<const uint32_t>> spans;
+  explicit Fixture(uint32_t levels) {
+    options.num_levels = levels;
+    model = ul::kernels::RandomExemplarModel(options);
+    for (uint64_t i = 0; i < 64; ++i) patches.push_back(ul::kernels::RandomObservation(model, options, i));
+    spans.assign(patches.begin(), patches.end());
+  }
+};
+
+const Fixture& GetFixture(uint32_t levels) {
+  static const bool context = [] {
+    benchmark::AddCustomContext("simd_target", ul::simd::DispatchedTargetName());
+    return true;
+  }();
+  (void)context;
+  static const Fixture two(2), sixteen(16);
+  return levels == 2 ? two : sixteen;
+}
+
+void BM_LikelihoodKernel(benchmark::State& state) {
+  // ul_kernels calls ul::CheckFailed (engine/status.cc) but links before ul_engine; naming a
+  // status.cc symbol here pulls that object in (see the report: kernels -> engine layering).
+  benchmark::DoNotOptimize(ul::ErrorCodeName(ul::ErrorCode::kOk));
+  const auto kernel = static_cast<LikelihoodKernel>(state.range(0));
+  const Fixture& f = GetFixture(static_cast<uint32_t>(state.range(1)));
+  const auto evaluator = ul::kernels::MakeLikelihoodEvaluator(kernel, f.model);
+  std::vector<ul::kernels::LikelihoodOutput> outs(f.patches.size());
+  uint64_t terms = 0;
+  for (auto _ : state) {
+    evaluator->EvaluateBatch(f.spans, outs);
+    benchmark::DoNotOptimize(outs.data());
+    for (const auto& o : outs) terms += o.terms_evaluated;
+  }
+  state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(f.patches.size()));
+  state.counters["terms_share"] = double(terms) / (double(state.iterations()) * f.patches.size() *
+                                                   f.model.exemplars.num_words *
+                                                   double(f.model.exemplars.num_exemplars()));
+  state.SetLabel(ul::kernels::LikelihoodKernelName(kernel));
+}
+
+void KernelArgs(benchmark::internal::Benchmark* b) {
+  for (int levels : {2, 16}) {
+    for (LikelihoodKernel k : ul::kernels::AllLikelihoodKernels()) b->Args({int(k), levels});
+  }
+  b->ArgNames({"kernel", "levels"})->Unit(benchmark::kMicrosecond);
+}
+BENCHMARK(BM_LikelihoodKernel)->Apply(KernelArgs);
+
+}  // namespace
