@@ -131,6 +131,16 @@ WordTermTables::WordTermTables(const ExemplarModel& model) {
     if (parent_[q] >= 0) children_[fill[parent_[q]]++] = q;
   }
 
+  info_.resize(V_);
+  for (uint32_t q = 0; q < V_; ++q) {
+    WordInfo& w = info_[q];
+    w = {parent_[q], child_begin_[q], child_begin_[q + 1], position_[q], {}, {}};
+    for (int st = 0; st < 4; ++st) {
+      w.var2[st] = var2_[st][q];
+      w.max_abs[st] = max_abs_[st][q];
+    }
+  }
+
   wm_stride_ = E_pad_ * bits_ / 32;
   em_stride_ = (V_ + 31) / 32 * bits_;
   word_major_.assign(size_t{V_} * wm_stride_ + 16, 0u);
@@ -156,7 +166,7 @@ void WordTermTables::FindTouched(std::span<const uint32_t> observed,
   for (uint32_t q : observed) seen[q / 64] |= uint64_t{1} << (q % 64);
   out->clear();
   for (uint32_t q : observed) {
-    const int32_t p = parent_[q];
+    const int32_t p = info_[q].parent;
     out->push_back({q, WordState(true, p >= 0 && test(static_cast<uint32_t>(p)))});
     for (uint32_t c : Children(q)) {
       if (!test(c)) out->push_back({c, WordState(false, true)});

@@ -43,22 +43,22 @@ class WordTermTables {
   /// d_q(l) for l < L at observation state `state`, bit-identical to ComputeWordTerms().
   const float* Row(uint8_t state, uint32_t q) const { return &terms_[state][size_t{q} * stride_]; }
   /// Spread max_l d - min_l d over the levels some exemplar uses, and 2 Var over exemplars.
-  float MaxAbs(uint8_t state, uint32_t q) const { return max_abs_[state][q]; }
-  float Var2(uint8_t state, uint32_t q) const { return var2_[state][q]; }
+  float MaxAbs(uint8_t state, uint32_t q) const { return info_[q].max_abs[state]; }
+  float Var2(uint8_t state, uint32_t q) const { return info_[q].var2[state]; }
 
   /// Default order: words sorted by informativeness at state 0 (2 Var, descending; ties by id).
   /// Words untouched by an observation are evaluated in this order, so it is fixed at build.
   uint32_t DefaultWord(uint32_t position) const { return order_[position]; }
-  uint32_t DefaultPosition(uint32_t q) const { return position_[q]; }
+  uint32_t DefaultPosition(uint32_t q) const { return info_[q].position; }
   /// Row(0, DefaultWord(p)), stored contiguously in default order.
   const float* DefaultRow(uint32_t p) const { return &default_rows_[size_t{p} * stride_]; }
   /// Statistics of the state-0 words at default positions >= p (p <= V).
   RemainingWordStats DefaultSuffix(uint32_t p) const { return suffix_[p]; }
 
   std::span<const uint32_t> Children(uint32_t q) const {
-    return {&children_[child_begin_[q]], child_begin_[q + 1] - child_begin_[q]};
+    return {&children_[info_[q].child_begin], info_[q].child_end - info_[q].child_begin};
   }
-  int32_t Parent(uint32_t q) const { return parent_[q]; }
+  int32_t Parent(uint32_t q) const { return info_[q].parent; }
 
   /// Observed words and their children with their states, each once, in a deterministic order
   /// (observed order, each followed by its new children). O(observation) time. Thread-safe.
@@ -90,6 +90,14 @@ class WordTermTables {
   std::vector<int32_t> parent_;
   std::vector<uint32_t> child_begin_, children_;
   std::vector<uint32_t> word_major_, exemplar_major_;
+  // What a touched word needs per observation, in one cache line (the per-observation cost is
+  // dominated by such scattered look-ups, not by arithmetic).
+  struct alignas(64) WordInfo {
+    int32_t parent;
+    uint32_t child_begin, child_end, position;
+    float var2[4], max_abs[4];
+  };
+  std::vector<WordInfo> info_;
 };
 
 }  // namespace ul::kernels
