@@ -40,10 +40,11 @@ void ScalarBailout(const WordTermTables& tables,
     const size_t end = plan.block_end[b];
     // Levels from the word-major packed rows (the block's rows stay in L1 across exemplars).
     for (uint32_t e : alive) {
-      const uint32_t bit = e * bits;
+      uint32_t word, shift;
+      WordTermTables::WordMajorSlot(bits, e, &word, &shift);
       float s = 0.0f;
       for (size_t k = begin; k < end; ++k) {
-        const uint32_t level = (tables.WordMajor(plan.words[k])[bit / 32] >> (bit % 32)) & mask;
+        const uint32_t level = (tables.WordMajor(plan.words[k])[word] >> shift) & mask;
         s += plan.rows[k][level];
       }
       total[e] += s;

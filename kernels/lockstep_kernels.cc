@@ -61,16 +61,17 @@ template <int kBits, size_t kGroups>
 HWY_INLINE void AllTile(DF df, const LockstepLayout& lay, const uint32_t* words,
                         const float* const* rows, size_t n, size_t e0, float* totals) {
   const DU du;
-  const DI di;
   const size_t N = hn::Lanes(df);
+  const hn::Rebind<uint8_t, DF> d8;
   VF acc[kGroups];
-  VI widx[kGroups];
-  VU shift[kGroups];
+  size_t byte[kGroups];
+  int nibble_shift[kGroups];
   for (size_t j = 0; j < kGroups; ++j) {
     acc[j] = hn::Zero(df);
-    const VI e = hn::Iota(di, static_cast<int32_t>(e0 + j * N));
-    widx[j] = hn::ShiftRight<3>(e);
-    shift[j] = hn::BitCast(du, hn::ShiftLeft<2>(hn::And(e, hn::Set(di, 7))));
+    // Nibble layout (WordTermTables::WordMajor): N consecutive exemplars, N consecutive bytes.
+    const size_t e = e0 + j * N;
+    byte[j] = (e / 32) * 16 + e % 16;
+    nibble_shift[j] = static_cast<int>(((e % 32) / 16) * 4);
   }
   for (size_t k = 0; k < n; ++k) {
     const uint32_t* row = lay.word_major + size_t{words[k]} * lay.wm_stride;
@@ -79,7 +80,8 @@ HWY_INLINE void AllTile(DF df, const LockstepLayout& lay, const uint32_t* words,
       if constexpr (kBits == 1) {
         acc[j] = hn::Add(acc[j], BitTerm(df, t, RowMask(df, row, e0 + j * N)));
       } else {
-        const VU level = hn::And(hn::GatherIndex(du, row, widx[j]) >> shift[j], hn::Set(du, 15));
+        const VU packed = hn::PromoteTo(du, hn::LoadU(d8, reinterpret_cast<const uint8_t*>(row) + byte[j]));
+        const VU level = hn::And(hn::ShiftRightSame(packed, nibble_shift[j]), hn::Set(du, 15));
         acc[j] = hn::Add(acc[j], LevelTerm(df, t, level, lay.num_levels));
       }
     }
@@ -173,9 +175,18 @@ void AccumulateSurvivors(const LockstepLayout& lay, const int32_t* ids, size_t n
   const size_t N = hn::Lanes(df);
   for (size_t i = 0; i < num_lanes; i += N) {
     const VI id = hn::LoadU(di, ids + i);
-    const VI widx = kBits == 1 ? hn::ShiftRight<5>(id) : hn::ShiftRight<3>(id);
-    const VU sub = hn::BitCast(du, kBits == 1 ? hn::And(id, hn::Set(di, 31))
-                                              : hn::ShiftLeft<2>(hn::And(id, hn::Set(di, 7))));
+    // The uint32 and shift of each lane's entry (WordTermTables::WordMajorSlot, vectorised).
+    VI widx;
+    VU sub;
+    if constexpr (kBits == 1) {
+      widx = hn::ShiftRight<5>(id);
+      sub = hn::BitCast(du, hn::And(id, hn::Set(di, 31)));
+    } else {
+      const VI byte = hn::Add(hn::ShiftLeft<4>(hn::ShiftRight<5>(id)), hn::And(id, hn::Set(di, 15)));
+      widx = hn::ShiftRight<2>(byte);
+      sub = hn::BitCast(du, hn::Add(hn::ShiftLeft<3>(hn::And(byte, hn::Set(di, 3))),
+                                    hn::ShiftLeft<2>(hn::And(hn::ShiftRight<4>(id), hn::Set(di, 1)))));
+    }
     const VU bit = hn::Set(du, 1u) << sub;
     VF acc = hn::Zero(df);
     for (size_t k = 0; k < n; ++k) {

@@ -149,7 +149,9 @@ WordTermTables::WordTermTables(const ExemplarModel& model) {
     for (uint32_t q = 0; q < V_; ++q) {
       const uint32_t l = ex.level(e, q);
       if (l == 0) continue;
-      SetPacked(&word_major_[size_t{q} * wm_stride_], e, l, bits_);
+      uint32_t word, shift;
+      WordMajorSlot(bits_, e, &word, &shift);
+      word_major_[size_t{q} * wm_stride_ + word] |= l << shift;
       SetPacked(&exemplar_major_[size_t{e} * em_stride_], position_[q], l, bits_);
     }
   }

@@ -64,9 +64,28 @@ class WordTermTables {
   /// (observed order, each followed by its new children). O(observation) time. Thread-safe.
   void FindTouched(std::span<const uint32_t> observed, std::vector<TouchedWord>* out) const;
 
-  /// Word-major packed levels: word q's row holds E_pad entries of level_bits() bits, entry e
-  /// at bit (e * bits) of the little-endian row; wm_stride() uint32 per row.
+  /// Word-major packed levels: word q's row holds E_pad entries; wm_stride() uint32 per row.
+  /// 1 bit: entry e at bit e of the little-endian row. 4 bits: per 32 exemplars 16 bytes,
+  /// byte (e % 16) holding exemplar e's nibble low when e % 32 < 16, high otherwise, so that
+  /// N <= 16 consecutive exemplars are N consecutive bytes on every target (one load and a
+  /// widening, no gather).
   const uint32_t* WordMajor(uint32_t q) const { return &word_major_[size_t{q} * wm_stride_]; }
+  /// The uint32 and shift holding exemplar e's entry within a word-major row.
+  static void WordMajorSlot(uint32_t bits, uint32_t e, uint32_t* word, uint32_t* shift) {
+    if (bits == 1) {
+      *word = e / 32;
+      *shift = e % 32;
+    } else {
+      const uint32_t byte = (e / 32) * 16 + e % 16;
+      *word = byte / 4;
+      *shift = (byte % 4) * 8 + ((e % 32) / 16) * 4;
+    }
+  }
+  uint32_t WordMajorLevel(uint32_t q, uint32_t e) const {
+    uint32_t word, shift;
+    WordMajorSlot(bits_, e, &word, &shift);
+    return (WordMajor(q)[word] >> shift) & ((1u << bits_) - 1);
+  }
   const uint32_t* word_major() const { return word_major_.data(); }
   uint32_t wm_stride() const { return wm_stride_; }
   /// Exemplar-major packed levels in default order: exemplar e's row holds V rounded up to 32

@@ -44,9 +44,7 @@ TEST(WordTermTablesTest, TablesEqualComputeWordTermsAndLayoutsHoldLevels) {
     }
     for (uint32_t e = 0; e < o.num_exemplars; ++e) {
       for (uint32_t q = 0; q < V; ++q) {
-        const uint32_t bit = e * t.level_bits();
-        const uint32_t wm = (t.WordMajor(q)[bit / 32] >> (bit % 32)) & ((1u << t.level_bits()) - 1);
-        ASSERT_EQ(wm, m.exemplars.level(e, q));
+        ASSERT_EQ(t.WordMajorLevel(q, e), m.exemplars.level(e, q));
         ASSERT_EQ(t.ExemplarMajorLevel(e, t.DefaultPosition(q)), m.exemplars.level(e, q));
       }
     }
