@@ -154,7 +154,8 @@ void SimdBailoutPass(const WordTermTables& tables, const BailoutSchedule& schedu
                               skip.data(), skip_stride, pool.totals.data());
     for (size_t i = 0; i < P; ++i) terms[i] += alive[i] * ((p1 - p0) - chunk_skipped[i * chunks + c]);
     const float threshold = schedule.chunk_threshold(c);
-    if (std::isinf(threshold)) continue;
+    // Every patch keeps its best, so with one lane per patch the test cannot drop anything.
+    if (std::isinf(threshold) || pool.count == P) continue;
     std::fill(best.begin(), best.end(), kNegInf);
     for (size_t j = 0; j < pool.count; ++j) {
       best[pool.patches[j]] = std::max(best[pool.patches[j]], pool.totals[j]);
