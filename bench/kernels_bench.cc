@@ -30,12 +30,13 @@ struct Fixture {
   }
 };
 
+// Before main (benchmark_main prints the context first); another bench may have added it.
+const bool kSimdTargetContext = [] {
+  benchmark::AddCustomContext("simd_target", ul::simd::DispatchedTargetName());
+  return true;
+}();
+
 const Fixture& GetFixture(uint32_t levels) {
-  static const bool context = [] {
-    benchmark::AddCustomContext("simd_target", ul::simd::DispatchedTargetName());
-    return true;
-  }();
-  (void)context;
   static const Fixture two(2), sixteen(16);
   return levels == 2 ? two : sixteen;
 }
