@@ -40,10 +40,11 @@ void ScalarBailout(const WordTermTables& tables,
     const size_t end = plan.block_end[b];
     // Levels from the word-major packed rows (the block's rows stay in L1 across exemplars).
     for (uint32_t e : alive) {
-      const uint32_t bit = e * bits;
+      uint32_t word, shift;
+      WordTermTables::WordMajorSlot(bits, e, &word, &shift);
       float s = 0.0f;
       for (size_t k = begin; k < end; ++k) {
-        const uint32_t level = (tables.WordMajor(plan.words[k])[bit / 32] >> (bit % 32)) & mask;
+        const uint32_t level = (tables.WordMajor(plan.words[k])[word] >> shift) & mask;
         s += plan.rows[k][level];
       }
       total[e] += s;
@@ -153,7 +154,8 @@ void SimdBailoutPass(const WordTermTables& tables, const BailoutSchedule& schedu
                               skip.data(), skip_stride, pool.totals.data());
     for (size_t i = 0; i < P; ++i) terms[i] += alive[i] * ((p1 - p0) - chunk_skipped[i * chunks + c]);
     const float threshold = schedule.chunk_threshold(c);
-    if (std::isinf(threshold)) continue;
+    // Every patch keeps its best, so with one lane per patch the test cannot drop anything.
+    if (std::isinf(threshold) || pool.count == P) continue;
     std::fill(best.begin(), best.end(), kNegInf);
     for (size_t j = 0; j < pool.count; ++j) {
       best[pool.patches[j]] = std::max(best[pool.patches[j]], pool.totals[j]);

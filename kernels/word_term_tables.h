@@ -43,30 +43,49 @@ class WordTermTables {
   /// d_q(l) for l < L at observation state `state`, bit-identical to ComputeWordTerms().
   const float* Row(uint8_t state, uint32_t q) const { return &terms_[state][size_t{q} * stride_]; }
   /// Spread max_l d - min_l d over the levels some exemplar uses, and 2 Var over exemplars.
-  float MaxAbs(uint8_t state, uint32_t q) const { return max_abs_[state][q]; }
-  float Var2(uint8_t state, uint32_t q) const { return var2_[state][q]; }
+  float MaxAbs(uint8_t state, uint32_t q) const { return info_[q].max_abs[state]; }
+  float Var2(uint8_t state, uint32_t q) const { return info_[q].var2[state]; }
 
   /// Default order: words sorted by informativeness at state 0 (2 Var, descending; ties by id).
   /// Words untouched by an observation are evaluated in this order, so it is fixed at build.
   uint32_t DefaultWord(uint32_t position) const { return order_[position]; }
-  uint32_t DefaultPosition(uint32_t q) const { return position_[q]; }
+  uint32_t DefaultPosition(uint32_t q) const { return info_[q].position; }
   /// Row(0, DefaultWord(p)), stored contiguously in default order.
   const float* DefaultRow(uint32_t p) const { return &default_rows_[size_t{p} * stride_]; }
   /// Statistics of the state-0 words at default positions >= p (p <= V).
   RemainingWordStats DefaultSuffix(uint32_t p) const { return suffix_[p]; }
 
   std::span<const uint32_t> Children(uint32_t q) const {
-    return {&children_[child_begin_[q]], child_begin_[q + 1] - child_begin_[q]};
+    return {&children_[info_[q].child_begin], info_[q].child_end - info_[q].child_begin};
   }
-  int32_t Parent(uint32_t q) const { return parent_[q]; }
+  int32_t Parent(uint32_t q) const { return info_[q].parent; }
 
   /// Observed words and their children with their states, each once, in a deterministic order
   /// (observed order, each followed by its new children). O(observation) time. Thread-safe.
   void FindTouched(std::span<const uint32_t> observed, std::vector<TouchedWord>* out) const;
 
-  /// Word-major packed levels: word q's row holds E_pad entries of level_bits() bits, entry e
-  /// at bit (e * bits) of the little-endian row; wm_stride() uint32 per row.
+  /// Word-major packed levels: word q's row holds E_pad entries; wm_stride() uint32 per row.
+  /// 1 bit: entry e at bit e of the little-endian row. 4 bits: per 32 exemplars 16 bytes,
+  /// byte (e % 16) holding exemplar e's nibble low when e % 32 < 16, high otherwise, so that
+  /// N <= 16 consecutive exemplars are N consecutive bytes on every target (one load and a
+  /// widening, no gather).
   const uint32_t* WordMajor(uint32_t q) const { return &word_major_[size_t{q} * wm_stride_]; }
+  /// The uint32 and shift holding exemplar e's entry within a word-major row.
+  static void WordMajorSlot(uint32_t bits, uint32_t e, uint32_t* word, uint32_t* shift) {
+    if (bits == 1) {
+      *word = e / 32;
+      *shift = e % 32;
+    } else {
+      const uint32_t byte = (e / 32) * 16 + e % 16;
+      *word = byte / 4;
+      *shift = (byte % 4) * 8 + ((e % 32) / 16) * 4;
+    }
+  }
+  uint32_t WordMajorLevel(uint32_t q, uint32_t e) const {
+    uint32_t word, shift;
+    WordMajorSlot(bits_, e, &word, &shift);
+    return (WordMajor(q)[word] >> shift) & ((1u << bits_) - 1);
+  }
   const uint32_t* word_major() const { return word_major_.data(); }
   uint32_t wm_stride() const { return wm_stride_; }
   /// Exemplar-major packed levels in default order: exemplar e's row holds V rounded up to 32
@@ -90,6 +109,14 @@ class WordTermTables {
   std::vector<int32_t> parent_;
   std::vector<uint32_t> child_begin_, children_;
   std::vector<uint32_t> word_major_, exemplar_major_;
+  // What a touched word needs per observation, in one cache line (the per-observation cost is
+  // dominated by such scattered look-ups, not by arithmetic).
+  struct alignas(64) WordInfo {
+    int32_t parent;
+    uint32_t child_begin, child_end, position;
+    float var2[4], max_abs[4];
+  };
+  std::vector<WordInfo> info_;
 };
 
 }  // namespace ul::kernels
