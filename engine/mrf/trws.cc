@@ -62,6 +62,11 @@ SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
   result.energy = std::numeric_limits<double>::infinity();
   result.lower_bound = -std::numeric_limits<double>::infinity();
   auto consider = [&](std::vector<int> labels) {
+    if (options.polish_sweeps > 0) {
+      auto icm = SolveIcm(model, {.max_iterations = options.polish_sweeps, .initial = labels});
+      UL_CHECK(icm.ok());  // the labels are valid by construction
+      labels = std::move(icm->labels);
+    }
     const double energy = model.Energy(labels);
     if (energy < result.energy) {
       result.energy = energy;
@@ -133,15 +138,6 @@ Result<SolveResult> SolveTrws(const PairwiseModel& model, const TrwsOptions& opt
   SolveResult result = g.padded == 8    ? RunTrws<8>(model, g, options)
                        : g.padded == 16 ? RunTrws<16>(model, g, options)
                                         : RunTrws<0>(model, g, options);
-  if (options.polish_sweeps > 0 && !result.labels.empty()) {
-    UL_ASSIGN_OR_RETURN(SolveResult icm,
-                        SolveIcm(model, {.max_iterations = options.polish_sweeps,
-                                         .initial = result.labels}));
-    if (icm.energy < result.energy) {
-      result.energy = icm.energy;
-      result.labels = std::move(icm.labels);
-    }
-  }
   return result;
 }
 

@@ -15,9 +15,10 @@ struct TrwsOptions {
   /// Stop once energy - bound <= gap_tolerance * max(1, |energy|) (the labelling is then
   /// provably optimal up to that gap); negative: never.
   double gap_tolerance = 1e-9;
-  /// Sweeps of ICM (icm.h) run from the final labelling; they only ever lower its energy. TRW-S's
-  /// own labelling is read off messages of a bound that is not tight on frustrated graphs; on
-  /// small random models these sweeps halve its mean excess over the optimum. 0: none.
+  /// Sweeps of ICM (icm.h) run from every labelling read off the messages; they only lower its
+  /// energy. TRW-S's own labelling comes from a bound that is not tight on frustrated graphs; on
+  /// small random models these sweeps take its mean excess over the optimum from 0.0060 to
+  /// 0.0028 (BP: 0.0040). 0: none.
   int polish_sweeps = 5;
   /// Labellings are read off the messages (twice: after each pass) every this many iterations
   /// and at the last one; they cost about a third of an iteration. The gap test runs then.

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "engine/mrf/bp.h"
@@ -62,12 +63,13 @@ TEST(MrfTrws, BoundBelowOptimumAndNonDecreasing) {
     trws_sum += trws.energy - exact.energy;
     bp_sum += bp.energy - exact.energy;
   }
-  // On average TRW-S is no worse than BP, up to 0.001 per model (under 0.03% of a typical
-  // optimum of ~5): measured 0.0048 vs 0.0040 here, the two tied to within a handful of models
-  // that either wins (see the report); it finds most optima of these small models.
-  EXPECT_LE(trws_sum / kModels, bp_sum / kModels + 1e-3) << "mean excess TRW-S " << trws_sum / kModels << " BP "
-                                     << bp_sum / kModels;
+  // On average TRW-S (with its default ICM polish of each labelling read off the messages) is
+  // no worse than BP: measured 0.0028 vs 0.0040 mean excess; without the polish 0.0060.
+  EXPECT_LE(trws_sum, bp_sum) << "mean excess TRW-S " << trws_sum / kModels << " BP "
+                              << bp_sum / kModels;
   EXPECT_GE(trws_optimal, kModels * 3 / 4);
+  std::printf("mean excess over the optimum, %d models: TRW-S %.5f, BP %.5f; TRW-S optimal in %d\n",
+              kModels, trws_sum / kModels, bp_sum / kModels, trws_optimal);
   RecordProperty("trws_mean_excess", std::to_string(trws_sum / kModels));
   RecordProperty("bp_mean_excess", std::to_string(bp_sum / kModels));
 }
