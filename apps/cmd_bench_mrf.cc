@@ -60,16 +60,17 @@ nlohmann::json BenchRandomGraphs(int repeats) {
   nlohmann::json out = nlohmann::json::object();
   std::printf("TRW-S / BP on random graphs (7 labels, general matrices, %.3f edges per node)\n",
               7300.0 / 3000.0);
-  std::printf("(trws: labelling and energy read off every iteration, the default; messages: "
-              "labelling only at the end, as a reference solver times it)\n");
-  std::printf("%8s %8s %14s %18s %14s\n", "nodes", "edges", "trws ms/iter",
-              "messages ms/iter", "bp ms/iter");
+  std::printf("(messages: labelling read off only at the end, as a reference solver times it;"
+              " +labels: labelling and energy every iteration, the default; cpu: thread CPU"
+              " time, the rest wall time)\n");
+  std::printf("%8s %8s %14s %14s %15s %12s\n", "nodes", "edges", "messages ms", "messages cpu",
+              "+labels ms", "bp ms");
   for (const int n : {1000, 3000, 10000, 100000}) {
     const int edges = int(std::lround(n * 7300.0 / 3000.0));
     const mrf::PairwiseModel model = mrf::MakeRandomModel(
         {.num_nodes = n, .num_labels = 7, .num_edges = edges, .locality = 50, .seed = 42});
     const int iters = n >= 100000 ? 5 : 20;
-    std::vector<double> trws_ms, pure_ms, bp_ms;
+    std::vector<double> trws_ms, pure_ms, bp_ms, pure_cpu_ms;
     for (int r = 0; r < repeats; ++r) {
       auto t = mrf::SolveTrws(model, {.max_iterations = iters, .bound_tolerance = -1,
                                       .gap_tolerance = -1, .polish_sweeps = 0});
@@ -80,12 +81,14 @@ nlohmann::json BenchRandomGraphs(int repeats) {
       if (!t.ok() || !pure.ok() || !b.ok()) throw CommandError{"bench mrf: solver failed on a random graph"};
       trws_ms.push_back(t->ms_per_iteration);
       pure_ms.push_back(pure->ms_per_iteration);
+      pure_cpu_ms.push_back(pure->cpu_ms_per_iteration);
       bp_ms.push_back(b->ms_per_iteration);
     }
-    std::printf("%8d %8d %14.3f %18.3f %14.3f\n", n, edges, Median(trws_ms), Median(pure_ms),
-                Median(bp_ms));
-    out["trws_messages_ms_per_iteration"][std::to_string(n)] = Median(pure_ms);
-    out["trws_ms_per_iteration"][std::to_string(n)] = Median(trws_ms);
+    std::printf("%8d %8d %14.3f %14.3f %15.3f %12.3f\n", n, edges, Median(pure_ms),
+                Median(pure_cpu_ms), Median(trws_ms), Median(bp_ms));
+    out["trws_cpu_ms_per_iteration"][std::to_string(n)] = Median(pure_cpu_ms);
+    out["trws_with_labels_ms_per_iteration"][std::to_string(n)] = Median(trws_ms);
+    out["trws_ms_per_iteration"][std::to_string(n)] = Median(pure_ms);
     out["bp_ms_per_iteration"][std::to_string(n)] = Median(bp_ms);
     out["edges"][std::to_string(n)] = edges;
   }
@@ -147,7 +150,7 @@ PreparedFrame Prepare(const fs::path& seq_dir, const std::string& frame, size_t 
 
 nlohmann::json BenchWindows(const fs::path& root, int window) {
   nlohmann::json windows = nlohmann::json::array();
-  std::vector<double> build_ms, inference_ms, scene_ms, link_ms;
+  std::vector<double> build_ms, inference_ms, scene_ms, link_ms, inference_cpu_ms;
   size_t links_total = 0, links_agree = 0, links_labelled = 0;
   std::vector<fs::path> seqs;
   for (const auto& e : fs::directory_iterator(root / "sequences")) {
@@ -157,8 +160,9 @@ nlohmann::json BenchWindows(const fs::path& root, int window) {
   std::printf("\nwindows of %d frames, history depth 1, on %s\n", window, root.c_str());
   std::printf("patches: voxel stand-in (2 m cells of camera-visible points, >= 10 points; "
               "engine/frontend not on main yet), posteriors seeded pseudo-random\n");
-  std::printf("%4s %6s %6s %7s %7s %9s %9s %9s %9s %5s\n", "seq", "last", "nodes", "s_edges",
-              "t_edges", "scene_ms", "link_ms", "build_ms", "infer_ms", "iters");
+  std::printf("%4s %6s %6s %7s %7s %9s %9s %9s %9s %9s %5s\n", "seq", "last", "nodes",
+              "s_edges", "t_edges", "scene_ms", "link_ms", "build_ms", "infer_ms", "infer_cpu",
+              "iters");
   for (const fs::path& seq_dir : seqs) {
     auto calib = io::LoadCalibration(seq_dir / "calib.txt");
     if (!calib.ok()) throw CommandError{calib.status().message()};
@@ -225,8 +229,11 @@ nlohmann::json BenchWindows(const fs::path& root, int window) {
       auto mrf_window = mrf::BuildWindowMrf(wf, wl, pot, kClasses);
       if (!mrf_window.ok()) throw CommandError{mrf_window.status().message()};
       const auto t1 = Clock::now();
+      const double cpu1 = mrf::ThreadCpuMs();
       auto solved = mrf::SolveTrws(mrf_window->model);
       const auto t2 = Clock::now();
+      const double i_cpu = mrf::ThreadCpuMs() - cpu1;
+      inference_cpu_ms.push_back(i_cpu);
       if (!solved.ok()) throw CommandError{solved.status().message()};
       const double b_ms = Ms(t0, t1), i_ms = Ms(t1, t2);
       build_ms.push_back(b_ms);
@@ -234,23 +241,24 @@ nlohmann::json BenchWindows(const fs::path& root, int window) {
       scene_ms.push_back(scene_time);
       link_ms.push_back(link_time);
       const std::string seq = seq_dir.filename().string();
-      std::printf("%4s %6s %6d %7zu %7zu %9.2f %9.2f %9.2f %9.2f %5d\n", seq.c_str(),
+      std::printf("%4s %6s %6d %7zu %7zu %9.2f %9.2f %9.2f %9.2f %9.2f %5d\n", seq.c_str(),
                   frames[last].c_str(), mrf_window->model.num_nodes(),
                   mrf_window->num_spatial_edges, mrf_window->num_temporal_edges, scene_time,
-                  link_time, b_ms, i_ms, solved->iterations);
+                  link_time, b_ms, i_ms, i_cpu, solved->iterations);
       windows.push_back({{"sequence", seq}, {"last_frame", frames[last]},
                          {"nodes", mrf_window->model.num_nodes()},
                          {"spatial_edges", mrf_window->num_spatial_edges},
                          {"temporal_edges", mrf_window->num_temporal_edges},
                          {"scene_ms", scene_time}, {"link_ms", link_time}, {"build_ms", b_ms},
-                         {"inference_ms", i_ms}, {"iterations", solved->iterations},
+                         {"inference_ms", i_ms}, {"inference_cpu_ms", i_cpu},
+                         {"iterations", solved->iterations},
                          {"energy", solved->energy}, {"bound", solved->lower_bound}});
     }
   }
   std::printf("build_ms median %.2f max %.2f (scene mesh + BVH median %.2f, links median %.2f); "
-              "inference_ms median %.2f max %.2f over %zu windows\n",
+              "inference_ms median %.2f max %.2f (thread CPU median %.2f) over %zu windows\n",
               Median(build_ms), Max(build_ms), Median(scene_ms), Median(link_ms),
-              Median(inference_ms), Max(inference_ms), build_ms.size());
+              Median(inference_ms), Max(inference_ms), Median(inference_cpu_ms), build_ms.size());
   if (links_labelled > 0) {
     std::printf("temporal links joining stand-in patches of the same majority ground-truth label: "
                 "%.3f (%zu of %zu labelled links)\n",
@@ -260,6 +268,7 @@ nlohmann::json BenchWindows(const fs::path& root, int window) {
   out["windows"] = windows;
   out["build_ms"] = {{"median", Median(build_ms)}, {"max", Max(build_ms)}};
   out["inference_ms"] = {{"median", Median(inference_ms)}, {"max", Max(inference_ms)}};
+  out["inference_cpu_ms"] = {{"median", Median(inference_cpu_ms)}, {"max", Max(inference_cpu_ms)}};
   out["scene_ms_median"] = Median(scene_ms);
   out["link_ms_median"] = Median(link_ms);
   out["link_label_agreement"] =

@@ -60,6 +60,7 @@ Result<SolveResult> SolveBp(const PairwiseModel& model, const BpOptions& options
   result.energy = std::numeric_limits<double>::infinity();
   result.lower_bound = -std::numeric_limits<double>::infinity();
   const auto t0 = std::chrono::steady_clock::now();
+  const double cpu0 = ThreadCpuMs();
   for (int iter = 1; iter <= options.max_iterations; ++iter) {
     max_change = 0.0f;
     for (int i = 0; i < N; ++i) {
@@ -93,6 +94,7 @@ Result<SolveResult> SolveBp(const PairwiseModel& model, const BpOptions& options
   result.ms_per_iteration =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() /
       std::max(1, result.iterations);
+  result.cpu_ms_per_iteration = (ThreadCpuMs() - cpu0) / std::max(1, result.iterations);
   return result;
 }
 

@@ -114,4 +114,34 @@ std::vector<int> ExtractLabels(const MessageGraph& g, bool descending, IncomingF
   return x;
 }
 
+/// ICM sweeps over the padded layout (no allocation beyond one row): each node in turn takes
+/// the label minimising its unary cost plus the true pairwise costs to its neighbours' current
+/// labels. Stops early when a sweep changes nothing. Never raises the energy.
+inline void PolishIcm(const MessageGraph& g, int sweeps, std::vector<int>* labels) {
+  const int P = g.padded, L = g.num_labels, N = g.num_nodes;
+  std::vector<int>& x = *labels;
+  std::vector<float> d(P);
+  for (int sweep = 0; sweep < sweeps; ++sweep) {
+    bool changed = false;
+    for (int i = 0; i < N; ++i) {
+      std::copy_n(g.unary.data() + size_t(i) * P, P, d.data());
+      for (int k = g.adj_begin[i]; k < g.adj_mid[i]; ++k) {  // edges (a < i)
+        const int e = g.adj[k];
+        const float* v = g.forward[e] + size_t(x[g.a[e]]) * P;
+        for (int c = 0; c < P; ++c) d[c] += v[c];
+      }
+      for (int k = g.adj_mid[i]; k < g.adj_begin[i + 1]; ++k) {  // edges (i < b)
+        const int e = g.adj[k];
+        const float* v = g.backward[e] + size_t(x[g.b[e]]) * P;
+        for (int c = 0; c < P; ++c) d[c] += v[c];
+      }
+      int best = x[i];
+      for (int c = 0; c < L; ++c) best = d[c] < d[best] ? c : best;
+      changed |= best != x[i];
+      x[i] = best;
+    }
+    if (!changed) break;
+  }
+}
+
 }  // namespace ul::mrf::internal

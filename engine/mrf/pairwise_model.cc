@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <string>
+#include <ctime>
 
 namespace ul::mrf {
 
@@ -68,6 +69,12 @@ Status PairwiseModel::Validate() const {
     }
   }
   return Status::Ok();
+}
+
+double ThreadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
 }
 
 }  // namespace ul::mrf

@@ -89,6 +89,12 @@ struct SolveResult {
   /// Wall time of the iterations divided by their number (TRW-S, BP), milliseconds; excludes
   /// building the padded message layout. For benchmarks.
   double ms_per_iteration = 0.0;
+  /// The same in CPU time of the calling thread: on a shared, overloaded machine the figure
+  /// that reflects the code rather than the scheduler.
+  double cpu_ms_per_iteration = 0.0;
 };
+
+/// CPU time of the calling thread in milliseconds (CLOCK_THREAD_CPUTIME_ID).
+double ThreadCpuMs();
 
 }  // namespace ul::mrf

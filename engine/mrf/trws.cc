@@ -10,7 +10,6 @@
 #include <limits>
 #include <string>
 
-#include "engine/mrf/icm.h"
 #include "engine/mrf/message_graph.h"
 
 namespace ul::mrf {
@@ -62,11 +61,7 @@ SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
   result.energy = std::numeric_limits<double>::infinity();
   result.lower_bound = -std::numeric_limits<double>::infinity();
   auto consider = [&](std::vector<int> labels) {
-    if (options.polish_sweeps > 0) {
-      auto icm = SolveIcm(model, {.max_iterations = options.polish_sweeps, .initial = labels});
-      UL_CHECK(icm.ok());  // the labels are valid by construction
-      labels = std::move(icm->labels);
-    }
+    internal::PolishIcm(g, options.polish_sweeps, &labels);
     const double energy = model.Energy(labels);
     if (energy < result.energy) {
       result.energy = energy;
@@ -75,6 +70,7 @@ SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
   };
   auto stored = [&](int e) { return static_cast<const float*>(msg.data() + size_t(e) * P); };
   const auto t0 = std::chrono::steady_clock::now();
+  const double cpu0 = ThreadCpuMs();
   const int every = std::max(1, options.labels_every);
   for (int iter = 1; iter <= options.max_iterations; ++iter) {
     // Labels this iteration? The last iteration is not known in advance when a tolerance may
@@ -122,6 +118,7 @@ SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
   result.ms_per_iteration =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() /
       std::max(1, result.iterations);
+  result.cpu_ms_per_iteration = (ThreadCpuMs() - cpu0) / std::max(1, result.iterations);
   return result;
 }
 

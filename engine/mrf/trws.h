@@ -11,7 +11,7 @@ struct TrwsOptions {
   int max_iterations = 100;  ///< >= 1; one iteration = a forward and a backward pass
   /// Stop once the bound rises by <= bound_tolerance * max(1, |bound|) in an iteration;
   /// negative: never.
-  double bound_tolerance = 1e-7;
+  double bound_tolerance = 1e-6;
   /// Stop once energy - bound <= gap_tolerance * max(1, |energy|) (the labelling is then
   /// provably optimal up to that gap); negative: never.
   double gap_tolerance = 1e-9;
