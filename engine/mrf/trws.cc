@@ -10,7 +10,6 @@
 #include <limits>
 #include <string>
 
-#include "engine/mrf/icm.h"
 #include "engine/mrf/message_graph.h"
 
 namespace ul::mrf {
@@ -62,6 +61,7 @@ SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
   result.energy = std::numeric_limits<double>::infinity();
   result.lower_bound = -std::numeric_limits<double>::infinity();
   auto consider = [&](std::vector<int> labels) {
+    internal::PolishIcm(g, options.polish_sweeps, &labels);
     const double energy = model.Energy(labels);
     if (energy < result.energy) {
       result.energy = energy;
@@ -70,6 +70,7 @@ SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
   };
   auto stored = [&](int e) { return static_cast<const float*>(msg.data() + size_t(e) * P); };
   const auto t0 = std::chrono::steady_clock::now();
+  const double cpu0 = ThreadCpuMs();
   const int every = std::max(1, options.labels_every);
   for (int iter = 1; iter <= options.max_iterations; ++iter) {
     // Labels this iteration? The last iteration is not known in advance when a tolerance may
@@ -117,6 +118,7 @@ SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
   result.ms_per_iteration =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() /
       std::max(1, result.iterations);
+  result.cpu_ms_per_iteration = (ThreadCpuMs() - cpu0) / std::max(1, result.iterations);
   return result;
 }
 
@@ -133,15 +135,6 @@ Result<SolveResult> SolveTrws(const PairwiseModel& model, const TrwsOptions& opt
   SolveResult result = g.padded == 8    ? RunTrws<8>(model, g, options)
                        : g.padded == 16 ? RunTrws<16>(model, g, options)
                                         : RunTrws<0>(model, g, options);
-  if (options.polish_sweeps > 0 && !result.labels.empty()) {
-    UL_ASSIGN_OR_RETURN(SolveResult icm,
-                        SolveIcm(model, {.max_iterations = options.polish_sweeps,
-                                         .initial = result.labels}));
-    if (icm.energy < result.energy) {
-      result.energy = icm.energy;
-      result.labels = std::move(icm.labels);
-    }
-  }
   return result;
 }
 
