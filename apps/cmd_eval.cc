@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "apps/command_registry.h"
-#include "engine/eval/class_table.h"
+#include "engine/io/classmap.h"
 #include "engine/eval/evaluate.h"
 #include "engine/eval/output_layout.h"
 #include "engine/eval/patch_records.h"
@@ -46,9 +46,9 @@ T Unwrap(Result<T> result) {
 }
 
 // Exports every patch record file of the evaluated sequences as CSV under `dir`.
-void ExportCsv(const EvalArgs& args, const eval::ClassTable& classes) {
+void ExportCsv(const EvalArgs& args, const io::ClassMap& classes) {
   std::vector<std::string> names;
-  for (int c = 0; c < classes.num_classes(); ++c) names.push_back(classes.cls(c).name);
+  for (int c = 0; c < classes.num_classes(); ++c) names.push_back(classes.class_name(c));
   const fs::path seq_root = fs::path(args.pred) / "sequences";
   std::error_code ec;
   for (const auto& seq_entry : fs::directory_iterator(seq_root, ec)) {
@@ -67,7 +67,7 @@ void ExportCsv(const EvalArgs& args, const eval::ClassTable& classes) {
 }
 
 int RunEval(const EvalArgs& args) {
-  const auto classes = Unwrap(eval::ClassTable::Load(args.classmap));
+  const auto classes = Unwrap(io::ClassMap::Load(args.classmap));
   eval::EvaluateOptions options;
   options.pred_dir = args.pred;
   options.data_root = args.data;

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <optional>
 #include <set>
+#include <unordered_map>
 
 #include "engine/eval/output_layout.h"
 #include "engine/eval/patch_records.h"
@@ -51,6 +52,24 @@ Result<std::vector<uint32_t>> ReadLabelFile(const fs::path& path) {
 
 namespace {
 
+// Predicted .label value (low 16 bits) -> class index; -1 for 0 (unlabelled), -2 for an id that
+// is no class's output id.
+class OutputIds {
+ public:
+  explicit OutputIds(const io::ClassMap& classes) {
+    for (int k = 0; k < classes.num_classes(); ++k) index_[classes.output_id(k) & 0xFFFFu] = k;
+  }
+  int ClassOf(uint32_t predicted) const {
+    const uint32_t id = predicted & 0xFFFFu;
+    if (id == 0) return -1;
+    const auto it = index_.find(id);
+    return it == index_.end() ? -2 : it->second;
+  }
+
+ private:
+  std::unordered_map<uint32_t, int> index_;
+};
+
 struct FrameRef {
   std::string sequence;
   std::string frame;
@@ -75,7 +94,7 @@ int StageLabel(const PatchRecord& p, int stage) {
 }
 
 Result<Evaluation> EvaluateFrame(const FrameRef& ref, const EvaluateOptions& options,
-                                 const ClassTable& classes) {
+                                 const io::ClassMap& classes, const OutputIds& output_ids) {
   const int k = classes.num_classes();
   Evaluation e = EmptyEvaluation(k);
   e.frames = 1;
@@ -86,7 +105,7 @@ Result<Evaluation> EvaluateFrame(const FrameRef& ref, const EvaluateOptions& opt
                                               ref.frame + ": " + gt_raw.status().message());
   }
   std::vector<int> truth(gt_raw->size());
-  for (size_t i = 0; i < truth.size(); ++i) truth[i] = classes.ClassOfRaw((*gt_raw)[i]);
+  for (size_t i = 0; i < truth.size(); ++i) truth[i] = classes.ClassOf((*gt_raw)[i]);
 
   if (ref.has_labels) {
     const fs::path path = PredictedLabelPath(options.pred_dir, ref.sequence, ref.frame);
@@ -99,7 +118,7 @@ Result<Evaluation> EvaluateFrame(const FrameRef& ref, const EvaluateOptions& opt
                                                  std::to_string(truth.size()));
     }
     for (size_t i = 0; i < predicted.size(); ++i) {
-      const int p = classes.ClassOfOutput(predicted[i]);
+      const int p = output_ids.ClassOf(predicted[i]);
       if (p == -2) {
         return Status(ErrorCode::kCorruptData,
                       "'" + path.string() + "' point " + std::to_string(i) + " has label " +
@@ -224,19 +243,20 @@ Result<std::vector<FrameRef>> ListFrames(const EvaluateOptions& options) {
 
 }  // namespace
 
-Result<Evaluation> Evaluate(const EvaluateOptions& options, const ClassTable& classes) {
+Result<Evaluation> Evaluate(const EvaluateOptions& options, const io::ClassMap& classes) {
   if (!(options.min_purity >= 0.0 && options.min_purity <= 1.0)) {
     return Status(ErrorCode::kInvalidArgument, "eval: min purity " +
                                                    std::to_string(options.min_purity) +
                                                    " is outside [0, 1]");
   }
   UL_ASSIGN_OR_RETURN(const auto frames, ListFrames(options));
+  const OutputIds output_ids(classes);
   std::vector<std::optional<Result<Evaluation>>> results(frames.size());
   tbb::task_arena arena(options.max_threads > 0 ? options.max_threads
                                                 : tbb::task_arena::automatic);
   arena.execute([&] {
     tbb::parallel_for(size_t{0}, frames.size(), [&](size_t i) {
-      results[i].emplace(EvaluateFrame(frames[i], options, classes));
+      results[i].emplace(EvaluateFrame(frames[i], options, classes, output_ids));
     });
   });
   Evaluation total = EmptyEvaluation(classes.num_classes());

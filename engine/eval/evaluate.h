@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/eval/class_table.h"
+#include "engine/io/classmap.h"
 #include "engine/eval/metrics.h"
 #include "engine/status.h"
 
@@ -51,7 +51,7 @@ struct Evaluation {
 /// between prediction and truth, a predicted id that the class map does not define, a member
 /// point index beyond the scan, a patch file whose class count differs from the map, or no
 /// frames at all.
-Result<Evaluation> Evaluate(const EvaluateOptions& options, const ClassTable& classes);
+Result<Evaluation> Evaluate(const EvaluateOptions& options, const io::ClassMap& classes);
 
 /// Reads a .label file (uint32 per point); kCorruptData when its size is not a multiple of 4.
 Result<std::vector<uint32_t>> ReadLabelFile(const std::filesystem::path& path);

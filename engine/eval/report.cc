@@ -42,12 +42,12 @@ nlohmann::json MatrixJson(const std::vector<double>& m, int k) {
   return rows;
 }
 
-nlohmann::json ScoresJson(const StageScores& scores, const ClassTable& classes) {
+nlohmann::json ScoresJson(const StageScores& scores, const io::ClassMap& classes) {
   nlohmann::json j;
   nlohmann::json per_class = nlohmann::json::object();
   for (int c = 0; c < classes.num_classes(); ++c) {
     const ClassScores& s = scores.classes[static_cast<size_t>(c)];
-    per_class[classes.cls(c).name] = {{"precision", s.precision},
+    per_class[classes.class_name(c)] = {{"precision", s.precision},
                                       {"recall", s.recall},
                                       {"f05", s.f05},
                                       {"support", s.support},
@@ -59,7 +59,7 @@ nlohmann::json ScoresJson(const StageScores& scores, const ClassTable& classes) 
   return j;
 }
 
-nlohmann::json StageJson(const ConfusionMatrix& m, const ClassTable& classes) {
+nlohmann::json StageJson(const ConfusionMatrix& m, const io::ClassMap& classes) {
   nlohmann::json j = ScoresJson(ScoreConfusion(m), classes);
   const int k = m.num_classes();
   nlohmann::json counts = nlohmann::json::array();
@@ -76,7 +76,7 @@ nlohmann::json StageJson(const ConfusionMatrix& m, const ClassTable& classes) {
 }
 
 nlohmann::json LevelJson(const std::array<ConfusionMatrix, kNumStages>& stages,
-                         const ClassTable& classes) {
+                         const io::ClassMap& classes) {
   nlohmann::json j;
   for (int s = 0; s < kNumStages; ++s) {
     j[StageKey(static_cast<Stage>(s))] = StageJson(stages[static_cast<size_t>(s)], classes);
@@ -102,7 +102,7 @@ std::string FileName(const std::string& level, const std::string& stage, const c
 
 }  // namespace
 
-std::string FormatClassTable(const ClassTable& classes, const std::vector<TableColumn>& columns,
+std::string FormatClassTable(const io::ClassMap& classes, const std::vector<TableColumn>& columns,
                              const std::string& unit) {
   constexpr size_t kGroup = 27;  // "| P[%]   R[%]   F0.5   " per stage, padded for the title
   std::ostringstream out;
@@ -126,7 +126,7 @@ std::string FormatClassTable(const ClassTable& classes, const std::vector<TableC
   const StageScores prior = ClassPriorScores(*columns[ref].counts);
   for (int c = 0; c < classes.num_classes(); ++c) {
     const size_t ci = static_cast<size_t>(c);
-    std::string line = Pad(classes.cls(c).display, name_width) +
+    std::string line = Pad(classes.display_name(c), name_width) +
                        Pad(std::to_string(scores[ref].classes[ci].support), 11);
     for (const auto& s : scores) {
       const ClassScores& cs = s.classes[ci];
@@ -149,7 +149,7 @@ std::string FormatClassTable(const ClassTable& classes, const std::vector<TableC
   return out.str();
 }
 
-std::string FormatReport(const Evaluation& eval, const ClassTable& classes, double min_purity,
+std::string FormatReport(const Evaluation& eval, const io::ClassMap& classes, double min_purity,
                          const std::vector<StageTimingRow>& timings) {
   std::ostringstream out;
   const std::vector<TableColumn> patch_cols = StageColumns(eval, false);
@@ -176,12 +176,12 @@ std::string FormatReport(const Evaluation& eval, const ClassTable& classes, doub
   return out.str();
 }
 
-std::string ReportJson(const Evaluation& eval, const ClassTable& classes, double min_purity,
+std::string ReportJson(const Evaluation& eval, const io::ClassMap& classes, double min_purity,
                        const std::vector<StageTimingRow>& timings) {
   nlohmann::json j;
   j["classmap"] = classes.name();
   std::vector<std::string> names;
-  for (int c = 0; c < classes.num_classes(); ++c) names.push_back(classes.cls(c).name);
+  for (int c = 0; c < classes.num_classes(); ++c) names.push_back(classes.class_name(c));
   j["classes"] = names;
   j["min_purity"] = min_purity;
   j["frames"] = eval.frames;
@@ -219,7 +219,7 @@ Status WritePng(const fs::path& path, const cv::Mat& img, const char* who);
 }  // namespace
 
 Status WriteConfusionPng(const fs::path& path, const std::vector<double>& matrix,
-                         const ClassTable& classes, const std::string& title) {
+                         const io::ClassMap& classes, const std::string& title) {
   const int k = classes.num_classes();
   if (matrix.size() != static_cast<size_t>(k) * k) {
     return Status(ErrorCode::kInvalidArgument,
@@ -231,7 +231,7 @@ Status WriteConfusionPng(const fs::path& path, const std::vector<double>& matrix
   int baseline = 0;
   int name_w = 0;
   for (int c = 0; c < k; ++c) {
-    name_w = std::max(name_w, cv::getTextSize(classes.cls(c).name, font, 0.5, 1, &baseline).width);
+    name_w = std::max(name_w, cv::getTextSize(classes.class_name(c), font, 0.5, 1, &baseline).width);
   }
   const int left = name_w + 44;   // names + the rotated "predicted" axis label
   const int top = 92;             // title, axis label, column names
@@ -252,7 +252,7 @@ Status WriteConfusionPng(const fs::path& path, const std::vector<double>& matrix
     rotated(cv::Rect(0, 0, rotated.cols, h)).copyTo(img(cv::Rect(6, top, rotated.cols, h)));
   }
   for (int c = 0; c < k; ++c) {
-    const std::string& name = classes.cls(c).name;
+    const std::string& name = classes.class_name(c);
     // Column names shrink to fit a cell.
     double scale = 0.45;
     cv::Size sz = cv::getTextSize(name, font, scale, 1, &baseline);
@@ -301,7 +301,7 @@ Status WritePng(const fs::path& path, const cv::Mat& img, const char* who) {
 }  // namespace
 
 Status WriteF05Chart(const fs::path& path, const std::vector<TableColumn>& columns,
-                     const ClassTable& classes, const std::string& title) {
+                     const io::ClassMap& classes, const std::string& title) {
   if (columns.empty()) return Status(ErrorCode::kInvalidArgument, "WriteF05Chart: no columns");
   std::vector<StageScores> scores;
   for (const auto& col : columns) scores.push_back(ScoreConfusion(*col.counts));
@@ -341,12 +341,12 @@ Status WriteF05Chart(const fs::path& path, const std::vector<TableColumn>& colum
     cv::line(img, {x0 - 3, yp}, {x0 + group, yp}, {0, 0, 0}, 2);
     double scale = 0.42;
     int baseline = 0;
-    cv::Size sz = cv::getTextSize(classes.cls(c).name, font, scale, 1, &baseline);
+    cv::Size sz = cv::getTextSize(classes.class_name(c), font, scale, 1, &baseline);
     if (sz.width > group + kGap - 4) {
       scale *= static_cast<double>(group + kGap - 4) / sz.width;
-      sz = cv::getTextSize(classes.cls(c).name, font, scale, 1, &baseline);
+      sz = cv::getTextSize(classes.class_name(c), font, scale, 1, &baseline);
     }
-    cv::putText(img, classes.cls(c).name, {x0 + (group - sz.width) / 2, kTop + kPlotH + 18}, font,
+    cv::putText(img, classes.class_name(c), {x0 + (group - sz.width) / 2, kTop + kPlotH + 18}, font,
                 scale, {0, 0, 0}, 1, cv::LINE_AA);
   }
   int y = kTop + kPlotH + 44;
@@ -361,7 +361,7 @@ Status WriteF05Chart(const fs::path& path, const std::vector<TableColumn>& colum
 }
 
 Result<std::vector<fs::path>> WriteEvalPlots(const fs::path& dir, const Evaluation& eval,
-                                                  const ClassTable& classes) {
+                                                  const io::ClassMap& classes) {
   std::vector<fs::path> written;
   const std::vector<TableColumn> patch_cols = StageColumns(eval, false);
   const std::vector<TableColumn> point_cols = StageColumns(eval, true);

@@ -70,15 +70,15 @@ Fixture MakeFixture(const std::string& tag) {
   return f;
 }
 
-ClassTable Kitti() {
-  auto t = ClassTable::Load("semantickitti");
+io::ClassMap Kitti() {
+  auto t = io::ClassMap::Load("semantickitti");
   EXPECT_TRUE(t.ok()) << t.status().ToString();
   return *t;
 }
 
 TEST(EvaluateTest, HandCountedConfusions) {
   const Fixture f = MakeFixture("eval_counts");
-  const ClassTable classes = Kitti();
+  const io::ClassMap classes = Kitti();
   EvaluateOptions o{f.out, f.root, {}, 0.5, 0};
   auto e = Evaluate(o, classes);
   ASSERT_TRUE(e.ok()) << e.status().ToString();
@@ -141,7 +141,7 @@ TEST(EvaluateTest, HandCountedConfusions) {
 
 TEST(EvaluateTest, BadInputsNameTheFile) {
   const Fixture f = MakeFixture("eval_bad");
-  const ClassTable classes = Kitti();
+  const io::ClassMap classes = Kitti();
   const EvaluateOptions o{f.out, f.root, {}, 0.5, 1};
   // A predicted id the class map does not define.
   ASSERT_TRUE(io::WriteFileAtomic(PredictedLabelPath(f.out, "02", "000001"),

@@ -13,7 +13,7 @@ namespace ul::eval {
 namespace {
 
 TEST(ReportTest, ClassTableShowsScores) {
-  auto classes = ClassTable::Load("paper7");
+  auto classes = io::ClassMap::Load("paper7");
   ASSERT_TRUE(classes.ok()) << classes.status().ToString();
   ConfusionMatrix m(7);
   m.Add(0, 0, 3);
@@ -27,7 +27,7 @@ TEST(ReportTest, ClassTableShowsScores) {
 }
 
 TEST(ReportTest, HeatMapIsAReadablePng) {
-  auto classes = ClassTable::Load("paper7");
+  auto classes = io::ClassMap::Load("paper7");
   ASSERT_TRUE(classes.ok());
   std::vector<double> identity(49, 0.0);
   for (int k = 0; k < 7; ++k) identity[static_cast<size_t>(k) * 7 + k] = 1.0;
