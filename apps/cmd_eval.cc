@@ -2,7 +2,6 @@
 // `urbanlabel eval`: scores a labeller's outputs against ground truth and prints the paper's
 // Table 3 (per patch and per point, three stages, class-prior F0.5 of Fig. 9) and Table 4.
 #include <CLI/CLI.hpp>
-
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -10,13 +9,13 @@
 #include <vector>
 
 #include "apps/command_registry.h"
-#include "engine/io/classmap.h"
 #include "engine/eval/evaluate.h"
 #include "engine/eval/output_layout.h"
 #include "engine/eval/patch_records.h"
 #include "engine/eval/report.h"
 #include "engine/eval/timings.h"
 #include "engine/io/atomic_file.h"
+#include "engine/io/classmap.h"
 
 namespace ul::app {
 namespace {
@@ -89,7 +88,8 @@ int RunEval(const EvalArgs& args) {
   }
   if (!args.plots.empty()) {
     const auto written = Unwrap(eval::WriteEvalPlots(args.plots, evaluation, classes));
-    std::printf("Plots (confusion matrices, F0.5 charts): %zu PNG files in %s\n", written.size(), args.plots.c_str());
+    std::printf("Plots (confusion matrices, F0.5 charts): %zu PNG files in %s\n", written.size(),
+                args.plots.c_str());
   }
   if (!args.csv.empty()) {
     ExportCsv(args, classes);

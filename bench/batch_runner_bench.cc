@@ -2,12 +2,13 @@
 // Throughput of the bulk runner (engine/pipeline/batch_runner.h) alone: frames per second when
 // each frame writes KITTI-sized outputs (a 120k-point .label file, a 20k-member patch record
 // file, the done marker; all fsynced), with no compute and with 20 ms of CPU work per frame,
-// on 1 and 2 compute threads and 1, 2 or 4 writer threads. Shows what the write stage costs the 100 ms/scene budget.
+// on 1 and 2 compute threads and 1, 2 or 4 writer threads. Shows what the write stage costs the 100
+// ms/scene budget.
 #include <benchmark/benchmark.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
-#include <unistd.h>
 
 #include "engine/pipeline/batch_runner.h"
 #include "simd/targets.h"
@@ -43,8 +44,8 @@ void BM_BatchRunner(benchmark::State& state) {
   const double compute_ms = static_cast<double>(state.range(1));
   const int io_threads = static_cast<int>(state.range(2));
   const int frames = 24;
-  const fs::path out = fs::temp_directory_path() /
-                       ("ul_bench_runner_" + std::to_string(::getpid()));
+  const fs::path out =
+      fs::temp_directory_path() / ("ul_bench_runner_" + std::to_string(::getpid()));
   const auto jobs = Jobs(frames);
   for (auto _ : state) {
     state.PauseTiming();

@@ -20,18 +20,24 @@ namespace fs = std::filesystem;
 
 const char* StageKey(Stage stage) {
   switch (stage) {
-    case Stage::kPreMrf: return "pre_mrf";
-    case Stage::kSpatial: return "spatial";
-    case Stage::kSpatioTemporal: return "spatiotemporal";
+    case Stage::kPreMrf:
+      return "pre_mrf";
+    case Stage::kSpatial:
+      return "spatial";
+    case Stage::kSpatioTemporal:
+      return "spatiotemporal";
   }
   return "?";
 }
 
 const char* StageTitle(Stage stage) {
   switch (stage) {
-    case Stage::kPreMrf: return "Pre MRF";
-    case Stage::kSpatial: return "Spatial Context";
-    case Stage::kSpatioTemporal: return "Spatio-Temporal Context";
+    case Stage::kPreMrf:
+      return "Pre MRF";
+    case Stage::kSpatial:
+      return "Spatial Context";
+    case Stage::kSpatioTemporal:
+      return "Spatio-Temporal Context";
   }
   return "?";
 }
@@ -87,9 +93,12 @@ Evaluation EmptyEvaluation(int k) {
 
 int StageLabel(const PatchRecord& p, int stage) {
   switch (stage) {
-    case 0: return p.pre_mrf_label;
-    case 1: return p.spatial_label;
-    default: return p.spatiotemporal_label;
+    case 0:
+      return p.pre_mrf_label;
+    case 1:
+      return p.spatial_label;
+    default:
+      return p.spatiotemporal_label;
   }
 }
 
@@ -111,19 +120,19 @@ Result<Evaluation> EvaluateFrame(const FrameRef& ref, const EvaluateOptions& opt
     const fs::path path = PredictedLabelPath(options.pred_dir, ref.sequence, ref.frame);
     UL_ASSIGN_OR_RETURN(const auto predicted, ReadLabelFile(path));
     if (predicted.size() != truth.size()) {
-      return Status(ErrorCode::kCorruptData, "'" + path.string() + "' has " +
-                                                 std::to_string(predicted.size()) +
-                                                 " points but its ground truth '" +
-                                                 gt_path.string() + "' has " +
-                                                 std::to_string(truth.size()));
+      return Status(ErrorCode::kCorruptData,
+                    "'" + path.string() + "' has " + std::to_string(predicted.size()) +
+                        " points but its ground truth '" + gt_path.string() + "' has " +
+                        std::to_string(truth.size()));
     }
     for (size_t i = 0; i < predicted.size(); ++i) {
       const int p = output_ids.ClassOf(predicted[i]);
       if (p == -2) {
-        return Status(ErrorCode::kCorruptData,
-                      "'" + path.string() + "' point " + std::to_string(i) + " has label " +
-                          std::to_string(predicted[i] & 0xFFFFu) + ", not an output id of class map '" +
-                          classes.name() + "' (nor 0 = unlabelled)");
+        return Status(ErrorCode::kCorruptData, "'" + path.string() + "' point " +
+                                                   std::to_string(i) + " has label " +
+                                                   std::to_string(predicted[i] & 0xFFFFu) +
+                                                   ", not an output id of class map '" +
+                                                   classes.name() + "' (nor 0 = unlabelled)");
       }
       if (p >= 0 && truth[i] >= 0) e.label_files.Add(p, truth[i]);
     }
@@ -147,10 +156,10 @@ Result<Evaluation> EvaluateFrame(const FrameRef& ref, const EvaluateOptions& opt
       for (size_t m = offsets[r]; m < offsets[r + 1]; ++m) {
         const uint32_t point = table.point_indices[m];
         if (point >= truth.size()) {
-          return Status(ErrorCode::kCorruptData,
-                        "'" + path.string() + "' row " + std::to_string(r) + " names point " +
-                            std::to_string(point) + " but the scan has " +
-                            std::to_string(truth.size()) + " points");
+          return Status(ErrorCode::kCorruptData, "'" + path.string() + "' row " +
+                                                     std::to_string(r) + " names point " +
+                                                     std::to_string(point) + " but the scan has " +
+                                                     std::to_string(truth.size()) + " points");
         }
         if (truth[point] >= 0) ++histogram[static_cast<size_t>(truth[point])];
       }
@@ -186,7 +195,8 @@ void MergeInto(Evaluation* total, const Evaluation& e) {
   for (int s = 0; s < kNumStages; ++s) {
     total->per_patch[static_cast<size_t>(s)].Merge(e.per_patch[static_cast<size_t>(s)]);
     total->per_point[static_cast<size_t>(s)].Merge(e.per_point[static_cast<size_t>(s)]);
-    total->patches_unlabelled[static_cast<size_t>(s)] += e.patches_unlabelled[static_cast<size_t>(s)];
+    total->patches_unlabelled[static_cast<size_t>(s)] +=
+        e.patches_unlabelled[static_cast<size_t>(s)];
   }
   total->label_files.Merge(e.label_files);
   total->frames += e.frames;
@@ -214,8 +224,8 @@ Result<std::vector<FrameRef>> ListFrames(const EvaluateOptions& options) {
   for (const auto& seq : sequences) {
     const fs::path dir = seq_root / seq;
     if (!fs::is_directory(dir, ec)) {
-      return Status(ErrorCode::kNotFound, "eval: sequence " + seq + ": '" + dir.string() +
-                                              "' does not exist");
+      return Status(ErrorCode::kNotFound,
+                    "eval: sequence " + seq + ": '" + dir.string() + "' does not exist");
     }
     std::set<std::string> label_stems, patch_stems;
     auto collect = [&](const fs::path& sub, const char* ext, std::set<std::string>* stems) {
@@ -235,8 +245,8 @@ Result<std::vector<FrameRef>> ListFrames(const EvaluateOptions& options) {
     }
   }
   if (frames.empty()) {
-    return Status(ErrorCode::kNotFound, "eval: no .label or .patches files under '" +
-                                            seq_root.string() + "'");
+    return Status(ErrorCode::kNotFound,
+                  "eval: no .label or .patches files under '" + seq_root.string() + "'");
   }
   return frames;
 }
@@ -245,15 +255,13 @@ Result<std::vector<FrameRef>> ListFrames(const EvaluateOptions& options) {
 
 Result<Evaluation> Evaluate(const EvaluateOptions& options, const io::ClassMap& classes) {
   if (!(options.min_purity >= 0.0 && options.min_purity <= 1.0)) {
-    return Status(ErrorCode::kInvalidArgument, "eval: min purity " +
-                                                   std::to_string(options.min_purity) +
-                                                   " is outside [0, 1]");
+    return Status(ErrorCode::kInvalidArgument,
+                  "eval: min purity " + std::to_string(options.min_purity) + " is outside [0, 1]");
   }
   UL_ASSIGN_OR_RETURN(const auto frames, ListFrames(options));
   const OutputIds output_ids(classes);
   std::vector<std::optional<Result<Evaluation>>> results(frames.size());
-  tbb::task_arena arena(options.max_threads > 0 ? options.max_threads
-                                                : tbb::task_arena::automatic);
+  tbb::task_arena arena(options.max_threads > 0 ? options.max_threads : tbb::task_arena::automatic);
   arena.execute([&] {
     tbb::parallel_for(size_t{0}, frames.size(), [&](size_t i) {
       results[i].emplace(EvaluateFrame(frames[i], options, classes, output_ids));

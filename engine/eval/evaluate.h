@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "engine/io/classmap.h"
 #include "engine/eval/metrics.h"
+#include "engine/io/classmap.h"
 #include "engine/status.h"
 
 namespace ul::eval {
@@ -40,9 +40,9 @@ struct Evaluation {
   ConfusionMatrix label_files;  ///< per point, from OUT/.../labels/*.label (0 = not scored)
   size_t frames = 0;            ///< frames with a label file or a patch record file
   size_t frames_with_patches = 0;
-  size_t patches = 0;               ///< rows read
-  size_t patches_low_purity = 0;    ///< not scored per patch: purity < min_purity
-  size_t patches_no_truth = 0;      ///< not scored: no member point with a non-ignored class
+  size_t patches = 0;             ///< rows read
+  size_t patches_low_purity = 0;  ///< not scored per patch: purity < min_purity
+  size_t patches_no_truth = 0;    ///< not scored: no member point with a non-ignored class
   std::array<size_t, kNumStages> patches_unlabelled{};  ///< stage label -1: not scored
 };
 

@@ -21,8 +21,8 @@ class ConfusionMatrix {
   void Add(int predicted, int truth, uint64_t count = 1);
   void Merge(const ConfusionMatrix& other);
   uint64_t at(int predicted, int truth) const { return counts_[Index(predicted, truth)]; }
-  uint64_t Support(int truth) const;       ///< column sum: ground-truth instances of the class
-  uint64_t Predicted(int predicted) const; ///< row sum: instances given the label
+  uint64_t Support(int truth) const;        ///< column sum: ground-truth instances of the class
+  uint64_t Predicted(int predicted) const;  ///< row sum: instances given the label
   uint64_t Total() const;
   /// K x K row-major; each row divided by its sum (rows with no entries stay 0).
   std::vector<double> RowNormalised() const;

@@ -78,11 +78,11 @@ Status ValidatePatchRecords(const PatchRecordTable& table) {
                       "patch records: " + Row(r) + " has a non-finite posterior value");
       }
     }
-    const std::pair<const char*, int32_t> labels[] = {{"gt_class", p.gt_class},
-                                                      {"pre_mrf_label", p.pre_mrf_label},
-                                                      {"spatial_label", p.spatial_label},
-                                                      {"spatiotemporal_label",
-                                                       p.spatiotemporal_label}};
+    const std::pair<const char*, int32_t> labels[] = {
+        {"gt_class", p.gt_class},
+        {"pre_mrf_label", p.pre_mrf_label},
+        {"spatial_label", p.spatial_label},
+        {"spatiotemporal_label", p.spatiotemporal_label}};
     for (const auto& [name, value] : labels) {
       if (value < -1 || value >= k) {
         return Status(ErrorCode::kInvalidArgument,
@@ -149,8 +149,8 @@ Result<PatchRecordTable> DecodePatchRecords(std::string_view bytes, const std::s
   }
   const auto version = Get<uint32_t>(bytes, 8);
   if (version != kPatchRecordVersion) {
-    return Status(ErrorCode::kUnsupported, where + ": version " + std::to_string(version) +
-                                               "; this build reads version 1");
+    return Status(ErrorCode::kUnsupported,
+                  where + ": version " + std::to_string(version) + "; this build reads version 1");
   }
   const auto k = Get<uint32_t>(bytes, 12);
   const auto columns = Get<uint32_t>(bytes, 16);
@@ -159,9 +159,9 @@ Result<PatchRecordTable> DecodePatchRecords(std::string_view bytes, const std::s
                   where + ": class count " + std::to_string(k) + " is outside 1..1024");
   }
   if (columns != kPatchRecordFixedColumns + k) {
-    return Status(ErrorCode::kCorruptData, where + ": column count " + std::to_string(columns) +
-                                               "; expected 9 + K = " +
-                                               std::to_string(kPatchRecordFixedColumns + k));
+    return Status(ErrorCode::kCorruptData,
+                  where + ": column count " + std::to_string(columns) +
+                      "; expected 9 + K = " + std::to_string(kPatchRecordFixedColumns + k));
   }
   const auto n = Get<uint64_t>(bytes, 24);
   const auto m = Get<uint64_t>(bytes, 32);
@@ -236,9 +236,9 @@ std::string PatchRecordsToCsv(const PatchRecordTable& table,
   csv << '\n';
   csv.precision(9);  // float round-trips through 9 significant digits
   for (const auto& p : table.rows) {
-    csv << p.frame_index << ',' << p.patch_id << ',' << p.point_count << ',' << p.pixel_count
-        << ',' << p.gt_class << ',' << p.gt_purity << ',' << p.pre_mrf_label << ','
-        << p.spatial_label << ',' << p.spatiotemporal_label;
+    csv << p.frame_index << ',' << p.patch_id << ',' << p.point_count << ',' << p.pixel_count << ','
+        << p.gt_class << ',' << p.gt_purity << ',' << p.pre_mrf_label << ',' << p.spatial_label
+        << ',' << p.spatiotemporal_label;
     for (float v : p.posterior) csv << ',' << v;
     csv << '\n';
   }

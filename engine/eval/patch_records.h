@@ -37,21 +37,21 @@ inline constexpr int kPatchRecordFixedColumns = 9;
 inline constexpr int kPatchRecordMaxClasses = 1024;
 
 struct PatchRecord {
-  uint32_t frame_index = 0;          ///< line of poses.txt of the frame
-  uint32_t patch_id = 0;             ///< id within the frame
-  uint32_t point_count = 0;          ///< laser points of the patch (= its member list length)
-  uint32_t pixel_count = 0;          ///< pixels of its image support
-  int32_t gt_class = -1;             ///< majority ground-truth class, -1 = unknown / no truth
-  float gt_purity = 0.0f;            ///< share of the patch's points with that class, 0..1
-  int32_t pre_mrf_label = -1;        ///< class of the patch classifier (argmax posterior)
-  std::vector<float> posterior;      ///< p(C^k | z), K values (eq. 1)
-  int32_t spatial_label = -1;        ///< MRF label with spatial edges only
-  int32_t spatiotemporal_label = -1; ///< MRF label with spatial and temporal edges
+  uint32_t frame_index = 0;           ///< line of poses.txt of the frame
+  uint32_t patch_id = 0;              ///< id within the frame
+  uint32_t point_count = 0;           ///< laser points of the patch (= its member list length)
+  uint32_t pixel_count = 0;           ///< pixels of its image support
+  int32_t gt_class = -1;              ///< majority ground-truth class, -1 = unknown / no truth
+  float gt_purity = 0.0f;             ///< share of the patch's points with that class, 0..1
+  int32_t pre_mrf_label = -1;         ///< class of the patch classifier (argmax posterior)
+  std::vector<float> posterior;       ///< p(C^k | z), K values (eq. 1)
+  int32_t spatial_label = -1;         ///< MRF label with spatial edges only
+  int32_t spatiotemporal_label = -1;  ///< MRF label with spatial and temporal edges
 };
 
 /// The records of one frame and the point membership of each patch.
 struct PatchRecordTable {
-  int num_classes = 0;                  ///< K
+  int num_classes = 0;  ///< K
   std::vector<PatchRecord> rows;
   std::vector<uint32_t> point_indices;  ///< member points of all rows, concatenated in row order
 

@@ -48,10 +48,10 @@ nlohmann::json ScoresJson(const StageScores& scores, const io::ClassMap& classes
   for (int c = 0; c < classes.num_classes(); ++c) {
     const ClassScores& s = scores.classes[static_cast<size_t>(c)];
     per_class[classes.class_name(c)] = {{"precision", s.precision},
-                                      {"recall", s.recall},
-                                      {"f05", s.f05},
-                                      {"support", s.support},
-                                      {"predicted", s.predicted}};
+                                        {"recall", s.recall},
+                                        {"f05", s.f05},
+                                        {"support", s.support},
+                                        {"predicted", s.predicted}};
   }
   j["classes"] = std::move(per_class);
   j["mean_f05"] = scores.mean_f05 ? nlohmann::json(*scores.mean_f05) : nlohmann::json(nullptr);
@@ -89,7 +89,8 @@ nlohmann::json LevelJson(const std::array<ConfusionMatrix, kNumStages>& stages,
 std::vector<TableColumn> StageColumns(const Evaluation& eval, bool per_point) {
   std::vector<TableColumn> cols;
   for (int s = 0; s < kNumStages; ++s) {
-    const auto& m = per_point ? eval.per_point[static_cast<size_t>(s)] : eval.per_patch[static_cast<size_t>(s)];
+    const auto& m =
+        per_point ? eval.per_point[static_cast<size_t>(s)] : eval.per_patch[static_cast<size_t>(s)];
     cols.push_back({StageTitle(static_cast<Stage>(s)), &m});
   }
   if (per_point) cols.push_back({"Label files", &eval.label_files});
@@ -136,7 +137,8 @@ std::string FormatClassTable(const io::ClassMap& classes, const std::vector<Tabl
               (cs.support > 0 ? Fixed(100 * cs.recall, 6, 1) : Dash(6)) + "  " +
               (cs.support > 0 ? Fixed(100 * cs.f05, 6, 1) : Dash(6)) + "   ";
     }
-    line += "| " + (prior.classes[ci].support > 0 ? Fixed(100 * prior.classes[ci].f05, 5, 1) : Dash(5));
+    line +=
+        "| " + (prior.classes[ci].support > 0 ? Fixed(100 * prior.classes[ci].f05, 5, 1) : Dash(5));
     out << line << '\n';
   }
   std::string mean = Pad("Mean F0.5 (present)", name_width + 11);
@@ -207,7 +209,9 @@ std::string ReportJson(const Evaluation& eval, const io::ClassMap& classes, doub
   }
   nlohmann::json t = nlohmann::json::array();
   for (const auto& row : timings) {
-    t.push_back({{"stage", row.stage}, {"mean_ms", row.mean_ms}, {"max_ms", row.max_ms},
+    t.push_back({{"stage", row.stage},
+                 {"mean_ms", row.mean_ms},
+                 {"max_ms", row.max_ms},
                  {"frames", row.frames}});
   }
   j["timings"] = std::move(t);
@@ -223,18 +227,19 @@ Status WriteConfusionPng(const fs::path& path, const std::vector<double>& matrix
   const int k = classes.num_classes();
   if (matrix.size() != static_cast<size_t>(k) * k) {
     return Status(ErrorCode::kInvalidArgument,
-                  "WriteConfusionPng: " + std::to_string(matrix.size()) +
-                      " values for a " + std::to_string(k) + "x" + std::to_string(k) + " matrix");
+                  "WriteConfusionPng: " + std::to_string(matrix.size()) + " values for a " +
+                      std::to_string(k) + "x" + std::to_string(k) + " matrix");
   }
   const int font = cv::FONT_HERSHEY_SIMPLEX;
   constexpr int kCell = 84;
   int baseline = 0;
   int name_w = 0;
   for (int c = 0; c < k; ++c) {
-    name_w = std::max(name_w, cv::getTextSize(classes.class_name(c), font, 0.5, 1, &baseline).width);
+    name_w =
+        std::max(name_w, cv::getTextSize(classes.class_name(c), font, 0.5, 1, &baseline).width);
   }
-  const int left = name_w + 44;   // names + the rotated "predicted" axis label
-  const int top = 92;             // title, axis label, column names
+  const int left = name_w + 44;  // names + the rotated "predicted" axis label
+  const int top = 92;            // title, axis label, column names
   const int width = std::max(left + k * kCell + 16, 420);
   const int height = top + k * kCell + 16;
   cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
@@ -293,7 +298,8 @@ Status WritePng(const fs::path& path, const cv::Mat& img, const char* who) {
                     std::string(who) + ": OpenCV cannot encode '" + path.string() + "'");
     }
   } catch (const cv::Exception& e) {
-    return Status(ErrorCode::kInternal, std::string(who) + ": '" + path.string() + "': " + e.what());
+    return Status(ErrorCode::kInternal,
+                  std::string(who) + ": '" + path.string() + "': " + e.what());
   }
   return io::WriteFileAtomic(
       path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
@@ -334,10 +340,11 @@ Status WriteF05Chart(const fs::path& path, const std::vector<TableColumn>& colum
       const double f = scores[s].classes[static_cast<size_t>(c)].f05;
       const int h = static_cast<int>(f * kPlotH + 0.5);
       const int x = x0 + static_cast<int>(s) * kBar;
-      cv::rectangle(img, cv::Rect(x, kTop + kPlotH - h, kBar - 3, std::max(h, 1)),
-                    palette[s % 4], cv::FILLED);
+      cv::rectangle(img, cv::Rect(x, kTop + kPlotH - h, kBar - 3, std::max(h, 1)), palette[s % 4],
+                    cv::FILLED);
     }
-    const int yp = kTop + kPlotH - static_cast<int>(prior.classes[static_cast<size_t>(c)].f05 * kPlotH + 0.5);
+    const int yp =
+        kTop + kPlotH - static_cast<int>(prior.classes[static_cast<size_t>(c)].f05 * kPlotH + 0.5);
     cv::line(img, {x0 - 3, yp}, {x0 + group, yp}, {0, 0, 0}, 2);
     double scale = 0.42;
     int baseline = 0;
@@ -361,7 +368,7 @@ Status WriteF05Chart(const fs::path& path, const std::vector<TableColumn>& colum
 }
 
 Result<std::vector<fs::path>> WriteEvalPlots(const fs::path& dir, const Evaluation& eval,
-                                                  const io::ClassMap& classes) {
+                                             const io::ClassMap& classes) {
   std::vector<fs::path> written;
   const std::vector<TableColumn> patch_cols = StageColumns(eval, false);
   const std::vector<TableColumn> point_cols = StageColumns(eval, true);
@@ -375,10 +382,10 @@ Result<std::vector<fs::path>> WriteEvalPlots(const fs::path& dir, const Evaluati
                         const std::string& stage, const std::string& title) -> Status {
     const fs::path precision = dir / FileName(level, stage, "precision");
     const fs::path recall = dir / FileName(level, stage, "recall");
-    UL_RETURN_IF_ERROR(WriteConfusionPng(precision, m.RowNormalised(), classes,
-                                         title + ", by row (precision)"));
-    UL_RETURN_IF_ERROR(WriteConfusionPng(recall, m.ColumnNormalised(), classes,
-                                         title + ", by column (recall)"));
+    UL_RETURN_IF_ERROR(
+        WriteConfusionPng(precision, m.RowNormalised(), classes, title + ", by row (precision)"));
+    UL_RETURN_IF_ERROR(
+        WriteConfusionPng(recall, m.ColumnNormalised(), classes, title + ", by column (recall)"));
     written.push_back(precision);
     written.push_back(recall);
     return Status::Ok();
@@ -390,8 +397,8 @@ Result<std::vector<fs::path>> WriteEvalPlots(const fs::path& dir, const Evaluati
     UL_RETURN_IF_ERROR(write_pair(eval.per_point[static_cast<size_t>(s)], "per_point",
                                   StageKey(stage), std::string(StageTitle(stage)) + ", per point"));
   }
-  UL_RETURN_IF_ERROR(write_pair(eval.label_files, "per_point", "label_files",
-                                "Label files, per point"));
+  UL_RETURN_IF_ERROR(
+      write_pair(eval.label_files, "per_point", "label_files", "Label files, per point"));
   return written;
 }
 

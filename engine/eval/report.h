@@ -8,17 +8,17 @@
 #include <string>
 #include <vector>
 
-#include "engine/io/classmap.h"
 #include "engine/eval/evaluate.h"
 #include "engine/eval/metrics.h"
 #include "engine/eval/timings.h"
+#include "engine/io/classmap.h"
 #include "engine/status.h"
 
 namespace ul::eval {
 
 /// One column group of a Table 3 style table.
 struct TableColumn {
-  std::string title;            ///< "Pre MRF"
+  std::string title;  ///< "Pre MRF"
   const ConfusionMatrix* counts;
 };
 
@@ -57,7 +57,7 @@ Status WriteF05Chart(const std::filesystem::path& path, const std::vector<TableC
 /// confusion_<per_patch|per_point>_<stage>_<precision|recall>.png for the three stages
 /// (per_point also label_files) into `dir`; returns the paths written.
 Result<std::vector<std::filesystem::path>> WriteEvalPlots(const std::filesystem::path& dir,
-                                                               const Evaluation& eval,
-                                                               const io::ClassMap& classes);
+                                                          const Evaluation& eval,
+                                                          const io::ClassMap& classes);
 
 }  // namespace ul::eval

@@ -18,9 +18,9 @@
 namespace ul::eval {
 
 struct FrameTimings {
-  std::string sequence;                              ///< "02"
-  std::string frame;                                 ///< "000003"
-  std::vector<std::pair<std::string, double>> stages; ///< (stage name, ms), in pipeline order
+  std::string sequence;                                ///< "02"
+  std::string frame;                                   ///< "000003"
+  std::vector<std::pair<std::string, double>> stages;  ///< (stage name, ms), in pipeline order
   double total_ms = -1.0;  ///< end-to-end ms; < 0: the sum of the stages is used
 
   /// Appends `ms` to the stage `name` (adds it when new), so repeated calls accumulate.

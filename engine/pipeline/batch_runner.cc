@@ -12,16 +12,16 @@
 #include <atomic>
 #include <cerrno>
 #include <chrono>
-#include <exception>
-#include <nlohmann/json.hpp>
 #include <condition_variable>
 #include <deque>
+#include <exception>
 #include <mutex>
-#include <thread>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <regex>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "engine/io/atomic_file.h"
 
@@ -74,8 +74,12 @@ std::string FormatDuration(double seconds) {
 class Progress {
  public:
   Progress(const BatchOptions& options, size_t total, size_t skipped)
-      : stream_(options.progress_stream), label_(options.progress_label), total_(total),
-        skipped_(skipped), interval_s_(options.plain_interval_s), start_(Clock::now()),
+      : stream_(options.progress_stream),
+        label_(options.progress_label),
+        total_(total),
+        skipped_(skipped),
+        interval_s_(options.plain_interval_s),
+        start_(Clock::now()),
         last_(start_) {
     mode_ = options.progress;
     if (stream_ == nullptr) mode_ = ProgressMode::kOff;
@@ -100,9 +104,10 @@ class Progress {
     const double rate = elapsed > 0.0 ? static_cast<double>(processed + failed) / elapsed : 0.0;
     const double eta = rate > 0.0 ? static_cast<double>(total_ - done) / rate : -1.0;
     char line[256];
-    std::snprintf(line, sizeof(line), "%s: %zu/%zu done (%zu skipped, %zu failed), %.1f frames/s, %s %s",
-                  label_.c_str(), done, total_, skipped_, failed, rate,
-                  final ? "elapsed" : "ETA", FormatDuration(final ? elapsed : eta).c_str());
+    std::snprintf(line, sizeof(line),
+                  "%s: %zu/%zu done (%zu skipped, %zu failed), %.1f frames/s, %s %s",
+                  label_.c_str(), done, total_, skipped_, failed, rate, final ? "elapsed" : "ETA",
+                  FormatDuration(final ? elapsed : eta).c_str());
     if (mode_ == ProgressMode::kTerminal) {
       std::fprintf(stream_, "\r%s\033[K%s", line, final ? "\n" : "");
     } else {
@@ -259,15 +264,15 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
   std::set<std::pair<std::string, std::string>> seen;
   for (const auto& job : jobs) {
     if (!seen.insert({job.sequence, job.frame}).second) {
-      return Status(ErrorCode::kInvalidArgument, "RunBatch: sequence " + job.sequence +
-                                                     " frame " + job.frame + " is listed twice");
+      return Status(ErrorCode::kInvalidArgument, "RunBatch: sequence " + job.sequence + " frame " +
+                                                     job.frame + " is listed twice");
     }
   }
   std::error_code ec;
   fs::create_directories(options.out_dir, ec);
   if (ec) {
-    return Status(ErrorCode::kIoError, "RunBatch: cannot create '" + options.out_dir.string() +
-                                           "': " + ec.message());
+    return Status(ErrorCode::kIoError,
+                  "RunBatch: cannot create '" + options.out_dir.string() + "': " + ec.message());
   }
   const auto start = Clock::now();
 
@@ -330,12 +335,13 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
     std::string marker = "ul_done 1\n";
     for (const auto& file : outputs.files) {
       if (file.relative_path.empty() || file.relative_path.is_absolute()) {
-        return Status(ErrorCode::kInvalidArgument,
-                      "RunBatch: output path '" + file.relative_path.string() +
-                          "' must be relative to OUT");
+        return Status(
+            ErrorCode::kInvalidArgument,
+            "RunBatch: output path '" + file.relative_path.string() + "' must be relative to OUT");
       }
       UL_RETURN_IF_ERROR(io::WriteFileAtomic(options.out_dir / file.relative_path, file.bytes));
-      marker += std::to_string(file.bytes.size()) + " " + file.relative_path.generic_string() + "\n";
+      marker +=
+          std::to_string(file.bytes.size()) + " " + file.relative_path.generic_string() + "\n";
     }
     // Last: the marker says every file above is complete.
     return io::WriteFileAtomic(DoneMarkerPath(options.out_dir, job), marker);
@@ -349,62 +355,61 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
 
   // Order of writes does not matter: each frame's bytes are fixed by emit and its marker goes
   // last, so any subset of finished frames is a valid state to resume from.
-  WriterPool writers(options.io_threads > 0 ? options.io_threads : 4, tokens,
-                     [&](std::unique_ptr<Item> item) {
-                       if (stop.load()) return;
-                       const size_t index = item->job;
-                       const FrameJob job = job_of(*item);
-                       Status written;
-                       try {
-                         written = write_frame(job, item->outputs->value());
-                       } catch (const std::exception& e) {  // bad_alloc, filesystem_error
-                         written = Status(ErrorCode::kIoError, std::string("RunBatch: writing frame ") +
-                                                                   job.frame + ": " + e.what());
-                       }
-                       item.reset();
-                       if (written.code() == ErrorCode::kInvalidArgument) {
-                         record_failure(index, MakeFailure(job, "emit", written.ToString()));
-                         return;
-                       }
-                       std::lock_guard<std::mutex> lock(mutex);
-                       if (!written.ok()) {
-                         set_fatal(written);
-                         return;
-                       }
-                       ++summary.processed;
-                       progress.Update(summary.processed, summary.failed, false);
-                     });
+  WriterPool writers(
+      options.io_threads > 0 ? options.io_threads : 4, tokens, [&](std::unique_ptr<Item> item) {
+        if (stop.load()) return;
+        const size_t index = item->job;
+        const FrameJob job = job_of(*item);
+        Status written;
+        try {
+          written = write_frame(job, item->outputs->value());
+        } catch (const std::exception& e) {  // bad_alloc, filesystem_error
+          written = Status(ErrorCode::kIoError,
+                           std::string("RunBatch: writing frame ") + job.frame + ": " + e.what());
+        }
+        item.reset();
+        if (written.code() == ErrorCode::kInvalidArgument) {
+          record_failure(index, MakeFailure(job, "emit", written.ToString()));
+          return;
+        }
+        std::lock_guard<std::mutex> lock(mutex);
+        if (!written.ok()) {
+          set_fatal(written);
+          return;
+        }
+        ++summary.processed;
+        progress.Update(summary.processed, summary.failed, false);
+      });
 
   arena.execute([&] {
     tbb::parallel_pipeline(
         tokens,
         // Input: the next job to (re)compute.
-        tbb::make_filter<void, Item*>(
-            tbb::filter_mode::serial_in_order,
-            [&](tbb::flow_control& fc) -> Item* {
-              while (next < jobs.size() && plan[next] == Plan::kSkip) ++next;
-              if (next >= jobs.size() || stop.load()) {
-                fc.stop();
-                return nullptr;
-              }
-              auto* item = new Item;
-              item->job = next++;
-              return item;
-            }) &
+        tbb::make_filter<void, Item*>(tbb::filter_mode::serial_in_order,
+                                      [&](tbb::flow_control& fc) -> Item* {
+                                        while (next < jobs.size() && plan[next] == Plan::kSkip)
+                                          ++next;
+                                        if (next >= jobs.size() || stop.load()) {
+                                          fc.stop();
+                                          return nullptr;
+                                        }
+                                        auto* item = new Item;
+                                        item->job = next++;
+                                        return item;
+                                      }) &
             // Compute: the caller's per-frame work, several frames at once.
-            tbb::make_filter<Item*, Item*>(
-                tbb::filter_mode::parallel,
-                [&](Item* item) -> Item* {
-                  if (stop.load()) return item;
-                  try {
-                    item->value.emplace(stages.compute(job_of(*item)));
-                  } catch (const std::exception& e) {
-                    item->error = e.what();
-                  } catch (...) {
-                    item->error = "unknown exception";
-                  }
-                  return item;
-                }) &
+            tbb::make_filter<Item*, Item*>(tbb::filter_mode::parallel,
+                                           [&](Item* item) -> Item* {
+                                             if (stop.load()) return item;
+                                             try {
+                                               item->value.emplace(stages.compute(job_of(*item)));
+                                             } catch (const std::exception& e) {
+                                               item->error = e.what();
+                                             } catch (...) {
+                                               item->error = "unknown exception";
+                                             }
+                                             return item;
+                                           }) &
             // Emit: in job order, so windowed state sees frames in sequence.
             tbb::make_filter<Item*, Item*>(
                 tbb::filter_mode::serial_in_order,
@@ -412,7 +417,8 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
                   if (stop.load()) return item;
                   const FrameJob job = job_of(*item);
                   if (!item->value) {
-                    if (!job.context_only) record_failure(item->job, MakeFailure(job, "compute", item->error));
+                    if (!job.context_only)
+                      record_failure(item->job, MakeFailure(job, "compute", item->error));
                     return item;
                   }
                   if (!item->value->ok()) {
@@ -446,12 +452,11 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
             // Hand-off to the writer threads: fsync waits on the disk, not a core, so writing
             // outside the arena lets compute keep every core busy. Blocks while the queue holds
             // `tokens` frames, which bounds memory.
-            tbb::make_filter<Item*, void>(
-                tbb::filter_mode::parallel, [&](Item* raw) {
-                  std::unique_ptr<Item> item(raw);
-                  if (stop.load() || !item->outputs) return;
-                  writers.Push(std::move(item));
-                }));
+            tbb::make_filter<Item*, void>(tbb::filter_mode::parallel, [&](Item* raw) {
+              std::unique_ptr<Item> item(raw);
+              if (stop.load() || !item->outputs) return;
+              writers.Push(std::move(item));
+            }));
   });
   writers.Finish();
   if (!fatal.ok()) return fatal;

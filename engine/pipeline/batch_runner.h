@@ -25,10 +25,10 @@
 namespace ul::pipeline {
 
 struct FrameJob {
-  std::string sequence;     ///< "02"
-  std::string frame;        ///< "000003" (file stem)
-  size_t frame_index = 0;   ///< row of poses.txt, for the caller
-  std::string input_file;   ///< named in failures.json when the error message quotes no path
+  std::string sequence;    ///< "02"
+  std::string frame;       ///< "000003" (file stem)
+  size_t frame_index = 0;  ///< row of poses.txt, for the caller
+  std::string input_file;  ///< named in failures.json when the error message quotes no path
   /// Set by the runner, never by the caller: the frame is done and is recomputed only because a
   /// later frame of its sequence needs it as context (BatchOptions::context_frames); the
   /// outputs that emit returns for it are discarded.
@@ -115,14 +115,13 @@ template <typename T>
 Result<BatchSummary> RunBatch(const std::vector<FrameJob>& jobs, FrameStages<T> stages,
                               const BatchOptions& options) {
   ErasedFrameStages erased;
-  erased.compute = [compute = std::move(stages.compute)](
-                       const FrameJob& job) -> Result<std::shared_ptr<void>> {
+  erased.compute =
+      [compute = std::move(stages.compute)](const FrameJob& job) -> Result<std::shared_ptr<void>> {
     Result<T> r = compute(job);
     if (!r.ok()) return r.status();
     return std::shared_ptr<void>(std::make_shared<T>(std::move(r).value()));
   };
-  erased.emit = [emit = std::move(stages.emit)](const FrameJob& job,
-                                                std::shared_ptr<void> value) {
+  erased.emit = [emit = std::move(stages.emit)](const FrameJob& job, std::shared_ptr<void> value) {
     std::shared_ptr<T> typed = std::static_pointer_cast<T>(std::move(value));
     return emit(job, std::move(*typed));
   };

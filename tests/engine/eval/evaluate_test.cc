@@ -48,7 +48,8 @@ Fixture MakeFixture(const std::string& tag) {
   truth_inst[4] |= 7u << 16;
   const std::vector<uint32_t> pred = {40, 40, 50, 40, 50, 50, 70, 70, 10, 0, 40, 0};
   for (const char* frame : {"000000", "000001"}) {
-    EXPECT_TRUE(io::WriteFileAtomic(GroundTruthLabelPath(f.root, "02", frame), Bytes(truth_inst)).ok());
+    EXPECT_TRUE(
+        io::WriteFileAtomic(GroundTruthLabelPath(f.root, "02", frame), Bytes(truth_inst)).ok());
     EXPECT_TRUE(io::WriteFileAtomic(PredictedLabelPath(f.out, "02", frame), Bytes(pred)).ok());
   }
   PatchRecordTable t;
@@ -145,7 +146,8 @@ TEST(EvaluateTest, BadInputsNameTheFile) {
   const EvaluateOptions o{f.out, f.root, {}, 0.5, 1};
   // A predicted id the class map does not define.
   ASSERT_TRUE(io::WriteFileAtomic(PredictedLabelPath(f.out, "02", "000001"),
-                                  Bytes({40, 40, 40, 40, 99, 0, 0, 0, 0, 0, 0, 0})).ok());
+                                  Bytes({40, 40, 40, 40, 99, 0, 0, 0, 0, 0, 0, 0}))
+                  .ok());
   auto r = Evaluate(o, classes);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("000001.label' point 4 has label 99"), std::string::npos)
@@ -212,10 +214,10 @@ TEST(EvalCliTest, JsonTablesAndPlots) {
     t.Add("patch_classification", 12.0);
     ASSERT_TRUE(writer->Append(t).ok());
   }
-  const auto r = RunCli("eval --pred " + f.out.string() + " --data " + f.root.string() +
-                        " --sequences 02 --classmap semantickitti --json " +
-                        (dir / "report.json").string() + " --plots " + (dir / "plots").string() +
-                        " --csv " + (dir / "csv").string());
+  const auto r =
+      RunCli("eval --pred " + f.out.string() + " --data " + f.root.string() +
+             " --sequences 02 --classmap semantickitti --json " + (dir / "report.json").string() +
+             " --plots " + (dir / "plots").string() + " --csv " + (dir / "csv").string());
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("Spatio-Temporal Context"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("Tarmac/Pavement"), std::string::npos);
@@ -274,8 +276,8 @@ TEST(EvalCliTest, JsonTablesAndPlots) {
 
 TEST(EvalCliTest, ErrorsAndUsage) {
   const Fixture f = MakeFixture("eval_cli_err");
-  auto r = RunCli("eval --pred " + f.out.string() + " --data " + f.root.string() +
-                  " --classmap paper7");
+  auto r =
+      RunCli("eval --pred " + f.out.string() + " --data " + f.root.string() + " --classmap paper7");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.output.find("urbanlabel: "), std::string::npos);
   EXPECT_NE(r.output.find("not an output id of class map 'paper7'"), std::string::npos) << r.output;

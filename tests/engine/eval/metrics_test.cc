@@ -128,8 +128,9 @@ TEST(MetricsTest, ClassPriorMatchesSimulatedRandomClassifier) {
     // Precision is a proportion over ~n p_k predictions: se = sqrt(p(1-p)/(n p)).
     const double p = priors[static_cast<size_t>(k)];
     const double se = std::sqrt(p * (1 - p) / (n * p));
-    EXPECT_NEAR(got.classes[static_cast<size_t>(k)].f05, expected.classes[static_cast<size_t>(k)].f05,
-                4 * se) << "class " << k;
+    EXPECT_NEAR(got.classes[static_cast<size_t>(k)].f05,
+                expected.classes[static_cast<size_t>(k)].f05, 4 * se)
+        << "class " << k;
   }
 }
 

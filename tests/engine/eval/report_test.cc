@@ -43,8 +43,8 @@ TEST(ReportTest, HeatMapIsAReadablePng) {
   const int right = img.cols - 16 - 84 / 2;
   const cv::Vec3b dark = img.at<cv::Vec3b>(bottom - 20, right - 30);
   const cv::Vec3b light = img.at<cv::Vec3b>(bottom - 20, right - 84 - 30);
-  EXPECT_LT(dark[1], 100);    // shaded dark blue
-  EXPECT_GT(light[1], 240);   // white
+  EXPECT_LT(dark[1], 100);   // shaded dark blue
+  EXPECT_GT(light[1], 240);  // white
   EXPECT_FALSE(WriteConfusionPng(path, {1.0}, *classes, "bad").ok());
   std::filesystem::remove_all(dir);
 }

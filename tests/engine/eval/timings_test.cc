@@ -64,9 +64,7 @@ TEST(TimingsTest, AddAccumulatesAndTotalOverrides) {
   EXPECT_DOUBLE_EQ(t.Total(), 4.0);
   t.total_ms = 10.0;
   EXPECT_DOUBLE_EQ(t.Total(), 10.0);
-  {
-    ScopedStageTimer timer(&t, "c");
-  }
+  { ScopedStageTimer timer(&t, "c"); }
   EXPECT_EQ(t.stages.back().first, "c");
   EXPECT_GE(t.stages.back().second, 0.0);
 }

@@ -100,14 +100,15 @@ FrameStages<Payload> FakeStages(std::shared_ptr<WindowState> state, int sleep_ms
   stages.compute = [sleep_ms, fail_frame](const FrameJob& job) -> Result<Payload> {
     if (sleep_ms > 0) std::this_thread::sleep_for(std::chrono::milliseconds(sleep_ms));
     if (job.frame == fail_frame && job.sequence == "00") {
-      return Status(ErrorCode::kCorruptData, "LoadScan: '" + job.input_file +
-                                                 "' has 7 bytes; expected a multiple of 16");
+      return Status(ErrorCode::kCorruptData,
+                    "LoadScan: '" + job.input_file + "' has 7 bytes; expected a multiple of 16");
     }
     if (job.frame == fail_frame && job.sequence == "01") throw std::runtime_error("boom");
     return Payload(FakeBytes(job), FrameSeed(job));
   };
   stages.emit = [state, fail_frame](const FrameJob& job, Payload&& p) -> Result<FrameOutputs> {
-    const bool follows = state->valid && state->seq == job.sequence && state->index + 1 == job.frame_index;
+    const bool follows =
+        state->valid && state->seq == job.sequence && state->index + 1 == job.frame_index;
     const std::string prev = follows ? std::to_string(state->seed) : "none";
     state->seq = job.sequence;
     state->index = job.frame_index;
@@ -237,14 +238,16 @@ TEST(BatchRunnerTest, ResumeRedoesFramesWhoseMarkerOrFileIsBroken) {
   const fs::path dir = testing::MakeTempDir("runner_marker");
   const auto jobs = MakeJobs(1, 6);
   ASSERT_TRUE(RunBatch<Payload>(jobs, FakeStages(std::make_shared<WindowState>(), 0),
-                                Options(dir / "ref", 1)).ok());
+                                Options(dir / "ref", 1))
+                  .ok());
   fs::copy(dir / "ref", dir / "work", fs::copy_options::recursive);
   // A file of frame 2 truncated behind the runner's back, the marker of frame 4 removed, and a
   // stale temporary of a dead writer.
   ASSERT_TRUE(io::WriteFileAtomic(dir / "work/sequences/00/labels/000002.label", "xy").ok());
   fs::remove(DoneMarkerPath(dir / "work", jobs[4]));
-  ASSERT_TRUE(io::WriteFileAtomic(dir / "work/sequences/00/labels/000003.label.tmp.999999999.0",
-                                  "partial").ok());
+  ASSERT_TRUE(
+      io::WriteFileAtomic(dir / "work/sequences/00/labels/000003.label.tmp.999999999.0", "partial")
+          .ok());
   EXPECT_FALSE(IsFrameDone(dir / "work", jobs[2]));
   BatchOptions o = Options(dir / "work", 2);
   o.resume = true;
@@ -263,7 +266,8 @@ TEST(BatchRunnerChild, DISABLED_Run) {
   ASSERT_NE(out, nullptr);
   BatchOptions o = Options(out, 2);
   o.resume = std::getenv("UL_BATCH_CHILD_RESUME") != nullptr;
-  auto summary = RunBatch<Payload>(MakeJobs(2, 20), FakeStages(std::make_shared<WindowState>(), 15), o);
+  auto summary =
+      RunBatch<Payload>(MakeJobs(2, 20), FakeStages(std::make_shared<WindowState>(), 15), o);
   ASSERT_TRUE(summary.ok());
 }
 
@@ -281,7 +285,8 @@ TEST(BatchRunnerTest, ResumeAfterSigkillIsByteIdentical) {
   const fs::path dir = testing::MakeTempDir("runner_kill");
   const auto jobs = MakeJobs(2, 20);
   ASSERT_TRUE(RunBatch<Payload>(jobs, FakeStages(std::make_shared<WindowState>(), 0),
-                                Options(dir / "ref", 2)).ok());
+                                Options(dir / "ref", 2))
+                  .ok());
   const fs::path work = dir / "work";
   // A fresh process (exec, not a bare fork: TBB's threads do not survive fork) killed midway.
   const pid_t child = ::fork();
@@ -377,8 +382,8 @@ TEST(BatchRunnerTest, UnwritableOutputStopsTheRun) {
       MakeJobs(1, 3),
       [&](const FrameJob& job) -> Result<FrameOutputs> {
         FrameOutputs out;
-        out.files.push_back({job.frame == "000001" ? fs::path("/abs/x") : fs::path("ok") / job.frame,
-                             "x"});
+        out.files.push_back(
+            {job.frame == "000001" ? fs::path("/abs/x") : fs::path("ok") / job.frame, "x"});
         return out;
       },
       Options(dir / "second", 1));
