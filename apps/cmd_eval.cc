@@ -2,7 +2,6 @@
 // `urbanlabel eval`: scores a labeller's outputs against ground truth and prints the paper's
 // Table 3 (per patch and per point, three stages, class-prior F0.5 of Fig. 9) and Table 4.
 #include <CLI/CLI.hpp>
-
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -10,13 +9,13 @@
 #include <vector>
 
 #include "apps/command_registry.h"
-#include "engine/eval/class_table.h"
 #include "engine/eval/evaluate.h"
 #include "engine/eval/output_layout.h"
 #include "engine/eval/patch_records.h"
 #include "engine/eval/report.h"
 #include "engine/eval/timings.h"
 #include "engine/io/atomic_file.h"
+#include "engine/io/classmap.h"
 
 namespace ul::app {
 namespace {
@@ -46,9 +45,9 @@ T Unwrap(Result<T> result) {
 }
 
 // Exports every patch record file of the evaluated sequences as CSV under `dir`.
-void ExportCsv(const EvalArgs& args, const eval::ClassTable& classes) {
+void ExportCsv(const EvalArgs& args, const io::ClassMap& classes) {
   std::vector<std::string> names;
-  for (int c = 0; c < classes.num_classes(); ++c) names.push_back(classes.cls(c).name);
+  for (int c = 0; c < classes.num_classes(); ++c) names.push_back(classes.class_name(c));
   const fs::path seq_root = fs::path(args.pred) / "sequences";
   std::error_code ec;
   for (const auto& seq_entry : fs::directory_iterator(seq_root, ec)) {
@@ -67,7 +66,7 @@ void ExportCsv(const EvalArgs& args, const eval::ClassTable& classes) {
 }
 
 int RunEval(const EvalArgs& args) {
-  const auto classes = Unwrap(eval::ClassTable::Load(args.classmap));
+  const auto classes = Unwrap(io::ClassMap::Load(args.classmap));
   eval::EvaluateOptions options;
   options.pred_dir = args.pred;
   options.data_root = args.data;
@@ -89,7 +88,8 @@ int RunEval(const EvalArgs& args) {
   }
   if (!args.plots.empty()) {
     const auto written = Unwrap(eval::WriteEvalPlots(args.plots, evaluation, classes));
-    std::printf("Plots (confusion matrices, F0.5 charts): %zu PNG files in %s\n", written.size(), args.plots.c_str());
+    std::printf("Plots (confusion matrices, F0.5 charts): %zu PNG files in %s\n", written.size(),
+                args.plots.c_str());
   }
   if (!args.csv.empty()) {
     ExportCsv(args, classes);

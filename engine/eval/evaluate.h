@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "engine/eval/class_table.h"
 #include "engine/eval/metrics.h"
+#include "engine/io/classmap.h"
 #include "engine/status.h"
 
 namespace ul::eval {
@@ -40,9 +40,9 @@ struct Evaluation {
   ConfusionMatrix label_files;  ///< per point, from OUT/.../labels/*.label (0 = not scored)
   size_t frames = 0;            ///< frames with a label file or a patch record file
   size_t frames_with_patches = 0;
-  size_t patches = 0;               ///< rows read
-  size_t patches_low_purity = 0;    ///< not scored per patch: purity < min_purity
-  size_t patches_no_truth = 0;      ///< not scored: no member point with a non-ignored class
+  size_t patches = 0;             ///< rows read
+  size_t patches_low_purity = 0;  ///< not scored per patch: purity < min_purity
+  size_t patches_no_truth = 0;    ///< not scored: no member point with a non-ignored class
   std::array<size_t, kNumStages> patches_unlabelled{};  ///< stage label -1: not scored
 };
 
@@ -51,7 +51,7 @@ struct Evaluation {
 /// between prediction and truth, a predicted id that the class map does not define, a member
 /// point index beyond the scan, a patch file whose class count differs from the map, or no
 /// frames at all.
-Result<Evaluation> Evaluate(const EvaluateOptions& options, const ClassTable& classes);
+Result<Evaluation> Evaluate(const EvaluateOptions& options, const io::ClassMap& classes);
 
 /// Reads a .label file (uint32 per point); kCorruptData when its size is not a multiple of 4.
 Result<std::vector<uint32_t>> ReadLabelFile(const std::filesystem::path& path);

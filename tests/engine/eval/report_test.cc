@@ -13,7 +13,7 @@ namespace ul::eval {
 namespace {
 
 TEST(ReportTest, ClassTableShowsScores) {
-  auto classes = ClassTable::Load("paper7");
+  auto classes = io::ClassMap::Load("paper7");
   ASSERT_TRUE(classes.ok()) << classes.status().ToString();
   ConfusionMatrix m(7);
   m.Add(0, 0, 3);
@@ -27,7 +27,7 @@ TEST(ReportTest, ClassTableShowsScores) {
 }
 
 TEST(ReportTest, HeatMapIsAReadablePng) {
-  auto classes = ClassTable::Load("paper7");
+  auto classes = io::ClassMap::Load("paper7");
   ASSERT_TRUE(classes.ok());
   std::vector<double> identity(49, 0.0);
   for (int k = 0; k < 7; ++k) identity[static_cast<size_t>(k) * 7 + k] = 1.0;
@@ -43,8 +43,8 @@ TEST(ReportTest, HeatMapIsAReadablePng) {
   const int right = img.cols - 16 - 84 / 2;
   const cv::Vec3b dark = img.at<cv::Vec3b>(bottom - 20, right - 30);
   const cv::Vec3b light = img.at<cv::Vec3b>(bottom - 20, right - 84 - 30);
-  EXPECT_LT(dark[1], 100);    // shaded dark blue
-  EXPECT_GT(light[1], 240);   // white
+  EXPECT_LT(dark[1], 100);   // shaded dark blue
+  EXPECT_GT(light[1], 240);  // white
   EXPECT_FALSE(WriteConfusionPng(path, {1.0}, *classes, "bad").ok());
   std::filesystem::remove_all(dir);
 }
