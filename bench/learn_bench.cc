@@ -9,8 +9,11 @@
 #include <sys/resource.h>
 
 #include <cmath>
+#include <cstdlib>
 
+#include "engine/io/dataset.h"
 #include "engine/learn/chow_liu.h"
+#include "engine/learn/scene_frames.h"
 #include "engine/learn/quantiser.h"
 #include "engine/learn/standardiser.h"
 #include "engine/learn/synthetic_data.h"
@@ -41,6 +44,50 @@ const bool kContext = [] {
 }();
 
 void SingleCore(benchmark::State& /*state*/) { omp_set_num_threads(1); }
+
+// Real features: the front end on KITTI sequence 00 frames 0-4 (semantickitti-mini), standardised;
+// empty when the data is missing.
+const std::vector<float>& KittiFeatures() {
+  static const std::vector<float> x = [] {
+    std::vector<float> v;
+    const char* root_env = std::getenv("UL_KITTI_MINI");
+    const std::string root = root_env ? root_env : "/work/shared/data/semantickitti-mini";
+    auto dataset = io::Dataset::Open(root, std::vector<std::string>{"00"});
+    if (!dataset.ok()) return v;
+    std::vector<FrameRef> refs;
+    for (size_t i = 0; i < 5 && i < dataset->sequences()[0].size(); ++i) refs.push_back({&dataset->sequences()[0], i});
+    auto frames = RunFrontendOnFrames(refs, frontend::FrontendConfig{}, 0, false);
+    if (!frames.ok()) return v;
+    for (const auto& f : *frames) v.insert(v.end(), f.features.begin(), f.features.end());
+    auto s = FitStandardiser(v.data(), v.size() / kDim, kDim);
+    s->Apply(v.data(), v.size() / kDim);
+    return v;
+  }();
+  return x;
+}
+
+// Leader-follower on the first 20,000 real points, batched vs one-by-one.
+void LeaderFollowerKitti(benchmark::State& state, bool batched) {
+  SingleCore(state);
+  const auto& x = KittiFeatures();
+  if (x.size() < 20000 * kDim) {
+    state.SkipWithError("KITTI mini data missing (set UL_KITTI_MINI)");
+    return;
+  }
+  LeaderFollowerConfig c;
+  c.tau = static_cast<float>(state.range(0)) / 100.0f;
+  size_t words = 0;
+  for (auto _ : state) {
+    auto v = batched ? LeaderFollower(x.data(), 20000, kDim, c) : LeaderFollowerRef(x.data(), 20000, kDim, c);
+    words = v->size();
+  }
+  state.counters["words"] = static_cast<double>(words);
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * 20000);
+}
+void BM_LeaderFollowerKittiBatched(benchmark::State& s) { LeaderFollowerKitti(s, true); }
+void BM_LeaderFollowerKittiRef(benchmark::State& s) { LeaderFollowerKitti(s, false); }
+BENCHMARK(BM_LeaderFollowerKittiBatched)->Arg(200)->Arg(300)->Arg(400)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(BM_LeaderFollowerKittiRef)->Arg(200)->Arg(300)->Arg(400)->Unit(benchmark::kMillisecond)->Iterations(1);
 
 void LeaderFollowerBench(benchmark::State& state, bool batched) {
   SingleCore(state);
@@ -126,6 +173,43 @@ void BM_QuantiseIvf(benchmark::State& s) {
   QuantiseBench(s, c);
 }
 BENCHMARK(BM_QuantiseFlat)->Unit(benchmark::kMillisecond);
+
+// Real features: words = leader-follower (tau 2.0) centres of the first 40,000 KITTI points;
+// queries = the remaining points of frames 0-4.
+void BM_QuantiseKitti(benchmark::State& state) {
+  SingleCore(state);
+  const auto& x = KittiFeatures();
+  const size_t n = x.size() / kDim;
+  if (n < 60000) {
+    state.SkipWithError("KITTI mini data missing (set UL_KITTI_MINI)");
+    return;
+  }
+  static const Vocabulary vocabulary = [&] {
+    LeaderFollowerConfig c;
+    c.tau = 2.0f;
+    return LeaderFollower(x.data(), 40000, kDim, c).value();
+  }();
+  const float* queries = x.data() + 40000 * kDim;
+  const size_t nq = n - 40000;
+  std::vector<uint32_t> exact(nq), words(nq);
+  Quantiser::Build(vocabulary, QuantiserConfig{.kind = QuantiserKind::kFlat})->Assign(queries, nq, exact.data());
+  QuantiserConfig c;
+  c.kind = static_cast<QuantiserKind>(state.range(0));
+  c.ivf_nprobe = static_cast<int>(state.range(1));
+  c.hnsw_ef_search = static_cast<int>(state.range(1));
+  auto q = Quantiser::Build(vocabulary, c);
+  for (auto _ : state) q->Assign(queries, nq, words.data());
+  size_t hits = 0;
+  for (size_t i = 0; i < nq; ++i) hits += words[i] == exact[i];
+  state.counters["recall_at_1"] = static_cast<double>(hits) / static_cast<double>(nq);
+  state.counters["words"] = static_cast<double>(vocabulary.size());
+  state.counters["us_per_point"] = benchmark::Counter(static_cast<double>(nq) * 1e-6,
+                                                      benchmark::Counter::kIsIterationInvariantRate |
+                                                          benchmark::Counter::kInvert);
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * nq));
+}
+// Args: kind (0 flat, 1 hnsw, 2 ivf), nprobe or efSearch.
+BENCHMARK(BM_QuantiseKitti)->Args({0, 1})->Args({2, 1})->Args({2, 2})->Args({1, 16})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_QuantiseHnsw)->Args({8, 8})->Args({16, 8})->Args({16, 16})->Args({16, 32})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_QuantiseIvf)->Args({80, 1})->Args({120, 1})->Args({160, 1})->Args({320, 1})->Args({320, 2})->Args({640, 1})->Args({640, 2})->Args({320, 4})->Unit(benchmark::kMillisecond);
 

@@ -2,78 +2,25 @@
 // Class maps, patch majority labels and the spatial co-occurrence counts (SPEC 1, 3, 5).
 #include "engine/learn/patch_labels.h"
 
-#include <nlohmann/json.hpp>
-
-#include <filesystem>
-
-#include "engine/io/atomic_file.h"
+#include <string>
 
 namespace ul::learn {
 
-int ClassMap::ClassOf(uint32_t raw_id) const {
-  const auto it = raw_to_class.find(raw_id & 0xFFFFu);
-  return it == raw_to_class.end() ? -1 : it->second;
-}
-
-Result<ClassMap> ParseClassMap(std::string_view text, const std::string& where) {
-  using nlohmann::json;
-  json root;
-  try {
-    root = json::parse(text.begin(), text.end());
-  } catch (const json::parse_error& e) {
-    return Status(ErrorCode::kCorruptData, "class map '" + where + "': malformed JSON: " + e.what());
-  }
-  ClassMap map;
-  try {
-    map.name = root.at("name").get<std::string>();
-    const json& classes = root.at("classes");
-    if (!classes.is_array() || classes.empty() || classes.size() > 65535) {
-      return Status(ErrorCode::kInvalidArgument, "class map '" + where + "': 'classes' must be a non-empty array");
-    }
-    for (size_t k = 0; k < classes.size(); ++k) {
-      map.class_names.push_back(classes[k].at("name").get<std::string>());
-      for (const auto& raw : classes[k].at("raw_ids")) {
-        const auto id = raw.get<uint32_t>();
-        if (!map.raw_to_class.emplace(id, static_cast<uint16_t>(k)).second) {
-          return Status(ErrorCode::kInvalidArgument, "class map '" + where + "': raw id " + std::to_string(id) +
-                                                         " is listed under two classes");
-        }
-      }
-    }
-  } catch (const json::exception& e) {
-    return Status(ErrorCode::kInvalidArgument,
-                  "class map '" + where + "': expected {name, classes: [{name, raw_ids}]}: " + e.what());
-  }
-  return map;
-}
-
-Result<ClassMap> LoadClassMap(const std::string& name_or_path) {
-  std::filesystem::path path = name_or_path;
-  if (!std::filesystem::exists(path)) {
-    path = std::filesystem::path(UL_SOURCE_DIR) / "data" / "classmaps" / (name_or_path + ".json");
-  }
-  auto text = io::ReadFile(path);
-  if (!text.ok()) {
-    return Status(text.status().code(), "class map '" + name_or_path + "' is neither a file nor a shipped map (" +
-                                            path.string() + "): " + text.status().message());
-  }
-  return ParseClassMap(*text, path.string());
-}
-
-PatchLabel LabelPatch(std::span<const uint32_t> raw_labels, const ClassMap& map) {
+PatchLabel LabelPatch(std::span<const uint32_t> raw_labels, const io::ClassMap& map) {
   PatchLabel label;
   if (raw_labels.empty()) return label;
-  std::vector<uint32_t> count(map.num_classes() + 1, 0);  // last slot: ignore
+  const auto K = static_cast<size_t>(map.num_classes());
+  std::vector<uint32_t> count(K + 1, 0);  // last slot: ignore
   for (uint32_t raw : raw_labels) {
     const int k = map.ClassOf(raw);
-    ++count[k < 0 ? map.num_classes() : static_cast<size_t>(k)];
+    ++count[k < 0 ? K : static_cast<size_t>(k)];
   }
   size_t best = 0;
   for (size_t k = 1; k < count.size(); ++k) {
     if (count[k] > count[best]) best = k;
   }
   label.purity = static_cast<float>(count[best]) / static_cast<float>(raw_labels.size());
-  label.majority = best == map.num_classes() ? -1 : static_cast<int32_t>(best);
+  label.majority = best == K ? -1 : static_cast<int32_t>(best);
   if (label.majority < 0) label.purity = 0.0f;
   return label;
 }

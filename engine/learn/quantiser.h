@@ -27,9 +27,10 @@ const char* QuantiserKindName(QuantiserKind kind);
 std::optional<QuantiserKind> ParseQuantiserKind(std::string_view name);
 
 struct QuantiserConfig {
-  /// IVF with one probe: at 6,500 words it is the only kind measured near 1 us per point at
-  /// recall@1 >= 0.95 (flat ~28 us, HNSW >= 4 us; bench/RESULTS.md, "learn").
-  QuantiserKind kind = QuantiserKind::kIvf;
+  /// HNSW (M 16, efSearch 16): on real KITTI features (5,370 words) the fastest kind measured
+  /// with recall@1 >= 0.95 (0.998, 1.5x faster than flat; IVF with 1-2 probes is faster but
+  /// reaches only 0.78-0.93). bench/RESULTS.md, "learn".
+  QuantiserKind kind = QuantiserKind::kHnsw;
   int hnsw_m = 16;                ///< HNSW graph degree
   int hnsw_ef_construction = 40;  ///< HNSW build beam
   int hnsw_ef_search = 16;        ///< HNSW query beam (recall/speed trade-off)

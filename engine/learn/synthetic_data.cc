@@ -55,14 +55,16 @@ Observations TopicObservations(size_t n, uint32_t num_words, size_t topics, size
   return obs;
 }
 
-ClassMap SyntheticClassMap(size_t num_classes) {
-  ClassMap map;
-  map.name = "synthetic";
+io::ClassMap SyntheticClassMap(size_t num_classes) {
+  std::string json = R"({"name": "synthetic", "classes": [)";
   for (size_t k = 0; k < num_classes; ++k) {
-    map.class_names.push_back("c" + std::to_string(k));
-    map.raw_to_class[static_cast<uint32_t>(k + 1)] = static_cast<uint16_t>(k);
+    const std::string id = std::to_string(k + 1);
+    json += (k ? "," : "") + std::string(R"({"name": "c)") + std::to_string(k) + R"(", "id": )" + id +
+            R"(, "color": [0, 0, 0], "raw_ids": [)" + id + "]}";
   }
-  return map;
+  auto map = io::ClassMap::FromJson(json + "]}", "SyntheticClassMap");
+  UL_CHECK(map.ok());
+  return std::move(map).value();
 }
 
 std::vector<TrainingFrame> SyntheticTrainingFrames(size_t num_frames, size_t patches_per_frame, size_t num_classes,

@@ -23,7 +23,7 @@ std::vector<float> ClusteredFeatures(size_t n, size_t dim, size_t clusters, floa
 Observations TopicObservations(size_t n, uint32_t num_words, size_t topics, size_t mean_words, uint64_t seed);
 
 /// Class map "synthetic" with classes "c0".."c{K-1}", raw id k + 1 -> class k (0 is ignore).
-ClassMap SyntheticClassMap(size_t num_classes);
+io::ClassMap SyntheticClassMap(size_t num_classes);
 
 /// Labelled frames: each class owns `clusters_per_class` feature clusters (35-d); a patch of
 /// class k holds `points_per_patch` points drawn from 3 of its class's clusters, its raw labels

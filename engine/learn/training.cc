@@ -117,13 +117,14 @@ Result<FramePosteriors> ClassifyFrame(const TrainedModel& model, const ExemplarC
   return out;
 }
 
-Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const ClassMap& class_map,
+Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::ClassMap& class_map,
                              const LearnConfig& config, const ProgressFn& progress) {
   auto say = [&](const std::string& msg) {
     if (progress) progress(msg);
   };
   if (frames.empty()) return Status(ErrorCode::kInvalidArgument, "Train: no training frames");
-  if (class_map.num_classes() == 0) return Status(ErrorCode::kInvalidArgument, "Train: the class map has no classes");
+  const auto K = static_cast<size_t>(class_map.num_classes());
+  if (K == 0) return Status(ErrorCode::kInvalidArgument, "Train: the class map has no classes");
   const uint32_t d = frames[0].feature_dim;
   for (size_t f = 0; f < frames.size(); ++f) {
     UL_RETURN_IF_ERROR(ValidateTrainingFrame(frames[f], f));
@@ -137,8 +138,8 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const ClassM
   TrainingSummary& sum = result.summary;
   TrainedModel& model = result.model;
   model.config = config;
-  model.class_map_name = class_map.name;
-  model.class_names = class_map.class_names;
+  model.class_map_name = class_map.name();
+  for (int k = 0; k < K; ++k) model.class_names.push_back(class_map.class_name(k));
   StepTimer timer(&sum.times);
   sum.frames = frames.size();
 
@@ -190,8 +191,8 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const ClassM
   std::vector<int32_t> patch_class;
   std::vector<uint32_t> exemplar_rows;
   std::vector<uint16_t> exemplar_classes;
-  std::vector<uint64_t> labelled_count(class_map.num_classes(), 0);
-  model.spatial.num_classes = static_cast<uint32_t>(class_map.num_classes());
+  std::vector<uint64_t> labelled_count(K, 0);
+  model.spatial.num_classes = static_cast<uint32_t>(K);
   size_t point_base = 0;
   for (const auto& f : frames) {
     const std::span<const uint32_t> frame_words(words.data() + point_base, f.num_points());
@@ -232,10 +233,10 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const ClassM
   model.exemplar_model.sensor = config.sensor;
   model.exemplar_model.exemplars = MakeExemplarSet(model.exemplar_model.tree, config.sensor);
   UL_RETURN_IF_ERROR(AppendExemplars(&model.exemplar_model.exemplars, obs, exemplar_rows, exemplar_classes,
-                                     class_map.num_classes()));
-  sum.exemplars_per_class.assign(class_map.num_classes(), 0);
+                                     K));
+  sum.exemplars_per_class.assign(K, 0);
   for (uint16_t k : exemplar_classes) ++sum.exemplars_per_class[k];
-  model.class_priors.assign(class_map.num_classes(), 0.0);
+  model.class_priors.assign(K, 0.0);
   for (size_t k = 0; k < labelled_count.size(); ++k) {
     model.class_priors[k] = static_cast<double>(labelled_count[k]) / static_cast<double>(sum.labelled_patches);
   }

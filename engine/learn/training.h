@@ -71,7 +71,7 @@ using ProgressFn = std::function<void(std::string_view)>;
 /// priors (labelled patch counts), spatial co-occurrence (edges between labelled patches).
 /// kInvalidArgument for no frames, a bad frame, a feature-dimension mismatch, no exemplars, or
 /// a bad config; errors of the steps pass through.
-Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const ClassMap& class_map,
+Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::ClassMap& class_map,
                              const LearnConfig& config, const ProgressFn& progress = {});
 
 /// Standardises and quantises a frame's raw features (num_points x dim): one word per point.

@@ -22,7 +22,7 @@ LearnConfig SyntheticConfig() {
 TEST(TrainingTest, SyntheticClassificationBeatsPriorBaseline) {
   const size_t K = 4;
   const auto frames = SyntheticTrainingFrames(6, 40, K, 6, 40, 0.1f, 17);
-  const ClassMap map = SyntheticClassMap(K);
+  const io::ClassMap map = SyntheticClassMap(K);
   std::vector<std::string> progress;
   auto trained = Train(std::span(frames).first(4), map, SyntheticConfig(),
                        [&](std::string_view m) { progress.emplace_back(m); });
@@ -69,7 +69,7 @@ TEST(TrainingTest, RejectsBadFrames) {
 }
 
 TEST(PatchLabelTest, MajorityPurityAndIgnore) {
-  const ClassMap map = SyntheticClassMap(3);
+  const io::ClassMap map = SyntheticClassMap(3);
   const std::vector<uint32_t> a = {1, 1, 2, 1, 0};
   const PatchLabel la = LabelPatch(a, map);
   EXPECT_EQ(la.majority, 0);
@@ -116,19 +116,6 @@ TEST(LearnConfigTest, DefaultsRoundTripAndErrorsNameTheKey) {
   }
   auto typo = ParseLearnConfig(R"({"vocabulary": {"tua": 1}})");
   EXPECT_NE(typo.status().message().find("vocabulary.tua"), std::string::npos) << typo.status().message();
-}
-
-TEST(ClassMapTest, LoadsShippedMapAndRejectsDuplicates) {
-  auto map = LoadClassMap("semantickitti");
-  ASSERT_TRUE(map.ok()) << map.status().message();
-  EXPECT_EQ(map->name, "semantickitti");
-  EXPECT_EQ(map->ClassOf(40), 0);  // road -> tarmac
-  EXPECT_EQ(map->ClassOf(1), -1);
-  auto dup = ParseClassMap(R"({"name": "x", "classes": [{"name": "a", "raw_ids": [1]}, {"name": "b", "raw_ids": [1]}]})",
-                           "dup.json");
-  ASSERT_FALSE(dup.ok());
-  EXPECT_NE(dup.status().message().find("dup.json"), std::string::npos);
-  EXPECT_FALSE(LoadClassMap("no-such-map").ok());
 }
 
 }  // namespace
