@@ -53,9 +53,10 @@ int RunLabel(const LabelArgs& a) {
                  f.frame.c_str(), f.stage.c_str(), f.message.c_str());
   }
   if (!summary->all_ok()) {
+    // Exit 3, not 1: the run completed and every other frame is labelled.
     std::fprintf(stderr, "urbanlabel: %zu frame(s) failed; see %s\n", summary->failed,
                  pipeline::FailuresPath(a.out).c_str());
-    return 1;
+    return 3;
   }
   return 0;
 }
