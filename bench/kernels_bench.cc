@@ -42,9 +42,6 @@ const Fixture& GetFixture(uint32_t levels) {
 }
 
 void BM_LikelihoodKernel(benchmark::State& state) {
-  // ul_kernels calls ul::CheckFailed (engine/status.cc) but links before ul_engine; naming a
-  // status.cc symbol here pulls that object in (see the report: kernels -> engine layering).
-  benchmark::DoNotOptimize(ul::ErrorCodeName(ul::ErrorCode::kOk));
   const auto kernel = static_cast<LikelihoodKernel>(state.range(0));
   const Fixture& f = GetFixture(static_cast<uint32_t>(state.range(1)));
   const auto evaluator = ul::kernels::MakeLikelihoodEvaluator(kernel, f.model);

@@ -6,6 +6,3 @@ target_link_libraries(ul_engine
   PUBLIC ul_kernels ul_simd Eigen3::Eigen TBB::tbb ${OpenCV_LIBS} nlohmann_json::nlohmann_json
   PRIVATE embree faiss OpenMP::OpenMP_CXX ${BLAS_LIBRARIES})
 target_compile_definitions(ul_engine PUBLIC UL_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-# kernels/ calls UL_CHECK, defined in engine/status.cc: declare the cycle so the linker revisits
-# ul_engine after ul_kernels (CMake repeats cyclic static libraries on the link line).
-target_link_libraries(ul_kernels INTERFACE ul_engine)

@@ -22,7 +22,18 @@ enum class ErrorCode {
 };
 
 /// Name of the code, for messages ("corrupt data").
-const char* ErrorCodeName(ErrorCode code);
+inline const char* ErrorCodeName(ErrorCode code) {
+  switch (code) {
+    case ErrorCode::kOk: return "ok";
+    case ErrorCode::kInvalidArgument: return "invalid argument";
+    case ErrorCode::kNotFound: return "not found";
+    case ErrorCode::kCorruptData: return "corrupt data";
+    case ErrorCode::kIoError: return "I/O error";
+    case ErrorCode::kUnsupported: return "unsupported";
+    case ErrorCode::kInternal: return "internal error";
+  }
+  return "unknown error";
+}
 
 class [[nodiscard]] Status {
  public:
@@ -34,7 +45,9 @@ class [[nodiscard]] Status {
   ErrorCode code() const { return code_; }
   const std::string& message() const { return message_; }
   /// "corrupt data: <message>", or "ok".
-  std::string ToString() const;
+  std::string ToString() const {
+    return ok() ? std::string("ok") : std::string(ErrorCodeName(code_)) + ": " + message_;
+  }
 
  private:
   ErrorCode code_ = ErrorCode::kOk;
@@ -69,7 +82,12 @@ class [[nodiscard]] Result {
   std::variant<T, Status> data_;
 };
 
-[[noreturn]] void CheckFailed(const char* file, int line, const char* condition);
+// Header-only (like the rest of this file) so every layer, kernels/ included, can check
+// without linking engine/.
+[[noreturn]] inline void CheckFailed(const char* file, int line, const char* condition) {
+  std::fprintf(stderr, "%s:%d: UL_CHECK failed: %s\n", file, line, condition);
+  std::abort();
+}
 
 }  // namespace ul
 
