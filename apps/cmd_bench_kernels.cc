@@ -1,14 +1,21 @@
 // apps/cmd_bench_kernels.cc
 // `urbanlabel bench kernels`: speed and outcome of every likelihood kernel against scalar_full
-// on the same patches (SPEC sections 4 and 7; paper Sect. 5.6), on a random paper-sized model.
+// on the same patches (SPEC sections 4 and 7; paper Sect. 5.6): a random paper-sized model, or a
+// trained model (engine/learn) on the KITTI frames' patches.
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "apps/command_registry.h"
+#include "apps/frontend_data.h"
+#include "engine/frontend/frontend.h"
 #include "engine/io/atomic_file.h"
+#include "engine/learn/model_file.h"
+#include "engine/learn/observations.h"
+#include "engine/learn/training.h"
 #include "kernels/kernel_comparison.h"
 #include "kernels/random_model.h"
 #include "simd/targets.h"
@@ -25,37 +32,86 @@ struct BenchKernelsArgs {
   double min_seconds = 0.3;
 };
 
-int RunBenchKernels(const BenchKernelsArgs& a) {
-  if (!a.model.empty() || !a.data.empty() || !a.sequences.empty()) {
-    // The trained-model mode needs the learning engine's model file (engine/learn), which has
-    // not landed on this branch; refuse clearly rather than guess its format.
-    throw CommandError{"bench kernels: --model/--data/--sequences need a trained model file "
-                       "(engine/learn), which this build cannot read yet; use --random"};
+// The non-empty patch observations of every frame of `sequences` (comma-separated; empty: all)
+// under `root`: front end, then the model's quantiser (SPEC section 2, steps 1-6).
+std::vector<std::vector<uint32_t>> PatchesFromData(const learn::TrainedModel& model,
+                                                   const std::string& root,
+                                                   const std::string& sequences, size_t max_patches) {
+  std::vector<std::string> wanted;
+  for (size_t b = 0; b < sequences.size();) {
+    const size_t e = std::min(sequences.find(',', b), sequences.size());
+    if (e > b) wanted.push_back(sequences.substr(b, e - b));
+    b = e + 1;
   }
-  if (!a.random) throw CommandError{"bench kernels: give --random (or --model M --data ROOT --sequences S)"};
+  const uint32_t V = model.exemplar_model.exemplars.num_words;
+  std::vector<std::vector<uint32_t>> patches;
+  size_t frames = 0;
+  for (const FrameRef& f : ListKittiFrames(root)) {
+    if (!wanted.empty() && std::find(wanted.begin(), wanted.end(), f.sequence) == wanted.end()) continue;
+    ++frames;
+    const io::Scene scene = LoadKittiFrame(root, f.sequence, f.frame, f.index);
+    auto front = frontend::RunFrontend(scene, frontend::FrontendConfig{});
+    if (!front.ok()) throw CommandError{"bench kernels: " + f.sequence + "/" + f.frame + ": " + front.status().message()};
+    std::vector<uint32_t> point_patch(front->feature_point.size(), learn::kNoPatch);
+    for (size_t r = 0; r < point_patch.size(); ++r) {
+      const int32_t p = front->patches.patch_of_point[front->feature_point[r]];
+      if (p >= 0) point_patch[r] = static_cast<uint32_t>(p);
+    }
+    auto words = learn::QuantiseFeatures(model, front->features);
+    if (!words.ok()) throw CommandError{"bench kernels: " + f.sequence + "/" + f.frame + ": " + words.status().message()};
+    const auto obs = learn::ObservationsFromPointWords(*words, point_patch, front->patches.patches.size(), V);
+    for (size_t r = 0; r < obs.size() && patches.size() < max_patches; ++r) {
+      if (!obs.row(r).empty()) patches.emplace_back(obs.row(r).begin(), obs.row(r).end());
+    }
+    if (patches.size() >= max_patches) break;
+  }
+  if (frames == 0) throw CommandError{"bench kernels: no frames of sequences '" + sequences + "' under '" + root + "'"};
+  if (patches.empty()) throw CommandError{"bench kernels: the frames under '" + root + "' gave no patches"};
+  return patches;
+}
+
+int RunBenchKernels(const BenchKernelsArgs& a) {
+  const bool from_model = !a.model.empty();
+  if (from_model == a.random) {
+    throw CommandError{"bench kernels: give either --random or --model M (with --data ROOT --sequences S)"};
+  }
+  if (!from_model && (!a.data.empty() || !a.sequences.empty())) {
+    throw CommandError{"bench kernels: --data and --sequences need --model"};
+  }
   if (!a.simd_target.empty() && !simd::ForceTarget(a.simd_target)) {
     std::string have;
     for (const auto& t : simd::AvailableTargetNames()) have += (have.empty() ? "" : ", ") + t;
     throw CommandError{"bench kernels: --simd-target '" + a.simd_target +
                        "' is not available on this machine (available: " + have + ")"};
   }
-  const kernels::ExemplarModel model = kernels::RandomExemplarModel(a.model_options);
+  kernels::ExemplarModel model;
   std::vector<std::vector<uint32_t>> patches;
-  double observed = 0;
-  for (uint32_t i = 0; i < a.patches; ++i) {
-    patches.push_back(kernels::RandomObservation(model, a.model_options, i));
-    observed += patches.back().size();
+  std::string source = "random model";
+  uint32_t num_classes = a.model_options.num_classes;
+  if (from_model) {
+    auto trained = learn::LoadModel(a.model);
+    if (!trained.ok()) throw CommandError{"bench kernels: " + trained.status().message()};
+    const std::string root = a.data.empty() ? DefaultKittiRoot() : a.data;
+    patches = PatchesFromData(*trained, root, a.sequences, a.patches);
+    model = std::move(trained->exemplar_model);
+    num_classes = static_cast<uint32_t>(trained->class_names.size());
+    source = "model '" + a.model + "' on " + root;
+  } else {
+    model = kernels::RandomExemplarModel(a.model_options);
+    for (uint32_t i = 0; i < a.patches; ++i) patches.push_back(kernels::RandomObservation(model, a.model_options, i));
   }
+  double observed = 0;
+  for (const auto& p : patches) observed += p.size();
   kernels::KernelComparisonOptions options;
   options.bailout = a.bailout;
   options.min_seconds = a.min_seconds;
   const auto stats = kernels::CompareKernels(model, patches, options);
 
-  std::printf("bench kernels: random model, %u words, %zu exemplars, %u levels, %u classes, "
-              "TP %.2f FP %.2f; %u patches, %.1f observed words on average; SIMD target %s\n",
-              model.exemplars.num_words, model.exemplars.num_exemplars(),
-              model.exemplars.num_levels, a.model_options.num_classes, model.sensor.true_positive,
-              model.sensor.false_positive, a.patches, a.patches ? observed / a.patches : 0.0,
+  std::printf("bench kernels: %s, %u words, %zu exemplars, %u levels, %u classes, "
+              "TP %.2f FP %.2f; %zu patches, %.1f observed words on average; SIMD target %s\n",
+              source.c_str(), model.exemplars.num_words, model.exemplars.num_exemplars(),
+              model.exemplars.num_levels, num_classes, model.sensor.true_positive,
+              model.sensor.false_positive, patches.size(), observed / patches.size(),
               simd::DispatchedTargetName().c_str());
   std::printf("bail-out: epsilon %g, %s, block %u words, margin %g nats\n", a.bailout.epsilon,
               a.bailout.hoeffding ? "Hoeffding" : "Bennett",
@@ -101,14 +157,16 @@ const CommandRegistrar kRegistrar{
     [](CLI::App* sub) {
       auto a = std::make_shared<BenchKernelsArgs>();
       sub->add_flag("--random", a->random, "Use a random paper-sized model (kernels/random_model.h)");
-      sub->add_option("--model", a->model, "Trained model file (needs engine/learn)");
-      sub->add_option("--data", a->data, "KITTI-layout data root (with --model)");
-      sub->add_option("--sequences", a->sequences, "Sequences to take patches from (with --model)");
+      sub->add_option("--model", a->model, "Trained model file (.ulm, engine/learn)");
+      sub->add_option("--data", a->data, "KITTI-layout data root (with --model; default: the "
+                                         "shared semantickitti-mini)");
+      sub->add_option("--sequences", a->sequences,
+                      "Comma-separated sequences to take patches from (with --model; default all)");
       sub->add_option("--simd-target", a->simd_target,
                       "Force a Highway target: avx512|avx2|sse4|ssse3|scalar (default: best; also "
                       "env UL_SIMD_TARGET)");
       sub->add_option("--json", a->json, "Write the table as JSON, one object per kernel");
-      sub->add_option("--patches", a->patches, "Patches (observations) to evaluate")
+      sub->add_option("--patches", a->patches, "Patches (observations) to evaluate (with --model: at most)")
           ->default_val(100)->check(CLI::Range(1u, 100000u));
       sub->add_option("--words", a->model_options.num_words, "Random model: vocabulary size")
           ->default_val(6500)->check(CLI::Range(1u, 1000000u));

@@ -63,9 +63,12 @@ TEST(BenchKernelsCliTest, BadOptionsFailClearly) {
   r = RunCli("bench kernels");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.output.find("--random"), std::string::npos) << r.output;
-  r = RunCli("bench kernels --model /nonexistent/model.bin --data /tmp --sequences 00");
+  r = RunCli("bench kernels --model /nonexistent/model.ulm --data /tmp --sequences 00");
   EXPECT_EQ(r.exit_code, 1);
-  EXPECT_NE(r.output.find("engine/learn"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("/nonexistent/model.ulm"), std::string::npos) << r.output;
+  r = RunCli("bench kernels --random --model /nonexistent/model.ulm");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("either --random or --model"), std::string::npos) << r.output;
   r = RunCli("bench kernels --random --patches 0");
   EXPECT_EQ(r.exit_code, 2) << r.output;
 }
