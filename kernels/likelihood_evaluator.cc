@@ -28,7 +28,10 @@ constexpr KernelName kNames[] = {
     {LikelihoodKernel::kSparseExact, "sparse_exact"},
 };
 
-// scalar_full: the reference, E x V terms per observation.
+// scalar_full: the reference, E x V terms per observation. Cost model: V * L logarithms
+// (ComputeWordTerms, in double), then E * V byte level loads and double adds over the
+// exemplar-major levels (6.9 MB for the paper-sized model, streamed once per patch): ~4 ms a
+// patch here, bound by the serial double adds and the level stream.
 class ScalarFullEvaluator final : public LikelihoodEvaluator {
  public:
   explicit ScalarFullEvaluator(const ExemplarModel& model) : model_(model) {}
