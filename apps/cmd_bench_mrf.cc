@@ -2,8 +2,8 @@
 // `urbanlabel bench mrf`: TRW-S ms per iteration on random general-matrix graphs (1k-100k
 // nodes, 7 labels), and per-window graph building (Embree scan meshes, temporal links, spatial
 // assembly) and inference times on KITTI scans (paper Sect. 6, Table 4: 63.5 ms construction,
-// 6 ms inference per scene). Until engine/frontend lands, patches are the voxel stand-in of
-// engine/mrf/voxel_patches.h and posteriors are seeded pseudo-random.
+// 6 ms inference per scene). Patches come from engine/frontend (or, --patches voxel, the voxel
+// stand-in of engine/mrf/voxel_patches.h); posteriors are seeded pseudo-random.
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
@@ -21,6 +21,7 @@
 
 #include "apps/command_registry.h"
 #include "engine/io/atomic_file.h"
+#include "engine/frontend/frontend.h"
 #include "engine/io/kitti.h"
 #include "engine/mrf/bp.h"
 #include "engine/mrf/potentials.h"
@@ -53,6 +54,7 @@ struct BenchArgs {
   std::string json;
   int window = 3;
   int repeats = 3;
+  std::string patches = "frontend";
 };
 
 // Random graphs shaped like the published reference measurement: 7,300 edges per 3,000 nodes.
@@ -112,15 +114,30 @@ struct PreparedFrame {
 };
 
 PreparedFrame Prepare(const fs::path& seq_dir, const std::string& frame, size_t index,
-                      const io::Calibration& calib, const Eigen::Matrix4d& pose) {
+                      const io::Calibration& calib, const Eigen::Matrix4d& pose,
+                      bool use_frontend) {
   auto scene = io::LoadScene(seq_dir, frame, index, calib, pose);
   if (!scene.ok()) throw CommandError{scene.status().message()};
   PreparedFrame f{std::move(*scene), {}, {}, {}};
   const auto view = io::ProjectToCamera(calib, f.scene.points, f.scene.image.cols,
                                         f.scene.image.rows);
-  std::vector<uint8_t> in_view(f.scene.points.size(), 0);
-  for (uint32_t k : view.point) in_view[k] = 1;
-  f.patches = mrf::MakeVoxelPatches(f.scene.points, in_view);
+  if (use_frontend) {
+    // The front end's patches (SPEC section 2, step 3), mapped from CameraView to scan indices.
+    auto fr = frontend::RunFrontend(f.scene.image, view, frontend::VerticalAxisCam0(calib), {});
+    if (!fr.ok()) throw CommandError{"bench mrf: front end on frame " + frame + ": " +
+                                     fr.status().message()};
+    const auto& pr = fr->patches;
+    f.patches.patch_of_point.assign(f.scene.points.size(), -1);
+    for (size_t k = 0; k < view.size(); ++k) {
+      f.patches.patch_of_point[view.point[k]] = pr.patch_of_point[k];
+    }
+    for (const auto& patch : pr.patches) f.patches.patch_size.push_back(int32_t(patch.points.size()));
+    for (auto [a, b] : pr.edges) f.patches.spatial_edges.emplace_back(a, b);
+  } else {
+    std::vector<uint8_t> in_view(f.scene.points.size(), 0);
+    for (uint32_t k : view.point) in_view[k] = 1;
+    f.patches = mrf::MakeVoxelPatches(f.scene.points, in_view);
+  }
   // Seeded pseudo-posteriors (peaked, sum 1): the classifier is not part of this benchmark.
   std::mt19937 rng(uint32_t(std::hash<std::string>{}(f.scene.sequence + frame)));
   std::uniform_real_distribution<float> uni(0.0f, 1.0f);
@@ -148,7 +165,7 @@ PreparedFrame Prepare(const fs::path& seq_dir, const std::string& frame, size_t 
   return f;
 }
 
-nlohmann::json BenchWindows(const fs::path& root, int window) {
+nlohmann::json BenchWindows(const fs::path& root, int window, bool use_frontend) {
   nlohmann::json windows = nlohmann::json::array();
   std::vector<double> build_ms, inference_ms, scene_ms, link_ms, inference_cpu_ms;
   size_t links_total = 0, links_agree = 0, links_labelled = 0;
@@ -158,8 +175,9 @@ nlohmann::json BenchWindows(const fs::path& root, int window) {
   }
   std::sort(seqs.begin(), seqs.end());
   std::printf("\nwindows of %d frames, history depth 1, on %s\n", window, root.c_str());
-  std::printf("patches: voxel stand-in (2 m cells of camera-visible points, >= 10 points; "
-              "engine/frontend not on main yet), posteriors seeded pseudo-random\n");
+  std::printf("patches: %s; posteriors seeded pseudo-random (the classifier is not timed here)\n",
+              use_frontend ? "engine/frontend (superpixels x plane segments)"
+                           : "voxel stand-in (2 m cells of camera-visible points, >= 10 points)");
   std::printf("%4s %6s %6s %7s %7s %9s %9s %9s %9s %9s %5s\n", "seq", "last", "nodes",
               "s_edges", "t_edges", "scene_ms", "link_ms", "build_ms", "infer_ms", "infer_cpu",
               "iters");
@@ -175,7 +193,7 @@ nlohmann::json BenchWindows(const fs::path& root, int window) {
     std::sort(frames.begin(), frames.end());
     std::vector<PreparedFrame> prepared;
     for (size_t i = 0; i < frames.size() && i < poses->size(); ++i) {
-      prepared.push_back(Prepare(seq_dir, frames[i], i, *calib, (*poses)[i]));
+      prepared.push_back(Prepare(seq_dir, frames[i], i, *calib, (*poses)[i], use_frontend));
     }
     // Spatial potentials from the stand-in labels' co-occurrence (eq. 22).
     mrf::LabelCooccurrence co(kClasses);
@@ -273,7 +291,8 @@ nlohmann::json BenchWindows(const fs::path& root, int window) {
   out["link_ms_median"] = Median(link_ms);
   out["link_label_agreement"] =
       links_labelled ? double(links_agree) / double(links_labelled) : 0.0;
-  out["patches"] = "voxel stand-in (engine/mrf/voxel_patches.h, 2 m, >= 10 points)";
+  out["patches"] = use_frontend ? "engine/frontend"
+                                : "voxel stand-in (engine/mrf/voxel_patches.h, 2 m, >= 10 points)";
   return out;
 }
 
@@ -298,7 +317,7 @@ int RunBenchMrf(const BenchArgs& args) {
   if (root.empty()) {
     std::printf("\nno KITTI data found (give --data ROOT); windows skipped\n");
   } else {
-    out["kitti"] = BenchWindows(root, args.window);
+    out["kitti"] = BenchWindows(root, args.window, args.patches == "frontend");
     out["build_ms"] = out["kitti"]["build_ms"];
     out["inference_ms"] = out["kitti"]["inference_ms"];
   }
@@ -318,6 +337,9 @@ const CommandRegistrar kBenchMrf{
       sub->add_option("--json", args->json, "also write the figures as JSON to this file");
       sub->add_option("--window", args->window, "frames per window (default 3)")
           ->check(CLI::Range(2, 20));
+      sub->add_option("--patches", args->patches,
+                      "frontend (default: engine/frontend) or voxel (the 2 m voxel stand-in)")
+          ->check(CLI::IsMember({"frontend", "voxel"}));
       sub->add_option("--repeats", args->repeats, "timing repeats per random graph (median)")
           ->check(CLI::Range(1, 50));
       return [args] { return RunBenchMrf(*args); };
