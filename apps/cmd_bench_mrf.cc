@@ -278,7 +278,7 @@ nlohmann::json BenchWindows(const fs::path& root, int window, bool use_frontend)
               Median(build_ms), Max(build_ms), Median(scene_ms), Median(link_ms),
               Median(inference_ms), Max(inference_ms), Median(inference_cpu_ms), build_ms.size());
   if (links_labelled > 0) {
-    std::printf("temporal links joining stand-in patches of the same majority ground-truth label: "
+    std::printf("temporal links joining patches of the same majority ground-truth label: "
                 "%.3f (%zu of %zu labelled links)\n",
                 double(links_agree) / double(links_labelled), links_agree, links_labelled);
   }
