@@ -5,6 +5,7 @@
 // on 1 and 2 compute threads and 1, 2 or 4 writer threads. Shows what the write stage costs the 100
 // ms/scene budget.
 #include <benchmark/benchmark.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -92,6 +93,49 @@ BENCHMARK(BM_BatchRunner)
     ->Args({1, 20, 4})
     ->Args({2, 20, 4})
     ->Iterations(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+// Peak resident memory of the process after runs of 100 or 1,000 frames of KITTI-sized outputs:
+// with frames in flight bounded by the tokens it must not grow with the number of frames. Run
+// each size in its own process (ru_maxrss is a high-water mark), e.g.
+//   ul_bench --benchmark_filter='BM_BatchRunnerPeakMemory/frames:1000'
+void BM_BatchRunnerPeakMemory(benchmark::State& state) {
+  const int frames = static_cast<int>(state.range(0));
+  const fs::path out =
+      fs::temp_directory_path() / ("ul_bench_runner_mem_" + std::to_string(::getpid()));
+  const auto jobs = Jobs(frames);
+  for (auto _ : state) {
+    fs::remove_all(out);
+    ul::pipeline::BatchOptions options;
+    options.out_dir = out;
+    options.threads = 2;
+    options.progress = ul::pipeline::ProgressMode::kOff;
+    auto summary = ul::pipeline::RunBatch(
+        jobs,
+        [](const FrameJob& job) -> ul::Result<FrameOutputs> {
+          FrameOutputs o;
+          o.files.push_back({fs::path("sequences/00/labels") / (job.frame + ".label"),
+                             std::string(120000 * 4, static_cast<char>(job.frame_index & 0xFF))});
+          return o;
+        },
+        options);
+    if (!summary.ok() || !summary->all_ok()) {
+      state.SkipWithError("runner failed");
+      break;
+    }
+  }
+  fs::remove_all(out);
+  rusage usage{};
+  ::getrusage(RUSAGE_SELF, &usage);
+  state.counters["peak_rss_mb"] = static_cast<double>(usage.ru_maxrss) / 1024.0;  // KiB on Linux
+  state.SetItemsProcessed(state.iterations() * frames);
+}
+BENCHMARK(BM_BatchRunnerPeakMemory)
+    ->ArgNames({"frames"})
+    ->Arg(100)
+    ->Arg(1000)
+    ->Iterations(1)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
