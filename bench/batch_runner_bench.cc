@@ -10,6 +10,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <functional>
 
 #include "engine/pipeline/batch_runner.h"
 #include "simd/targets.h"
@@ -40,6 +41,22 @@ uint64_t Spin(double ms) {
   return x;
 }
 
+// One run of the runner over `jobs` into a fresh `out`; false (and the benchmark skipped) when it
+// fails.
+bool RunOnce(benchmark::State& state, const std::vector<FrameJob>& jobs, const fs::path& out,
+             int threads, int io_threads,
+             std::function<ul::Result<FrameOutputs>(const FrameJob&)> per_frame) {
+  ul::pipeline::BatchOptions options;
+  options.out_dir = out;
+  options.threads = threads;
+  options.io_threads = io_threads;
+  options.progress = ul::pipeline::ProgressMode::kOff;
+  auto summary = ul::pipeline::RunBatch(jobs, std::move(per_frame), options);
+  if (summary.ok() && summary->all_ok()) return true;
+  state.SkipWithError("runner failed");
+  return false;
+}
+
 void BM_BatchRunner(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
   const double compute_ms = static_cast<double>(state.range(1));
@@ -52,27 +69,18 @@ void BM_BatchRunner(benchmark::State& state) {
     state.PauseTiming();
     fs::remove_all(out);
     state.ResumeTiming();
-    ul::pipeline::BatchOptions options;
-    options.out_dir = out;
-    options.threads = threads;
-    options.io_threads = io_threads;
-    options.progress = ul::pipeline::ProgressMode::kOff;
-    auto summary = ul::pipeline::RunBatch(
-        jobs,
-        [compute_ms](const FrameJob& job) -> ul::Result<FrameOutputs> {
-          const uint64_t noise = compute_ms > 0 ? Spin(compute_ms) : 0;
-          FrameOutputs o;
-          o.files.push_back({fs::path("sequences/00/labels") / (job.frame + ".label"),
-                             std::string(120000 * 4, static_cast<char>(noise & 1))});
-          o.files.push_back({fs::path("sequences/00/patches") / (job.frame + ".patches"),
-                             std::string(20000 * 4 + 600 * 56, 'p')});
-          return o;
-        },
-        options);
-    if (!summary.ok() || !summary->all_ok()) {
-      state.SkipWithError("runner failed");
-      break;
-    }
+    const bool ok =
+        RunOnce(state, jobs, out, threads, io_threads,
+                [compute_ms](const FrameJob& job) -> ul::Result<FrameOutputs> {
+                  const uint64_t noise = compute_ms > 0 ? Spin(compute_ms) : 0;
+                  FrameOutputs o;
+                  o.files.push_back({fs::path("sequences/00/labels") / (job.frame + ".label"),
+                                     std::string(120000 * 4, static_cast<char>(noise & 1))});
+                  o.files.push_back({fs::path("sequences/00/patches") / (job.frame + ".patches"),
+                                     std::string(20000 * 4 + 600 * 56, 'p')});
+                  return o;
+                });
+    if (!ok) break;
   }
   fs::remove_all(out);
   state.SetItemsProcessed(state.iterations() * frames);
@@ -107,23 +115,15 @@ void BM_BatchRunnerPeakMemory(benchmark::State& state) {
   const auto jobs = Jobs(frames);
   for (auto _ : state) {
     fs::remove_all(out);
-    ul::pipeline::BatchOptions options;
-    options.out_dir = out;
-    options.threads = 2;
-    options.progress = ul::pipeline::ProgressMode::kOff;
-    auto summary = ul::pipeline::RunBatch(
-        jobs,
+    const bool ok = RunOnce(
+        state, jobs, out, /*threads=*/2, /*io_threads=*/0,
         [](const FrameJob& job) -> ul::Result<FrameOutputs> {
           FrameOutputs o;
           o.files.push_back({fs::path("sequences/00/labels") / (job.frame + ".label"),
                              std::string(120000 * 4, static_cast<char>(job.frame_index & 0xFF))});
           return o;
-        },
-        options);
-    if (!summary.ok() || !summary->all_ok()) {
-      state.SkipWithError("runner failed");
-      break;
-    }
+        });
+    if (!ok) break;
   }
   fs::remove_all(out);
   rusage usage{};
