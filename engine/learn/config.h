@@ -19,8 +19,8 @@ namespace ul::learn {
 
 /// JSON layout (every key optional; unknown keys are an error so typos do not pass silently):
 /// {
-///   "vocabulary": {"tau": 2.0, "learning_rate": 0.0, "seed": 1, "batch_size": 256,
-///                  "max_words": 0, "max_training_points": 0},
+///   "vocabulary": {"tau": 2.6, "learning_rate": 0.0, "seed": 1, "batch_size": 256,
+///                  "max_words": 0, "max_training_points": 60000},
 ///   "quantiser": {"kind": "hnsw" | "flat" | "ivf", "hnsw_m": 16, "hnsw_ef_construction": 40,
 ///                 "hnsw_ef_search": 16, "ivf_nlist": 0 (= 2 sqrt(V)), "ivf_nprobe": 1, "seed": 1234},
 ///   "chow_liu": {"smoothing": 1.0},
@@ -32,7 +32,9 @@ namespace ul::learn {
 struct LearnConfig {
   LeaderFollowerConfig vocabulary;
   /// Points drawn (seeded, without replacement) for the vocabulary; 0: all training points.
-  uint64_t max_training_points = 0;
+  /// The default bounds the clustering time (about 40 s on the loaded 2-core host for 60,000
+  /// KITTI points); the paper does not say how many points it clustered.
+  uint64_t max_training_points = 60000;
   QuantiserConfig quantiser;
   ChowLiuConfig chow_liu;
   kernels::SensorModel sensor;  ///< paper: TP 0.35, FP 0

@@ -139,7 +139,7 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
   TrainedModel& model = result.model;
   model.config = config;
   model.class_map_name = class_map.name();
-  for (int k = 0; k < K; ++k) model.class_names.push_back(class_map.class_name(k));
+  for (int k = 0; k < class_map.num_classes(); ++k) model.class_names.push_back(class_map.class_name(k));
   StepTimer timer(&sum.times);
   sum.frames = frames.size();
 

@@ -14,8 +14,9 @@ namespace ul::learn {
 struct LeaderFollowerConfig {
   /// Distance threshold in standardised units (L2): a vector within tau of its nearest centre
   /// joins it, otherwise it founds a new centre. tau sets the vocabulary size; the paper gives
-  /// only the size (~6,500 words), so tau is chosen for the data.
-  float tau = 2.0f;
+  /// only the size (~6,500 words), so tau is chosen for the data: 2.6 gives 4,837 words from
+  /// 60,000 front-end points of SemanticKITTI sequence 00.
+  float tau = 2.6f;
   /// The winning centre moves by rate * (x - centre). 0 (default): running mean, rate = 1/(n+1)
   /// for a centre that already holds n vectors, so each centre is the mean of its members.
   float learning_rate = 0.0f;

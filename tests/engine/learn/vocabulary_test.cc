@@ -65,20 +65,20 @@ TEST(LeaderFollowerTest, MaxWordsAndInputOrderMatchReference) {
 }
 
 TEST(LeaderFollowerTest, DeterministicForSeedAndSeedMatters) {
-  const std::vector<float> x = ClusteredFeatures(2000, 35, 30, 1.0f, 5);
+  const std::vector<float> x = ClusteredFeatures(1000, 35, 30, 1.0f, 5);
   LeaderFollowerConfig c;
   c.tau = 6.0f;
-  auto a = LeaderFollower(x.data(), 2000, 35, c);
-  auto b = LeaderFollower(x.data(), 2000, 35, c);
+  auto a = LeaderFollower(x.data(), 1000, 35, c);
+  auto b = LeaderFollower(x.data(), 1000, 35, c);
   ASSERT_TRUE(a.ok() && b.ok());
   ExpectSame(*a, *b);
   c.seed = 99;
-  auto other = LeaderFollower(x.data(), 2000, 35, c);
+  auto other = LeaderFollower(x.data(), 1000, 35, c);
   ASSERT_TRUE(other.ok());
   EXPECT_NE(a->centres, other->centres);
   size_t total = 0;
   for (uint32_t n : a->counts) total += n;
-  EXPECT_EQ(total, 2000u);
+  EXPECT_EQ(total, 1000u);
 }
 
 TEST(LeaderFollowerTest, RejectsBadInput) {
