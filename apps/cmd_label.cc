@@ -15,7 +15,7 @@ struct LabelArgs {
   std::string model, data, out, kernel, dump_mrf, progress = "auto";
   std::vector<std::string> sequences;
   int window = 3, history = 1, threads = 0, iterations = 30;
-  float lambda_s = 1.0f, lambda_t = 1.0f;
+  float lambda_s = label::LabelConfig{}.lambda_s, lambda_t = label::LabelConfig{}.lambda_t;
   bool overlays = false, resume = false;
 };
 

@@ -28,8 +28,12 @@ namespace ul::label {
 struct LabelConfig {
   int window = 3;          ///< W frames per joint MRF (paper's best: 3)
   int history = 1;         ///< temporal edges to frames i-1 .. i-history (paper: 1)
-  float lambda_s = 1.0f;   ///< weight of the spatial pairwise term (eq. 21)
-  float lambda_t = 1.0f;   ///< weight of the temporal Potts term
+  /// Weights of the pairwise terms (eq. 21 and Potts). The paper uses 1 and names the weights as
+  /// its remedy for over-smoothing: the front end links every pair of patches sharing a
+  /// superpixel (~50 spatial edges per patch on KITTI), so at 1 the pairwise sum swamps the
+  /// unaries. Defaults from a grid on KITTI (model from seq 00, labelling seq 02; bench/RESULTS.md).
+  float lambda_s = 0.05f;
+  float lambda_t = 1.0f;
   mrf::TrwsOptions trws;   ///< TRW-S stopping rules
   mrf::ScanMeshOptions mesh;
   mrf::TemporalLinkOptions links;

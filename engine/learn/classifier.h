@@ -16,7 +16,8 @@
 namespace ul::learn {
 
 struct ClassifierConfig {
-  kernels::LikelihoodKernel kernel = kernels::LikelihoodKernel::kScalarFull;  ///< evaluator kind
+  /// Evaluator kind: the exact sparse kernel by default (issue 6); scalar_full stays selectable.
+  kernels::LikelihoodKernel kernel = kernels::LikelihoodKernel::kSparseExact;
   kernels::BailoutOptions bailout;  ///< paper: epsilon 1e-6
 };
 

@@ -26,7 +26,7 @@ namespace ul::learn {
 ///   "chow_liu": {"smoothing": 1.0},
 ///   "sensor": {"true_positive": 0.35, "false_positive": 0.0},
 ///   "exemplars": {"min_purity": 0.7},
-///   "classifier": {"kernel": "scalar_full", "bailout_epsilon": 1e-6, "hoeffding": false,
+///   "classifier": {"kernel": "sparse_exact", "bailout_epsilon": 1e-6, "hoeffding": false,
 ///                  "block_words": 0}
 /// }
 struct LearnConfig {
