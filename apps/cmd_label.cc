@@ -14,7 +14,8 @@ namespace {
 struct LabelArgs {
   std::string model, data, out, kernel, dump_mrf, progress = "auto";
   std::vector<std::string> sequences;
-  int window = 3, history = 1, threads = 0, iterations = 30;
+  int window = 3, history = 1, threads = 0,
+      iterations = label::LabelConfig{}.trws.max_iterations;
   float lambda_s = label::LabelConfig{}.lambda_s, lambda_t = label::LabelConfig{}.lambda_t;
   bool overlays = false, resume = false;
 };

@@ -31,10 +31,15 @@ struct LabelConfig {
   /// Weights of the pairwise terms (eq. 21 and Potts). The paper uses 1 and names the weights as
   /// its remedy for over-smoothing: the front end links every pair of patches sharing a
   /// superpixel (~50 spatial edges per patch on KITTI), so at 1 the pairwise sum swamps the
-  /// unaries. Defaults from a grid on KITTI (model from seq 00, labelling seq 02; bench/RESULTS.md).
-  float lambda_s = 0.05f;
-  float lambda_t = 1.0f;
-  mrf::TrwsOptions trws;   ///< TRW-S stopping rules
+  /// unaries. Defaults from a small grid (bench/RESULTS.md, "End to end"): the largest weights
+  /// that raise mean F0.5 over pre-MRF both on KITTI (model from seq 00, labelling seq 02) and on
+  /// the synthetic demo city. There is no separate validation drive in the mini data, so these
+  /// are fitted on the evaluated sequences: refit them on your own validation drives.
+  float lambda_s = 0.02f;
+  float lambda_t = 0.3f;
+  /// TRW-S stopping rules. 10 iterations: on KITTI windows (~1,800 nodes, ~50k edges) the mean
+  /// F0.5 at 10 equals that at 30 within 0.001, at a third of the time (bench/RESULTS.md).
+  mrf::TrwsOptions trws = {.max_iterations = 10};
   mrf::ScanMeshOptions mesh;
   mrf::TemporalLinkOptions links;
   frontend::FrontendConfig frontend;  ///< must match the one the model was trained with
