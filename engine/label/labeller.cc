@@ -244,33 +244,48 @@ std::vector<uint32_t> Labeller::PointLabels(const FrameResult& f,
 }
 
 std::string Labeller::Overlay(const FrameResult& f) const {
-  // Top: the image with each patch's superpixel tinted by its final class. Bottom: against
-  // ground truth, green = correct, red = wrong (as Fig. 1 of the paper), grey = no truth.
+  // Top: the image tinted by each patch's final class. Bottom: against ground truth, green =
+  // correct, red = wrong (as Fig. 1 of the paper), grey = no truth. A superpixel holding one
+  // patch is tinted whole; one split between patches (several planes, e.g. road and a tree
+  // behind it) shows each patch as discs at its laser points instead, so no patch claims the
+  // other's pixels.
   const cv::Mat& img = f.scene.image;
-  std::map<int, int> superpixel_patch;
-  std::map<int, size_t> superpixel_best;
+  std::map<int, int> superpixel_patch;  // -1: several patches
   for (int p = 0; p < f.num_patches; ++p) {
-    auto& best = superpixel_best[f.patch_superpixel[p]];
-    if (f.patch_points[p].size() > best) {
-      best = f.patch_points[p].size();
-      superpixel_patch[f.patch_superpixel[p]] = p;
-    }
+    auto [it, inserted] = superpixel_patch.emplace(f.patch_superpixel[p], p);
+    if (!inserted) it->second = -1;
   }
+  const auto class_tint = [&](int p) {
+    const auto& rgb = class_map_.color_rgb(f.spatiotemporal_labels[p]);
+    return cv::Vec3b(rgb[2], rgb[1], rgb[0]);
+  };
+  const auto truth_tint = [&](int p) {
+    const int truth = f.truth[p].majority;
+    return truth < 0 ? cv::Vec3b(128, 128, 128)
+           : truth == f.spatiotemporal_labels[p] ? cv::Vec3b(0, 200, 0) : cv::Vec3b(0, 0, 230);
+  };
+  const auto blend = [](cv::Vec3b& px, const cv::Vec3b& tint) {
+    for (int c = 0; c < 3; ++c) px[c] = uchar((px[c] + tint[c]) / 2);
+  };
   cv::Mat top = img.clone(), bottom = img.clone();
   for (int y = 0; y < img.rows; ++y) {
     for (int x = 0; x < img.cols; ++x) {
       auto it = superpixel_patch.find(f.superpixels.at<int32_t>(y, x));
-      if (it == superpixel_patch.end()) continue;
-      const int p = it->second;
-      const int label = f.spatiotemporal_labels[p];
-      const auto& rgb = class_map_.color_rgb(label);
-      cv::Vec3b& a = top.at<cv::Vec3b>(y, x);
-      a = cv::Vec3b(uchar((a[0] + rgb[2]) / 2), uchar((a[1] + rgb[1]) / 2), uchar((a[2] + rgb[0]) / 2));
-      cv::Vec3b& b = bottom.at<cv::Vec3b>(y, x);
-      const int truth = f.truth[p].majority;
-      const cv::Vec3b tint = truth < 0 ? cv::Vec3b(128, 128, 128)
-                             : truth == label ? cv::Vec3b(0, 200, 0) : cv::Vec3b(0, 0, 230);
-      b = cv::Vec3b(uchar((b[0] + tint[0]) / 2), uchar((b[1] + tint[1]) / 2), uchar((b[2] + tint[2]) / 2));
+      if (it == superpixel_patch.end() || it->second < 0) continue;
+      blend(top.at<cv::Vec3b>(y, x), class_tint(it->second));
+      blend(bottom.at<cv::Vec3b>(y, x), truth_tint(it->second));
+    }
+  }
+  std::vector<int32_t> view_of_point(f.scene.points.size(), -1);
+  for (size_t j = 0; j < f.view_point.size(); ++j) view_of_point[f.view_point[j]] = int32_t(j);
+  for (int p = 0; p < f.num_patches; ++p) {
+    if (superpixel_patch.at(f.patch_superpixel[p]) >= 0) continue;
+    const cv::Vec3b c = class_tint(p), t = truth_tint(p);
+    for (uint32_t sp : f.patch_points[p]) {
+      const Eigen::Vector2f& uv = f.view_pixel[view_of_point[sp]];
+      const cv::Point at(int(uv.x()), int(uv.y()));
+      cv::circle(top, at, 2, cv::Scalar(c[0], c[1], c[2]), cv::FILLED);
+      cv::circle(bottom, at, 2, cv::Scalar(t[0], t[1], t[2]), cv::FILLED);
     }
   }
   cv::Mat sheet;
