@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "engine/io/atomic_file.h"
+#include "engine/io/checksum.h"
 
 namespace ul::eval {
 namespace {
@@ -19,14 +20,7 @@ constexpr char kMagic[8] = {'U', 'L', 'P', 'A', 'T', 'C', 'H', '\0'};
 constexpr size_t kHeaderBytes = 40;
 constexpr size_t kHashBytes = 8;
 
-uint64_t Fnv1a64(std::string_view bytes) {
-  uint64_t h = 14695981039346656037ull;
-  for (unsigned char c : bytes) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
+using io::Fnv1a64;
 
 template <typename T>
 void Put(std::string* out, T value) {

@@ -6,6 +6,7 @@
 #include <type_traits>
 
 #include "engine/io/atomic_file.h"
+#include "engine/io/checksum.h"
 
 namespace ul::learn {
 namespace {
@@ -13,14 +14,7 @@ namespace {
 constexpr char kMagic[8] = {'U', 'L', 'M', 'O', 'D', 'E', 'L', '\0'};
 constexpr size_t kHeaderBytes = 28;
 
-uint64_t Fnv1a64(std::string_view bytes) {
-  uint64_t h = 1469598103934665603ull;
-  for (unsigned char c : bytes) {
-    h ^= c;
-    h *= 1099511628211ull;
-  }
-  return h;
-}
+using io::Fnv1a64;
 
 class Writer {
  public:
