@@ -5,7 +5,7 @@ set -euo pipefail
 cli=$1
 out=$2
 sequences=${UL_DEMO_SEQUENCES:-3}
-frames=${UL_DEMO_FRAMES:-12}
+frames=${UL_DEMO_FRAMES:-30}
 mkdir -p "$out"
 city="$out/city"
 step() { printf '\n== %s\n' "$*"; }
