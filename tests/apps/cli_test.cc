@@ -198,5 +198,45 @@ TEST(CliTest, InfoOnRealDataWritesJson) {
   fs::remove_all(dir);
 }
 
+// The demo's path through the CLI on a tiny synthetic city: synth, train, label, eval succeed; a
+// truncated scan makes `label` exit 3 with the frame in failures.json while the rest is labelled;
+// an out-of-range option is a runtime error (exit 1) naming it.
+TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
+  const fs::path dir = ul::testing::MakeTempDir("cli_pipeline");
+  const std::string city = (dir / "city").string(), model = (dir / "m.ulm").string();
+  CliRun run = RunCli({"synth", "--out", city, "--sequences", "2", "--frames", "4", "--width", "480",
+                       "--height", "144", "--beams", "32", "--azimuth-step", "0.35"});
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  run = RunCli({"train", "--data", city, "--sequences", "00", "--classmap", "paper7", "--out", model,
+                "--quiet"});
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, "exemplars per class")) << run.output;
+
+  const fs::path bad_scan = dir / "city" / "sequences" / "01" / "velodyne" / "000001.bin";
+  fs::resize_file(bad_scan, fs::file_size(bad_scan) - 3);
+  const fs::path out = dir / "out";
+  run = RunCli({"label", "--model", model, "--data", city, "--sequences", "01", "--out", out.string(),
+                "--progress", "off"});
+  EXPECT_EQ(run.exit_code, 3) << run.output;
+  EXPECT_TRUE(Contains(run.output, "000001.bin")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "3 frames labelled")) << run.output;
+  auto failures = io::ReadFile(out / "failures.json");
+  ASSERT_TRUE(failures.ok()) << failures.status().ToString();
+  EXPECT_TRUE(Contains(*failures, "000001")) << *failures;
+  EXPECT_TRUE(fs::exists(out / "sequences" / "01" / "labels" / "000002.label"));
+
+  run = RunCli({"eval", "--pred", out.string(), "--data", city, "--sequences", "01", "--classmap",
+                "paper7", "--json", (dir / "eval.json").string()});
+  EXPECT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, "Spatio-Temporal")) << run.output;
+
+  run = RunCli({"label", "--model", model, "--data", city, "--out", out.string(), "--window", "0"});
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_TRUE(Contains(run.output, "urbanlabel: label: --window")) << run.output;
+  run = RunCli({"label", "--model", model, "--data", city, "--out", out.string(), "--no-such-flag"});
+  EXPECT_EQ(run.exit_code, 2) << run.output;
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace ul::app
