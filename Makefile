@@ -41,7 +41,7 @@ test: build-test
 	cd $(TEST_DIR) && CI=$(CI) ctest -j $(JOBS) --output-on-failure --timeout 900
 
 demo: build
-	@./scripts/demo.sh $(CLI) $(DEMO_DIR)
+	@./apps/demo.sh $(CLI) $(DEMO_DIR)
 
 bench: build
 	$(RELEASE_DIR)/bench/ul_bench --benchmark_min_time=0.2

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# `make demo`: the main job end to end on a small synthetic city the project renders itself:
+# apps/demo.sh, run by `make demo`: the main job end to end on a small synthetic city the project renders itself:
 # generate drives (train on sequences 00 and 01, test on the unseen 02), train, label, evaluate.
 set -euo pipefail
 cli=$1
