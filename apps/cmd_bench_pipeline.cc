@@ -26,28 +26,24 @@ struct BenchArgs {
 };
 
 int RunBenchPipeline(const BenchArgs& a) {
-  auto model = learn::LoadModel(a.model);
-  if (!model.ok()) throw CommandError{model.status().message()};
   label::LabelConfig config;
   config.kernel = a.kernel;
-  auto labeller = label::Labeller::Create(std::move(model).value(), config);
-  if (!labeller.ok()) throw CommandError{labeller.status().message()};
+  const auto labeller =
+      ValueOrThrow(label::Labeller::Create(ValueOrThrow(learn::LoadModel(a.model)), config));
   const fs::path scratch =
       fs::temp_directory_path() / ("urbanlabel_bench_pipeline_" + std::to_string(::getpid()));
 
   // Warm the page cache so the first thread count is not charged for cold reads.
   {
-    auto dataset = io::Dataset::Open(a.data, a.sequences.empty()
-                                                 ? std::optional<std::vector<std::string>>{}
-                                                 : a.sequences);
-    if (!dataset.ok()) throw CommandError{dataset.status().message()};
-    for (const auto& seq : dataset->sequences())
+    const auto dataset = ValueOrThrow(io::Dataset::Open(
+        a.data, a.sequences.empty() ? std::optional<std::vector<std::string>>{} : a.sequences));
+    for (const auto& seq : dataset.sequences())
       for (size_t i = 0; i < seq.size(); ++i) (void)seq.LoadFrame(i);
   }
 
   nlohmann::json out;
   out["simd_target"] = simd::DispatchedTargetName();
-  out["kernel"] = kernels::LikelihoodKernelName((*labeller)->model().config.classifier.kernel);
+  out["kernel"] = kernels::LikelihoodKernelName(labeller->model().config.classifier.kernel);
   if (!a.kernel.empty()) out["kernel"] = a.kernel;
   std::map<int, double> rate;
   std::vector<eval::StageTimingRow> one_thread_rows;
@@ -58,16 +54,15 @@ int RunBenchPipeline(const BenchArgs& a) {
     run.batch.out_dir = scratch;
     run.batch.threads = t;
     run.batch.progress = pipeline::ProgressMode::kOff;
-    auto summary = label::LabelDataset(**labeller, a.data, run);
-    if (!summary.ok()) throw CommandError{summary.status().message()};
-    if (!summary->all_ok()) {
-      throw CommandError{std::to_string(summary->failed) + " frame(s) failed, first: " +
-                         summary->failures.front().message};
+    const auto summary = ValueOrThrow(label::LabelDataset(*labeller, a.data, run));
+    if (!summary.all_ok()) {
+      throw CommandError{std::to_string(summary.failed) + " frame(s) failed, first: " +
+                         summary.failures.front().message};
     }
-    rate[t] = double(summary->processed) / summary->seconds;
+    rate[t] = double(summary.processed) / summary.seconds;
     out["scenes_per_s"][std::to_string(t)] = rate[t];
     std::printf("threads %d: %zu scenes in %.2f s = %.2f scenes/s (%.1f ms per scene)\n", t,
-                summary->processed, summary->seconds, rate[t], 1000.0 / rate[t]);
+                summary.processed, summary.seconds, rate[t], 1000.0 / rate[t]);
     auto times = eval::ReadTimings(eval::TimingsPath(scratch));
     if (times.ok() && t == a.threads.front()) one_thread_rows = eval::SummariseTimings(*times);
   }

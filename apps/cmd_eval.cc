@@ -34,16 +34,6 @@ struct EvalArgs {
   int threads = 0;
 };
 
-void Check(const Status& status) {
-  if (!status.ok()) throw CommandError{status.message()};
-}
-
-template <typename T>
-T Unwrap(Result<T> result) {
-  Check(result.status());
-  return std::move(result).value();
-}
-
 // Exports every patch record file of the evaluated sequences as CSV under `dir`.
 void ExportCsv(const EvalArgs& args, const io::ClassMap& classes) {
   std::vector<std::string> names;
@@ -58,36 +48,36 @@ void ExportCsv(const EvalArgs& args, const io::ClassMap& classes) {
     }
     for (const auto& entry : fs::directory_iterator(seq_entry.path() / "patches", ec)) {
       if (entry.path().extension() != ".patches") continue;
-      const auto table = Unwrap(eval::ReadPatchRecords(entry.path()));
-      Check(io::WriteFileAtomic(fs::path(args.csv) / seq / (entry.path().stem().string() + ".csv"),
+      const auto table = ValueOrThrow(eval::ReadPatchRecords(entry.path()));
+      ThrowIfError(io::WriteFileAtomic(fs::path(args.csv) / seq / (entry.path().stem().string() + ".csv"),
                                 eval::PatchRecordsToCsv(table, names)));
     }
   }
 }
 
 int RunEval(const EvalArgs& args) {
-  const auto classes = Unwrap(io::ClassMap::Load(args.classmap));
+  const auto classes = ValueOrThrow(io::ClassMap::Load(args.classmap));
   eval::EvaluateOptions options;
   options.pred_dir = args.pred;
   options.data_root = args.data;
   options.sequences = args.sequences;
   options.min_purity = args.min_purity;
   options.max_threads = args.threads;
-  const auto evaluation = Unwrap(eval::Evaluate(options, classes));
+  const auto evaluation = ValueOrThrow(eval::Evaluate(options, classes));
 
   std::vector<eval::StageTimingRow> timings;
   const fs::path timings_path = eval::TimingsPath(args.pred);
   if (fs::exists(timings_path)) {
-    timings = eval::SummariseTimings(Unwrap(eval::ReadTimings(timings_path)));
+    timings = eval::SummariseTimings(ValueOrThrow(eval::ReadTimings(timings_path)));
   }
   std::fputs(eval::FormatReport(evaluation, classes, args.min_purity, timings).c_str(), stdout);
   if (!args.json.empty()) {
-    Check(io::WriteFileAtomic(args.json,
+    ThrowIfError(io::WriteFileAtomic(args.json,
                               eval::ReportJson(evaluation, classes, args.min_purity, timings)));
     std::printf("\nJSON report: %s\n", args.json.c_str());
   }
   if (!args.plots.empty()) {
-    const auto written = Unwrap(eval::WriteEvalPlots(args.plots, evaluation, classes));
+    const auto written = ValueOrThrow(eval::WriteEvalPlots(args.plots, evaluation, classes));
     std::printf("Plots (confusion matrices, F0.5 charts): %zu PNG files in %s\n", written.size(),
                 args.plots.c_str());
   }

@@ -21,8 +21,7 @@ struct LabelArgs {
 };
 
 int RunLabel(const LabelArgs& a) {
-  auto model = learn::LoadModel(a.model);
-  if (!model.ok()) throw CommandError{model.status().message()};
+  learn::TrainedModel model = ValueOrThrow(learn::LoadModel(a.model));
   label::LabelConfig config;
   config.window = a.window;
   config.history = a.history;
@@ -32,8 +31,7 @@ int RunLabel(const LabelArgs& a) {
   config.overlays = a.overlays;
   config.dump_mrf_dir = a.dump_mrf;
   config.trws.max_iterations = a.iterations;
-  auto labeller = label::Labeller::Create(std::move(model).value(), config);
-  if (!labeller.ok()) throw CommandError{labeller.status().message()};
+  const auto labeller = ValueOrThrow(label::Labeller::Create(std::move(model), config));
 
   label::LabelRunOptions run;
   if (!a.sequences.empty()) run.sequences = a.sequences;
@@ -44,18 +42,17 @@ int RunLabel(const LabelArgs& a) {
                        : a.progress == "plain" ? pipeline::ProgressMode::kPlain
                        : a.progress == "terminal" ? pipeline::ProgressMode::kTerminal
                                                   : pipeline::ProgressMode::kAuto;
-  auto summary = label::LabelDataset(**labeller, a.data, run);
-  if (!summary.ok()) throw CommandError{summary.status().message()};
+  const auto summary = ValueOrThrow(label::LabelDataset(*labeller, a.data, run));
   std::printf("label: %zu frames labelled, %zu skipped (already done), %zu failed, %.1f s -> %s\n",
-              summary->processed, summary->skipped, summary->failed, summary->seconds,
+              summary.processed, summary.skipped, summary.failed, summary.seconds,
               a.out.c_str());
-  for (const auto& f : summary->failures) {
+  for (const auto& f : summary.failures) {
     std::fprintf(stderr, "urbanlabel: frame %s/%s failed (%s): %s\n", f.sequence.c_str(),
                  f.frame.c_str(), f.stage.c_str(), f.message.c_str());
   }
-  if (!summary->all_ok()) {
+  if (!summary.all_ok()) {
     // Exit 3, not 1: the run completed and every other frame is labelled.
-    std::fprintf(stderr, "urbanlabel: %zu frame(s) failed; see %s\n", summary->failed,
+    std::fprintf(stderr, "urbanlabel: %zu frame(s) failed; see %s\n", summary.failed,
                  pipeline::FailuresPath(a.out).c_str());
     return 3;
   }

@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "engine/status.h"
+
 namespace CLI {
 class App;
 }
@@ -34,5 +36,17 @@ struct CommandRegistrar {
 struct CommandError {
   std::string message;
 };
+
+/// Throws CommandError with the status' message when it is an error.
+inline void ThrowIfError(const Status& status) {
+  if (!status.ok()) throw CommandError{status.message()};
+}
+
+/// The value of `result`, or CommandError with its message.
+template <typename T>
+T ValueOrThrow(Result<T> result) {
+  ThrowIfError(result.status());
+  return std::move(result).value();
+}
 
 }  // namespace ul::app

@@ -159,11 +159,8 @@ Result<FrameResult> Labeller::ComputeFrame(const io::Sequence& sequence, size_t 
   }
   {
     eval::ScopedStageTimer t(&r.timings, "spatial_mrf");
-    auto self = std::make_shared<FrameResult>();  // a one-frame window over this frame's data
-    self->num_patches = r.num_patches;
-    self->posteriors = r.posteriors;
-    self->spatial_edges = r.spatial_edges;
-    UL_ASSIGN_OR_RETURN(r.spatial_labels, SolveWindow({self}, /*temporal=*/false, ""));
+    const FrameResult* self = &r;  // a one-frame window
+    UL_ASSIGN_OR_RETURN(r.spatial_labels, SolveWindow({&self, 1}, /*temporal=*/false, ""));
   }
   if (config_.window > 1 && config_.history > 0) {
     eval::ScopedStageTimer t(&r.timings, "mrf_construction");
@@ -175,7 +172,7 @@ Result<FrameResult> Labeller::ComputeFrame(const io::Sequence& sequence, size_t 
 }
 
 Result<std::vector<int>> Labeller::SolveWindow(
-    const std::vector<std::shared_ptr<FrameResult>>& frames, bool temporal,
+    std::span<const FrameResult* const> frames, bool temporal,
     const std::string& dump_name) const {
   const int K = class_map_.num_classes();
   std::vector<mrf::WindowFrame> wf(frames.size());
@@ -319,7 +316,8 @@ Result<pipeline::FrameOutputs> Labeller::EmitFrame(FrameResult frame, SequenceWi
   frames.push_back(current);
   {
     eval::ScopedStageTimer t(&current->timings, "inference");
-    std::vector<std::shared_ptr<FrameResult>> in_window(frames.begin(), frames.end());
+    std::vector<const FrameResult*> in_window;
+    for (const auto& f : frames) in_window.push_back(f.get());
     UL_ASSIGN_OR_RETURN(current->spatiotemporal_labels,
                         SolveWindow(in_window, config_.window > 1,
                                     current->sequence + "_" + current->frame));

@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -108,7 +109,7 @@ class Labeller {
   Labeller(learn::TrainedModel model, LabelConfig config, io::ClassMap class_map,
            learn::ExemplarClassifier classifier, std::vector<float> spatial_costs,
            std::vector<float> temporal_costs);
-  Result<std::vector<int>> SolveWindow(const std::vector<std::shared_ptr<FrameResult>>& frames,
+  Result<std::vector<int>> SolveWindow(std::span<const FrameResult* const> frames,
                                        bool temporal, const std::string& dump_name) const;
   std::vector<uint32_t> PointLabels(const FrameResult& frame, const std::vector<int>& labels) const;
   std::string Overlay(const FrameResult& frame) const;

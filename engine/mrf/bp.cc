@@ -3,7 +3,6 @@
 #include "engine/mrf/bp.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -59,8 +58,7 @@ Result<SolveResult> SolveBp(const PairwiseModel& model, const BpOptions& options
   SolveResult result;
   result.energy = std::numeric_limits<double>::infinity();
   result.lower_bound = -std::numeric_limits<double>::infinity();
-  const auto t0 = std::chrono::steady_clock::now();
-  const double cpu0 = ThreadCpuMs();
+  const IterationTimer timer;
   for (int iter = 1; iter <= options.max_iterations; ++iter) {
     max_change = 0.0f;
     for (int i = 0; i < N; ++i) {
@@ -91,10 +89,7 @@ Result<SolveResult> SolveBp(const PairwiseModel& model, const BpOptions& options
       break;
     }
   }
-  result.ms_per_iteration =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() /
-      std::max(1, result.iterations);
-  result.cpu_ms_per_iteration = (ThreadCpuMs() - cpu0) / std::max(1, result.iterations);
+  timer.Finish(&result);
   return result;
 }
 

@@ -2,6 +2,8 @@
 // Storage and energy evaluation (eq. 19) of the pairwise MRF.
 #include "engine/mrf/pairwise_model.h"
 
+#include <algorithm>
+
 #include <cmath>
 #include <string>
 #include <ctime>
@@ -75,6 +77,14 @@ double ThreadCpuMs() {
   timespec ts{};
   clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
   return double(ts.tv_sec) * 1e3 + double(ts.tv_nsec) * 1e-6;
+}
+
+void IterationTimer::Finish(SolveResult* result) const {
+  const int n = std::max(1, result->iterations);
+  result->ms_per_iteration =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall_start_)
+          .count() / n;
+  result->cpu_ms_per_iteration = (ThreadCpuMs() - cpu_start_ms_) / n;
 }
 
 }  // namespace ul::mrf

@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <chrono>
 #include <vector>
 
 #include "engine/status.h"
@@ -96,5 +97,17 @@ struct SolveResult {
 
 /// CPU time of the calling thread in milliseconds (CLOCK_THREAD_CPUTIME_ID).
 double ThreadCpuMs();
+
+/// Times a solver's iterations from construction; Finish() stores wall and thread-CPU
+/// milliseconds per iteration (result->iterations, at least 1) in `result`.
+class IterationTimer {
+ public:
+  IterationTimer() : wall_start_(std::chrono::steady_clock::now()), cpu_start_ms_(ThreadCpuMs()) {}
+  void Finish(SolveResult* result) const;
+
+ private:
+  std::chrono::steady_clock::time_point wall_start_;
+  double cpu_start_ms_;
+};
 
 }  // namespace ul::mrf

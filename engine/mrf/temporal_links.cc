@@ -11,6 +11,8 @@
 #include <numbers>
 #include <string>
 
+#include "engine/embree_ray.h"
+
 namespace ul::mrf {
 namespace {
 
@@ -224,17 +226,7 @@ int32_t ScanScene::patch_size(int32_t p) const {
 ScanScene::Hit ScanScene::Cast(const Eigen::Vector3f& direction, float max_distance_m) const {
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
-  RTCRayHit rh;
-  rh.ray.org_x = rh.ray.org_y = rh.ray.org_z = 0.0f;
-  rh.ray.dir_x = direction.x(), rh.ray.dir_y = direction.y(), rh.ray.dir_z = direction.z();
-  rh.ray.tnear = 0.0f;
-  rh.ray.tfar = max_distance_m;
-  rh.ray.time = 0.0f;
-  rh.ray.mask = 0xFFFFFFFFu;
-  rh.ray.id = 0;
-  rh.ray.flags = 0;
-  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  RTCRayHit rh = MakeRayHit(Eigen::Vector3f::Zero(), direction, max_distance_m);
   rtcIntersect1(static_cast<RTCScene>(scene_), &context, &rh);
   Hit hit;
   if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return hit;

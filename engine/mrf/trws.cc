@@ -5,7 +5,6 @@
 #include "engine/mrf/trws.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -69,8 +68,7 @@ SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
     }
   };
   auto stored = [&](int e) { return static_cast<const float*>(msg.data() + size_t(e) * P); };
-  const auto t0 = std::chrono::steady_clock::now();
-  const double cpu0 = ThreadCpuMs();
+  const IterationTimer timer;
   const int every = std::max(1, options.labels_every);
   for (int iter = 1; iter <= options.max_iterations; ++iter) {
     // Labels this iteration? The last iteration is not known in advance when a tolerance may
@@ -115,10 +113,7 @@ SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
       break;
     }
   }
-  result.ms_per_iteration =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() /
-      std::max(1, result.iterations);
-  result.cpu_ms_per_iteration = (ThreadCpuMs() - cpu0) / std::max(1, result.iterations);
+  timer.Finish(&result);
   return result;
 }
 

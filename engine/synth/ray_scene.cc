@@ -7,6 +7,8 @@
 #include <limits>
 #include <utility>
 
+#include "engine/embree_ray.h"
+
 namespace ul::synth {
 
 Result<std::shared_ptr<RayDevice>> RayDevice::Create() {
@@ -99,21 +101,7 @@ Eigen::Vector3f FacingNormal(float nx, float ny, float nz, const Eigen::Vector3f
 RayHit SceneView::Cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& dir, float tfar) const {
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
-  RTCRayHit rh;
-  rh.ray.org_x = origin.x();
-  rh.ray.org_y = origin.y();
-  rh.ray.org_z = origin.z();
-  rh.ray.dir_x = dir.x();
-  rh.ray.dir_y = dir.y();
-  rh.ray.dir_z = dir.z();
-  rh.ray.tnear = 0.0f;
-  rh.ray.tfar = tfar;
-  rh.ray.time = 0.0f;
-  rh.ray.mask = 0xffffffffu;
-  rh.ray.id = 0;
-  rh.ray.flags = 0;
-  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  RTCRayHit rh = MakeRayHit(origin, dir, tfar);
   rtcIntersect1(city->handle(), &ctx, &rh);
   RayHit out;
   if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
