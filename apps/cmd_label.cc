@@ -12,7 +12,7 @@ namespace ul::app {
 namespace {
 
 struct LabelArgs {
-  std::string model, data, out, kernel, dump_mrf, progress = "auto";
+  std::string model, data, out, kernel, dump_mrf, progress = "auto", mode = "online";
   std::vector<std::string> sequences;
   int window = 3, history = 1, threads = 0,
       iterations = label::LabelConfig{}.trws.max_iterations;
@@ -25,6 +25,7 @@ int RunLabel(const LabelArgs& a) {
   label::LabelConfig config;
   config.window = a.window;
   config.history = a.history;
+  config.mode = *label::ParseWindowMode(a.mode);  // CLI11 checked the name
   config.lambda_s = a.lambda_s;
   config.lambda_t = a.lambda_t;
   config.kernel = a.kernel;
@@ -71,6 +72,11 @@ const CommandRegistrar kLabel{
           ->required();
       sub->add_option("--window", a->window, "Frames per joint MRF (W)")->capture_default_str();
       sub->add_option("--history", a->history, "Temporal edges to frames i-1..i-history")
+          ->capture_default_str();
+      sub->add_option("--mode", a->mode,
+                      "online: label each frame from the W-1 frames before it (live use); batch: "
+                      "centre the window (W/2 frames after it)")
+          ->check(CLI::IsMember({"online", "batch"}))
           ->capture_default_str();
       sub->add_option("--threads", a->threads, "Worker threads (0: all cores)")->capture_default_str();
       sub->add_option("--iterations", a->iterations, "TRW-S iteration limit")->capture_default_str();

@@ -39,6 +39,16 @@ mrf::LinkFrame LinkFrameOf(const FrameResult& f) {
 
 }  // namespace
 
+const char* WindowModeName(WindowMode mode) {
+  return mode == WindowMode::kBatch ? "batch" : "online";
+}
+
+std::optional<WindowMode> ParseWindowMode(std::string_view name) {
+  if (name == "online") return WindowMode::kOnline;
+  if (name == "batch") return WindowMode::kBatch;
+  return std::nullopt;
+}
+
 Labeller::Labeller(learn::TrainedModel model, LabelConfig config, io::ClassMap class_map,
                    learn::ExemplarClassifier classifier, std::vector<float> spatial_costs,
                    std::vector<float> temporal_costs)
@@ -160,7 +170,7 @@ Result<FrameResult> Labeller::ComputeFrame(const io::Sequence& sequence, size_t 
   {
     eval::ScopedStageTimer t(&r.timings, "spatial_mrf");
     const FrameResult* self = &r;  // a one-frame window
-    UL_ASSIGN_OR_RETURN(r.spatial_labels, SolveWindow({&self, 1}, /*temporal=*/false, ""));
+    UL_ASSIGN_OR_RETURN(r.spatial_labels, SolveWindow({&self, 1}, 0, /*temporal=*/false, ""));
   }
   if (config_.window > 1 && config_.history > 0) {
     eval::ScopedStageTimer t(&r.timings, "mrf_construction");
@@ -172,7 +182,7 @@ Result<FrameResult> Labeller::ComputeFrame(const io::Sequence& sequence, size_t 
 }
 
 Result<std::vector<int>> Labeller::SolveWindow(
-    std::span<const FrameResult* const> frames, bool temporal,
+    std::span<const FrameResult* const> frames, size_t target, bool temporal,
     const std::string& dump_name) const {
   const int K = class_map_.num_classes();
   std::vector<mrf::WindowFrame> wf(frames.size());
@@ -183,10 +193,15 @@ Result<std::vector<int>> Labeller::SolveWindow(
   }
   std::vector<mrf::WindowLinks> links;
   if (temporal) {
+    // links_to_earlier[d - 1] leads to frame index - d, wherever it sits in the window (a
+    // failed frame leaves a gap).
     for (size_t f = 0; f < frames.size(); ++f) {
-      for (size_t d = 1; d <= frames[f]->links_to_earlier.size() && d <= f; ++d) {
-        links.push_back({static_cast<int32_t>(f - d), static_cast<int32_t>(f),
-                         frames[f]->links_to_earlier[d - 1]});
+      for (size_t e = 0; e < f; ++e) {
+        const size_t d = frames[f]->frame_index - frames[e]->frame_index;
+        if (d >= 1 && d <= frames[f]->links_to_earlier.size()) {
+          links.push_back({static_cast<int32_t>(e), static_cast<int32_t>(f),
+                           frames[f]->links_to_earlier[d - 1]});
+        }
       }
     }
   }
@@ -195,11 +210,10 @@ Result<std::vector<int>> Labeller::SolveWindow(
   if (!dump_name.empty() && !config_.dump_mrf_dir.empty()) {
     UL_RETURN_IF_ERROR(mrf::WriteWindowUai(window, config_.dump_mrf_dir / (dump_name + ".uai")));
   }
-  const int32_t newest = static_cast<int32_t>(frames.size()) - 1;
-  if (frames.back()->num_patches == 0) return std::vector<int>{};
+  if (frames[target]->num_patches == 0) return std::vector<int>{};
   UL_ASSIGN_OR_RETURN(mrf::SolveResult solved, mrf::SolveTrws(window.model, config_.trws));
-  return std::vector<int>(solved.labels.begin() + window.frame_begin[newest],
-                          solved.labels.begin() + window.frame_begin[newest + 1]);
+  return std::vector<int>(solved.labels.begin() + window.frame_begin[target],
+                          solved.labels.begin() + window.frame_begin[target + 1]);
 }
 
 std::vector<uint32_t> Labeller::PointLabels(const FrameResult& f,
@@ -292,34 +306,64 @@ std::string Labeller::Overlay(const FrameResult& f) const {
   return std::string(png.begin(), png.end());
 }
 
-Result<pipeline::FrameOutputs> Labeller::EmitFrame(FrameResult frame, SequenceWindow* window) const {
-  auto current = std::make_shared<FrameResult>(std::move(frame));
+int Labeller::lookahead() const {
+  return config_.mode == WindowMode::kBatch ? config_.window / 2 : 0;
+}
+
+Status Labeller::AdmitFrame(std::shared_ptr<FrameResult> frame, SequenceWindow* window) const {
   auto& frames = window->frames();
-  // Frames of another sequence, or too old for this window, leave it.
+  // Frames of another sequence, or too old for any window that includes this one, leave it.
   while (!frames.empty() &&
-         (frames.front()->sequence != current->sequence ||
-          frames.front()->frame_index >= current->frame_index ||
-          current->frame_index - frames.front()->frame_index >= size_t(config_.window))) {
+         (frames.front()->sequence != frame->sequence ||
+          frames.front()->frame_index >= frame->frame_index ||
+          frame->frame_index - frames.front()->frame_index >= size_t(config_.window))) {
     frames.pop_front();
   }
-  {
-    eval::ScopedStageTimer t(&current->timings, "mrf_construction");
-    current->links_to_earlier.assign(size_t(config_.history), {});
-    const mrf::LinkFrame later = LinkFrameOf(*current);
-    for (const auto& earlier : frames) {
-      const size_t d = current->frame_index - earlier->frame_index;
-      if (d < 1 || d > size_t(config_.history) || !earlier->scan_scene) continue;
-      UL_ASSIGN_OR_RETURN(current->links_to_earlier[d - 1],
-                          mrf::LinkPatches(*earlier->scan_scene, later, config_.links));
+  eval::ScopedStageTimer t(&frame->timings, "mrf_construction");
+  frame->links_to_earlier.assign(size_t(config_.history), {});
+  const mrf::LinkFrame later = LinkFrameOf(*frame);
+  for (const auto& earlier : frames) {
+    const size_t d = frame->frame_index - earlier->frame_index;
+    if (d < 1 || d > size_t(config_.history) || !earlier->scan_scene) continue;
+    UL_ASSIGN_OR_RETURN(frame->links_to_earlier[d - 1],
+                        mrf::LinkPatches(*earlier->scan_scene, later, config_.links));
+  }
+  frames.push_back(std::move(frame));
+  return Status();
+}
+
+Result<pipeline::FrameOutputs> Labeller::EmitFrame(
+    std::shared_ptr<FrameResult> current, std::span<const std::shared_ptr<FrameResult>> ahead,
+    SequenceWindow* window) const {
+  auto& frames = window->frames();
+  const auto in_window = [&](const std::shared_ptr<FrameResult>& f) {
+    return std::find(frames.begin(), frames.end(), f) != frames.end();
+  };
+  // In batch mode `current` entered the window as an earlier frame's look-ahead.
+  if (!in_window(current)) UL_RETURN_IF_ERROR(AdmitFrame(current, window));
+  const size_t last = current->frame_index + size_t(lookahead());
+  for (const auto& next : ahead) {
+    if (next->sequence == current->sequence && next->frame_index > current->frame_index &&
+        next->frame_index <= last && !in_window(next)) {
+      UL_RETURN_IF_ERROR(AdmitFrame(next, window));
     }
   }
-  frames.push_back(current);
   {
     eval::ScopedStageTimer t(&current->timings, "inference");
-    std::vector<const FrameResult*> in_window;
-    for (const auto& f : frames) in_window.push_back(f.get());
+    // The window: the frames within W - 1 - lookahead before `current` and lookahead after.
+    const size_t before = size_t(config_.window - 1 - lookahead());
+    std::vector<const FrameResult*> members;
+    size_t target = 0;
+    for (const auto& f : frames) {
+      if (f->sequence != current->sequence || f->frame_index > last ||
+          f->frame_index + before < current->frame_index) {
+        continue;
+      }
+      if (f == current) target = members.size();
+      members.push_back(f.get());
+    }
     UL_ASSIGN_OR_RETURN(current->spatiotemporal_labels,
-                        SolveWindow(in_window, config_.window > 1,
+                        SolveWindow(members, target, config_.window > 1,
                                     current->sequence + "_" + current->frame));
   }
   // The point cloud, image and mesh of frames still needed by later windows stay; nothing else
@@ -381,6 +425,7 @@ Result<pipeline::BatchSummary> LabelDataset(const Labeller& labeller, const fs::
   }
   pipeline::BatchOptions batch = options.batch;
   batch.context_frames = std::max(0, labeller.config().window - 1);
+  batch.lookahead = labeller.lookahead();
   UL_ASSIGN_OR_RETURN(eval::TimingsWriter timings,
                       eval::TimingsWriter::Open(eval::TimingsPath(batch.out_dir)));
   SequenceWindow window;
@@ -388,18 +433,18 @@ Result<pipeline::BatchSummary> LabelDataset(const Labeller& labeller, const fs::
   stages.compute = [&](const pipeline::FrameJob& job) {
     return labeller.ComputeFrame(*by_name.at(job.sequence), job.frame_index);
   };
-  stages.emit = [&](const pipeline::FrameJob& job,
-                    FrameResult&& frame) -> Result<pipeline::FrameOutputs> {
-    eval::FrameTimings times = frame.timings;
+  stages.emit = [&](const pipeline::FrameJob& job, std::shared_ptr<FrameResult> frame,
+                    std::span<const std::shared_ptr<FrameResult>> ahead)
+      -> Result<pipeline::FrameOutputs> {
+    const double compute_ms = frame->timings.total_ms;
     const auto start = std::chrono::steady_clock::now();
-    auto out = labeller.EmitFrame(std::move(frame), &window);
+    auto out = labeller.EmitFrame(frame, ahead, &window);
     if (!out.ok()) return out.status();
     const double emit_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    // The emit stage's own stage times were recorded on the frame kept in the window.
-    const auto& kept = *window.frames().back();
-    times.stages = kept.timings.stages;
-    times.total_ms = kept.timings.total_ms + emit_ms;
+    // The emit stage added its stage times (links, inference) to the frame itself.
+    eval::FrameTimings times = frame->timings;
+    times.total_ms = compute_ms + emit_ms;
     if (!job.context_only) UL_RETURN_IF_ERROR(timings.Append(times));
     return out;
   };

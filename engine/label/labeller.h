@@ -11,6 +11,7 @@
 #include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "engine/eval/timings.h"
@@ -26,8 +27,17 @@
 
 namespace ul::label {
 
+/// Which frames of its window a frame is labelled from.
+enum class WindowMode {
+  kOnline,  ///< "online": the frame and the W - 1 before it (what a robot can do live)
+  kBatch,   ///< "batch": centred, W / 2 frames after it and the rest before it (archives)
+};
+const char* WindowModeName(WindowMode mode);
+std::optional<WindowMode> ParseWindowMode(std::string_view name);
+
 struct LabelConfig {
   int window = 3;          ///< W frames per joint MRF (paper's best: 3)
+  WindowMode mode = WindowMode::kOnline;
   int history = 1;         ///< temporal edges to frames i-1 .. i-history (paper: 1)
   /// Weights of the pairwise terms (eq. 21 and Potts). The paper uses 1 and names the weights as
   /// its remedy for over-smoothing: the front end links every pair of patches sharing a
@@ -77,8 +87,9 @@ struct FrameResult {
   eval::FrameTimings timings;
 };
 
-/// The window state of one sequence, fed frames in order (online mode: each frame is labelled
-/// from the W - 1 frames before it and itself).
+/// The frames of one sequence that the next windows need, in frame order (each with its
+/// temporal links to the earlier ones): the last W in online mode; in batch mode also the
+/// look-ahead frames of the frame being labelled.
 class SequenceWindow {
  public:
   void Reset() { frames_.clear(); }
@@ -97,9 +108,16 @@ class Labeller {
 
   /// Load, front end, classification, spatial MRF, scan mesh (the parallel part).
   Result<FrameResult> ComputeFrame(const io::Sequence& sequence, size_t index) const;
-  /// Temporal links, the window's MRF, outputs (.label, patch records, overlay) of the newest
-  /// frame. Keeps `frame` in `window` for the next frames.
-  Result<pipeline::FrameOutputs> EmitFrame(FrameResult frame, SequenceWindow* window) const;
+  /// Frames after `frame` that its window includes: 0 online, W / 2 in batch mode.
+  int lookahead() const;
+  /// Temporal links, the window's MRF and the outputs (.label, patch records, overlay) of
+  /// `frame`, labelled from its window: the frames before it in `window` and, in batch mode, the
+  /// look-ahead frames `ahead` (the next computed frames of its sequence, in order; fewer at the
+  /// sequence's end or after a failed frame). Keeps the frames that later windows need in
+  /// `window`; a frame passed as `ahead` is linked once and later passed again as `frame`.
+  Result<pipeline::FrameOutputs> EmitFrame(std::shared_ptr<FrameResult> frame,
+                                           std::span<const std::shared_ptr<FrameResult>> ahead,
+                                           SequenceWindow* window) const;
 
   const io::ClassMap& class_map() const { return class_map_; }
   const learn::TrainedModel& model() const { return model_; }
@@ -109,8 +127,13 @@ class Labeller {
   Labeller(learn::TrainedModel model, LabelConfig config, io::ClassMap class_map,
            learn::ExemplarClassifier classifier, std::vector<float> spatial_costs,
            std::vector<float> temporal_costs);
-  Result<std::vector<int>> SolveWindow(std::span<const FrameResult* const> frames,
+  /// The labels of frames[target] from the MRF over `frames` (consecutive frames of one
+  /// sequence in order, gaps allowed), with temporal edges when `temporal`.
+  Result<std::vector<int>> SolveWindow(std::span<const FrameResult* const> frames, size_t target,
                                        bool temporal, const std::string& dump_name) const;
+  /// Adds `frame` as the newest frame of `window`, after dropping the frames it no longer needs
+  /// and linking it to the earlier ones within the history.
+  Status AdmitFrame(std::shared_ptr<FrameResult> frame, SequenceWindow* window) const;
   std::vector<uint32_t> PointLabels(const FrameResult& frame, const std::vector<int>& labels) const;
   std::string Overlay(const FrameResult& frame) const;
 

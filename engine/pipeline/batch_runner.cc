@@ -1,6 +1,7 @@
 // engine/pipeline/batch_runner.cc
 // tbb::parallel_pipeline over frame jobs: serial input -> parallel compute -> serial in-order
-// emit + atomic writes + done marker; resume, failures.json and progress (batch_runner.h).
+// emit (after its look-ahead frames) + atomic writes + done marker; resume, failures.json and
+// progress (batch_runner.h).
 #include "engine/pipeline/batch_runner.h"
 
 #include <signal.h>
@@ -251,12 +252,13 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
     return Status(ErrorCode::kInvalidArgument, "RunBatch: no output folder given");
   }
   if (options.threads < 0 || options.tokens < 0 || options.context_frames < 0 ||
-      options.io_threads < 0) {
+      options.io_threads < 0 || options.lookahead < 0) {
     return Status(ErrorCode::kInvalidArgument,
                   "RunBatch: threads " + std::to_string(options.threads) + ", tokens " +
                       std::to_string(options.tokens) + ", context frames " +
                       std::to_string(options.context_frames) + ", io threads " +
-                      std::to_string(options.io_threads) + "; expected >= 0");
+                      std::to_string(options.io_threads) + ", lookahead " +
+                      std::to_string(options.lookahead) + "; expected >= 0");
   }
   if (!stages.compute || !stages.emit) {
     return Status(ErrorCode::kInvalidArgument, "RunBatch: compute and emit must both be set");
@@ -291,6 +293,11 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
       for (size_t back = 1; back <= static_cast<size_t>(options.context_frames) && back <= i;
            ++back) {
         const size_t j = i - back;
+        if (jobs[j].sequence != jobs[i].sequence) break;
+        if (plan[j] == Plan::kSkip) plan[j] = Plan::kContext;
+      }
+      for (size_t j = i + 1; j <= i + static_cast<size_t>(options.lookahead) && j < jobs.size();
+           ++j) {
         if (jobs[j].sequence != jobs[i].sequence) break;
         if (plan[j] == Plan::kSkip) plan[j] = Plan::kContext;
       }
@@ -353,6 +360,58 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
     return job;
   };
 
+  // The computed value of `item`, or null after recording why its compute failed.
+  auto take_computed = [&](Item* item) -> std::shared_ptr<void> {
+    const FrameJob job = job_of(*item);
+    if (!item->value) {
+      if (!job.context_only) record_failure(item->job, MakeFailure(job, "compute", item->error));
+      return nullptr;
+    }
+    if (!item->value->ok()) {
+      if (!job.context_only) {
+        record_failure(item->job, MakeFailure(job, "compute", item->value->status().ToString()));
+      }
+      item->value.reset();
+      return nullptr;
+    }
+    std::shared_ptr<void> value = std::move(item->value->value());
+    item->value.reset();
+    return value;
+  };
+  // Runs the caller's emit on a computed frame; its outputs (or failure) land on the item.
+  auto emit_one = [&](Item* item, std::shared_ptr<void> value,
+                      std::span<const std::shared_ptr<void>> ahead) {
+    const FrameJob job = job_of(*item);
+    try {
+      item->outputs.emplace(stages.emit(job, std::move(value), ahead));
+    } catch (const std::exception& e) {
+      item->error = e.what();
+    } catch (...) {
+      item->error = "unknown exception";
+    }
+    if (job.context_only) {
+      item->outputs.reset();  // done already: its outputs are on disk
+    } else if (!item->outputs) {
+      record_failure(item->job, MakeFailure(job, "emit", item->error));
+    } else if (!item->outputs->ok()) {
+      record_failure(item->job, MakeFailure(job, "emit", item->outputs->status().ToString()));
+      item->outputs.reset();
+    }
+  };
+  struct Pending {
+    Item* item = nullptr;
+    std::shared_ptr<void> value;  // null when its compute failed
+  };
+  std::deque<Pending> pending;  // touched only by the serial emit filter
+  const size_t lookahead = static_cast<size_t>(options.lookahead);
+  size_t last_planned = jobs.size();  // the last job that will reach the emit filter
+  for (size_t i = jobs.size(); i-- > 0;) {
+    if (plan[i] != Plan::kSkip) {
+      last_planned = i;
+      break;
+    }
+  }
+
   // Order of writes does not matter: each frame's bytes are fixed by emit and its marker goes
   // last, so any subset of finished frames is a valid state to resume from.
   WriterPool writers(
@@ -410,54 +469,50 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
                                              }
                                              return item;
                                            }) &
-            // Emit: in job order, so windowed state sees frames in sequence.
-            tbb::make_filter<Item*, Item*>(
+            // Emit: in job order, so windowed state sees frames in sequence; a frame waits in
+            // `pending` until its look-ahead frames have arrived.
+            tbb::make_filter<Item*, std::vector<Item*>*>(
                 tbb::filter_mode::serial_in_order,
-                [&](Item* item) -> Item* {
-                  if (stop.load()) return item;
-                  const FrameJob job = job_of(*item);
-                  if (!item->value) {
-                    if (!job.context_only)
-                      record_failure(item->job, MakeFailure(job, "compute", item->error));
-                    return item;
-                  }
-                  if (!item->value->ok()) {
-                    if (!job.context_only) {
-                      record_failure(item->job,
-                                     MakeFailure(job, "compute", item->value->status().ToString()));
+                [&](Item* item) -> std::vector<Item*>* {
+                  auto ready = std::make_unique<std::vector<Item*>>();
+                  pending.push_back({item, stop.load() ? nullptr : take_computed(item)});
+                  while (!pending.empty()) {
+                    const FrameJob& front = jobs[pending.front().item->job];
+                    size_t later_same = 0;
+                    bool later_other = false;
+                    std::vector<std::shared_ptr<void>> ahead;
+                    for (size_t k = 1; k < pending.size(); ++k) {
+                      if (jobs[pending[k].item->job].sequence != front.sequence) {
+                        later_other = true;
+                        break;
+                      }
+                      if (pending[k].value) ahead.push_back(pending[k].value);
+                      if (++later_same == lookahead) break;
                     }
-                    item->value.reset();
-                    return item;
+                    const bool complete = later_same >= lookahead || later_other ||
+                                          item->job == last_planned || stop.load();
+                    if (!complete) break;
+                    Pending p = std::move(pending.front());
+                    pending.pop_front();
+                    if (p.value && !stop.load()) emit_one(p.item, std::move(p.value), ahead);
+                    ready->push_back(p.item);
                   }
-                  std::shared_ptr<void> value = std::move(item->value->value());
-                  item->value.reset();
-                  try {
-                    item->outputs.emplace(stages.emit(job, std::move(value)));
-                  } catch (const std::exception& e) {
-                    item->error = e.what();
-                  } catch (...) {
-                    item->error = "unknown exception";
-                  }
-                  if (job.context_only) {
-                    item->outputs.reset();  // done already: its outputs are on disk
-                  } else if (!item->outputs) {
-                    record_failure(item->job, MakeFailure(job, "emit", item->error));
-                  } else if (!item->outputs->ok()) {
-                    record_failure(item->job,
-                                   MakeFailure(job, "emit", item->outputs->status().ToString()));
-                    item->outputs.reset();
-                  }
-                  return item;
+                  return ready.release();
                 }) &
             // Hand-off to the writer threads: fsync waits on the disk, not a core, so writing
             // outside the arena lets compute keep every core busy. Blocks while the queue holds
             // `tokens` frames, which bounds memory.
-            tbb::make_filter<Item*, void>(tbb::filter_mode::parallel, [&](Item* raw) {
-              std::unique_ptr<Item> item(raw);
-              if (stop.load() || !item->outputs) return;
-              writers.Push(std::move(item));
-            }));
+            tbb::make_filter<std::vector<Item*>*, void>(
+                tbb::filter_mode::parallel, [&](std::vector<Item*>* raw) {
+                  std::unique_ptr<std::vector<Item*>> ready(raw);
+                  for (Item* r : *ready) {
+                    std::unique_ptr<Item> item(r);
+                    if (stop.load() || !item->outputs) continue;
+                    writers.Push(std::move(item));
+                  }
+                }));
   });
+  for (auto& p : pending) delete p.item;  // left only when a fatal error stopped the input
   writers.Finish();
   if (!fatal.ok()) return fatal;
   if (summary.failures.empty()) {
@@ -474,8 +529,9 @@ Result<BatchSummary> RunBatch(const std::vector<FrameJob>& jobs,
                               const BatchOptions& options) {
   FrameStages<FrameOutputs> stages;
   stages.compute = std::move(per_frame);
-  stages.emit = [](const FrameJob&, FrameOutputs&& outputs) -> Result<FrameOutputs> {
-    return std::move(outputs);
+  stages.emit = [](const FrameJob&, std::shared_ptr<FrameOutputs> outputs,
+                   std::span<const std::shared_ptr<FrameOutputs>>) -> Result<FrameOutputs> {
+    return std::move(*outputs);
   };
   return RunBatch<FrameOutputs>(jobs, std::move(stages), options);
 }

@@ -16,6 +16,7 @@
 #include <filesystem>
 #include <functional>
 #include <memory>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
@@ -69,6 +70,11 @@ struct BatchOptions {
   /// frames before it in its sequence, so an emit stage with a window sees the same history as
   /// in an uninterrupted run. 0: none.
   int context_frames = 0;
+  /// Emit of a frame waits until the next `lookahead` jobs of its sequence have been computed
+  /// (or the sequence has ended); their values are handed to emit as `ahead`, for windows centred
+  /// on the frame (`urbanlabel label --mode batch`). With resume, up to this many done frames
+  /// after each frame to redo are recomputed as context too. 0: emit as soon as computed.
+  int lookahead = 0;
   ProgressMode progress = ProgressMode::kAuto;
   double plain_interval_s = 10.0;
   std::FILE* progress_stream = stderr;
@@ -88,19 +94,26 @@ struct BatchSummary {
 /// The type-erased form of FrameStages<T>; use RunBatch.
 struct ErasedFrameStages {
   std::function<Result<std::shared_ptr<void>>(const FrameJob&)> compute;
-  std::function<Result<FrameOutputs>(const FrameJob&, std::shared_ptr<void>)> emit;
+  std::function<Result<FrameOutputs>(const FrameJob&, std::shared_ptr<void>,
+                                     std::span<const std::shared_ptr<void>>)>
+      emit;
 };
 
 /// `compute` runs in parallel on several jobs at once (must be thread-safe); `emit` runs
 /// serially, in job order, once per computed job (not for jobs whose compute failed) and may keep
-/// state across frames (a temporal window); the T it receives is destroyed when it returns. The
-/// returned files are then queued to `io_threads` writer threads outside the arena (fsync waits
-/// on the disk, not a core). At most `tokens` T are alive at once, and at most
+/// state across frames (a temporal window, holding on to `frame`). `ahead` holds the values of
+/// the next BatchOptions::lookahead jobs of the same sequence that computed successfully, in job
+/// order (a failed or skipped job is absent: identify frames by their own contents); emit will
+/// be called for each of them later with the same pointer. The returned files are then queued to
+/// `io_threads` writer threads outside the arena (fsync waits on the disk, not a core). At most
+/// `tokens` + lookahead + 1 T are alive at once outside the emit's own state, and at most
 /// 2 x tokens + io_threads frames' outputs (pipeline + queue + being written).
 template <typename T>
 struct FrameStages {
   std::function<Result<T>(const FrameJob&)> compute;
-  std::function<Result<FrameOutputs>(const FrameJob&, T&&)> emit;
+  std::function<Result<FrameOutputs>(const FrameJob&, std::shared_ptr<T> frame,
+                                     std::span<const std::shared_ptr<T>> ahead)>
+      emit;
 };
 
 /// Runs the jobs (grouped by sequence, frames in order: the caller's order is kept). A job whose
@@ -121,9 +134,12 @@ Result<BatchSummary> RunBatch(const std::vector<FrameJob>& jobs, FrameStages<T> 
     if (!r.ok()) return r.status();
     return std::shared_ptr<void>(std::make_shared<T>(std::move(r).value()));
   };
-  erased.emit = [emit = std::move(stages.emit)](const FrameJob& job, std::shared_ptr<void> value) {
-    std::shared_ptr<T> typed = std::static_pointer_cast<T>(std::move(value));
-    return emit(job, std::move(*typed));
+  erased.emit = [emit = std::move(stages.emit)](const FrameJob& job, std::shared_ptr<void> value,
+                                                std::span<const std::shared_ptr<void>> ahead) {
+    std::vector<std::shared_ptr<T>> typed_ahead;
+    typed_ahead.reserve(ahead.size());
+    for (const auto& a : ahead) typed_ahead.push_back(std::static_pointer_cast<T>(a));
+    return emit(job, std::static_pointer_cast<T>(std::move(value)), typed_ahead);
   };
   return RunBatchErased(jobs, erased, options);
 }

@@ -235,6 +235,17 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
   EXPECT_TRUE(Contains(run.output, "urbanlabel: label: --window")) << run.output;
   run = RunCli({"label", "--model", model, "--data", city, "--out", out.string(), "--no-such-flag"});
   EXPECT_EQ(run.exit_code, 2) << run.output;
+  run = RunCli({"label", "--model", model, "--data", city, "--out", out.string(), "--mode", "sideways"});
+  EXPECT_EQ(run.exit_code, 2) << run.output;
+  EXPECT_TRUE(Contains(run.output, "--mode")) << run.output;
+
+  // Batch mode (centred windows) over the same partly broken sequence.
+  const fs::path batch_out = dir / "batch";
+  run = RunCli({"label", "--model", model, "--data", city, "--sequences", "01", "--out",
+                batch_out.string(), "--mode", "batch", "--progress", "off"});
+  EXPECT_EQ(run.exit_code, 3) << run.output;
+  EXPECT_TRUE(Contains(run.output, "3 frames labelled")) << run.output;
+  EXPECT_TRUE(fs::exists(batch_out / "sequences" / "01" / "labels" / "000000.label"));
   fs::remove_all(dir);
 }
 

@@ -1,7 +1,7 @@
-// Tests engine/label/labeller end to end on a small synthetic city: outputs do not depend on the
-// thread count, a resumed run (second half of the frames redone, with their window context)
-// gives the same bytes as an uninterrupted one, and a corrupt frame is reported in
-// failures.json while the others are labelled.
+// Tests engine/label/labeller end to end on a small synthetic city, online and batch mode:
+// outputs do not depend on the thread count, a resumed run (second half of the frames redone,
+// with their window context) gives the same bytes as an uninterrupted one, batch windows are
+// centred, and a corrupt frame is reported in failures.json while the others are labelled.
 #include "engine/label/labeller.h"
 
 #include <gtest/gtest.h>
@@ -54,11 +54,14 @@ class LabellerTest : public ::testing::Test {
     delete model_bytes_;
   }
 
-  std::unique_ptr<Labeller> MakeLabeller() {
+  std::unique_ptr<Labeller> MakeLabeller(WindowMode mode = WindowMode::kOnline,
+                                         const fs::path& dump_mrf = {}) {
     auto model = learn::ParseModel(*model_bytes_, "test model");
     EXPECT_TRUE(model.ok()) << model.status().ToString();
     LabelConfig config;
     config.overlays = true;
+    config.mode = mode;
+    config.dump_mrf_dir = dump_mrf;
     auto labeller = Labeller::Create(std::move(model).value(), config);
     EXPECT_TRUE(labeller.ok()) << labeller.status().ToString();
     return std::move(labeller).value();
@@ -92,8 +95,10 @@ class LabellerTest : public ::testing::Test {
 fs::path* LabellerTest::root_ = nullptr;
 std::string* LabellerTest::model_bytes_ = nullptr;
 
-TEST_F(LabellerTest, OutputsIndependentOfThreadsAndResumable) {
-  auto labeller = MakeLabeller();
+class LabellerModeTest : public LabellerTest, public ::testing::WithParamInterface<WindowMode> {};
+
+TEST_P(LabellerModeTest, OutputsIndependentOfThreadsAndResumable) {
+  auto labeller = MakeLabeller(GetParam());
   const fs::path dir = testing::MakeTempDir("label");
   const auto one = Run(*labeller, *root_, dir / "one", 1, false);
   EXPECT_EQ(one.processed, 5u);
@@ -115,22 +120,62 @@ TEST_F(LabellerTest, OutputsIndependentOfThreadsAndResumable) {
   fs::remove_all(dir);
 }
 
+INSTANTIATE_TEST_SUITE_P(Modes, LabellerModeTest,
+                         ::testing::Values(WindowMode::kOnline, WindowMode::kBatch),
+                         [](const auto& info) { return std::string(WindowModeName(info.param)); });
+
+// The number of MRF variables of frame `frame`'s window, from its --dump-mrf UAI file.
+int WindowVariables(const fs::path& dump, const std::string& frame) {
+  std::ifstream in(dump / ("01_" + frame + ".uai"));
+  std::string kind;
+  int variables = -1;
+  in >> kind >> variables;
+  EXPECT_EQ(kind, "MARKOV") << frame;
+  return variables;
+}
+
+TEST_F(LabellerTest, BatchModeCentresTheWindow) {
+  const fs::path dir = testing::MakeTempDir("label_batch");
+  Run(*MakeLabeller(WindowMode::kOnline, dir / "online_mrf"), *root_, dir / "online", 2, false);
+  Run(*MakeLabeller(WindowMode::kBatch, dir / "batch_mrf"), *root_, dir / "batch", 2, false);
+  // W = 3. Online, frame i's window is frames i-2..i; batch, i-1..i+1 (clipped at the ends). So
+  // the batch window of frame i is the online window of frame i + 1.
+  for (const auto& [batch_frame, online_frame] :
+       std::vector<std::pair<std::string, std::string>>{
+           {"000000", "000001"}, {"000001", "000002"}, {"000002", "000003"}, {"000003", "000004"}}) {
+    EXPECT_EQ(WindowVariables(dir / "batch_mrf", batch_frame),
+              WindowVariables(dir / "online_mrf", online_frame))
+        << "batch " << batch_frame;
+  }
+  // The last frame has no later frame: its batch window is frames 3..4.
+  EXPECT_LT(WindowVariables(dir / "batch_mrf", "000004"),
+            WindowVariables(dir / "online_mrf", "000004"));
+  fs::remove_all(dir);
+}
+
 TEST_F(LabellerTest, CorruptFrameIsReportedAndTheRestLabelled) {
-  auto labeller = MakeLabeller();
   const fs::path dir = testing::MakeTempDir("label_bad");
   const fs::path data = dir / "data";
   fs::copy(*root_, data, fs::copy_options::recursive);
   const fs::path bad = data / "sequences" / "01" / "velodyne" / "000002.bin";
   fs::resize_file(bad, fs::file_size(bad) - 7);  // no longer a multiple of 16 bytes
-  const auto summary = Run(*labeller, data, dir / "out", 2, false);
-  EXPECT_EQ(summary.processed, 4u);
-  ASSERT_EQ(summary.failed, 1u);
-  EXPECT_NE(summary.failures[0].message.find("000002.bin"), std::string::npos)
-      << summary.failures[0].message;
-  const auto failures = nlohmann::json::parse(*io::ReadFile(pipeline::FailuresPath(dir / "out")));
-  EXPECT_NE(failures.dump().find("000002"), std::string::npos) << failures.dump();
-  EXPECT_FALSE(fs::exists(dir / "out" / "sequences" / "01" / "labels" / "000002.label"));
-  EXPECT_TRUE(fs::exists(dir / "out" / "sequences" / "01" / "labels" / "000003.label"));
+  // In batch mode the frames on either side have the gap inside their windows.
+  for (WindowMode mode : {WindowMode::kOnline, WindowMode::kBatch}) {
+    SCOPED_TRACE(WindowModeName(mode));
+    const fs::path out = dir / WindowModeName(mode);
+    const auto summary = Run(*MakeLabeller(mode), data, out, 2, false);
+    EXPECT_EQ(summary.processed, 4u);
+    ASSERT_EQ(summary.failed, 1u);
+    EXPECT_NE(summary.failures[0].message.find("000002.bin"), std::string::npos)
+        << summary.failures[0].message;
+    const auto failures = nlohmann::json::parse(*io::ReadFile(pipeline::FailuresPath(out)));
+    EXPECT_NE(failures.dump().find("000002"), std::string::npos) << failures.dump();
+    EXPECT_FALSE(fs::exists(out / "sequences" / "01" / "labels" / "000002.label"));
+    for (const char* frame : {"000001", "000003", "000004"}) {
+      EXPECT_TRUE(fs::exists(out / "sequences" / "01" / "labels" / (std::string(frame) + ".label")))
+          << frame;
+    }
+  }
   fs::remove_all(dir);
 }
 

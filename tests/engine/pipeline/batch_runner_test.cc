@@ -106,22 +106,26 @@ FrameStages<Payload> FakeStages(std::shared_ptr<WindowState> state, int sleep_ms
     if (job.frame == fail_frame && job.sequence == "01") throw std::runtime_error("boom");
     return Payload(FakeBytes(job), FrameSeed(job));
   };
-  stages.emit = [state, fail_frame](const FrameJob& job, Payload&& p) -> Result<FrameOutputs> {
+  stages.emit = [state, fail_frame](const FrameJob& job, std::shared_ptr<Payload> p,
+                                    std::span<const std::shared_ptr<Payload>> ahead)
+      -> Result<FrameOutputs> {
     const bool follows =
         state->valid && state->seq == job.sequence && state->index + 1 == job.frame_index;
     const std::string prev = follows ? std::to_string(state->seed) : "none";
     state->seq = job.sequence;
     state->index = job.frame_index;
-    state->seed = p.seed;
+    state->seed = p->seed;
     state->valid = true;
     if (job.frame == fail_frame && job.sequence == "02") {
       return Status(ErrorCode::kInvalidArgument, "MRF: window of frame " + job.frame + " is empty");
     }
+    std::string window = "prev " + prev + "\n";
+    for (const auto& a : ahead) window += "ahead " + std::to_string(a->seed) + "\n";
     FrameOutputs out;
     out.files.push_back({fs::path("sequences") / job.sequence / "labels" / (job.frame + ".label"),
-                         std::move(p.bytes)});
+                         std::move(p->bytes)});
     out.files.push_back({fs::path("sequences") / job.sequence / "window" / (job.frame + ".txt"),
-                         "prev " + prev + "\n"});
+                         std::move(window)});
     return out;
   };
   return stages;
@@ -171,8 +175,51 @@ TEST(BatchRunnerTest, OneAndTwoThreadsWriteIdenticalBytes) {
   // The windowed emit saw its predecessor: frame 1 of sequence 00 names frame 0's seed.
   auto window = io::ReadFile(dir / "2" / "sequences/00/window/000001.txt");
   ASSERT_TRUE(window.ok());
-  EXPECT_EQ(*window, "prev " + std::to_string(FrameSeed(jobs[0])) + "\n");
+  EXPECT_EQ(*window, "prev " + std::to_string(FrameSeed(jobs[0])) + "\n");  // no look-ahead
   EXPECT_EQ(Tree(dir / "1").count("sequences/02/labels/000007.label"), 1u);
+  fs::remove_all(dir);
+}
+
+TEST(BatchRunnerTest, LookaheadHandsTheNextComputedFramesToEmit) {
+  const fs::path dir = testing::MakeTempDir("runner_lookahead");
+  const auto jobs = MakeJobs(2, 6);  // jobs[0..5] sequence 00, jobs[6..11] sequence 01
+  for (int threads : {1, 2}) {
+    BatchOptions o = Options(dir / std::to_string(threads), threads);
+    o.lookahead = 2;
+    // Frame 000003 fails in compute in sequence 00 (and throws in 01).
+    auto summary =
+        RunBatch<Payload>(jobs, FakeStages(std::make_shared<WindowState>(), 1, "000003"), o);
+    ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+    EXPECT_EQ(summary->processed, jobs.size() - 2);
+  }
+  ExpectSameTree(dir / "1", dir / "2");
+  const auto window = [&](const char* seq, const char* frame) {
+    return *io::ReadFile(dir / "2" / "sequences" / seq / "window" / (std::string(frame) + ".txt"));
+  };
+  const auto ahead = [&](size_t job) { return "ahead " + std::to_string(FrameSeed(jobs[job])) + "\n"; };
+  EXPECT_EQ(window("00", "000000"), "prev none\n" + ahead(1) + ahead(2));
+  // The failed frame is absent from the look-ahead: frame 2 sees only frame 4.
+  EXPECT_EQ(window("00", "000002"),
+            "prev " + std::to_string(FrameSeed(jobs[1])) + "\n" + ahead(4));
+  // At the end of a sequence the look-ahead shrinks; it never crosses into the next sequence.
+  EXPECT_EQ(window("00", "000004"), "prev none\n" + ahead(5));
+  EXPECT_EQ(window("00", "000005"), "prev " + std::to_string(FrameSeed(jobs[4])) + "\n");
+  EXPECT_EQ(window("01", "000005"), "prev " + std::to_string(FrameSeed(jobs[10])) + "\n");
+
+  // Resume with look-ahead: a redone frame gets its later frames back as context.
+  const fs::path ref = dir / "ref", work = dir / "work";
+  BatchOptions o = Options(ref, 2);
+  o.lookahead = 2;
+  ASSERT_TRUE(RunBatch<Payload>(jobs, FakeStages(std::make_shared<WindowState>(), 0), o).ok());
+  fs::copy(ref, work, fs::copy_options::recursive);
+  fs::remove(DoneMarkerPath(work, jobs[2]));
+  fs::remove(work / "sequences/00/window/000002.txt");
+  o.out_dir = work;
+  o.resume = true;
+  auto resumed = RunBatch<Payload>(jobs, FakeStages(std::make_shared<WindowState>(), 0), o);
+  ASSERT_TRUE(resumed.ok());
+  EXPECT_EQ(resumed->processed, 1u);
+  ExpectSameTree(ref, work);
   fs::remove_all(dir);
 }
 
