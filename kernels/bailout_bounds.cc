@@ -9,12 +9,11 @@
 namespace ul::kernels {
 namespace {
 
-// -ln of the Bennett bound at Delta: (Delta/M) f - (sigma^2/M^2)(cosh f - 1), using
-// cosh(asinh x) = sqrt(1 + x^2) and sqrt(1 + x^2) - 1 = x^2 / (sqrt(1 + x^2) + 1) so that
-// neither overflow nor cancellation occurs for any x.
-double BennettExponent(double delta, double var, double m) {
-  const double x = delta * m / var;
-  const double f = std::asinh(x);
+// -ln of the Bennett bound at Delta: (Delta/M) f - (sigma^2/M^2)(cosh f - 1) with
+// f = asinh(x), x = Delta M / sigma^2, using cosh(asinh x) = sqrt(1 + x^2) and
+// sqrt(1 + x^2) - 1 = x^2 / (sqrt(1 + x^2) + 1) so that neither overflow nor cancellation
+// occurs for any x. The caller passes f, which its Newton step needs too (one asinh a step).
+double BennettExponent(double delta, double var, double m, double x, double f) {
   const double root = std::sqrt(1.0 + x * x);
   return delta * f / m - (var / (m * m)) * (x * x / (root + 1.0));
 }
@@ -22,8 +21,11 @@ double BennettExponent(double delta, double var, double m) {
 }  // namespace
 
 double CatchUpDelta(const RemainingWordStats& s, double epsilon, bool hoeffding) {
+  return CatchUpDeltaForLog(s, -std::log(epsilon), hoeffding);
+}
+
+double CatchUpDeltaForLog(const RemainingWordStats& s, double log_inv_eps, bool hoeffding) {
   if (s.sum_abs <= 0 || s.max_abs <= 0) return 0.0;
-  const double log_inv_eps = -std::log(epsilon);
   double delta;
   if (hoeffding || s.var_sum <= 0) {
     delta = std::sqrt(2.0 * s.sum_sq * log_inv_eps);
@@ -33,8 +35,9 @@ double CatchUpDelta(const RemainingWordStats& s, double epsilon, bool hoeffding)
     // Gaussian exponent Delta^2 / (2 sigma^2): Newton from the Gaussian root converges from above.
     delta = std::sqrt(2.0 * var * log_inv_eps);
     for (int it = 0; it < 50; ++it) {
-      const double f = std::asinh(delta * m / var);
-      const double step = (log_inv_eps - BennettExponent(delta, var, m)) * m / f;
+      const double x = delta * m / var;
+      const double f = std::asinh(x);
+      const double step = (log_inv_eps - BennettExponent(delta, var, m, x, f)) * m / f;
       delta += step;
       if (std::abs(step) <= 1e-9 * delta) break;
     }

@@ -24,5 +24,7 @@ struct RemainingWordStats {
 /// (larger) side. Hoeffding: sqrt(2 sum_sq ln(1/eps)). Either is capped by sum_abs, the
 /// deterministic bound; 0 when nothing can change. Deterministic (pure function of its inputs).
 double CatchUpDelta(const RemainingWordStats& stats, double epsilon, bool hoeffding);
+/// The same with ln(1 / epsilon) given (solved per block and observation: no logarithm each).
+double CatchUpDeltaForLog(const RemainingWordStats& stats, double log_inv_epsilon, bool hoeffding);
 
 }  // namespace ul::kernels

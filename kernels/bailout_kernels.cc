@@ -67,7 +67,8 @@ void ScalarBailout(const WordTermTables& tables,
     terms += alive.size() * ((p1 - p0) - plan.chunk_skipped[c]);
     test(schedule.chunk_threshold(c));
   }
-  out->log_lik.assign(E, -std::numeric_limits<double>::infinity());
+  out->log_lik.resize(E);
+  FillDoubles(out->log_lik.data(), E, -std::numeric_limits<double>::infinity());
   for (uint32_t e : alive) out->log_lik[e] = total[e];
   out->terms_evaluated = terms;
 }
@@ -102,30 +103,36 @@ void SimdBailoutPass(const WordTermTables& tables, const BailoutSchedule& schedu
   std::vector<float> pooled_totals;
   Lanes one;
   one.Reserve(tables.padded_exemplars());
-  std::vector<int32_t> identity(E);
-  std::iota(identity.begin(), identity.end(), 0);
+  std::vector<float> first_block(tables.padded_exemplars());
   BailoutPlan plan;
   for (size_t i = 0; i < P; ++i) {
-    // Phase A, this patch alone: the first block over consecutive lanes, then compacted ones.
+    // Phase A, this patch alone: the first block over consecutive lanes (all exemplars, totals
+    // stored rather than added to zeros), its test making the ids, then compacted lanes.
     schedule.Plan(observations[i], &plan);
     std::copy(plan.skip.begin(), plan.skip.end(), &skip[i * skip_stride]);
     std::copy(plan.chunk_skipped.begin(), plan.chunk_skipped.end(), &chunk_skipped[i * chunks]);
-    std::copy(identity.begin(), identity.end(), one.ids.begin());
-    std::fill_n(one.totals.begin(), tables.padded_exemplars(), 0.0f);
-    one.count = E;
+    if (plan.block_end.empty()) {  // nothing touched: every exemplar enters phase B at 0
+      std::iota(one.ids.begin(), one.ids.begin() + E, 0);
+      std::fill_n(one.totals.begin(), E, 0.0f);
+      one.count = E;
+    }
     size_t begin = 0;
     for (size_t b = 0; b < plan.block_end.size(); ++b) {
       const size_t end = plan.block_end[b];
       if (b == 0) {
-        LockstepAccumulateAll(layout, plan.words.data(), plan.rows.data(), end, one.totals.data());
+        LockstepAccumulateAll(layout, plan.words.data(), plan.rows.data(), end, first_block.data(),
+                              /*overwrite=*/true);
+        terms[i] += uint64_t{E} * end;
+        one.count = LockstepCompactFirst(first_block.data(), E, LockstepMax(first_block.data(), E),
+                                         plan.block_threshold[0], one.ids.data(), one.totals.data());
       } else {
         LockstepAccumulateSurvivors(layout, one.ids.data(), one.count, plan.words.data() + begin,
                                     plan.rows.data() + begin, end - begin, one.totals.data());
+        terms[i] += one.count * (end - begin);
+        const float best = LockstepMax(one.totals.data(), one.count);
+        one.count = LockstepCompact(one.ids.data(), one.patches.data(), one.totals.data(),
+                                    one.count, &best, plan.block_threshold[b]);
       }
-      terms[i] += one.count * (end - begin);
-      const float best = LockstepMax(one.totals.data(), one.count);
-      one.count = LockstepCompact(one.ids.data(), one.patches.data(), one.totals.data(), one.count,
-                                  &best, plan.block_threshold[b]);
       begin = end;
     }
     pooled_ids.insert(pooled_ids.end(), one.ids.begin(), one.ids.begin() + one.count);
@@ -166,7 +173,8 @@ void SimdBailoutPass(const WordTermTables& tables, const BailoutSchedule& schedu
     if (pool.count != before) count_alive();
   }
   for (size_t i = 0; i < P; ++i) {
-    outs[i].log_lik.assign(E, -std::numeric_limits<double>::infinity());
+    outs[i].log_lik.resize(E);
+    FillDoubles(outs[i].log_lik.data(), E, -std::numeric_limits<double>::infinity());
     outs[i].terms_evaluated = terms[i];
   }
   for (size_t j = 0; j < pool.count; ++j) outs[pool.patches[j]].log_lik[pool.ids[j]] = pool.totals[j];

@@ -19,7 +19,7 @@ RemainingWordStats Combine(const RemainingWordStats& a, const RemainingWordStats
 }  // namespace
 
 BailoutSchedule::BailoutSchedule(const WordTermTables& tables, const BailoutOptions& options)
-    : tables_(tables), options_(options) {
+    : tables_(tables), options_(options), log_inv_epsilon_(-std::log(options.epsilon)) {
   block_ = options.block_words == 0 ? 32 : options.block_words;
   chunk_ = (block_ + 31) / 32 * 32;
   const uint32_t V = tables.num_words();
@@ -32,46 +32,40 @@ BailoutSchedule::BailoutSchedule(const WordTermTables& tables, const BailoutOpti
 }
 
 float BailoutSchedule::Threshold(const RemainingWordStats& stats) const {
-  return static_cast<float>(CatchUpDelta(stats, options_.epsilon, options_.hoeffding) +
+  return static_cast<float>(CatchUpDeltaForLog(stats, log_inv_epsilon_, options_.hoeffding) +
                             options_.margin_nats);
 }
 
 void BailoutSchedule::Plan(std::span<const uint32_t> observed, BailoutPlan* plan) const {
-  thread_local std::vector<TouchedWord> touched;
-  tables_.FindTouched(observed, &touched);
-  // Sort keys: informativeness descending, then word id, with the state in the low bits
-  // (Var2 >= 0, so its float bits order like the value; V < 2^30).
-  thread_local std::vector<uint64_t> keys;
-  keys.resize(touched.size());
-  for (size_t k = 0; k < touched.size(); ++k) {
-    const auto [q, s] = touched[k];
-    const uint32_t var_bits = std::bit_cast<uint32_t>(tables_.Var2(s, q));
-    keys[k] = uint64_t{~var_bits} << 32 | uint64_t{q} << 2 | s;
-  }
-  std::sort(keys.begin(), keys.end());
-  for (size_t k = 0; k < touched.size(); ++k) {
-    touched[k] = {static_cast<uint32_t>(keys[k] >> 2) & 0x3FFFFFFFu, static_cast<uint8_t>(keys[k] & 3)};
-  }
-  const size_t n = touched.size();
+  thread_local std::vector<uint32_t> ranks;
+  tables_.FindTouchedRanks(observed, &ranks);
+  const size_t n = ranks.size();
   plan->words.resize(n);
   plan->rows.resize(n);
   plan->skip.assign(tables_.position_words(), 0u);
   plan->chunk_skipped.assign(num_chunks(), 0u);
+  const uint32_t row_bytes = tables_.wm_stride() * 4;
   for (size_t k = 0; k < n; ++k) {
-    const auto [q, s] = touched[k];
+    const WordTermTables::RankedWord& w = tables_.Ranked(ranks[k]);
+    const uint32_t q = w.word();
     plan->words[k] = q;
-    plan->rows[k] = tables_.Row(s, q);
-    const uint32_t p = tables_.DefaultPosition(q);
-    plan->skip[p / 32] |= 1u << (p % 32);
-    ++plan->chunk_skipped[p / chunk_];
+    plan->rows[k] = tables_.Row(w.state(), q);
+    plan->skip[w.position / 32] |= 1u << (w.position % 32);
+    ++plan->chunk_skipped[w.position / chunk_];
+    if (k < block_) {
+      // The first block reads these rows for every exemplar: start their (scattered) lines
+      // loading now, behind the threshold solves below.
+      const char* row = reinterpret_cast<const char*>(tables_.WordMajor(q));
+      for (uint32_t b = 0; b < row_bytes; b += 64) __builtin_prefetch(row + b);
+    }
   }
   // Suffix statistics of the touched words, then one threshold per phase-A block.
   thread_local std::vector<RemainingWordStats> suffix;
   suffix.assign(n + 1, RemainingWordStats{});
   for (size_t k = n; k-- > 0;) {
-    const auto [q, s] = touched[k];
-    const double m = tables_.MaxAbs(s, q);
-    suffix[k] = Combine(suffix[k + 1], {tables_.Var2(s, q), m, m, m * m});
+    const WordTermTables::RankedWord& w = tables_.Ranked(ranks[k]);
+    const double m = w.max_abs;
+    suffix[k] = Combine(suffix[k + 1], {w.var2, m, m, m * m});
   }
   const RemainingWordStats phase_b = tables_.DefaultSuffix(0);
   plan->block_end.clear();

@@ -19,6 +19,9 @@
 //    skipped words are included), plus BailoutOptions::margin_nats. Phase B's thresholds do
 //    not depend on the observation and are solved once at build; phase A's once per observation
 //    and block.
+//  * Plan() finds the touched words already in phase-A order (WordTermTables::
+//    FindTouchedRanks: precomputed ranks and a bit set, no sort), so both kernels start from
+//    the same O(T) plan; the first block's rows are prefetched there.
 #pragma once
 
 #include <cstdint>
@@ -57,6 +60,7 @@ class BailoutSchedule {
 
   const WordTermTables& tables_;
   BailoutOptions options_;
+  double log_inv_epsilon_;
   uint32_t block_, chunk_;
   std::vector<float> chunk_threshold_;
 };

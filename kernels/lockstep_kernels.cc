@@ -57,7 +57,7 @@ HWY_INLINE VF BitTerm(DF df, const float* row, hn::Mask<DF> bit) {
 }
 
 // ---- All exemplars, consecutive lanes (simd_full and the first phase-A block).
-template <int kBits, size_t kGroups>
+template <int kBits, size_t kGroups, bool kOverwrite>
 HWY_INLINE void AllTile(DF df, const LockstepLayout& lay, const uint32_t* words,
                         const float* const* rows, size_t n, size_t e0, float* totals) {
   const DU du;
@@ -88,27 +88,33 @@ HWY_INLINE void AllTile(DF df, const LockstepLayout& lay, const uint32_t* words,
   }
   for (size_t j = 0; j < kGroups; ++j) {
     float* out = totals + e0 + j * N;
-    hn::StoreU(hn::Add(hn::LoadU(df, out), acc[j]), df, out);
+    // Overwriting stores the block sum itself, which equals +0.0f + sum (the sum is never -0.0f:
+    // it starts from +0.0f), so the first block needs no zeroed totals.
+    hn::StoreU(kOverwrite ? acc[j] : hn::Add(hn::LoadU(df, out), acc[j]), df, out);
   }
 }
 
-template <int kBits>
+template <int kBits, bool kOverwrite>
 void AccumulateAll(const LockstepLayout& lay, const uint32_t* words, const float* const* rows,
                    size_t n, float* totals) {
   const DF df;
   const size_t N = hn::Lanes(df);
   const size_t groups = (lay.num_exemplars + N - 1) / N;
   size_t g = 0;
-  for (; g + kTile <= groups; g += kTile) AllTile<kBits, kTile>(df, lay, words, rows, n, g * N, totals);
-  for (; g < groups; ++g) AllTile<kBits, 1>(df, lay, words, rows, n, g * N, totals);
+  for (; g + kTile <= groups; g += kTile) {
+    AllTile<kBits, kTile, kOverwrite>(df, lay, words, rows, n, g * N, totals);
+  }
+  for (; g < groups; ++g) AllTile<kBits, 1, kOverwrite>(df, lay, words, rows, n, g * N, totals);
 }
 
 void LockstepAccumulateAllImpl(const LockstepLayout& lay, const uint32_t* words,
-                               const float* const* rows, size_t n, float* totals) {
+                               const float* const* rows, size_t n, float* totals, bool overwrite) {
   if (lay.level_bits == 1) {
-    AccumulateAll<1>(lay, words, rows, n, totals);
+    overwrite ? AccumulateAll<1, true>(lay, words, rows, n, totals)
+              : AccumulateAll<1, false>(lay, words, rows, n, totals);
   } else {
-    AccumulateAll<4>(lay, words, rows, n, totals);
+    overwrite ? AccumulateAll<4, true>(lay, words, rows, n, totals)
+              : AccumulateAll<4, false>(lay, words, rows, n, totals);
   }
 }
 
@@ -228,9 +234,9 @@ HWY_INLINE void DefaultTile(DF df, const LockstepLayout& lay, const int32_t* ids
   }
   for (uint32_t p0 = p_begin; p0 < p_end; p0 += 32) {
     const uint32_t count = p_end - p0 < 32 ? p_end - p0 : 32;
-    VU skipped[kGroups];
+    VU not_skipped[kGroups];
     for (size_t j = 0; j < kGroups; ++j) {
-      skipped[j] = hn::GatherIndex(du, skip, hn::Add(skip_base[j], hn::Set(di, static_cast<int32_t>(p0 / 32))));
+      not_skipped[j] = hn::Not(hn::GatherIndex(du, skip, hn::Add(skip_base[j], hn::Set(di, static_cast<int32_t>(p0 / 32)))));
     }
     // 32 / kBits positions per packed uint32.
     constexpr uint32_t kPerWord = 32 / kBits;
@@ -253,8 +259,9 @@ HWY_INLINE void DefaultTile(DF df, const LockstepLayout& lay, const int32_t* ids
             const VU level = hn::And(hn::ShiftRightSame(packed[j], static_cast<int>(4 * jj)), hn::Set(du, 15));
             term = LevelTerm(df, t, level, lay.num_levels);
           }
-          // Skipped words add +0.0f, which leaves the float sum unchanged (same as skipping).
-          acc[j] = hn::Add(acc[j], hn::IfThenZeroElse(hn::RebindMask(df, hn::TestBit(skipped[j], skip_bit)), term));
+          // Skipped words leave the lane's sum as it is (a masked add on AVX-512).
+          const auto kept = hn::RebindMask(df, hn::TestBit(not_skipped[j], skip_bit));
+          acc[j] = hn::IfThenElse(kept, hn::Add(acc[j], term), acc[j]);
         }
       }
     }
@@ -274,6 +281,11 @@ void AccumulateDefault(const LockstepLayout& lay, const int32_t* ids, const int3
   size_t i = 0;
   for (; i + kTile * N <= num_lanes; i += kTile * N) {
     DefaultTile<kBits, kTile>(df, lay, ids + i, patches + i, p_begin, p_end, skip, skip_stride, totals + i);
+  }
+  // A pair of the remaining groups still runs two add chains at once.
+  if (i + 2 * N <= num_lanes) {
+    DefaultTile<kBits, 2>(df, lay, ids + i, patches + i, p_begin, p_end, skip, skip_stride, totals + i);
+    i += 2 * N;
   }
   for (; i < num_lanes; i += N) {
     DefaultTile<kBits, 1>(df, lay, ids + i, patches + i, p_begin, p_end, skip, skip_stride, totals + i);
@@ -323,6 +335,7 @@ size_t LockstepCompactImpl(int32_t* ids, int32_t* patches, float* totals, size_t
     const VF total = hn::LoadU(df, totals + i);
     auto keep = hn::Le(hn::Sub(hn::GatherIndex(df, best, patch), total), thr);
     if (num_lanes - i < N) keep = hn::And(keep, hn::FirstN(df, num_lanes - i));
+    if (hn::AllFalse(df, keep)) continue;
     const auto keep_i = hn::RebindMask(di, keep);
     // In place is safe: the stores land at or below lane i, whose lanes are already loaded.
     hn::CompressStore(id, keep_i, di, ids + kept);
@@ -334,6 +347,48 @@ size_t LockstepCompactImpl(int32_t* ids, int32_t* patches, float* totals, size_t
     ids[j] = 0;
     patches[j] = 0;
     totals[j] = 0.0f;
+  }
+  return kept;
+}
+
+// ---- Output vectors (E doubles per patch): full-width stores instead of the baseline SSE2.
+void FillDoublesImpl(double* out, size_t n, double value) {
+  const hn::ScalableTag<double> dd;
+  const size_t N = hn::Lanes(dd);
+  const auto v = hn::Set(dd, value);
+  size_t i = 0;
+  for (; i + N <= n; i += N) hn::StoreU(v, dd, out + i);
+  for (; i < n; ++i) out[i] = value;
+}
+
+void AddToDoublesImpl(const double* a, double b, double* out, size_t n) {
+  const hn::ScalableTag<double> dd;
+  const size_t N = hn::Lanes(dd);
+  const auto v = hn::Set(dd, b);
+  size_t i = 0;
+  for (; i + N <= n; i += N) hn::StoreU(hn::Add(hn::LoadU(dd, a + i), v), dd, out + i);
+  for (; i < n; ++i) out[i] = a[i] + b;
+}
+
+// ---- First-block test of one patch: lanes are exemplars 0..n-1, ids made here (no copy in).
+size_t LockstepCompactFirstImpl(const float* totals, size_t n, float best, float threshold,
+                                int32_t* ids, float* kept_totals) {
+  const DF df;
+  const DI di;
+  const size_t N = hn::Lanes(df);
+  const VF best_v = hn::Set(df, best), thr = hn::Set(df, threshold);
+  size_t kept = 0;
+  for (size_t i = 0; i < n; i += N) {
+    const VF total = hn::LoadU(df, totals + i);
+    auto keep = hn::Le(hn::Sub(best_v, total), thr);
+    if (n - i < N) keep = hn::And(keep, hn::FirstN(df, n - i));
+    if (hn::AllFalse(df, keep)) continue;  // the usual case after the first block
+    hn::CompressStore(hn::Iota(di, static_cast<int32_t>(i)), hn::RebindMask(di, keep), di, ids + kept);
+    kept += hn::CompressStore(total, keep, df, kept_totals + kept);
+  }
+  for (size_t j = kept; j < kept + N; ++j) {
+    ids[j] = 0;
+    kept_totals[j] = 0.0f;
   }
   return kept;
 }
@@ -351,6 +406,22 @@ HWY_EXPORT(LockstepAccumulateSurvivorsImpl);
 HWY_EXPORT(LockstepAccumulateDefaultImpl);
 HWY_EXPORT(LockstepCompactImpl);
 HWY_EXPORT(LockstepMaxImpl);
+HWY_EXPORT(LockstepCompactFirstImpl);
+HWY_EXPORT(FillDoublesImpl);
+HWY_EXPORT(AddToDoublesImpl);
+
+void FillDoubles(double* out, size_t n, double value) {
+  HWY_DYNAMIC_DISPATCH(FillDoublesImpl)(out, n, value);
+}
+
+void AddToDoubles(const double* a, double b, double* out, size_t n) {
+  HWY_DYNAMIC_DISPATCH(AddToDoublesImpl)(a, b, out, n);
+}
+
+size_t LockstepCompactFirst(const float* totals, size_t n, float best, float threshold,
+                            int32_t* ids, float* kept_totals) {
+  return HWY_DYNAMIC_DISPATCH(LockstepCompactFirstImpl)(totals, n, best, threshold, ids, kept_totals);
+}
 
 float LockstepMax(const float* totals, size_t n) {
   return HWY_DYNAMIC_DISPATCH(LockstepMaxImpl)(totals, n);
@@ -362,8 +433,9 @@ LockstepLayout MakeLockstepLayout(const WordTermTables& t) {
 }
 
 void LockstepAccumulateAll(const LockstepLayout& layout, const uint32_t* words,
-                           const float* const* rows, size_t num_words, float* totals) {
-  HWY_DYNAMIC_DISPATCH(LockstepAccumulateAllImpl)(layout, words, rows, num_words, totals);
+                           const float* const* rows, size_t num_words, float* totals,
+                           bool overwrite) {
+  HWY_DYNAMIC_DISPATCH(LockstepAccumulateAllImpl)(layout, words, rows, num_words, totals, overwrite);
 }
 
 void LockstepMaskedSumAll(const LockstepLayout& layout, const uint32_t* words, size_t num_words,

@@ -24,7 +24,11 @@
 //    survivors; one gather of 32 packed levels and one of 32 skip bits per lane group serve
 //    32 words; per word a bit test, a blend, a masked add. Limit: ~4 vector ops per N terms.
 //  * LockstepCompact: one compare against the block's threshold per lane group, then
-//    CompressStore of ids, patches and totals (lanes stay full).
+//    CompressStore of ids, patches and totals (lanes stay full); groups without a survivor
+//    (almost all after the first block) skip the stores. LockstepCompactFirst: the same for
+//    the first block of one patch, the ids made from the lane index and the best broadcast.
+//  * FillDoubles / AddToDoubles: the E-double outputs with full-width stores (the baseline
+//    x86-64 build would use SSE2).
 // Multi-level: nibbles; the level term comes from TableLookupLanes when L <= N, else a gather.
 #pragma once
 
@@ -53,9 +57,11 @@ LockstepLayout MakeLockstepLayout(const WordTermTables& tables);
 inline constexpr size_t kLanePadding = 16;
 
 /// totals[e] += block sum over `words` (term rows `rows`) for all e < E, lanes = consecutive
-/// exemplars. `totals` has padded_exemplars() entries.
+/// exemplars; with `overwrite`, totals[e] = block sum (the same value as adding it to +0.0f).
+/// `totals` has padded_exemplars() entries.
 void LockstepAccumulateAll(const LockstepLayout& layout, const uint32_t* words,
-                           const float* const* rows, size_t num_words, float* totals);
+                           const float* const* rows, size_t num_words, float* totals,
+                           bool overwrite = false);
 
 /// Patches per LockstepMaskedSumAll pass.
 inline constexpr size_t kMaskedSumPatches = 4;
@@ -84,9 +90,22 @@ void LockstepAccumulateDefault(const LockstepLayout& layout, const int32_t* ids,
 /// max(totals[0..n)), n >= 1 (the bail-out's current best, one vector max per lane group).
 float LockstepMax(const float* totals, size_t n);
 
+/// The first block's test of one patch (lanes = exemplars 0..n-1): writes the ids e with
+/// best - totals[e] <= threshold (float) and their totals, compacted in order, padded with
+/// kLanePadding zero entries; returns the number kept. One compare per lane group, no id input.
+size_t LockstepCompactFirst(const float* totals, size_t n, float best, float threshold,
+                            int32_t* ids, float* kept_totals);
+
 /// Keeps lane i iff best[patches[i]] - totals[i] <= threshold (float), compacting ids, patches
 /// and totals in place in lane order; returns the number kept.
 size_t LockstepCompact(int32_t* ids, int32_t* patches, float* totals, size_t num_lanes,
                        const float* best, float threshold);
+
+/// out[i] = value for i < n: the kernels' E-double outputs (e.g. -infinity for discarded
+/// exemplars), with full-width SIMD stores.
+void FillDoubles(double* out, size_t n, double value);
+
+/// out[i] = a[i] + b for i < n (exact double adds, as the scalar loop).
+void AddToDoubles(const double* a, double b, double* out, size_t n);
 
 }  // namespace ul::kernels

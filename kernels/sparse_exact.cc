@@ -5,6 +5,8 @@
 
 #include <algorithm>
 
+#include "kernels/lockstep_kernels.h"
+
 namespace ul::kernels {
 
 SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTables& tables)
@@ -71,7 +73,7 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
   const size_t E = constant_.size();
   out->log_lik.resize(E);
   double* ll = out->log_lik.data();
-  for (size_t e = 0; e < E; ++e) ll[e] = constant_[e] + common;
+  AddToDoubles(constant_.data(), common, ll, E);  // full-width SIMD (the baseline is SSE2)
   uint64_t terms = touched.size();
   double delta[16];
   for (const auto [q, s] : touched) {

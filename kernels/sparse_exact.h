@@ -6,11 +6,17 @@
 // inverted index over the exemplars whose level differs from the base. Exact for any sensor
 // model and any level count (untouched words have the same term as in the all-zero case).
 //
-// Cost model per patch: O(T log T) to find the T touched words (observed words and their
-// children), T common corrections, sum over touched words of their posting-list lengths
-// (a double add each; ~E * f_q per word, f_q the share of exemplars off the base level), and
-// E double writes for K_i + common. Bytes: E * 8 for the constants plus 8 bytes per posting.
-// Limit: the E-wide output write for sparse observations; nothing scales with V.
+// Cost model per patch: O(T) to find the T touched words (observed words and their children;
+// T ~ 57 on the paper-sized random model), T common corrections, sum over touched words of
+// their posting-list lengths (a double add each; ~E * f_q per word, f_q the share of
+// exemplars off the base level; ~570 a patch), and E double writes for K_i + common (full
+// SIMD width). Bytes: E * 16 for the constants and the output, 2 lines per touched word (its
+// tables entry and WordEntry), 4 bytes per posting. Limit (perf): scattered cache misses, not
+// arithmetic: ~T * 2 entry lines and the posting lists' first lines, and the E-double output
+// lines, which in a batch of distinct outputs are written to L3 (1.6-2.5 us a patch here; an
+// L1 scratch accumulator with streaming output stores, a compact 64-byte entry holding the
+// tree links, and prefetching the postings all measured no faster, so they were left out).
+// Nothing scales with V.
 #pragma once
 
 #include <cstdint>

@@ -4,6 +4,7 @@
 #include "kernels/word_term_tables.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <numeric>
 
@@ -134,11 +135,33 @@ WordTermTables::WordTermTables(const ExemplarModel& model) {
   info_.resize(V_);
   for (uint32_t q = 0; q < V_; ++q) {
     WordInfo& w = info_[q];
-    w = {parent_[q], child_begin_[q], child_begin_[q + 1], position_[q], {}, {}};
+    w = {parent_[q], child_begin_[q], child_begin_[q + 1], position_[q], {}, {}, {}};
     for (int st = 0; st < 4; ++st) {
       w.var2[st] = var2_[st][q];
       w.max_abs[st] = max_abs_[st][q];
     }
+  }
+
+  // Phase-A order over every (word, state) pair, with the key BailoutSchedule used to sort by:
+  // 2 Var descending (Var2 >= 0, so its float bits order like the value), then word, then state.
+  std::vector<uint64_t> keys(size_t{V_} * 4);
+  for (uint32_t q = 0; q < V_; ++q) {
+    for (uint32_t st = 0; st < 4; ++st) {
+      const uint32_t var_bits = std::bit_cast<uint32_t>(info_[q].var2[st]);
+      keys[size_t{q} * 4 + st] = uint64_t{~var_bits} << 32 | uint64_t{q} << 2 | st;
+    }
+  }
+  std::sort(keys.begin(), keys.end());
+  ranked_.resize(keys.size());
+  for (size_t r = 0; r < keys.size(); ++r) {
+    const uint32_t ws = static_cast<uint32_t>(keys[r] & 0xFFFFFFFFu);
+    const WordInfo& w = info_[ws >> 2];
+    ranked_[r] = {ws, w.position, w.var2[ws & 3], w.max_abs[ws & 3]};
+    info_[ws >> 2].rank[ws & 3] = static_cast<uint32_t>(r);
+  }
+  child_rank_.resize(children_.size());
+  for (size_t k = 0; k < children_.size(); ++k) {
+    child_rank_[k] = info_[children_[k]].rank[WordState(false, true)];
   }
 
   wm_stride_ = E_pad_ * bits_ / 32;
@@ -157,24 +180,61 @@ WordTermTables::WordTermTables(const ExemplarModel& model) {
   }
 }
 
-void WordTermTables::FindTouched(std::span<const uint32_t> observed,
-                                 std::vector<TouchedWord>* out) const {
+template <class Visit>
+void WordTermTables::ForEachTouched(std::span<const uint32_t> observed, Visit visit) const {
   // A per-thread bit set of the observed words, cleared again before returning, so the cost
   // is proportional to the observation, not to V. Each word has one parent, so an unobserved
-  // child is reached exactly once and the list has no duplicates.
+  // child is reached exactly once and no word is visited twice.
   thread_local std::vector<uint64_t> seen;
   if (seen.size() < (V_ + 63) / 64) seen.assign((V_ + 63) / 64, 0);
   auto test = [&](uint32_t q) { return (seen[q / 64] >> (q % 64)) & 1u; };
   for (uint32_t q : observed) seen[q / 64] |= uint64_t{1} << (q % 64);
-  out->clear();
   for (uint32_t q : observed) {
-    const int32_t p = info_[q].parent;
-    out->push_back({q, WordState(true, p >= 0 && test(static_cast<uint32_t>(p)))});
-    for (uint32_t c : Children(q)) {
-      if (!test(c)) out->push_back({c, WordState(false, true)});
+    const WordInfo& w = info_[q];
+    const uint8_t s = WordState(true, w.parent >= 0 && test(static_cast<uint32_t>(w.parent)));
+    visit(q, s, w.rank[s]);
+    for (uint32_t k = w.child_begin; k < w.child_end; ++k) {
+      const uint32_t c = children_[k];
+      if (!test(c)) visit(c, WordState(false, true), child_rank_[k]);
     }
   }
   for (uint32_t q : observed) seen[q / 64] = 0;
+}
+
+void WordTermTables::FindTouched(std::span<const uint32_t> observed,
+                                 std::vector<TouchedWord>* out) const {
+  out->clear();
+  ForEachTouched(observed, [&](uint32_t q, uint8_t s, uint32_t) { out->push_back({q, s}); });
+}
+
+void WordTermTables::FindTouchedRanks(std::span<const uint32_t> observed,
+                                      std::vector<uint32_t>* ranks) const {
+  // Two-level bit set over the 4V ranks: `summary` bit w says word w of `bits` is non-zero.
+  // Both are cleared while they are read back, so the next observation finds them empty.
+  const size_t rank_words = (size_t{V_} * 4 + 63) / 64;
+  thread_local std::vector<uint64_t> bits, summary;
+  if (bits.size() < rank_words) {
+    bits.assign(rank_words, 0);
+    summary.assign((rank_words + 63) / 64, 0);
+  }
+  size_t count = 0;
+  ForEachTouched(observed, [&](uint32_t, uint8_t, uint32_t r) {
+    bits[r / 64] |= uint64_t{1} << (r % 64);
+    summary[r / 4096] |= uint64_t{1} << (r / 64 % 64);
+    ++count;
+  });
+  ranks->resize(count);
+  uint32_t* next = ranks->data();
+  for (size_t s = 0; s < summary.size(); ++s) {
+    for (uint64_t sw = summary[s]; sw != 0; sw &= sw - 1) {
+      const size_t w = s * 64 + std::countr_zero(sw);
+      for (uint64_t b = bits[w]; b != 0; b &= b - 1) {
+        *next++ = static_cast<uint32_t>(w * 64 + std::countr_zero(b));
+      }
+      bits[w] = 0;
+    }
+    summary[s] = 0;
+  }
 }
 
 }  // namespace ul::kernels

@@ -63,6 +63,21 @@ class WordTermTables {
   /// Observed words and their children with their states, each once, in a deterministic order
   /// (observed order, each followed by its new children). O(observation) time. Thread-safe.
   void FindTouched(std::span<const uint32_t> observed, std::vector<TouchedWord>* out) const;
+  /// The same words in phase-A order (kernels/bailout_schedule.h) as ranks into RankedWord():
+  /// 2 Var at the word's state descending, ties by word id. That order is total and fixed at
+  /// build, so each touched word's precomputed rank (stored beside it in its parent's children
+  /// list, so the child's own line is not read) goes into a bit set that is read back in
+  /// order: no comparison sort, O(T + 4V / 4096) per observation. Thread-safe.
+  void FindTouchedRanks(std::span<const uint32_t> observed, std::vector<uint32_t>* ranks) const;
+  /// What phase A needs of the (word, state) pair of rank r, in 16 bytes.
+  struct RankedWord {
+    uint32_t word_state;  ///< q << 2 | state
+    uint32_t position;    ///< DefaultPosition(q)
+    float var2, max_abs;  ///< Var2(state, q), MaxAbs(state, q)
+    uint32_t word() const { return word_state >> 2; }
+    uint8_t state() const { return static_cast<uint8_t>(word_state & 3); }
+  };
+  const RankedWord& Ranked(uint32_t rank) const { return ranked_[rank]; }
 
   /// Word-major packed levels: word q's row holds E_pad entries; wm_stride() uint32 per row.
   /// 1 bit: entry e at bit e of the little-endian row. 4 bits: per 32 exemplars 16 bytes,
@@ -100,6 +115,10 @@ class WordTermTables {
   uint32_t position_words() const { return (V_ + 31) / 32; }
 
  private:
+  // Calls visit(q, state, rank) for every touched word, in FindTouched's order.
+  template <class Visit>
+  void ForEachTouched(std::span<const uint32_t> observed, Visit visit) const;
+
   uint32_t V_, L_, E_, stride_, bits_, E_pad_, wm_stride_, em_stride_;
   std::vector<float> terms_[4];
   std::vector<float> max_abs_[4], var2_[4];
@@ -109,13 +128,17 @@ class WordTermTables {
   std::vector<int32_t> parent_;
   std::vector<uint32_t> child_begin_, children_;
   std::vector<uint32_t> word_major_, exemplar_major_;
+  std::vector<RankedWord> ranked_;
+  std::vector<uint32_t> child_rank_;  ///< rank of (children_[k], state 1), beside children_[k]
   // What a touched word needs per observation, in one cache line (the per-observation cost is
   // dominated by such scattered look-ups, not by arithmetic).
   struct alignas(64) WordInfo {
     int32_t parent;
     uint32_t child_begin, child_end, position;
     float var2[4], max_abs[4];
+    uint32_t rank[4];  ///< of (q, state) in the phase-A order over all 4V pairs
   };
+  static_assert(sizeof(WordInfo) == 64);
   std::vector<WordInfo> info_;
 };
 

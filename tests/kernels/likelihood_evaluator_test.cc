@@ -113,7 +113,7 @@ TEST_P(LikelihoodKernelTest, BailoutKernelsAgreeUnderEveryOptionAndInBatches) {
   o.seed = 7;
   const ExemplarModel model = RandomExemplarModel(o);
   std::vector<std::vector<uint32_t>> obs;
-  for (uint64_t k = 0; k < 21; ++k) obs.push_back(RandomObservation(model, o, k));  // > kMaxBatch
+  for (uint64_t k = 0; k < 70; ++k) obs.push_back(RandomObservation(model, o, k));  // > kMaxBatch
   std::vector<std::span<const uint32_t>> spans(obs.begin(), obs.end());
   for (BailoutOptions bo : {BailoutOptions{}, BailoutOptions{1e-3, false, 8, 0.0},
                             BailoutOptions{1e-6, true, 64, 0.0}, BailoutOptions{1e-6, false, 32, 5.0}}) {

@@ -1,9 +1,13 @@
 // Tests kernels/word_term_tables: the four per-state tables reproduce ComputeWordTerms bit for
 // bit for any observation (the word term depends only on z_q and z_parent), the default order
-// is sorted by informativeness, and both packed layouts hold the model's levels.
+// is sorted by informativeness, both packed layouts hold the model's levels, and the ranked
+// touched words are FindTouched's words in the bail-out's phase-A order (a comparison sort).
 #include "kernels/word_term_tables.h"
 
 #include <gtest/gtest.h>
+
+#include <algorithm>
+#include <tuple>
 
 #include "kernels/random_model.h"
 
@@ -37,7 +41,28 @@ TEST(WordTermTablesTest, TablesEqualComputeWordTermsAndLayoutsHoldLevels) {
       std::vector<TouchedWord> touched;
       t.FindTouched(obs, &touched);
       for (const auto [q, s] : touched) EXPECT_NE(s, 0) << q;
+      // Phase-A order: 2 Var at the word's state descending, ties by word id.
+      std::sort(touched.begin(), touched.end(), [&](const TouchedWord& a, const TouchedWord& b) {
+        return std::make_tuple(-t.Var2(a.state, a.word), a.word) < std::make_tuple(-t.Var2(b.state, b.word), b.word);
+      });
+      std::vector<uint32_t> ranks;
+      t.FindTouchedRanks(obs, &ranks);
+      ASSERT_EQ(ranks.size(), touched.size());
+      for (size_t i = 0; i < ranks.size(); ++i) {
+        const WordTermTables::RankedWord& r = t.Ranked(ranks[i]);
+        EXPECT_EQ(r.word(), touched[i].word) << i;
+        EXPECT_EQ(r.state(), touched[i].state) << i;
+        EXPECT_EQ(r.position, t.DefaultPosition(r.word()));
+        EXPECT_EQ(r.var2, t.Var2(r.state(), r.word()));
+        EXPECT_EQ(r.max_abs, t.MaxAbs(r.state(), r.word()));
+      }
     }
+    // The rank bit sets are left empty: a second call (the all-words observation) is exact too.
+    std::vector<uint32_t> all(V), ranks;
+    for (uint32_t q = 0; q < V; ++q) all[q] = q;
+    t.FindTouchedRanks(all, &ranks);
+    EXPECT_EQ(ranks.size(), V);
+    EXPECT_TRUE(std::is_sorted(ranks.begin(), ranks.end()));
     for (uint32_t p = 0; p + 1 < V; ++p) {
       EXPECT_GE(t.Var2(0, t.DefaultWord(p)), t.Var2(0, t.DefaultWord(p + 1)));
       EXPECT_EQ(t.DefaultPosition(t.DefaultWord(p)), p);
