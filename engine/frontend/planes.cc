@@ -15,26 +15,39 @@ namespace ul::frontend {
 namespace {
 
 // Second moments of a point set, accumulated in double so that cells far from the origin keep
-// their precision.
+// their precision. The scatter matrix is symmetric: its 6 distinct entries are summed as plain
+// scalars (the per-point hot loop of the plane fits), each exactly as a full 3x3 update would.
 struct Moments {
   double n = 0;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
+  double xx = 0, xy = 0, xz = 0, yy = 0, yz = 0, zz = 0;
   void Add(const Eigen::Vector3f& p) {
-    const Eigen::Vector3d q = p.cast<double>();
+    const double x = p.x(), y = p.y(), z = p.z();
     n += 1;
-    sum += q;
-    outer += q * q.transpose();
+    sum += Eigen::Vector3d(x, y, z);
+    xx += x * x;
+    xy += x * y;
+    xz += x * z;
+    yy += y * y;
+    yz += y * z;
+    zz += z * z;
   }
   void Add(const Moments& m) {
     n += m.n;
     sum += m.sum;
-    outer += m.outer;
+    xx += m.xx;
+    xy += m.xy;
+    xz += m.xz;
+    yy += m.yy;
+    yz += m.yz;
+    zz += m.zz;
   }
   // false when fewer than 3 points. Eigenvalues are of the per-point covariance.
   bool Fit(Eigen::Vector3f* normal, Eigen::Vector3f* centroid, float* l0, float* l1) const {
     if (n < 3) return false;
     const Eigen::Vector3d c = sum / n;
+    Eigen::Matrix3d outer;
+    outer << xx, xy, xz, xy, yy, yz, xz, yz, zz;
     const Eigen::Matrix3d cov = outer / n - c * c.transpose();
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
     es.computeDirect(cov);
@@ -87,12 +100,12 @@ inline int32_t Find(std::vector<int32_t>& parent, int32_t x) {
   return x;
 }
 
-// LSD radix sort of 64-bit values on their low `bits` bits, 11 bits per pass.
-void RadixSort(std::vector<uint64_t>* values, int bits) {
+// Stable LSD radix sort of 64-bit values on bits [low_bit, high_bit), 11 bits per pass.
+void RadixSort(std::vector<uint64_t>* values, int low_bit, int high_bit) {
   std::vector<uint64_t> tmp(values->size());
   constexpr int kDigit = 11;
   constexpr size_t kBuckets = size_t{1} << kDigit;
-  for (int shift = 0; shift < bits; shift += kDigit) {
+  for (int shift = low_bit; shift < high_bit; shift += kDigit) {
     size_t count[kBuckets + 1] = {};
     for (const uint64_t v : *values) ++count[((v >> shift) & (kBuckets - 1)) + 1];
     for (size_t b = 0; b < kBuckets; ++b) count[b + 1] += count[b];
@@ -106,6 +119,25 @@ int BitsFor(uint64_t max_value) {
   while (bits < 64 && (max_value >> bits) != 0) ++bits;
   return bits;
 }
+
+// The cell at key + delta, for one fixed delta and non-decreasing keys: a cursor that only moves
+// forward over the sorted cell keys (a merge join: amortised O(1) a query, no search).
+class OffsetCursor {
+ public:
+  OffsetCursor(const std::vector<uint64_t>& sorted_keys, int64_t delta)
+      : keys_(&sorted_keys), delta_(static_cast<uint64_t>(delta)) {}
+  /// Index of the cell with key `key + delta`, or -1.
+  int Find(uint64_t key) {
+    const uint64_t want = key + delta_;  // wraps for negative deltas; keys stay >= 0 (see key_of)
+    while (at_ < keys_->size() && (*keys_)[at_] < want) ++at_;
+    return at_ < keys_->size() && (*keys_)[at_] == want ? static_cast<int>(at_) : -1;
+  }
+
+ private:
+  const std::vector<uint64_t>* keys_;
+  uint64_t delta_;
+  size_t at_ = 0;
+};
 
 // Orients a unit normal towards the origin (the sensor), so normals of one surface agree.
 inline Eigen::Vector3f FaceOrigin(const Eigen::Vector3f& n, const Eigen::Vector3f& on_surface) {
@@ -246,7 +278,8 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
     max_key = std::max(max_key, k);
     packed[i] = (k << 24) | i;
   }
-  RadixSort(&packed, 24 + BitsFor(max_key));
+  // The point index (low 24 bits) is already in order: a stable sort on the key alone.
+  RadixSort(&packed, 24, 24 + BitsFor(max_key));
   std::vector<uint32_t> order(n);
   std::vector<Cell> cells;
   for (size_t i = 0; i < n; ++i) {
@@ -265,11 +298,8 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
   packed.shrink_to_fit();
   out.num_cells = static_cast<int>(cells.size());
 
-  auto find_cell = [&](uint64_t key) -> int {
-    auto it = std::lower_bound(cells.begin(), cells.end(), key,
-                               [](const Cell& c, uint64_t k) { return c.key < k; });
-    return (it != cells.end() && it->key == key) ? static_cast<int>(it - cells.begin()) : -1;
-  };
+  std::vector<uint64_t> cell_keys(cells.size());
+  for (size_t ci = 0; ci < cells.size(); ++ci) cell_keys[ci] = cells[ci].key;
   std::vector<int64_t> neighbour_delta;  // key offsets of the 26 neighbours
   for (int dz = -1; dz <= 1; ++dz)
     for (int dy = -1; dy <= 1; ++dy)
@@ -278,6 +308,9 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
           neighbour_delta.push_back(dx + static_cast<int64_t>(dims[0]) *
                                              (dy + static_cast<int64_t>(dims[1]) * dz));
 
+  // Cells are visited in key order, so each neighbour offset's lookups only move forward.
+  std::vector<OffsetCursor> neighbour_at;
+  for (const int64_t d : neighbour_delta) neighbour_at.emplace_back(cell_keys, d);
   out.inlier.assign(n, 0);
   std::vector<Eigen::Vector3f> pts;
   const float band2 = 9.0f * config.noise_sigma_m * config.noise_sigma_m;
@@ -326,8 +359,8 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
       // Local PCA normal; a cell that is too small or collinear borrows its neighbours' points.
       bool ok = FitPlanePca(pts, &nrm, &c, &l0, &l1) && l1 > 1e-8f;
       if (!ok) {
-        for (const int64_t d : neighbour_delta) {
-          const int nb = find_cell(cell.key + d);
+        for (OffsetCursor& at : neighbour_at) {
+          const int nb = at.Find(cell.key);
           if (nb < 0) continue;
           for (uint32_t i = cells[nb].begin; i < cells[nb].end; ++i) pts.push_back(points[order[i]]);
         }
@@ -348,11 +381,14 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
   std::vector<int32_t> parent(cells.size());
   std::iota(parent.begin(), parent.end(), 0);
   const float cos_thr = std::cos(config.merge_angle_deg * static_cast<float>(M_PI) / 180.0f);
+  std::vector<OffsetCursor> forward_at;
+  for (const int64_t d : neighbour_delta) {
+    if (d > 0) forward_at.emplace_back(cell_keys, d);
+  }
   for (size_t ci = 0; ci < cells.size(); ++ci) {
     const Cell& a = cells[ci];
-    for (const int64_t d : neighbour_delta) {
-      if (d <= 0) continue;
-      const int nb = find_cell(a.key + d);
+    for (OffsetCursor& at : forward_at) {
+      const int nb = at.Find(a.key);
       if (nb < 0) continue;
       const Cell& b = cells[nb];
       if (a.planar != b.planar) continue;

@@ -1,15 +1,17 @@
 // engine/frontend/superpixels.cc
 // Felzenszwalb-Huttenlocher segmentation (IJCV 2004, Algorithm 1 with the min-size post pass),
 // front end step 1. The comparison sort of ~1.9 M float edges that dominates OpenCV's version is
-// replaced by an LSD radix sort of the weights' IEEE bit patterns (non-negative floats order as
-// their bits), which keeps the exact float order and, being stable, the generation-order
-// tie-break; the union-find is a flat array.
+// replaced by a radix sort of the weights' IEEE bit patterns (non-negative floats order as
+// their bits): one stable scatter on the top digit, the rest per bucket in cache, which keeps
+// the exact float order and the generation-order tie-break; the union-find is flat arrays with
+// prefetched, branch-light finds (cost model above ComputeSuperpixels).
 #include "engine/frontend/superpixels.h"
 
 #include <algorithm>
 #include <cstring>
 #include <opencv2/imgproc.hpp>
 #include <string>
+#include <utility>
 
 namespace ul::frontend {
 namespace {
@@ -35,18 +37,28 @@ Status ValidateImage(const cv::Mat& bgr, const char* where) {
 
 }  // namespace
 
-Result<cv::Mat> SmoothForSegmentation(const cv::Mat& bgr, double sigma) {
+namespace {
+
+// SmoothForSegmentation into caller-owned buffers (reused between calls, no fresh pages);
+// returns the one that holds the result.
+Result<const cv::Mat*> SmoothInto(const cv::Mat& bgr, double sigma, cv::Mat* converted, cv::Mat* smoothed) {
   UL_RETURN_IF_ERROR(ValidateImage(bgr, "SmoothForSegmentation"));
   if (!(sigma >= 0.0) || sigma > 100.0) {
     return Status(ErrorCode::kInvalidArgument,
                   "SmoothForSegmentation: sigma " + std::to_string(sigma) + " is outside [0, 100]");
   }
-  cv::Mat f;
-  bgr.convertTo(f, CV_32FC3);
-  if (sigma == 0.0) return f;
-  cv::Mat smoothed;
-  cv::GaussianBlur(f, smoothed, cv::Size(0, 0), sigma, sigma, cv::BORDER_REFLECT_101);
+  bgr.convertTo(*converted, CV_32FC3);
+  if (sigma == 0.0) return converted;
+  cv::GaussianBlur(*converted, *smoothed, cv::Size(0, 0), sigma, sigma, cv::BORDER_REFLECT_101);
   return smoothed;
+}
+
+}  // namespace
+
+Result<cv::Mat> SmoothForSegmentation(const cv::Mat& bgr, double sigma) {
+  cv::Mat converted, smoothed;
+  UL_ASSIGN_OR_RETURN(const cv::Mat* result, SmoothInto(bgr, sigma, &converted, &smoothed));
+  return *result;
 }
 
 namespace {
@@ -57,39 +69,6 @@ struct Grid {
   int dx[4] = {1, 0, 1, -1};
   int dy[4] = {0, 1, 1, 1};
 };
-
-// Weights of every slot d * n + p (kNoEdge where the neighbour is outside), row by row through
-// the SIMD kernel on the three colour planes.
-void ComputeSlotWeights(const cv::Mat& smoothed, std::vector<float>* weights) {
-  const Grid g{smoothed.cols, smoothed.rows};
-  const size_t n = static_cast<size_t>(g.width) * g.height;
-  cv::Mat planes[3];
-  cv::split(smoothed, planes);
-  weights->assign(4 * n, kNoEdge);
-  for (int d = 0; d < 4; ++d) {
-    float* out = weights->data() + d * n;
-    const int x0 = std::max(0, -g.dx[d]);
-    const int x1 = g.width - std::max(0, g.dx[d]);
-    for (int y = 0; y + g.dy[d] < g.height; ++y) {
-      const int y2 = y + g.dy[d], x2 = x0 + g.dx[d];
-      kernels::EdgeWeights(planes[0].ptr<float>(y) + x0, planes[1].ptr<float>(y) + x0,
-                           planes[2].ptr<float>(y) + x0, planes[0].ptr<float>(y2) + x2,
-                           planes[1].ptr<float>(y2) + x2, planes[2].ptr<float>(y2) + x2,
-                           static_cast<size_t>(x1 - x0), out + static_cast<size_t>(y) * g.width + x0);
-    }
-  }
-}
-
-// Path halving: every visited node skips to its grandparent, so trees stay flat without
-// recursion or a second pass. The parent array is kept apart from sizes and thresholds: finds
-// walk only it, and at 4 bytes a pixel it stays in cache.
-inline int32_t Find(int32_t* parent, int32_t x) {
-  while (parent[x] != x) {
-    parent[x] = parent[parent[x]];
-    x = parent[x];
-  }
-  return x;
-}
 
 Status ValidateConfig(const SuperpixelConfig& c) {
   if (!(c.k > 0.0f) || !std::isfinite(c.k)) {
@@ -117,15 +96,6 @@ float TruncateWeight(float weight, int drop_bits) {
   return weight;
 }
 
-// Reused between calls on one thread: the ~40 MB of edge buffers would otherwise be fresh pages
-// (page faults and zeroing) for every image.
-struct Workspace {
-  std::vector<float> slot_weight;
-  std::vector<uint64_t> sorted, scratch;
-  std::vector<int32_t> parent, size;
-  std::vector<float> threshold;
-};
-
 std::vector<GridEdge> BuildGridEdges(const cv::Mat& smoothed) {
   UL_CHECK(smoothed.type() == CV_32FC3);
   const Grid g{smoothed.cols, smoothed.rows};
@@ -147,123 +117,335 @@ std::vector<GridEdge> BuildGridEdges(const cv::Mat& smoothed) {
   return edges;
 }
 
+namespace {
+
+// An edge in sorting form, one machine word: a sort key (the truncated weight's bits >> drop, or
+// only its low bits when the rest is known from the bucket) above the edge id (pixel << 2 |
+// direction, which is generation order) in the low `id_bits`. 32-bit words halve the memory
+// traffic of the sort when key part and id fit (KITTI: 11 + 21 bits).
+template <typename Word>
+struct EdgePacking {
+  int id_bits;
+  Word Pack(uint32_t key, uint32_t id) const { return (static_cast<Word>(key) << id_bits) | id; }
+  uint32_t Key(Word e) const { return static_cast<uint32_t>(e >> id_bits); }
+  uint32_t Id(Word e) const { return static_cast<uint32_t>(e & ((Word{1} << id_bits) - 1)); }
+};
+constexpr EdgePacking<uint64_t> kWidePacking{32};
+constexpr uint32_t kNoKey = ~uint32_t{0};  // key slot of a missing neighbour (keys use <= 31 bits)
+
+constexpr int kDigitBits = 11;  // 2048 counters: the histogram and the open output lines fit L1
+constexpr uint32_t kDigitBuckets = 1u << kDigitBits;
+constexpr size_t kAhead = 16;  // prefetch distance of the merge loop, in edges
+
+// Stable LSD radix sort of `n` packed edges by the low `key_bits` bits of their keys, ping-ponging
+// between `data` and `scratch`; digits that are constant over the range are skipped. Returns the
+// buffer that holds the result.
+template <typename Word>
+Word* SortByKey(Word* data, Word* scratch, size_t n, int key_bits, EdgePacking<Word> pk) {
+  uint32_t count[kDigitBuckets];
+  for (int shift = 0; shift < key_bits; shift += kDigitBits) {
+    const uint32_t mask = (1u << std::min(kDigitBits, key_bits - shift)) - 1;
+    std::fill(count, count + mask + 1, 0u);
+    for (size_t i = 0; i < n; ++i) ++count[(pk.Key(data[i]) >> shift) & mask];
+    if (count[(pk.Key(data[0]) >> shift) & mask] == n) continue;  // one digit value: order stays
+    uint32_t run = 0;
+    for (uint32_t b = 0; b <= mask; ++b) run += std::exchange(count[b], run);
+    for (size_t i = 0; i < n; ++i) scratch[count[(pk.Key(data[i]) >> shift) & mask]++] = data[i];
+    std::swap(data, scratch);
+  }
+  return data;
+}
+
+// What a component's root knows: its merge threshold Int(C) + k/|C| (FH eq. 4) and its size, side
+// by side so that the merge test costs one cache miss per root, not two.
+struct ComponentStats {
+  float threshold;
+  int32_t size;
+};
+
+// Raster-order labels 0..count-1 (numbered by first pixel) and sizes of per-pixel ids in [0, n),
+// into out->labels (allocated, n pixels), out->count and out->size_px.
+void LabelInRasterOrder(const int32_t* ids, size_t n, std::vector<int32_t>* remap, Superpixels* out);
+
+// Distinct unordered pairs of different labels. Pairs repeat along every shared border, so a
+// small direct-mapped cache of recently seen pairs drops most repeats before the final sort.
+class AdjacencySet {
+ public:
+  AdjacencySet();
+  void Add(int32_t s, int32_t t);
+  /// The pairs (s, t), s < t, sorted, each once.
+  std::vector<std::pair<int, int>> Sorted();
+
+ private:
+  std::vector<uint64_t> seen_;
+  std::vector<uint64_t> pairs_;
+};
+
+// Reused between calls on one thread: the ~45 MB of image and edge buffers (KITTI) would
+// otherwise be fresh pages (page faults and zeroing) for every image.
+struct Workspace {
+  cv::Mat converted, smoothed;
+  cv::Mat planes[3];
+  std::vector<float> row_weight;  // 4 directions x width, one image row
+  std::vector<uint32_t> key;      // per slot p * 4 + d (generation order); kNoKey if missing
+  std::vector<uint32_t> bucketed32, scratch32;
+  std::vector<uint64_t> bucketed64, scratch64, candidates;
+  std::vector<int32_t> parent, remap;
+  std::vector<ComponentStats> stats;
+  std::vector<uint32_t> crossing;  // ids of edges between two components after the merges
+};
+
+// Union-find over pixels. The parent array is kept apart from the stats: every edge reads its
+// two ends' parents, only edges between components read stats.
+struct Forest {
+  int32_t* parent;
+  ComponentStats* stats;
+
+  // Path halving: every visited node skips to its grandparent, so trees stay flat without
+  // recursion or a second pass.
+  int32_t Find(int32_t x) const {
+    while (parent[x] != x) {
+      parent[x] = parent[parent[x]];
+      x = parent[x];
+    }
+    return x;
+  }
+  // Find for the common case of trees at most two deep, without a data-dependent branch there.
+  int32_t FindShallow(int32_t x) const {
+    const int32_t x2 = parent[parent[x]];
+    parent[x] = x2;  // path halving
+    return parent[x2] == x2 ? x2 : Find(x2);
+  }
+  // Union by size; returns the new root.
+  int32_t Join(int32_t a, int32_t b) const {
+    if (stats[a].size < stats[b].size) std::swap(a, b);
+    parent[b] = a;
+    stats[a].size += stats[b].size;
+    return a;
+  }
+};
+
+// Steps 2 and 3 of ComputeSuperpixels with edges packed in `Word`s: the stable scatter into
+// top-digit buckets, then per bucket the rest of the sort and the merges.
+template <typename Word>
+void MergeInWeightOrder(const uint32_t* key, size_t num_slots, const uint32_t* top_start, int low_bits,
+                        int drop, float k, const int32_t* offset, EdgePacking<Word> pk,
+                        std::vector<Word>* bucket_buffer, std::vector<Word>* scratch, const Forest& forest) {
+  bucket_buffer->resize(top_start[kDigitBuckets]);
+  Word* bucketed = bucket_buffer->data();
+  {
+    uint32_t next[kDigitBuckets];
+    std::copy(top_start, top_start + kDigitBuckets, next);
+    const uint32_t low_mask = (1u << low_bits) - 1;
+    for (uint32_t id = 0; id < num_slots; ++id) {
+      if (key[id] != kNoKey) bucketed[next[key[id] >> low_bits]++] = pk.Pack(key[id] & low_mask, id);
+    }
+  }
+  uint32_t largest_bucket = 0;
+  for (uint32_t b = 0; b < kDigitBuckets; ++b) largest_bucket = std::max(largest_bucket, top_start[b + 1] - top_start[b]);
+  scratch->resize(largest_bucket);
+  int32_t* par = forest.parent;
+  ComponentStats* stats = forest.stats;
+  for (uint32_t b = 0; b < kDigitBuckets; ++b) {
+    const size_t count = top_start[b + 1] - top_start[b];
+    if (count == 0) continue;
+    const Word* sorted = SortByKey(bucketed + top_start[b], scratch->data(), count, low_bits, pk);
+    for (size_t i = 0; i < count; ++i) {
+      // Edges come in weight order, so their pixels are all over the image: fetch the ends'
+      // parents kAhead edges early and their roots' stats kAhead / 2 early (flat trees: the
+      // parent is nearly always the root), so that the misses overlap instead of queueing.
+      if (i + kAhead < count) {
+        const uint32_t id = pk.Id(sorted[i + kAhead]);
+        __builtin_prefetch(par + (id >> 2));
+        __builtin_prefetch(par + (id >> 2) + offset[id & 3]);
+      }
+      if (i + kAhead / 2 < count) {
+        const uint32_t id = pk.Id(sorted[i + kAhead / 2]);
+        const int32_t pp = par[id >> 2], pq = par[(id >> 2) + offset[id & 3]];
+        __builtin_prefetch(stats + pp);
+        __builtin_prefetch(stats + pq);
+        __builtin_prefetch(par + pp);
+        __builtin_prefetch(par + pq);
+      }
+      const uint32_t bits = ((b << low_bits) | pk.Key(sorted[i])) << drop;
+      float w;
+      std::memcpy(&w, &bits, sizeof(w));
+      const int32_t p = static_cast<int32_t>(pk.Id(sorted[i]) >> 2);
+      const int32_t q = p + offset[pk.Id(sorted[i]) & 3];
+      const int32_t a = forest.FindShallow(p), c = forest.FindShallow(q);
+      const ComponentStats sa = stats[a], sc = stats[c];
+      const bool merge = (a != c) & (w <= sa.threshold) & (w <= sc.threshold);
+      const bool a_big = sa.size >= sc.size;
+      const int32_t big = a_big ? a : c, small = a_big ? c : a;
+      const int32_t merged_size = sa.size + sc.size;
+      const float merged_threshold = w + k / static_cast<float>(merged_size);
+      par[small] = merge ? big : small;
+      stats[big].size = merge ? merged_size : stats[big].size;
+      stats[big].threshold = merge ? merged_threshold : stats[big].threshold;
+    }
+  }
+}
+
+}  // namespace
+
+// Cost model (KITTI 1241x376: n = 466k pixels, 1.86M edges, one core). The textbook algorithm
+// sorts all edges by weight (OpenCV: std::sort, ~60% of its time) and walks them twice. Here:
+//  1. weights row by row (SIMD), turned into sort keys in generation order, with a histogram of
+//     the top key digit (11 bits: the float exponent and 3 mantissa bits for 9 dropped bits);
+//  2. one stable scatter of all edges into those top-digit buckets (the only pass over memory
+//     that the sort needs; ~200 buckets are in use, so the open output lines stay in L1);
+//  3. per bucket, in weight order: a stable counting sort on the remaining key bits while the
+//     bucket is in cache, then FH's merges on it at once (the sorted list is never stored whole);
+//  4. the min-size pass visits only edges that can still merge: between two components of which
+//     one is smaller than min_size (components only grow, so an edge between two big ones or
+//     inside one never merges later). They are collected in generation order by one raster pass
+//     and sorted by key, which is the full order restricted to them, so the result is exact.
 Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfig& config) {
   UL_RETURN_IF_ERROR(ValidateImage(bgr, "ComputeSuperpixels"));
   UL_RETURN_IF_ERROR(ValidateConfig(config));
-  UL_ASSIGN_OR_RETURN(cv::Mat smoothed, SmoothForSegmentation(bgr, config.sigma));
-  const int width = bgr.cols, height = bgr.rows;
-  const size_t n = static_cast<size_t>(width) * height;
-
   thread_local Workspace ws;
-  ComputeSlotWeights(smoothed, &ws.slot_weight);
-
-  // Edges are sorted as (weight bits << 32 | pixel << 2 | direction) by an LSD radix sort on the
-  // truncated weight bits (bit 31, the sign, is 0), 11 bits a pass. The digit histograms come
-  // from the weights alone, so the first pass scatters straight from them in generation order
-  // (its stable input order) without materialising an unsorted edge list.
-  constexpr int kDigit = 11;
-  constexpr uint32_t kBuckets = 1u << kDigit;
+  UL_ASSIGN_OR_RETURN(const cv::Mat* smoothed, SmoothInto(bgr, config.sigma, &ws.converted, &ws.smoothed));
+  const Grid g{bgr.cols, bgr.rows};
+  const size_t n = static_cast<size_t>(g.width) * g.height;
   const int drop = config.weight_drop_bits;
-  const int num_passes = (31 - drop + kDigit - 1) / kDigit;
-  const uint32_t keep_mask = ~((uint32_t{1} << drop) - 1);
-  const float* slot_weight = ws.slot_weight.data();
-  auto key_bits = [&](float w) {
-    uint32_t bits;
-    std::memcpy(&bits, &w, sizeof(bits));
-    return bits & keep_mask;
-  };
-  std::vector<uint32_t> hist(static_cast<size_t>(num_passes) * kBuckets, 0);
-  size_t num_edges = 0;
-  for (size_t i = 0; i < 4 * n; ++i) {
-    if (slot_weight[i] == kNoEdge) continue;
-    const uint32_t bits = key_bits(slot_weight[i]);
-    ++num_edges;
-    for (int r = 0; r < num_passes; ++r) ++hist[r * kBuckets + ((bits >> (drop + r * kDigit)) & (kBuckets - 1))];
-  }
-  std::vector<int> passes;  // digits that differ between edges; the others leave the order as is
-  for (int r = 0; r < num_passes; ++r) {
-    uint32_t* h = hist.data() + r * kBuckets;
-    if (std::count(h, h + kBuckets, 0u) == static_cast<std::ptrdiff_t>(kBuckets) - 1) continue;
-    passes.push_back(r);
-    uint32_t run = 0;
-    for (uint32_t b = 0; b < kBuckets; ++b) {
-      const uint32_t c = h[b];
-      h[b] = run;
-      run += c;
+  const int key_bits = 31 - drop;  // the sign bit of a non-negative weight is 0
+  const int low_bits = std::max(0, key_bits - kDigitBits);
+
+  // 1. Sort keys in generation order and the top-digit histogram.
+  cv::split(*smoothed, ws.planes);
+  ws.row_weight.resize(4 * static_cast<size_t>(g.width));
+  ws.key.resize(4 * n);
+  // One histogram per direction: neighbouring edges often share a bucket, and increments of one
+  // counter in a row would wait on each other's stores.
+  uint32_t top_count[4][kDigitBuckets] = {};
+  for (int y = 0; y < g.height; ++y) {
+    for (int d = 0; d < 4; ++d) {
+      float* out = ws.row_weight.data() + static_cast<size_t>(d) * g.width;
+      std::fill(out, out + g.width, kNoEdge);
+      const int y2 = y + g.dy[d];
+      if (y2 >= g.height) continue;
+      const int x0 = std::max(0, -g.dx[d]), x1 = g.width - std::max(0, g.dx[d]), x2 = x0 + g.dx[d];
+      if (x1 <= x0) continue;
+      kernels::EdgeWeights(ws.planes[0].ptr<float>(y) + x0, ws.planes[1].ptr<float>(y) + x0,
+                           ws.planes[2].ptr<float>(y) + x0, ws.planes[0].ptr<float>(y2) + x2,
+                           ws.planes[1].ptr<float>(y2) + x2, ws.planes[2].ptr<float>(y2) + x2,
+                           static_cast<size_t>(x1 - x0), out + x0);
     }
-  }
-  std::vector<uint64_t>& sorted = ws.sorted;
-  std::vector<uint64_t>& scratch = ws.scratch;
-  sorted.resize(num_edges);
-  scratch.resize(num_edges);
-  {
-    uint32_t* h = passes.empty() ? nullptr : hist.data() + passes[0] * kBuckets;
-    const int digit_shift = passes.empty() ? 0 : drop + passes[0] * kDigit;
-    size_t next = 0;
-    for (uint32_t p = 0; p < n; ++p) {
-      for (uint32_t d = 0; d < 4; ++d) {
-        const float w = slot_weight[d * n + p];
-        if (w == kNoEdge) continue;
-        const uint32_t bits = key_bits(w);
-        const uint64_t e = (static_cast<uint64_t>(bits) << 32) | (p << 2) | d;
-        sorted[h != nullptr ? h[(bits >> digit_shift) & (kBuckets - 1)]++ : next++] = e;
+    uint32_t* key = ws.key.data() + 4 * static_cast<size_t>(y) * g.width;
+    for (int x = 0; x < g.width; ++x) {
+      for (int d = 0; d < 4; ++d) {
+        const float w = ws.row_weight[static_cast<size_t>(d) * g.width + x];
+        uint32_t bits;
+        std::memcpy(&bits, &w, sizeof(bits));
+        if (w == kNoEdge) {
+          key[4 * x + d] = kNoKey;
+          continue;
+        }
+        key[4 * x + d] = bits >> drop;
+        ++top_count[d][bits >> drop >> low_bits];
       }
     }
   }
-  for (size_t k = 1; k < passes.size(); ++k) {
-    uint32_t* h = hist.data() + passes[k] * kBuckets;
-    const int shift = 32 + drop + passes[k] * kDigit;
-    for (const uint64_t e : sorted) scratch[h[(e >> shift) & (kBuckets - 1)]++] = e;
-    sorted.swap(scratch);
+  uint32_t top_start[kDigitBuckets + 1];
+  top_start[0] = 0;
+  for (uint32_t b = 0; b < kDigitBuckets; ++b) {
+    top_start[b + 1] = top_start[b] + top_count[0][b] + top_count[1][b] + top_count[2][b] + top_count[3][b];
   }
 
-  const int32_t offset[4] = {1, width, width + 1, width - 1};
+  // 2-3. Stable scatter into the top-digit buckets; per bucket, finish the sort in cache, then
+  // merge (FH Algorithm 1, steps 3-4).
   ws.parent.resize(n);
-  ws.size.assign(n, 1);
-  ws.threshold.assign(n, config.k);  // Int(C) = 0 for singletons
-  int32_t* par = ws.parent.data();
-  int32_t* size = ws.size.data();
-  float* threshold = ws.threshold.data();
+  ws.stats.assign(n, ComponentStats{config.k, 1});  // Int(C) = 0 for singletons
+  const Forest forest{ws.parent.data(), ws.stats.data()};
+  ComponentStats* stats = forest.stats;
+  int32_t* par = forest.parent;
   for (size_t i = 0; i < n; ++i) par[i] = static_cast<int32_t>(i);
-
-  for (size_t e = 0; e < num_edges; ++e) {
-    const uint32_t bits = static_cast<uint32_t>(sorted[e] >> 32);
-    float w;
-    std::memcpy(&w, &bits, sizeof(w));
-    const int32_t p = static_cast<int32_t>((sorted[e] & 0xFFFFFFFFu) >> 2);
-    const int32_t q = p + offset[sorted[e] & 3];
-    // Most edges lie inside a component, and flat trees make their ends share a parent: a
-    // cheap exit before the two finds.
-    if (par[p] == par[q]) continue;
-    int32_t a = Find(par, p);
-    int32_t b = Find(par, q);
-    if (a == b || w > threshold[a] || w > threshold[b]) continue;
-    if (size[a] < size[b]) std::swap(a, b);
-    par[b] = a;
-    size[a] += size[b];
-    // Edges arrive in weight order, so w is the largest MST weight of the merged component.
-    threshold[a] = w + config.k / static_cast<float>(size[a]);
+  const int32_t offset[4] = {1, g.width, g.width + 1, g.width - 1};
+  int id_bits = 1;
+  while ((uint64_t{4} * n - 1) >> id_bits) ++id_bits;
+  if (low_bits + id_bits <= 32) {
+    MergeInWeightOrder(ws.key.data(), 4 * n, top_start, low_bits, drop, config.k, offset,
+                       EdgePacking<uint32_t>{id_bits}, &ws.bucketed32, &ws.scratch32, forest);
+  } else {
+    MergeInWeightOrder(ws.key.data(), 4 * n, top_start, low_bits, drop, config.k, offset, kWidePacking,
+                       &ws.bucketed64, &ws.scratch64, forest);
   }
-  if (config.min_size > 1) {
-    // Flatten every tree first so the second pass's finds are one hop.
-    for (size_t i = 0; i < n; ++i) par[i] = Find(par, static_cast<int32_t>(i));
-    for (size_t e = 0; e < num_edges; ++e) {
-      const int32_t p = static_cast<int32_t>((sorted[e] & 0xFFFFFFFFu) >> 2);
-      const int32_t q = p + offset[sorted[e] & 3];
-      if (par[p] == par[q]) continue;
-      int32_t a = Find(par, p);
-      int32_t b = Find(par, q);
-      if (a == b || (size[a] >= config.min_size && size[b] >= config.min_size)) continue;
-      if (size[a] < size[b]) std::swap(a, b);
-      par[b] = a;
-      size[a] += size[b];
+
+  // 4. Min-size pass over the edges that can still merge, in the same order. The raster pass
+  // that finds them also keeps every edge between two components: the only ones that can
+  // make superpixels adjacent.
+  for (size_t i = 0; i < n; ++i) par[i] = forest.Find(static_cast<int32_t>(i));  // one hop each
+  ws.candidates.clear();
+  ws.crossing.clear();
+  const uint32_t* key = ws.key.data();
+  for (uint32_t id = 0; id < 4 * n; ++id) {
+    if (key[id] == kNoKey) continue;
+    const int32_t a = par[id >> 2], c = par[(id >> 2) + offset[id & 3]];
+    if (a == c) continue;
+    ws.crossing.push_back(id);
+    if (stats[a].size < config.min_size || stats[c].size < config.min_size) {
+      ws.candidates.push_back(kWidePacking.Pack(key[id], id));
     }
   }
-  cv::Mat ids(height, width, CV_32S);
-  int32_t* id = ids.ptr<int32_t>(0);
-  for (size_t i = 0; i < n; ++i) id[i] = Find(par, static_cast<int32_t>(i));
-  return RelabelAndAdjacency(ids);
+  ws.scratch64.resize(std::max(ws.scratch64.size(), ws.candidates.size()));
+  const uint64_t* sorted = ws.candidates.empty() ? nullptr
+      : SortByKey(ws.candidates.data(), ws.scratch64.data(), ws.candidates.size(), key_bits, kWidePacking);
+  for (size_t i = 0; i < ws.candidates.size(); ++i) {
+    const int32_t p = static_cast<int32_t>(kWidePacking.Id(sorted[i]) >> 2);
+    const int32_t a = forest.Find(p), c = forest.Find(p + offset[kWidePacking.Id(sorted[i]) & 3]);
+    if (a != c && (stats[a].size < config.min_size || stats[c].size < config.min_size)) forest.Join(a, c);
+  }
+
+  // 5. Labels in raster order, adjacency from the crossing edges.
+  for (size_t i = 0; i < n; ++i) par[i] = forest.Find(static_cast<int32_t>(i));
+  Superpixels out;
+  out.labels.create(g.height, g.width, CV_32S);
+  LabelInRasterOrder(par, n, &ws.remap, &out);
+  const int32_t* lab = out.labels.ptr<int32_t>(0);
+  AdjacencySet adjacency;
+  for (const uint32_t id : ws.crossing) adjacency.Add(lab[id >> 2], lab[(id >> 2) + offset[id & 3]]);
+  out.adjacency = adjacency.Sorted();
+  return out;
 }
+
+namespace {
+
+void LabelInRasterOrder(const int32_t* ids, size_t n, std::vector<int32_t>* remap, Superpixels* out) {
+  int32_t* lab = out->labels.ptr<int32_t>(0);
+  remap->assign(n, -1);
+  for (size_t i = 0; i < n; ++i) {
+    int32_t& r = (*remap)[ids[i]];
+    if (r < 0) {
+      r = out->count++;
+      out->size_px.push_back(0);
+    }
+    lab[i] = r;
+    ++out->size_px[r];
+  }
+}
+
+AdjacencySet::AdjacencySet() : seen_(4096, ~uint64_t{0}) {}
+
+void AdjacencySet::Add(int32_t s, int32_t t) {
+  if (s == t) return;
+  if (s > t) std::swap(s, t);
+  const uint64_t key = (static_cast<uint64_t>(s) << 32) | static_cast<uint32_t>(t);
+  uint64_t& slot = seen_[(key * 0x9E3779B97F4A7C15ull) >> 52];
+  if (slot == key) return;
+  slot = key;
+  pairs_.push_back(key);
+}
+
+std::vector<std::pair<int, int>> AdjacencySet::Sorted() {
+  std::sort(pairs_.begin(), pairs_.end());
+  pairs_.erase(std::unique(pairs_.begin(), pairs_.end()), pairs_.end());
+  std::vector<std::pair<int, int>> out;
+  out.reserve(pairs_.size());
+  for (const uint64_t k : pairs_) out.emplace_back(static_cast<int>(k >> 32), static_cast<int>(k & 0xFFFFFFFFu));
+  return out;
+}
+
+}  // namespace
 
 Superpixels RelabelAndAdjacency(const cv::Mat& component_ids) {
   UL_CHECK(component_ids.type() == CV_32S && component_ids.isContinuous());
@@ -277,16 +459,8 @@ Superpixels RelabelAndAdjacency(const cv::Mat& component_ids) {
   bool dense = true;
   for (size_t i = 0; i < n && dense; ++i) dense = in[i] >= 0 && static_cast<size_t>(in[i]) < n;
   if (dense) {
-    std::vector<int32_t> remap(n, -1);
-    for (size_t i = 0; i < n; ++i) {
-      int32_t& r = remap[in[i]];
-      if (r < 0) {
-        r = out.count++;
-        out.size_px.push_back(0);
-      }
-      lab[i] = r;
-      ++out.size_px[r];
-    }
+    std::vector<int32_t> remap;
+    LabelInRasterOrder(in, n, &remap, &out);
   } else {
     std::vector<std::pair<int32_t, int32_t>> first;  // (id, first pixel)
     first.reserve(n);
@@ -309,38 +483,21 @@ Superpixels RelabelAndAdjacency(const cv::Mat& component_ids) {
       ++out.size_px[it->second];
     }
   }
-  // Adjacency over the same four directions as the graph; consecutive duplicates are frequent
-  // along borders, so they are dropped before the sort.
-  // A small direct-mapped cache of recently seen pairs drops most repeats before the sort.
-  std::vector<uint64_t> pairs;
-  std::vector<uint64_t> seen(4096, ~uint64_t{0});
-  auto add = [&](int32_t s, int32_t t) {
-    if (s == t) return;
-    if (s > t) std::swap(s, t);
-    const uint64_t key = (static_cast<uint64_t>(s) << 32) | static_cast<uint32_t>(t);
-    uint64_t& slot = seen[(key * 0x9E3779B97F4A7C15ull) >> 52];
-    if (slot == key) return;
-    slot = key;
-    pairs.push_back(key);
-  };
+  // Adjacency over the same four directions as the graph.
+  AdjacencySet adjacency;
   for (int y = 0; y < height; ++y) {
     const int32_t* row = lab + static_cast<size_t>(y) * width;
     const int32_t* below = y + 1 < height ? row + width : nullptr;
     for (int x = 0; x < width; ++x) {
-      if (x + 1 < width) add(row[x], row[x + 1]);
+      if (x + 1 < width) adjacency.Add(row[x], row[x + 1]);
       if (below != nullptr) {
-        add(row[x], below[x]);
-        if (x + 1 < width) add(row[x], below[x + 1]);
-        if (x > 0) add(row[x], below[x - 1]);
+        adjacency.Add(row[x], below[x]);
+        if (x + 1 < width) adjacency.Add(row[x], below[x + 1]);
+        if (x > 0) adjacency.Add(row[x], below[x - 1]);
       }
     }
   }
-  std::sort(pairs.begin(), pairs.end());
-  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
-  out.adjacency.reserve(pairs.size());
-  for (const uint64_t k : pairs) {
-    out.adjacency.emplace_back(static_cast<int>(k >> 32), static_cast<int>(k & 0xFFFFFFFFu));
-  }
+  out.adjacency = adjacency.Sorted();
   return out;
 }
 

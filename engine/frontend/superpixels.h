@@ -1,8 +1,10 @@
 // engine/frontend/superpixels.h
 // Front end step 1 (SPEC section 2.1): Felzenszwalb-Huttenlocher graph segmentation of the colour
 // image into superpixels (Felzenszwalb & Huttenlocher 2004, IJCV, section 4), plus their adjacency.
-// Fast path: SIMD edge weights, an LSD radix sort of the float weights' bit patterns (optionally
-// truncated to fewer mantissa bits, one radix pass less), flat union-find with path halving.
+// Fast path: SIMD edge weights, a radix sort of the float weights' bit patterns (optionally
+// truncated to fewer mantissa bits) as one scatter into top-digit buckets that are finished and
+// merged one at a time in cache, flat union-find with path halving, and a min-size pass over
+// only the edges that can still merge.
 #pragma once
 
 #include <cstdint>
@@ -61,12 +63,13 @@ std::vector<GridEdge> BuildGridEdges(const cv::Mat& smoothed);
 /// by weight: edges in that order merge components
 /// C1 != C2 when w <= min(Int(C1) + k/|C1|, Int(C2) + k/|C2|) (float arithmetic), then a second
 /// pass over the same order merges any edge with an endpoint component smaller than min_size. kInvalidArgument for an empty or non-CV_8UC3 image or bad config.
-/// Thread-safe; single-threaded. Keeps its edge buffers (~85 bytes per pixel) in a
-/// thread_local workspace between calls, so repeated calls allocate nothing large.
+/// Thread-safe; single-threaded. Keeps its image and edge buffers (~100 bytes per pixel) in a
+/// thread_local workspace between calls, so repeated calls allocate little beyond the result.
 Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfig& config);
 
 /// Labels (raster-ordered, 0..n-1) and adjacency of a per-pixel component id image (CV_32S of
-/// arbitrary ids): the final pass of ComputeSuperpixels, public so references share it.
+/// arbitrary ids), by the same rules as ComputeSuperpixels' result, for partitions made
+/// elsewhere (references, tests).
 Superpixels RelabelAndAdjacency(const cv::Mat& component_ids);
 
 /// Rand index between two label images of equal size (fraction of pixel pairs on which they
