@@ -156,6 +156,19 @@ Word* SortByKey(Word* data, Word* scratch, size_t n, int key_bits, EdgePacking<W
   return data;
 }
 
+// Calls fn(edge id, key) for every slot in generation order (pixels in raster order, each with its
+// four directions); keys are stored per row and direction (Workspace::key).
+template <typename Fn>
+void ForEachSlot(const uint32_t* key, const Grid& g, Fn&& fn) {
+  uint32_t id = 0;
+  for (int y = 0; y < g.height; ++y) {
+    const uint32_t* row = key + 4 * static_cast<size_t>(y) * g.width;
+    for (int x = 0; x < g.width; ++x) {
+      for (int d = 0; d < 4; ++d, ++id) fn(id, row[static_cast<size_t>(d) * g.width + x]);
+    }
+  }
+}
+
 // What a component's root knows: its merge threshold Int(C) + k/|C| (FH eq. 4) and its size, side
 // by side so that the merge test costs one cache miss per root, not two.
 struct ComponentStats {
@@ -186,8 +199,10 @@ class AdjacencySet {
 struct Workspace {
   cv::Mat converted, smoothed;
   cv::Mat planes[3];
-  std::vector<float> row_weight;  // 4 directions x width, one image row
-  std::vector<uint32_t> key;      // per slot p * 4 + d (generation order); kNoKey if missing
+  std::vector<float> row_weight;  // one image row of one direction
+  // Sort key per slot at (y * 4 + d) * width + x, kNoKey if the neighbour is missing: rows of
+  // one direction are contiguous, so the weights kernel's output converts in one SIMD loop.
+  std::vector<uint32_t> key;
   std::vector<uint32_t> bucketed32, scratch32;
   std::vector<uint64_t> bucketed64, scratch64, candidates;
   std::vector<int32_t> parent, remap;
@@ -228,7 +243,7 @@ struct Forest {
 // Steps 2 and 3 of ComputeSuperpixels with edges packed in `Word`s: the stable scatter into
 // top-digit buckets, then per bucket the rest of the sort and the merges.
 template <typename Word>
-void MergeInWeightOrder(const uint32_t* key, size_t num_slots, const uint32_t* top_start, int low_bits,
+void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_start, int low_bits,
                         int drop, float k, const int32_t* offset, EdgePacking<Word> pk,
                         std::vector<Word>* bucket_buffer, std::vector<Word>* scratch, const Forest& forest) {
   bucket_buffer->resize(top_start[kDigitBuckets]);
@@ -237,9 +252,9 @@ void MergeInWeightOrder(const uint32_t* key, size_t num_slots, const uint32_t* t
     uint32_t next[kDigitBuckets];
     std::copy(top_start, top_start + kDigitBuckets, next);
     const uint32_t low_mask = (1u << low_bits) - 1;
-    for (uint32_t id = 0; id < num_slots; ++id) {
-      if (key[id] != kNoKey) bucketed[next[key[id] >> low_bits]++] = pk.Pack(key[id] & low_mask, id);
-    }
+    ForEachSlot(key, g, [&](uint32_t id, uint32_t slot_key) {
+      if (slot_key != kNoKey) bucketed[next[slot_key >> low_bits]++] = pk.Pack(slot_key & low_mask, id);
+    });
   }
   uint32_t largest_bucket = 0;
   for (uint32_t b = 0; b < kDigitBuckets; ++b) largest_bucket = std::max(largest_bucket, top_start[b + 1] - top_start[b]);
@@ -313,37 +328,30 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
 
   // 1. Sort keys in generation order and the top-digit histogram.
   cv::split(*smoothed, ws.planes);
-  ws.row_weight.resize(4 * static_cast<size_t>(g.width));
+  ws.row_weight.resize(g.width);
   ws.key.resize(4 * n);
   // One histogram per direction: neighbouring edges often share a bucket, and increments of one
   // counter in a row would wait on each other's stores.
   uint32_t top_count[4][kDigitBuckets] = {};
   for (int y = 0; y < g.height; ++y) {
     for (int d = 0; d < 4; ++d) {
-      float* out = ws.row_weight.data() + static_cast<size_t>(d) * g.width;
-      std::fill(out, out + g.width, kNoEdge);
+      uint32_t* key = ws.key.data() + (4 * static_cast<size_t>(y) + d) * g.width;
+      std::fill(key, key + g.width, kNoKey);
       const int y2 = y + g.dy[d];
       if (y2 >= g.height) continue;
       const int x0 = std::max(0, -g.dx[d]), x1 = g.width - std::max(0, g.dx[d]), x2 = x0 + g.dx[d];
       if (x1 <= x0) continue;
+      float* w = ws.row_weight.data();
       kernels::EdgeWeights(ws.planes[0].ptr<float>(y) + x0, ws.planes[1].ptr<float>(y) + x0,
                            ws.planes[2].ptr<float>(y) + x0, ws.planes[0].ptr<float>(y2) + x2,
                            ws.planes[1].ptr<float>(y2) + x2, ws.planes[2].ptr<float>(y2) + x2,
-                           static_cast<size_t>(x1 - x0), out + x0);
-    }
-    uint32_t* key = ws.key.data() + 4 * static_cast<size_t>(y) * g.width;
-    for (int x = 0; x < g.width; ++x) {
-      for (int d = 0; d < 4; ++d) {
-        const float w = ws.row_weight[static_cast<size_t>(d) * g.width + x];
+                           static_cast<size_t>(x1 - x0), w);
+      for (int x = x0; x < x1; ++x) {
         uint32_t bits;
-        std::memcpy(&bits, &w, sizeof(bits));
-        if (w == kNoEdge) {
-          key[4 * x + d] = kNoKey;
-          continue;
-        }
-        key[4 * x + d] = bits >> drop;
-        ++top_count[d][bits >> drop >> low_bits];
+        std::memcpy(&bits, &w[x - x0], sizeof(bits));
+        key[x] = bits >> drop;
       }
+      for (int x = x0; x < x1; ++x) ++top_count[d][key[x] >> low_bits];
     }
   }
   uint32_t top_start[kDigitBuckets + 1];
@@ -364,10 +372,10 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   int id_bits = 1;
   while ((uint64_t{4} * n - 1) >> id_bits) ++id_bits;
   if (low_bits + id_bits <= 32) {
-    MergeInWeightOrder(ws.key.data(), 4 * n, top_start, low_bits, drop, config.k, offset,
+    MergeInWeightOrder(ws.key.data(), g, top_start, low_bits, drop, config.k, offset,
                        EdgePacking<uint32_t>{id_bits}, &ws.bucketed32, &ws.scratch32, forest);
   } else {
-    MergeInWeightOrder(ws.key.data(), 4 * n, top_start, low_bits, drop, config.k, offset, kWidePacking,
+    MergeInWeightOrder(ws.key.data(), g, top_start, low_bits, drop, config.k, offset, kWidePacking,
                        &ws.bucketed64, &ws.scratch64, forest);
   }
 
@@ -377,16 +385,15 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   for (size_t i = 0; i < n; ++i) par[i] = forest.Find(static_cast<int32_t>(i));  // one hop each
   ws.candidates.clear();
   ws.crossing.clear();
-  const uint32_t* key = ws.key.data();
-  for (uint32_t id = 0; id < 4 * n; ++id) {
-    if (key[id] == kNoKey) continue;
+  ForEachSlot(ws.key.data(), g, [&](uint32_t id, uint32_t slot_key) {
+    if (slot_key == kNoKey) return;
     const int32_t a = par[id >> 2], c = par[(id >> 2) + offset[id & 3]];
-    if (a == c) continue;
+    if (a == c) return;
     ws.crossing.push_back(id);
     if (stats[a].size < config.min_size || stats[c].size < config.min_size) {
-      ws.candidates.push_back(kWidePacking.Pack(key[id], id));
+      ws.candidates.push_back(kWidePacking.Pack(slot_key, id));
     }
-  }
+  });
   ws.scratch64.resize(std::max(ws.scratch64.size(), ws.candidates.size()));
   const uint64_t* sorted = ws.candidates.empty() ? nullptr
       : SortByKey(ws.candidates.data(), ws.scratch64.data(), ws.candidates.size(), key_bits, kWidePacking);
