@@ -3,6 +3,9 @@
 // cells by a radix sort of cell keys; each cell gets an MLESAC plane (Torr & Zisserman 2000,
 // mixture of Gaussian inliers and uniform outliers, mixing weight by EM), refined by PCA on its
 // inliers; neighbouring cells with similar planes are merged by union-find.
+// Cost model (KITTI scan: 124k points, ~6.5k cells of ~19 points, one core): the per-cell fits
+// (MLESAC scoring with exp/log, 3x3 eigen solves, moment sums) dominate; the binning is a radix
+// sort on the cell key alone and neighbour lookups are merge joins over the sorted cell keys.
 #include "engine/frontend/planes.h"
 
 #include <Eigen/Eigenvalues>
@@ -120,23 +123,49 @@ int BitsFor(uint64_t max_value) {
   return bits;
 }
 
-// The cell at key + delta, for one fixed delta and non-decreasing keys: a cursor that only moves
-// forward over the sorted cell keys (a merge join: amortised O(1) a query, no search).
-class OffsetCursor {
+// The 26 neighbours of cells visited in increasing key order, without searches: the three
+// cells of one neighbour row (dx = -1, 0, 1 at fixed dy, dz) have adjacent keys, so one cursor
+// per row that only moves forward over the sorted cell keys finds them (a merge join: amortised
+// O(1) a query).
+class NeighbourCursors {
  public:
-  OffsetCursor(const std::vector<uint64_t>& sorted_keys, int64_t delta)
-      : keys_(&sorted_keys), delta_(static_cast<uint64_t>(delta)) {}
-  /// Index of the cell with key `key + delta`, or -1.
-  int Find(uint64_t key) {
-    const uint64_t want = key + delta_;  // wraps for negative deltas; keys stay >= 0 (see key_of)
-    while (at_ < keys_->size() && (*keys_)[at_] < want) ++at_;
-    return at_ < keys_->size() && (*keys_)[at_] == want ? static_cast<int>(at_) : -1;
+  /// `dims`: cells per axis (keys are x + dims[0] * (y + dims[1] * z)).
+  NeighbourCursors(const std::vector<uint64_t>& sorted_keys, const uint64_t dims[3]) : keys_(&sorted_keys) {
+    for (int dz = -1; dz <= 1; ++dz) {
+      for (int dy = -1; dy <= 1; ++dy) {
+        const int64_t delta = static_cast<int64_t>(dims[0]) * (dy + static_cast<int64_t>(dims[1]) * dz);
+        rows_.push_back({static_cast<uint64_t>(delta), 0});
+      }
+    }
+  }
+  /// Calls fn(cell index) for each existing neighbour of the cell with `key`, in (dz, dy, dx)
+  /// order; with `forward_only`, just those with a larger key (each pair once). Keys of later
+  /// calls must not be smaller.
+  template <typename Fn>
+  void ForEach(uint64_t key, bool forward_only, Fn&& fn) {
+    const std::vector<uint64_t>& keys = *keys_;
+    constexpr size_t kMiddleRow = 4;  // (dy, dz) = (0, 0); the rows before it have smaller keys
+    for (size_t r = forward_only ? kMiddleRow : 0; r < rows_.size(); ++r) {
+      // key + row - 1 wraps for rows below; keys stay >= 0 because cell coordinates start at 1.
+      const uint64_t first = key + rows_[r].delta - 1;
+      size_t& at = rows_[r].at;
+      while (at < keys.size() && keys[at] < first) ++at;
+      for (size_t i = at; i < keys.size() && keys[i] <= first + 2; ++i) {
+        const uint64_t dx1 = keys[i] - first;  // dx + 1
+        // In the middle row: never the cell itself, and going forward not the one before it.
+        if (r == kMiddleRow && (dx1 == 1 || (forward_only && dx1 == 0))) continue;
+        fn(static_cast<int>(i));
+      }
+    }
   }
 
  private:
+  struct Row {
+    uint64_t delta;  // key offset of (0, dy, dz)
+    size_t at;       // first key not below the last query's row start
+  };
   const std::vector<uint64_t>* keys_;
-  uint64_t delta_;
-  size_t at_ = 0;
+  std::vector<Row> rows_;
 };
 
 // Orients a unit normal towards the origin (the sensor), so normals of one surface agree.
@@ -300,17 +329,7 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
 
   std::vector<uint64_t> cell_keys(cells.size());
   for (size_t ci = 0; ci < cells.size(); ++ci) cell_keys[ci] = cells[ci].key;
-  std::vector<int64_t> neighbour_delta;  // key offsets of the 26 neighbours
-  for (int dz = -1; dz <= 1; ++dz)
-    for (int dy = -1; dy <= 1; ++dy)
-      for (int dx = -1; dx <= 1; ++dx)
-        if (dx != 0 || dy != 0 || dz != 0)
-          neighbour_delta.push_back(dx + static_cast<int64_t>(dims[0]) *
-                                             (dy + static_cast<int64_t>(dims[1]) * dz));
-
-  // Cells are visited in key order, so each neighbour offset's lookups only move forward.
-  std::vector<OffsetCursor> neighbour_at;
-  for (const int64_t d : neighbour_delta) neighbour_at.emplace_back(cell_keys, d);
+  NeighbourCursors neighbours_to_borrow(cell_keys, dims);  // cells are fitted in key order
   out.inlier.assign(n, 0);
   std::vector<Eigen::Vector3f> pts;
   const float band2 = 9.0f * config.noise_sigma_m * config.noise_sigma_m;
@@ -359,11 +378,9 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
       // Local PCA normal; a cell that is too small or collinear borrows its neighbours' points.
       bool ok = FitPlanePca(pts, &nrm, &c, &l0, &l1) && l1 > 1e-8f;
       if (!ok) {
-        for (OffsetCursor& at : neighbour_at) {
-          const int nb = at.Find(cell.key);
-          if (nb < 0) continue;
+        neighbours_to_borrow.ForEach(cell.key, false, [&](int nb) {
           for (uint32_t i = cells[nb].begin; i < cells[nb].end; ++i) pts.push_back(points[order[i]]);
-        }
+        });
         ok = FitPlanePca(pts, &nrm, &c, &l0, &l1) && l1 > 1e-8f;
       }
       cell.centroid = c;
@@ -381,25 +398,20 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
   std::vector<int32_t> parent(cells.size());
   std::iota(parent.begin(), parent.end(), 0);
   const float cos_thr = std::cos(config.merge_angle_deg * static_cast<float>(M_PI) / 180.0f);
-  std::vector<OffsetCursor> forward_at;
-  for (const int64_t d : neighbour_delta) {
-    if (d > 0) forward_at.emplace_back(cell_keys, d);
-  }
+  NeighbourCursors forward_neighbours(cell_keys, dims);
   for (size_t ci = 0; ci < cells.size(); ++ci) {
     const Cell& a = cells[ci];
-    for (OffsetCursor& at : forward_at) {
-      const int nb = at.Find(a.key);
-      if (nb < 0) continue;
+    forward_neighbours.ForEach(a.key, true, [&](int nb) {
       const Cell& b = cells[nb];
-      if (a.planar != b.planar) continue;
+      if (a.planar != b.planar) return;
       if (a.planar) {
-        if (std::abs(a.normal.dot(b.normal)) < cos_thr) continue;
-        if (std::abs(a.normal.dot(b.centroid) + a.offset) > config.merge_offset_m) continue;
-        if (std::abs(b.normal.dot(a.centroid) + b.offset) > config.merge_offset_m) continue;
+        if (std::abs(a.normal.dot(b.normal)) < cos_thr) return;
+        if (std::abs(a.normal.dot(b.centroid) + a.offset) > config.merge_offset_m) return;
+        if (std::abs(b.normal.dot(a.centroid) + b.offset) > config.merge_offset_m) return;
       }
       const int32_t ra = Find(parent, static_cast<int32_t>(ci)), rb = Find(parent, nb);
       if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);
-    }
+    });
   }
 
   // Segments numbered by their first cell; planar ones refit on all their cells' inliers.

@@ -170,7 +170,8 @@ void ForEachSlot(const uint32_t* key, const Grid& g, Fn&& fn) {
 }
 
 // What a component's root knows: its merge threshold Int(C) + k/|C| (FH eq. 4) and its size, side
-// by side so that the merge test costs one cache miss per root, not two.
+// by side so that the merge test costs one cache miss per root, not two. A node that is no
+// longer a root has size 0, so reading the stats also tells whether a node is a root.
 struct ComponentStats {
   float threshold;
   int32_t size;
@@ -225,17 +226,24 @@ struct Forest {
     }
     return x;
   }
-  // Find for the common case of trees at most two deep, without a data-dependent branch there.
-  int32_t FindShallow(int32_t x) const {
-    const int32_t x2 = parent[parent[x]];
+  // Find for the common case of trees at most two deep, with the root's stats: the stats load
+  // doubles as the root test (no third parent load), and the loop runs only for deeper trees.
+  int32_t FindShallow(int32_t x, ComponentStats* root_stats) const {
+    int32_t x2 = parent[parent[x]];
     parent[x] = x2;  // path halving
-    return parent[x2] == x2 ? x2 : Find(x2);
+    *root_stats = stats[x2];
+    if (root_stats->size == 0) {
+      x2 = Find(x2);
+      *root_stats = stats[x2];
+    }
+    return x2;
   }
   // Union by size; returns the new root.
   int32_t Join(int32_t a, int32_t b) const {
     if (stats[a].size < stats[b].size) std::swap(a, b);
     parent[b] = a;
     stats[a].size += stats[b].size;
+    stats[b].size = 0;
     return a;
   }
 };
@@ -287,14 +295,15 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
       std::memcpy(&w, &bits, sizeof(w));
       const int32_t p = static_cast<int32_t>(pk.Id(sorted[i]) >> 2);
       const int32_t q = p + offset[pk.Id(sorted[i]) & 3];
-      const int32_t a = forest.FindShallow(p), c = forest.FindShallow(q);
-      const ComponentStats sa = stats[a], sc = stats[c];
+      ComponentStats sa, sc;
+      const int32_t a = forest.FindShallow(p, &sa), c = forest.FindShallow(q, &sc);
       const bool merge = (a != c) & (w <= sa.threshold) & (w <= sc.threshold);
       const bool a_big = sa.size >= sc.size;
       const int32_t big = a_big ? a : c, small = a_big ? c : a;
       const int32_t merged_size = sa.size + sc.size;
       const float merged_threshold = w + k / static_cast<float>(merged_size);
       par[small] = merge ? big : small;
+      stats[small].size = merge ? 0 : stats[small].size;
       stats[big].size = merge ? merged_size : stats[big].size;
       stats[big].threshold = merge ? merged_threshold : stats[big].threshold;
     }
