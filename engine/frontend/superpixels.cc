@@ -16,8 +16,6 @@
 namespace ul::frontend {
 namespace {
 
-constexpr float kNoEdge = -1.0f;  // slot whose neighbour is outside the image
-
 Status ValidateImage(const cv::Mat& bgr, const char* where) {
   if (bgr.empty()) {
     return Status(ErrorCode::kInvalidArgument, std::string(where) + ": the image is empty");
