@@ -3,6 +3,9 @@
 // cells by a radix sort of cell keys; each cell gets an MLESAC plane (Torr & Zisserman 2000,
 // mixture of Gaussian inliers and uniform outliers, mixing weight by EM), refined by PCA on its
 // inliers; neighbouring cells with similar planes are merged by union-find.
+// Cost model (KITTI scan: 124k points, ~6.5k cells of ~19 points, one core): the per-cell fits
+// (MLESAC scoring with exp/log, 3x3 eigen solves, moment sums) dominate; the binning is a radix
+// sort on the cell key alone and neighbour lookups are merge joins over the sorted cell keys.
 #include "engine/frontend/planes.h"
 
 #include <Eigen/Eigenvalues>
@@ -15,26 +18,39 @@ namespace ul::frontend {
 namespace {
 
 // Second moments of a point set, accumulated in double so that cells far from the origin keep
-// their precision.
+// their precision. The scatter matrix is symmetric: its 6 distinct entries are summed as plain
+// scalars (the per-point hot loop of the plane fits), each exactly as a full 3x3 update would.
 struct Moments {
   double n = 0;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d outer = Eigen::Matrix3d::Zero();
+  double xx = 0, xy = 0, xz = 0, yy = 0, yz = 0, zz = 0;
   void Add(const Eigen::Vector3f& p) {
-    const Eigen::Vector3d q = p.cast<double>();
+    const double x = p.x(), y = p.y(), z = p.z();
     n += 1;
-    sum += q;
-    outer += q * q.transpose();
+    sum += Eigen::Vector3d(x, y, z);
+    xx += x * x;
+    xy += x * y;
+    xz += x * z;
+    yy += y * y;
+    yz += y * z;
+    zz += z * z;
   }
   void Add(const Moments& m) {
     n += m.n;
     sum += m.sum;
-    outer += m.outer;
+    xx += m.xx;
+    xy += m.xy;
+    xz += m.xz;
+    yy += m.yy;
+    yz += m.yz;
+    zz += m.zz;
   }
   // false when fewer than 3 points. Eigenvalues are of the per-point covariance.
   bool Fit(Eigen::Vector3f* normal, Eigen::Vector3f* centroid, float* l0, float* l1) const {
     if (n < 3) return false;
     const Eigen::Vector3d c = sum / n;
+    Eigen::Matrix3d outer;
+    outer << xx, xy, xz, xy, yy, yz, xz, yz, zz;
     const Eigen::Matrix3d cov = outer / n - c * c.transpose();
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
     es.computeDirect(cov);
@@ -87,12 +103,12 @@ inline int32_t Find(std::vector<int32_t>& parent, int32_t x) {
   return x;
 }
 
-// LSD radix sort of 64-bit values on their low `bits` bits, 11 bits per pass.
-void RadixSort(std::vector<uint64_t>* values, int bits) {
+// Stable LSD radix sort of 64-bit values on bits [low_bit, high_bit), 11 bits per pass.
+void RadixSort(std::vector<uint64_t>* values, int low_bit, int high_bit) {
   std::vector<uint64_t> tmp(values->size());
   constexpr int kDigit = 11;
   constexpr size_t kBuckets = size_t{1} << kDigit;
-  for (int shift = 0; shift < bits; shift += kDigit) {
+  for (int shift = low_bit; shift < high_bit; shift += kDigit) {
     size_t count[kBuckets + 1] = {};
     for (const uint64_t v : *values) ++count[((v >> shift) & (kBuckets - 1)) + 1];
     for (size_t b = 0; b < kBuckets; ++b) count[b + 1] += count[b];
@@ -106,6 +122,51 @@ int BitsFor(uint64_t max_value) {
   while (bits < 64 && (max_value >> bits) != 0) ++bits;
   return bits;
 }
+
+// The 26 neighbours of cells visited in increasing key order, without searches: the three
+// cells of one neighbour row (dx = -1, 0, 1 at fixed dy, dz) have adjacent keys, so one cursor
+// per row that only moves forward over the sorted cell keys finds them (a merge join: amortised
+// O(1) a query).
+class NeighbourCursors {
+ public:
+  /// `dims`: cells per axis (keys are x + dims[0] * (y + dims[1] * z)).
+  NeighbourCursors(const std::vector<uint64_t>& sorted_keys, const uint64_t dims[3]) : keys_(&sorted_keys) {
+    for (int dz = -1; dz <= 1; ++dz) {
+      for (int dy = -1; dy <= 1; ++dy) {
+        const int64_t delta = static_cast<int64_t>(dims[0]) * (dy + static_cast<int64_t>(dims[1]) * dz);
+        rows_.push_back({static_cast<uint64_t>(delta), 0});
+      }
+    }
+  }
+  /// Calls fn(cell index) for each existing neighbour of the cell with `key`, in (dz, dy, dx)
+  /// order; with `forward_only`, just those with a larger key (each pair once). Keys of later
+  /// calls must not be smaller.
+  template <typename Fn>
+  void ForEach(uint64_t key, bool forward_only, Fn&& fn) {
+    const std::vector<uint64_t>& keys = *keys_;
+    constexpr size_t kMiddleRow = 4;  // (dy, dz) = (0, 0); the rows before it have smaller keys
+    for (size_t r = forward_only ? kMiddleRow : 0; r < rows_.size(); ++r) {
+      // key + row - 1 wraps for rows below; keys stay >= 0 because cell coordinates start at 1.
+      const uint64_t first = key + rows_[r].delta - 1;
+      size_t& at = rows_[r].at;
+      while (at < keys.size() && keys[at] < first) ++at;
+      for (size_t i = at; i < keys.size() && keys[i] <= first + 2; ++i) {
+        const uint64_t dx1 = keys[i] - first;  // dx + 1
+        // In the middle row: never the cell itself, and going forward not the one before it.
+        if (r == kMiddleRow && (dx1 == 1 || (forward_only && dx1 == 0))) continue;
+        fn(static_cast<int>(i));
+      }
+    }
+  }
+
+ private:
+  struct Row {
+    uint64_t delta;  // key offset of (0, dy, dz)
+    size_t at;       // first key not below the last query's row start
+  };
+  const std::vector<uint64_t>* keys_;
+  std::vector<Row> rows_;
+};
 
 // Orients a unit normal towards the origin (the sensor), so normals of one surface agree.
 inline Eigen::Vector3f FaceOrigin(const Eigen::Vector3f& n, const Eigen::Vector3f& on_surface) {
@@ -246,7 +307,8 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
     max_key = std::max(max_key, k);
     packed[i] = (k << 24) | i;
   }
-  RadixSort(&packed, 24 + BitsFor(max_key));
+  // The point index (low 24 bits) is already in order: a stable sort on the key alone.
+  RadixSort(&packed, 24, 24 + BitsFor(max_key));
   std::vector<uint32_t> order(n);
   std::vector<Cell> cells;
   for (size_t i = 0; i < n; ++i) {
@@ -265,19 +327,9 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
   packed.shrink_to_fit();
   out.num_cells = static_cast<int>(cells.size());
 
-  auto find_cell = [&](uint64_t key) -> int {
-    auto it = std::lower_bound(cells.begin(), cells.end(), key,
-                               [](const Cell& c, uint64_t k) { return c.key < k; });
-    return (it != cells.end() && it->key == key) ? static_cast<int>(it - cells.begin()) : -1;
-  };
-  std::vector<int64_t> neighbour_delta;  // key offsets of the 26 neighbours
-  for (int dz = -1; dz <= 1; ++dz)
-    for (int dy = -1; dy <= 1; ++dy)
-      for (int dx = -1; dx <= 1; ++dx)
-        if (dx != 0 || dy != 0 || dz != 0)
-          neighbour_delta.push_back(dx + static_cast<int64_t>(dims[0]) *
-                                             (dy + static_cast<int64_t>(dims[1]) * dz));
-
+  std::vector<uint64_t> cell_keys(cells.size());
+  for (size_t ci = 0; ci < cells.size(); ++ci) cell_keys[ci] = cells[ci].key;
+  NeighbourCursors neighbours_to_borrow(cell_keys, dims);  // cells are fitted in key order
   out.inlier.assign(n, 0);
   std::vector<Eigen::Vector3f> pts;
   const float band2 = 9.0f * config.noise_sigma_m * config.noise_sigma_m;
@@ -326,11 +378,9 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
       // Local PCA normal; a cell that is too small or collinear borrows its neighbours' points.
       bool ok = FitPlanePca(pts, &nrm, &c, &l0, &l1) && l1 > 1e-8f;
       if (!ok) {
-        for (const int64_t d : neighbour_delta) {
-          const int nb = find_cell(cell.key + d);
-          if (nb < 0) continue;
+        neighbours_to_borrow.ForEach(cell.key, false, [&](int nb) {
           for (uint32_t i = cells[nb].begin; i < cells[nb].end; ++i) pts.push_back(points[order[i]]);
-        }
+        });
         ok = FitPlanePca(pts, &nrm, &c, &l0, &l1) && l1 > 1e-8f;
       }
       cell.centroid = c;
@@ -348,22 +398,20 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
   std::vector<int32_t> parent(cells.size());
   std::iota(parent.begin(), parent.end(), 0);
   const float cos_thr = std::cos(config.merge_angle_deg * static_cast<float>(M_PI) / 180.0f);
+  NeighbourCursors forward_neighbours(cell_keys, dims);
   for (size_t ci = 0; ci < cells.size(); ++ci) {
     const Cell& a = cells[ci];
-    for (const int64_t d : neighbour_delta) {
-      if (d <= 0) continue;
-      const int nb = find_cell(a.key + d);
-      if (nb < 0) continue;
+    forward_neighbours.ForEach(a.key, true, [&](int nb) {
       const Cell& b = cells[nb];
-      if (a.planar != b.planar) continue;
+      if (a.planar != b.planar) return;
       if (a.planar) {
-        if (std::abs(a.normal.dot(b.normal)) < cos_thr) continue;
-        if (std::abs(a.normal.dot(b.centroid) + a.offset) > config.merge_offset_m) continue;
-        if (std::abs(b.normal.dot(a.centroid) + b.offset) > config.merge_offset_m) continue;
+        if (std::abs(a.normal.dot(b.normal)) < cos_thr) return;
+        if (std::abs(a.normal.dot(b.centroid) + a.offset) > config.merge_offset_m) return;
+        if (std::abs(b.normal.dot(a.centroid) + b.offset) > config.merge_offset_m) return;
       }
       const int32_t ra = Find(parent, static_cast<int32_t>(ci)), rb = Find(parent, nb);
       if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);
-    }
+    });
   }
 
   // Segments numbered by their first cell; planar ones refit on all their cells' inliers.
