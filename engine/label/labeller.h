@@ -40,7 +40,10 @@ struct LabelConfig {
   float lambda_t = 0.3f;
   /// TRW-S stopping rules. 10 iterations: on KITTI windows (~1,800 nodes, ~50k edges) the mean
   /// F0.5 at 10 equals that at 30 within 0.001, at a third of the time (bench/RESULTS.md).
-  mrf::TrwsOptions trws = {.max_iterations = 10};
+  /// Labellings (each with its ICM polish and energy) read off at iterations 5 and 10 instead of
+  /// every one: a third of the solve's time, and on the KITTI windows of seq 02 the best energy
+  /// is the same or within 1e-4 relative (bench/RESULTS.md, "mrf").
+  mrf::TrwsOptions trws = {.max_iterations = 10, .labels_every = 5};
   mrf::ScanMeshOptions mesh;
   mrf::TemporalLinkOptions links;
   frontend::FrontendConfig frontend;  ///< must match the one the model was trained with

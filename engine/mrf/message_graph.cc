@@ -2,11 +2,31 @@
 // Padded, two-orientation layout of a pairwise model for the message-passing solvers.
 #include "engine/mrf/message_graph.h"
 
+#include <cstddef>
 #include <tuple>
 #include <utility>
 
 
 namespace ul::mrf::internal {
+namespace {
+
+// Reorders `order` (indices into `ends`, node ids in [0, N)) by (first, second), keeping equal
+// pairs in their order: what std::stable_sort with pair comparison gives, as two stable counting
+// passes (by second, then by first), O(E + N) instead of O(E log E).
+void StableSortByEnds(const std::vector<std::pair<int32_t, int32_t>>& ends, int N,
+                      std::vector<int32_t>* order) {
+  std::vector<int32_t> count(size_t(N) + 1), tmp(order->size());
+  auto pass = [&](auto key, const std::vector<int32_t>& in, std::vector<int32_t>* out) {
+    std::fill(count.begin(), count.end(), 0);
+    for (int32_t x : in) ++count[size_t(key(x)) + 1];
+    for (int i = 0; i < N; ++i) count[size_t(i) + 1] += count[size_t(i)];
+    for (int32_t x : in) (*out)[size_t(count[size_t(key(x))]++)] = x;
+  };
+  pass([&](int32_t x) { return ends[x].second; }, *order, &tmp);
+  pass([&](int32_t x) { return ends[x].first; }, tmp, order);
+}
+
+}  // namespace
 
 MessageGraph BuildMessageGraph(const PairwiseModel& model) {
   MessageGraph g;
@@ -27,8 +47,7 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
     ends[e] = {std::min(edge.s, edge.t), std::max(edge.s, edge.t)};
     g.model_edge[e] = int32_t(e);
   }
-  std::stable_sort(g.model_edge.begin(), g.model_edge.end(),
-                   [&](int32_t x, int32_t y) { return ends[x] < ends[y]; });
+  StableSortByEnds(ends, N, &g.model_edge);
   g.a.resize(E);
   g.b.resize(E);
   for (size_t e = 0; e < E; ++e) std::tie(g.a[e], g.b[e]) = ends[g.model_edge[e]];
@@ -65,9 +84,9 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
     g.pool.assign(2 * E * lp, 0.0f);
     std::vector<int32_t> by_b(E);
     for (size_t e = 0; e < E; ++e) by_b[e] = int32_t(e);
-    std::stable_sort(by_b.begin(), by_b.end(), [&](int32_t x, int32_t y) {
-      return std::make_pair(g.b[x], g.a[x]) < std::make_pair(g.b[y], g.a[y]);
-    });
+    std::vector<std::pair<int32_t, int32_t>> flipped(E);
+    for (size_t e = 0; e < E; ++e) flipped[e] = {g.b[e], g.a[e]};
+    StableSortByEnds(flipped, N, &by_b);
     for (size_t e = 0; e < E; ++e) {
       const Edge& edge = model.edges()[g.model_edge[e]];
       float* fwd = g.pool.data() + e * lp;
@@ -101,6 +120,20 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
   for (size_t e = 0; e < E; ++e) {
     g.adj[lo[g.b[e]]++] = int32_t(e);
     g.adj[hi[g.a[e]]++] = int32_t(e);
+  }
+
+  const auto offset = [&](const float* m) { return int32_t((m - g.pool.data()) / ptrdiff_t(lp)); };
+  g.adj_other.resize(g.adj.size());
+  g.adj_send.resize(g.adj.size());
+  g.adj_read.resize(g.adj.size());
+  for (int i = 0; i < N; ++i) {
+    for (int k = g.adj_begin[i]; k < g.adj_begin[i + 1]; ++k) {
+      const int32_t e = g.adj[k];
+      const bool lower = k < g.adj_mid[i];  // edge (a < i): i == b
+      g.adj_other[k] = lower ? g.a[e] : g.b[e];
+      g.adj_send[k] = offset(lower ? g.backward[e] : g.forward[e]);
+      g.adj_read[k] = offset(lower ? g.forward[e] : g.backward[e]);
+    }
   }
 
   g.unary.assign(size_t(N) * P, 0.0f);

@@ -32,6 +32,15 @@ struct MessageGraph {
   /// Incident edges of node i: adj[adj_begin[i] .. adj_mid[i]) go to lower nodes (i == b),
   /// adj[adj_mid[i] .. adj_begin[i+1]) to higher nodes (i == a).
   std::vector<int32_t> adj_begin, adj_mid, adj;
+  /// Per adjacency slot k of node i (edge adj[k]): the other node, and the edge's matrix in the
+  /// two orientations seen from i, as pool offsets in units of L x P: `adj_send` has rows by i's
+  /// label (sending from i), `adj_read` rows by the other node's label (i's costs given the other
+  /// node's label). The passes stream these with adj instead of looking up a, b, forward and
+  /// backward by edge, which for the edges to lower nodes are scattered.
+  std::vector<int32_t> adj_other, adj_send, adj_read;
+  const float* pool_matrix(int32_t offset) const {
+    return pool.data() + size_t(offset) * size_t(num_labels) * size_t(padded);
+  }
 };
 
 /// Builds the layout; every distinct model matrix is padded and transposed once.
@@ -87,6 +96,24 @@ inline int ArgMin(const float* v, int L) {
   return best;
 }
 
+/// Number of partial sums in a node's sum of incident rows (SumRowsRef): independent chains of
+/// adds that vector code keeps in flight together, where one chain would wait out every add.
+inline constexpr int kSumChains = 4;
+
+/// out[c] = u[c] + ((s_0[c] + s_1[c]) + (s_2[c] + s_3[c])) for c < P, where s_j is the sum, in
+/// order, of row(k) over the k in [begin, end) with (k - begin) % 4 == j: every sum over a
+/// node's incident edges (beliefs, labellings, ICM) is taken in this order, by the vector code
+/// as by the scalar references, so that they agree to the bit.
+template <typename RowFn>
+void SumRowsRef(const float* u, int P, int begin, int end, RowFn row, float* out) {
+  static_assert(kSumChains == 4);
+  for (int c = 0; c < P; ++c) {
+    float s[kSumChains] = {0.0f, 0.0f, 0.0f, 0.0f};
+    for (int k = begin; k < end; ++k) s[(k - begin) % kSumChains] += row(k)[c];
+    out[c] = u[c] + ((s[0] + s[1]) + (s[2] + s[3]));
+  }
+}
+
 /// Picks labels node by node (ascending order, or descending when `descending`), each
 /// minimising its unary cost plus the true pairwise costs to the neighbours already labelled plus
 /// the messages from those not yet labelled: `incoming(e)` returns the P floats of edge e's
@@ -98,50 +125,19 @@ std::vector<int> ExtractLabels(const MessageGraph& g, bool descending, IncomingF
   std::vector<float> d(P);
   for (int n = 0; n < N; ++n) {
     const int i = descending ? N - 1 - n : n;
-    std::copy_n(g.unary.data() + size_t(i) * P, P, d.data());
-    for (int k = g.adj_begin[i]; k < g.adj_mid[i]; ++k) {  // edges (a < i)
-      const int e = g.adj[k];
-      const float* v = descending ? incoming(e) : g.forward[e] + size_t(x[g.a[e]]) * P;
-      for (int c = 0; c < P; ++c) d[c] += v[c];
-    }
-    for (int k = g.adj_mid[i]; k < g.adj_begin[i + 1]; ++k) {  // edges (i < b)
-      const int e = g.adj[k];
-      const float* v = descending ? g.backward[e] + size_t(x[g.b[e]]) * P : incoming(e);
-      for (int c = 0; c < P; ++c) d[c] += v[c];
-    }
+    const int mid = g.adj_mid[i];
+    SumRowsRef(g.unary.data() + size_t(i) * P, P, g.adj_begin[i], g.adj_begin[i + 1],
+               [&](int k) -> const float* {
+                 const int e = g.adj[k];
+                 if (k < mid) {  // edges (a < i)
+                   return descending ? incoming(e) : g.forward[e] + size_t(x[g.a[e]]) * P;
+                 }
+                 return descending ? g.backward[e] + size_t(x[g.b[e]]) * P : incoming(e);
+               },
+               d.data());
     x[i] = ArgMin(d.data(), L);
   }
   return x;
-}
-
-/// ICM sweeps over the padded layout (no allocation beyond one row): each node in turn takes
-/// the label minimising its unary cost plus the true pairwise costs to its neighbours' current
-/// labels. Stops early when a sweep changes nothing. Never raises the energy.
-inline void PolishIcm(const MessageGraph& g, int sweeps, std::vector<int>* labels) {
-  const int P = g.padded, L = g.num_labels, N = g.num_nodes;
-  std::vector<int>& x = *labels;
-  std::vector<float> d(P);
-  for (int sweep = 0; sweep < sweeps; ++sweep) {
-    bool changed = false;
-    for (int i = 0; i < N; ++i) {
-      std::copy_n(g.unary.data() + size_t(i) * P, P, d.data());
-      for (int k = g.adj_begin[i]; k < g.adj_mid[i]; ++k) {  // edges (a < i)
-        const int e = g.adj[k];
-        const float* v = g.forward[e] + size_t(x[g.a[e]]) * P;
-        for (int c = 0; c < P; ++c) d[c] += v[c];
-      }
-      for (int k = g.adj_mid[i]; k < g.adj_begin[i + 1]; ++k) {  // edges (i < b)
-        const int e = g.adj[k];
-        const float* v = g.backward[e] + size_t(x[g.b[e]]) * P;
-        for (int c = 0; c < P; ++c) d[c] += v[c];
-      }
-      int best = x[i];
-      for (int c = 0; c < L; ++c) best = d[c] < d[best] ? c : best;
-      changed |= best != x[i];
-      x[i] = best;
-    }
-    if (!changed) break;
-  }
 }
 
 }  // namespace ul::mrf::internal

@@ -48,15 +48,16 @@ Status CheckPose(const char* what, const Eigen::Matrix4d& T) {
 
 }  // namespace
 
-std::vector<uint32_t> FindRings(std::span<const io::LidarPoint> points) {
-  const size_t n = points.size();
+namespace {
+
+// FindRings on the points' azimuths (atan2(y, x)), which ScanScene::Build needs as well.
+std::vector<uint32_t> RingsFromAzimuths(const std::vector<float>& az) {
+  const size_t n = az.size();
   std::vector<uint32_t> start{0};
   if (n < 2) {
     start.push_back(uint32_t(n));
     return start;
   }
-  std::vector<float> az(n);
-  for (size_t k = 0; k < n; ++k) az[k] = std::atan2(points[k].y, points[k].x);
   // The turning direction: the sign of most wrapped steps.
   long votes = 0;
   for (size_t k = 1; k < n; ++k) votes += WrapPi(az[k] - az[k - 1]) > 0 ? 1 : -1;
@@ -76,6 +77,18 @@ std::vector<uint32_t> FindRings(std::span<const io::LidarPoint> points) {
   }
   start.push_back(uint32_t(n));
   return start;
+}
+
+std::vector<float> Azimuths(std::span<const io::LidarPoint> points) {
+  std::vector<float> az(points.size());
+  for (size_t k = 0; k < points.size(); ++k) az[k] = std::atan2(points[k].y, points[k].x);
+  return az;
+}
+
+}  // namespace
+
+std::vector<uint32_t> FindRings(std::span<const io::LidarPoint> points) {
+  return RingsFromAzimuths(Azimuths(points));
 }
 
 Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame,
@@ -108,12 +121,12 @@ Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame
     if (p >= 0) ++out->patch_size_[p];
   }
 
-  const std::vector<uint32_t> rings = FindRings(pts);
+  const std::vector<float> az = Azimuths(pts);
+  const std::vector<uint32_t> rings = RingsFromAzimuths(az);
   out->num_rings_ = rings.size() - 1;
-  std::vector<float> range(pts.size()), az(pts.size());
+  std::vector<float> range(pts.size());
   for (size_t k = 0; k < pts.size(); ++k) {
     range[k] = std::sqrt(pts[k].x * pts[k].x + pts[k].y * pts[k].y + pts[k].z * pts[k].z);
-    az[k] = std::atan2(pts[k].y, pts[k].x);
   }
   // The meshed sector [centre - half, centre + half]: the complement of the largest azimuth gap
   // between patch points, widened by the margin.
@@ -134,16 +147,20 @@ Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame
       half = 0.5f * covered + options.sector_margin_rad;
     }
   }
-  auto in_sector = [&](uint32_t k) { return half >= kPi || std::abs(WrapPi(az[k] - centre)) <= half; };
+  // Per point, once: may it be a triangle's vertex (in the sector, beyond min_range_m)?
+  std::vector<uint8_t> usable(pts.size());
+  for (size_t k = 0; k < pts.size(); ++k) {
+    usable[k] = range[k] >= options.min_range_m &&
+                (half >= kPi || std::abs(WrapPi(az[k] - centre)) <= half);
+  }
   auto dist = [&](uint32_t a, uint32_t b) {
     const float dx = pts[a].x - pts[b].x, dy = pts[a].y - pts[b].y, dz = pts[a].z - pts[b].z;
     return std::sqrt(dx * dx + dy * dy + dz * dz);
   };
   std::vector<uint32_t> tris;
   auto try_triangle = [&](uint32_t a, uint32_t b, uint32_t c) {
+    if (!usable[a] || !usable[b] || !usable[c]) return;
     const float rmin = std::min({range[a], range[b], range[c]});
-    if (rmin < options.min_range_m) return;
-    if (!in_sector(a) || !in_sector(b) || !in_sector(c)) return;
     const float limit = std::max(options.max_edge_m, options.max_edge_rel * rmin);
     if (dist(a, b) > limit || dist(b, c) > limit || dist(a, c) > limit) return;
     tris.insert(tris.end(), {a, b, c});
@@ -223,20 +240,43 @@ int32_t ScanScene::patch_size(int32_t p) const {
   return p >= 0 && size_t(p) < patch_size_.size() ? patch_size_[p] : 0;
 }
 
+ScanScene::Hit ScanScene::HitOf(unsigned prim, float u, float v, float tfar) const {
+  Hit hit;
+  hit.hit = true;
+  hit.distance_m = tfar;
+  // Barycentric weights (1-u-v, u, v) of vertices 0, 1, 2: take the nearest vertex's patch.
+  const float w0 = 1.0f - u - v;
+  const int corner = (w0 >= u && w0 >= v) ? 0 : (u >= v ? 1 : 2);
+  hit.patch = triangle_patches_[size_t(prim) * 3 + corner];
+  return hit;
+}
+
 ScanScene::Hit ScanScene::Cast(const Eigen::Vector3f& direction, float max_distance_m) const {
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   RTCRayHit rh = MakeRayHit(Eigen::Vector3f::Zero(), direction, max_distance_m);
   rtcIntersect1(static_cast<RTCScene>(scene_), &context, &rh);
-  Hit hit;
-  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return hit;
-  hit.hit = true;
-  hit.distance_m = rh.ray.tfar;
-  // Barycentric weights (1-u-v, u, v) of vertices 0, 1, 2: take the nearest vertex's patch.
-  const float w0 = 1.0f - rh.hit.u - rh.hit.v;
-  const int corner = (w0 >= rh.hit.u && w0 >= rh.hit.v) ? 0 : (rh.hit.u >= rh.hit.v ? 1 : 2);
-  hit.patch = triangle_patches_[size_t(rh.hit.primID) * 3 + corner];
-  return hit;
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return Hit{};
+  return HitOf(rh.hit.primID, rh.hit.u, rh.hit.v, rh.ray.tfar);
+}
+
+void ScanScene::CastPacket(const Eigen::Vector3f* directions, const float* max_distance_m, int n,
+                           Hit* hits) const {
+  UL_CHECK(n >= 0 && n <= 16);
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  alignas(64) RTCRayHit16 rh;
+  alignas(64) int valid[16] = {0};
+  for (int l = 0; l < n; ++l) {
+    SetRayHit16Lane(&rh, valid, l, Eigen::Vector3f::Zero(), directions[l], max_distance_m[l]);
+  }
+  rtcIntersect16(valid, static_cast<RTCScene>(scene_), &context, &rh);
+  for (int l = 0; l < n; ++l) {
+    hits[l] = rh.hit.geomID[l] == RTC_INVALID_GEOMETRY_ID
+                  ? Hit{}
+                  : HitOf(rh.hit.primID[l], rh.hit.u[l], rh.hit.v[l], rh.ray.tfar[l]);
+  }
 }
 
 Result<std::vector<PatchLink>> LinkPatches(const ScanScene& earlier, const LinkFrame& later,
@@ -259,6 +299,26 @@ Result<std::vector<PatchLink>> LinkPatches(const ScanScene& earlier, const LinkF
   std::vector<int32_t> later_size(size_t(max_patch + 1), 0);
   std::vector<uint64_t> pairs;  // (earlier << 32 | later) per landed point
   LinkStats local;
+  // Rays go out in packets of 16 consecutive patch points (neighbours on a ring).
+  Eigen::Vector3f dirs[16];
+  float range[16], reach[16], tolerance[16];
+  int32_t patch[16];
+  ScanScene::Hit hits[16];
+  int n = 0;
+  auto flush = [&] {
+    earlier.CastPacket(dirs, reach, n, hits);
+    for (int l = 0; l < n; ++l) {
+      if (!hits[l].hit) {
+        ++local.missed;
+      } else if (hits[l].distance_m < range[l] - tolerance[l]) {
+        ++local.occluded;
+      } else {
+        ++local.landed;
+        if (hits[l].patch >= 0) pairs.push_back(uint64_t(uint32_t(hits[l].patch)) << 32 | uint32_t(patch[l]));
+      }
+    }
+    n = 0;
+  };
   for (size_t k = 0; k < later.points.size(); ++k) {
     const int32_t p = later.patch_of_point[k];
     if (p < 0) continue;
@@ -269,16 +329,14 @@ Result<std::vector<PatchLink>> LinkPatches(const ScanScene& earlier, const LinkF
     if (!(r > 1e-3f)) continue;
     ++local.rays;
     const float tol = std::max(options.range_tolerance_m, options.range_tolerance_rel * r);
-    const ScanScene::Hit hit = earlier.Cast(q / r, r + tol);
-    if (!hit.hit) {
-      ++local.missed;
-    } else if (hit.distance_m < r - tol) {
-      ++local.occluded;
-    } else {
-      ++local.landed;
-      if (hit.patch >= 0) pairs.push_back(uint64_t(uint32_t(hit.patch)) << 32 | uint32_t(p));
-    }
+    dirs[n] = q / r;
+    range[n] = r;
+    tolerance[n] = tol;
+    reach[n] = r + tol;
+    patch[n] = p;
+    if (++n == 16) flush();
   }
+  if (n > 0) flush();
   std::sort(pairs.begin(), pairs.end());
   std::vector<PatchLink> links;
   for (size_t k = 0; k < pairs.size();) {

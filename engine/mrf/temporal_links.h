@@ -76,9 +76,14 @@ class ScanScene {
   /// First surface along the ray from the sensor origin in `direction` (unit, lidar frame of
   /// this scan) up to max_distance_m.
   Hit Cast(const Eigen::Vector3f& direction, float max_distance_m) const;
+  /// Cast for n <= 16 rays at once (one rtcIntersect16 packet): hits[l] for directions[l].
+  /// Neighbouring points of a scan give coherent rays, which a packet traverses together.
+  void CastPacket(const Eigen::Vector3f* directions, const float* max_distance_m, int n,
+                  Hit* hits) const;
 
  private:
   ScanScene() = default;
+  Hit HitOf(unsigned prim, float u, float v, float tfar) const;
   void* scene_ = nullptr;                 // RTCScene
   std::vector<int32_t> triangle_patches_;  // 3 per triangle
   std::vector<int32_t> patch_size_;

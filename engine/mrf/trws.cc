@@ -9,19 +9,16 @@
 #include <limits>
 #include <string>
 
-#include "engine/mrf/message_graph.h"
+#include "engine/mrf/trws_passes.h"
 
 namespace ul::mrf {
 
 namespace {
 
-// The iterations, with the padded width P fixed at compile time when kP > 0 so that every
-// per-label loop is a fixed number of vector operations; kP = 0 reads P from the graph.
-template <int kP>
+// The iterations; `reference` runs the scalar passes (trws_passes.h) instead of the vector ones.
 SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
-                    const TrwsOptions& options) {
-  const int N = g.num_nodes, L = g.num_labels;
-  const int P = kP > 0 ? kP : g.padded;
+                    const TrwsOptions& options, bool reference) {
+  const int N = g.num_nodes;
 
   // gamma_i = 1 / n_i, n_i = number of monotone chains through i (Kolmogorov 2006, Sect. 4).
   std::vector<float> gamma(N, 1.0f);
@@ -30,72 +27,58 @@ SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
     const int higher = g.adj_begin[i + 1] - g.adj_mid[i];
     gamma[i] = 1.0f / float(std::max(1, std::max(lower, higher)));
   }
-  std::vector<float> msg(g.a.size() * P, 0.0f);
-  std::vector<float> d_store(P), h_store(P);
-  float* d = d_store.data();
-  float* h = h_store.data();
-
-  // D_i = theta_i + all messages into i.
-  auto belief = [&](int i) {
-    const float* u = g.unary.data() + size_t(i) * P;
-    for (int c = 0; c < P; ++c) d[c] = u[c];
-    for (int k = g.adj_begin[i]; k < g.adj_begin[i + 1]; ++k) {
-      const float* m = msg.data() + size_t(g.adj[k]) * P;
-      for (int c = 0; c < P; ++c) d[c] += m[c];
-    }
-  };
-  // Replaces edge e's message (pointing at i) by the one from i: min_xi gamma D - m + theta.
-  auto send = [&](int i, int e, const float* matrix) -> float {
-    float* m = msg.data() + size_t(e) * P;
-    const float gi = gamma[i];
-    for (int c = 0; c < P; ++c) h[c] = gi * d[c] - m[c];
-    if constexpr (kP > 0) {
-      return internal::MinConvolveFixed<kP>(h, matrix, L, m);
-    } else {
-      return internal::MinConvolve(h, matrix, L, P, m);
-    }
-  };
+  std::vector<float> msg(g.a.size() * g.padded, 0.0f);
+  std::vector<int> labels;
 
   SolveResult result;
   result.energy = std::numeric_limits<double>::infinity();
   result.lower_bound = -std::numeric_limits<double>::infinity();
-  auto consider = [&](std::vector<int> labels) {
-    internal::PolishIcm(g, options.polish_sweeps, &labels);
-    const double energy = model.Energy(labels);
-    if (energy < result.energy) {
-      result.energy = energy;
-      result.labels = std::move(labels);
+  internal::IcmScratch icm;
+  // Per direction, the last labelling read off the messages and what polishing it gave: once
+  // the messages settle they give the same labelling every iteration, and ICM and the energy
+  // are functions of it, so they are not recomputed.
+  struct Reading {
+    std::vector<int> read, polished;
+    double energy = 0.0;
+  } last[2];
+  auto consider = [&](bool descending) {
+    Reading& seen = last[descending ? 1 : 0];
+    if (reference) {
+      internal::ExtractStoredLabelsRef(g, descending, msg.data(), &labels);
+    } else {
+      internal::ExtractStoredLabels(g, descending, msg.data(), &labels);
+    }
+    if (labels != seen.read) {
+      seen.read = labels;
+      if (reference) {
+        internal::PolishIcmRef(g, options.polish_sweeps, &labels);
+      } else {
+        internal::PolishIcm(g, options.polish_sweeps, &labels, &icm);
+      }
+      seen.polished = labels;
+      seen.energy = model.Energy(labels);
+    }
+    if (seen.energy < result.energy) {
+      result.energy = seen.energy;
+      result.labels = seen.polished;
     }
   };
-  auto stored = [&](int e) { return static_cast<const float*>(msg.data() + size_t(e) * P); };
   const IterationTimer timer;
   const int every = std::max(1, options.labels_every);
   for (int iter = 1; iter <= options.max_iterations; ++iter) {
     // Labels this iteration? The last iteration is not known in advance when a tolerance may
     // stop it, so tolerance stops are only taken on labelling iterations.
     const bool label_now = iter % every == 0 || iter == options.max_iterations;
-    for (int i = 0; i < N; ++i) {  // forward pass: messages to higher nodes
-      belief(i);
-      for (int k = g.adj_mid[i]; k < g.adj_begin[i + 1]; ++k) {
-        const int e = g.adj[k];
-        send(i, e, g.forward[e]);
-      }
-    }
+    // Forward pass: messages to higher nodes.
+    (reference ? internal::TrwsForwardPassRef : internal::TrwsForwardPass)(g, gamma.data(),
+                                                                           msg.data());
     // Every stored message now points to the higher node: a labelling in descending order.
-    if (label_now) consider(internal::ExtractLabels(g, /*descending=*/true, stored));
-    double bound = model.constant();
-    for (int i = N - 1; i >= 0; --i) {  // backward pass: messages to lower nodes, and the bound
-      belief(i);
-      float dmin = d[0];
-      for (int c = 1; c < L; ++c) dmin = std::min(dmin, d[c]);
-      for (int c = 0; c < L; ++c) d[c] -= dmin;
-      bound += dmin;
-      for (int k = g.adj_begin[i]; k < g.adj_mid[i]; ++k) {
-        const int e = g.adj[k];
-        bound += send(i, e, g.backward[e]);
-      }
-    }
-    if (label_now) consider(internal::ExtractLabels(g, /*descending=*/false, stored));
+    if (label_now) consider(/*descending=*/true);
+    // Backward pass: messages to lower nodes, and the bound.
+    const double bound =
+        (reference ? internal::TrwsBackwardPassRef : internal::TrwsBackwardPass)(
+            g, gamma.data(), msg.data(), model.constant());
+    if (label_now) consider(/*descending=*/false);
     const double previous = result.lower_bound;
     result.lower_bound = bound;
     result.iterations = iter;
@@ -117,9 +100,8 @@ SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
   return result;
 }
 
-}  // namespace
-
-Result<SolveResult> SolveTrws(const PairwiseModel& model, const TrwsOptions& options) {
+Result<SolveResult> Solve(const PairwiseModel& model, const TrwsOptions& options,
+                          bool reference) {
   UL_RETURN_IF_ERROR(model.Validate());
   if (options.max_iterations < 1) {
     return Status(ErrorCode::kInvalidArgument, "SolveTrws: max_iterations is " +
@@ -127,10 +109,19 @@ Result<SolveResult> SolveTrws(const PairwiseModel& model, const TrwsOptions& opt
                                                    "; expected >= 1");
   }
   const internal::MessageGraph g = internal::BuildMessageGraph(model);
-  SolveResult result = g.padded == 8    ? RunTrws<8>(model, g, options)
-                       : g.padded == 16 ? RunTrws<16>(model, g, options)
-                                        : RunTrws<0>(model, g, options);
-  return result;
+  return RunTrws(model, g, options, reference);
 }
+
+}  // namespace
+
+Result<SolveResult> SolveTrws(const PairwiseModel& model, const TrwsOptions& options) {
+  return Solve(model, options, /*reference=*/false);
+}
+
+namespace internal {
+Result<SolveResult> SolveTrwsReference(const PairwiseModel& model, const TrwsOptions& options) {
+  return Solve(model, options, /*reference=*/true);
+}
+}  // namespace internal
 
 }  // namespace ul::mrf

@@ -60,7 +60,8 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
       }
       edges.emplace_back(std::min(a, b), std::max(a, b));
     }
-    std::sort(edges.begin(), edges.end());
+    // The front end hands its edges over sorted already.
+    if (!std::is_sorted(edges.begin(), edges.end())) std::sort(edges.begin(), edges.end());
     edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
     for (auto [a, b] : edges) {
       UL_RETURN_IF_ERROR(w.model.AddEdge(w.node(int32_t(f), a), w.node(int32_t(f), b), spatial));

@@ -1,0 +1,414 @@
+// engine/mrf/trws_passes.cc
+// TRW-S passes and labelling, Highway over the labels: one row of P floats is P / lanes vectors
+// (lanes = min(8, the target's width)), kept in registers for the whole of a node's edges.
+#include "engine/mrf/trws_passes.h"
+
+#include <algorithm>
+
+// The reference computes gamma * D - m as a product then a difference; a fused multiply-add
+// would round once and give other messages on AVX2 / AVX-512.
+#pragma GCC optimize("fp-contract=off")
+
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "engine/mrf/trws_passes.cc"
+#include "hwy/foreach_target.h"  // IWYU pragma: keep (re-includes this file)
+#include "hwy/highway.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace ul::mrf::internal {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+using D = hn::CappedTag<float, 8>;
+using V = hn::Vec<D>;
+constexpr size_t kLanes = hn::MaxLanes(D());
+
+// A row of kNV vectors (P = kNV * kLanes floats).
+template <size_t kNV>
+struct Row {
+  V v[kNV];
+};
+
+template <size_t kNV>
+HWY_INLINE Row<kNV> LoadRow(const float* HWY_RESTRICT p) {
+  const D d;
+  Row<kNV> r;
+  for (size_t j = 0; j < kNV; ++j) r.v[j] = hn::LoadU(d, p + j * kLanes);
+  return r;
+}
+template <size_t kNV>
+HWY_INLINE void AddRow(const float* HWY_RESTRICT p, Row<kNV>* acc) {
+  const D d;
+  for (size_t j = 0; j < kNV; ++j) acc->v[j] = hn::Add(acc->v[j], hn::LoadU(d, p + j * kLanes));
+}
+// Which lanes of each vector of a row hold labels (c < L), computed once per pass.
+template <size_t kNV>
+struct LabelLanes {
+  hn::Mask<D> m[kNV];
+  explicit LabelLanes(int L) {
+    const D d;
+    for (size_t j = 0; j < kNV; ++j) m[j] = hn::FirstN(d, size_t(std::max(0, L - int(j * kLanes))));
+  }
+};
+
+// Minimum over the label lanes of the row.
+template <size_t kNV>
+HWY_INLINE float MinOfLabels(const Row<kNV>& r, const LabelLanes<kNV>& lanes) {
+  const D d;
+  const V inf = hn::Set(d, hwy::HighestValue<float>());
+  V m = hn::IfThenElse(lanes.m[0], r.v[0], inf);
+  for (size_t j = 1; j < kNV; ++j) m = hn::Min(m, hn::IfThenElse(lanes.m[j], r.v[j], inf));
+  return hn::GetLane(hn::MinOfLanes(d, m));
+}
+
+// The message of one edge from a node whose belief times gamma is `scaled`: h = scaled - m,
+// out[c] = min_r (h[r] + M[r][c]) - min, padding 0; returns min (MinConvolveFixed's order).
+// kL > 0: L = kL at compile time (the rows unrolled), else L from the caller.
+template <size_t kNV, int kL>
+HWY_INLINE float Send(const Row<kNV>& scaled, const float* HWY_RESTRICT matrix, int runtime_L,
+                      const LabelLanes<kNV>& lanes, float* HWY_RESTRICT m) {
+  const D d;
+  const int L = kL > 0 ? kL : runtime_L;
+  HWY_ALIGN float h[kNV * kLanes];
+  for (size_t j = 0; j < kNV; ++j) {
+    hn::Store(hn::Sub(scaled.v[j], hn::LoadU(d, m + j * kLanes)), d, h + j * kLanes);
+  }
+  constexpr size_t P = kNV * kLanes;
+  Row<kNV> acc;
+  const V h0 = hn::Set(d, h[0]);
+  for (size_t j = 0; j < kNV; ++j) acc.v[j] = hn::Add(h0, hn::LoadU(d, matrix + j * kLanes));
+  for (int r = 1; r < L; ++r) {
+    const V hr = hn::Set(d, h[r]);
+    const float* row = matrix + size_t(r) * P;
+    for (size_t j = 0; j < kNV; ++j) {
+      acc.v[j] = hn::Min(acc.v[j], hn::Add(hr, hn::LoadU(d, row + j * kLanes)));
+    }
+  }
+  const float mn = MinOfLabels(acc, lanes);
+  const V vmin = hn::Set(d, mn);
+  for (size_t j = 0; j < kNV; ++j) {
+    hn::StoreU(hn::IfThenElseZero(lanes.m[j], hn::Sub(acc.v[j], vmin)), d, m + j * kLanes);
+  }
+  return mn;
+}
+
+// SumRowsRef (message_graph.h) in vectors: four chains of adds in flight.
+template <size_t kNV, typename RowFn>
+HWY_INLINE Row<kNV> SumRows(const float* HWY_RESTRICT u, int begin, int end, RowFn row) {
+  static_assert(kSumChains == 4);
+  const D d;
+  Row<kNV> s[kSumChains];
+  for (auto& r : s) {
+    for (size_t j = 0; j < kNV; ++j) r.v[j] = hn::Zero(d);
+  }
+  int k = begin;
+  for (; k + kSumChains <= end; k += kSumChains) {
+    AddRow(row(k), &s[0]);
+    AddRow(row(k + 1), &s[1]);
+    AddRow(row(k + 2), &s[2]);
+    AddRow(row(k + 3), &s[3]);
+  }
+  for (int j = 0; k < end; ++k, ++j) AddRow(row(k), &s[j]);
+  Row<kNV> out = LoadRow<kNV>(u);
+  for (size_t j = 0; j < kNV; ++j) {
+    out.v[j] = hn::Add(out.v[j], hn::Add(hn::Add(s[0].v[j], s[1].v[j]),
+                                         hn::Add(s[2].v[j], s[3].v[j])));
+  }
+  return out;
+}
+
+// The graph's arrays as plain pointers, read once per pass: the compiler cannot keep vector
+// members in registers across the message stores, which might alias them.
+struct Flat {
+  const int32_t* HWY_RESTRICT begin;  // adj_begin
+  const int32_t* HWY_RESTRICT mid;
+  const int32_t* HWY_RESTRICT edge;   // adj
+  const int32_t* HWY_RESTRICT other;  // adj_other
+  const int32_t* HWY_RESTRICT send;   // adj_send
+  const int32_t* HWY_RESTRICT read;   // adj_read
+  const float* HWY_RESTRICT unary;
+  const float* HWY_RESTRICT pool;
+  size_t matrix_size;  // L x P
+  explicit Flat(const MessageGraph& g)
+      : begin(g.adj_begin.data()), mid(g.adj_mid.data()), edge(g.adj.data()),
+        other(g.adj_other.data()), send(g.adj_send.data()), read(g.adj_read.data()),
+        unary(g.unary.data()), pool(g.pool.data()),
+        matrix_size(size_t(g.num_labels) * size_t(g.padded)) {}
+  const float* matrix(int32_t offset) const { return pool + size_t(offset) * matrix_size; }
+};
+
+// D_i = theta_i + all stored messages into i.
+template <size_t kNV>
+HWY_INLINE Row<kNV> Belief(const Flat& f, int i, const float* HWY_RESTRICT msg) {
+  constexpr size_t P = kNV * kLanes;
+  return SumRows<kNV>(f.unary + size_t(i) * P, f.begin[i], f.begin[i + 1],
+                      [&](int k) { return msg + size_t(f.edge[k]) * P; });
+}
+
+template <size_t kNV>
+HWY_INLINE Row<kNV> Scale(const Row<kNV>& b, float gamma) {
+  const D d;
+  const V gv = hn::Set(d, gamma);
+  Row<kNV> s;
+  for (size_t j = 0; j < kNV; ++j) s.v[j] = hn::Mul(gv, b.v[j]);
+  return s;
+}
+
+template <size_t kNV, int kL>
+void ForwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* HWY_RESTRICT msg) {
+  constexpr size_t P = kNV * kLanes;
+  const Flat f(g);
+  const int N = g.num_nodes, L = g.num_labels;
+  const LabelLanes<kNV> lanes(L);
+  for (int i = 0; i < N; ++i) {
+    const Row<kNV> scaled = Scale(Belief<kNV>(f, i, msg), gamma[i]);
+    for (int k = f.mid[i], end = f.begin[i + 1]; k < end; ++k) {
+      Send<kNV, kL>(scaled, f.matrix(f.send[k]), L, lanes, msg + size_t(f.edge[k]) * P);
+    }
+  }
+}
+
+template <size_t kNV, int kL>
+double BackwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* HWY_RESTRICT msg,
+                 double bound) {
+  const D d;
+  constexpr size_t P = kNV * kLanes;
+  const Flat f(g);
+  const int L = g.num_labels;
+  const LabelLanes<kNV> lanes(L);
+  for (int i = g.num_nodes - 1; i >= 0; --i) {
+    Row<kNV> b = Belief<kNV>(f, i, msg);
+    const float dmin = MinOfLabels(b, lanes);
+    const V vmin = hn::Set(d, dmin);
+    for (size_t j = 0; j < kNV; ++j) b.v[j] = hn::IfThenElse(lanes.m[j], hn::Sub(b.v[j], vmin), b.v[j]);
+    bound += dmin;
+    const Row<kNV> scaled = Scale(b, gamma[i]);
+    for (int k = f.begin[i], end = f.mid[i]; k < end; ++k) {
+      bound += Send<kNV, kL>(scaled, f.matrix(f.send[k]), L, lanes, msg + size_t(f.edge[k]) * P);
+    }
+  }
+  return bound;
+}
+
+// Stores a row and returns the index of its smallest label lane (first on ties).
+template <size_t kNV>
+HWY_INLINE int ArgMinOf(const Row<kNV>& r, int L) {
+  const D d;
+  HWY_ALIGN float row[kNV * kLanes];
+  for (size_t j = 0; j < kNV; ++j) hn::Store(r.v[j], d, row + j * kLanes);
+  return ArgMin(row, L);
+}
+
+template <size_t kNV>
+void ExtractT(const MessageGraph& g, bool descending, const float* HWY_RESTRICT msg,
+              int* HWY_RESTRICT x) {
+  constexpr size_t P = kNV * kLanes;
+  const Flat f(g);
+  const int N = g.num_nodes, L = g.num_labels;
+  for (int n = 0; n < N; ++n) {
+    const int i = descending ? N - 1 - n : n;
+    const int mid = f.mid[i];
+    const Row<kNV> acc =
+        SumRows<kNV>(f.unary + size_t(i) * P, f.begin[i], f.begin[i + 1], [&](int k) {
+          // Edges to nodes labelled before i: the true costs; the others: their messages.
+          return (k < mid) != descending ? f.matrix(f.read[k]) + size_t(x[f.other[k]]) * P
+                                         : msg + size_t(f.edge[k]) * P;
+        });
+    x[i] = ArgMinOf(acc, L);
+  }
+}
+
+// The label of node i minimising its unary plus the rows of its neighbours' labels; ties keep
+// the current label (PolishIcmRef's rule).
+template <size_t kNV>
+HWY_INLINE int IcmBest(const Flat& f, int L, int i, const int* HWY_RESTRICT x) {
+  const D d;
+  constexpr size_t P = kNV * kLanes;
+  HWY_ALIGN float row[P];
+  const Row<kNV> acc = SumRows<kNV>(f.unary + size_t(i) * P, f.begin[i], f.begin[i + 1], [&](int k) {
+    return f.matrix(f.read[k]) + size_t(x[f.other[k]]) * P;
+  });
+  for (size_t j = 0; j < kNV; ++j) hn::Store(acc.v[j], d, row + j * kLanes);
+  int best = x[i];
+  for (int c = 0; c < L; ++c) best = row[c] < row[best] ? c : best;
+  return best;
+}
+
+template <size_t kNV>
+void IcmT(const MessageGraph& g, int sweeps, int* HWY_RESTRICT x, uint8_t* HWY_RESTRICT stale) {
+  const Flat f(g);
+  const int N = g.num_nodes, L = g.num_labels;
+  std::fill(stale, stale + N, uint8_t{1});
+  for (int sweep = 0; sweep < sweeps; ++sweep) {
+    bool changed = false;
+    for (int i = 0; i < N; ++i) {
+      if (!stale[i]) continue;
+      stale[i] = 0;
+      const int best = IcmBest<kNV>(f, L, i, x);
+      if (best == x[i]) continue;
+      changed = true;
+      x[i] = best;
+      for (int k = f.begin[i]; k < f.begin[i + 1]; ++k) stale[f.other[k]] = 1;
+    }
+    if (!changed) break;
+  }
+}
+
+// Vectors per row for P padded labels, 0 when P has no vector instantiation.
+template <typename Fn>
+HWY_INLINE bool WithRowWidth(int P, Fn&& fn) {
+  switch (P) {
+    case 8: fn(std::integral_constant<size_t, 8 / kLanes>()); return true;
+    case 16: fn(std::integral_constant<size_t, 16 / kLanes>()); return true;
+    case 24: fn(std::integral_constant<size_t, 24 / kLanes>()); return true;
+    case 32: fn(std::integral_constant<size_t, 32 / kLanes>()); return true;
+    default: return false;
+  }
+}
+
+// The label count as a compile-time constant for the common small ones (one row of 8: paper7's
+// 7 classes, the semantickitti map's 5), else 0 (read at run time).
+template <typename Fn>
+HWY_INLINE void WithLabelCount(int L, Fn&& fn) {
+  switch (L) {
+    case 5: fn(std::integral_constant<int, 5>()); return;
+    case 7: fn(std::integral_constant<int, 7>()); return;
+    default: fn(std::integral_constant<int, 0>()); return;
+  }
+}
+
+void ForwardImpl(const MessageGraph& g, const float* gamma, float* msg) {
+  const bool done = WithRowWidth(g.padded, [&](auto nv) {
+    WithLabelCount(g.num_labels, [&](auto nl) {
+      ForwardT<decltype(nv)::value, decltype(nl)::value>(g, gamma, msg);
+    });
+  });
+  if (!done) TrwsForwardPassRef(g, gamma, msg);
+}
+double BackwardImpl(const MessageGraph& g, const float* gamma, float* msg, double bound) {
+  double out = bound;
+  const bool done = WithRowWidth(g.padded, [&](auto nv) {
+    WithLabelCount(g.num_labels, [&](auto nl) {
+      out = BackwardT<decltype(nv)::value, decltype(nl)::value>(g, gamma, msg, bound);
+    });
+  });
+  return done ? out : TrwsBackwardPassRef(g, gamma, msg, bound);
+}
+void ExtractImpl(const MessageGraph& g, bool descending, const float* msg, int* x) {
+  WithRowWidth(g.padded, [&](auto nv) { ExtractT<decltype(nv)::value>(g, descending, msg, x); });
+}
+void IcmImpl(const MessageGraph& g, int sweeps, int* x, uint8_t* stale) {
+  WithRowWidth(g.padded, [&](auto nv) { IcmT<decltype(nv)::value>(g, sweeps, x, stale); });
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace ul::mrf::internal
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace ul::mrf::internal {
+HWY_EXPORT(ForwardImpl);
+HWY_EXPORT(BackwardImpl);
+HWY_EXPORT(ExtractImpl);
+HWY_EXPORT(IcmImpl);
+
+void TrwsForwardPass(const MessageGraph& g, const float* gamma, float* msg) {
+  HWY_DYNAMIC_DISPATCH(ForwardImpl)(g, gamma, msg);
+}
+double TrwsBackwardPass(const MessageGraph& g, const float* gamma, float* msg, double bound) {
+  return HWY_DYNAMIC_DISPATCH(BackwardImpl)(g, gamma, msg, bound);
+}
+void ExtractStoredLabels(const MessageGraph& g, bool descending, const float* msg,
+                         std::vector<int>* labels) {
+  labels->assign(size_t(g.num_nodes), 0);
+  if (g.padded > 32) {
+    ExtractStoredLabelsRef(g, descending, msg, labels);
+    return;
+  }
+  HWY_DYNAMIC_DISPATCH(ExtractImpl)(g, descending, msg, labels->data());
+}
+
+void PolishIcm(const MessageGraph& g, int sweeps, std::vector<int>* labels, IcmScratch* scratch) {
+  if (g.padded > 32) {
+    PolishIcmRef(g, sweeps, labels);
+    return;
+  }
+  scratch->stale.resize(size_t(g.num_nodes));
+  HWY_DYNAMIC_DISPATCH(IcmImpl)(g, sweeps, labels->data(), scratch->stale.data());
+}
+
+namespace {
+// D = theta_i + all messages into i, into d (P floats).
+void BeliefRef(const MessageGraph& g, int i, const float* msg, float* d) {
+  const int P = g.padded;
+  SumRowsRef(g.unary.data() + size_t(i) * P, P, g.adj_begin[i], g.adj_begin[i + 1],
+             [&](int k) { return msg + size_t(g.adj[k]) * P; }, d);
+}
+// Replaces edge e's message (pointing at i) by the one from i: min_xi gamma D - m + theta.
+float SendRef(const MessageGraph& g, float gamma, const float* d, const float* matrix,
+              float* m, float* h) {
+  const int P = g.padded;
+  for (int c = 0; c < P; ++c) h[c] = gamma * d[c] - m[c];
+  return MinConvolve(h, matrix, g.num_labels, P, m);
+}
+}  // namespace
+
+void TrwsForwardPassRef(const MessageGraph& g, const float* gamma, float* msg) {
+  std::vector<float> d(g.padded), h(g.padded);
+  for (int i = 0; i < g.num_nodes; ++i) {
+    BeliefRef(g, i, msg, d.data());
+    for (int k = g.adj_mid[i]; k < g.adj_begin[i + 1]; ++k) {
+      const int e = g.adj[k];
+      SendRef(g, gamma[i], d.data(), g.forward[e], msg + size_t(e) * g.padded, h.data());
+    }
+  }
+}
+
+double TrwsBackwardPassRef(const MessageGraph& g, const float* gamma, float* msg, double bound) {
+  const int L = g.num_labels;
+  std::vector<float> d(g.padded), h(g.padded);
+  for (int i = g.num_nodes - 1; i >= 0; --i) {
+    BeliefRef(g, i, msg, d.data());
+    float dmin = d[0];
+    for (int c = 1; c < L; ++c) dmin = std::min(dmin, d[c]);
+    for (int c = 0; c < L; ++c) d[c] -= dmin;
+    bound += dmin;
+    for (int k = g.adj_begin[i]; k < g.adj_mid[i]; ++k) {
+      const int e = g.adj[k];
+      bound += SendRef(g, gamma[i], d.data(), g.backward[e], msg + size_t(e) * g.padded, h.data());
+    }
+  }
+  return bound;
+}
+
+void ExtractStoredLabelsRef(const MessageGraph& g, bool descending, const float* msg,
+                            std::vector<int>* labels) {
+  *labels = ExtractLabels(g, descending, [&](int e) { return msg + size_t(e) * g.padded; });
+}
+
+void PolishIcmRef(const MessageGraph& g, int sweeps, std::vector<int>* labels) {
+  const int P = g.padded, L = g.num_labels, N = g.num_nodes;
+  std::vector<int>& x = *labels;
+  std::vector<float> d(P);
+  for (int sweep = 0; sweep < sweeps; ++sweep) {
+    bool changed = false;
+    for (int i = 0; i < N; ++i) {
+      const int mid = g.adj_mid[i];
+      SumRowsRef(g.unary.data() + size_t(i) * P, P, g.adj_begin[i], g.adj_begin[i + 1],
+                 [&](int k) -> const float* {
+                   const int e = g.adj[k];
+                   return k < mid ? g.forward[e] + size_t(x[g.a[e]]) * P     // edge (a < i)
+                                  : g.backward[e] + size_t(x[g.b[e]]) * P;  // edge (i < b)
+                 },
+                 d.data());
+      int best = x[i];
+      for (int c = 0; c < L; ++c) best = d[c] < d[best] ? c : best;
+      changed |= best != x[i];
+      x[i] = best;
+    }
+    if (!changed) break;
+  }
+}
+
+}  // namespace ul::mrf::internal
+#endif  // HWY_ONCE

@@ -1,0 +1,123 @@
+// tests/engine/mrf/trws_passes_test.cc
+// The vector TRW-S passes, labelling and ICM (trws_passes.h) against their scalar references on
+// random models, on every SIMD target this machine runs: the same messages, bound and labels to
+// the bit, for label counts on every padded width (8 to 32) and beyond (the scalar fallback),
+// with one matrix per edge and with a shared pool as the labeller's windows have.
+#include "engine/mrf/trws_passes.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+#include <string>
+
+#include "engine/mrf/random_model.h"
+#include "simd/targets.h"
+
+namespace ul::mrf {
+namespace {
+
+// A random model with `matrices` shared matrices (0: one per edge, as MakeRandomModel gives).
+PairwiseModel Model(int nodes, int labels, int edges, int matrices, uint64_t seed) {
+  const PairwiseModel general = MakeRandomModel(
+      {.num_nodes = nodes, .num_labels = labels, .num_edges = edges, .locality = 20, .seed = seed});
+  if (matrices == 0) return general;
+  PairwiseModel shared(nodes, labels);
+  for (int i = 0; i < nodes; ++i) {
+    std::copy(general.unary(i).begin(), general.unary(i).end(), shared.unary(i).begin());
+  }
+  for (int m = 0; m < matrices; ++m) {
+    const auto costs = general.matrix(m);
+    EXPECT_EQ(shared.AddMatrix({costs.begin(), costs.end()}).value(), m);
+  }
+  for (size_t e = 0; e < general.num_edges(); ++e) {
+    const Edge& edge = general.edges()[e];
+    EXPECT_TRUE(shared.AddEdge(edge.s, edge.t, int(e % matrices)).ok());
+  }
+  return shared;
+}
+
+struct Case {
+  int labels, matrices;
+};
+const Case kCases[] = {{2, 0}, {3, 2}, {5, 2}, {5, 0}, {7, 0}, {7, 3}, {8, 2},
+                       {9, 0}, {12, 2}, {20, 2}, {24, 0}, {30, 2}, {33, 2}};
+
+class TargetGuard {
+ public:
+  ~TargetGuard() { simd::ForceTarget("best"); }
+};
+
+TEST(MrfTrwsPasses, VectorPassesMatchReferenceOnEveryTarget) {
+  TargetGuard guard;
+  for (const std::string& target : simd::AvailableTargetNames()) {
+    ASSERT_TRUE(simd::ForceTarget(target));
+    for (const Case& c : kCases) {
+      SCOPED_TRACE(target + " L " + std::to_string(c.labels) + " matrices " +
+                   std::to_string(c.matrices));
+      const PairwiseModel model = Model(60, c.labels, 240, c.matrices, 17 + c.labels);
+      const internal::MessageGraph g = internal::BuildMessageGraph(model);
+      std::vector<float> gamma(g.num_nodes);
+      std::mt19937 rng(3);
+      std::uniform_real_distribution<float> uni(0.2f, 1.0f);
+      for (float& v : gamma) v = uni(rng);
+      std::vector<float> got(g.a.size() * g.padded, 0.0f), want = got;
+      for (int pass = 0; pass < 3; ++pass) {
+        internal::TrwsForwardPass(g, gamma.data(), got.data());
+        internal::TrwsForwardPassRef(g, gamma.data(), want.data());
+        ASSERT_EQ(got, want) << "forward pass " << pass;
+        for (bool descending : {true, false}) {
+          std::vector<int> x, y;
+          internal::ExtractStoredLabels(g, descending, got.data(), &x);
+          internal::ExtractStoredLabelsRef(g, descending, want.data(), &y);
+          ASSERT_EQ(x, y) << "labels, descending " << descending;
+        }
+        const double b_got = internal::TrwsBackwardPass(g, gamma.data(), got.data(), 0.5);
+        const double b_want = internal::TrwsBackwardPassRef(g, gamma.data(), want.data(), 0.5);
+        ASSERT_EQ(got, want) << "backward pass " << pass;
+        ASSERT_EQ(b_got, b_want) << "bound, pass " << pass;
+      }
+    }
+  }
+}
+
+TEST(MrfTrwsPasses, IcmVisitingStaleNodesMatchesFullSweeps) {
+  TargetGuard guard;
+  for (const std::string& target : simd::AvailableTargetNames()) {
+    ASSERT_TRUE(simd::ForceTarget(target));
+    internal::IcmScratch scratch;
+    for (const Case& c : kCases) {
+      for (int sweeps : {1, 2, 5, 50}) {
+        SCOPED_TRACE(target + " L " + std::to_string(c.labels) + " sweeps " +
+                     std::to_string(sweeps));
+        const PairwiseModel model = Model(80, c.labels, 300, c.matrices, 5 + c.labels);
+        const internal::MessageGraph g = internal::BuildMessageGraph(model);
+        std::mt19937 rng{uint32_t(sweeps)};
+        std::vector<int> start(g.num_nodes);
+        for (int& v : start) v = int(rng() % uint32_t(c.labels));
+        std::vector<int> got = start, want = start;
+        internal::PolishIcm(g, sweeps, &got, &scratch);
+        internal::PolishIcmRef(g, sweeps, &want);
+        ASSERT_EQ(got, want);
+        EXPECT_LE(model.Energy(got), model.Energy(start));
+      }
+    }
+  }
+}
+
+TEST(MrfTrwsPasses, SolveMatchesScalarReference) {
+  for (const Case& c : kCases) {
+    SCOPED_TRACE("L " + std::to_string(c.labels) + " matrices " + std::to_string(c.matrices));
+    const PairwiseModel model = Model(120, c.labels, 500, c.matrices, 99 + c.labels);
+    const TrwsOptions options{.max_iterations = 15};
+    const SolveResult got = SolveTrws(model, options).value();
+    const SolveResult want = internal::SolveTrwsReference(model, options).value();
+    EXPECT_EQ(got.labels, want.labels);
+    EXPECT_EQ(got.energy, want.energy);
+    EXPECT_EQ(got.bound_history, want.bound_history);
+    EXPECT_EQ(got.energy_history, want.energy_history);
+    EXPECT_LE(got.lower_bound, got.energy + 1e-4);
+  }
+}
+
+}  // namespace
+}  // namespace ul::mrf
