@@ -92,6 +92,65 @@ HWY_INLINE float Send(const Row<kNV>& scaled, const float* HWY_RESTRICT matrix, 
   return mn;
 }
 
+#if HWY_MAX_BYTES >= 64
+// AVX-512 with P = 8: two messages of one node in one 16-lane vector (lanes 0-7 the first
+// edge's, 8-15 the second's), about half the instructions of two Sends for the same operations
+// (the minima are taken in another order, which for min is the same value).
+#define UL_TRWS_PAIRED_SENDS 1
+using D16 = hn::FixedTag<float, 16>;
+using V16 = hn::Vec<D16>;
+using Indices16 = decltype(hn::SetTableIndices(D16(), static_cast<const int32_t*>(nullptr)));
+
+struct PairLanes {
+  hn::Mask<D16> labels;  // lane % 8 < L
+  Indices16 row[8];      // row[r]: lane r of each half, broadcast over that half
+  Indices16 swap4;       // lane j <- lane j ^ 4: the other 128-bit block of the half
+  explicit PairLanes(int L) {
+    const D16 d;
+    HWY_ALIGN int32_t idx[16];
+    for (int j = 0; j < 16; ++j) idx[j] = j % 8;
+    labels = hn::Lt(hn::ConvertTo(d, hn::Load(hn::RebindToSigned<D16>(), idx)),
+                    hn::Set(d, float(L)));
+    for (int r = 0; r < 8; ++r) {
+      for (int j = 0; j < 16; ++j) idx[j] = (j / 8) * 8 + r;
+      row[r] = hn::SetTableIndices(d, idx);
+    }
+    for (int j = 0; j < 16; ++j) idx[j] = j ^ 4;
+    swap4 = hn::SetTableIndices(d, idx);
+  }
+};
+
+// Send for the two edges with messages m1, m2 and matrices M1, M2, from one node; their
+// minima in *mn1, *mn2.
+template <int kL>
+HWY_INLINE void SendPair(V16 scaled, const float* HWY_RESTRICT M1, const float* HWY_RESTRICT M2,
+                         int runtime_L, const PairLanes& lanes, float* HWY_RESTRICT m1,
+                         float* HWY_RESTRICT m2, float* mn1, float* mn2) {
+  const D16 d;
+  const D d8;
+  const int L = kL > 0 ? kL : runtime_L;
+  const V16 h = hn::Sub(scaled, hn::Combine(d, hn::LoadU(d8, m2), hn::LoadU(d8, m1)));
+  auto row = [&](int r) {
+    return hn::Combine(d, hn::LoadU(d8, M2 + size_t(r) * 8), hn::LoadU(d8, M1 + size_t(r) * 8));
+  };
+  V16 acc = hn::Add(hn::TableLookupLanes(h, lanes.row[0]), row(0));
+  for (int r = 1; r < L; ++r) {
+    acc = hn::Min(acc, hn::Add(hn::TableLookupLanes(h, lanes.row[r]), row(r)));
+  }
+  V16 mn = hn::IfThenElse(lanes.labels, acc, hn::Set(d, hwy::HighestValue<float>()));
+  mn = hn::Min(mn, hn::Shuffle2301(mn));
+  mn = hn::Min(mn, hn::Shuffle1032(mn));
+  mn = hn::Min(mn, hn::TableLookupLanes(mn, lanes.swap4));  // every lane: its half's minimum
+  const V16 out = hn::IfThenElseZero(lanes.labels, hn::Sub(acc, mn));
+  hn::StoreU(hn::LowerHalf(d8, out), d8, m1);
+  hn::StoreU(hn::UpperHalf(d8, out), d8, m2);
+  *mn1 = hn::GetLane(mn);
+  *mn2 = hn::GetLane(hn::UpperHalf(d8, mn));
+}
+
+HWY_INLINE V16 BothHalves(V row) { return hn::Combine(D16(), row, row); }
+#endif
+
 // SumRowsRef (message_graph.h) in vectors: four chains of adds in flight.
 template <size_t kNV, typename RowFn>
 HWY_INLINE Row<kNV> SumRows(const float* HWY_RESTRICT u, int begin, int end, RowFn row) {
@@ -160,9 +219,24 @@ void ForwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* HWY
   const Flat f(g);
   const int N = g.num_nodes, L = g.num_labels;
   const LabelLanes<kNV> lanes(L);
+#ifdef UL_TRWS_PAIRED_SENDS
+  const PairLanes pair_lanes(L);
+#endif
   for (int i = 0; i < N; ++i) {
     const Row<kNV> scaled = Scale(Belief<kNV>(f, i, msg), gamma[i]);
-    for (int k = f.mid[i], end = f.begin[i + 1]; k < end; ++k) {
+    int k = f.mid[i];
+    const int end = f.begin[i + 1];
+#ifdef UL_TRWS_PAIRED_SENDS
+    if constexpr (P == 8) {
+      const V16 both = BothHalves(scaled.v[0]);
+      float mn1, mn2;
+      for (; k + 2 <= end; k += 2) {
+        SendPair<kL>(both, f.matrix(f.send[k]), f.matrix(f.send[k + 1]), L, pair_lanes,
+                     msg + size_t(f.edge[k]) * P, msg + size_t(f.edge[k + 1]) * P, &mn1, &mn2);
+      }
+    }
+#endif
+    for (; k < end; ++k) {
       Send<kNV, kL>(scaled, f.matrix(f.send[k]), L, lanes, msg + size_t(f.edge[k]) * P);
     }
   }
@@ -176,6 +250,9 @@ double BackwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* 
   const Flat f(g);
   const int L = g.num_labels;
   const LabelLanes<kNV> lanes(L);
+#ifdef UL_TRWS_PAIRED_SENDS
+  const PairLanes pair_lanes(L);
+#endif
   for (int i = g.num_nodes - 1; i >= 0; --i) {
     Row<kNV> b = Belief<kNV>(f, i, msg);
     const float dmin = MinOfLabels(b, lanes);
@@ -183,7 +260,21 @@ double BackwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* 
     for (size_t j = 0; j < kNV; ++j) b.v[j] = hn::IfThenElse(lanes.m[j], hn::Sub(b.v[j], vmin), b.v[j]);
     bound += dmin;
     const Row<kNV> scaled = Scale(b, gamma[i]);
-    for (int k = f.begin[i], end = f.mid[i]; k < end; ++k) {
+    int k = f.begin[i];
+    const int end = f.mid[i];
+#ifdef UL_TRWS_PAIRED_SENDS
+    if constexpr (P == 8) {
+      const V16 both = BothHalves(scaled.v[0]);
+      float mn1, mn2;
+      for (; k + 2 <= end; k += 2) {
+        SendPair<kL>(both, f.matrix(f.send[k]), f.matrix(f.send[k + 1]), L, pair_lanes,
+                     msg + size_t(f.edge[k]) * P, msg + size_t(f.edge[k + 1]) * P, &mn1, &mn2);
+        bound += mn1;
+        bound += mn2;
+      }
+    }
+#endif
+    for (; k < end; ++k) {
       bound += Send<kNV, kL>(scaled, f.matrix(f.send[k]), L, lanes, msg + size_t(f.edge[k]) * P);
     }
   }
@@ -301,6 +392,7 @@ void IcmImpl(const MessageGraph& g, int sweeps, int* x, uint8_t* stale) {
   WithRowWidth(g.padded, [&](auto nv) { IcmT<decltype(nv)::value>(g, sweeps, x, stale); });
 }
 
+#undef UL_TRWS_PAIRED_SENDS
 }  // namespace HWY_NAMESPACE
 }  // namespace ul::mrf::internal
 HWY_AFTER_NAMESPACE();
