@@ -213,32 +213,52 @@ HWY_INLINE Row<kNV> Scale(const Row<kNV>& b, float gamma) {
   return s;
 }
 
-template <size_t kNV, int kL>
-void ForwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* HWY_RESTRICT msg) {
-  constexpr size_t P = kNV * kLanes;
-  const Flat f(g);
-  const int N = g.num_nodes, L = g.num_labels;
-  const LabelLanes<kNV> lanes(L);
+// Sends from node i (belief times gamma: `scaled`) along its adjacency slots [k, end); with
+// kBound, adds each message's minimum to *bound, in slot order.
+template <size_t kNV>
+struct SendLanes {
+  LabelLanes<kNV> labels;
 #ifdef UL_TRWS_PAIRED_SENDS
-  const PairLanes pair_lanes(L);
+  PairLanes pairs;
+  explicit SendLanes(int L) : labels(L), pairs(L) {}
+#else
+  explicit SendLanes(int L) : labels(L) {}
 #endif
-  for (int i = 0; i < N; ++i) {
-    const Row<kNV> scaled = Scale(Belief<kNV>(f, i, msg), gamma[i]);
-    int k = f.mid[i];
-    const int end = f.begin[i + 1];
+};
+
+template <size_t kNV, int kL, bool kBound>
+HWY_INLINE void SendAlong(const Flat& f, const Row<kNV>& scaled, int k, int end, int L,
+                          const SendLanes<kNV>& lanes, float* HWY_RESTRICT msg, double* bound) {
+  constexpr size_t P = kNV * kLanes;
 #ifdef UL_TRWS_PAIRED_SENDS
-    if constexpr (P == 8) {
-      const V16 both = BothHalves(scaled.v[0]);
-      float mn1, mn2;
-      for (; k + 2 <= end; k += 2) {
-        SendPair<kL>(both, f.matrix(f.send[k]), f.matrix(f.send[k + 1]), L, pair_lanes,
-                     msg + size_t(f.edge[k]) * P, msg + size_t(f.edge[k + 1]) * P, &mn1, &mn2);
+  if constexpr (P == 8) {
+    const V16 both = BothHalves(scaled.v[0]);
+    float mn1, mn2;
+    for (; k + 2 <= end; k += 2) {
+      SendPair<kL>(both, f.matrix(f.send[k]), f.matrix(f.send[k + 1]), L, lanes.pairs,
+                   msg + size_t(f.edge[k]) * P, msg + size_t(f.edge[k + 1]) * P, &mn1, &mn2);
+      if constexpr (kBound) {
+        *bound += mn1;
+        *bound += mn2;
       }
     }
+  }
 #endif
-    for (; k < end; ++k) {
-      Send<kNV, kL>(scaled, f.matrix(f.send[k]), L, lanes, msg + size_t(f.edge[k]) * P);
-    }
+  for (; k < end; ++k) {
+    const float mn =
+        Send<kNV, kL>(scaled, f.matrix(f.send[k]), L, lanes.labels, msg + size_t(f.edge[k]) * P);
+    if constexpr (kBound) *bound += mn;
+  }
+}
+
+template <size_t kNV, int kL>
+void ForwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* HWY_RESTRICT msg) {
+  const Flat f(g);
+  const int N = g.num_nodes, L = g.num_labels;
+  const SendLanes<kNV> lanes(L);
+  for (int i = 0; i < N; ++i) {
+    const Row<kNV> scaled = Scale(Belief<kNV>(f, i, msg), gamma[i]);
+    SendAlong<kNV, kL, false>(f, scaled, f.mid[i], f.begin[i + 1], L, lanes, msg, nullptr);
   }
 }
 
@@ -246,37 +266,18 @@ template <size_t kNV, int kL>
 double BackwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* HWY_RESTRICT msg,
                  double bound) {
   const D d;
-  constexpr size_t P = kNV * kLanes;
   const Flat f(g);
   const int L = g.num_labels;
-  const LabelLanes<kNV> lanes(L);
-#ifdef UL_TRWS_PAIRED_SENDS
-  const PairLanes pair_lanes(L);
-#endif
+  const SendLanes<kNV> lanes(L);
   for (int i = g.num_nodes - 1; i >= 0; --i) {
     Row<kNV> b = Belief<kNV>(f, i, msg);
-    const float dmin = MinOfLabels(b, lanes);
+    const float dmin = MinOfLabels(b, lanes.labels);
     const V vmin = hn::Set(d, dmin);
-    for (size_t j = 0; j < kNV; ++j) b.v[j] = hn::IfThenElse(lanes.m[j], hn::Sub(b.v[j], vmin), b.v[j]);
+    for (size_t j = 0; j < kNV; ++j) {
+      b.v[j] = hn::IfThenElse(lanes.labels.m[j], hn::Sub(b.v[j], vmin), b.v[j]);
+    }
     bound += dmin;
-    const Row<kNV> scaled = Scale(b, gamma[i]);
-    int k = f.begin[i];
-    const int end = f.mid[i];
-#ifdef UL_TRWS_PAIRED_SENDS
-    if constexpr (P == 8) {
-      const V16 both = BothHalves(scaled.v[0]);
-      float mn1, mn2;
-      for (; k + 2 <= end; k += 2) {
-        SendPair<kL>(both, f.matrix(f.send[k]), f.matrix(f.send[k + 1]), L, pair_lanes,
-                     msg + size_t(f.edge[k]) * P, msg + size_t(f.edge[k + 1]) * P, &mn1, &mn2);
-        bound += mn1;
-        bound += mn2;
-      }
-    }
-#endif
-    for (; k < end; ++k) {
-      bound += Send<kNV, kL>(scaled, f.matrix(f.send[k]), L, lanes, msg + size_t(f.edge[k]) * P);
-    }
+    SendAlong<kNV, kL, true>(f, Scale(b, gamma[i]), f.begin[i], f.mid[i], L, lanes, msg, &bound);
   }
   return bound;
 }
