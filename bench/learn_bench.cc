@@ -1,7 +1,7 @@
 // bench/learn_bench.cc
 // Learning-stage speed (SPEC section 2 steps 5-7): batched FAISS leader-follower vs the
 // one-by-one reference on 20,000 35-d points; quantiser microseconds per point and recall@1 vs
-// exact (flat, HNSW, IVF) at a 6,500-word vocabulary; Chow-Liu at V = 6,500 and 100,000
+// exact (flat, HNSW, IVF; seeded on real KITTI rows in scan order) at a 6,500-word vocabulary; Chow-Liu at V = 6,500 and 100,000
 // observations (time and peak memory). Single-core: every benchmark sets one OpenMP thread;
 // run with OPENBLAS_NUM_THREADS=1 as well.
 #include <benchmark/benchmark.h>
@@ -12,6 +12,7 @@
 #include <cstdlib>
 
 #include "engine/io/dataset.h"
+#include "engine/learn/centre_graph.h"
 #include "engine/learn/chow_liu.h"
 #include "engine/learn/scene_frames.h"
 #include "engine/learn/quantiser.h"
@@ -129,7 +130,7 @@ const QuantFixture& Quant() {
     q.vocabulary.centres.assign(all.begin(), all.begin() + 6500 * kDim);
     q.vocabulary.counts.assign(6500, 1);
     q.queries.assign(all.begin() + 6500 * kDim, all.end());
-    auto flat = Quantiser::Build(q.vocabulary, {});
+    auto flat = Quantiser::Build(q.vocabulary, QuantiserConfig{.kind = QuantiserKind::kFlat});
     q.exact.resize(20000);
     flat->Assign(q.queries.data(), 20000, q.exact.data());
     return q;
@@ -157,7 +158,7 @@ void QuantiseBench(benchmark::State& state, QuantiserConfig c) {
                                                                           benchmark::Counter::kInvert);
   state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * 20000);
 }
-void BM_QuantiseFlat(benchmark::State& s) { QuantiseBench(s, {}); }
+void BM_QuantiseFlat(benchmark::State& s) { QuantiseBench(s, QuantiserConfig{.kind = QuantiserKind::kFlat}); }
 void BM_QuantiseHnsw(benchmark::State& s) {
   QuantiserConfig c;
   c.kind = QuantiserKind::kHnsw;
@@ -197,19 +198,44 @@ void BM_QuantiseKitti(benchmark::State& state) {
   c.kind = static_cast<QuantiserKind>(state.range(0));
   c.ivf_nprobe = static_cast<int>(state.range(1));
   c.hnsw_ef_search = static_cast<int>(state.range(1));
+  c.seeded_neighbours = static_cast<int>(state.range(1));
   auto q = Quantiser::Build(vocabulary, c);
   for (auto _ : state) q->Assign(queries, nq, words.data());
   size_t hits = 0;
   for (size_t i = 0; i < nq; ++i) hits += words[i] == exact[i];
   state.counters["recall_at_1"] = static_cast<double>(hits) / static_cast<double>(nq);
   state.counters["words"] = static_cast<double>(vocabulary.size());
+  if (c.kind == QuantiserKind::kSeeded) {
+    // Where the seeded kind's time goes: distances per point, rows proven exact by the triangle
+    // bound, rows decided by a full scan (untimed; the same deterministic graph and search).
+    auto graph = CentreGraph::Build(vocabulary.centres.data(), vocabulary.size(), kDim,
+                                    static_cast<size_t>(c.seeded_neighbours));
+    CentreSearchStats stats;
+    graph->Assign(queries, nq, words.data(), &stats);
+    const auto per_row = [&](uint64_t v) { return static_cast<double>(v) / static_cast<double>(stats.rows); };
+    state.counters["distances_per_point"] = per_row(stats.distances);
+    state.counters["proven_share"] = per_row(stats.proven);
+    state.counters["exact_scan_share"] = per_row(stats.exact_scans);
+  }
   state.counters["us_per_point"] = benchmark::Counter(static_cast<double>(nq) * 1e-6,
                                                       benchmark::Counter::kIsIterationInvariantRate |
                                                           benchmark::Counter::kInvert);
   state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * nq));
 }
-// Args: kind (0 flat, 1 hnsw, 2 ivf), nprobe or efSearch.
-BENCHMARK(BM_QuantiseKitti)->Args({0, 1})->Args({2, 1})->Args({2, 2})->Args({1, 16})->Unit(benchmark::kMillisecond);
+// Args: kind (0 flat, 1 hnsw, 2 ivf, 3 seeded), then nprobe, efSearch or graph neighbours.
+// The queries are in the front end's order (frame after frame, CameraView order), as the
+// pipeline passes them; the seeded kind relies on it.
+BENCHMARK(BM_QuantiseKitti)
+    ->Args({0, 1})
+    ->Args({2, 1})
+    ->Args({2, 2})
+    ->Args({1, 16})
+    ->Args({1, 8})
+    ->Args({3, 32})
+    ->Args({3, 48})
+    ->Args({3, 64})
+    ->Args({3, 96})
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_QuantiseHnsw)->Args({8, 8})->Args({16, 8})->Args({16, 16})->Args({16, 32})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_QuantiseIvf)->Args({80, 1})->Args({120, 1})->Args({160, 1})->Args({320, 1})->Args({320, 2})->Args({640, 1})->Args({640, 2})->Args({320, 4})->Unit(benchmark::kMillisecond);
 

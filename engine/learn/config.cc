@@ -89,7 +89,7 @@ Result<LearnConfig> ParseLearnConfig(std::string_view text) {
     std::string kind = QuantiserKindName(c.quantiser.kind);
     s.Get("kind", &kind);
     const auto parsed = ParseQuantiserKind(kind);
-    s.Check(parsed.has_value(), "kind", "\"flat\", \"hnsw\" or \"ivf\"");
+    s.Check(parsed.has_value(), "kind", "\"flat\", \"hnsw\", \"ivf\" or \"seeded\"");
     if (parsed) c.quantiser.kind = *parsed;
     s.Get("hnsw_m", &c.quantiser.hnsw_m);
     s.Get("hnsw_ef_construction", &c.quantiser.hnsw_ef_construction);
@@ -97,11 +97,13 @@ Result<LearnConfig> ParseLearnConfig(std::string_view text) {
     s.Get("ivf_nlist", &c.quantiser.ivf_nlist);
     s.Get("ivf_nprobe", &c.quantiser.ivf_nprobe);
     s.Get("seed", &c.quantiser.seed);
+    s.Get("seeded_neighbours", &c.quantiser.seeded_neighbours);
     s.Check(c.quantiser.hnsw_m >= 2, "hnsw_m", ">= 2");
     s.Check(c.quantiser.hnsw_ef_construction >= 1, "hnsw_ef_construction", ">= 1");
     s.Check(c.quantiser.hnsw_ef_search >= 1, "hnsw_ef_search", ">= 1");
     s.Check(c.quantiser.ivf_nlist >= 0, "ivf_nlist", ">= 0");
     s.Check(c.quantiser.ivf_nprobe >= 1, "ivf_nprobe", ">= 1");
+    s.Check(c.quantiser.seeded_neighbours >= 1, "seeded_neighbours", ">= 1");
     s.RejectUnknown();
   }
   {
@@ -163,7 +165,8 @@ std::string LearnConfigToJson(const LearnConfig& c) {
                        {"hnsw_ef_search", c.quantiser.hnsw_ef_search},
                        {"ivf_nlist", c.quantiser.ivf_nlist},
                        {"ivf_nprobe", c.quantiser.ivf_nprobe},
-                       {"seed", c.quantiser.seed}};
+                       {"seed", c.quantiser.seed},
+                       {"seeded_neighbours", c.quantiser.seeded_neighbours}};
   root["chow_liu"] = {{"smoothing", c.chow_liu.smoothing}};
   root["sensor"] = {{"true_positive", c.sensor.true_positive}, {"false_positive", c.sensor.false_positive}};
   root["exemplars"] = {{"min_purity", c.min_purity}};

@@ -21,8 +21,9 @@ namespace ul::learn {
 /// {
 ///   "vocabulary": {"tau": 2.6, "learning_rate": 0.0, "seed": 1, "batch_size": 256,
 ///                  "max_words": 0, "max_training_points": 60000},
-///   "quantiser": {"kind": "hnsw" | "flat" | "ivf", "hnsw_m": 16, "hnsw_ef_construction": 40,
-///                 "hnsw_ef_search": 16, "ivf_nlist": 0 (= 2 sqrt(V)), "ivf_nprobe": 1, "seed": 1234},
+///   "quantiser": {"kind": "seeded" | "flat" | "hnsw" | "ivf", "hnsw_m": 16,
+///                 "hnsw_ef_construction": 40, "hnsw_ef_search": 16, "ivf_nlist": 0 (= 2 sqrt(V)),
+///                 "ivf_nprobe": 1, "seed": 1234, "seeded_neighbours": 64},
 ///   "chow_liu": {"smoothing": 1.0},
 ///   "sensor": {"true_positive": 0.35, "false_positive": 0.0},
 ///   "exemplars": {"min_purity": 0.7},

@@ -223,7 +223,7 @@ Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where
   for (uint16_t k : e.exemplar_class) {
     if (k >= K) return Corrupt(where, "an exemplar has class " + std::to_string(k) + " >= " + std::to_string(K));
   }
-  if (kind > static_cast<uint32_t>(QuantiserKind::kIvf) || kind != static_cast<uint32_t>(m.config.quantiser.kind)) {
+  if (kind > static_cast<uint32_t>(QuantiserKind::kSeeded) || kind != static_cast<uint32_t>(m.config.quantiser.kind)) {
     return Corrupt(where, "quantiser kind " + std::to_string(kind) + " does not match the stored config");
   }
   auto quantiser = Quantiser::Deserialize(index_bytes, m.config.quantiser);

@@ -39,11 +39,14 @@ struct TrainedModel {
 ///   bytes 12-19 uint64 payload size in bytes
 ///   bytes 20-27 uint64 FNV-1a 64 checksum of the payload
 ///   bytes 28-   payload: config JSON, class map name and names, standardiser, vocabulary,
-///               quantiser (kind + FAISS index bytes), tree tables, sensor model, exemplar set
+///               quantiser (kind + FAISS index bytes, or the seeded kind's centre graph:
+///               CentreGraph::Serialize), tree tables, sensor model, exemplar set
 ///               (levels as one byte per exemplar and word), priors, spatial counts, in that
 ///               order; each array as uint64 count then raw elements, each string as uint64
 ///               length then bytes.
-inline constexpr uint32_t kModelFormatVersion = 1;
+/// Version 2 added the "seeded" quantiser (its graph bytes and the config key
+/// "seeded_neighbours"); version 1 files are refused (kUnsupported): retrain them.
+inline constexpr uint32_t kModelFormatVersion = 2;
 
 /// The file's bytes.
 std::string SerializeModel(const TrainedModel& model);

@@ -1,5 +1,5 @@
 // engine/learn/quantiser.cc
-// Nearest-word look-up through FAISS (SPEC section 2, steps 5-6).
+// Nearest-word look-up through FAISS or the seeded centre graph (SPEC section 2, steps 5-6).
 #include "engine/learn/quantiser.h"
 
 #include <faiss/IndexFlat.h>
@@ -17,7 +17,8 @@ namespace {
 
 using FaissIdx = faiss::Index::idx_t;
 
-constexpr const char* kKindNames[] = {"flat", "hnsw", "ivf"};
+constexpr const char* kKindNames[] = {"flat", "hnsw", "ivf", "seeded"};
+constexpr int kNumKinds = 4;
 
 // Applies the query-time parameters, which FAISS does not serialise for every index type.
 void ApplySearchParameters(faiss::Index* index, const QuantiserConfig& config) {
@@ -30,7 +31,7 @@ void ApplySearchParameters(faiss::Index* index, const QuantiserConfig& config) {
 const char* QuantiserKindName(QuantiserKind kind) { return kKindNames[static_cast<int>(kind)]; }
 
 std::optional<QuantiserKind> ParseQuantiserKind(std::string_view name) {
-  for (int i = 0; i < 3; ++i) {
+  for (int i = 0; i < kNumKinds; ++i) {
     if (name == kKindNames[i]) return static_cast<QuantiserKind>(i);
   }
   return std::nullopt;
@@ -45,16 +46,23 @@ Result<Quantiser> Quantiser::Build(const Vocabulary& vocabulary, const Quantiser
                                                    ", " + std::to_string(vocabulary.centres.size()) + " floats)");
   }
   if (config.hnsw_m < 2 || config.hnsw_ef_construction < 1 || config.hnsw_ef_search < 1 ||
-      config.ivf_nlist < 0 || config.ivf_nprobe < 1) {
+      config.ivf_nlist < 0 || config.ivf_nprobe < 1 || config.seeded_neighbours < 1) {
     return Status(ErrorCode::kInvalidArgument,
-                  "Quantiser::Build: hnsw_m must be >= 2 and ef/nprobe >= 1; got hnsw_m=" +
+                  "Quantiser::Build: hnsw_m must be >= 2 and ef/nprobe/seeded_neighbours >= 1; got hnsw_m=" +
                       std::to_string(config.hnsw_m) + ", ef_search=" + std::to_string(config.hnsw_ef_search) +
-                      ", nprobe=" + std::to_string(config.ivf_nprobe));
+                      ", nprobe=" + std::to_string(config.ivf_nprobe) +
+                      ", seeded_neighbours=" + std::to_string(config.seeded_neighbours));
   }
   Quantiser q;
   q.config_ = config;
   q.dim_ = static_cast<uint32_t>(d);
   q.size_ = V;
+  if (config.kind == QuantiserKind::kSeeded) {
+    UL_ASSIGN_OR_RETURN(CentreGraph graph, CentreGraph::Build(vocabulary.centres.data(), V, d,
+                                                              static_cast<size_t>(config.seeded_neighbours)));
+    q.graph_ = std::make_shared<const CentreGraph>(std::move(graph));
+    return q;
+  }
   const auto fd = static_cast<FaissIdx>(d);
   const auto fV = static_cast<FaissIdx>(V);
   try {
@@ -68,6 +76,8 @@ Result<Quantiser> Quantiser::Build(const Vocabulary& vocabulary, const Quantiser
         q.index_ = hnsw;
         break;
       }
+      case QuantiserKind::kSeeded:  // built above
+        break;
       case QuantiserKind::kIvf: {
         size_t nlist = config.ivf_nlist > 0 ? static_cast<size_t>(config.ivf_nlist)
                                             : static_cast<size_t>(2.0 * std::sqrt(static_cast<double>(V)));
@@ -91,6 +101,7 @@ Result<Quantiser> Quantiser::Build(const Vocabulary& vocabulary, const Quantiser
 }
 
 std::string Quantiser::Serialize() const {
+  if (graph_ != nullptr) return graph_->Serialize();
   faiss::VectorIOWriter writer;
   faiss::write_index(index_.get(), &writer);
   return std::string(writer.data.begin(), writer.data.end());
@@ -101,6 +112,13 @@ Result<Quantiser> Quantiser::Deserialize(std::string_view bytes, const Quantiser
   reader.data.assign(bytes.begin(), bytes.end());
   Quantiser q;
   q.config_ = config;
+  if (config.kind == QuantiserKind::kSeeded) {
+    UL_ASSIGN_OR_RETURN(CentreGraph graph, CentreGraph::Deserialize(bytes));
+    q.dim_ = graph.dim();
+    q.size_ = graph.size();
+    q.graph_ = std::make_shared<const CentreGraph>(std::move(graph));
+    return q;
+  }
   try {
     q.index_.reset(faiss::read_index(&reader));
   } catch (const faiss::FaissException& e) {
@@ -117,6 +135,10 @@ Result<Quantiser> Quantiser::Deserialize(std::string_view bytes, const Quantiser
 
 void Quantiser::Assign(const float* x, size_t n, uint32_t* words) const {
   if (n == 0) return;
+  if (graph_ != nullptr) {
+    graph_->Assign(x, n, words);
+    return;
+  }
   std::vector<float> dist(n);
   std::vector<FaissIdx> label(n);
   index_->search(static_cast<FaissIdx>(n), x, 1, dist.data(), label.data());

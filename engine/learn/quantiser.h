@@ -1,6 +1,7 @@
 // engine/learn/quantiser.h
 // Maps standardised point features to their nearest vocabulary word (SPEC section 2, steps 5-6;
-// the paper uses an approximate kd-tree): exact FAISS flat, or approximate FAISS HNSW or IVF.
+// the paper uses an approximate kd-tree): exact FAISS flat, approximate FAISS HNSW or IVF, or
+// the seeded greedy search on a k-NN graph of the centres (engine/learn/centre_graph.h).
 #pragma once
 
 #include <cstdint>
@@ -9,6 +10,7 @@
 #include <string>
 #include <string_view>
 
+#include "engine/learn/centre_graph.h"
 #include "engine/learn/vocabulary.h"
 #include "engine/status.h"
 
@@ -22,21 +24,24 @@ enum class QuantiserKind {
   kFlat,  ///< "flat": exact brute force (BLAS)
   kHnsw,  ///< "hnsw": HNSW graph, approximate
   kIvf,   ///< "ivf": inverted file over a coarse k-means, approximate
+  kSeeded,  ///< "seeded": greedy k-NN-graph descent from the previous row's word, approximate
 };
 const char* QuantiserKindName(QuantiserKind kind);
 std::optional<QuantiserKind> ParseQuantiserKind(std::string_view name);
 
 struct QuantiserConfig {
-  /// HNSW (M 16, efSearch 16): on real KITTI features (5,370 words) the fastest kind measured
-  /// with recall@1 >= 0.95 (0.998, 1.5x faster than flat; IVF with 1-2 probes is faster but
-  /// reaches only 0.78-0.93). bench/RESULTS.md, "learn".
-  QuantiserKind kind = QuantiserKind::kHnsw;
+  /// Seeded (64 graph neighbours): on real KITTI features (5,439 words, queries in the front
+  /// end's order) recall@1 0.98 at about 0.6 us per point on one core, about 12x faster than
+  /// HNSW (M 16, ef 16: 0.998 at 7 us) and 19x faster than exact flat; IVF with 1-2 probes
+  /// reaches only 0.75-0.92. It needs rows in scan order (Assign). bench/RESULTS.md, "learn".
+  QuantiserKind kind = QuantiserKind::kSeeded;
   int hnsw_m = 16;                ///< HNSW graph degree
   int hnsw_ef_construction = 40;  ///< HNSW build beam
   int hnsw_ef_search = 16;        ///< HNSW query beam (recall/speed trade-off)
   int ivf_nlist = 0;              ///< IVF coarse cells; 0: about 2 * sqrt(vocabulary size)
   int ivf_nprobe = 1;             ///< IVF cells visited per query
   int seed = 1234;                ///< IVF k-means seed
+  int seeded_neighbours = 64;     ///< seeded: graph neighbours per centre (recall/speed trade-off)
 };
 
 /// Immutable after Build()/Deserialize(); Assign() is const and thread-safe (FAISS searches are
@@ -46,14 +51,19 @@ class Quantiser {
   Quantiser() = default;
   /// kInvalidArgument for an empty vocabulary or bad parameters; kInternal when FAISS fails.
   static Result<Quantiser> Build(const Vocabulary& vocabulary, const QuantiserConfig& config);
-  /// Restores Serialize()'s bytes. kCorruptData when FAISS cannot read them.
+  /// Restores Serialize()'s bytes of a quantiser of kind config.kind. kCorruptData when FAISS
+  /// cannot read them or the seeded graph is truncated or inconsistent.
   static Result<Quantiser> Deserialize(std::string_view bytes, const QuantiserConfig& config);
-  /// The FAISS index as bytes (faiss::write_index), so a loaded model quantises exactly as the
-  /// trained one (HNSW and IVF builds depend on thread timing and seeds).
+  /// The FAISS index as bytes (faiss::write_index), or for "seeded" the graph
+  /// (CentreGraph::Serialize), so a loaded model quantises exactly as the trained one (HNSW and
+  /// IVF builds depend on thread timing and seeds).
   std::string Serialize() const;
 
   /// Nearest word of each of `n` standardised row-major vectors of dim() floats into words[n].
-  /// Uses FAISS's OpenMP threads; set omp_set_num_threads(1) for single-core figures.
+  /// FAISS kinds use FAISS's OpenMP threads (set omp_set_num_threads(1) for single-core
+  /// figures); "seeded" runs on the calling thread, in row order, and its speed and recall
+  /// assume that consecutive rows are usually neighbouring laser points, as the front end emits
+  /// them (CentreGraph::Assign). No kind's result depends on the thread count.
   void Assign(const float* x, size_t n, uint32_t* words) const;
 
   uint32_t dim() const { return dim_; }
@@ -61,7 +71,8 @@ class Quantiser {
   const QuantiserConfig& config() const { return config_; }
 
  private:
-  std::shared_ptr<faiss::Index> index_;
+  std::shared_ptr<faiss::Index> index_;      ///< flat, hnsw, ivf
+  std::shared_ptr<const CentreGraph> graph_;  ///< seeded
   QuantiserConfig config_;
   uint32_t dim_ = 0;
   size_t size_ = 0;

@@ -20,18 +20,20 @@ struct Fixture {
   TrainedModel model;
 };
 
+Fixture TrainWith(QuantiserKind kind) {
+  Fixture x;
+  x.frames = SyntheticTrainingFrames(3, 30, 3, 5, 30, 0.1f, 8);
+  LearnConfig c;
+  c.vocabulary.tau = 1.5f;
+  c.quantiser.kind = kind;
+  auto r = Train(std::span(x.frames).first(2), SyntheticClassMap(3), c);
+  UL_CHECK(r.ok());
+  x.model = std::move(r->model);
+  return x;
+}
+
 const Fixture& Trained() {
-  static const Fixture f = [] {
-    Fixture x;
-    x.frames = SyntheticTrainingFrames(3, 30, 3, 5, 30, 0.1f, 8);
-    LearnConfig c;
-    c.vocabulary.tau = 1.5f;
-    c.quantiser.kind = QuantiserKind::kHnsw;  // the stored index must reproduce the assignments
-    auto r = Train(std::span(x.frames).first(2), SyntheticClassMap(3), c);
-    UL_CHECK(r.ok());
-    x.model = std::move(r->model);
-    return x;
-  }();
+  static const Fixture f = TrainWith(QuantiserKind::kHnsw);  // the stored index must reproduce the assignments
   return f;
 }
 
@@ -52,6 +54,23 @@ TEST(ModelFileTest, SaveLoadClassifyIsBitIdentical) {
   ASSERT_TRUE(loaded.ok()) << loaded.status().message();
   EXPECT_EQ(loaded->class_names, f.model.class_names);
   EXPECT_EQ(loaded->spatial.counts, f.model.spatial.counts);
+  EXPECT_EQ(SerializeModel(*loaded), SerializeModel(f.model));
+  const auto want = Classify(f.model, f.frames[2]);
+  const auto got = Classify(*loaded, f.frames[2]);
+  ASSERT_EQ(want.size(), got.size());
+  for (size_t p = 0; p < want.size(); ++p) {
+    ASSERT_EQ(want[p].size(), got[p].size());
+    EXPECT_EQ(std::memcmp(want[p].data(), got[p].data(), want[p].size() * sizeof(double)), 0) << "patch " << p;
+  }
+}
+
+// The default quantiser stores its centre graph, not a FAISS index.
+TEST(ModelFileTest, SeededQuantiserRoundTrips) {
+  ASSERT_EQ(LearnConfig{}.quantiser.kind, QuantiserKind::kSeeded);
+  const Fixture f = TrainWith(QuantiserKind::kSeeded);
+  auto loaded = ParseModel(SerializeModel(f.model), "seeded.ulm");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().message();
+  EXPECT_EQ(loaded->quantiser.config().kind, QuantiserKind::kSeeded);
   EXPECT_EQ(SerializeModel(*loaded), SerializeModel(f.model));
   const auto want = Classify(f.model, f.frames[2]);
   const auto got = Classify(*loaded, f.frames[2]);
@@ -83,6 +102,8 @@ TEST(ModelFileTest, DamagedFilesFailCleanly) {
   std::string version = good;
   version[8] = 7;
   expect_error(version, ErrorCode::kUnsupported, "version 7");
+  version[8] = 1;  // the format before the seeded quantiser
+  expect_error(version, ErrorCode::kUnsupported, "version 1");
   expect_error(good + "x", ErrorCode::kCorruptData, "padded");
   EXPECT_EQ(LoadModel("/nonexistent/model.ulm").status().code(), ErrorCode::kNotFound);
 }

@@ -66,10 +66,41 @@ TEST(QuantiserTest, FlatIsExactApproximateHaveHighRecall) {
   }
 }
 
+// The seeded kind through the Quantiser interface (its search is tested in centre_graph_test.cc):
+// with every centre on each list it is exact in any row order, and it round-trips.
+TEST(QuantiserTest, SeededIsExactWithFullListsAndRoundTrips) {
+  const Vocabulary v = MakeVocabulary();
+  const std::vector<float> x = ClusteredFeatures(500, 35, 50, 1.0f, 21 + 1);
+  QuantiserConfig c;
+  c.kind = QuantiserKind::kSeeded;
+  c.seeded_neighbours = 999;
+  auto q = Quantiser::Build(v, c);
+  ASSERT_TRUE(q.ok()) << q.status().message();
+  EXPECT_EQ(q->size(), 1000u);
+  EXPECT_EQ(q->dim(), 35u);
+  std::vector<uint32_t> got(500);
+  q->Assign(x.data(), 500, got.data());
+  EXPECT_EQ(got, BruteNearest(v, x));
+  auto restored = Quantiser::Deserialize(q->Serialize(), c);
+  ASSERT_TRUE(restored.ok()) << restored.status().message();
+  std::vector<uint32_t> again(500);
+  restored->Assign(x.data(), 500, again.data());
+  EXPECT_EQ(again, got);
+  // FAISS bytes are no graph, and the reverse.
+  QuantiserConfig flat;
+  flat.kind = QuantiserKind::kFlat;
+  EXPECT_EQ(Quantiser::Deserialize(Quantiser::Build(v, flat)->Serialize(), c).status().code(), ErrorCode::kCorruptData);
+  EXPECT_FALSE(Quantiser::Deserialize(q->Serialize(), flat).ok());
+  c.seeded_neighbours = 0;
+  EXPECT_EQ(Quantiser::Build(v, c).status().code(), ErrorCode::kInvalidArgument);
+}
+
 TEST(QuantiserTest, RejectsBadInput) {
   EXPECT_FALSE(Quantiser::Build(Vocabulary{}, {}).ok());
   EXPECT_FALSE(Quantiser::Deserialize("not a faiss index", {}).ok());
   EXPECT_EQ(ParseQuantiserKind("hnsw"), QuantiserKind::kHnsw);
+  EXPECT_EQ(ParseQuantiserKind("seeded"), QuantiserKind::kSeeded);
+  EXPECT_STREQ(QuantiserKindName(QuantiserKind::kSeeded), "seeded");
   EXPECT_FALSE(ParseQuantiserKind("kdtree").has_value());
 }
 

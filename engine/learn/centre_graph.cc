@@ -1,0 +1,262 @@
+// engine/learn/centre_graph.cc
+// Seeded greedy nearest-centre search on a k-NN graph of the vocabulary (SPEC section 2, step 6).
+#include "engine/learn/centre_graph.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <utility>
+
+#include "kernels/centre_distances.h"
+
+namespace ul::learn {
+namespace {
+
+// The triangle-inequality stop compares float distances: a relative margin far above their
+// rounding (35 terms: ~1e-6 relative) keeps the proof valid.
+constexpr float kBoundMargin = 1e-4f;
+// Neighbour-list entries passed to one distance-kernel call (the bound is checked per chunk, so
+// a chunk may evaluate a few entries beyond it: wasted work, never a wrong answer).
+constexpr size_t kChunk = 16;
+
+// (squared distance, index) order: the tie-break every path shares.
+bool Nearer(float d2, uint32_t id, float best_d2, uint32_t best) {
+  return d2 < best_d2 || (d2 == best_d2 && id < best);
+}
+
+template <typename T>
+void Put(std::string& out, const T* v, size_t n) {
+  out.append(reinterpret_cast<const char*>(v), n * sizeof(T));
+}
+template <typename T>
+bool Take(std::string_view& in, T* v, size_t n) {
+  if (n > in.size() / sizeof(T)) return false;
+  std::memcpy(v, in.data(), n * sizeof(T));
+  in.remove_prefix(n * sizeof(T));
+  return true;
+}
+
+}  // namespace
+
+Result<CentreGraph> CentreGraph::Build(const float* centres, size_t num_centres, size_t dim, size_t neighbours) {
+  if (num_centres == 0 || dim == 0 || neighbours < 1 || num_centres > UINT32_MAX) {
+    return Status(ErrorCode::kInvalidArgument, "CentreGraph::Build: need centres, dim >= 1 and neighbours >= 1; got " +
+                                                   std::to_string(num_centres) + " centres, dim " +
+                                                   std::to_string(dim) + ", neighbours " + std::to_string(neighbours));
+  }
+  for (size_t i = 0; i < num_centres * dim; ++i) {
+    if (!std::isfinite(centres[i])) {
+      return Status(ErrorCode::kInvalidArgument,
+                    "CentreGraph::Build: centre " + std::to_string(i / dim) + " has a non-finite value");
+    }
+  }
+  CentreGraph g;
+  g.SetCentres(centres, num_centres, dim);
+  g.neighbours_ = std::min(neighbours, num_centres - 1);
+  const size_t K = g.neighbours_;
+  g.neighbour_ids_.resize(num_centres * K);
+  g.neighbour_dist_.resize(num_centres * K);
+  tbb::parallel_for(size_t{0}, num_centres, [&](size_t c) {
+    std::vector<float> d2(num_centres);
+    kernels::SquaredDistancesAll(g.centres_.data() + c * g.stride_, g.centres_.data(), g.stride_, num_centres,
+                                 d2.data());
+    std::vector<std::pair<float, uint32_t>> others;
+    others.reserve(num_centres - 1);
+    for (size_t o = 0; o < num_centres; ++o) {
+      if (o != c) others.emplace_back(d2[o], static_cast<uint32_t>(o));
+    }
+    std::partial_sort(others.begin(), others.begin() + static_cast<std::ptrdiff_t>(K), others.end());
+    for (size_t k = 0; k < K; ++k) {
+      g.neighbour_ids_[c * K + k] = others[k].second;
+      g.neighbour_dist_[c * K + k] = std::sqrt(others[k].first);
+    }
+  });
+  return g;
+}
+
+void CentreGraph::SetCentres(const float* centres, size_t num_centres, size_t dim) {
+  constexpr size_t kB = kernels::kCentreAlignFloats;
+  dim_ = static_cast<uint32_t>(dim);
+  stride_ = kernels::PaddedCentreDim(dim);
+  size_ = num_centres;
+  centres_.assign(num_centres * stride_, 0.0f);
+  blocks_.assign((num_centres + kB - 1) / kB * kB * dim, 0.0f);
+  for (size_t c = 0; c < num_centres; ++c) {
+    std::copy_n(centres + c * dim, dim, centres_.data() + c * stride_);
+    for (size_t k = 0; k < dim; ++k) blocks_[((c / kB) * dim + k) * kB + c % kB] = centres[c * dim + k];
+  }
+}
+
+uint32_t CentreGraph::NearestExactPadded(const float* q) const {
+  constexpr size_t kB = kernels::kCentreAlignFloats;
+  const size_t num_blocks = (size_ + kB - 1) / kB;
+  std::vector<float> d2(num_blocks * kB);
+  kernels::SquaredDistancesBlocked(q, blocks_.data(), dim_, num_blocks, d2.data());
+  const float nearest = *std::min_element(d2.begin(), d2.begin() + static_cast<std::ptrdiff_t>(size_));
+  // Both kernels sum the same dim non-negative terms in different orders: each is within
+  // dim * eps (~2e-6 for 35-d) relative of the exact sum, so the list kernel's nearest centre is
+  // among those the blocked scan puts within 1e-5 relative of its minimum.
+  const float window = nearest * (1.0f + 1e-5f) + 1e-30f;
+  uint32_t best = 0;
+  float best_d2 = std::numeric_limits<float>::infinity();
+  for (uint32_t c = 0; c < size_; ++c) {
+    if (!(d2[c] <= window)) continue;
+    float pair = 0.0f;
+    kernels::SquaredDistances(q, centres_.data(), stride_, &c, 1, &pair);
+    if (Nearer(pair, c, best_d2, best)) {
+      best = c;
+      best_d2 = pair;
+    }
+  }
+  return best;
+}
+
+uint32_t CentreGraph::NearestExact(const float* x) const {
+  std::vector<float> q(stride_, 0.0f);
+  std::copy_n(x, dim_, q.data());
+  return NearestExactPadded(q.data());
+}
+
+bool CentreGraph::ScanNeighbours(const float* q, uint32_t from, float from_distance, uint32_t* best, float* best_d2,
+                                 float* best_distance, std::vector<uint32_t>& visited, uint32_t stamp,
+                                 CentreSearchStats& stats) const {
+  const size_t K = neighbours_;
+  const uint32_t* ids = neighbour_ids_.data() + size_t{from} * K;
+  const float* dist = neighbour_dist_.data() + size_t{from} * K;
+  uint32_t batch[kChunk];
+  float d2[kChunk];
+  for (size_t k = 0; k < K; k += kChunk) {
+    // Triangle inequality: d(q, c) >= d(from, c) - d(q, from), so a centre farther than
+    // d(q, from) + d(q, best) from `from` cannot beat best; the list is sorted, so neither can
+    // any later one, nor any centre off the list.
+    const float bound = (from_distance + *best_distance) * (1.0f + kBoundMargin);
+    const size_t end = std::min(K, k + kChunk);
+    bool proven = false;
+    size_t m = 0;
+    for (size_t j = k; j < end; ++j) {
+      if (dist[j] > bound) {
+        proven = true;
+        break;
+      }
+      if (visited[ids[j]] == stamp) continue;
+      visited[ids[j]] = stamp;
+      batch[m++] = ids[j];
+    }
+    kernels::SquaredDistances(q, centres_.data(), stride_, batch, m, d2);
+    stats.distances += m;
+    bool improved = false;
+    for (size_t t = 0; t < m; ++t) {
+      if (Nearer(d2[t], batch[t], *best_d2, *best)) {
+        *best = batch[t];
+        *best_d2 = d2[t];
+        improved = true;
+      }
+    }
+    if (improved) *best_distance = std::sqrt(*best_d2);
+    if (proven) return true;
+  }
+  // The whole vocabulary is on the list: the scan was exhaustive.
+  return K + 1 == size_;
+}
+
+void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearchStats* stats_out) const {
+  if (n == 0) return;
+  CentreSearchStats stats;
+  std::vector<float> q(stride_, 0.0f);
+  std::vector<uint32_t> visited(size_, 0);
+  uint32_t stamp = 0;
+  std::copy_n(x, dim_, q.data());
+  words[0] = NearestExactPadded(q.data());
+  stats.exact_scans = 1;
+  stats.distances = size_;
+  for (size_t i = 1; i < n; ++i) {
+    std::copy_n(x + i * dim_, dim_, q.data());
+    if (++stamp == 0) {  // wrapped: forget every mark
+      std::fill(visited.begin(), visited.end(), 0u);
+      stamp = 1;
+    }
+    uint32_t best = words[i - 1];
+    visited[best] = stamp;
+    float best_d2 = 0.0f;
+    kernels::SquaredDistances(q.data(), centres_.data(), stride_, &best, 1, &best_d2);
+    ++stats.distances;
+    float best_distance = std::sqrt(best_d2);
+    // Greedy descent: each hop strictly lowers (distance, index), so it ends.
+    bool proven = false;
+    for (;;) {
+      const uint32_t from = best;
+      proven = ScanNeighbours(q.data(), from, best_distance, &best, &best_d2, &best_distance, visited, stamp, stats);
+      if (proven || best == from) break;
+    }
+    stats.proven += proven;
+    // A local minimum of the graph is accepted (approximate) unless q lies beyond the farthest
+    // listed neighbour of `best`: then the descent is lost (the k-NN graph need not be connected,
+    // e.g. across well-separated clusters), and an exact scan decides.
+    if (!proven && best_distance > neighbour_dist_[(size_t{best} + 1) * neighbours_ - 1]) {
+      best = NearestExactPadded(q.data());
+      ++stats.exact_scans;
+      stats.distances += size_;
+    }
+    words[i] = best;
+  }
+  stats.rows = n;
+  if (stats_out != nullptr) *stats_out = stats;
+}
+
+std::string CentreGraph::Serialize() const {
+  std::string out;
+  const uint32_t dim = dim_;
+  const uint64_t sizes[2] = {size_, neighbours_};
+  Put(out, &dim, 1);
+  Put(out, sizes, 2);
+  for (size_t c = 0; c < size_; ++c) Put(out, centres_.data() + c * stride_, dim_);
+  Put(out, neighbour_ids_.data(), neighbour_ids_.size());
+  Put(out, neighbour_dist_.data(), neighbour_dist_.size());
+  return out;
+}
+
+Result<CentreGraph> CentreGraph::Deserialize(std::string_view bytes) {
+  auto corrupt = [](const std::string& what) {
+    return Status(ErrorCode::kCorruptData, "CentreGraph: the stored graph is " + what);
+  };
+  uint32_t dim = 0;
+  uint64_t sizes[2] = {0, 0};
+  if (!Take(bytes, &dim, 1) || !Take(bytes, sizes, 2)) return corrupt("truncated (header)");
+  const uint64_t V = sizes[0], K = sizes[1];
+  if (dim == 0 || V == 0 || V > UINT32_MAX || K + 1 > V || (V > 1 && K == 0)) {
+    return corrupt("inconsistent: dim " + std::to_string(dim) + ", " + std::to_string(V) + " centres, " +
+                   std::to_string(K) + " neighbours");
+  }
+  // Each section must fit in what is left before anything is allocated.
+  if (V * dim > bytes.size() / sizeof(float) || V * K > bytes.size() / sizeof(float)) return corrupt("truncated");
+  std::vector<float> centres(V * dim);
+  if (!Take(bytes, centres.data(), centres.size())) return corrupt("truncated (centres)");
+  CentreGraph g;
+  g.neighbour_ids_.resize(V * K);
+  g.neighbour_dist_.resize(V * K);
+  if (!Take(bytes, g.neighbour_ids_.data(), g.neighbour_ids_.size()) ||
+      !Take(bytes, g.neighbour_dist_.data(), g.neighbour_dist_.size())) {
+    return corrupt("truncated (neighbour lists)");
+  }
+  if (!bytes.empty()) return corrupt("followed by " + std::to_string(bytes.size()) + " unexpected bytes");
+  for (float v : centres) {
+    if (!std::isfinite(v)) return corrupt("holding a non-finite centre value");
+  }
+  for (uint64_t c = 0; c < V; ++c) {
+    for (uint64_t k = 0; k < K; ++k) {
+      const uint32_t id = g.neighbour_ids_[c * K + k];
+      const float d = g.neighbour_dist_[c * K + k];
+      if (id >= V || id == c || !(d >= 0.0f) || !std::isfinite(d) || (k > 0 && d < g.neighbour_dist_[c * K + k - 1])) {
+        return corrupt("inconsistent: neighbour " + std::to_string(k) + " of centre " + std::to_string(c));
+      }
+    }
+  }
+  g.SetCentres(centres.data(), V, dim);
+  g.neighbours_ = K;
+  return g;
+}
+
+}  // namespace ul::learn

@@ -1,0 +1,86 @@
+// engine/learn/centre_graph.h
+// The "seeded" quantiser (SPEC section 2, step 6; the paper uses an approximate kd-tree): a
+// k-nearest-neighbour graph over the vocabulary centres, searched greedily from the previous
+// point's word. Consecutive laser points of a scan line have overlapping 15x15 windows and so
+// nearly the same feature: the previous word is usually the answer or one of its neighbours.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "engine/status.h"
+
+namespace ul::learn {
+
+/// What one Assign() call did (for benchmarks and tests).
+struct CentreSearchStats {
+  uint64_t rows = 0;         ///< rows assigned
+  uint64_t distances = 0;    ///< query-centre distances computed (full scans included)
+  uint64_t proven = 0;       ///< rows whose word the triangle bound proved exact
+  uint64_t exact_scans = 0;  ///< rows decided by a full scan (row 0, lost descents)
+};
+
+/// Immutable after Build()/Deserialize(); Assign() is const and thread-safe.
+class CentreGraph {
+ public:
+  CentreGraph() = default;
+  /// The `neighbours` nearest other centres of each of the `num_centres` row-major centres of
+  /// `dim` floats, sorted by (distance, index); fewer when there are fewer other centres.
+  /// Exact and deterministic (each row's scan is independent, so the thread count does not
+  /// matter). Cost: num_centres^2 distances, spread over TBB's threads.
+  /// kInvalidArgument for no centres, dim 0, neighbours < 1 or a non-finite centre.
+  static Result<CentreGraph> Build(const float* centres, size_t num_centres, size_t dim, size_t neighbours);
+
+  /// Nearest word of each of `n` row-major vectors of dim() floats into words[n], in row order.
+  /// Row 0 is found by an exact scan; row i > 0 starts at words[i - 1] and moves to the nearest
+  /// of the current word's graph neighbours until none is nearer (a greedy descent). A scan of
+  /// the sorted neighbour list that reaches a neighbour farther from the current word than
+  /// d(q, current) + d(q, best) proves `best` exact (triangle inequality) and stops early. An
+  /// unproven end farther from q than the last neighbour of `best` falls back to an exact scan.
+  /// Assumption (speed and recall, never validity): consecutive rows are usually features of
+  /// neighbouring points, as the front end emits them (CameraView order, i.e. along the scan
+  /// lines); in any other order the descent starts far away and is slower and less accurate.
+  /// The result depends only on the rows and their order, never on threads.
+  /// Cost: about (1 + hops) * neighbours distances per row (35-d: 48 padded floats each).
+  void Assign(const float* x, size_t n, uint32_t* words, CentreSearchStats* stats = nullptr) const;
+
+  /// Exact nearest word of one vector of dim() floats (full scan; ties: the lower index).
+  uint32_t NearestExact(const float* x) const;
+
+  /// dim, sizes, centres, neighbour indices and distances, little-endian.
+  std::string Serialize() const;
+  /// Restores Serialize()'s bytes; kCorruptData for truncated or inconsistent bytes (an index
+  /// out of range, unsorted or non-finite distances).
+  static Result<CentreGraph> Deserialize(std::string_view bytes);
+
+  uint32_t dim() const { return dim_; }
+  size_t size() const { return size_; }
+  size_t neighbours() const { return neighbours_; }
+
+ private:
+  // Scans `from`'s neighbour list; returns true when the triangle bound proved `best` exact.
+  bool ScanNeighbours(const float* q, uint32_t from, float from_distance, uint32_t* best, float* best_d2,
+                      float* best_distance, std::vector<uint32_t>& visited, uint32_t stamp,
+                      CentreSearchStats& stats) const;
+
+  // Exact nearest word of a zero-padded query (stride_ floats): blocked full scan, then the
+  // near-ties re-evaluated with the list kernel so the answer and its tie-break match the
+  // descent's distances bit for bit.
+  uint32_t NearestExactPadded(const float* q) const;
+  // Fills dim_, stride_, size_, centres_ and blocks_ from row-major centres.
+  void SetCentres(const float* centres, size_t num_centres, size_t dim);
+
+  uint32_t dim_ = 0;
+  size_t stride_ = 0;  ///< padded row length, kernels::PaddedCentreDim(dim_)
+  size_t size_ = 0;
+  size_t neighbours_ = 0;
+  std::vector<float> centres_;            ///< size_ x stride_, zero-padded
+  std::vector<float> blocks_;             ///< the same, transposed for SquaredDistancesBlocked
+  std::vector<uint32_t> neighbour_ids_;   ///< size_ x neighbours_, nearest first
+  std::vector<float> neighbour_dist_;     ///< the matching L2 distances (not squared)
+};
+
+}  // namespace ul::learn

@@ -1,0 +1,123 @@
+// kernels/centre_distances.cc
+// Highway kernels of squared distances from one feature to vocabulary centres (SPEC section 2,
+// step 6): listed centres (lanes are dimensions, one horizontal sum per centre) and the full scan
+// over transposed blocks (lanes are centres).
+#include "kernels/centre_distances.h"
+
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "kernels/centre_distances.cc"
+#include "hwy/foreach_target.h"  // IWYU pragma: keep (re-includes this file)
+#include "hwy/highway.h"
+
+HWY_BEFORE_NAMESPACE();
+namespace ul::kernels {
+namespace HWY_NAMESPACE {
+namespace hn = hwy::HWY_NAMESPACE;
+
+// One (q, row) pair: the only arithmetic of both entry points, so a pair's bits do not depend
+// on which entry point or which position computed it. stride / N whole vectors (stride is a
+// multiple of 16 >= every x86 lane count). Cost: stride / N loads, subtracts and FMAs plus one
+// horizontal sum; the pairs of one call are independent, so out-of-order execution overlaps them.
+HWY_INLINE float PairSquaredDistance(const float* HWY_RESTRICT q, const float* HWY_RESTRICT row,
+                                     size_t stride) {
+  const hn::ScalableTag<float> df;
+  const size_t N = hn::Lanes(df);
+  auto acc = hn::Zero(df);
+  for (size_t k = 0; k < stride; k += N) {
+    const auto diff = hn::Sub(hn::LoadU(df, q + k), hn::LoadU(df, row + k));
+    acc = hn::MulAdd(diff, diff, acc);
+  }
+  return hn::GetLane(hn::SumOfLanes(df, acc));
+}
+
+void SquaredDistancesImpl(const float* HWY_RESTRICT q, const float* HWY_RESTRICT rows, size_t stride,
+                          const uint32_t* HWY_RESTRICT ids, size_t n, float* HWY_RESTRICT out) {
+  for (size_t i = 0; i < n; ++i) out[i] = PairSquaredDistance(q, rows + size_t{ids[i]} * stride, stride);
+}
+
+void SquaredDistancesAllImpl(const float* HWY_RESTRICT q, const float* HWY_RESTRICT rows, size_t stride,
+                             size_t n, float* HWY_RESTRICT out) {
+  for (size_t i = 0; i < n; ++i) out[i] = PairSquaredDistance(q, rows + i * stride, stride);
+}
+
+// Lanes are the 16 centres of a block (16 / N vectors per block). Four accumulators over k mod 4
+// cut the FMA dependency chain to dim / 4, so the loop runs at load/FMA throughput.
+void SquaredDistancesBlockedImpl(const float* HWY_RESTRICT q, const float* HWY_RESTRICT blocks, size_t dim,
+                                 size_t num_blocks, float* HWY_RESTRICT out) {
+  const hn::ScalableTag<float> df;
+  const size_t N = hn::Lanes(df);
+  constexpr size_t kB = kCentreAlignFloats;
+  for (size_t b = 0; b < num_blocks; ++b) {
+    const float* HWY_RESTRICT block = blocks + b * dim * kB;
+    for (size_t j = 0; j < kB; j += N) {
+      auto acc0 = hn::Zero(df), acc1 = hn::Zero(df), acc2 = hn::Zero(df), acc3 = hn::Zero(df);
+      size_t k = 0;
+      for (; k + 4 <= dim; k += 4) {
+        const auto d0 = hn::Sub(hn::Set(df, q[k]), hn::LoadU(df, block + k * kB + j));
+        const auto d1 = hn::Sub(hn::Set(df, q[k + 1]), hn::LoadU(df, block + (k + 1) * kB + j));
+        const auto d2 = hn::Sub(hn::Set(df, q[k + 2]), hn::LoadU(df, block + (k + 2) * kB + j));
+        const auto d3 = hn::Sub(hn::Set(df, q[k + 3]), hn::LoadU(df, block + (k + 3) * kB + j));
+        acc0 = hn::MulAdd(d0, d0, acc0);
+        acc1 = hn::MulAdd(d1, d1, acc1);
+        acc2 = hn::MulAdd(d2, d2, acc2);
+        acc3 = hn::MulAdd(d3, d3, acc3);
+      }
+      for (; k < dim; ++k) {
+        const auto d0 = hn::Sub(hn::Set(df, q[k]), hn::LoadU(df, block + k * kB + j));
+        acc0 = hn::MulAdd(d0, d0, acc0);
+      }
+      hn::StoreU(hn::Add(hn::Add(acc0, acc1), hn::Add(acc2, acc3)), df, out + b * kB + j);
+    }
+  }
+}
+
+}  // namespace HWY_NAMESPACE
+}  // namespace ul::kernels
+HWY_AFTER_NAMESPACE();
+
+#if HWY_ONCE
+namespace ul::kernels {
+HWY_EXPORT(SquaredDistancesImpl);
+HWY_EXPORT(SquaredDistancesAllImpl);
+HWY_EXPORT(SquaredDistancesBlockedImpl);
+
+void SquaredDistances(const float* q, const float* rows, size_t stride, const uint32_t* ids, size_t n,
+                      float* out) {
+  HWY_DYNAMIC_DISPATCH(SquaredDistancesImpl)(q, rows, stride, ids, n, out);
+}
+
+void SquaredDistancesAll(const float* q, const float* rows, size_t stride, size_t n, float* out) {
+  HWY_DYNAMIC_DISPATCH(SquaredDistancesAllImpl)(q, rows, stride, n, out);
+}
+
+void SquaredDistancesBlocked(const float* q, const float* blocks, size_t dim, size_t num_blocks, float* out) {
+  HWY_DYNAMIC_DISPATCH(SquaredDistancesBlockedImpl)(q, blocks, dim, num_blocks, out);
+}
+
+void SquaredDistancesBlockedRef(const float* q, const float* blocks, size_t dim, size_t num_blocks, float* out) {
+  for (size_t b = 0; b < num_blocks; ++b) {
+    for (size_t j = 0; j < kCentreAlignFloats; ++j) {
+      float sum = 0.0f;
+      for (size_t k = 0; k < dim; ++k) {
+        const float diff = q[k] - blocks[(b * dim + k) * kCentreAlignFloats + j];
+        sum += diff * diff;
+      }
+      out[b * kCentreAlignFloats + j] = sum;
+    }
+  }
+}
+
+void SquaredDistancesRef(const float* q, const float* rows, size_t stride, const uint32_t* ids, size_t n,
+                         float* out) {
+  for (size_t i = 0; i < n; ++i) {
+    const float* row = rows + (ids != nullptr ? size_t{ids[i]} : i) * stride;
+    float sum = 0.0f;
+    for (size_t k = 0; k < stride; ++k) {
+      const float diff = q[k] - row[k];
+      sum += diff * diff;
+    }
+    out[i] = sum;
+  }
+}
+}  // namespace ul::kernels
+#endif
