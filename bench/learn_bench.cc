@@ -46,26 +46,39 @@ const bool kContext = [] {
 
 void SingleCore(benchmark::State& /*state*/) { omp_set_num_threads(1); }
 
-// Real features: the front end on KITTI sequence 00 frames 0-4 (semantickitti-mini), standardised;
-// empty when the data is missing.
-const std::vector<float>& KittiFeatures() {
-  static const std::vector<float> x = [] {
-    std::vector<float> v;
-    const char* root_env = std::getenv("UL_KITTI_MINI");
-    const std::string root = root_env ? root_env : "/work/shared/data/semantickitti-mini";
-    auto dataset = io::Dataset::Open(root, std::vector<std::string>{"00"});
-    if (!dataset.ok()) return v;
-    std::vector<FrameRef> refs;
-    for (size_t i = 0; i < 5 && i < dataset->sequences()[0].size(); ++i) refs.push_back({&dataset->sequences()[0], i});
-    auto frames = RunFrontendOnFrames(refs, frontend::FrontendConfig{}, 0, false);
-    if (!frames.ok()) return v;
-    for (const auto& f : *frames) v.insert(v.end(), f.features.begin(), f.features.end());
-    auto s = FitStandardiser(v.data(), v.size() / kDim, kDim);
-    s->Apply(v.data(), v.size() / kDim);
-    return v;
-  }();
-  return x;
+// Raw front-end features of frames 0-4 of a KITTI sequence (semantickitti-mini), in the front
+// end's row order; empty when the data is missing.
+std::vector<float> RawKittiFeatures(const std::string& sequence) {
+  std::vector<float> v;
+  const char* root_env = std::getenv("UL_KITTI_MINI");
+  const std::string root = root_env ? root_env : "/work/shared/data/semantickitti-mini";
+  auto dataset = io::Dataset::Open(root, std::vector<std::string>{sequence});
+  if (!dataset.ok()) return v;
+  std::vector<FrameRef> refs;
+  for (size_t i = 0; i < 5 && i < dataset->sequences()[0].size(); ++i) refs.push_back({&dataset->sequences()[0], i});
+  auto frames = RunFrontendOnFrames(refs, frontend::FrontendConfig{}, 0, false);
+  if (!frames.ok()) return {};
+  for (const auto& f : *frames) v.insert(v.end(), f.features.begin(), f.features.end());
+  return v;
 }
+
+// Sequence 00 standardised by its own statistics, and sequence 02 by sequence 00's (as a model
+// trained on 00 sees 02).
+struct KittiData {
+  std::vector<float> seq00, seq02;
+};
+const KittiData& Kitti() {
+  static const KittiData k = [] {
+    KittiData d{RawKittiFeatures("00"), RawKittiFeatures("02")};
+    if (d.seq00.empty()) return d;
+    auto s = FitStandardiser(d.seq00.data(), d.seq00.size() / kDim, kDim);
+    s->Apply(d.seq00.data(), d.seq00.size() / kDim);
+    s->Apply(d.seq02.data(), d.seq02.size() / kDim);
+    return d;
+  }();
+  return k;
+}
+const std::vector<float>& KittiFeatures() { return Kitti().seq00; }
 
 // Leader-follower on the first 20,000 real points, batched vs one-by-one.
 void LeaderFollowerKitti(benchmark::State& state, bool batched) {
@@ -190,15 +203,22 @@ void BM_QuantiseKitti(benchmark::State& state) {
     c.tau = 2.0f;
     return LeaderFollower(x.data(), 40000, kDim, c).value();
   }();
-  const float* queries = x.data() + 40000 * kDim;
-  const size_t nq = n - 40000;
+  // Queries: the rest of sequence 00, or (second argument >= 1000) all of sequence 02.
+  const bool held_out = state.range(1) >= 1000;
+  const std::vector<float>& seq02 = Kitti().seq02;
+  const float* queries = held_out ? seq02.data() : x.data() + 40000 * kDim;
+  const size_t nq = held_out ? seq02.size() / kDim : n - 40000;
+  if (nq == 0) {
+    state.SkipWithError("KITTI mini sequence 02 missing");
+    return;
+  }
   std::vector<uint32_t> exact(nq), words(nq);
   Quantiser::Build(vocabulary, QuantiserConfig{.kind = QuantiserKind::kFlat})->Assign(queries, nq, exact.data());
   QuantiserConfig c;
   c.kind = static_cast<QuantiserKind>(state.range(0));
-  c.ivf_nprobe = static_cast<int>(state.range(1));
-  c.hnsw_ef_search = static_cast<int>(state.range(1));
-  c.seeded_neighbours = static_cast<int>(state.range(1));
+  c.ivf_nprobe = static_cast<int>(state.range(1) % 1000);
+  c.hnsw_ef_search = static_cast<int>(state.range(1) % 1000);
+  c.seeded_neighbours = static_cast<int>(state.range(1) % 1000);
   auto q = Quantiser::Build(vocabulary, c);
   for (auto _ : state) q->Assign(queries, nq, words.data());
   size_t hits = 0;
@@ -222,9 +242,9 @@ void BM_QuantiseKitti(benchmark::State& state) {
                                                           benchmark::Counter::kInvert);
   state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * nq));
 }
-// Args: kind (0 flat, 1 hnsw, 2 ivf, 3 seeded), then nprobe, efSearch or graph neighbours.
-// The queries are in the front end's order (frame after frame, CameraView order), as the
-// pipeline passes them; the seeded kind relies on it.
+// Args: kind (0 flat, 1 hnsw, 2 ivf, 3 seeded), then nprobe, efSearch or graph neighbours
+// (+ 1000: queries from sequence 02, held out). The queries are in the front end's order (frame
+// after frame, CameraView order), as the pipeline passes them; the seeded kind relies on it.
 BENCHMARK(BM_QuantiseKitti)
     ->Args({0, 1})
     ->Args({2, 1})
@@ -235,6 +255,10 @@ BENCHMARK(BM_QuantiseKitti)
     ->Args({3, 48})
     ->Args({3, 64})
     ->Args({3, 96})
+    ->Args({0, 1001})
+    ->Args({1, 1016})
+    ->Args({3, 1064})
+    ->Args({3, 1128})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_QuantiseHnsw)->Args({8, 8})->Args({16, 8})->Args({16, 16})->Args({16, 32})->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_QuantiseIvf)->Args({80, 1})->Args({120, 1})->Args({160, 1})->Args({320, 1})->Args({320, 2})->Args({640, 1})->Args({640, 2})->Args({320, 4})->Unit(benchmark::kMillisecond);

@@ -4,6 +4,9 @@
 // over transposed blocks (lanes are centres).
 #include "kernels/centre_distances.h"
 
+#include <algorithm>
+#include <limits>
+
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "kernels/centre_distances.cc"
 #include "hwy/foreach_target.h"  // IWYU pragma: keep (re-includes this file)
@@ -42,11 +45,12 @@ void SquaredDistancesAllImpl(const float* HWY_RESTRICT q, const float* HWY_RESTR
 
 // Lanes are the 16 centres of a block (16 / N vectors per block). Four accumulators over k mod 4
 // cut the FMA dependency chain to dim / 4, so the loop runs at load/FMA throughput.
-void SquaredDistancesBlockedImpl(const float* HWY_RESTRICT q, const float* HWY_RESTRICT blocks, size_t dim,
-                                 size_t num_blocks, float* HWY_RESTRICT out) {
+float SquaredDistancesBlockedImpl(const float* HWY_RESTRICT q, const float* HWY_RESTRICT blocks, size_t dim,
+                                  size_t num_blocks, float* HWY_RESTRICT out) {
   const hn::ScalableTag<float> df;
   const size_t N = hn::Lanes(df);
   constexpr size_t kB = kCentreAlignFloats;
+  auto nearest = hn::Set(df, std::numeric_limits<float>::infinity());
   for (size_t b = 0; b < num_blocks; ++b) {
     const float* HWY_RESTRICT block = blocks + b * dim * kB;
     for (size_t j = 0; j < kB; j += N) {
@@ -66,9 +70,12 @@ void SquaredDistancesBlockedImpl(const float* HWY_RESTRICT q, const float* HWY_R
         const auto d0 = hn::Sub(hn::Set(df, q[k]), hn::LoadU(df, block + k * kB + j));
         acc0 = hn::MulAdd(d0, d0, acc0);
       }
-      hn::StoreU(hn::Add(hn::Add(acc0, acc1), hn::Add(acc2, acc3)), df, out + b * kB + j);
+      const auto sum = hn::Add(hn::Add(acc0, acc1), hn::Add(acc2, acc3));
+      nearest = hn::Min(nearest, sum);
+      hn::StoreU(sum, df, out + b * kB + j);
     }
   }
+  return hn::GetLane(hn::MinOfLanes(df, nearest));
 }
 
 }  // namespace HWY_NAMESPACE
@@ -90,11 +97,12 @@ void SquaredDistancesAll(const float* q, const float* rows, size_t stride, size_
   HWY_DYNAMIC_DISPATCH(SquaredDistancesAllImpl)(q, rows, stride, n, out);
 }
 
-void SquaredDistancesBlocked(const float* q, const float* blocks, size_t dim, size_t num_blocks, float* out) {
-  HWY_DYNAMIC_DISPATCH(SquaredDistancesBlockedImpl)(q, blocks, dim, num_blocks, out);
+float SquaredDistancesBlocked(const float* q, const float* blocks, size_t dim, size_t num_blocks, float* out) {
+  return HWY_DYNAMIC_DISPATCH(SquaredDistancesBlockedImpl)(q, blocks, dim, num_blocks, out);
 }
 
-void SquaredDistancesBlockedRef(const float* q, const float* blocks, size_t dim, size_t num_blocks, float* out) {
+float SquaredDistancesBlockedRef(const float* q, const float* blocks, size_t dim, size_t num_blocks, float* out) {
+  float nearest = std::numeric_limits<float>::infinity();
   for (size_t b = 0; b < num_blocks; ++b) {
     for (size_t j = 0; j < kCentreAlignFloats; ++j) {
       float sum = 0.0f;
@@ -103,8 +111,10 @@ void SquaredDistancesBlockedRef(const float* q, const float* blocks, size_t dim,
         sum += diff * diff;
       }
       out[b * kCentreAlignFloats + j] = sum;
+      nearest = std::min(nearest, sum);
     }
   }
+  return nearest;
 }
 
 void SquaredDistancesRef(const float* q, const float* rows, size_t stride, const uint32_t* ids, size_t n,

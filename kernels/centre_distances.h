@@ -30,14 +30,15 @@ void SquaredDistancesAll(const float* q, const float* rows, size_t stride, size_
 
 /// The full scan's layout: centres transposed in blocks of kCentreAlignFloats, block b holding
 /// for each dimension k < dim the values of centres 16b .. 16b + 15 (blocks[(b * dim + k) * 16
-/// + j]; zero beyond the last centre). out[16b + j] = squared distance from q (dim floats) to
-/// centre 16b + j, for num_blocks blocks. Lanes are centres, so no horizontal sums: about four
-/// times fewer operations per centre than SquaredDistances, but another summation order, so the
-/// bits may differ from it (both within dim * eps relative of the exact sum).
-void SquaredDistancesBlocked(const float* q, const float* blocks, size_t dim, size_t num_blocks, float* out);
+/// + j]; pad beyond the last centre with +infinity so that padding is never nearest).
+/// out[16b + j] = squared distance from q (dim floats) to centre 16b + j, for num_blocks blocks;
+/// returns the smallest of them. Lanes are centres, so no horizontal sums: about four times
+/// fewer operations per centre than SquaredDistances, but another summation order, so the bits
+/// may differ from it (both within dim * eps relative of the exact sum).
+float SquaredDistancesBlocked(const float* q, const float* blocks, size_t dim, size_t num_blocks, float* out);
 
 /// Scalar reference of SquaredDistancesBlocked, summing k in order.
-void SquaredDistancesBlockedRef(const float* q, const float* blocks, size_t dim, size_t num_blocks, float* out);
+float SquaredDistancesBlockedRef(const float* q, const float* blocks, size_t dim, size_t num_blocks, float* out);
 
 /// Scalar reference of SquaredDistances (ids == nullptr: rows 0..n-1), summing k in order.
 void SquaredDistancesRef(const float* q, const float* rows, size_t stride, const uint32_t* ids,

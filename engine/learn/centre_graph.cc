@@ -18,6 +18,12 @@ namespace {
 // The triangle-inequality stop compares float distances: a relative margin far above their
 // rounding (35 terms: ~1e-6 relative) keeps the proof valid.
 constexpr float kBoundMargin = 1e-4f;
+// A descent that ends unproven farther from q than this many times the distance from `best` to
+// its last listed neighbour is "lost" and falls back to an exact scan. On KITTI (64 neighbours,
+// bench/RESULTS.md "learn") 1.0 scans 0.6% of rows of sequence 00 and 8% of the held-out sequence
+// 02 (recall 0.990 / 0.984 at 0.7 / 1.8 us per point), 1.5 scans 0.06% / 0.6% (0.985 / 0.966 at
+// 0.6 / 0.7 us), never scanning 0.984 / 0.947: 1.5 keeps both recall >= 0.95 and <= 1 us.
+constexpr float kLostRadiusFactor = 1.5f;
 // Neighbour-list entries passed to one distance-kernel call (the bound is checked per chunk, so
 // a chunk may evaluate a few entries beyond it: wasted work, never a wrong answer).
 constexpr size_t kChunk = 16;
@@ -83,32 +89,38 @@ void CentreGraph::SetCentres(const float* centres, size_t num_centres, size_t di
   stride_ = kernels::PaddedCentreDim(dim);
   size_ = num_centres;
   centres_.assign(num_centres * stride_, 0.0f);
-  blocks_.assign((num_centres + kB - 1) / kB * kB * dim, 0.0f);
+  // Padding lanes at +infinity are never nearest (kernels::SquaredDistancesBlocked).
+  blocks_.assign((num_centres + kB - 1) / kB * kB * dim, std::numeric_limits<float>::infinity());
   for (size_t c = 0; c < num_centres; ++c) {
     std::copy_n(centres + c * dim, dim, centres_.data() + c * stride_);
     for (size_t k = 0; k < dim; ++k) blocks_[((c / kB) * dim + k) * kB + c % kB] = centres[c * dim + k];
   }
 }
 
-uint32_t CentreGraph::NearestExactPadded(const float* q) const {
+uint32_t CentreGraph::NearestExactPadded(const float* q, std::vector<float>& scan) const {
   constexpr size_t kB = kernels::kCentreAlignFloats;
   const size_t num_blocks = (size_ + kB - 1) / kB;
-  std::vector<float> d2(num_blocks * kB);
-  kernels::SquaredDistancesBlocked(q, blocks_.data(), dim_, num_blocks, d2.data());
-  const float nearest = *std::min_element(d2.begin(), d2.begin() + static_cast<std::ptrdiff_t>(size_));
+  scan.resize(num_blocks * kB);
+  const float nearest = kernels::SquaredDistancesBlocked(q, blocks_.data(), dim_, num_blocks, scan.data());
   // Both kernels sum the same dim non-negative terms in different orders: each is within
   // dim * eps (~2e-6 for 35-d) relative of the exact sum, so the list kernel's nearest centre is
   // among those the blocked scan puts within 1e-5 relative of its minimum.
   const float window = nearest * (1.0f + 1e-5f) + 1e-30f;
   uint32_t best = 0;
   float best_d2 = std::numeric_limits<float>::infinity();
-  for (uint32_t c = 0; c < size_; ++c) {
-    if (!(d2[c] <= window)) continue;
-    float pair = 0.0f;
-    kernels::SquaredDistances(q, centres_.data(), stride_, &c, 1, &pair);
-    if (Nearer(pair, c, best_d2, best)) {
-      best = c;
-      best_d2 = pair;
+  for (size_t b = 0; b < num_blocks; ++b) {
+    bool any = false;  // a branch-free test per block (vectorised), then the rare candidates
+    for (size_t j = 0; j < kB; ++j) any |= scan[b * kB + j] <= window;
+    if (!any) continue;
+    for (size_t j = 0; j < kB; ++j) {
+      auto c = static_cast<uint32_t>(b * kB + j);
+      if (!(scan[c] <= window) || c >= size_) continue;
+      float pair = 0.0f;
+      kernels::SquaredDistances(q, centres_.data(), stride_, &c, 1, &pair);
+      if (Nearer(pair, c, best_d2, best)) {
+        best = c;
+        best_d2 = pair;
+      }
     }
   }
   return best;
@@ -117,7 +129,8 @@ uint32_t CentreGraph::NearestExactPadded(const float* q) const {
 uint32_t CentreGraph::NearestExact(const float* x) const {
   std::vector<float> q(stride_, 0.0f);
   std::copy_n(x, dim_, q.data());
-  return NearestExactPadded(q.data());
+  std::vector<float> scan;
+  return NearestExactPadded(q.data(), scan);
 }
 
 bool CentreGraph::ScanNeighbours(const float* q, uint32_t from, float from_distance, uint32_t* best, float* best_d2,
@@ -167,9 +180,10 @@ void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearch
   CentreSearchStats stats;
   std::vector<float> q(stride_, 0.0f);
   std::vector<uint32_t> visited(size_, 0);
+  std::vector<float> scan;  // the full scans' distances
   uint32_t stamp = 0;
   std::copy_n(x, dim_, q.data());
-  words[0] = NearestExactPadded(q.data());
+  words[0] = NearestExactPadded(q.data(), scan);
   stats.exact_scans = 1;
   stats.distances = size_;
   for (size_t i = 1; i < n; ++i) {
@@ -192,11 +206,11 @@ void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearch
       if (proven || best == from) break;
     }
     stats.proven += proven;
-    // A local minimum of the graph is accepted (approximate) unless q lies beyond the farthest
-    // listed neighbour of `best`: then the descent is lost (the k-NN graph need not be connected,
-    // e.g. across well-separated clusters), and an exact scan decides.
-    if (!proven && best_distance > neighbour_dist_[(size_t{best} + 1) * neighbours_ - 1]) {
-      best = NearestExactPadded(q.data());
+    // A local minimum of the graph is accepted (approximate) unless q lies well beyond the
+    // farthest listed neighbour of `best`: then the descent is lost (the k-NN graph need not be
+    // connected, e.g. across well-separated clusters), and an exact scan decides.
+    if (!proven && best_distance > kLostRadiusFactor * neighbour_dist_[(size_t{best} + 1) * neighbours_ - 1]) {
+      best = NearestExactPadded(q.data(), scan);
       ++stats.exact_scans;
       stats.distances += size_;
     }

@@ -39,7 +39,8 @@ class CentreGraph {
   /// of the current word's graph neighbours until none is nearer (a greedy descent). A scan of
   /// the sorted neighbour list that reaches a neighbour farther from the current word than
   /// d(q, current) + d(q, best) proves `best` exact (triangle inequality) and stops early. An
-  /// unproven end farther from q than the last neighbour of `best` falls back to an exact scan.
+  /// unproven end farther from q than 1.5 times the distance from `best` to its last neighbour
+  /// (a lost descent) falls back to an exact scan.
   /// Assumption (speed and recall, never validity): consecutive rows are usually features of
   /// neighbouring points, as the front end emits them (CameraView order, i.e. along the scan
   /// lines); in any other order the descent starts far away and is slower and less accurate.
@@ -68,8 +69,8 @@ class CentreGraph {
 
   // Exact nearest word of a zero-padded query (stride_ floats): blocked full scan, then the
   // near-ties re-evaluated with the list kernel so the answer and its tie-break match the
-  // descent's distances bit for bit.
-  uint32_t NearestExactPadded(const float* q) const;
+  // descent's distances bit for bit. `scan` is scratch space.
+  uint32_t NearestExactPadded(const float* q, std::vector<float>& scan) const;
   // Fills dim_, stride_, size_, centres_ and blocks_ from row-major centres.
   void SetCentres(const float* centres, size_t num_centres, size_t dim);
 

@@ -4,8 +4,10 @@
 // stride * eps * the sum. A (q, row) pair must give the same bits in both entry points.
 #include "kernels/centre_distances.h"
 
+#include <algorithm>
 #include <cfloat>
 #include <cstring>
+#include <limits>
 #include <random>
 #include <vector>
 
@@ -68,7 +70,8 @@ TEST_P(CentreDistancesTest, BlockedMatchesScalarReference) {
     const size_t stride = PaddedCentreDim(dim);
     for (size_t centres : {1, 15, 16, 17, 100}) {
       const size_t num_blocks = (centres + kB - 1) / kB;
-      std::vector<float> q(stride, 0.0f), rows(centres * stride, 0.0f), blocks(num_blocks * kB * dim + 1, 0.0f);
+      std::vector<float> q(stride, 0.0f), rows(centres * stride, 0.0f),
+          blocks(num_blocks * kB * dim + 1, std::numeric_limits<float>::infinity());
       for (size_t k = 0; k < dim; ++k) q[k] = value(rng);
       for (size_t c = 0; c < centres; ++c) {
         for (size_t k = 0; k < dim; ++k) {
@@ -77,11 +80,19 @@ TEST_P(CentreDistancesTest, BlockedMatchesScalarReference) {
         }
       }
       std::vector<float> got(num_blocks * kB), want(num_blocks * kB), rows_want(centres);
-      SquaredDistancesBlocked(q.data(), &blocks[1], dim, num_blocks, got.data());
-      SquaredDistancesBlockedRef(q.data(), &blocks[1], dim, num_blocks, want.data());
+      const float got_min = SquaredDistancesBlocked(q.data(), &blocks[1], dim, num_blocks, got.data());
+      const float want_min = SquaredDistancesBlockedRef(q.data(), &blocks[1], dim, num_blocks, want.data());
       SquaredDistancesRef(q.data(), rows.data(), stride, nullptr, centres, rows_want.data());
+      // The minimum is over real centres only: padding lanes are +infinity.
+      EXPECT_EQ(got_min, *std::min_element(got.begin(), got.end()));
+      EXPECT_NEAR(got_min, *std::min_element(rows_want.begin(), rows_want.end()), 2.0f * float(dim) * FLT_EPSILON * want_min);
+      EXPECT_NEAR(got_min, want_min, 2.0f * float(dim) * FLT_EPSILON * want_min);
       for (size_t c = 0; c < num_blocks * kB; ++c) {
         SCOPED_TRACE(testing::Message() << "dim=" << dim << " centres=" << centres << " c=" << c);
+        if (c >= centres) {
+          EXPECT_EQ(got[c], std::numeric_limits<float>::infinity());
+          continue;
+        }
         EXPECT_NEAR(got[c], want[c], 2.0f * float(dim) * FLT_EPSILON * want[c]);
         if (c < centres) {
           EXPECT_NEAR(got[c], rows_want[c], 2.0f * float(dim) * FLT_EPSILON * rows_want[c]);

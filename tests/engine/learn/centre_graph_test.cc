@@ -1,8 +1,9 @@
 // The seeded centre-graph quantiser against brute force (double-precision distances): the
 // neighbour lists are the true nearest centres in order; the descent is exact when every list
 // holds the whole vocabulary (each scan ends in a triangle-inequality proof or is exhaustive)
-// and reaches high recall on a scan-like query sequence; the graph does not depend on the thread
-// count and survives serialisation; damaged bytes fail cleanly.
+// and reaches high recall on a scan-like query sequence over manifold-like centres; a descent
+// seeded on another island of the graph falls back to an exact scan; the graph does not depend on
+// the thread count and survives serialisation; damaged bytes fail cleanly.
 #include "engine/learn/centre_graph.h"
 
 #include <gtest/gtest.h>
@@ -67,6 +68,29 @@ std::vector<float> ScanLikeQueries(const std::vector<float>& centres, size_t n, 
 
 std::vector<float> Centres(size_t V, uint64_t seed) { return ClusteredFeatures(V, kDim, 40, 1.0f, seed); }
 
+// Centres near a 4-d linear manifold of the 35-d space (plus a little noise): like real
+// features, whose 35 values (histograms of smooth surfaces, position) vary together, and unlike
+// isotropic 35-d clusters, where no local search does well.
+std::vector<float> ManifoldCentres(size_t V, uint64_t seed) {
+  constexpr size_t kLatent = 4;
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<float> g(0.0f, 1.0f), noise(0.0f, 0.05f);
+  std::uniform_real_distribution<float> u(-3.0f, 3.0f);
+  std::vector<float> A(kDim * kLatent);
+  for (float& a : A) a = g(rng);
+  std::vector<float> c(V * kDim);
+  for (size_t i = 0; i < V; ++i) {
+    float z[kLatent];
+    for (float& v : z) v = u(rng);
+    for (size_t k = 0; k < kDim; ++k) {
+      float sum = noise(rng);
+      for (size_t l = 0; l < kLatent; ++l) sum += A[k * kLatent + l] * z[l];
+      c[i * kDim + k] = sum;
+    }
+  }
+  return c;
+}
+
 size_t Hits(const std::vector<uint32_t>& a, const std::vector<uint32_t>& b) {
   size_t hits = 0;
   for (size_t i = 0; i < a.size(); ++i) hits += a[i] == b[i];
@@ -112,7 +136,7 @@ TEST(CentreGraphTest, ExactWhenListsHoldTheWholeVocabulary) {
 }
 
 TEST(CentreGraphTest, HighRecallOnScanLikeQueries) {
-  const std::vector<float> centres = Centres(2000, 7);
+  const std::vector<float> centres = ManifoldCentres(2000, 7);
   auto g = CentreGraph::Build(centres.data(), 2000, kDim, 32);
   ASSERT_TRUE(g.ok());
   const std::vector<float> x = ScanLikeQueries(centres, 3000, 8);
@@ -131,6 +155,30 @@ TEST(CentreGraphTest, HighRecallOnScanLikeQueries) {
   EXPECT_EQ(stats.rows, 3000u);
   EXPECT_LT(stats.exact_scans, 3000u / 10);
   EXPECT_LT(stats.distances, 3000u * 200);
+}
+
+// Two clusters far apart: the graph has no edge between them, so a descent seeded in the other
+// cluster ends far beyond its last neighbour, is recognised as lost, and an exact scan decides.
+TEST(CentreGraphTest, LostDescentFallsBackToAnExactScan) {
+  std::vector<float> centres = ManifoldCentres(400, 15);
+  for (size_t i = 200 * kDim; i < 400 * kDim; ++i) centres[i] += 100.0f;  // the second island
+  auto g = CentreGraph::Build(centres.data(), 400, kDim, 16);
+  ASSERT_TRUE(g.ok());
+  // Runs of 20 rows near one island, then the other.
+  std::vector<float> x = ScanLikeQueries(centres, 400, 16);
+  std::vector<float> moved = x;
+  for (size_t i = 0; i < 400; ++i) {
+    const bool far = (i / 20) % 2 == 1;
+    const bool in_far = x[i * kDim] > 50.0f;
+    for (size_t k = 0; k < kDim; ++k) moved[i * kDim + k] += far == in_far ? 0.0f : (far ? 100.0f : -100.0f);
+  }
+  const std::vector<uint32_t> want = BruteNearest(centres, moved);
+  std::vector<uint32_t> got(400);
+  CentreSearchStats stats;
+  g->Assign(moved.data(), 400, got.data(), &stats);
+  EXPECT_GE(Hits(got, want), 380u);  // recall >= 0.95
+  EXPECT_GE(stats.exact_scans, 19u);  // at least one per switch of island
+  EXPECT_LT(stats.exact_scans, 100u);
 }
 
 TEST(CentreGraphTest, SameGraphForAnyThreadCountAndAfterSerialisation) {
