@@ -255,9 +255,11 @@ BENCHMARK(BM_QuantiseKitti)
     ->Args({3, 48})
     ->Args({3, 64})
     ->Args({3, 96})
+    ->Args({3, 128})
     ->Args({0, 1001})
     ->Args({1, 1016})
     ->Args({3, 1064})
+    ->Args({3, 1096})
     ->Args({3, 1128})
     ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_QuantiseHnsw)->Args({8, 8})->Args({16, 8})->Args({16, 16})->Args({16, 32})->Unit(benchmark::kMillisecond);
