@@ -30,10 +30,11 @@ const char* QuantiserKindName(QuantiserKind kind);
 std::optional<QuantiserKind> ParseQuantiserKind(std::string_view name);
 
 struct QuantiserConfig {
-  /// Seeded (64 graph neighbours): on real KITTI features (5,439 words, queries in the front
-  /// end's order) recall@1 0.98 at about 0.6 us per point on one core, about 12x faster than
-  /// HNSW (M 16, ef 16: 0.998 at 7 us) and 19x faster than exact flat; IVF with 1-2 probes
-  /// reaches only 0.75-0.92. It needs rows in scan order (Assign). bench/RESULTS.md, "learn".
+  /// Seeded (64 graph neighbours), the fastest kind measured with recall@1 >= 0.95 at <= 1 us
+  /// per point on one core: on real KITTI features (5,439 words, queries in the front end's
+  /// order) 0.985 at 0.57 us (held-out sequence 02: 0.967 at 0.67 us), 12x faster than HNSW
+  /// (M 16, ef 16: 0.998 at 6.8 us) and 19x faster than exact flat; IVF with 1-2 probes reaches
+  /// only 0.75-0.92. It needs rows in scan order (Assign). bench/RESULTS.md, "learn".
   QuantiserKind kind = QuantiserKind::kSeeded;
   int hnsw_m = 16;                ///< HNSW graph degree
   int hnsw_ef_construction = 40;  ///< HNSW build beam

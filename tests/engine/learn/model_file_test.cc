@@ -45,6 +45,17 @@ std::vector<std::vector<double>> Classify(const TrainedModel& m, const TrainingF
   return out->posteriors;
 }
 
+// Both models classify `frame` to bit-identical posteriors.
+void ExpectSamePosteriors(const TrainedModel& a, const TrainedModel& b, const TrainingFrame& frame) {
+  const auto want = Classify(a, frame);
+  const auto got = Classify(b, frame);
+  ASSERT_EQ(want.size(), got.size());
+  for (size_t p = 0; p < want.size(); ++p) {
+    ASSERT_EQ(want[p].size(), got[p].size());
+    EXPECT_EQ(std::memcmp(want[p].data(), got[p].data(), want[p].size() * sizeof(double)), 0) << "patch " << p;
+  }
+}
+
 TEST(ModelFileTest, SaveLoadClassifyIsBitIdentical) {
   const Fixture& f = Trained();
   const auto dir = ul::testing::MakeTempDir("learn_model");
@@ -55,13 +66,7 @@ TEST(ModelFileTest, SaveLoadClassifyIsBitIdentical) {
   EXPECT_EQ(loaded->class_names, f.model.class_names);
   EXPECT_EQ(loaded->spatial.counts, f.model.spatial.counts);
   EXPECT_EQ(SerializeModel(*loaded), SerializeModel(f.model));
-  const auto want = Classify(f.model, f.frames[2]);
-  const auto got = Classify(*loaded, f.frames[2]);
-  ASSERT_EQ(want.size(), got.size());
-  for (size_t p = 0; p < want.size(); ++p) {
-    ASSERT_EQ(want[p].size(), got[p].size());
-    EXPECT_EQ(std::memcmp(want[p].data(), got[p].data(), want[p].size() * sizeof(double)), 0) << "patch " << p;
-  }
+  ExpectSamePosteriors(f.model, *loaded, f.frames[2]);
 }
 
 // The default quantiser stores its centre graph, not a FAISS index.
@@ -72,13 +77,7 @@ TEST(ModelFileTest, SeededQuantiserRoundTrips) {
   ASSERT_TRUE(loaded.ok()) << loaded.status().message();
   EXPECT_EQ(loaded->quantiser.config().kind, QuantiserKind::kSeeded);
   EXPECT_EQ(SerializeModel(*loaded), SerializeModel(f.model));
-  const auto want = Classify(f.model, f.frames[2]);
-  const auto got = Classify(*loaded, f.frames[2]);
-  ASSERT_EQ(want.size(), got.size());
-  for (size_t p = 0; p < want.size(); ++p) {
-    ASSERT_EQ(want[p].size(), got[p].size());
-    EXPECT_EQ(std::memcmp(want[p].data(), got[p].data(), want[p].size() * sizeof(double)), 0) << "patch " << p;
-  }
+  ExpectSamePosteriors(f.model, *loaded, f.frames[2]);
 }
 
 TEST(ModelFileTest, DamagedFilesFailCleanly) {
