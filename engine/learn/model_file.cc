@@ -156,7 +156,10 @@ Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where
   const auto checksum = header.Pod<uint64_t>("checksum");
   if (version != kModelFormatVersion) {
     return Status(ErrorCode::kUnsupported, "model file '" + where + "': format version " + std::to_string(version) +
-                                               "; this build reads version " + std::to_string(kModelFormatVersion));
+                                               "; this build reads version " + std::to_string(kModelFormatVersion) +
+                                               (version < kModelFormatVersion
+                                                    ? " (retrain it with `urbanlabel train`)"
+                                                    : " (written by a newer urbanlabel)"));
   }
   const std::string_view payload = bytes.substr(kHeaderBytes);
   if (payload.size() != payload_size) {

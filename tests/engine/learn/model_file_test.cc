@@ -101,8 +101,10 @@ TEST(ModelFileTest, DamagedFilesFailCleanly) {
   std::string version = good;
   version[8] = 7;
   expect_error(version, ErrorCode::kUnsupported, "version 7");
+  expect_error(version, ErrorCode::kUnsupported, "newer urbanlabel");
   version[8] = 1;  // the format before the seeded quantiser
   expect_error(version, ErrorCode::kUnsupported, "version 1");
+  expect_error(version, ErrorCode::kUnsupported, "retrain it with `urbanlabel train`");
   expect_error(good + "x", ErrorCode::kCorruptData, "padded");
   EXPECT_EQ(LoadModel("/nonexistent/model.ulm").status().code(), ErrorCode::kNotFound);
 }
