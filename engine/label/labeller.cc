@@ -24,6 +24,10 @@ int ArgMax(std::span<const float> values) {
   return static_cast<int>(std::max_element(values.begin(), values.end()) - values.begin());
 }
 
+double MsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+}
+
 Status Invalid(const std::string& what) {
   return Status(ErrorCode::kInvalidArgument, "label: " + what);
 }
@@ -180,8 +184,7 @@ Result<FrameResult> Labeller::ComputeFrame(const io::Sequence& sequence, size_t 
     eval::ScopedStageTimer t(&r.timings, "mrf_construction");
     UL_ASSIGN_OR_RETURN(r.scan_scene, mrf::ScanScene::Build(LinkFrameOf(r), config_.mesh));
   }
-  r.timings.total_ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  r.timings.total_ms = MsSince(start);
   return r;
 }
 
@@ -315,6 +318,7 @@ int Labeller::lookahead() const {
 }
 
 Status Labeller::AdmitFrame(std::shared_ptr<FrameResult> frame, SequenceWindow* window) const {
+  const auto start = std::chrono::steady_clock::now();
   auto& frames = window->frames();
   // Frames of another sequence, or too old for any window that includes this one, leave it.
   while (!frames.empty() &&
@@ -323,15 +327,19 @@ Status Labeller::AdmitFrame(std::shared_ptr<FrameResult> frame, SequenceWindow* 
           frame->frame_index - frames.front()->frame_index >= size_t(config_.window))) {
     frames.pop_front();
   }
-  eval::ScopedStageTimer t(&frame->timings, "mrf_construction");
-  frame->links_to_earlier.assign(size_t(config_.history), {});
-  const mrf::LinkFrame later = LinkFrameOf(*frame);
-  for (const auto& earlier : frames) {
-    const size_t d = frame->frame_index - earlier->frame_index;
-    if (d < 1 || d > size_t(config_.history) || !earlier->scan_scene) continue;
-    UL_ASSIGN_OR_RETURN(frame->links_to_earlier[d - 1],
-                        mrf::LinkPatches(*earlier->scan_scene, later, config_.links));
+  {
+    eval::ScopedStageTimer t(&frame->timings, "mrf_construction");
+    frame->links_to_earlier.assign(size_t(config_.history), {});
+    const mrf::LinkFrame later = LinkFrameOf(*frame);
+    for (const auto& earlier : frames) {
+      const size_t d = frame->frame_index - earlier->frame_index;
+      if (d < 1 || d > size_t(config_.history) || !earlier->scan_scene) continue;
+      UL_ASSIGN_OR_RETURN(frame->links_to_earlier[d - 1],
+                          mrf::LinkPatches(*earlier->scan_scene, later, config_.links));
+    }
   }
+  // Charged to the admitted frame, even when an earlier frame's emit admits it as look-ahead.
+  frame->timings.total_ms += MsSince(start);
   frames.push_back(std::move(frame));
   return Status();
 }
@@ -352,6 +360,7 @@ Result<pipeline::FrameOutputs> Labeller::EmitFrame(
       UL_RETURN_IF_ERROR(AdmitFrame(next, window));
     }
   }
+  const auto start = std::chrono::steady_clock::now();  // admissions charged themselves
   {
     eval::ScopedStageTimer t(&current->timings, "inference");
     // The window: the frames within W - 1 - lookahead before `current` and lookahead after.
@@ -408,6 +417,7 @@ Result<pipeline::FrameOutputs> Labeller::EmitFrame(
     out.files.push_back({fs::path("sequences") / f.sequence / "overlays" / (f.frame + ".png"),
                          Overlay(f)});
   }
+  current->timings.total_ms += MsSince(start);
   return out;
 }
 
@@ -440,16 +450,10 @@ Result<pipeline::BatchSummary> LabelDataset(const Labeller& labeller, const fs::
   stages.emit = [&](const pipeline::FrameJob& job, std::shared_ptr<FrameResult> frame,
                     std::span<const std::shared_ptr<FrameResult>> ahead)
       -> Result<pipeline::FrameOutputs> {
-    const double compute_ms = frame->timings.total_ms;
-    const auto start = std::chrono::steady_clock::now();
     auto out = labeller.EmitFrame(frame, ahead, &window);
     if (!out.ok()) return out.status();
-    const double emit_ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    // The emit stage added its stage times (links, inference) to the frame itself.
-    eval::FrameTimings times = frame->timings;
-    times.total_ms = compute_ms + emit_ms;
-    if (!job.context_only) UL_RETURN_IF_ERROR(timings.Append(times));
+    // EmitFrame added its stages (links, inference) and its time to the frame's own timings.
+    if (!job.context_only) UL_RETURN_IF_ERROR(timings.Append(frame->timings));
     return out;
   };
   return pipeline::RunBatch<FrameResult>(jobs, std::move(stages), batch);

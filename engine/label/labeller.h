@@ -87,6 +87,8 @@ struct FrameResult {
   /// when the frame enters a window.
   std::vector<std::vector<mrf::PatchLink>> links_to_earlier;
   std::vector<int> spatiotemporal_labels;
+  /// Stages and total of the compute stage; the emit stage adds its own (links when the frame is
+  /// admitted to the window, inference, outputs) to this frame's, not to the frame it emits.
   eval::FrameTimings timings;
 };
 

@@ -128,22 +128,7 @@ RayHit SceneView::Cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& dir
 }
 
 void SetRay(RayPacket16* p, int i, const Eigen::Vector3f& origin, const Eigen::Vector3f& dir, float tfar) {
-  RTCRay16& r = p->rh.ray;
-  r.org_x[i] = origin.x();
-  r.org_y[i] = origin.y();
-  r.org_z[i] = origin.z();
-  r.dir_x[i] = dir.x();
-  r.dir_y[i] = dir.y();
-  r.dir_z[i] = dir.z();
-  r.tnear[i] = 0.0f;
-  r.tfar[i] = tfar;
-  r.time[i] = 0.0f;
-  r.mask[i] = 0xffffffffu;
-  r.id[i] = static_cast<unsigned>(i);
-  r.flags[i] = 0;
-  p->rh.hit.geomID[i] = RTC_INVALID_GEOMETRY_ID;
-  p->rh.hit.instID[0][i] = RTC_INVALID_GEOMETRY_ID;
-  p->valid[i] = -1;
+  SetRayHit16Lane(&p->rh, p->valid, i, origin, dir, tfar);
   p->dynamic[i] = false;
 }
 
