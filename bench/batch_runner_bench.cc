@@ -12,8 +12,8 @@
 #include <filesystem>
 #include <functional>
 
+#include "bench/bench_context.h"
 #include "engine/pipeline/batch_runner.h"
-#include "simd/targets.h"
 
 namespace {
 
@@ -85,11 +85,6 @@ void BM_BatchRunner(benchmark::State& state) {
   fs::remove_all(out);
   state.SetItemsProcessed(state.iterations() * frames);
 }
-// Context is global in Google Benchmark; set once, before main runs the benchmarks.
-const bool kContextAdded = [] {
-  benchmark::AddCustomContext("runner_simd_target", ul::simd::DispatchedTargetName());
-  return true;
-}();
 
 BENCHMARK(BM_BatchRunner)
     ->ArgNames({"threads", "compute_ms", "io_threads"})

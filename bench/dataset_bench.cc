@@ -13,24 +13,14 @@
 #include <string>
 #include <vector>
 
+#include "bench/bench_context.h"
 #include "engine/io/atomic_file.h"
 #include "engine/io/classmap.h"
 #include "engine/io/dataset.h"
 #include "engine/io/dataset_summary.h"
-#include "simd/targets.h"
 
 namespace {
 namespace fs = std::filesystem;
-
-// Global context, added once (benchmark warns on a repeated key). No kernel here dispatches on
-// SIMD; the target is recorded so every row of ul_bench says what it ran on.
-void AddSimdContext() {
-  static const bool added = [] {
-    benchmark::AddCustomContext("simd_target", ul::simd::DispatchedTargetName());
-    return true;
-  }();
-  (void)added;
-}
 
 // A sequence folder with `frames` empty scans and a full poses.txt; built once per size.
 fs::path SyntheticArchive(size_t frames) {
@@ -80,7 +70,6 @@ void BM_DatasetOpen(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations() * static_cast<int64_t>(frames));
   state.counters["frames"] = static_cast<double>(frames);
-  AddSimdContext();
 }
 BENCHMARK(BM_DatasetOpen)->Arg(1000)->Arg(100000)->Unit(benchmark::kMillisecond)->MinTime(0.5);
 
@@ -117,7 +106,6 @@ void BM_LoadRealFrame(benchmark::State& state) {
         ul::io::ProjectToCamera(scene->calib, scene->points, scene->image.cols, scene->image.rows));
   }
   state.SetItemsProcessed(state.iterations());
-  AddSimdContext();
 }
 BENCHMARK(BM_LoadRealFrame)->Unit(benchmark::kMillisecond)->MinTime(0.5);
 
@@ -136,7 +124,6 @@ void BM_SummarizeRealSequence(benchmark::State& state) {
     benchmark::DoNotOptimize(ul::io::SummarizeSequence(*seq, *map, options));
   }
   state.SetItemsProcessed(state.iterations() * static_cast<int64_t>(seq->size()));
-  AddSimdContext();
 }
 BENCHMARK(BM_SummarizeRealSequence)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 

@@ -8,10 +8,10 @@
 #include <memory>
 #include <vector>
 
+#include "bench/bench_context.h"
 #include "engine/status.h"
 #include "kernels/likelihood_evaluator.h"
 #include "kernels/random_model.h"
-#include "simd/targets.h"
 
 namespace {
 
@@ -30,11 +30,6 @@ struct Fixture {
   }
 };
 
-// Before main (benchmark_main prints the context first); another bench may have added it.
-const bool kSimdTargetContext = [] {
-  benchmark::AddCustomContext("simd_target", ul::simd::DispatchedTargetName());
-  return true;
-}();
 
 const Fixture& GetFixture(uint32_t levels) {
   static const Fixture two(2), sixteen(16);

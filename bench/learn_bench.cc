@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdlib>
 
+#include "bench/bench_context.h"
 #include "engine/io/dataset.h"
 #include "engine/learn/centre_graph.h"
 #include "engine/learn/chow_liu.h"
@@ -19,7 +20,6 @@
 #include "engine/learn/standardiser.h"
 #include "engine/learn/synthetic_data.h"
 #include "engine/learn/vocabulary.h"
-#include "simd/targets.h"
 
 namespace ul::learn {
 namespace {
@@ -38,11 +38,6 @@ const std::vector<float>& Features20k() {
   return x;
 }
 
-// Google Benchmark's context is global and printed before the first benchmark.
-const bool kContext = [] {
-  benchmark::AddCustomContext("simd_target", ul::simd::DispatchedTargetName());
-  return true;
-}();
 
 void SingleCore(benchmark::State& /*state*/) { omp_set_num_threads(1); }
 

@@ -7,8 +7,8 @@
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
 
+#include "bench/bench_context.h"
 #include "engine/synth/generator.h"
-#include "simd/targets.h"
 
 namespace {
 
@@ -30,11 +30,6 @@ const SynthSequence* DefaultSequence() {
 void Context(benchmark::State& state) {
   state.SetLabel("1241x376, 64 beams, 0.17 deg");
   state.counters["threads"] = 1;
-  static const bool once = [] {
-    benchmark::AddCustomContext("simd_target", ul::simd::DispatchedTargetName());
-    return true;
-  }();
-  (void)once;
 }
 
 // Everything a frame needs except files: traffic scene, camera image + labels, lidar scan + labels.
