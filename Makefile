@@ -10,7 +10,7 @@ WERROR := $(if $(filter true,$(CI)),ON,OFF)
 # purpose: Debian's FAISS otherwise runs on the slow reference BLAS.
 DEB_PACKAGES := g++ make cmake libeigen3-dev libopencv-dev libopencv-contrib-dev libembree-dev \
   libtbb-dev libfaiss-dev libopenblas-dev libhwy-dev nlohmann-json3-dev libcli11-dev \
-  libgtest-dev libgmock-dev libbenchmark-dev
+  libgtest-dev libgmock-dev libbenchmark-dev libdeflate-dev
 
 RELEASE_DIR := build/release
 TEST_DIR := build/test

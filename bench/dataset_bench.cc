@@ -1,14 +1,18 @@
 // bench/dataset_bench.cc
 // Data layer (SPEC section 1): opening a KITTI-layout archive must be instant and flat in memory
 // (only frame ids are listed; poses parsed once), and reading a real frame costs what its files
-// cost. Sizes: 1,000 and 100,000 frames of empty .bin files (never read by Open).
+// cost. Sizes: 1,000 and 100,000 frames of empty .bin files (never read by Open). The PNG decoder
+// is timed against cv::imdecode on the same bytes, interleaved, as a ratio within the run.
 #include <benchmark/benchmark.h>
 #include <fcntl.h>
+#include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <opencv2/imgcodecs.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -18,6 +22,7 @@
 #include "engine/io/classmap.h"
 #include "engine/io/dataset.h"
 #include "engine/io/dataset_summary.h"
+#include "engine/io/png_decode.h"
 
 namespace {
 namespace fs = std::filesystem;
@@ -108,6 +113,72 @@ void BM_LoadRealFrame(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations());
 }
 BENCHMARK(BM_LoadRealFrame)->Unit(benchmark::kMillisecond)->MinTime(0.5);
+
+// The pipeline's "load" stage alone: LoadFrame (PNG decode, scan, labels), no projection.
+void BM_LoadRealFrameOnly(benchmark::State& state) {
+  const auto seq = RealSequence00(state);
+  if (!seq) return;
+  size_t i = 0;
+  for (auto _ : state) {
+    auto scene = seq->LoadFrame(i++ % seq->size());
+    if (!scene.ok()) {
+      state.SkipWithError(scene.status().message().c_str());
+      break;
+    }
+    benchmark::DoNotOptimize(scene->image.data);
+  }
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_LoadRealFrameOnly)->Unit(benchmark::kMillisecond)->MinTime(0.5);
+
+double ThreadCpuMs() {
+  timespec t;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return double(t.tv_sec) * 1e3 + double(t.tv_nsec) * 1e-6;
+}
+
+// ul::io::DecodePng against cv::imdecode(IMREAD_COLOR) on the same in-memory bytes of the ten
+// real sequence-00 images, alternating per iteration so both see the same machine load. Counters:
+// thread CPU ms per image of each, and opencv_over_ours (the speed-up).
+void BM_DecodeKittiPng(benchmark::State& state) {
+  const auto seq = RealSequence00(state);
+  if (!seq) return;
+  std::vector<std::string> files;
+  for (size_t f = 0; f < seq->size(); ++f) {
+    auto bytes = ul::io::ReadFile(seq->dir() / "image_2" / (seq->frame_id(f) + ".png"));
+    if (!bytes.ok()) {
+      state.SkipWithError(bytes.status().message().c_str());
+      return;
+    }
+    files.push_back(std::move(bytes).value());
+  }
+  double ours_ms = 0.0, opencv_ms = 0.0;
+  size_t i = 0;
+  for (auto _ : state) {
+    const std::string& png = files[i++ % files.size()];
+    const double t0 = ThreadCpuMs();
+    cv::Mat ours;
+    const ul::Status status = ul::io::DecodePng(png, &ours);
+    const double t1 = ThreadCpuMs();
+    const cv::Mat reference =
+        cv::imdecode(cv::Mat(1, int(png.size()), CV_8UC1, const_cast<char*>(png.data())),
+                     cv::IMREAD_COLOR);
+    const double t2 = ThreadCpuMs();
+    if (!status.ok() || reference.size() != ours.size()) {
+      state.SkipWithError(status.ok() ? "size differs from cv::imdecode"
+                                      : status.message().c_str());
+      break;
+    }
+    ours_ms += t1 - t0;
+    opencv_ms += t2 - t1;
+  }
+  const double n = double(std::max<int64_t>(1, state.iterations()));
+  state.counters["ours_ms"] = ours_ms / n;
+  state.counters["opencv_ms"] = opencv_ms / n;
+  state.counters["opencv_over_ours"] = ours_ms > 0.0 ? opencv_ms / ours_ms : 0.0;
+  state.SetItemsProcessed(state.iterations());
+}
+BENCHMARK(BM_DecodeKittiPng)->Unit(benchmark::kMillisecond)->MinTime(1.0);
 
 // `urbanlabel info` on sequence 00 with 1 and 2 threads (frames read in parallel by TBB).
 void BM_SummarizeRealSequence(benchmark::State& state) {

@@ -11,6 +11,8 @@
 #include <cstring>
 #include <string>
 
+#include "engine/io/input_file.h"
+
 namespace ul::io {
 namespace fs = std::filesystem;
 
@@ -63,37 +65,20 @@ Status WriteFileAtomic(const fs::path& path, std::string_view bytes) {
 }
 
 Result<std::string> ReadFile(const fs::path& path) {
-  std::error_code ec;
-  if (!fs::exists(path, ec)) {
-    return Status(ErrorCode::kNotFound, "'" + path.string() + "' does not exist");
-  }
-  if (fs::is_directory(path, ec)) {
-    return Status(ErrorCode::kIoError, "'" + path.string() + "' is a folder, not a file");
-  }
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) return Status(ErrorCode::kIoError, "cannot open '" + path.string() + "': " + Errno());
+  UL_ASSIGN_OR_RETURN(InputFile file, InputFile::Open(path));
   // One read into a buffer sized from the file: scans are read per frame, so no stream copies.
-  std::string bytes;
-  const auto size = fs::file_size(path, ec);
-  if (!ec) bytes.resize(size);
+  std::string bytes(file.size(), '\0');
   size_t got = 0;
   char spill[4096];  // past the expected size (a growing file, or /proc): read on, append
   while (true) {
     const bool full = got == bytes.size();
     char* dst = full ? spill : bytes.data() + got;
     const size_t room = full ? sizeof(spill) : bytes.size() - got;
-    const ssize_t n = ::read(fd, dst, room);
-    if (n < 0) {
-      if (errno == EINTR) continue;
-      const std::string why = Errno();
-      ::close(fd);
-      return Status(ErrorCode::kIoError, "error reading '" + path.string() + "': " + why);
-    }
+    UL_ASSIGN_OR_RETURN(const size_t n, file.Read(dst, room));
     if (n == 0) break;
-    if (full) bytes.append(spill, static_cast<size_t>(n));
-    got += static_cast<size_t>(n);
+    if (full) bytes.append(spill, n);
+    got += n;
   }
-  ::close(fd);
   bytes.resize(got);
   return bytes;
 }

@@ -4,14 +4,16 @@
 #include "engine/io/kitti.h"
 
 #include <Eigen/LU>
+#include <bit>
 #include <charconv>
 #include <cmath>
-#include <cstring>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <string_view>
 
 #include "engine/io/atomic_file.h"
+#include "engine/io/input_file.h"
+#include "engine/io/png_decode.h"
 
 namespace ul::io {
 namespace fs = std::filesystem;
@@ -19,6 +21,14 @@ namespace fs = std::filesystem;
 namespace {
 
 std::string Quoted(const fs::path& p) { return std::string("'") + p.string() + "'"; }
+
+// Finite x, y and z, tested on the exponent bits so that a loop over points vectorises.
+bool IsFinite(const LidarPoint& p) {
+  constexpr uint32_t kExponent = 0x7f800000u;  // all ones: inf or NaN
+  return ((std::bit_cast<uint32_t>(p.x) & kExponent) != kExponent) &
+         ((std::bit_cast<uint32_t>(p.y) & kExponent) != kExponent) &
+         ((std::bit_cast<uint32_t>(p.z) & kExponent) != kExponent);
+}
 
 bool IsSpace(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\f'; }
 
@@ -188,32 +198,44 @@ Result<std::vector<double>> LoadTimes(const fs::path& times_txt) {
 }
 
 Status LoadScan(const fs::path& bin, Scene* scene) {
-  auto bytes = ReadFile(bin);
-  if (!bytes.ok()) return Status(bytes.status().code(), "scan: " + bytes.status().message());
-  if (bytes->size() % sizeof(LidarPoint) != 0) {
+  auto file = InputFile::Open(bin);
+  if (!file.ok()) return Status(file.status().code(), "scan: " + file.status().message());
+  const size_t bytes = file->size();
+  if (bytes % sizeof(LidarPoint) != 0) {
     return Status(ErrorCode::kCorruptData,
-                  "scan " + Quoted(bin) + " has " + std::to_string(bytes->size()) +
+                  "scan " + Quoted(bin) + " has " + std::to_string(bytes) +
                       " bytes; expected a multiple of 16 (x, y, z, reflectance as float32)");
   }
-  const size_t n = bytes->size() / sizeof(LidarPoint);
+  const size_t n = bytes / sizeof(LidarPoint);
   if (n == 0) return Status(ErrorCode::kCorruptData, "scan " + Quoted(bin) + " is empty (0 points)");
   if (n > UINT32_MAX) {
     return Status(ErrorCode::kCorruptData, "scan " + Quoted(bin) + " has " + std::to_string(n) +
                                                " points; at most 2^32 - 1 are supported");
   }
-  scene->num_file_points = n;
-  scene->points.clear();
-  scene->source_index.clear();
-  scene->points.reserve(n);
-  scene->source_index.reserve(n);
-  for (size_t i = 0; i < n; ++i) {
-    LidarPoint p;
-    std::memcpy(&p, bytes->data() + i * sizeof(LidarPoint), sizeof(LidarPoint));
-    if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z)) continue;
-    scene->points.push_back(p);
-    scene->source_index.push_back(static_cast<uint32_t>(i));
+  // Straight into the point vector (LidarPoint is the file's record): no staging copy.
+  scene->points.resize(n);
+  if (Status read = file->ReadExactly(scene->points.data(), bytes); !read.ok()) {
+    return Status(read.code(), "scan: " + read.message());
   }
-  scene->nonfinite_dropped = n - scene->points.size();
+  scene->num_file_points = n;
+  // Real scans hold no NaN: one branch-free (vectorised) pass proves it, then the index is
+  // the identity. Otherwise drop the non-finite points in place, keeping file order.
+  size_t nonfinite = 0;
+  for (const LidarPoint& p : scene->points) nonfinite += IsFinite(p) ? 0 : 1;
+  scene->source_index.resize(n - nonfinite);
+  if (nonfinite == 0) {
+    uint32_t* index = scene->source_index.data();
+    for (uint32_t i = 0; i < static_cast<uint32_t>(n); ++i) index[i] = i;
+  } else {
+    size_t kept = 0;
+    for (size_t i = 0; i < n; ++i) {
+      if (!IsFinite(scene->points[i])) continue;
+      scene->points[kept] = scene->points[i];
+      scene->source_index[kept++] = static_cast<uint32_t>(i);
+    }
+    scene->points.resize(kept);
+  }
+  scene->nonfinite_dropped = nonfinite;
   if (scene->points.empty()) {
     return Status(ErrorCode::kCorruptData, "scan " + Quoted(bin) + " has " + std::to_string(n) +
                                                " points and none is finite");
@@ -222,35 +244,46 @@ Status LoadScan(const fs::path& bin, Scene* scene) {
 }
 
 Result<std::vector<uint32_t>> LoadLabels(const fs::path& label_file, size_t expected_count) {
-  auto bytes = ReadFile(label_file);
-  if (!bytes.ok()) return Status(bytes.status().code(), "labels: " + bytes.status().message());
-  if (bytes->size() % sizeof(uint32_t) != 0 || bytes->size() / sizeof(uint32_t) != expected_count) {
+  auto file = InputFile::Open(label_file);
+  if (!file.ok()) return Status(file.status().code(), "labels: " + file.status().message());
+  const size_t bytes = file->size();
+  if (bytes % sizeof(uint32_t) != 0 || bytes / sizeof(uint32_t) != expected_count) {
     return Status(ErrorCode::kCorruptData,
-                  "labels " + Quoted(label_file) + " hold " + std::to_string(bytes->size()) +
+                  "labels " + Quoted(label_file) + " hold " + std::to_string(bytes) +
                       " bytes; expected " + std::to_string(expected_count * sizeof(uint32_t)) +
                       " (" + std::to_string(expected_count) +
                       " uint32 labels, one per point of the scan)");
   }
   std::vector<uint32_t> labels(expected_count);
-  std::memcpy(labels.data(), bytes->data(), bytes->size());
+  if (Status read = file->ReadExactly(labels.data(), bytes); !read.ok()) {
+    return Status(read.code(), "labels: " + read.message());
+  }
   return labels;
 }
 
 Result<cv::Mat> LoadImage(const fs::path& image_file) {
   auto bytes = ReadFile(image_file);
   if (!bytes.ok()) return Status(bytes.status().code(), "image: " + bytes.status().message());
+  const std::string what = "image " + Quoted(image_file) + " (" + std::to_string(bytes->size()) +
+                           " bytes) cannot be decoded";
+  // The common PNG forms take the fast strict decoder; other forms and formats go to OpenCV.
   cv::Mat image;
+  if (Status png = DecodePng(*bytes, &image); png.ok()) {
+    return image;
+  } else if (png.code() != ErrorCode::kUnsupported) {
+    return Status(png.code(), what + " as a PNG: " + png.message());
+  }
+  if (bytes->empty()) return Status(ErrorCode::kCorruptData, what + ": the file is empty");
+  if (bytes->size() > size_t{INT32_MAX}) {
+    return Status(ErrorCode::kCorruptData, what + ": OpenCV reads at most 2^31 - 1 bytes");
+  }
   try {
     const cv::Mat buffer(1, static_cast<int>(bytes->size()), CV_8UC1, bytes->data());
     image = cv::imdecode(buffer, cv::IMREAD_COLOR);
   } catch (const cv::Exception& e) {
-    return Status(ErrorCode::kCorruptData, "image " + Quoted(image_file) + ": " + e.what());
+    return Status(ErrorCode::kCorruptData, what + ": " + e.what());
   }
-  if (image.empty()) {
-    return Status(ErrorCode::kCorruptData, "image " + Quoted(image_file) + " (" +
-                                               std::to_string(bytes->size()) +
-                                               " bytes) cannot be decoded as an image");
-  }
+  if (image.empty()) return Status(ErrorCode::kCorruptData, what + " as an image");
   return image;
 }
 
@@ -275,11 +308,13 @@ Result<Scene> LoadScene(const fs::path& seq_dir, const std::string& frame, size_
   const fs::path label_path = seq_dir / "labels" / (frame + ".label");
   std::error_code ec;
   if (parts.labels && fs::exists(label_path, ec)) {
-    UL_ASSIGN_OR_RETURN(std::vector<uint32_t> file_labels,
-                        LoadLabels(label_path, scene.num_file_points));
-    scene.labels.resize(scene.points.size());
-    for (size_t i = 0; i < scene.points.size(); ++i) {
-      scene.labels[i] = file_labels[scene.source_index[i]];
+    UL_ASSIGN_OR_RETURN(scene.labels, LoadLabels(label_path, scene.num_file_points));
+    if (scene.nonfinite_dropped > 0) {
+      // source_index[i] >= i, so the gather can run in place, front to back.
+      for (size_t i = 0; i < scene.points.size(); ++i) {
+        scene.labels[i] = scene.labels[scene.source_index[i]];
+      }
+      scene.labels.resize(scene.points.size());
     }
   }
   return scene;

@@ -1,0 +1,25 @@
+// engine/io/png_decode.h
+// Data layer (SPEC section 1): a strict decoder for the common PNG forms (8-bit grey, grey + alpha,
+// RGB, RGBA; not interlaced), straight into the BGR image the front end reads. libdeflate inflates
+// (2.5x zlib on KITTI's images); unfiltering (PNG spec section 9) writes BGR bytes directly.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <string_view>
+
+#include "engine/status.h"
+
+namespace ul::io {
+
+/// Decodes the PNG file held in `bytes` into `*bgr` (CV_8UC3, BGR; alpha dropped, grey copied to
+/// all three channels), pixel for pixel what cv::imdecode(bytes, cv::IMREAD_COLOR) returns.
+/// Every chunk's CRC-32, the zlib header and Adler-32, the chunk order (IHDR first, IDATs in one
+/// run, IEND last) and the inflated size against IHDR's dimensions are checked.
+///  - kUnsupported: not a PNG (no signature), or a form left to OpenCV (palette, bit depth other
+///    than 8, interlaced, an eXIf chunk whose orientation OpenCV applies); `*bgr` is untouched.
+///  - kCorruptData: the message says what is wrong and where (chunk, byte offset, stored and
+///    computed values); it does not name the file (the caller does).
+/// Thread-safe; keeps one inflater and one scratch buffer per thread.
+Status DecodePng(std::string_view bytes, cv::Mat* bgr);
+
+}  // namespace ul::io
