@@ -96,26 +96,9 @@ std::optional<ul::io::Sequence> RealSequence00(benchmark::State& state) {
   return std::nullopt;
 }
 
-// Reading one real frame (PNG decode, 2 MB scan, labels) and projecting it.
-void BM_LoadRealFrame(benchmark::State& state) {
-  const auto seq = RealSequence00(state);
-  if (!seq) return;
-  size_t i = 0;
-  for (auto _ : state) {
-    auto scene = seq->LoadFrame(i++ % seq->size());
-    if (!scene.ok()) {
-      state.SkipWithError(scene.status().message().c_str());
-      break;
-    }
-    benchmark::DoNotOptimize(
-        ul::io::ProjectToCamera(scene->calib, scene->points, scene->image.cols, scene->image.rows));
-  }
-  state.SetItemsProcessed(state.iterations());
-}
-BENCHMARK(BM_LoadRealFrame)->Unit(benchmark::kMillisecond)->MinTime(0.5);
-
-// The pipeline's "load" stage alone: LoadFrame (PNG decode, scan, labels), no projection.
-void BM_LoadRealFrameOnly(benchmark::State& state) {
+// Reads the frames of real sequence 00 in turn (PNG decode, 2 MB scan, labels) and, with
+// `project`, projects each into image_2.
+void LoadRealFrames(benchmark::State& state, bool project) {
   const auto seq = RealSequence00(state);
   if (!seq) return;
   size_t i = 0;
@@ -126,9 +109,20 @@ void BM_LoadRealFrameOnly(benchmark::State& state) {
       break;
     }
     benchmark::DoNotOptimize(scene->image.data);
+    if (project) {
+      benchmark::DoNotOptimize(ul::io::ProjectToCamera(scene->calib, scene->points,
+                                                       scene->image.cols, scene->image.rows));
+    }
   }
   state.SetItemsProcessed(state.iterations());
 }
+
+// Reading one real frame and projecting it.
+void BM_LoadRealFrame(benchmark::State& state) { LoadRealFrames(state, /*project=*/true); }
+BENCHMARK(BM_LoadRealFrame)->Unit(benchmark::kMillisecond)->MinTime(0.5);
+
+// The pipeline's "load" stage alone: Sequence::LoadFrame, no projection.
+void BM_LoadRealFrameOnly(benchmark::State& state) { LoadRealFrames(state, /*project=*/false); }
 BENCHMARK(BM_LoadRealFrameOnly)->Unit(benchmark::kMillisecond)->MinTime(0.5);
 
 double ThreadCpuMs() {
