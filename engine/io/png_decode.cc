@@ -2,19 +2,20 @@
 // Data layer (SPEC section 1): strict PNG decoding for the common forms (PNG spec, 2nd ed.,
 // sections 5 chunks, 10 compression, 9 filtering). Cost on a KITTI image (1241x376 RGB, 750 kB of
 // IDAT, 1.4 MB inflated): inflate ~3.3 ms with libdeflate (zlib: ~8.2 ms), CRC-32 of the file
-// ~0.03 ms, Adler-32 ~0.1 ms, unfiltering ~1 cycle per byte (its chain is per channel and pixel).
+// ~0.03 ms, Adler-32 ~0.1 ms, unfiltering into BGR (png_unfilter.h) ~0.1 ms.
 #include "engine/io/png_decode.h"
 
 #include <libdeflate.h>
 
 #include <cstdint>
 #include <cstdio>
-#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <new>
 #include <string>
 #include <vector>
+
+#include "engine/io/png_unfilter.h"
 
 namespace ul::io {
 namespace {
@@ -243,58 +244,7 @@ Status Inflate(libdeflate_decompressor* inflater, const unsigned char* z, size_t
   return Status::Ok();  // bytes after the checksum are ignored, as libpng does
 }
 
-// The five predictors (section 9.2) of one byte from its left (a), above (b), upper-left (c).
-template <int kFilter>
-inline unsigned Predict(unsigned a, unsigned b, unsigned c) {
-  if constexpr (kFilter == 0) return 0;             // None
-  if constexpr (kFilter == 1) return a;             // Sub
-  if constexpr (kFilter == 2) return b;             // Up
-  if constexpr (kFilter == 3) return (a + b) >> 1;  // Average
-  if constexpr (kFilter == 4) {                     // Paeth: the neighbour nearest a + b - c
-    const int pa = std::abs(int(b) - int(c));
-    const int pb = std::abs(int(a) - int(c));
-    const int pc = std::abs(int(a) + int(b) - 2 * int(c));
-    return (pa <= pb && pa <= pc) ? a : (pb <= pc ? b : c);
-  }
-}
-
-// Unfilters one row of kChannels-sample pixels straight into BGR. Predictors work per sample on
-// the same channel of the neighbours, so the channel order may change on the way: colour j
-// (R, G, B) lands at output byte 2 - j, grey is copied to all three, alpha predicts nothing
-// shown and is skipped. `above_bgr` is the previous output row (zeros for the first).
-template <int kChannels, int kFilter>
-void UnfilterRowToBgr(const unsigned char* filtered, const unsigned char* above_bgr,
-                      unsigned char* out_bgr, size_t width) {
-  constexpr int kColours = kChannels >= 3 ? 3 : 1;
-  unsigned left[kColours] = {}, upper_left[kColours] = {};
-  for (size_t x = 0; x < width; ++x) {
-    for (int j = 0; j < kColours; ++j) {
-      const size_t at = 3 * x + (kColours == 3 ? 2 - j : 0);
-      const unsigned above = above_bgr[at];
-      const unsigned value =
-          (filtered[kChannels * x + j] + Predict<kFilter>(left[j], above, upper_left[j])) & 255u;
-      out_bgr[at] = static_cast<unsigned char>(value);
-      if constexpr (kColours == 1) {
-        out_bgr[at + 1] = out_bgr[at + 2] = static_cast<unsigned char>(value);
-      }
-      left[j] = value;
-      upper_left[j] = above;
-    }
-  }
-}
-
-using RowFn = void (*)(const unsigned char*, const unsigned char*, unsigned char*, size_t);
-
-template <int kChannels>
-constexpr RowFn kRowFns[5] = {UnfilterRowToBgr<kChannels, 0>, UnfilterRowToBgr<kChannels, 1>,
-                              UnfilterRowToBgr<kChannels, 2>, UnfilterRowToBgr<kChannels, 3>,
-                              UnfilterRowToBgr<kChannels, 4>};
-
 Status Unfilter(const unsigned char* filtered, const PngLayout& layout, cv::Mat* bgr) {
-  const RowFn* fns = layout.channels == 1   ? kRowFns<1>
-                     : layout.channels == 2 ? kRowFns<2>
-                     : layout.channels == 3 ? kRowFns<3>
-                                            : kRowFns<4>;
   const size_t width = layout.width;
   const size_t row_bytes = 1 + width * size_t(layout.channels);
   const std::vector<unsigned char> zeros(3 * width, 0);
@@ -306,7 +256,7 @@ Status Unfilter(const unsigned char* filtered, const PngLayout& layout, cv::Mat*
                      "; 0 to 4 are defined");
     }
     unsigned char* out = bgr->ptr<unsigned char>(y);
-    fns[filter](filtered + 1, above, out, width);
+    UnfilterRowToBgr(layout.channels, int(filter), filtered + 1, above, out, width);
     above = out;
   }
   return Status::Ok();
