@@ -16,10 +16,11 @@ namespace ul::io {
 /// Every chunk's CRC-32, the zlib header and Adler-32, the chunk order (IHDR first, IDATs in one
 /// run, IEND last) and the inflated size against IHDR's dimensions are checked.
 ///  - kUnsupported: not a PNG (no signature), or a form left to OpenCV (palette, bit depth other
-///    than 8, interlaced, an eXIf chunk whose orientation OpenCV applies); `*bgr` is untouched.
+///    than 8, interlaced, an eXIf chunk whose orientation OpenCV applies).
 ///  - kCorruptData: the message says what is wrong and where (chunk, byte offset, stored and
 ///    computed values); it does not name the file (the caller does).
-/// Thread-safe; keeps one inflater and one scratch buffer per thread.
+///  - kInternal: memory ran out. On any error `*bgr` is left as it was.
+/// Thread-safe; each thread keeps an inflater and its scratch buffers (at most 16 MB) for reuse.
 Status DecodePng(std::string_view bytes, cv::Mat* bgr);
 
 }  // namespace ul::io
