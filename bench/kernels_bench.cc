@@ -11,6 +11,7 @@
 #include "bench/bench_context.h"
 #include "engine/status.h"
 #include "kernels/likelihood_evaluator.h"
+#include "kernels/lockstep_kernels.h"
 #include "kernels/random_model.h"
 
 namespace {
@@ -53,6 +54,22 @@ void BM_LikelihoodKernel(benchmark::State& state) {
                                                    double(f.model.exemplars.num_exemplars()));
   state.SetLabel(ul::kernels::LikelihoodKernelName(kernel));
 }
+
+// The floor under every kernel's contract (a log-likelihood for every exemplar): writing the
+// E-double outputs of the same 64 patches with full-width stores, nothing computed. No kernel
+// runs faster, so sparse_exact / simd_bailout <= (simd_bailout's time) / (this time).
+void BM_LikelihoodKernelOutputFloor(benchmark::State& state) {
+  const Fixture& f = GetFixture(2);
+  const size_t E = f.model.exemplars.num_exemplars();
+  std::vector<ul::kernels::LikelihoodOutput> outs(f.patches.size());
+  for (auto& o : outs) o.log_lik.resize(E);
+  for (auto _ : state) {
+    for (auto& o : outs) ul::kernels::FillDoubles(o.log_lik.data(), E, -1.0);
+    benchmark::DoNotOptimize(outs.data());
+  }
+  state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(f.patches.size()));
+}
+BENCHMARK(BM_LikelihoodKernelOutputFloor)->Unit(benchmark::kMicrosecond);
 
 void KernelArgs(benchmark::internal::Benchmark* b) {
   for (int levels : {2, 16}) {

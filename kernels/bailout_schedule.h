@@ -2,56 +2,60 @@
 // The block structure and thresholds that scalar_bailout and simd_bailout share, so that both
 // keep exactly the same survivors (paper Sect. 5.6, SPEC section 4: batched bounds).
 //
-// Evaluation order and blocks (the definition both kernels implement):
-//  * Phase A: the touched words (observed, or whose parent is observed), sorted by
-//    informativeness 2 Var (largest first, ties by word id), in blocks of `block_words`.
-//  * Phase B: every other word, at its state-0 term, in the build-time default order (also by
-//    informativeness, which for an untouched word does not depend on the observation), in
-//    blocks ("chunks") of `chunk_positions()` default positions; positions of touched words
-//    are skipped (they were evaluated in phase A).
+// What is evaluated (paper eqs. 11-13 with the words in a chosen order): ln p(z | C_e) is the
+// sum of d_q over all words, and a word that the observation does not touch (neither it nor
+// its parent observed) is at state 0, whose term does not depend on the observation. So the
+// untouched words go first, summed at build: every exemplar starts from its all-zero
+// log-likelihood K_e (WordTermTables::ZeroObservationLogLik) and then adds, word by word, the
+// corrections d_q(l | s_q) - d_q(l | 0) of the touched words, which make K_e + corrections the
+// exact log-likelihood (the decomposition sparse_exact uses too). The bail-out's bound is thus
+// needed only for what the observation can still change, the touched words that remain:
+//  * Order and blocks: the touched words (observed, or whose parent is observed), sorted by
+//    informativeness 2 Var of their correction (largest first, ties by word id), in blocks of
+//    `block_words`.
 //  * Summation: per exemplar, a float sum over the block's words in block order starting from
-//    +0.0f, then that block sum is added (float) to the exemplar's running total.
-//  * Test after every block but the last: best = max running total over the survivors; an
-//    exemplar survives iff (best - total) <= threshold (float arithmetic).
-//  * Thresholds: Delta* from CatchUpDelta over the words after the block (phase A: the rest of
-//    the touched words at their states plus all words at state 0, a superset of phase B, hence
-//    conservative; phase B: the state-0 suffix of the default order, again a superset since
-//    skipped words are included), plus BailoutOptions::margin_nats. Phase B's thresholds do
-//    not depend on the observation and are solved once at build; phase A's once per observation
-//    and block.
-//  * Plan() finds the touched words already in phase-A order (WordTermTables::
-//    FindTouchedRanks: precomputed ranks and a bit set, no sort), so both kernels start from
-//    the same O(T) plan; the first block's rows are prefetched there.
+//    +0.0f, then that block sum is added (float) to the exemplar's running total, which starts
+//    at float(K_e).
+//  * Test after every block but the last (after the last nothing remains to be saved):
+//    best = max running total over the survivors; an exemplar survives iff
+//    (best - total) <= threshold (float arithmetic).
+//  * Thresholds: Delta* from CatchUpDelta over the touched words after the block (their
+//    corrections' spread and 2 Var at their states), plus BailoutOptions::margin_nats; the last
+//    block's is +infinity (no test). Solved once per observation and block: batched bounds.
+//  * Plan() finds the touched words already in that order (WordTermTables::FindTouchedRanks:
+//    precomputed ranks and a bit set, no sort), so both kernels start from the same O(T) plan;
+//    the first block's rows are prefetched there.
+//
+// Why not the paper's literal order (all V words, the untouched ones included, with a bound
+// over all that remain)? The bound treats the remaining word differences as independent; on a
+// trained model the untouched words' differences are systematic (every word an exemplar has
+// and the patch lacks costs it ~0.4 nats, so an exemplar with many words falls behind steadily
+// over thousands of words), and the paper's order discarded the eventual best exemplar in ~5%
+// of KITTI patches (bench/RESULTS.md, "kernels"). Summed exactly, those words need no bound.
 #pragma once
 
 #include <cstdint>
 #include <span>
 #include <vector>
 
+#include "kernels/bailout_bounds.h"
 #include "kernels/likelihood_evaluator.h"
 #include "kernels/word_term_tables.h"
 
 namespace ul::kernels {
 
-/// One observation's phase-A words, blocks and thresholds, and its phase-B skip set.
+/// One observation's touched words, blocks and thresholds.
 struct BailoutPlan {
-  std::vector<uint32_t> words;          ///< touched words in evaluation order
-  std::vector<const float*> rows;       ///< their term rows (WordTermTables::Row)
-  std::vector<uint32_t> block_end;      ///< phase-A block b is words [block_end[b-1], block_end[b])
-  std::vector<float> block_threshold;   ///< phase-A threshold after block b
-  std::vector<uint32_t> skip;           ///< bit p set: default position p was a touched word
-  std::vector<uint32_t> chunk_skipped;  ///< per phase-B chunk, how many of its positions are skipped
+  std::vector<uint32_t> words;         ///< touched words in evaluation order
+  std::vector<const float*> rows;      ///< their correction rows (WordTermTables::CorrectionRow)
+  std::vector<uint32_t> block_end;     ///< block b is words [block_end[b-1], block_end[b])
+  std::vector<float> block_threshold;  ///< threshold after block b; +infinity after the last
 };
 
 /// Immutable after construction; Plan() is thread-safe. `tables` must outlive it.
 class BailoutSchedule {
  public:
   BailoutSchedule(const WordTermTables& tables, const BailoutOptions& options);
-
-  uint32_t chunk_positions() const { return chunk_; }
-  uint32_t num_chunks() const { return static_cast<uint32_t>(chunk_threshold_.size()); }
-  /// Threshold after phase-B chunk c; +infinity after the last one (no test: nothing remains).
-  float chunk_threshold(uint32_t c) const { return chunk_threshold_[c]; }
 
   void Plan(std::span<const uint32_t> observed, BailoutPlan* plan) const;
 
@@ -61,8 +65,7 @@ class BailoutSchedule {
   const WordTermTables& tables_;
   BailoutOptions options_;
   double log_inv_epsilon_;
-  uint32_t block_, chunk_;
-  std::vector<float> chunk_threshold_;
+  uint32_t block_;
 };
 
 }  // namespace ul::kernels

@@ -91,7 +91,8 @@ class SimdFullEvaluator final : public LikelihoodEvaluator {
           for (size_t p = 0; p < P; ++p) w[p] = weights[p].data() + begin;
           LockstepMaskedSumAll(layout_, &words_[begin], n, w, P, total_ptr);
         } else {
-          LockstepAccumulateAll(layout_, &words_[begin], &rows[begin], n, total_ptr[0]);
+          LockstepAccumulateAll(layout_, &words_[begin], &rows[begin], n, total_ptr[0],
+                                total_ptr[0]);
         }
       }
       for (size_t p = 0; p < P; ++p) {

@@ -31,8 +31,8 @@ std::vector<LikelihoodKernel> AllLikelihoodKernels();
 struct BailoutOptions {
   double epsilon = 1e-6;    ///< discard when P(trailing exemplar catches up) < epsilon
   bool hoeffding = false;   ///< Hoeffding instead of Bennett (cruder)
-  uint32_t block_words = 0; ///< words per lockstep block; 0 picks a default (32); phase-B
-                            ///< blocks round it up to a multiple of 32 (kernels/bailout_schedule.h)
+  uint32_t block_words = 0; ///< touched words per lockstep block; 0 picks a default (32)
+                            ///< (kernels/bailout_schedule.h)
   /// Extra nats added to every threshold: discard only when the exemplar is unlikely to end
   /// within this many nats of the best (0: the paper's test, "unlikely to overtake").
   double margin_nats = 0.0;
@@ -52,8 +52,8 @@ class LikelihoodEvaluator {
   virtual ~LikelihoodEvaluator() = default;
   /// `observed`: words with z_q = 1, sorted ascending, no duplicates, all < V.
   virtual void Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const = 0;
-  /// Several patches in one pass where the kernel profits (simd_bailout pools the survivors of
-  /// all patches into full lanes); results equal Evaluate() on each. outs.size() ==
+  /// Several patches in one pass where the kernel profits (simd_full: each exemplar-bit load
+  /// serves four patches); results equal Evaluate() on each. outs.size() ==
   /// observations.size().
   virtual void EvaluateBatch(std::span<const std::span<const uint32_t>> observations,
                              std::span<LikelihoodOutput> outs) const {

@@ -56,10 +56,11 @@ HWY_INLINE VF BitTerm(DF df, const float* row, hn::Mask<DF> bit) {
   return hn::IfThenElse(bit, hn::Set(df, row[1]), hn::Set(df, row[0]));
 }
 
-// ---- All exemplars, consecutive lanes (simd_full and the first phase-A block).
-template <int kBits, size_t kGroups, bool kOverwrite>
+// ---- All exemplars, consecutive lanes (simd_full and the bail-outs' first block).
+template <int kBits, size_t kGroups>
 HWY_INLINE void AllTile(DF df, const LockstepLayout& lay, const uint32_t* words,
-                        const float* const* rows, size_t n, size_t e0, float* totals) {
+                        const float* const* rows, size_t n, size_t e0, const float* base,
+                        float* totals) {
   const DU du;
   const size_t N = hn::Lanes(df);
   const hn::Rebind<uint8_t, DF> d8;
@@ -87,34 +88,31 @@ HWY_INLINE void AllTile(DF df, const LockstepLayout& lay, const uint32_t* words,
     }
   }
   for (size_t j = 0; j < kGroups; ++j) {
-    float* out = totals + e0 + j * N;
-    // Overwriting stores the block sum itself, which equals +0.0f + sum (the sum is never -0.0f:
-    // it starts from +0.0f), so the first block needs no zeroed totals.
-    hn::StoreU(kOverwrite ? acc[j] : hn::Add(hn::LoadU(df, out), acc[j]), df, out);
+    const size_t e = e0 + j * N;
+    hn::StoreU(hn::Add(hn::LoadU(df, base + e), acc[j]), df, totals + e);
   }
 }
 
-template <int kBits, bool kOverwrite>
+template <int kBits>
 void AccumulateAll(const LockstepLayout& lay, const uint32_t* words, const float* const* rows,
-                   size_t n, float* totals) {
+                   size_t n, const float* base, float* totals) {
   const DF df;
   const size_t N = hn::Lanes(df);
   const size_t groups = (lay.num_exemplars + N - 1) / N;
   size_t g = 0;
   for (; g + kTile <= groups; g += kTile) {
-    AllTile<kBits, kTile, kOverwrite>(df, lay, words, rows, n, g * N, totals);
+    AllTile<kBits, kTile>(df, lay, words, rows, n, g * N, base, totals);
   }
-  for (; g < groups; ++g) AllTile<kBits, 1, kOverwrite>(df, lay, words, rows, n, g * N, totals);
+  for (; g < groups; ++g) AllTile<kBits, 1>(df, lay, words, rows, n, g * N, base, totals);
 }
 
 void LockstepAccumulateAllImpl(const LockstepLayout& lay, const uint32_t* words,
-                               const float* const* rows, size_t n, float* totals, bool overwrite) {
+                               const float* const* rows, size_t n, const float* base,
+                               float* totals) {
   if (lay.level_bits == 1) {
-    overwrite ? AccumulateAll<1, true>(lay, words, rows, n, totals)
-              : AccumulateAll<1, false>(lay, words, rows, n, totals);
+    AccumulateAll<1>(lay, words, rows, n, base, totals);
   } else {
-    overwrite ? AccumulateAll<4, true>(lay, words, rows, n, totals)
-              : AccumulateAll<4, false>(lay, words, rows, n, totals);
+    AccumulateAll<4>(lay, words, rows, n, base, totals);
   }
 }
 
@@ -217,92 +215,6 @@ void LockstepAccumulateSurvivorsImpl(const LockstepLayout& lay, const int32_t* i
   }
 }
 
-// ---- Phase B: pooled (exemplar, patch) lanes over default positions, exemplar-major levels.
-template <int kBits, size_t kGroups>
-HWY_INLINE void DefaultTile(DF df, const LockstepLayout& lay, const int32_t* ids,
-                            const int32_t* patches, uint32_t p_begin, uint32_t p_end,
-                            const uint32_t* skip, uint32_t skip_stride, float* totals) {
-  const DU du;
-  const DI di;
-  const size_t N = hn::Lanes(df);
-  VF acc[kGroups];
-  VI em_base[kGroups], skip_base[kGroups];
-  for (size_t j = 0; j < kGroups; ++j) {
-    acc[j] = hn::Zero(df);
-    em_base[j] = hn::Mul(hn::LoadU(di, ids + j * N), hn::Set(di, static_cast<int32_t>(lay.em_stride)));
-    skip_base[j] = hn::Mul(hn::LoadU(di, patches + j * N), hn::Set(di, static_cast<int32_t>(skip_stride)));
-  }
-  for (uint32_t p0 = p_begin; p0 < p_end; p0 += 32) {
-    const uint32_t count = p_end - p0 < 32 ? p_end - p0 : 32;
-    VU not_skipped[kGroups];
-    for (size_t j = 0; j < kGroups; ++j) {
-      not_skipped[j] = hn::Not(hn::GatherIndex(du, skip, hn::Add(skip_base[j], hn::Set(di, static_cast<int32_t>(p0 / 32)))));
-    }
-    // 32 / kBits positions per packed uint32.
-    constexpr uint32_t kPerWord = 32 / kBits;
-    for (uint32_t s = 0; s * kPerWord < count; ++s) {
-      VU packed[kGroups];
-      const int32_t word = static_cast<int32_t>((p0 + s * kPerWord) / kPerWord);
-      for (size_t j = 0; j < kGroups; ++j) {
-        packed[j] = hn::GatherIndex(du, lay.exemplar_major, hn::Add(em_base[j], hn::Set(di, word)));
-      }
-      const uint32_t m = count - s * kPerWord < kPerWord ? count - s * kPerWord : kPerWord;
-      for (uint32_t jj = 0; jj < m; ++jj) {
-        const uint32_t j32 = s * kPerWord + jj;
-        const float* t = lay.default_rows + size_t{p0 + j32} * lay.row_stride;
-        const VU skip_bit = hn::Set(du, 1u << j32);
-        for (size_t j = 0; j < kGroups; ++j) {
-          VF term;
-          if constexpr (kBits == 1) {
-            term = BitTerm(df, t, hn::RebindMask(df, hn::TestBit(packed[j], skip_bit)));
-          } else {
-            const VU level = hn::And(hn::ShiftRightSame(packed[j], static_cast<int>(4 * jj)), hn::Set(du, 15));
-            term = LevelTerm(df, t, level, lay.num_levels);
-          }
-          // Skipped words leave the lane's sum as it is (a masked add on AVX-512).
-          const auto kept = hn::RebindMask(df, hn::TestBit(not_skipped[j], skip_bit));
-          acc[j] = hn::IfThenElse(kept, hn::Add(acc[j], term), acc[j]);
-        }
-      }
-    }
-  }
-  for (size_t j = 0; j < kGroups; ++j) {
-    float* out = totals + j * N;
-    hn::StoreU(hn::Add(hn::LoadU(df, out), acc[j]), df, out);
-  }
-}
-
-template <int kBits>
-void AccumulateDefault(const LockstepLayout& lay, const int32_t* ids, const int32_t* patches,
-                       size_t num_lanes, uint32_t p_begin, uint32_t p_end, const uint32_t* skip,
-                       uint32_t skip_stride, float* totals) {
-  const DF df;
-  const size_t N = hn::Lanes(df);
-  size_t i = 0;
-  for (; i + kTile * N <= num_lanes; i += kTile * N) {
-    DefaultTile<kBits, kTile>(df, lay, ids + i, patches + i, p_begin, p_end, skip, skip_stride, totals + i);
-  }
-  // A pair of the remaining groups still runs two add chains at once.
-  if (i + 2 * N <= num_lanes) {
-    DefaultTile<kBits, 2>(df, lay, ids + i, patches + i, p_begin, p_end, skip, skip_stride, totals + i);
-    i += 2 * N;
-  }
-  for (; i < num_lanes; i += N) {
-    DefaultTile<kBits, 1>(df, lay, ids + i, patches + i, p_begin, p_end, skip, skip_stride, totals + i);
-  }
-}
-
-void LockstepAccumulateDefaultImpl(const LockstepLayout& lay, const int32_t* ids,
-                                   const int32_t* patches, size_t num_lanes, uint32_t p_begin,
-                                   uint32_t p_end, const uint32_t* skip, uint32_t skip_stride,
-                                   float* totals) {
-  if (lay.level_bits == 1) {
-    AccumulateDefault<1>(lay, ids, patches, num_lanes, p_begin, p_end, skip, skip_stride, totals);
-  } else {
-    AccumulateDefault<4>(lay, ids, patches, num_lanes, p_begin, p_end, skip, skip_stride, totals);
-  }
-}
-
 float LockstepMaxImpl(const float* totals, size_t n) {
   const DF df;
   const size_t N = hn::Lanes(df);
@@ -322,30 +234,26 @@ float LockstepMaxImpl(const float* totals, size_t n) {
 }
 
 // ---- Bail-out test and compaction: one compare per lane group.
-size_t LockstepCompactImpl(int32_t* ids, int32_t* patches, float* totals, size_t num_lanes,
-                           const float* best, float threshold) {
+size_t LockstepCompactImpl(int32_t* ids, float* totals, size_t num_lanes, float best,
+                           float threshold) {
   const DF df;
   const DI di;
   const size_t N = hn::Lanes(df);
-  const VF thr = hn::Set(df, threshold);
+  const VF best_v = hn::Set(df, best), thr = hn::Set(df, threshold);
   size_t kept = 0;
   for (size_t i = 0; i < num_lanes; i += N) {
     const VI id = hn::LoadU(di, ids + i);
-    const VI patch = hn::LoadU(di, patches + i);
     const VF total = hn::LoadU(df, totals + i);
-    auto keep = hn::Le(hn::Sub(hn::GatherIndex(df, best, patch), total), thr);
+    auto keep = hn::Le(hn::Sub(best_v, total), thr);
     if (num_lanes - i < N) keep = hn::And(keep, hn::FirstN(df, num_lanes - i));
     if (hn::AllFalse(df, keep)) continue;
-    const auto keep_i = hn::RebindMask(di, keep);
     // In place is safe: the stores land at or below lane i, whose lanes are already loaded.
-    hn::CompressStore(id, keep_i, di, ids + kept);
-    hn::CompressStore(patch, keep_i, di, patches + kept);
+    hn::CompressStore(id, hn::RebindMask(di, keep), di, ids + kept);
     kept += hn::CompressStore(total, keep, df, totals + kept);
   }
-  // Lanes past the survivors must stay valid ids and patches for the next padded group.
+  // Lanes past the survivors must stay valid ids for the next padded group.
   for (size_t j = kept; j < kept + N; ++j) {
     ids[j] = 0;
-    patches[j] = 0;
     totals[j] = 0.0f;
   }
   return kept;
@@ -368,6 +276,15 @@ void AddToDoublesImpl(const double* a, double b, double* out, size_t n) {
   size_t i = 0;
   for (; i + N <= n; i += N) hn::StoreU(hn::Add(hn::LoadU(dd, a + i), v), dd, out + i);
   for (; i < n; ++i) out[i] = a[i] + b;
+}
+
+void WidenToDoublesImpl(const float* a, double* out, size_t n) {
+  const hn::ScalableTag<double> dd;
+  const hn::Rebind<float, decltype(dd)> df;
+  const size_t N = hn::Lanes(dd);
+  size_t i = 0;
+  for (; i + N <= n; i += N) hn::StoreU(hn::PromoteTo(dd, hn::LoadU(df, a + i)), dd, out + i);
+  for (; i < n; ++i) out[i] = a[i];
 }
 
 // ---- First-block test of one patch: lanes are exemplars 0..n-1, ids made here (no copy in).
@@ -403,12 +320,12 @@ namespace ul::kernels {
 HWY_EXPORT(LockstepAccumulateAllImpl);
 HWY_EXPORT(LockstepMaskedSumAllImpl);
 HWY_EXPORT(LockstepAccumulateSurvivorsImpl);
-HWY_EXPORT(LockstepAccumulateDefaultImpl);
 HWY_EXPORT(LockstepCompactImpl);
 HWY_EXPORT(LockstepMaxImpl);
 HWY_EXPORT(LockstepCompactFirstImpl);
 HWY_EXPORT(FillDoublesImpl);
 HWY_EXPORT(AddToDoublesImpl);
+HWY_EXPORT(WidenToDoublesImpl);
 
 void FillDoubles(double* out, size_t n, double value) {
   HWY_DYNAMIC_DISPATCH(FillDoublesImpl)(out, n, value);
@@ -416,6 +333,10 @@ void FillDoubles(double* out, size_t n, double value) {
 
 void AddToDoubles(const double* a, double b, double* out, size_t n) {
   HWY_DYNAMIC_DISPATCH(AddToDoublesImpl)(a, b, out, n);
+}
+
+void WidenToDoubles(const float* a, double* out, size_t n) {
+  HWY_DYNAMIC_DISPATCH(WidenToDoublesImpl)(a, out, n);
 }
 
 size_t LockstepCompactFirst(const float* totals, size_t n, float best, float threshold,
@@ -428,14 +349,13 @@ float LockstepMax(const float* totals, size_t n) {
 }
 
 LockstepLayout MakeLockstepLayout(const WordTermTables& t) {
-  return {t.word_major(), t.wm_stride(), t.exemplar_major(), t.em_stride(), t.DefaultRow(0),
-          t.row_stride(),  t.level_bits(), t.num_levels(),    t.num_exemplars()};
+  return {t.word_major(), t.wm_stride(), t.level_bits(), t.num_levels(), t.num_exemplars()};
 }
 
 void LockstepAccumulateAll(const LockstepLayout& layout, const uint32_t* words,
-                           const float* const* rows, size_t num_words, float* totals,
-                           bool overwrite) {
-  HWY_DYNAMIC_DISPATCH(LockstepAccumulateAllImpl)(layout, words, rows, num_words, totals, overwrite);
+                           const float* const* rows, size_t num_words, const float* base,
+                           float* totals) {
+  HWY_DYNAMIC_DISPATCH(LockstepAccumulateAllImpl)(layout, words, rows, num_words, base, totals);
 }
 
 void LockstepMaskedSumAll(const LockstepLayout& layout, const uint32_t* words, size_t num_words,
@@ -451,17 +371,8 @@ void LockstepAccumulateSurvivors(const LockstepLayout& layout, const int32_t* id
                                                         num_words, totals);
 }
 
-void LockstepAccumulateDefault(const LockstepLayout& layout, const int32_t* ids,
-                               const int32_t* patches, size_t num_lanes, uint32_t p_begin,
-                               uint32_t p_end, const uint32_t* skip, uint32_t skip_stride,
-                               float* totals) {
-  HWY_DYNAMIC_DISPATCH(LockstepAccumulateDefaultImpl)(layout, ids, patches, num_lanes, p_begin,
-                                                      p_end, skip, skip_stride, totals);
-}
-
-size_t LockstepCompact(int32_t* ids, int32_t* patches, float* totals, size_t num_lanes,
-                       const float* best, float threshold) {
-  return HWY_DYNAMIC_DISPATCH(LockstepCompactImpl)(ids, patches, totals, num_lanes, best, threshold);
+size_t LockstepCompact(int32_t* ids, float* totals, size_t num_lanes, float best, float threshold) {
+  return HWY_DYNAMIC_DISPATCH(LockstepCompactImpl)(ids, totals, num_lanes, best, threshold);
 }
 
 }  // namespace ul::kernels

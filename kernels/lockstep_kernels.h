@@ -13,22 +13,18 @@
 //    bits) shared by 4 patches, then one masked add per patch; E*V/N = 1,055 x 6,500 / 16 =
 //    430 k mask loads per 4 patches and 430 k masked adds per patch, streaming E*V/8 bytes of
 //    bits (860 kB, L2-resident) once per 4 patches. Limit: the masked-add issue rate.
-//  * LockstepAccumulateAll (simd_full with more levels, first phase-A block): per word and N
-//    exemplars one mask load (or a nibble gather), one blend of two broadcast terms (or a
-//    table look-up), one add. Four lane groups per tile hide the add latency.
-//  * LockstepAccumulateSurvivors (later phase-A blocks): one 32-bit gather per word and lane
-//    group (the survivors' ids are arbitrary), so about 4x the cost per term of the above;
-//    only a few hundred touched words ever take this path.
-//  * LockstepAccumulateDefault (phase B): lanes carry (exemplar, patch) pairs pooled over a
-//    batch of patches so lanes stay full even when each patch keeps only a handful of
-//    survivors; one gather of 32 packed levels and one of 32 skip bits per lane group serve
-//    32 words; per word a bit test, a blend, a masked add. Limit: ~4 vector ops per N terms.
+//  * LockstepAccumulateAll (simd_full with more levels, the bail-outs' first block): per word
+//    and N exemplars one mask load (or a nibble gather), one blend of two broadcast terms (or
+//    a table look-up), one add. Four lane groups per tile hide the add latency.
+//  * LockstepAccumulateSurvivors (the bail-outs' later blocks): one 32-bit gather per word and
+//    lane group (the survivors' ids are arbitrary), so about 4x the cost per term of the
+//    above; only the survivors of the first block take this path.
 //  * LockstepCompact: one compare against the block's threshold per lane group, then
-//    CompressStore of ids, patches and totals (lanes stay full); groups without a survivor
-//    (almost all after the first block) skip the stores. LockstepCompactFirst: the same for
-//    the first block of one patch, the ids made from the lane index and the best broadcast.
-//  * FillDoubles / AddToDoubles: the E-double outputs with full-width stores (the baseline
-//    x86-64 build would use SSE2).
+//    CompressStore of ids and totals (lanes stay full); groups without a survivor skip the
+//    stores. LockstepCompactFirst: the same for the first block, the ids made from the lane
+//    index.
+//  * FillDoubles / AddToDoubles / WidenToDoubles: the E-double outputs with full-width stores
+//    (the baseline x86-64 build would use SSE2).
 // Multi-level: nibbles; the level term comes from TableLookupLanes when L <= N, else a gather.
 #pragma once
 
@@ -43,10 +39,6 @@ namespace ul::kernels {
 struct LockstepLayout {
   const uint32_t* word_major;
   uint32_t wm_stride;
-  const uint32_t* exemplar_major;
-  uint32_t em_stride;
-  const float* default_rows;
-  uint32_t row_stride;
   uint32_t level_bits;  ///< 1 or 4
   uint32_t num_levels;
   uint32_t num_exemplars;
@@ -56,12 +48,12 @@ LockstepLayout MakeLockstepLayout(const WordTermTables& tables);
 /// Lane arrays (ids, patches, totals) need this many entries beyond their count.
 inline constexpr size_t kLanePadding = 16;
 
-/// totals[e] += block sum over `words` (term rows `rows`) for all e < E, lanes = consecutive
-/// exemplars; with `overwrite`, totals[e] = block sum (the same value as adding it to +0.0f).
-/// `totals` has padded_exemplars() entries.
+/// totals[e] = base[e] + block sum over `words` (term rows `rows`) for all e < E, lanes =
+/// consecutive exemplars; `base` may be `totals` (accumulate in place). Both have
+/// padded_exemplars() entries.
 void LockstepAccumulateAll(const LockstepLayout& layout, const uint32_t* words,
-                           const float* const* rows, size_t num_words, float* totals,
-                           bool overwrite = false);
+                           const float* const* rows, size_t num_words, const float* base,
+                           float* totals);
 
 /// Patches per LockstepMaskedSumAll pass.
 inline constexpr size_t kMaskedSumPatches = 4;
@@ -79,14 +71,6 @@ void LockstepAccumulateSurvivors(const LockstepLayout& layout, const int32_t* id
                                  size_t num_lanes, const uint32_t* words,
                                  const float* const* rows, size_t num_words, float* totals);
 
-/// Phase B: totals[i] += block sum over default positions [p_begin, p_end) (p_begin a multiple
-/// of 32) at state-0 terms, skipping positions whose bit is set in patch patches[i]'s skip set
-/// (skip + patches[i] * skip_stride).
-void LockstepAccumulateDefault(const LockstepLayout& layout, const int32_t* ids,
-                               const int32_t* patches, size_t num_lanes, uint32_t p_begin,
-                               uint32_t p_end, const uint32_t* skip, uint32_t skip_stride,
-                               float* totals);
-
 /// max(totals[0..n)), n >= 1 (the bail-out's current best, one vector max per lane group).
 float LockstepMax(const float* totals, size_t n);
 
@@ -96,10 +80,9 @@ float LockstepMax(const float* totals, size_t n);
 size_t LockstepCompactFirst(const float* totals, size_t n, float best, float threshold,
                             int32_t* ids, float* kept_totals);
 
-/// Keeps lane i iff best[patches[i]] - totals[i] <= threshold (float), compacting ids, patches
-/// and totals in place in lane order; returns the number kept.
-size_t LockstepCompact(int32_t* ids, int32_t* patches, float* totals, size_t num_lanes,
-                       const float* best, float threshold);
+/// Keeps lane i iff best - totals[i] <= threshold (float), compacting ids and totals in place
+/// in lane order, padded with kLanePadding zero entries; returns the number kept.
+size_t LockstepCompact(int32_t* ids, float* totals, size_t num_lanes, float best, float threshold);
 
 /// out[i] = value for i < n: the kernels' E-double outputs (e.g. -infinity for discarded
 /// exemplars), with full-width SIMD stores.
@@ -107,5 +90,8 @@ void FillDoubles(double* out, size_t n, double value);
 
 /// out[i] = a[i] + b for i < n (exact double adds, as the scalar loop).
 void AddToDoubles(const double* a, double b, double* out, size_t n);
+
+/// out[i] = double(a[i]) for i < n (exact).
+void WidenToDoubles(const float* a, double* out, size_t n);
 
 }  // namespace ul::kernels

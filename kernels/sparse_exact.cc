@@ -15,15 +15,8 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
   const uint32_t V = ex.num_words, L = ex.num_levels;
   const size_t E = ex.num_exemplars();
   std::vector<uint32_t> counts(size_t{V} * L, 0);
-  constant_.assign(E, 0.0);
   for (size_t e = 0; e < E; ++e) {
-    double sum = 0.0;
-    for (uint32_t q = 0; q < V; ++q) {
-      const uint8_t l = ex.level(e, q);
-      sum += tables.Row(0, q)[l];
-      ++counts[size_t{q} * L + l];
-    }
-    constant_[e] = sum;
+    for (uint32_t q = 0; q < V; ++q) ++counts[size_t{q} * L + ex.level(e, q)];
   }
   base_level_.resize(V);
   words_.resize(V);
@@ -70,10 +63,11 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
     const WordEntry& w = words_[q];
     common += w.base_delta[s];
   }
-  const size_t E = constant_.size();
+  const std::span<const double> constant = tables_.ZeroObservationLogLik();
+  const size_t E = constant.size();
   out->log_lik.resize(E);
   double* ll = out->log_lik.data();
-  AddToDoubles(constant_.data(), common, ll, E);  // full-width SIMD (the baseline is SSE2)
+  AddToDoubles(constant.data(), common, ll, E);  // full-width SIMD (the baseline is SSE2)
   uint64_t terms = touched.size();
   double delta[16];
   for (const auto [q, s] : touched) {

@@ -1,10 +1,11 @@
 // kernels/sparse_exact.h
 // sparse_exact (SPEC section 4): ln p(z | C_i) = K_i + sum over touched words q (observed, or
 // whose parent is observed) of d_q(l_iq | z) - d_q(l_iq | 0), where K_i is exemplar i's
-// log-likelihood of the all-zero observation (built once). The corrections split into one
-// common term per touched word (at the word's base level, its most frequent one) plus an
-// inverted index over the exemplars whose level differs from the base. Exact for any sensor
-// model and any level count (untouched words have the same term as in the all-zero case).
+// log-likelihood of the all-zero observation (WordTermTables::ZeroObservationLogLik, built
+// once). The corrections split into one common term per touched word (at the word's base
+// level, its most frequent one) plus an inverted index over the exemplars whose level differs
+// from the base. Exact for any sensor model and any level count (untouched words have the same
+// term as in the all-zero case).
 //
 // Cost model per patch: O(T) to find the T touched words (observed words and their children;
 // T ~ 57 on the paper-sized random model), T common corrections, sum over touched words of
@@ -45,7 +46,6 @@ class SparseExactIndex {
   static_assert(sizeof(WordEntry) == 64);
   const WordTermTables& tables_;
   uint32_t num_levels_;
-  std::vector<double> constant_;        ///< K_i: sum over words of d_q(l_iq | all-zero observation)
   std::vector<uint8_t> base_level_;     ///< per word, its most frequent level
   std::vector<WordEntry> words_;
   std::vector<uint32_t> posting_exemplar_;  ///< exemplars off the word's base level, by word

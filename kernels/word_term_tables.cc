@@ -1,6 +1,6 @@
 // kernels/word_term_tables.cc
-// Build-time word-term tables, bound statistics, default word order and packed levels for the
-// fast likelihood kernels (SPEC section 4; paper eqs. 9, 12).
+// Build-time word-term tables, all-zero constants and corrections, bound statistics and packed
+// levels for the fast likelihood kernels (SPEC section 4; paper eqs. 9, 11-12).
 #include "kernels/word_term_tables.h"
 
 #include <algorithm>
@@ -12,11 +12,6 @@
 
 namespace ul::kernels {
 namespace {
-
-void SetPacked(uint32_t* row, size_t index, uint32_t level, uint32_t bits) {
-  const size_t bit = index * bits;
-  row[bit / 32] |= level << (bit % 32);
-}
 
 // Tree depth of every word (root 0), without recursion: parents need not precede children.
 std::vector<uint32_t> Depths(const std::vector<int32_t>& parent) {
@@ -76,16 +71,37 @@ WordTermTables::WordTermTables(const ExemplarModel& model) {
     }
   }
 
-  // Bound statistics over the exemplars' level distribution (SPEC 4: E[X^2] = 2 Var).
+  // Each exemplar's all-zero log-likelihood K_e, and the touched words' corrections to it.
+  zero_loglik_.assign(E_, 0.0);
+  zero_totals_.assign(E_pad_, 0.0f);
+  for (uint32_t e = 0; e < E_; ++e) {
+    double sum = 0.0;
+    for (uint32_t q = 0; q < V_; ++q) sum += Row(0, q)[ex.level(e, q)];
+    zero_loglik_[e] = sum;
+    zero_totals_[e] = static_cast<float>(sum);
+  }
+  for (uint8_t s = 0; s < 4; ++s) {
+    corrections_[s].assign(size_t{V_} * stride_ + 16, 0.0f);
+    for (uint32_t q = 0; q < V_; ++q) {
+      for (uint32_t l = 0; l < stride_; ++l) {
+        corrections_[s][size_t{q} * stride_ + l] =
+            static_cast<float>(double(Row(s, q)[l]) - double(Row(0, q)[l]));
+      }
+    }
+  }
+
+  // Bound statistics of the corrections over the exemplars' level distribution (SPEC 4:
+  // E[X^2] = 2 Var). At state 0 every correction is 0.
   std::vector<uint32_t> counts(size_t{V_} * L_, 0);
   for (uint32_t e = 0; e < E_; ++e) {
     for (uint32_t q = 0; q < V_; ++q) ++counts[size_t{q} * L_ + ex.level(e, q)];
   }
+  std::vector<float> max_abs[4], var2[4];
   for (uint8_t s = 0; s < 4; ++s) {
-    max_abs_[s].resize(V_);
-    var2_[s].resize(V_);
+    max_abs[s].resize(V_);
+    var2[s].resize(V_);
     for (uint32_t q = 0; q < V_; ++q) {
-      const float* row = Row(s, q);
+      const float* row = CorrectionRow(s, q);
       double lo = INFINITY, hi = -INFINITY, mean = 0, sq = 0;
       for (uint32_t l = 0; l < L_; ++l) {
         const uint32_t c = counts[size_t{q} * L_ + l];
@@ -97,28 +113,9 @@ WordTermTables::WordTermTables(const ExemplarModel& model) {
       }
       mean /= E_;
       sq /= E_;
-      max_abs_[s][q] = static_cast<float>(hi - lo);
-      var2_[s][q] = static_cast<float>(2.0 * std::max(0.0, sq - mean * mean));
+      max_abs[s][q] = static_cast<float>(hi - lo);
+      var2[s][q] = static_cast<float>(2.0 * std::max(0.0, sq - mean * mean));
     }
-  }
-
-  order_.resize(V_);
-  std::iota(order_.begin(), order_.end(), 0u);
-  std::sort(order_.begin(), order_.end(), [&](uint32_t a, uint32_t b) {
-    return var2_[0][a] != var2_[0][b] ? var2_[0][a] > var2_[0][b] : a < b;
-  });
-  position_.resize(V_);
-  default_rows_.assign(size_t{V_} * stride_ + 16, 0.0f);
-  for (uint32_t p = 0; p < V_; ++p) {
-    position_[order_[p]] = p;
-    std::copy_n(Row(0, order_[p]), stride_, &default_rows_[size_t{p} * stride_]);
-  }
-  suffix_.assign(V_ + 1, RemainingWordStats{});
-  for (uint32_t p = V_; p-- > 0;) {
-    const uint32_t q = order_[p];
-    const double m = max_abs_[0][q];
-    suffix_[p] = {suffix_[p + 1].var_sum + var2_[0][q], std::max(suffix_[p + 1].max_abs, m),
-                  suffix_[p + 1].sum_abs + m, suffix_[p + 1].sum_sq + m * m};
   }
 
   child_begin_.assign(V_ + 1, 0);
@@ -135,14 +132,14 @@ WordTermTables::WordTermTables(const ExemplarModel& model) {
   info_.resize(V_);
   for (uint32_t q = 0; q < V_; ++q) {
     WordInfo& w = info_[q];
-    w = {parent_[q], child_begin_[q], child_begin_[q + 1], position_[q], {}, {}, {}};
+    w = {parent_[q], child_begin_[q], child_begin_[q + 1], {}, {}, {}};
     for (int st = 0; st < 4; ++st) {
-      w.var2[st] = var2_[st][q];
-      w.max_abs[st] = max_abs_[st][q];
+      w.var2[st] = var2[st][q];
+      w.max_abs[st] = max_abs[st][q];
     }
   }
 
-  // Phase-A order over every (word, state) pair, with the key BailoutSchedule used to sort by:
+  // The bail-out's order over every (word, state) pair, by the key:
   // 2 Var descending (Var2 >= 0, so its float bits order like the value), then word, then state.
   std::vector<uint64_t> keys(size_t{V_} * 4);
   for (uint32_t q = 0; q < V_; ++q) {
@@ -156,7 +153,7 @@ WordTermTables::WordTermTables(const ExemplarModel& model) {
   for (size_t r = 0; r < keys.size(); ++r) {
     const uint32_t ws = static_cast<uint32_t>(keys[r] & 0xFFFFFFFFu);
     const WordInfo& w = info_[ws >> 2];
-    ranked_[r] = {ws, w.position, w.var2[ws & 3], w.max_abs[ws & 3]};
+    ranked_[r] = {ws, w.var2[ws & 3], w.max_abs[ws & 3]};
     info_[ws >> 2].rank[ws & 3] = static_cast<uint32_t>(r);
   }
   child_rank_.resize(children_.size());
@@ -165,9 +162,7 @@ WordTermTables::WordTermTables(const ExemplarModel& model) {
   }
 
   wm_stride_ = E_pad_ * bits_ / 32;
-  em_stride_ = (V_ + 31) / 32 * bits_;
   word_major_.assign(size_t{V_} * wm_stride_ + 16, 0u);
-  exemplar_major_.assign(size_t{E_} * em_stride_ + 16, 0u);
   for (uint32_t e = 0; e < E_; ++e) {
     for (uint32_t q = 0; q < V_; ++q) {
       const uint32_t l = ex.level(e, q);
@@ -175,7 +170,6 @@ WordTermTables::WordTermTables(const ExemplarModel& model) {
       uint32_t word, shift;
       WordMajorSlot(bits_, e, &word, &shift);
       word_major_[size_t{q} * wm_stride_ + word] |= l << shift;
-      SetPacked(&exemplar_major_[size_t{e} * em_stride_], position_[q], l, bits_);
     }
   }
 }

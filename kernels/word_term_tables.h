@@ -1,15 +1,16 @@
 // kernels/word_term_tables.h
 // Build-time tables shared by the fast likelihood kernels (SPEC section 4): the word terms
 // d_q(level) of eq. (12) for each of the four (z_q, z_parent) states, so that no logarithm is
-// taken per observation; per-word bound statistics; the observation-independent word order;
-// and the exemplar levels packed word-major (lanes = exemplars) and exemplar-major.
+// taken per observation; each exemplar's log-likelihood of the all-zero observation and the
+// touched words' corrections to it (the sparse decomposition both the bail-outs and
+// sparse_exact use); per-word bound statistics of those corrections; and the exemplar levels
+// packed word-major (lanes = exemplars).
 #pragma once
 
 #include <cstdint>
 #include <span>
 #include <vector>
 
-#include "kernels/bailout_bounds.h"
 #include "kernels/exemplar_model.h"
 
 namespace ul::kernels {
@@ -42,18 +43,23 @@ class WordTermTables {
 
   /// d_q(l) for l < L at observation state `state`, bit-identical to ComputeWordTerms().
   const float* Row(uint8_t state, uint32_t q) const { return &terms_[state][size_t{q} * stride_]; }
-  /// Spread max_l d - min_l d over the levels some exemplar uses, and 2 Var over exemplars.
+  /// The correction a touched word makes to the all-zero observation's term:
+  /// float(d_q(l | state) - d_q(l | state 0)) (computed in double); all zero at state 0.
+  const float* CorrectionRow(uint8_t state, uint32_t q) const {
+    return &corrections_[state][size_t{q} * stride_];
+  }
+  /// Of the correction at `state`: its spread max_l - min_l over the levels some exemplar
+  /// uses, and 2 Var over the exemplars (the bail-out's M and E[X_q^2], SPEC section 4).
   float MaxAbs(uint8_t state, uint32_t q) const { return info_[q].max_abs[state]; }
   float Var2(uint8_t state, uint32_t q) const { return info_[q].var2[state]; }
 
-  /// Default order: words sorted by informativeness at state 0 (2 Var, descending; ties by id).
-  /// Words untouched by an observation are evaluated in this order, so it is fixed at build.
-  uint32_t DefaultWord(uint32_t position) const { return order_[position]; }
-  uint32_t DefaultPosition(uint32_t q) const { return info_[q].position; }
-  /// Row(0, DefaultWord(p)), stored contiguously in default order.
-  const float* DefaultRow(uint32_t p) const { return &default_rows_[size_t{p} * stride_]; }
-  /// Statistics of the state-0 words at default positions >= p (p <= V).
-  RemainingWordStats DefaultSuffix(uint32_t p) const { return suffix_[p]; }
+  /// K_e = ln p(z = 0 | C_e) = sum_q d_q(l_eq | state 0), in double in word order: exemplar
+  /// e's log-likelihood of the all-zero observation. Any observation's log-likelihood is K_e
+  /// plus the corrections of its touched words (an untouched word is at state 0).
+  std::span<const double> ZeroObservationLogLik() const { return zero_loglik_; }
+  /// The same rounded to float, padded with zeros to padded_exemplars() entries (the bail-outs'
+  /// starting totals).
+  const float* ZeroObservationTotals() const { return zero_totals_.data(); }
 
   std::span<const uint32_t> Children(uint32_t q) const {
     return {&children_[info_[q].child_begin], info_[q].child_end - info_[q].child_begin};
@@ -63,16 +69,15 @@ class WordTermTables {
   /// Observed words and their children with their states, each once, in a deterministic order
   /// (observed order, each followed by its new children). O(observation) time. Thread-safe.
   void FindTouched(std::span<const uint32_t> observed, std::vector<TouchedWord>* out) const;
-  /// The same words in phase-A order (kernels/bailout_schedule.h) as ranks into RankedWord():
-  /// 2 Var at the word's state descending, ties by word id. That order is total and fixed at
+  /// The same words in the bail-out's order (kernels/bailout_schedule.h) as ranks into
+  /// Ranked(): 2 Var of the correction at the word's state descending, ties by word id. That order is total and fixed at
   /// build, so each touched word's precomputed rank (stored beside it in its parent's children
   /// list, so the child's own line is not read) goes into a bit set that is read back in
   /// order: no comparison sort, O(T + 4V / 4096) per observation. Thread-safe.
   void FindTouchedRanks(std::span<const uint32_t> observed, std::vector<uint32_t>* ranks) const;
-  /// What phase A needs of the (word, state) pair of rank r, in 16 bytes.
+  /// What the bail-out's plan needs of the (word, state) pair of rank r, in 12 bytes.
   struct RankedWord {
     uint32_t word_state;  ///< q << 2 | state
-    uint32_t position;    ///< DefaultPosition(q)
     float var2, max_abs;  ///< Var2(state, q), MaxAbs(state, q)
     uint32_t word() const { return word_state >> 2; }
     uint8_t state() const { return static_cast<uint8_t>(word_state & 3); }
@@ -103,40 +108,28 @@ class WordTermTables {
   }
   const uint32_t* word_major() const { return word_major_.data(); }
   uint32_t wm_stride() const { return wm_stride_; }
-  /// Exemplar-major packed levels in default order: exemplar e's row holds V rounded up to 32
-  /// entries, position p at bit (p * bits); em_stride() uint32 per row.
-  const uint32_t* exemplar_major() const { return exemplar_major_.data(); }
-  uint32_t em_stride() const { return em_stride_; }
-  uint32_t ExemplarMajorLevel(uint32_t e, uint32_t p) const {
-    const uint32_t bit = p * bits_;
-    return (exemplar_major_[size_t{e} * em_stride_ + bit / 32] >> (bit % 32)) & ((1u << bits_) - 1);
-  }
-  /// uint32 words of a per-observation bit set over default positions.
-  uint32_t position_words() const { return (V_ + 31) / 32; }
 
  private:
   // Calls visit(q, state, rank) for every touched word, in FindTouched's order.
   template <class Visit>
   void ForEachTouched(std::span<const uint32_t> observed, Visit visit) const;
 
-  uint32_t V_, L_, E_, stride_, bits_, E_pad_, wm_stride_, em_stride_;
-  std::vector<float> terms_[4];
-  std::vector<float> max_abs_[4], var2_[4];
-  std::vector<uint32_t> order_, position_;
-  std::vector<float> default_rows_;
-  std::vector<RemainingWordStats> suffix_;
+  uint32_t V_, L_, E_, stride_, bits_, E_pad_, wm_stride_;
+  std::vector<float> terms_[4], corrections_[4];
+  std::vector<double> zero_loglik_;
+  std::vector<float> zero_totals_;
   std::vector<int32_t> parent_;
   std::vector<uint32_t> child_begin_, children_;
-  std::vector<uint32_t> word_major_, exemplar_major_;
+  std::vector<uint32_t> word_major_;
   std::vector<RankedWord> ranked_;
   std::vector<uint32_t> child_rank_;  ///< rank of (children_[k], state 1), beside children_[k]
   // What a touched word needs per observation, in one cache line (the per-observation cost is
   // dominated by such scattered look-ups, not by arithmetic).
   struct alignas(64) WordInfo {
     int32_t parent;
-    uint32_t child_begin, child_end, position;
+    uint32_t child_begin, child_end;
     float var2[4], max_abs[4];
-    uint32_t rank[4];  ///< of (q, state) in the phase-A order over all 4V pairs
+    uint32_t rank[4];  ///< of (q, state) in the bail-out's order over all 4V pairs
   };
   static_assert(sizeof(WordInfo) == 64);
   std::vector<WordInfo> info_;

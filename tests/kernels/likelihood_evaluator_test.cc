@@ -13,6 +13,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <random>
 
 #include "hwy/tests/hwy_gtest.h"
 #include "kernels/random_model.h"
@@ -113,7 +114,7 @@ TEST_P(LikelihoodKernelTest, BailoutKernelsAgreeUnderEveryOptionAndInBatches) {
   o.seed = 7;
   const ExemplarModel model = RandomExemplarModel(o);
   std::vector<std::vector<uint32_t>> obs;
-  for (uint64_t k = 0; k < 70; ++k) obs.push_back(RandomObservation(model, o, k));  // > kMaxBatch
+  for (uint64_t k = 0; k < 70; ++k) obs.push_back(RandomObservation(model, o, k));
   std::vector<std::span<const uint32_t>> spans(obs.begin(), obs.end());
   for (BailoutOptions bo : {BailoutOptions{}, BailoutOptions{1e-3, false, 8, 0.0},
                             BailoutOptions{1e-6, true, 64, 0.0}, BailoutOptions{1e-6, false, 32, 5.0}}) {
@@ -137,6 +138,67 @@ TEST_P(LikelihoodKernelTest, BailoutKernelsAgreeUnderEveryOptionAndInBatches) {
     }
     // The bail-out must actually bite on these clustered models (else the test proves little).
     EXPECT_LT(terms, obs.size() * uint64_t{o.num_words} * o.num_exemplars / 2);
+  }
+}
+
+// When the touched words fit one block there is no test (nothing would remain to be saved):
+// the bail-outs then return every exemplar's exact log-likelihood, K_e plus the corrections.
+TEST_P(LikelihoodKernelTest, OneBlockBailoutDiscardsNothing) {
+  RandomModelOptions o;
+  o.num_words = 500;
+  o.num_exemplars = 77;
+  o.seed = 5;
+  const ExemplarModel model = RandomExemplarModel(o);
+  BailoutOptions bo;
+  bo.block_words = 1u << 20;
+  auto scalar_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kScalarBailout, model, bo);
+  auto simd_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kSimdBailout, model, bo);
+  for (uint64_t k = 0; k < 10; ++k) {
+    const auto obs = RandomObservation(model, o, k);
+    std::vector<double> want(o.num_exemplars);
+    ExemplarLogLikelihoodsRef(model, obs, want.data());
+    LikelihoodOutput sb, vb;
+    scalar_bail->Evaluate(obs, &sb);
+    simd_bail->Evaluate(obs, &vb);
+    ASSERT_EQ(sb.log_lik, vb.log_lik);
+    for (size_t e = 0; e < want.size(); ++e) EXPECT_LE(RelErr(sb.log_lik[e], want[e]), 1e-5) << e;
+  }
+}
+
+// A model like the KITTI-trained one, whose word differences are systematic rather than
+// independent: clusters of 20 near-identical exemplars of 2 to 250 words, and each patch a
+// small subset (10%) of one exemplar's words, so an exemplar pays for every word it has that
+// the patch lacks. With the paper's literal order (the untouched words evaluated at run time,
+// under a bound that treats their differences as independent) the bail-out discarded the
+// eventual best in 50 of these 200 patches; with them summed exactly it must never.
+TEST_P(LikelihoodKernelTest, BailoutKeepsTheBestOnCorrelatedWords) {
+  RandomModelOptions o;
+  o.num_words = 1000;
+  o.num_exemplars = 300;
+  o.cluster_size = 20;
+  o.min_words = 2;
+  o.max_words = 250;
+  o.seed = 2;
+  const ExemplarModel model = RandomExemplarModel(o);
+  auto scalar_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kScalarBailout, model);
+  auto simd_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kSimdBailout, model);
+  std::mt19937_64 rng(3);
+  const size_t E = model.exemplars.num_exemplars();
+  for (int k = 0; k < 200; ++k) {
+    const size_t base = rng() % E;
+    std::vector<uint32_t> obs;
+    for (uint32_t q = 0; q < o.num_words; ++q) {
+      if (model.exemplars.level(base, q) == 1 && rng() % 100 < 10) obs.push_back(q);
+    }
+    std::vector<double> want(E);
+    ExemplarLogLikelihoodsRef(model, obs, want.data());
+    const size_t best = std::max_element(want.begin(), want.end()) - want.begin();
+    LikelihoodOutput sb, vb;
+    scalar_bail->Evaluate(obs, &sb);
+    simd_bail->Evaluate(obs, &vb);
+    ASSERT_EQ(sb.log_lik, vb.log_lik) << "patch " << k;
+    EXPECT_TRUE(std::isfinite(sb.log_lik[best])) << "patch " << k << " |z|=" << obs.size()
+                                                 << ": the best exemplar " << best << " was discarded";
   }
 }
 

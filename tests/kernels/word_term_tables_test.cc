@@ -1,12 +1,14 @@
 // Tests kernels/word_term_tables: the four per-state tables reproduce ComputeWordTerms bit for
-// bit for any observation (the word term depends only on z_q and z_parent), the default order
-// is sorted by informativeness, both packed layouts hold the model's levels, and the ranked
-// touched words are FindTouched's words in the bail-out's phase-A order (a comparison sort).
+// bit for any observation (the word term depends only on z_q and z_parent), the all-zero
+// constants plus the touched words' corrections give the reference log-likelihood, the packed
+// layout holds the model's levels, and the ranked touched words are FindTouched's words in
+// the bail-out's order (a comparison sort).
 #include "kernels/word_term_tables.h"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <tuple>
 
 #include "kernels/random_model.h"
@@ -41,7 +43,15 @@ TEST(WordTermTablesTest, TablesEqualComputeWordTermsAndLayoutsHoldLevels) {
       std::vector<TouchedWord> touched;
       t.FindTouched(obs, &touched);
       for (const auto [q, s] : touched) EXPECT_NE(s, 0) << q;
-      // Phase-A order: 2 Var at the word's state descending, ties by word id.
+      // K_e plus the touched words' corrections is the log-likelihood (SPEC section 4).
+      std::vector<double> want(o.num_exemplars);
+      ExemplarLogLikelihoodsRef(m, obs, want.data());
+      for (uint32_t e = 0; e < o.num_exemplars; ++e) {
+        double got = t.ZeroObservationLogLik()[e];
+        for (const auto [q, s] : touched) got += t.CorrectionRow(s, q)[m.exemplars.level(e, q)];
+        EXPECT_NEAR(got, want[e], 1e-5 * std::max(1.0, std::abs(want[e]))) << e;
+      }
+      // The bail-out's order: 2 Var of the correction at the word's state descending, ties by id.
       std::sort(touched.begin(), touched.end(), [&](const TouchedWord& a, const TouchedWord& b) {
         return std::make_tuple(-t.Var2(a.state, a.word), a.word) < std::make_tuple(-t.Var2(b.state, b.word), b.word);
       });
@@ -52,7 +62,6 @@ TEST(WordTermTablesTest, TablesEqualComputeWordTermsAndLayoutsHoldLevels) {
         const WordTermTables::RankedWord& r = t.Ranked(ranks[i]);
         EXPECT_EQ(r.word(), touched[i].word) << i;
         EXPECT_EQ(r.state(), touched[i].state) << i;
-        EXPECT_EQ(r.position, t.DefaultPosition(r.word()));
         EXPECT_EQ(r.var2, t.Var2(r.state(), r.word()));
         EXPECT_EQ(r.max_abs, t.MaxAbs(r.state(), r.word()));
       }
@@ -63,14 +72,14 @@ TEST(WordTermTablesTest, TablesEqualComputeWordTermsAndLayoutsHoldLevels) {
     t.FindTouchedRanks(all, &ranks);
     EXPECT_EQ(ranks.size(), V);
     EXPECT_TRUE(std::is_sorted(ranks.begin(), ranks.end()));
-    for (uint32_t p = 0; p + 1 < V; ++p) {
-      EXPECT_GE(t.Var2(0, t.DefaultWord(p)), t.Var2(0, t.DefaultWord(p + 1)));
-      EXPECT_EQ(t.DefaultPosition(t.DefaultWord(p)), p);
-    }
+    std::vector<double> zero(o.num_exemplars);
+    ExemplarLogLikelihoodsRef(m, {}, zero.data());
     for (uint32_t e = 0; e < o.num_exemplars; ++e) {
+      EXPECT_EQ(t.ZeroObservationLogLik()[e], zero[e]) << e;  // the same double sum
+      EXPECT_EQ(t.ZeroObservationTotals()[e], static_cast<float>(zero[e])) << e;
       for (uint32_t q = 0; q < V; ++q) {
         ASSERT_EQ(t.WordMajorLevel(q, e), m.exemplars.level(e, q));
-        ASSERT_EQ(t.ExemplarMajorLevel(e, t.DefaultPosition(q)), m.exemplars.level(e, q));
+        EXPECT_EQ(t.CorrectionRow(0, q)[m.exemplars.level(e, q)], 0.0f);
       }
     }
   }
