@@ -16,6 +16,7 @@
 #include "engine/learn/model_file.h"
 #include "engine/learn/observations.h"
 #include "engine/learn/training.h"
+#include "kernels/bailout_bounds.h"
 #include "kernels/kernel_comparison.h"
 #include "kernels/random_model.h"
 #include "simd/targets.h"
@@ -113,9 +114,12 @@ int RunBenchKernels(const BenchKernelsArgs& a) {
               model.exemplars.num_levels, num_classes, model.sensor.true_positive,
               model.sensor.false_positive, patches.size(), observed / patches.size(),
               simd::DispatchedTargetName().c_str());
-  std::printf("bail-out: epsilon %g, %s, block %u words, margin %g nats\n", a.bailout.epsilon,
-              a.bailout.hoeffding ? "Hoeffding" : "Bennett",
-              a.bailout.block_words ? a.bailout.block_words : 32u, a.bailout.margin_nats);
+  std::printf("bail-out: epsilon %g, %s, block %u words, margin %g nats, posterior tolerance %g "
+              "(class-aware margin %.2f nats)\n",
+              a.bailout.epsilon, a.bailout.hoeffding ? "Hoeffding" : "Bennett",
+              a.bailout.block_words ? a.bailout.block_words : 32u, a.bailout.margin_nats,
+              a.bailout.posterior_tolerance,
+              kernels::ClassPosteriorMargin(model.exemplars.exemplar_class, a.bailout.posterior_tolerance));
   std::printf("%-15s %12s %9s %11s %10s %14s %s\n", "kernel", "patches/s", "speedup", "terms",
               "top-class", "max-post-diff", "target");
   nlohmann::json json = nlohmann::json::object();
@@ -186,6 +190,10 @@ const CommandRegistrar kRegistrar{
           ->default_val(0)->check(CLI::Range(0u, 1u << 20));
       sub->add_option("--margin", a->bailout.margin_nats, "Extra nats on every threshold")
           ->default_val(0.0)->check(CLI::Range(0.0, 1e6));
+      sub->add_option("--posterior-tolerance", a->bailout.posterior_tolerance,
+                      "Class-aware bail-out: discarded exemplars move no class posterior by more "
+                      "than this (0: the paper's test alone)")
+          ->default_val(1e-2)->check(CLI::Range(0.0, 1.0));
       sub->add_option("--min-seconds", a->min_seconds, "Minimum timing per kernel")
           ->default_val(0.3)->check(CLI::Range(0.0, 600.0));
       return [a] { return RunBenchKernels(*a); };

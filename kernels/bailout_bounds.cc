@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 namespace ul::kernels {
 namespace {
@@ -43,6 +44,18 @@ double CatchUpDeltaForLog(const RemainingWordStats& s, double log_inv_eps, bool 
     }
   }
   return std::min(delta, s.sum_abs);
+}
+
+double ClassPosteriorMargin(std::span<const uint16_t> exemplar_class, double tolerance) {
+  if (tolerance <= 0 || exemplar_class.empty()) return 0.0;
+  std::vector<size_t> size;
+  for (uint16_t k : exemplar_class) {
+    if (k >= size.size()) size.resize(k + 1u, 0);
+    ++size[k];
+  }
+  const double classes = double(std::count_if(size.begin(), size.end(), [](size_t n) { return n > 0; }));
+  const double largest = double(*std::max_element(size.begin(), size.end()));
+  return std::max(0.0, std::log(classes * largest / tolerance));
 }
 
 }  // namespace ul::kernels

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 
 namespace ul::kernels {
 
@@ -26,5 +27,15 @@ struct RemainingWordStats {
 double CatchUpDelta(const RemainingWordStats& stats, double epsilon, bool hoeffding);
 /// The same with ln(1 / epsilon) given (solved per block and observation: no logarithm each).
 double CatchUpDeltaForLog(const RemainingWordStats& stats, double log_inv_epsilon, bool hoeffding);
+
+/// The class-aware margin ln(K n_max / tolerance) (0 when tolerance is 0), K the number of
+/// classes with exemplars and n_max the size of the largest. Why it suffices (paper eqs. 1, 4):
+/// with class priors pi_k, the unnormalised posterior of class k is u_k = (pi_k / n_k) sum_{i in
+/// k} L_i. If every discarded exemplar ends at least m nats below the best exemplar b (of class
+/// c, likelihood L_b), discarding them lowers u_k by at most pi_k L_b e^-m, while the normaliser
+/// is at least u_c >= (pi_c / n_c) L_b; so every posterior moves by at most e^-m n_c / pi_c,
+/// which is K n_c <= K n_max for uniform priors and E <= K n_max for priors proportional to
+/// the class sizes. m = ln(K n_max / tolerance) makes that at most `tolerance`.
+double ClassPosteriorMargin(std::span<const uint16_t> exemplar_class, double tolerance);
 
 }  // namespace ul::kernels

@@ -9,14 +9,18 @@
 
 namespace ul::kernels {
 
-BailoutSchedule::BailoutSchedule(const WordTermTables& tables, const BailoutOptions& options)
-    : tables_(tables), options_(options), log_inv_epsilon_(-std::log(options.epsilon)) {
+BailoutSchedule::BailoutSchedule(const WordTermTables& tables,
+                                 std::span<const uint16_t> exemplar_class,
+                                 const BailoutOptions& options)
+    : tables_(tables),
+      options_(options),
+      log_inv_epsilon_(-std::log(options.epsilon)),
+      margin_(options.margin_nats + ClassPosteriorMargin(exemplar_class, options.posterior_tolerance)) {
   block_ = options.block_words == 0 ? 32 : options.block_words;
 }
 
 float BailoutSchedule::Threshold(const RemainingWordStats& stats) const {
-  return static_cast<float>(CatchUpDeltaForLog(stats, log_inv_epsilon_, options_.hoeffding) +
-                            options_.margin_nats);
+  return static_cast<float>(CatchUpDeltaForLog(stats, log_inv_epsilon_, options_.hoeffding) + margin_);
 }
 
 void BailoutSchedule::Plan(std::span<const uint32_t> observed, BailoutPlan* plan) const {

@@ -20,8 +20,9 @@
 //    best = max running total over the survivors; an exemplar survives iff
 //    (best - total) <= threshold (float arithmetic).
 //  * Thresholds: Delta* from CatchUpDelta over the touched words after the block (their
-//    corrections' spread and 2 Var at their states), plus BailoutOptions::margin_nats; the last
-//    block's is +infinity (no test). Solved once per observation and block: batched bounds.
+//    corrections' spread and 2 Var at their states), plus BailoutOptions::margin_nats, plus the
+//    class-aware margin ClassPosteriorMargin(classes, posterior_tolerance); the last block's is
+//    +infinity (no test). Solved once per observation and block: batched bounds.
 //  * Plan() finds the touched words already in that order (WordTermTables::FindTouchedRanks:
 //    precomputed ranks and a bit set, no sort), so both kernels start from the same O(T) plan;
 //    the first block's rows are prefetched there.
@@ -55,7 +56,11 @@ struct BailoutPlan {
 /// Immutable after construction; Plan() is thread-safe. `tables` must outlive it.
 class BailoutSchedule {
  public:
-  BailoutSchedule(const WordTermTables& tables, const BailoutOptions& options);
+  /// `exemplar_class`: each exemplar's class (for the class-aware margin).
+  BailoutSchedule(const WordTermTables& tables, std::span<const uint16_t> exemplar_class,
+                  const BailoutOptions& options);
+  /// Nats added to every Delta*: margin_nats plus the class-aware margin.
+  double margin() const { return margin_; }
 
   void Plan(std::span<const uint32_t> observed, BailoutPlan* plan) const;
 
@@ -64,7 +69,7 @@ class BailoutSchedule {
 
   const WordTermTables& tables_;
   BailoutOptions options_;
-  double log_inv_epsilon_;
+  double log_inv_epsilon_, margin_;
   uint32_t block_;
 };
 

@@ -126,7 +126,7 @@ class SimdFullEvaluator final : public LikelihoodEvaluator {
 class BailoutEvaluator final : public LikelihoodEvaluator {
  public:
   BailoutEvaluator(LikelihoodKernel kind, const ExemplarModel& model, const BailoutOptions& options)
-      : kind_(kind), tables_(model), schedule_(tables_, options) {}
+      : kind_(kind), tables_(model), schedule_(tables_, model.exemplars.exemplar_class, options) {}
   void Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const override {
     if (kind_ == LikelihoodKernel::kScalarBailout) {
       ScalarBailout(tables_, schedule_, observed, out);
@@ -190,7 +190,8 @@ std::unique_ptr<LikelihoodEvaluator> MakeLikelihoodEvaluator(LikelihoodKernel ke
                                                              const ExemplarModel& model,
                                                              const BailoutOptions& options) {
   UL_CHECK(ValidateExemplarModel(model).empty());
-  UL_CHECK(options.epsilon > 0.0 && options.epsilon < 1.0 && options.margin_nats >= 0.0);
+  UL_CHECK(options.epsilon > 0.0 && options.epsilon < 1.0 && options.margin_nats >= 0.0 &&
+           options.posterior_tolerance >= 0.0);
   switch (kernel) {
     case LikelihoodKernel::kScalarFull:
       return std::make_unique<ScalarFullEvaluator>(model);

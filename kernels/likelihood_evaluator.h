@@ -34,8 +34,16 @@ struct BailoutOptions {
   uint32_t block_words = 0; ///< touched words per lockstep block; 0 picks a default (32)
                             ///< (kernels/bailout_schedule.h)
   /// Extra nats added to every threshold: discard only when the exemplar is unlikely to end
-  /// within this many nats of the best (0: the paper's test, "unlikely to overtake").
+  /// within this many nats of the best.
   double margin_nats = 0.0;
+  /// Class-aware discard rule for eq. (4), whose class likelihood is the mean over the class's
+  /// exemplars: discard only exemplars unlikely to end within ln(K n_max / tolerance) nats of
+  /// the best (K classes, n_max exemplars in the largest), so that together the discarded
+  /// exemplars move no class posterior by more than `tolerance` (uniform class priors or priors
+  /// proportional to the class sizes; derivation in kernels/bailout_bounds.h). 0: the paper's
+  /// test alone ("unlikely to overtake the best"), which keeps the best exemplar but not the
+  /// mass of a class with many exemplars just behind it.
+  double posterior_tolerance = 1e-2;
 };
 
 struct LikelihoodOutput {

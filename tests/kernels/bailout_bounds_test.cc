@@ -1,11 +1,13 @@
 // Tests kernels/bailout_bounds against the inequalities themselves: the Bennett threshold makes
 // the bound equal epsilon (to 1e-9 relative, from above), Hoeffding's matches its closed form,
-// both are capped by the deterministic bound and vanish when nothing remains.
+// both are capped by the deterministic bound and vanish when nothing remains; the class-aware
+// margin is ln(K n_max / tolerance).
 #include "kernels/bailout_bounds.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 namespace ul::kernels {
 namespace {
@@ -37,6 +39,14 @@ TEST(BailoutBoundsTest, HoeffdingCapAndEmpty) {
   EXPECT_EQ(CatchUpDelta({100.0, 2.0, 3.0, 4.0}, 1e-6, false), 3.0);  // S <= sum |X_q|
   EXPECT_EQ(CatchUpDelta({}, 1e-6, false), 0.0);
   EXPECT_EQ(CatchUpDelta({0.0, 0.0, 0.0, 0.0}, 1e-6, true), 0.0);
+}
+
+TEST(BailoutBoundsTest, ClassPosteriorMarginFromClassSizes) {
+  const std::vector<uint16_t> classes = {0, 2, 2, 2, 0};  // class 1 has no exemplars
+  EXPECT_NEAR(ClassPosteriorMargin(classes, 1e-2), std::log(2 * 3 / 1e-2), 1e-12);
+  EXPECT_EQ(ClassPosteriorMargin(classes, 0.0), 0.0);
+  EXPECT_EQ(ClassPosteriorMargin({}, 1e-2), 0.0);
+  EXPECT_EQ(ClassPosteriorMargin(std::vector<uint16_t>{0}, 1.0), 0.0);  // ln(1) = 0
 }
 
 }  // namespace

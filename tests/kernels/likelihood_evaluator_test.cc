@@ -16,6 +16,7 @@
 #include <random>
 
 #include "hwy/tests/hwy_gtest.h"
+#include "kernels/kernel_comparison.h"
 #include "kernels/random_model.h"
 
 namespace ul::kernels {
@@ -117,9 +118,11 @@ TEST_P(LikelihoodKernelTest, BailoutKernelsAgreeUnderEveryOptionAndInBatches) {
   for (uint64_t k = 0; k < 70; ++k) obs.push_back(RandomObservation(model, o, k));
   std::vector<std::span<const uint32_t>> spans(obs.begin(), obs.end());
   for (BailoutOptions bo : {BailoutOptions{}, BailoutOptions{1e-3, false, 8, 0.0},
-                            BailoutOptions{1e-6, true, 64, 0.0}, BailoutOptions{1e-6, false, 32, 5.0}}) {
+                            BailoutOptions{1e-6, true, 64, 0.0}, BailoutOptions{1e-6, false, 32, 5.0},
+                            BailoutOptions{1e-6, false, 32, 0.0, 0.0}}) {
     SCOPED_TRACE(testing::Message() << "eps=" << bo.epsilon << " hoeffding=" << bo.hoeffding
-                                    << " block=" << bo.block_words << " margin=" << bo.margin_nats);
+                                    << " block=" << bo.block_words << " margin=" << bo.margin_nats
+                                    << " tolerance=" << bo.posterior_tolerance);
     auto scalar_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kScalarBailout, model, bo);
     auto simd_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kSimdBailout, model, bo);
     std::vector<LikelihoodOutput> batch(obs.size());
@@ -180,25 +183,40 @@ TEST_P(LikelihoodKernelTest, BailoutKeepsTheBestOnCorrelatedWords) {
   o.max_words = 250;
   o.seed = 2;
   const ExemplarModel model = RandomExemplarModel(o);
-  auto scalar_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kScalarBailout, model);
-  auto simd_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kSimdBailout, model);
-  std::mt19937_64 rng(3);
-  const size_t E = model.exemplars.num_exemplars();
-  for (int k = 0; k < 200; ++k) {
-    const size_t base = rng() % E;
-    std::vector<uint32_t> obs;
-    for (uint32_t q = 0; q < o.num_words; ++q) {
-      if (model.exemplars.level(base, q) == 1 && rng() % 100 < 10) obs.push_back(q);
+  const auto& classes = model.exemplars.exemplar_class;
+  const uint32_t num_classes = *std::max_element(classes.begin(), classes.end()) + 1u;
+  // The paper's test alone, and with the class-aware margin (whose posterior bound is checked).
+  for (double tolerance : {0.0, 1e-2}) {
+    BailoutOptions bo;
+    bo.posterior_tolerance = tolerance;
+    auto scalar_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kScalarBailout, model, bo);
+    auto simd_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kSimdBailout, model, bo);
+    std::mt19937_64 rng(3);
+    const size_t E = model.exemplars.num_exemplars();
+    size_t discarded = 0;
+    for (int k = 0; k < 200; ++k) {
+      const size_t base = rng() % E;
+      std::vector<uint32_t> obs;
+      for (uint32_t q = 0; q < o.num_words; ++q) {
+        if (model.exemplars.level(base, q) == 1 && rng() % 100 < 10) obs.push_back(q);
+      }
+      std::vector<double> want(E);
+      ExemplarLogLikelihoodsRef(model, obs, want.data());
+      const size_t best = std::max_element(want.begin(), want.end()) - want.begin();
+      LikelihoodOutput sb, vb;
+      scalar_bail->Evaluate(obs, &sb);
+      simd_bail->Evaluate(obs, &vb);
+      ASSERT_EQ(sb.log_lik, vb.log_lik) << "patch " << k;
+      EXPECT_TRUE(std::isfinite(sb.log_lik[best])) << "patch " << k << " |z|=" << obs.size()
+                                                   << ": the best exemplar " << best << " was discarded";
+      discarded += std::count_if(sb.log_lik.begin(), sb.log_lik.end(), [](double v) { return std::isinf(v); });
+      if (tolerance > 0) {
+        const auto got = ClassPosterior(classes, num_classes, sb.log_lik);
+        const auto ref = ClassPosterior(classes, num_classes, want);
+        for (uint32_t c = 0; c < num_classes; ++c) EXPECT_LE(std::abs(got[c] - ref[c]), tolerance) << k;
+      }
     }
-    std::vector<double> want(E);
-    ExemplarLogLikelihoodsRef(model, obs, want.data());
-    const size_t best = std::max_element(want.begin(), want.end()) - want.begin();
-    LikelihoodOutput sb, vb;
-    scalar_bail->Evaluate(obs, &sb);
-    simd_bail->Evaluate(obs, &vb);
-    ASSERT_EQ(sb.log_lik, vb.log_lik) << "patch " << k;
-    EXPECT_TRUE(std::isfinite(sb.log_lik[best])) << "patch " << k << " |z|=" << obs.size()
-                                                 << ": the best exemplar " << best << " was discarded";
+    EXPECT_GT(discarded, 0u) << "the bail-out never bit: the test proves little";
   }
 }
 
