@@ -13,6 +13,7 @@
 #include "kernels/likelihood_evaluator.h"
 #include "kernels/lockstep_kernels.h"
 #include "kernels/random_model.h"
+#include "kernels/word_term_tables.h"
 
 namespace {
 
@@ -70,6 +71,23 @@ void BM_LikelihoodKernelOutputFloor(benchmark::State& state) {
   state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(f.patches.size()));
 }
 BENCHMARK(BM_LikelihoodKernelOutputFloor)->Unit(benchmark::kMicrosecond);
+
+// The other floor that sparse_exact and both bail-outs share: finding the touched words (the
+// observed words and their children in the Chow-Liu tree, scattered look-ups) of the same 64
+// patches, nothing evaluated.
+void BM_LikelihoodKernelFindTouchedFloor(benchmark::State& state) {
+  const Fixture& f = GetFixture(2);
+  const ul::kernels::WordTermTables tables(f.model);
+  std::vector<ul::kernels::TouchedWord> touched;
+  for (auto _ : state) {
+    for (const auto& p : f.spans) {
+      tables.FindTouched(p, &touched);
+      benchmark::DoNotOptimize(touched.data());
+    }
+  }
+  state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(f.patches.size()));
+}
+BENCHMARK(BM_LikelihoodKernelFindTouchedFloor)->Unit(benchmark::kMicrosecond);
 
 void KernelArgs(benchmark::internal::Benchmark* b) {
   for (int levels : {2, 16}) {
