@@ -54,6 +54,14 @@ std::vector<std::vector<uint32_t>> Observations(const ExemplarModel& m, const Ra
   return obs;
 }
 
+RandomModelOptions ModelOptions(uint32_t words, uint32_t exemplars, uint64_t seed) {
+  RandomModelOptions o;
+  o.num_words = words;
+  o.num_exemplars = exemplars;
+  o.seed = seed;
+  return o;
+}
+
 double RelErr(double got, double want) { return std::abs(got - want) / std::max(1.0, std::abs(want)); }
 
 class LikelihoodKernelTest : public hwy::TestWithParamTarget {};
@@ -109,10 +117,7 @@ TEST_P(LikelihoodKernelTest, EveryKernelMatchesScalarReference) {
 }
 
 TEST_P(LikelihoodKernelTest, BailoutKernelsAgreeUnderEveryOptionAndInBatches) {
-  RandomModelOptions o;
-  o.num_words = 700;
-  o.num_exemplars = 90;
-  o.seed = 7;
+  const RandomModelOptions o = ModelOptions(700, 90, 7);
   const ExemplarModel model = RandomExemplarModel(o);
   std::vector<std::vector<uint32_t>> obs;
   for (uint64_t k = 0; k < 70; ++k) obs.push_back(RandomObservation(model, o, k));
@@ -147,10 +152,7 @@ TEST_P(LikelihoodKernelTest, BailoutKernelsAgreeUnderEveryOptionAndInBatches) {
 // When the touched words fit one block there is no test (nothing would remain to be saved):
 // the bail-outs then return every exemplar's exact log-likelihood, K_e plus the corrections.
 TEST_P(LikelihoodKernelTest, OneBlockBailoutDiscardsNothing) {
-  RandomModelOptions o;
-  o.num_words = 500;
-  o.num_exemplars = 77;
-  o.seed = 5;
+  const RandomModelOptions o = ModelOptions(500, 77, 5);
   const ExemplarModel model = RandomExemplarModel(o);
   BailoutOptions bo;
   bo.block_words = 1u << 20;
@@ -175,13 +177,10 @@ TEST_P(LikelihoodKernelTest, OneBlockBailoutDiscardsNothing) {
 // under a bound that treats their differences as independent) the bail-out discarded the
 // eventual best in 50 of these 200 patches; with them summed exactly it must never.
 TEST_P(LikelihoodKernelTest, BailoutKeepsTheBestOnCorrelatedWords) {
-  RandomModelOptions o;
-  o.num_words = 1000;
-  o.num_exemplars = 300;
+  RandomModelOptions o = ModelOptions(1000, 300, 2);
   o.cluster_size = 20;
   o.min_words = 2;
   o.max_words = 250;
-  o.seed = 2;
   const ExemplarModel model = RandomExemplarModel(o);
   const auto& classes = model.exemplars.exemplar_class;
   const uint32_t num_classes = *std::max_element(classes.begin(), classes.end()) + 1u;
