@@ -53,7 +53,8 @@ double ClassPosteriorMargin(std::span<const uint16_t> exemplar_class, double tol
     if (k >= size.size()) size.resize(k + 1u, 0);
     ++size[k];
   }
-  const double classes = double(std::count_if(size.begin(), size.end(), [](size_t n) { return n > 0; }));
+  const auto nonempty = [](size_t n) { return n > 0; };
+  const double classes = double(std::count_if(size.begin(), size.end(), nonempty));
   const double largest = double(*std::max_element(size.begin(), size.end()));
   return std::max(0.0, std::log(classes * largest / tolerance));
 }

@@ -5,8 +5,8 @@
 // survivors.
 //
 // Cost model per patch (2 levels; T touched words, S_b survivors after block b, E exemplars;
-// paper-sized random model: T ~ 57, E = 1,055, two blocks, S_0 ~ 1-3; KITTI-trained model:
-// T ~ 20, E = 4,691, one block):
+// paper-sized random model: T ~ 57, E = 1,055, one or two blocks, S_0 a few; KITTI-trained
+// model: T ~ 17, E = 4,691, mostly one block):
 //  * both (shared, BailoutSchedule::Plan): the touched words in order from precomputed ranks
 //    and a bit set (O(T), no comparison sort; ~T + T/2 scattered L2/L3 lines: the observed
 //    words' info and children, the ranked entries), the first block's word-major rows

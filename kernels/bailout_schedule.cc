@@ -15,12 +15,14 @@ BailoutSchedule::BailoutSchedule(const WordTermTables& tables,
     : tables_(tables),
       options_(options),
       log_inv_epsilon_(-std::log(options.epsilon)),
-      margin_(options.margin_nats + ClassPosteriorMargin(exemplar_class, options.posterior_tolerance)) {
+      margin_(options.margin_nats +
+              ClassPosteriorMargin(exemplar_class, options.posterior_tolerance)) {
   block_ = options.block_words == 0 ? 32 : options.block_words;
 }
 
 float BailoutSchedule::Threshold(const RemainingWordStats& stats) const {
-  return static_cast<float>(CatchUpDeltaForLog(stats, log_inv_epsilon_, options_.hoeffding) + margin_);
+  const double delta = CatchUpDeltaForLog(stats, log_inv_epsilon_, options_.hoeffding);
+  return static_cast<float>(delta + margin_);
 }
 
 void BailoutSchedule::Plan(std::span<const uint32_t> observed, BailoutPlan* plan) const {
@@ -59,7 +61,8 @@ void BailoutSchedule::Plan(std::span<const uint32_t> observed, BailoutPlan* plan
     for (; k > begin; --k) {
       const WordTermTables::RankedWord& w = tables_.Ranked(ranks[k - 1]);
       const double m = w.max_abs;
-      rest = {rest.var_sum + w.var2, std::max(rest.max_abs, m), rest.sum_abs + m, rest.sum_sq + m * m};
+      rest = {rest.var_sum + w.var2, std::max(rest.max_abs, m), rest.sum_abs + m,
+              rest.sum_sq + m * m};
     }
   }
 }
