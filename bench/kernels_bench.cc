@@ -11,7 +11,9 @@
 #include "bench/bench_context.h"
 #include "engine/status.h"
 #include "kernels/likelihood_evaluator.h"
+#include "kernels/lockstep_kernels.h"
 #include "kernels/random_model.h"
+#include "kernels/word_term_tables.h"
 
 namespace {
 
@@ -53,6 +55,39 @@ void BM_LikelihoodKernel(benchmark::State& state) {
                                                    double(f.model.exemplars.num_exemplars()));
   state.SetLabel(ul::kernels::LikelihoodKernelName(kernel));
 }
+
+// The floor under every kernel's contract (a log-likelihood for every exemplar): writing the
+// E-double outputs of the same 64 patches with full-width stores, nothing computed. No kernel
+// runs faster, so sparse_exact / simd_bailout <= (simd_bailout's time) / (this time).
+void BM_LikelihoodKernelOutputFloor(benchmark::State& state) {
+  const Fixture& f = GetFixture(2);
+  const size_t E = f.model.exemplars.num_exemplars();
+  std::vector<ul::kernels::LikelihoodOutput> outs(f.patches.size());
+  for (auto& o : outs) o.log_lik.resize(E);
+  for (auto _ : state) {
+    for (auto& o : outs) ul::kernels::FillDoubles(o.log_lik.data(), E, -1.0);
+    benchmark::DoNotOptimize(outs.data());
+  }
+  state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(f.patches.size()));
+}
+BENCHMARK(BM_LikelihoodKernelOutputFloor)->Unit(benchmark::kMicrosecond);
+
+// The other floor that sparse_exact and both bail-outs share: finding the touched words (the
+// observed words and their children in the Chow-Liu tree, scattered look-ups) of the same 64
+// patches, nothing evaluated.
+void BM_LikelihoodKernelFindTouchedFloor(benchmark::State& state) {
+  const Fixture& f = GetFixture(2);
+  const ul::kernels::WordTermTables tables(f.model);
+  std::vector<ul::kernels::TouchedWord> touched;
+  for (auto _ : state) {
+    for (const auto& p : f.spans) {
+      tables.FindTouched(p, &touched);
+      benchmark::DoNotOptimize(touched.data());
+    }
+  }
+  state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(f.patches.size()));
+}
+BENCHMARK(BM_LikelihoodKernelFindTouchedFloor)->Unit(benchmark::kMicrosecond);
 
 void KernelArgs(benchmark::internal::Benchmark* b) {
   for (int levels : {2, 16}) {

@@ -13,8 +13,10 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <random>
 
 #include "hwy/tests/hwy_gtest.h"
+#include "kernels/kernel_comparison.h"
 #include "kernels/random_model.h"
 
 namespace ul::kernels {
@@ -50,6 +52,14 @@ std::vector<std::vector<uint32_t>> Observations(const ExemplarModel& m, const Ra
   for (uint32_t q = 0; q < all.size(); ++q) all[q] = q;
   obs.push_back(all);
   return obs;
+}
+
+RandomModelOptions ModelOptions(uint32_t words, uint32_t exemplars, uint64_t seed) {
+  RandomModelOptions o;
+  o.num_words = words;
+  o.num_exemplars = exemplars;
+  o.seed = seed;
+  return o;
 }
 
 double RelErr(double got, double want) { return std::abs(got - want) / std::max(1.0, std::abs(want)); }
@@ -107,18 +117,17 @@ TEST_P(LikelihoodKernelTest, EveryKernelMatchesScalarReference) {
 }
 
 TEST_P(LikelihoodKernelTest, BailoutKernelsAgreeUnderEveryOptionAndInBatches) {
-  RandomModelOptions o;
-  o.num_words = 700;
-  o.num_exemplars = 90;
-  o.seed = 7;
+  const RandomModelOptions o = ModelOptions(700, 90, 7);
   const ExemplarModel model = RandomExemplarModel(o);
   std::vector<std::vector<uint32_t>> obs;
-  for (uint64_t k = 0; k < 70; ++k) obs.push_back(RandomObservation(model, o, k));  // > kMaxBatch
+  for (uint64_t k = 0; k < 70; ++k) obs.push_back(RandomObservation(model, o, k));
   std::vector<std::span<const uint32_t>> spans(obs.begin(), obs.end());
   for (BailoutOptions bo : {BailoutOptions{}, BailoutOptions{1e-3, false, 8, 0.0},
-                            BailoutOptions{1e-6, true, 64, 0.0}, BailoutOptions{1e-6, false, 32, 5.0}}) {
+                            BailoutOptions{1e-6, true, 64, 0.0}, BailoutOptions{1e-6, false, 32, 5.0},
+                            BailoutOptions{1e-6, false, 32, 0.0, 0.0}}) {
     SCOPED_TRACE(testing::Message() << "eps=" << bo.epsilon << " hoeffding=" << bo.hoeffding
-                                    << " block=" << bo.block_words << " margin=" << bo.margin_nats);
+                                    << " block=" << bo.block_words << " margin=" << bo.margin_nats
+                                    << " tolerance=" << bo.posterior_tolerance);
     auto scalar_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kScalarBailout, model, bo);
     auto simd_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kSimdBailout, model, bo);
     std::vector<LikelihoodOutput> batch(obs.size());
@@ -137,6 +146,76 @@ TEST_P(LikelihoodKernelTest, BailoutKernelsAgreeUnderEveryOptionAndInBatches) {
     }
     // The bail-out must actually bite on these clustered models (else the test proves little).
     EXPECT_LT(terms, obs.size() * uint64_t{o.num_words} * o.num_exemplars / 2);
+  }
+}
+
+// When the touched words fit one block there is no test (nothing would remain to be saved):
+// the bail-outs then return every exemplar's exact log-likelihood, K_e plus the corrections.
+TEST_P(LikelihoodKernelTest, OneBlockBailoutDiscardsNothing) {
+  const RandomModelOptions o = ModelOptions(500, 77, 5);
+  const ExemplarModel model = RandomExemplarModel(o);
+  BailoutOptions bo;
+  bo.block_words = 1u << 20;
+  auto scalar_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kScalarBailout, model, bo);
+  auto simd_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kSimdBailout, model, bo);
+  for (uint64_t k = 0; k < 10; ++k) {
+    const auto obs = RandomObservation(model, o, k);
+    std::vector<double> want(o.num_exemplars);
+    ExemplarLogLikelihoodsRef(model, obs, want.data());
+    LikelihoodOutput sb, vb;
+    scalar_bail->Evaluate(obs, &sb);
+    simd_bail->Evaluate(obs, &vb);
+    ASSERT_EQ(sb.log_lik, vb.log_lik);
+    for (size_t e = 0; e < want.size(); ++e) EXPECT_LE(RelErr(sb.log_lik[e], want[e]), 1e-5) << e;
+  }
+}
+
+// A model like the KITTI-trained one, whose word differences are systematic rather than
+// independent: clusters of 20 near-identical exemplars of 2 to 250 words, and each patch a
+// small subset (10%) of one exemplar's words, so an exemplar pays for every word it has that
+// the patch lacks. With the paper's literal order (the untouched words evaluated at run time,
+// under a bound that treats their differences as independent) the bail-out discarded the
+// eventual best in 50 of these 200 patches; with them summed exactly it must never.
+TEST_P(LikelihoodKernelTest, BailoutKeepsTheBestOnCorrelatedWords) {
+  RandomModelOptions o = ModelOptions(1000, 300, 2);
+  o.cluster_size = 20;
+  o.min_words = 2;
+  o.max_words = 250;
+  const ExemplarModel model = RandomExemplarModel(o);
+  const auto& classes = model.exemplars.exemplar_class;
+  const uint32_t num_classes = *std::max_element(classes.begin(), classes.end()) + 1u;
+  // The paper's test alone, and with the class-aware margin (whose posterior bound is checked).
+  for (double tolerance : {0.0, 1e-2}) {
+    BailoutOptions bo;
+    bo.posterior_tolerance = tolerance;
+    auto scalar_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kScalarBailout, model, bo);
+    auto simd_bail = MakeLikelihoodEvaluator(LikelihoodKernel::kSimdBailout, model, bo);
+    std::mt19937_64 rng(3);
+    const size_t E = model.exemplars.num_exemplars();
+    size_t discarded = 0;
+    for (int k = 0; k < 200; ++k) {
+      const size_t base = rng() % E;
+      std::vector<uint32_t> obs;
+      for (uint32_t q = 0; q < o.num_words; ++q) {
+        if (model.exemplars.level(base, q) == 1 && rng() % 100 < 10) obs.push_back(q);
+      }
+      std::vector<double> want(E);
+      ExemplarLogLikelihoodsRef(model, obs, want.data());
+      const size_t best = std::max_element(want.begin(), want.end()) - want.begin();
+      LikelihoodOutput sb, vb;
+      scalar_bail->Evaluate(obs, &sb);
+      simd_bail->Evaluate(obs, &vb);
+      ASSERT_EQ(sb.log_lik, vb.log_lik) << "patch " << k;
+      EXPECT_TRUE(std::isfinite(sb.log_lik[best])) << "patch " << k << " |z|=" << obs.size()
+                                                   << ": the best exemplar " << best << " was discarded";
+      discarded += std::count_if(sb.log_lik.begin(), sb.log_lik.end(), [](double v) { return std::isinf(v); });
+      if (tolerance > 0) {
+        const auto got = ClassPosterior(classes, num_classes, sb.log_lik);
+        const auto ref = ClassPosterior(classes, num_classes, want);
+        for (uint32_t c = 0; c < num_classes; ++c) EXPECT_LE(std::abs(got[c] - ref[c]), tolerance) << k;
+      }
+    }
+    EXPECT_GT(discarded, 0u) << "the bail-out never bit: the test proves little";
   }
 }
 
