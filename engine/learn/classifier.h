@@ -24,10 +24,30 @@ struct ClassifierConfig {
 /// Eqs. (1), (4): posterior[k] = prior_k * mean_{i in class k} exp(log_lik[i]), normalised.
 /// Exemplars with log_lik = -inf (discarded by a bail-out) contribute nothing; classes without
 /// exemplars or with prior 0 get 0. Sums to 1 whenever some class has a finite score; all zeros
-/// otherwise. `exemplar_class[i] < priors.size()`.
+/// otherwise. `exemplar_class[i] < priors.size()`. Scalar reference: per class the maximum, then
+/// log-sum-exp with one std::exp per exemplar.
+std::vector<double> PosteriorFromLogLikelihoodsRef(std::span<const double> log_lik,
+                                                   std::span<const uint16_t> exemplar_class,
+                                                   std::span<const double> priors);
+
+/// The same posterior into `posterior` (priors.size() entries), through the SIMD exp sums of
+/// kernels/class_posterior.h: one shift for all classes (the overall maximum M), so E SIMD exps
+/// and K logarithms: score_k = ln prior_k - ln n_k + ln sum_i exp(log_lik[i] - M). A class whose
+/// sum falls below 1e-200 (every exemplar more than ~460 nats below M, where exps lose precision
+/// or flush to 0) is summed about its own maximum as in the reference. Agrees with
+/// PosteriorFromLogLikelihoodsRef to ~1e-13 relative (exp within 1 ulp, another summation order;
+/// the reference's own rounding of peak + log(sum) is of the same size).
+/// `class_members[k]`: the number of exemplars of class k. Allocates nothing.
+void PosteriorFromLogLikelihoods(std::span<const double> log_lik, std::span<const uint16_t> exemplar_class,
+                                 std::span<const double> priors, std::span<const uint32_t> class_members,
+                                 std::span<double> posterior);
+/// The same, counting the class members itself.
 std::vector<double> PosteriorFromLogLikelihoods(std::span<const double> log_lik,
                                                 std::span<const uint16_t> exemplar_class,
                                                 std::span<const double> priors);
+
+/// Exemplars per class: out[k] = #{i : exemplar_class[i] == k}, k < num_classes.
+std::vector<uint32_t> ClassMemberCounts(std::span<const uint16_t> exemplar_class, size_t num_classes);
 
 /// Owns its model; Posterior() is const and thread-safe; AddExemplar() is not (it rebuilds the
 /// evaluator). Movable.
@@ -54,6 +74,7 @@ class ExemplarClassifier {
   std::unique_ptr<kernels::ExemplarModel> model_;  // stable address: the evaluator refers to it
   std::unique_ptr<kernels::LikelihoodEvaluator> evaluator_;
   std::vector<double> priors_;
+  std::vector<uint32_t> class_members_;  ///< exemplars per class
   ClassifierConfig config_;
 };
 

@@ -1,7 +1,10 @@
 // tests/engine/learn/classifier_test.cc
 // Posterior by eqs. (1) and (4): against a hand computation in plain probabilities; sums to 1;
 // FP = 0 gives finite scores; bail-out -inf entries drop out; an online exemplar append shifts
-// the posterior towards its class. Hand values agree to 1e-12 (a few exp/log in double).
+// the posterior towards its class. Hand values agree to 1e-12 (a few exp/log in double). The
+// SIMD posterior against the scalar log-sum-exp reference on random inputs, on every target:
+// both round peak/log/exp in double (the reference's peak + log(sum) to ~|peak| * eps, the SIMD
+// exps to 1 ulp), so they agree to 1e-12 relative for log-likelihoods down to ~-5000.
 #include "engine/learn/classifier.h"
 
 #include <gtest/gtest.h>
@@ -13,6 +16,7 @@
 #include "engine/learn/chow_liu.h"
 #include "engine/learn/exemplars.h"
 #include "engine/learn/synthetic_data.h"
+#include "hwy/tests/hwy_gtest.h"
 
 namespace ul::learn {
 namespace {
@@ -42,6 +46,48 @@ TEST(PosteriorTest, LargeNegativeScoresAndDiscardedExemplars) {
   EXPECT_NEAR(post[0], r, 1e-12);
   EXPECT_NEAR(post[1], 1.0 - r, 1e-12);
   EXPECT_EQ(post[2], 0.0);
+}
+
+class PosteriorTargetTest : public hwy::TestWithParamTarget {};
+HWY_TARGET_INSTANTIATE_TEST_SUITE_P(PosteriorTargetTest);
+
+TEST_P(PosteriorTargetTest, MatchesScalarReferenceOnRandomInputs) {
+  constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+  std::mt19937 rng(17);
+  size_t small_classes = 0;  // classes far enough below the best to take the per-class path
+  for (int round = 0; round < 200; ++round) {
+    const size_t E = std::vector<size_t>{1, 2, 7, 100, 1000, 4691}[round % 6];
+    const size_t K = std::vector<size_t>{1, 2, 3, 5, 9}[(round / 6) % 5];
+    // Centres like KITTI's (hundreds of nats below 0) or far lower; spreads from tight to wide.
+    const double centre = -std::uniform_real_distribution<double>(0.0, 5000.0)(rng);
+    const double spread = std::vector<double>{0.5, 5.0, 60.0, 700.0}[round % 4];
+    std::normal_distribution<double> value(centre, spread);
+    std::vector<double> ll(E), priors(K);
+    std::vector<uint16_t> cls(E);
+    for (size_t i = 0; i < E; ++i) {
+      cls[i] = static_cast<uint16_t>(rng() % K);
+      ll[i] = rng() % 23 == 0 ? kNegInf : value(rng);
+    }
+    // Per-class offsets: some classes trail the best by hundreds of nats.
+    std::vector<double> offset(K);
+    for (double& o : offset) o = rng() % 3 == 0 ? -std::uniform_real_distribution<double>(0.0, 1500.0)(rng) : 0.0;
+    for (size_t i = 0; i < E; ++i) ll[i] += offset[cls[i]];
+    for (double& p : priors) p = rng() % 7 == 0 ? 0.0 : std::uniform_real_distribution<double>(0.01, 1.0)(rng);
+    const auto want = PosteriorFromLogLikelihoodsRef(ll, cls, priors);
+    const auto got = PosteriorFromLogLikelihoods(ll, cls, priors);
+    ASSERT_EQ(got.size(), K);
+    double total = 0.0;
+    for (size_t k = 0; k < K; ++k) {
+      SCOPED_TRACE(testing::Message() << "round=" << round << " E=" << E << " K=" << K << " k=" << k);
+      EXPECT_NEAR(got[k], want[k], 1e-12 * want[k] + 1e-300);
+      total += got[k];
+      small_classes += want[k] > 0.0 && want[k] < 1e-150;
+    }
+    if (total > 0.0) {
+      EXPECT_NEAR(total, 1.0, 1e-14);
+    }
+  }
+  EXPECT_GT(small_classes, 0u);  // the per-class path ran
 }
 
 kernels::ExemplarModel SmallModel(float fp, uint64_t seed) {

@@ -1,0 +1,166 @@
+// bench/classify_bench.cc
+// The classification stage of `label` (SPEC sections 2-3; paper eqs. 1, 4, 11) on the 20 KITTI
+// frames of `urbanlabel bench pipeline` (semantickitti-mini 00 and 02, frames 0-9): the whole
+// stage per frame and its parts (standardise + quantise, observations, exemplar likelihoods,
+// class posterior). Single core (one OpenMP thread); CPU time.
+// Model: UL_BENCH_MODEL (a file from `urbanlabel train --sequences 00`), else trained here from
+// sequence 00 with the default config (the same bytes as that command's).
+#include <benchmark/benchmark.h>
+#include <omp.h>
+
+#include <cstdlib>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "bench/bench_context.h"
+#include "engine/io/classmap.h"
+#include "engine/io/dataset.h"
+#include "engine/learn/model_file.h"
+#include "engine/learn/scene_frames.h"
+#include "engine/learn/training.h"
+
+namespace ul::learn {
+namespace {
+
+struct KittiStage {
+  std::vector<TrainingFrame> frames;  ///< 00 then 02, frames 0-9 each, front-end row order
+  std::optional<TrainedModel> model;
+  std::optional<ExemplarClassifier> classifier;
+  std::string error;
+};
+
+const KittiStage& Stage() {
+  static const KittiStage s = [] {
+    KittiStage k;
+    const char* root_env = std::getenv("UL_KITTI_MINI");
+    const std::string root = root_env ? root_env : "/work/shared/data/semantickitti-mini";
+    auto dataset = io::Dataset::Open(root, std::vector<std::string>{"00", "02"});
+    if (!dataset.ok()) {
+      k.error = "KITTI mini data missing (set UL_KITTI_MINI): " + dataset.status().message();
+      return k;
+    }
+    std::vector<FrameRef> refs;
+    for (const auto& seq : dataset->sequences()) {
+      for (size_t i = 0; i < seq.size() && i < 10; ++i) refs.push_back({&seq, i});
+    }
+    auto frames = RunFrontendOnFrames(refs, frontend::FrontendConfig{}, 0, /*require_labels=*/false);
+    if (!frames.ok()) {
+      k.error = frames.status().message();
+      return k;
+    }
+    k.frames = std::move(*frames);
+    if (const char* path = std::getenv("UL_BENCH_MODEL")) {
+      auto m = LoadModel(path);
+      if (!m.ok()) {
+        k.error = m.status().message();
+        return k;
+      }
+      k.model = std::move(*m);
+    } else {
+      std::vector<TrainingFrame> train;
+      for (size_t i = 0; i < refs.size(); ++i) {
+        if (refs[i].sequence->name() == "00") train.push_back(k.frames[i]);
+      }
+      auto class_map = io::ClassMap::Load("semantickitti");
+      auto trained = class_map.ok() ? Train(train, *class_map, LearnConfig{}) : Result<TrainingResult>(class_map.status());
+      if (!trained.ok()) {
+        k.error = trained.status().message();
+        return k;
+      }
+      k.model = std::move(trained->model);
+    }
+    auto classifier = MakeClassifier(*k.model);
+    if (!classifier.ok()) {
+      k.error = classifier.status().message();
+      return k;
+    }
+    k.classifier = std::move(*classifier);
+    return k;
+  }();
+  return s;
+}
+
+bool Ready(benchmark::State& state) {
+  omp_set_num_threads(1);
+  if (!Stage().error.empty()) {
+    state.SkipWithError(Stage().error.c_str());
+    return false;
+  }
+  return true;
+}
+
+void PerFrameCounters(benchmark::State& state, size_t frames) {
+  state.counters["ms_per_frame"] = benchmark::Counter(static_cast<double>(frames) * 1e-3,
+                                                      benchmark::Counter::kIsIterationInvariantRate |
+                                                          benchmark::Counter::kInvert);
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * frames));
+}
+
+// The whole stage as engine/label/labeller.cc runs it: quantise, observations, posteriors,
+// normalised to float per patch.
+void BM_ClassifyStageKitti(benchmark::State& state) {
+  if (!Ready(state)) return;
+  const KittiStage& k = Stage();
+  const size_t K = k.classifier->num_classes();
+  std::vector<float> posteriors;
+  for (auto _ : state) {
+    for (const TrainingFrame& f : k.frames) {
+      auto post = ClassifyFrame(*k.model, *k.classifier, f.features, f.point_patch, f.num_patches());
+      posteriors.resize(f.num_patches() * K);
+      for (size_t p = 0; p < f.num_patches(); ++p) {
+        double sum = 0;
+        for (double v : post->posteriors[p]) sum += v;
+        for (size_t c = 0; c < K; ++c) {
+          posteriors[p * K + c] = sum > 0 ? static_cast<float>(post->posteriors[p][c] / sum) : 1.0f / float(K);
+        }
+      }
+      benchmark::DoNotOptimize(posteriors.data());
+    }
+  }
+  PerFrameCounters(state, k.frames.size());
+}
+BENCHMARK(BM_ClassifyStageKitti)->Unit(benchmark::kMillisecond);
+
+// Standardisation and the seeded word look-up of every feature row.
+void BM_QuantiseStageKitti(benchmark::State& state) {
+  if (!Ready(state)) return;
+  const KittiStage& k = Stage();
+  for (auto _ : state) {
+    for (const TrainingFrame& f : k.frames) {
+      auto words = QuantiseFeatures(*k.model, f.features);
+      benchmark::DoNotOptimize(words->data());
+    }
+  }
+  PerFrameCounters(state, k.frames.size());
+}
+BENCHMARK(BM_QuantiseStageKitti)->Unit(benchmark::kMillisecond);
+
+// Every patch of every frame through the classifier (eqs. 11 and 4), words given.
+void BM_PatchPosteriorsKitti(benchmark::State& state) {
+  if (!Ready(state)) return;
+  const KittiStage& k = Stage();
+  std::vector<Observations> obs;
+  size_t patches = 0;
+  for (const TrainingFrame& f : k.frames) {
+    auto words = QuantiseFeatures(*k.model, f.features);
+    obs.push_back(ObservationsFromPointWords(*words, f.point_patch, f.num_patches(),
+                                             static_cast<uint32_t>(k.model->vocabulary.size())));
+    patches += f.num_patches();
+  }
+  for (auto _ : state) {
+    for (const Observations& o : obs) {
+      for (size_t p = 0; p < o.size(); ++p) {
+        if (o.row(p).empty()) continue;
+        auto post = k.classifier->Posterior(o.row(p));
+        benchmark::DoNotOptimize(post->data());
+      }
+    }
+  }
+  PerFrameCounters(state, k.frames.size());
+  state.counters["patches_per_frame"] = static_cast<double>(patches) / static_cast<double>(k.frames.size());
+}
+BENCHMARK(BM_PatchPosteriorsKitti)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace ul::learn
