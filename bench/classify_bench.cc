@@ -5,9 +5,12 @@
 // class posterior). Single core (one OpenMP thread); CPU time.
 // Model: UL_BENCH_MODEL (a file from `urbanlabel train --sequences 00`), else trained here from
 // sequence 00 with the default config (the same bytes as that command's).
+// Run: build/release/bench/ul_bench --benchmark_filter='StageKitti|PosteriorsKitti' (plus
+// --benchmark_repetitions=3 --benchmark_report_aggregates_only=true for medians).
 #include <benchmark/benchmark.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <memory>
 #include <optional>
@@ -16,6 +19,7 @@
 #include "bench/bench_context.h"
 #include "engine/io/classmap.h"
 #include "engine/io/dataset.h"
+#include "engine/learn/frame_classification.h"
 #include "engine/learn/model_file.h"
 #include "engine/learn/scene_frames.h"
 #include "engine/learn/training.h"
@@ -97,22 +101,33 @@ void PerFrameCounters(benchmark::State& state, size_t frames) {
   state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * frames));
 }
 
-// The whole stage as engine/label/labeller.cc runs it: quantise, observations, posteriors,
-// normalised to float per patch.
+// The whole stage per frame: quantise, observations, posteriors, normalised to float per patch.
+// Arg 0: through ClassifyFrame (engine/learn/training.h, the reference path: standardised copy,
+// Observations, one vector per patch); arg 1: ClassifyFramePosteriors, as `label` runs it.
 void BM_ClassifyStageKitti(benchmark::State& state) {
   if (!Ready(state)) return;
   const KittiStage& k = Stage();
+  const bool fused = state.range(0) == 1;
   const size_t K = k.classifier->num_classes();
   std::vector<float> posteriors;
+  std::vector<double> flat;
+  FrameClassificationScratch scratch;
   for (auto _ : state) {
     for (const TrainingFrame& f : k.frames) {
-      auto post = ClassifyFrame(*k.model, *k.classifier, f.features, f.point_patch, f.num_patches());
-      posteriors.resize(f.num_patches() * K);
-      for (size_t p = 0; p < f.num_patches(); ++p) {
+      const size_t P = f.num_patches();
+      if (fused) {
+        (void)ClassifyFramePosteriors(*k.model, *k.classifier, f.features, f.point_patch, P, &flat, &scratch);
+      } else {
+        auto post = ClassifyFrame(*k.model, *k.classifier, f.features, f.point_patch, P);
+        flat.resize(P * K);
+        for (size_t p = 0; p < P; ++p) std::copy(post->posteriors[p].begin(), post->posteriors[p].end(), &flat[p * K]);
+      }
+      posteriors.resize(P * K);
+      for (size_t p = 0; p < P; ++p) {
         double sum = 0;
-        for (double v : post->posteriors[p]) sum += v;
+        for (size_t c = 0; c < K; ++c) sum += flat[p * K + c];
         for (size_t c = 0; c < K; ++c) {
-          posteriors[p * K + c] = sum > 0 ? static_cast<float>(post->posteriors[p][c] / sum) : 1.0f / float(K);
+          posteriors[p * K + c] = sum > 0 ? static_cast<float>(flat[p * K + c] / sum) : 1.0f / float(K);
         }
       }
       benchmark::DoNotOptimize(posteriors.data());
@@ -120,23 +135,29 @@ void BM_ClassifyStageKitti(benchmark::State& state) {
   }
   PerFrameCounters(state, k.frames.size());
 }
-BENCHMARK(BM_ClassifyStageKitti)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ClassifyStageKitti)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 // Standardisation and the seeded word look-up of every feature row.
 void BM_QuantiseStageKitti(benchmark::State& state) {
   if (!Ready(state)) return;
   const KittiStage& k = Stage();
+  uint64_t checksum = 0;  // of every word in order: equal before and after an exact speed-up
   for (auto _ : state) {
+    checksum = 0;
     for (const TrainingFrame& f : k.frames) {
       auto words = QuantiseFeatures(*k.model, f.features);
+      for (uint32_t w : *words) checksum = (checksum * 1000003 + w) % 1000000007;
       benchmark::DoNotOptimize(words->data());
     }
   }
   PerFrameCounters(state, k.frames.size());
+  state.counters["words_checksum"] = static_cast<double>(checksum);
 }
 BENCHMARK(BM_QuantiseStageKitti)->Unit(benchmark::kMillisecond);
 
-// Every patch of every frame through the classifier (eqs. 11 and 4), words given.
+// Every patch of every frame through sparse_exact (eq. 11) and the class posterior (eq. 4),
+// words given. Arg 0: the scalar reference posterior (one std::exp per exemplar); arg 1: the SIMD
+// one (kernels/class_posterior.h), as ExemplarClassifier runs it; arg 2: the likelihoods alone.
 void BM_PatchPosteriorsKitti(benchmark::State& state) {
   if (!Ready(state)) return;
   const KittiStage& k = Stage();
@@ -148,19 +169,32 @@ void BM_PatchPosteriorsKitti(benchmark::State& state) {
                                              static_cast<uint32_t>(k.model->vocabulary.size())));
     patches += f.num_patches();
   }
+  const auto evaluator = kernels::MakeLikelihoodEvaluator(kernels::LikelihoodKernel::kSparseExact,
+                                                          k.classifier->model());
+  const auto& cls = k.classifier->model().exemplars.exemplar_class;
+  const auto& priors = k.classifier->priors();
+  const std::vector<uint32_t> members = ClassMemberCounts(cls, priors.size());
+  std::vector<double> posterior(priors.size());
+  kernels::LikelihoodOutput out;
   for (auto _ : state) {
     for (const Observations& o : obs) {
       for (size_t p = 0; p < o.size(); ++p) {
         if (o.row(p).empty()) continue;
-        auto post = k.classifier->Posterior(o.row(p));
-        benchmark::DoNotOptimize(post->data());
+        evaluator->Evaluate(o.row(p), &out);
+        if (state.range(0) == 0) {
+          posterior = PosteriorFromLogLikelihoodsRef(out.log_lik, cls, priors);
+        } else if (state.range(0) == 1) {
+          PosteriorFromLogLikelihoods(out.log_lik, cls, priors, members, posterior);
+        }
+        benchmark::DoNotOptimize(posterior.data());
+        benchmark::DoNotOptimize(out.log_lik.data());
       }
     }
   }
   PerFrameCounters(state, k.frames.size());
   state.counters["patches_per_frame"] = static_cast<double>(patches) / static_cast<double>(k.frames.size());
 }
-BENCHMARK(BM_PatchPosteriorsKitti)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PatchPosteriorsKitti)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace ul::learn

@@ -33,8 +33,34 @@ HWY_INLINE float PairSquaredDistance(const float* HWY_RESTRICT q, const float* H
   return hn::GetLane(hn::SumOfLanes(df, acc));
 }
 
+// The 35-d features' padded stride (48 floats) with the query held in registers across the
+// pairs and the loop over k unrolled: the same loads, subtracts, FMAs and horizontal sum per
+// pair as PairSquaredDistance, so the same bits; only the reloads of q and the loop overhead go.
+template <size_t kStride>
+HWY_INLINE void SquaredDistancesFixed(const float* HWY_RESTRICT q, const float* HWY_RESTRICT rows,
+                                      const uint32_t* HWY_RESTRICT ids, size_t n, float* HWY_RESTRICT out) {
+  const hn::ScalableTag<float> df;
+  constexpr size_t N = hn::MaxLanes(decltype(df)());  // x86 targets: the lane count
+  constexpr size_t vectors = kStride / N;
+  hn::Vec<decltype(df)> qv[vectors];
+  for (size_t v = 0; v < vectors; ++v) qv[v] = hn::LoadU(df, q + v * N);
+  for (size_t i = 0; i < n; ++i) {
+    const float* HWY_RESTRICT row = rows + size_t{ids[i]} * kStride;
+    auto acc = hn::Zero(df);
+    for (size_t v = 0; v < vectors; ++v) {
+      const auto diff = hn::Sub(qv[v], hn::LoadU(df, row + v * N));
+      acc = hn::MulAdd(diff, diff, acc);
+    }
+    out[i] = hn::GetLane(hn::SumOfLanes(df, acc));
+  }
+}
+
 void SquaredDistancesImpl(const float* HWY_RESTRICT q, const float* HWY_RESTRICT rows, size_t stride,
                           const uint32_t* HWY_RESTRICT ids, size_t n, float* HWY_RESTRICT out) {
+  if (stride == PaddedCentreDim(35)) {
+    SquaredDistancesFixed<PaddedCentreDim(35)>(q, rows, ids, n, out);
+    return;
+  }
   for (size_t i = 0; i < n; ++i) out[i] = PairSquaredDistance(q, rows + size_t{ids[i]} * stride, stride);
 }
 

@@ -11,6 +11,7 @@
 #include "engine/eval/output_layout.h"
 #include "engine/eval/patch_records.h"
 #include "engine/io/label_file.h"
+#include "engine/learn/frame_classification.h"
 #include "engine/learn/scene_frames.h"
 #include "engine/mrf/potentials.h"
 #include "engine/mrf/window_mrf.h"
@@ -159,18 +160,19 @@ Result<FrameResult> Labeller::ComputeFrame(const io::Sequence& sequence, size_t 
       const int32_t p = fe.patches.patch_of_point[fe.feature_point[row]];
       row_patch[row] = p < 0 ? learn::kNoPatch : static_cast<uint32_t>(p);
     }
-    UL_ASSIGN_OR_RETURN(learn::FramePosteriors post,
-                        learn::ClassifyFrame(model_, classifier_, fe.features, row_patch,
-                                             patches.size()));
+    thread_local learn::FrameClassificationScratch scratch;  // buffers reused frame to frame
+    thread_local std::vector<double> post;
+    UL_RETURN_IF_ERROR(learn::ClassifyFramePosteriors(model_, classifier_, fe.features, row_patch,
+                                                      patches.size(), &post, &scratch));
     r.posteriors.resize(patches.size() * K);
     r.pre_mrf_labels.resize(patches.size());
     for (size_t p = 0; p < patches.size(); ++p) {
       double sum = 0;
-      for (double v : post.posteriors[p]) sum += v;
+      for (int k = 0; k < K; ++k) sum += post[p * K + k];
       for (int k = 0; k < K; ++k) {
         // A patch no exemplar explains at all gets the prior-free uniform distribution.
         r.posteriors[p * K + k] =
-            sum > 0 ? static_cast<float>(post.posteriors[p][k] / sum) : 1.0f / float(K);
+            sum > 0 ? static_cast<float>(post[p * K + k] / sum) : 1.0f / float(K);
       }
       r.pre_mrf_labels[p] = ArgMax({&r.posteriors[p * K], size_t(K)});
     }

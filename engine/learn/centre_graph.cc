@@ -139,6 +139,7 @@ bool CentreGraph::ScanNeighbours(const float* q, uint32_t from, float from_dista
   const size_t K = neighbours_;
   const uint32_t* ids = neighbour_ids_.data() + size_t{from} * K;
   const float* dist = neighbour_dist_.data() + size_t{from} * K;
+  uint32_t* seen = visited.data();  // a local pointer: the stores below cannot move it
   uint32_t batch[kChunk];
   float d2[kChunk];
   for (size_t k = 0; k < K; k += kChunk) {
@@ -146,17 +147,19 @@ bool CentreGraph::ScanNeighbours(const float* q, uint32_t from, float from_dista
     // d(q, from) + d(q, best) from `from` cannot beat best; the list is sorted, so neither can
     // any later one, nor any centre off the list.
     const float bound = (from_distance + *best_distance) * (1.0f + kBoundMargin);
-    const size_t end = std::min(K, k + kChunk);
-    bool proven = false;
+    size_t end = std::min(K, k + kChunk);
+    // The first listed centre beyond the bound (sorted list): the chunk ends there, proven.
+    const bool proven = dist[end - 1] > bound;
+    if (proven) {
+      end = k;
+      while (dist[end] <= bound) ++end;
+    }
     size_t m = 0;
     for (size_t j = k; j < end; ++j) {
-      if (dist[j] > bound) {
-        proven = true;
-        break;
-      }
-      if (visited[ids[j]] == stamp) continue;
-      visited[ids[j]] = stamp;
-      batch[m++] = ids[j];
+      const uint32_t c = ids[j];
+      batch[m] = c;
+      m += seen[c] != stamp;  // branch-free compaction of the centres not yet measured
+      seen[c] = stamp;
     }
     kernels::SquaredDistances(q, centres_.data(), stride_, batch, m, d2);
     stats.distances += m;
@@ -175,19 +178,29 @@ bool CentreGraph::ScanNeighbours(const float* q, uint32_t from, float from_dista
   return K + 1 == size_;
 }
 
-void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearchStats* stats_out) const {
+void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearchStats* stats_out,
+                         RowScaling scaling) const {
   if (n == 0) return;
+  // Row i into the zero-padded query (a plain loop: no library call per row).
+  const auto load_row = [&](size_t i, float* q) {
+    const float* row = x + i * dim_;
+    if (scaling.mean != nullptr) {
+      for (size_t k = 0; k < dim_; ++k) q[k] = (row[k] - scaling.mean[k]) * scaling.inv_std[k];
+    } else {
+      for (size_t k = 0; k < dim_; ++k) q[k] = row[k];
+    }
+  };
   CentreSearchStats stats;
   std::vector<float> q(stride_, 0.0f);
   std::vector<uint32_t> visited(size_, 0);
   std::vector<float> scan;  // the full scans' distances
   uint32_t stamp = 0;
-  std::copy_n(x, dim_, q.data());
+  load_row(0, q.data());
   words[0] = NearestExactPadded(q.data(), scan);
   stats.exact_scans = 1;
   stats.distances = size_;
   for (size_t i = 1; i < n; ++i) {
-    std::copy_n(x + i * dim_, dim_, q.data());
+    load_row(i, q.data());
     if (++stamp == 0) {  // wrapped: forget every mark
       std::fill(visited.begin(), visited.end(), 0u);
       stamp = 1;

@@ -23,6 +23,14 @@ struct CentreSearchStats {
   uint64_t exact_scans = 0;  ///< rows decided by a full scan (row 0, lost descents)
 };
 
+/// A per-dimension affine map applied to each row as Assign() reads it: x'[k] = (x[k] - mean[k])
+/// * inv_std[k], the Standardiser's float arithmetic, so the words equal those of standardising
+/// the rows first (without the copy and the extra pass). Both null: rows are used as given.
+struct RowScaling {
+  const float* mean = nullptr;     ///< dim() floats
+  const float* inv_std = nullptr;  ///< dim() floats
+};
+
 /// Immutable after Build()/Deserialize(); Assign() is const and thread-safe.
 class CentreGraph {
  public:
@@ -46,7 +54,8 @@ class CentreGraph {
   /// lines); in any other order the descent starts far away and is slower and less accurate.
   /// The result depends only on the rows and their order, never on threads.
   /// Cost: about (1 + hops) * neighbours distances per row (35-d: 48 padded floats each).
-  void Assign(const float* x, size_t n, uint32_t* words, CentreSearchStats* stats = nullptr) const;
+  void Assign(const float* x, size_t n, uint32_t* words, CentreSearchStats* stats = nullptr,
+              RowScaling scaling = {}) const;
 
   /// Exact nearest word of one vector of dim() floats (full scan; ties: the lower index).
   uint32_t NearestExact(const float* x) const;

@@ -149,7 +149,7 @@ Result<ExemplarClassifier> ExemplarClassifier::Create(kernels::ExemplarModel mod
   return c;
 }
 
-Result<std::vector<double>> ExemplarClassifier::Posterior(std::span<const uint32_t> observed) const {
+Status ExemplarClassifier::PosteriorInto(std::span<const uint32_t> observed, std::span<double> posterior) const {
   const size_t V = model_->tree.num_words();
   for (size_t i = 0; i < observed.size(); ++i) {
     if (observed[i] >= V || (i > 0 && observed[i] <= observed[i - 1])) {
@@ -158,11 +158,21 @@ Result<std::vector<double>> ExemplarClassifier::Posterior(std::span<const uint32
                         std::to_string(V) + "; entry " + std::to_string(i) + " is " + std::to_string(observed[i]));
     }
   }
+  if (posterior.size() != priors_.size()) {
+    return Status(ErrorCode::kInvalidArgument, "ExemplarClassifier::PosteriorInto: room for " +
+                                                   std::to_string(posterior.size()) + " classes, expected " +
+                                                   std::to_string(priors_.size()));
+  }
   // Per thread, so the E log-likelihoods are neither allocated nor zeroed per observation.
   thread_local kernels::LikelihoodOutput out;
   evaluator_->Evaluate(observed, &out);
-  std::vector<double> posterior(priors_.size());
   PosteriorFromLogLikelihoods(out.log_lik, model_->exemplars.exemplar_class, priors_, class_members_, posterior);
+  return Status::Ok();
+}
+
+Result<std::vector<double>> ExemplarClassifier::Posterior(std::span<const uint32_t> observed) const {
+  std::vector<double> posterior(priors_.size());
+  UL_RETURN_IF_ERROR(PosteriorInto(observed, posterior));
   return posterior;
 }
 

@@ -61,6 +61,8 @@ class ExemplarClassifier {
   /// Class posterior for one observation (words with z_q = 1, sorted ascending, unique, < V).
   /// kInvalidArgument otherwise.
   Result<std::vector<double>> Posterior(std::span<const uint32_t> observed) const;
+  /// The same posterior into `posterior` (num_classes() entries), allocating nothing.
+  Status PosteriorInto(std::span<const uint32_t> observed, std::span<double> posterior) const;
 
   /// Online class update (SPEC section 3): appends a two-level exemplar for `observed`.
   Status AddExemplar(std::span<const uint32_t> observed, uint16_t class_index);

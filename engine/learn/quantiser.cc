@@ -149,4 +149,16 @@ void Quantiser::Assign(const float* x, size_t n, uint32_t* words) const {
   }
 }
 
+void Quantiser::AssignStandardised(const float* raw, size_t n, const Standardiser& standardiser,
+                                   uint32_t* words) const {
+  if (n == 0) return;
+  if (graph_ != nullptr) {
+    graph_->Assign(raw, n, words, nullptr, RowScaling{standardiser.mean.data(), standardiser.inv_std.data()});
+    return;
+  }
+  std::vector<float> x(raw, raw + n * standardiser.dim());
+  standardiser.Apply(x.data(), n);
+  Assign(x.data(), n, words);
+}
+
 }  // namespace ul::learn

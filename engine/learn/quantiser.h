@@ -11,6 +11,7 @@
 #include <string_view>
 
 #include "engine/learn/centre_graph.h"
+#include "engine/learn/standardiser.h"
 #include "engine/learn/vocabulary.h"
 #include "engine/status.h"
 
@@ -66,6 +67,10 @@ class Quantiser {
   /// assume that consecutive rows are usually neighbouring laser points, as the front end emits
   /// them (CentreGraph::Assign). No kind's result depends on the thread count.
   void Assign(const float* x, size_t n, uint32_t* words) const;
+  /// Assign() of the rows standardised by `standardiser` (dim() dimensions), without modifying
+  /// or copying `raw`: the same words as standardiser.Apply() then Assign(). "seeded" maps each
+  /// row as it reads it; the FAISS kinds standardise a copy first.
+  void AssignStandardised(const float* raw, size_t n, const Standardiser& standardiser, uint32_t* words) const;
 
   uint32_t dim() const { return dim_; }
   size_t size() const { return size_; }
