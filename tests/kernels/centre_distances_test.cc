@@ -60,6 +60,31 @@ TEST_P(CentreDistancesTest, MatchesScalarReference) {
   EXPECT_EQ(untouched, -1.0f);
 }
 
+// The 35-d stride (48 floats) has its own path (the query held in registers, the loop over k
+// unrolled): every list length and position gives the bits of the per-pair full scan.
+TEST_P(CentreDistancesTest, PaddedFeatureStrideGivesPerPairBits) {
+  std::mt19937 rng(13);
+  std::normal_distribution<float> value(0.0f, 1.5f);
+  constexpr size_t kDim = 35, kRows = 300;
+  const size_t stride = PaddedCentreDim(kDim);
+  std::vector<float> q(stride, 0.0f), centres(kRows * stride, 0.0f), all(kRows);
+  for (size_t k = 0; k < kDim; ++k) q[k] = value(rng);
+  for (size_t r = 0; r < kRows; ++r) {
+    for (size_t k = 0; k < kDim; ++k) centres[r * stride + k] = value(rng);
+  }
+  SquaredDistancesAll(q.data(), centres.data(), stride, kRows, all.data());
+  for (size_t n = 0; n <= 50; ++n) {
+    std::vector<uint32_t> ids(n);
+    for (uint32_t& id : ids) id = static_cast<uint32_t>(rng() % kRows);
+    std::vector<float> got(n + 1, -1.0f);
+    SquaredDistances(q.data(), centres.data(), stride, ids.data(), n, got.data());
+    for (size_t i = 0; i < n; ++i) {
+      ASSERT_EQ(std::memcmp(&got[i], &all[ids[i]], sizeof(float)), 0) << "n=" << n << " i=" << i;
+    }
+    EXPECT_EQ(got[n], -1.0f) << "n=" << n;  // nothing written past the list
+  }
+}
+
 // The blocked full scan against its reference and against the list kernel's reference (the
 // same terms, another order: dim * eps relative each way).
 TEST_P(CentreDistancesTest, BlockedMatchesScalarReference) {
