@@ -11,6 +11,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <memory>
 #include <optional>
@@ -193,6 +194,22 @@ void BM_PatchPosteriorsKitti(benchmark::State& state) {
   }
   PerFrameCounters(state, k.frames.size());
   state.counters["patches_per_frame"] = static_cast<double>(patches) / static_cast<double>(k.frames.size());
+  if (state.range(0) == 1) {
+    // Untimed: the largest relative difference of any class posterior from the reference's.
+    double worst = 0.0;
+    for (const Observations& o : obs) {
+      for (size_t p = 0; p < o.size(); ++p) {
+        if (o.row(p).empty()) continue;
+        evaluator->Evaluate(o.row(p), &out);
+        const auto want = PosteriorFromLogLikelihoodsRef(out.log_lik, cls, priors);
+        PosteriorFromLogLikelihoods(out.log_lik, cls, priors, members, posterior);
+        for (size_t c = 0; c < want.size(); ++c) {
+          if (want[c] > 0.0) worst = std::max(worst, std::abs(posterior[c] - want[c]) / want[c]);
+        }
+      }
+    }
+    state.counters["max_rel_diff_vs_ref"] = worst;
+  }
 }
 BENCHMARK(BM_PatchPosteriorsKitti)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 
