@@ -156,10 +156,14 @@ void BM_ScanSceneBuildOneThread(benchmark::State& state) {
   }
   const mrf::LinkFrame f{p.a.points, p.pa.patch_of_point, p.a.T_world_cam0, p.T_cam0_lidar};
   tbb::task_arena arena(1);
+  std::shared_ptr<const mrf::ScanScene> scene;
   for (auto _ : state) {
-    arena.execute([&] { benchmark::DoNotOptimize(mrf::ScanScene::Build(f).value()); });
+    arena.execute([&] { scene = mrf::ScanScene::Build(f).value(); });
+    benchmark::DoNotOptimize(scene);
   }
   state.SetItemsProcessed(state.iterations() * int64_t(p.a.points.size()));
+  state.counters["triangles"] = double(scene->num_triangles());
+  state.counters["core_triangles"] = double(scene->num_core_triangles());
 }
 BENCHMARK(BM_ScanSceneBuildOneThread)->Unit(benchmark::kMillisecond);
 
@@ -176,6 +180,9 @@ void BM_LinkPatches(benchmark::State& state) {
   mrf::LinkStats stats;
   for (auto _ : state) benchmark::DoNotOptimize(mrf::LinkPatches(*scene, later, {}, &stats).value());
   state.SetItemsProcessed(state.iterations() * int64_t(stats.rays));
+  state.counters["rays"] = double(stats.rays);
+  state.counters["outside_core"] = double(stats.outside_core);
+  state.counters["landed"] = double(stats.landed);
 }
 BENCHMARK(BM_LinkPatches)->Unit(benchmark::kMillisecond);
 

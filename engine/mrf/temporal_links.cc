@@ -8,6 +8,8 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <mutex>
 #include <numbers>
 #include <string>
 
@@ -79,6 +81,14 @@ std::vector<uint32_t> RingsFromAzimuths(const std::vector<float>& az) {
   return start;
 }
 
+// Per-thread scratch arrays of ScanScene::Build, kept between frames.
+struct BuildScratch {
+  std::vector<float> az, range, patch_az, ta, tb;
+  std::vector<uint8_t> usable;
+  std::vector<int32_t> vertex_of_point;
+  std::vector<std::pair<float, float>> gap_buckets;
+};
+
 std::vector<float> Azimuths(std::span<const io::LidarPoint> points) {
   std::vector<float> az(points.size());
   for (size_t k = 0; k < points.size(); ++k) az[k] = std::atan2(points[k].y, points[k].x);
@@ -86,6 +96,49 @@ std::vector<float> Azimuths(std::span<const io::LidarPoint> points) {
 }
 
 }  // namespace
+
+namespace internal {
+
+// O(n) by pigeonholes: n buckets over [min, max] are narrower than the largest of the n - 1
+// gaps, so it lies between the maximum of one non-empty bucket and the minimum of the next,
+// and those are the only gaps compared (in ascending order, with the same float differences).
+AzimuthGap LargestAzimuthGap(std::span<const float> az,
+                             std::vector<std::pair<float, float>>* buckets) {
+  const auto [lo_it, hi_it] = std::minmax_element(az.begin(), az.end());
+  const float lo = *lo_it, hi = *hi_it;
+  AzimuthGap best{lo + 2 * kPi - hi, lo};
+  const size_t n = az.size();
+  if (n < 2 || !(hi > lo)) return best;
+  constexpr float kInf = std::numeric_limits<float>::infinity();
+  buckets->assign(n, {kInf, -kInf});  // (min, max) per bucket; empty while min > max
+  const double scale = double(n) / (double(hi) - double(lo));
+  for (float a : az) {
+    const size_t b = std::min(n - 1, size_t((double(a) - double(lo)) * scale));
+    auto& [mn, mx] = (*buckets)[b];
+    mn = std::min(mn, a);
+    mx = std::max(mx, a);
+  }
+  float previous_max = (*buckets)[0].second;
+  for (size_t b = 1; b < n; ++b) {
+    const auto [mn, mx] = (*buckets)[b];
+    if (mn > mx) continue;
+    if (mn - previous_max > best.gap) best = {mn - previous_max, mn};
+    previous_max = mx;
+  }
+  return best;
+}
+
+AzimuthGap LargestAzimuthGapRef(std::span<const float> az) {
+  std::vector<float> sorted(az.begin(), az.end());
+  std::sort(sorted.begin(), sorted.end());
+  AzimuthGap best{sorted.front() + 2 * kPi - sorted.back(), sorted.front()};
+  for (size_t k = 1; k < sorted.size(); ++k) {
+    if (sorted[k] - sorted[k - 1] > best.gap) best = {sorted[k] - sorted[k - 1], sorted[k]};
+  }
+  return best;
+}
+
+}  // namespace internal
 
 std::vector<uint32_t> FindRings(std::span<const io::LidarPoint> points) {
   return RingsFromAzimuths(Azimuths(points));
@@ -121,34 +174,50 @@ Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame
     if (p >= 0) ++out->patch_size_[p];
   }
 
-  const std::vector<float> az = Azimuths(pts);
+  // Per-thread scratch: a frame's arrays are the size of its scan (~120k points on KITTI), and
+  // fresh ones each frame would cost page faults on every build.
+  thread_local BuildScratch scratch;
+  std::vector<float>& az = scratch.az;
+  az.resize(pts.size());
+  for (size_t k = 0; k < pts.size(); ++k) az[k] = std::atan2(pts[k].y, pts[k].x);
   const std::vector<uint32_t> rings = RingsFromAzimuths(az);
   out->num_rings_ = rings.size() - 1;
-  std::vector<float> range(pts.size());
+  std::vector<float>& range = scratch.range;
+  range.resize(pts.size());
   for (size_t k = 0; k < pts.size(); ++k) {
     range[k] = std::sqrt(pts[k].x * pts[k].x + pts[k].y * pts[k].y + pts[k].z * pts[k].z);
   }
   // The meshed sector [centre - half, centre + half]: the complement of the largest azimuth gap
   // between patch points, widened by the margin.
   float centre = 0.0f, half = 2 * kPi;
+  struct {
+    bool empty = true;
+    float half = 2 * kPi;  // half the azimuth sector the patch points cover
+    float slope_lo = 0.0f, slope_hi = 0.0f;  // their range of z / horizontal range
+  } patch_az_cover;
   if (options.sector_margin_rad >= 0) {
-    std::vector<float> patch_az;
+    std::vector<float>& patch_az = scratch.patch_az;
+    patch_az.clear();
+    float slope_lo = std::numeric_limits<float>::infinity(), slope_hi = -slope_lo;
     for (size_t k = 0; k < pts.size(); ++k) {
-      if (frame.patch_of_point[k] >= 0) patch_az.push_back(az[k]);
+      if (frame.patch_of_point[k] < 0) continue;
+      patch_az.push_back(az[k]);
+      const float rho = std::sqrt(pts[k].x * pts[k].x + pts[k].y * pts[k].y);
+      const float slope = rho > 0.0f ? pts[k].z / rho : (pts[k].z >= 0 ? 1e30f : -1e30f);
+      slope_lo = std::min(slope_lo, slope);
+      slope_hi = std::max(slope_hi, slope);
     }
     if (!patch_az.empty()) {
-      std::sort(patch_az.begin(), patch_az.end());
-      float gap = patch_az.front() + 2 * kPi - patch_az.back(), gap_end = patch_az.front();
-      for (size_t k = 1; k < patch_az.size(); ++k) {
-        if (patch_az[k] - patch_az[k - 1] > gap) gap = patch_az[k] - patch_az[k - 1], gap_end = patch_az[k];
-      }
-      const float covered = 2 * kPi - gap;
-      centre = WrapPi(gap_end + 0.5f * covered);
+      const internal::AzimuthGap g = internal::LargestAzimuthGap(patch_az, &scratch.gap_buckets);
+      const float covered = 2 * kPi - g.gap;
+      centre = WrapPi(g.gap_end + 0.5f * covered);
       half = 0.5f * covered + options.sector_margin_rad;
+      patch_az_cover = {false, 0.5f * covered, slope_lo, slope_hi};
     }
   }
   // Per point, once: may it be a triangle's vertex (in the sector, beyond min_range_m)?
-  std::vector<uint8_t> usable(pts.size());
+  std::vector<uint8_t>& usable = scratch.usable;
+  usable.resize(pts.size());
   for (size_t k = 0; k < pts.size(); ++k) {
     usable[k] = range[k] >= options.min_range_m &&
                 (half >= kPi || std::abs(WrapPi(az[k] - centre)) <= half);
@@ -157,7 +226,8 @@ Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame
     const float dx = pts[a].x - pts[b].x, dy = pts[a].y - pts[b].y, dz = pts[a].z - pts[b].z;
     return std::sqrt(dx * dx + dy * dy + dz * dz);
   };
-  std::vector<uint32_t> tris;
+  std::vector<uint32_t>& tris = out->full_.indices;  // point indices until compacted below
+  tris.reserve(6 * size_t(std::count(usable.begin(), usable.end(), uint8_t{1})) + 6);
   auto try_triangle = [&](uint32_t a, uint32_t b, uint32_t c) {
     if (!usable[a] || !usable[b] || !usable[c]) return;
     const float rmin = std::min({range[a], range[b], range[c]});
@@ -166,7 +236,8 @@ Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame
     tris.insert(tris.end(), {a, b, c});
   };
   // Zip neighbouring rings together by azimuth progress (unwrapped from ring A's first point).
-  std::vector<float> ta, tb;
+  std::vector<float>& ta = scratch.ta;
+  std::vector<float>& tb = scratch.tb;
   auto progress = [&](uint32_t begin, uint32_t end, float ref, float dir, std::vector<float>* t) {
     t->resize(end - begin);
     float acc = dir * WrapPi(az[begin] - ref);
@@ -197,30 +268,111 @@ Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame
     }
   }
 
-  out->triangle_patches_.resize(tris.size());
-  for (size_t k = 0; k < tris.size(); ++k) out->triangle_patches_[k] = frame.patch_of_point[tris[k]];
+  // The core mesh: the triangles whose directions from the sensor may lie in the core region
+  // (the patch points' azimuth sector widened by core_margin_rad, their slope range widened by
+  // core_slope_margin). A ray from the sensor hits only triangles whose azimuth and slope
+  // ranges contain its own, so for a ray inside the core the core mesh gives the full mesh's
+  // hit; rays outside it use the full mesh, built when first needed.
+  const bool has_core = options.core_margin_rad >= 0 && !patch_az_cover.empty;
+  const float core_half = patch_az_cover.half + options.core_margin_rad;
+  const float slope_lo = patch_az_cover.slope_lo - options.core_slope_margin;
+  const float slope_hi = patch_az_cover.slope_hi + options.core_slope_margin;
+  // Float error of the azimuths, slopes and Embree's hit test is ~1e-6; triangles are kept
+  // with this much to spare.
+  constexpr float kSpare = 1e-3f;
+  auto may_meet_core = [&](const uint32_t* v) {
+    float rel_lo = kPi, rel_hi = -kPi, t_lo = std::numeric_limits<float>::infinity(),
+          t_hi = -t_lo;
+    for (int k = 0; k < 3; ++k) {
+      const auto& p = pts[v[k]];
+      const float rho = std::sqrt(p.x * p.x + p.y * p.y);
+      if (!(rho > 0.0f)) return true;
+      const float rel = WrapPi(az[v[k]] - centre);
+      rel_lo = std::min(rel_lo, rel);
+      rel_hi = std::max(rel_hi, rel);
+      t_lo = std::min(t_lo, p.z / rho);
+      t_hi = std::max(t_hi, p.z / rho);
+    }
+    const float span = rel_hi - rel_lo;
+    if (span > 0.5f * kPi) return true;  // wide or across the back (wrapped): keep
+    if (core_half < kPi && (rel_hi < -core_half - kSpare || rel_lo > core_half + kSpare)) {
+      return false;
+    }
+    // Along the triangle z / rho is a weighted mean of the vertices' slopes times a factor in
+    // [1, 1 / cos(span / 2)] (rho shrinks at most by that between vertices within the span).
+    const float c = std::cos(0.5f * span);
+    const float lo = std::min(t_lo, t_lo / c) - kSpare, hi = std::max(t_hi, t_hi / c) + kSpare;
+    return hi >= slope_lo && lo <= slope_hi;
+  };
+  out->full_.patches.resize(tris.size());
+  for (size_t k = 0; k < tris.size(); ++k) out->full_.patches[k] = frame.patch_of_point[tris[k]];
+  out->core_everywhere_ = true;
+  if (has_core) {
+    out->core_.indices.reserve(tris.size());
+    out->core_.patches.reserve(tris.size());
+    for (size_t k = 0; k < tris.size(); k += 3) {
+      if (!may_meet_core(&tris[k])) continue;
+      out->core_.indices.insert(out->core_.indices.end(), tris.begin() + k, tris.begin() + k + 3);
+      out->core_.patches.insert(out->core_.patches.end(), out->full_.patches.begin() + k,
+                                out->full_.patches.begin() + k + 3);
+    }
+    out->core_everywhere_ = out->core_.indices.size() == tris.size();
+    if (!out->core_everywhere_) {
+      out->core_cos_half_ = core_half < kPi ? std::cos(core_half) : -2.0f;
+      out->core_dir_x_ = std::cos(centre);
+      out->core_dir_y_ = std::sin(centre);
+      out->core_slope_lo_ = slope_lo;
+      out->core_slope_hi_ = slope_hi;
+    }
+  }
 
+  // Only the triangles' vertices go to Embree (the sector holds about a third of the scan),
+  // in a buffer the scene owns and shares with Embree instead of copying it.
+  std::vector<int32_t>& vertex_of_point = scratch.vertex_of_point;
+  vertex_of_point.assign(pts.size(), -1);
+  auto compact = [&](std::vector<uint32_t>* indices) {
+    for (uint32_t& v : *indices) {
+      if (vertex_of_point[v] < 0) {
+        vertex_of_point[v] = int32_t(out->vertices_.size());
+        out->vertices_.push_back(pts[v]);
+      }
+      v = uint32_t(vertex_of_point[v]);
+    }
+  };
+  compact(&tris);
+  if (out->core_everywhere_) {
+    out->core_.indices.clear();
+    out->core_.patches.clear();
+    std::swap(out->core_, out->full_);  // one mesh, cast against for every ray
+  } else {
+    compact(&out->core_.indices);
+  }
+  UL_RETURN_IF_ERROR(out->MakeEmbreeScene(&out->core_));
+  return std::shared_ptr<const ScanScene>(std::move(out));
+}
+
+Status ScanScene::MakeEmbreeScene(Mesh* mesh) const {
+  RTCDevice device = Device();
   g_embree_error.clear();
   RTCScene scene = rtcNewScene(device);
   // Each scene is cast against by ~20k rays per later frame, a few windows' worth: a fast
   // (Morton) build pays more than a better tree.
   rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_LOW);
-  out->scene_ = scene;  // released by ~ScanScene from here on
-  if (!tris.empty()) {
+  mesh->scene = scene;  // released by ~ScanScene from here on
+  if (!mesh->indices.empty()) {
     RTCGeometry geom = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
     rtcSetGeometryBuildQuality(geom, RTC_BUILD_QUALITY_LOW);
-    auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(
-        geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), pts.size()));
-    auto* ib = static_cast<unsigned*>(rtcSetNewGeometryBuffer(
-        geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(unsigned), tris.size() / 3));
-    if (vb == nullptr || ib == nullptr) {
+    // x, y, z of each io::LidarPoint (16-byte stride, so Embree's 16-byte vertex loads stay in
+    // the buffer).
+    rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
+                               vertices_.data(), 0, sizeof(io::LidarPoint), vertices_.size());
+    rtcSetSharedGeometryBuffer(geom, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                               mesh->indices.data(), 0, 3 * sizeof(uint32_t),
+                               mesh->indices.size() / 3);
+    if (!g_embree_error.empty()) {
       rtcReleaseGeometry(geom);
       return Status(ErrorCode::kInternal, "ScanScene::Build: " + g_embree_error);
     }
-    for (size_t k = 0; k < pts.size(); ++k) {
-      vb[3 * k] = pts[k].x, vb[3 * k + 1] = pts[k].y, vb[3 * k + 2] = pts[k].z;
-    }
-    std::copy(tris.begin(), tris.end(), ib);
     rtcCommitGeometry(geom);
     rtcAttachGeometry(scene, geom);
     rtcReleaseGeometry(geom);
@@ -229,54 +381,90 @@ Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame
   if (rtcGetDeviceError(device) != RTC_ERROR_NONE || !g_embree_error.empty()) {
     return Status(ErrorCode::kInternal, "ScanScene::Build: " + g_embree_error);
   }
-  return std::shared_ptr<const ScanScene>(std::move(out));
+  return Status::Ok();
 }
 
 ScanScene::~ScanScene() {
-  if (scene_ != nullptr) rtcReleaseScene(static_cast<RTCScene>(scene_));
+  if (core_.scene != nullptr) rtcReleaseScene(static_cast<RTCScene>(core_.scene));
+  if (full_.scene != nullptr) rtcReleaseScene(static_cast<RTCScene>(full_.scene));
 }
 
 int32_t ScanScene::patch_size(int32_t p) const {
   return p >= 0 && size_t(p) < patch_size_.size() ? patch_size_[p] : 0;
 }
 
-ScanScene::Hit ScanScene::HitOf(unsigned prim, float u, float v, float tfar) const {
+bool ScanScene::InCore(const Eigen::Vector3f& d) const {
+  if (core_everywhere_) return true;
+  const float rho = std::sqrt(d.x() * d.x() + d.y() * d.y());
+  if (!(rho > 0.0f)) return false;
+  if (d.x() * core_dir_x_ + d.y() * core_dir_y_ < rho * core_cos_half_) return false;
+  return d.z() >= core_slope_lo_ * rho && d.z() <= core_slope_hi_ * rho;
+}
+
+const ScanScene::Mesh& ScanScene::FullMesh() const {
+  std::call_once(full_once_, [&] {
+    const Status built = MakeEmbreeScene(&full_);
+    UL_CHECK(built.ok());  // the core mesh, a subset, was built from the same buffers
+  });
+  return full_;
+}
+
+bool ScanScene::full_mesh_built() const { return core_everywhere_ || full_.scene != nullptr; }
+
+size_t ScanScene::num_triangles() const {
+  return (core_everywhere_ ? core_ : full_).patches.size() / 3;
+}
+
+ScanScene::Hit ScanScene::HitOf(const Mesh& mesh, unsigned prim, float u, float v,
+                                float tfar) const {
   Hit hit;
   hit.hit = true;
   hit.distance_m = tfar;
   // Barycentric weights (1-u-v, u, v) of vertices 0, 1, 2: take the nearest vertex's patch.
   const float w0 = 1.0f - u - v;
   const int corner = (w0 >= u && w0 >= v) ? 0 : (u >= v ? 1 : 2);
-  hit.patch = triangle_patches_[size_t(prim) * 3 + corner];
+  hit.patch = mesh.patches[size_t(prim) * 3 + corner];
   return hit;
 }
 
 ScanScene::Hit ScanScene::Cast(const Eigen::Vector3f& direction, float max_distance_m) const {
+  const Mesh& mesh = InCore(direction) ? core_ : FullMesh();
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   RTCRayHit rh = MakeRayHit(Eigen::Vector3f::Zero(), direction, max_distance_m);
-  rtcIntersect1(static_cast<RTCScene>(scene_), &context, &rh);
+  rtcIntersect1(static_cast<RTCScene>(mesh.scene), &context, &rh);
   if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return Hit{};
-  return HitOf(rh.hit.primID, rh.hit.u, rh.hit.v, rh.ray.tfar);
+  return HitOf(mesh, rh.hit.primID, rh.hit.u, rh.hit.v, rh.ray.tfar);
 }
 
-void ScanScene::CastPacket(const Eigen::Vector3f* directions, const float* max_distance_m, int n,
-                           Hit* hits) const {
+int ScanScene::CastPacket(const Eigen::Vector3f* directions, const float* max_distance_m, int n,
+                          Hit* hits) const {
   UL_CHECK(n >= 0 && n <= 16);
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
   alignas(64) RTCRayHit16 rh;
   alignas(64) int valid[16] = {0};
+  alignas(64) int outside[16] = {0};
+  int num_outside = 0;
   for (int l = 0; l < n; ++l) {
     SetRayHit16Lane(&rh, valid, l, Eigen::Vector3f::Zero(), directions[l], max_distance_m[l]);
+    if (!InCore(directions[l])) {
+      std::swap(valid[l], outside[l]);
+      ++num_outside;
+    }
   }
-  rtcIntersect16(valid, static_cast<RTCScene>(scene_), &context, &rh);
+  if (num_outside < n) rtcIntersect16(valid, static_cast<RTCScene>(core_.scene), &context, &rh);
+  if (num_outside > 0) {
+    rtcIntersect16(outside, static_cast<RTCScene>(FullMesh().scene), &context, &rh);
+  }
   for (int l = 0; l < n; ++l) {
     hits[l] = rh.hit.geomID[l] == RTC_INVALID_GEOMETRY_ID
                   ? Hit{}
-                  : HitOf(rh.hit.primID[l], rh.hit.u[l], rh.hit.v[l], rh.ray.tfar[l]);
+                  : HitOf(outside[l] ? full_ : core_, rh.hit.primID[l], rh.hit.u[l],
+                          rh.hit.v[l], rh.ray.tfar[l]);
   }
+  return num_outside;
 }
 
 Result<std::vector<PatchLink>> LinkPatches(const ScanScene& earlier, const LinkFrame& later,
@@ -306,7 +494,7 @@ Result<std::vector<PatchLink>> LinkPatches(const ScanScene& earlier, const LinkF
   ScanScene::Hit hits[16];
   int n = 0;
   auto flush = [&] {
-    earlier.CastPacket(dirs, reach, n, hits);
+    local.outside_core += size_t(earlier.CastPacket(dirs, reach, n, hits));
     for (int l = 0; l < n; ++l) {
       if (!hits[l].hit) {
         ++local.missed;

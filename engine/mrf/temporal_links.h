@@ -36,6 +36,20 @@ struct LinkFrame {
 /// travelled since its start exceeds 2 pi. Returns {0, n} for scans under 2 points.
 std::vector<uint32_t> FindRings(std::span<const io::LidarPoint> points);
 
+namespace internal {
+struct AzimuthGap {
+  float gap = 0.0f;      ///< radians
+  float gap_end = 0.0f;  ///< the azimuth that ends it
+};
+/// The largest circular gap between the azimuths `az` (in (-pi, pi], not empty), as scanning the
+/// sorted values gives it (LargestAzimuthGapRef): the wrap-around gap (front + 2 pi - back)
+/// unless a gap between neighbours in ascending order is strictly larger, the first such on
+/// ties. O(n); `buckets` is scratch.
+AzimuthGap LargestAzimuthGap(std::span<const float> az,
+                             std::vector<std::pair<float, float>>* buckets);
+AzimuthGap LargestAzimuthGapRef(std::span<const float> az);
+}  // namespace internal
+
 struct ScanMeshOptions {
   /// A triangle is dropped when an edge is longer than max(max_edge_m, max_edge_rel * the
   /// nearer vertex's range): depth discontinuities are not surfaces, while ground rings spread
@@ -47,6 +61,14 @@ struct ScanMeshOptions {
   /// on each side, is meshed: later frames' patch points fall there, and the camera sees about
   /// a quarter of a KITTI scan. Negative: mesh the whole scan.
   float sector_margin_rad = 0.35f;
+  /// Rays are cast against the part of that mesh that directions near the frame's own patch
+  /// points can meet: within core_margin_rad of their azimuth sector and core_slope_margin of
+  /// their range of slopes (z over horizontal range); the camera sees a band of the lidar's
+  /// rings and later frames' points fall near it. The hits are the whole mesh's; a ray outside
+  /// the core is cast against the whole mesh, which is then built (once, on first need).
+  /// Negative core_margin_rad: one mesh, built at once.
+  float core_margin_rad = 0.1f;
+  float core_slope_margin = 0.05f;
 };
 
 /// The Embree scene of one frame's scan: triangles between neighbouring rings and azimuth
@@ -62,7 +84,14 @@ class ScanScene {
   ScanScene(const ScanScene&) = delete;
   ScanScene& operator=(const ScanScene&) = delete;
 
-  size_t num_triangles() const { return triangle_patches_.size() / 3; }
+  /// Triangles of the whole mesh, and of its core (what Build hands to Embree at once).
+  size_t num_triangles() const;
+  size_t num_core_triangles() const { return core_.patches.size() / 3; }
+  size_t num_vertices() const { return vertices_.size(); }
+  /// Whether a ray in `direction` is cast against the core mesh alone.
+  bool InCore(const Eigen::Vector3f& direction) const;
+  /// Whether the whole mesh has an Embree scene (always when the core is all of it).
+  bool full_mesh_built() const;
   size_t num_rings() const { return num_rings_; }
   /// Points of patch p in this frame (0 for unknown ids).
   int32_t patch_size(int32_t p) const;
@@ -78,14 +107,28 @@ class ScanScene {
   Hit Cast(const Eigen::Vector3f& direction, float max_distance_m) const;
   /// Cast for n <= 16 rays at once (one rtcIntersect16 packet): hits[l] for directions[l].
   /// Neighbouring points of a scan give coherent rays, which a packet traverses together.
-  void CastPacket(const Eigen::Vector3f* directions, const float* max_distance_m, int n,
-                  Hit* hits) const;
+  /// Returns how many of the rays were outside the core.
+  int CastPacket(const Eigen::Vector3f* directions, const float* max_distance_m, int n,
+                 Hit* hits) const;
 
  private:
+  struct Mesh {
+    void* scene = nullptr;          // RTCScene
+    std::vector<uint32_t> indices;  // 3 per triangle, into vertices_ (Embree's shared buffer)
+    std::vector<int32_t> patches;   // 3 per triangle: the vertices' patches
+  };
   ScanScene() = default;
-  Hit HitOf(unsigned prim, float u, float v, float tfar) const;
-  void* scene_ = nullptr;                 // RTCScene
-  std::vector<int32_t> triangle_patches_;  // 3 per triangle
+  Status MakeEmbreeScene(Mesh* mesh) const;
+  const Mesh& FullMesh() const;
+  Hit HitOf(const Mesh& mesh, unsigned prim, float u, float v, float tfar) const;
+  std::vector<io::LidarPoint> vertices_;  // the triangles' vertices (x, y, z; 16-byte stride)
+  Mesh core_;
+  mutable Mesh full_;  // its scene built on first need (unless core_everywhere_)
+  mutable std::once_flag full_once_;
+  bool core_everywhere_ = true;  // core_ is the whole mesh
+  // The core: unit azimuth direction, cos of its half-width (-2: all azimuths), slope range.
+  float core_dir_x_ = 1.0f, core_dir_y_ = 0.0f, core_cos_half_ = -2.0f;
+  float core_slope_lo_ = 0.0f, core_slope_hi_ = 0.0f;
   std::vector<int32_t> patch_size_;
   size_t num_rings_ = 0;
   Eigen::Matrix4d T_world_lidar_ = Eigen::Matrix4d::Identity();
@@ -111,6 +154,7 @@ struct LinkStats {
   size_t landed = 0;    ///< hit a surface within tolerance
   size_t occluded = 0;  ///< hit something nearer: hidden from frame i-d
   size_t missed = 0;    ///< no surface (outside the earlier mesh)
+  size_t outside_core = 0;  ///< cast against the earlier scan's whole mesh (ScanMeshOptions)
 };
 
 /// Links the patches of `later` (frame i) to those of the scene of frame i-d: each patch point

@@ -212,6 +212,94 @@ TEST(MrfTemporalLinks, PointHiddenBehindWallIsNotLinked) {
   }
 }
 
+// The largest azimuth gap by pigeonholes against sorting: random sets, clusters, duplicates and
+// equal gaps (ties go to the first, as the sorted scan gives them).
+TEST(MrfTemporalLinks, LargestAzimuthGapMatchesSortedScan) {
+  std::mt19937 rng(5);
+  std::vector<std::pair<float, float>> buckets;
+  for (int trial = 0; trial < 400; ++trial) {
+    const int n = 1 + int(rng() % 300);
+    std::uniform_real_distribution<float> uni(-float(M_PI) + 1e-6f, float(M_PI));
+    std::vector<float> az;
+    const int kind = trial % 4;
+    for (int k = 0; k < n; ++k) {
+      if (kind == 0) az.push_back(uni(rng));
+      if (kind == 1) az.push_back(0.3f * uni(rng) + (k % 2 ? 2.0f : -1.0f));  // two clusters
+      if (kind == 2) az.push_back(float(int(rng() % 12)) * 0.5f - 2.75f);      // duplicates, ties
+      if (kind == 3) az.push_back(-1.0f + 0.01f * float(k));                  // equal steps
+    }
+    for (float& a : az) a = std::remainder(a, 2.0f * float(M_PI));
+    const auto want = internal::LargestAzimuthGapRef(az);
+    const auto got = internal::LargestAzimuthGap(az, &buckets);
+    SCOPED_TRACE(testing::Message() << "trial " << trial << " n " << n);
+    EXPECT_EQ(want.gap, got.gap);
+    EXPECT_EQ(want.gap_end, got.gap_end);
+  }
+}
+
+// The core mesh (the directions near the patch points) against one whole mesh: every ray, in
+// the core or outside it, alone or in packets, gets the same hit; the whole mesh is built only
+// once a ray outside the core is cast.
+TEST(MrfTemporalLinks, CoreMeshHitsEqualWholeMeshHits) {
+  Frame a = Scan(Street(), 0, 0, 0);
+  // Patches only ahead (|azimuth| < 0.6) and on the upper rings (elevation > -12 deg), as a
+  // camera's view would give them.
+  for (size_t k = 0; k < a.points.size(); ++k) {
+    const auto& p = a.points[k];
+    const double elevation = std::atan2(p.z, std::hypot(p.x, p.y));
+    if (std::abs(std::atan2(p.y, p.x)) > 0.6 || elevation < -12.0 * M_PI / 180.0) a.patch[k] = -1;
+  }
+  ScanMeshOptions whole_options;
+  whole_options.core_margin_rad = -1.0f;
+  auto core = ScanScene::Build(AsLink(a, a.T_world_cam0)).value();
+  auto whole = ScanScene::Build(AsLink(a, a.T_world_cam0), whole_options).value();
+  ASSERT_EQ(core->num_triangles(), whole->num_triangles());
+  EXPECT_LT(core->num_core_triangles(), core->num_triangles() * 8 / 10);
+  EXPECT_EQ(whole->num_core_triangles(), whole->num_triangles());
+  EXPECT_FALSE(core->full_mesh_built());
+
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> azimuth(-1.9f, 1.9f), elevation(-0.45f, 0.05f);
+  auto direction = [&] {
+    const float az = azimuth(rng), el = elevation(rng);
+    return Eigen::Vector3f(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az),
+                           std::sin(el));
+  };
+  auto expect_same = [](const ScanScene::Hit& want, const ScanScene::Hit& got) {
+    EXPECT_EQ(want.hit, got.hit);
+    EXPECT_EQ(want.distance_m, got.distance_m);
+    EXPECT_EQ(want.patch, got.patch);
+  };
+  // Rays in the core first: the whole mesh is not needed for them.
+  int inside = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const Eigen::Vector3f d = direction();
+    if (!core->InCore(d)) continue;
+    ++inside;
+    expect_same(whole->Cast(d, 80.0f), core->Cast(d, 80.0f));
+  }
+  EXPECT_GT(inside, 200);
+  EXPECT_FALSE(core->full_mesh_built());
+  int outside = 0, hits = 0;
+  for (int packet = 0; packet < 200; ++packet) {
+    Eigen::Vector3f dirs[16];
+    float reach[16];
+    ScanScene::Hit want[16], got[16];
+    const int n = 1 + packet % 16;
+    for (int l = 0; l < n; ++l) dirs[l] = direction(), reach[l] = 5.0f + float(l) * 4.0f;
+    EXPECT_EQ(whole->CastPacket(dirs, reach, n, want), 0);
+    outside += core->CastPacket(dirs, reach, n, got);
+    for (int l = 0; l < n; ++l) {
+      expect_same(want[l], got[l]);
+      expect_same(whole->Cast(dirs[l], reach[l]), core->Cast(dirs[l], reach[l]));
+      hits += got[l].hit;
+    }
+  }
+  EXPECT_GT(outside, 200);
+  EXPECT_GT(hits, 300);
+  EXPECT_TRUE(core->full_mesh_built());
+}
+
 TEST(MrfTemporalLinks, SceneCacheBuildsOncePerFrame) {
   const Frame a = Scan(Street(), 0, 0, 0);
   ScanSceneCache cache(2);
