@@ -169,6 +169,7 @@ nlohmann::json BenchWindows(const fs::path& root, int window, bool use_frontend)
   nlohmann::json windows = nlohmann::json::array();
   std::vector<double> build_ms, inference_ms, scene_ms, link_ms, inference_cpu_ms;
   size_t links_total = 0, links_agree = 0, links_labelled = 0;
+  mrf::LinkStats ray_totals;  // over every linked pair of frames
   std::vector<fs::path> seqs;
   for (const auto& e : fs::directory_iterator(root / "sequences")) {
     if (fs::is_directory(e.path() / "velodyne")) seqs.push_back(e.path());
@@ -224,7 +225,10 @@ nlohmann::json BenchWindows(const fs::path& root, int window, bool use_frontend)
         auto scene = cache.Get(i - 1, link_frame(i - 1));
         if (!scene.ok()) throw CommandError{scene.status().message()};
         const auto s1 = Clock::now();
-        auto links = mrf::LinkPatches(**scene, link_frame(i));
+        mrf::LinkStats stats;
+        auto links = mrf::LinkPatches(**scene, link_frame(i), {}, &stats);
+        ray_totals.rays += stats.rays;
+        ray_totals.outside_core += stats.outside_core;
         if (!links.ok()) throw CommandError{links.status().message()};
         const auto s2 = Clock::now();
         scene_time += Ms(s0, s1);
@@ -277,6 +281,8 @@ nlohmann::json BenchWindows(const fs::path& root, int window, bool use_frontend)
               "inference_ms median %.2f max %.2f (thread CPU median %.2f) over %zu windows\n",
               Median(build_ms), Max(build_ms), Median(scene_ms), Median(link_ms),
               Median(inference_ms), Max(inference_ms), Median(inference_cpu_ms), build_ms.size());
+  std::printf("rays cast %zu, outside the earlier scan's core mesh %zu (cast against its whole "
+              "mesh, built then)\n", ray_totals.rays, ray_totals.outside_core);
   if (links_labelled > 0) {
     std::printf("temporal links joining patches of the same majority ground-truth label: "
                 "%.3f (%zu of %zu labelled links)\n",
@@ -288,6 +294,8 @@ nlohmann::json BenchWindows(const fs::path& root, int window, bool use_frontend)
   out["inference_ms"] = {{"median", Median(inference_ms)}, {"max", Max(inference_ms)}};
   out["inference_cpu_ms"] = {{"median", Median(inference_cpu_ms)}, {"max", Max(inference_cpu_ms)}};
   out["scene_ms_median"] = Median(scene_ms);
+  out["rays"] = ray_totals.rays;
+  out["rays_outside_core"] = ray_totals.outside_core;
   out["link_ms_median"] = Median(link_ms);
   out["link_label_agreement"] =
       links_labelled ? double(links_agree) / double(links_labelled) : 0.0;

@@ -65,6 +65,8 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
   const bool shared = num_matrices < E;
   g.forward.resize(E);
   g.backward.resize(E);
+  // Pool offsets (in matrices of L x P) of forward[e] and backward[e], for the adjacency below.
+  std::vector<int32_t> forward_offset(E), backward_offset(E);
   if (shared) {
     // For matrix m: slot 2m rows-by-s, slot 2m+1 rows-by-t.
     g.pool.assign(2 * num_matrices * lp, 0.0f);
@@ -78,6 +80,8 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
       const float* ts = st + lp;
       g.forward[e] = edge.s < edge.t ? st : ts;
       g.backward[e] = edge.s < edge.t ? ts : st;
+      forward_offset[e] = 2 * edge.matrix + (edge.s < edge.t ? 0 : 1);
+      backward_offset[e] = 2 * edge.matrix + (edge.s < edge.t ? 1 : 0);
     }
   } else {
     // Forward matrices in internal order; backward ones in order of (b, a).
@@ -92,6 +96,7 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
       float* fwd = g.pool.data() + e * lp;
       write(edge.matrix, edge.s > edge.t, fwd);
       g.forward[e] = fwd;
+      forward_offset[e] = int32_t(e);
     }
     for (size_t k = 0; k < E; ++k) {
       const int32_t e = by_b[k];
@@ -99,6 +104,7 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
       float* bwd = g.pool.data() + (E + k) * lp;
       write(edge.matrix, edge.s < edge.t, bwd);
       g.backward[e] = bwd;
+      backward_offset[e] = int32_t(E + k);
     }
   }
 
@@ -122,7 +128,6 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
     g.adj[hi[g.a[e]]++] = int32_t(e);
   }
 
-  const auto offset = [&](const float* m) { return int32_t((m - g.pool.data()) / ptrdiff_t(lp)); };
   g.adj_other.resize(g.adj.size());
   g.adj_send.resize(g.adj.size());
   g.adj_read.resize(g.adj.size());
@@ -131,8 +136,8 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
       const int32_t e = g.adj[k];
       const bool lower = k < g.adj_mid[i];  // edge (a < i): i == b
       g.adj_other[k] = lower ? g.a[e] : g.b[e];
-      g.adj_send[k] = offset(lower ? g.backward[e] : g.forward[e]);
-      g.adj_read[k] = offset(lower ? g.forward[e] : g.backward[e]);
+      g.adj_send[k] = lower ? backward_offset[e] : forward_offset[e];
+      g.adj_read[k] = lower ? forward_offset[e] : backward_offset[e];
     }
   }
 

@@ -52,6 +52,8 @@ class PairwiseModel {
   Result<int> AddMatrix(std::span<const float> costs);
   /// kInvalidArgument unless 0 <= s, t < N, s != t and `matrix` exists.
   Status AddEdge(int s, int t, int matrix);
+  /// Room for `n` edges in all, so that adding them does not reallocate.
+  void ReserveEdges(size_t n) { edges_.reserve(n); }
 
   const std::vector<Edge>& edges() const { return edges_; }
   std::span<const float> matrix(int index) const {

@@ -67,8 +67,8 @@ struct ScanMeshOptions {
   /// rings and later frames' points fall near it. The hits are the whole mesh's; a ray outside
   /// the core is cast against the whole mesh, which is then built (once, on first need).
   /// Negative core_margin_rad: one mesh, built at once.
-  float core_margin_rad = 0.1f;
-  float core_slope_margin = 0.05f;
+  float core_margin_rad = 0.05f;
+  float core_slope_margin = 0.02f;
 };
 
 /// The Embree scene of one frame's scan: triangles between neighbouring rings and azimuth

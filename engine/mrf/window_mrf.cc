@@ -37,6 +37,10 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
   w.model = PairwiseModel(w.frame_begin.back(), K);
   UL_ASSIGN_OR_RETURN(const int spatial, w.model.AddMatrix(potentials.spatial));
   UL_ASSIGN_OR_RETURN(const int temporal_id, w.model.AddMatrix(potentials.temporal));
+  size_t max_edges = 0;
+  for (const WindowFrame& fr : frames) max_edges += fr.spatial_edges.size();
+  for (const WindowLinks& set : temporal) max_edges += set.links.size();
+  w.model.ReserveEdges(max_edges);
   for (size_t f = 0; f < frames.size(); ++f) {
     const WindowFrame& fr = frames[f];
     for (int32_t p = 0; p < fr.num_patches; ++p) {
