@@ -83,7 +83,7 @@ std::vector<uint32_t> RingsFromAzimuths(const std::vector<float>& az) {
 
 // Per-thread scratch arrays of ScanScene::Build, kept between frames.
 struct BuildScratch {
-  std::vector<float> az, range, patch_az, ta, tb;
+  std::vector<float> az, range, slope, patch_az, ta, tb;
   std::vector<uint8_t> usable;
   std::vector<int32_t> vertex_of_point;
   std::vector<std::pair<float, float>> gap_buckets;
@@ -280,18 +280,25 @@ Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame
   // Float error of the azimuths, slopes and Embree's hit test is ~1e-6; triangles are kept
   // with this much to spare.
   constexpr float kSpare = 1e-3f;
+  // Slope z / rho (rho: horizontal range) of each possible vertex; NaN on the axis (rho 0).
+  std::vector<float>& slope = scratch.slope;
+  slope.resize(pts.size());
+  for (size_t k = 0; k < pts.size(); ++k) {
+    if (!usable[k]) continue;
+    const float rho = std::sqrt(pts[k].x * pts[k].x + pts[k].y * pts[k].y);
+    slope[k] = rho > 0.0f ? pts[k].z / rho : std::numeric_limits<float>::quiet_NaN();
+  }
   auto may_meet_core = [&](const uint32_t* v) {
     float rel_lo = kPi, rel_hi = -kPi, t_lo = std::numeric_limits<float>::infinity(),
           t_hi = -t_lo;
     for (int k = 0; k < 3; ++k) {
-      const auto& p = pts[v[k]];
-      const float rho = std::sqrt(p.x * p.x + p.y * p.y);
-      if (!(rho > 0.0f)) return true;
+      const float t = slope[v[k]];
+      if (std::isnan(t)) return true;  // on the sensor's axis
       const float rel = WrapPi(az[v[k]] - centre);
       rel_lo = std::min(rel_lo, rel);
       rel_hi = std::max(rel_hi, rel);
-      t_lo = std::min(t_lo, p.z / rho);
-      t_hi = std::max(t_hi, p.z / rho);
+      t_lo = std::min(t_lo, t);
+      t_hi = std::max(t_hi, t);
     }
     const float span = rel_hi - rel_lo;
     if (span > 0.5f * kPi) return true;  // wide or across the back (wrapped): keep
@@ -299,8 +306,9 @@ Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame
       return false;
     }
     // Along the triangle z / rho is a weighted mean of the vertices' slopes times a factor in
-    // [1, 1 / cos(span / 2)] (rho shrinks at most by that between vertices within the span).
-    const float c = std::cos(0.5f * span);
+    // [1, 1 / cos(span / 2)] (rho shrinks at most by that between vertices within the span);
+    // c <= cos(span / 2) (cos x >= 1 - x^2 / 2) widens that factor a little.
+    const float c = 1.0f - 0.125f * span * span;
     const float lo = std::min(t_lo, t_lo / c) - kSpare, hi = std::max(t_hi, t_hi / c) + kSpare;
     return hi >= slope_lo && lo <= slope_hi;
   };
