@@ -90,7 +90,8 @@ class ScanScene {
   size_t num_vertices() const { return vertices_.size(); }
   /// Whether a ray in `direction` is cast against the core mesh alone.
   bool InCore(const Eigen::Vector3f& direction) const;
-  /// Whether the whole mesh has an Embree scene (always when the core is all of it).
+  /// Whether the whole mesh has an Embree scene (always when the core is all of it). For tests:
+  /// not synchronised with a first build running in another thread.
   bool full_mesh_built() const;
   size_t num_rings() const { return num_rings_; }
   /// Points of patch p in this frame (0 for unknown ids).
