@@ -13,6 +13,18 @@
 #include <string>
 #include <utility>
 
+#include "kernels/gaussian_smooth.h"
+
+#ifdef UL_SPX_PHASES
+#include <time.h>
+extern double ul_spx_phase[16];
+static double ul_phase_t;
+static double UlPhaseNow() { timespec t; clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t); return t.tv_sec * 1e3 + t.tv_nsec * 1e-6; }
+static void UlPhase(int i) { const double n = UlPhaseNow(); if (i >= 0) ul_spx_phase[i] += n - ul_phase_t; ul_phase_t = n; }
+#define UL_PHASE(i) UlPhase(i)
+#else
+#define UL_PHASE(i) (void)0
+#endif
 namespace ul::frontend {
 namespace {
 
@@ -37,26 +49,32 @@ Status ValidateImage(const cv::Mat& bgr, const char* where) {
 
 namespace {
 
-// SmoothForSegmentation into caller-owned buffers (reused between calls, no fresh pages);
-// returns the one that holds the result.
-Result<const cv::Mat*> SmoothInto(const cv::Mat& bgr, double sigma, cv::Mat* converted, cv::Mat* smoothed) {
+// SmoothForSegmentation as three CV_32F planes (the edge-weight kernel's layout), into
+// caller-owned buffers (reused between calls, no fresh pages). The taps are OpenCV's
+// GaussianBlur kernel for float images (size cvRound(8 sigma + 1) | 1), so sigma means what it
+// means to GraphSegmentation.
+Status SmoothIntoPlanes(const cv::Mat& bgr, double sigma, cv::Mat planes[3]) {
   UL_RETURN_IF_ERROR(ValidateImage(bgr, "SmoothForSegmentation"));
   if (!(sigma >= 0.0) || sigma > 100.0) {
     return Status(ErrorCode::kInvalidArgument,
                   "SmoothForSegmentation: sigma " + std::to_string(sigma) + " is outside [0, 100]");
   }
-  bgr.convertTo(*converted, CV_32FC3);
-  if (sigma == 0.0) return converted;
-  cv::GaussianBlur(*converted, *smoothed, cv::Size(0, 0), sigma, sigma, cv::BORDER_REFLECT_101);
-  return smoothed;
+  cv::Mat taps(1, 1, CV_32F, cv::Scalar(1.0));  // sigma 0: no smoothing, only the conversion
+  if (sigma > 0.0) taps = cv::getGaussianKernel(cvRound(sigma * 8 + 1) | 1, sigma, CV_32F);
+  for (int c = 0; c < 3; ++c) planes[c].create(bgr.rows, bgr.cols, CV_32F);
+  float* const out[3] = {planes[0].ptr<float>(), planes[1].ptr<float>(), planes[2].ptr<float>()};
+  kernels::SmoothInterleaved3ToPlanes(bgr.data, bgr.step, bgr.cols, bgr.rows, taps.ptr<float>(),
+                                      taps.total() / 2, out, bgr.cols);
+  return Status::Ok();
 }
 
 }  // namespace
 
 Result<cv::Mat> SmoothForSegmentation(const cv::Mat& bgr, double sigma) {
-  cv::Mat converted, smoothed;
-  UL_ASSIGN_OR_RETURN(const cv::Mat* result, SmoothInto(bgr, sigma, &converted, &smoothed));
-  return *result;
+  cv::Mat planes[3], smoothed;
+  UL_RETURN_IF_ERROR(SmoothIntoPlanes(bgr, sigma, planes));
+  cv::merge(planes, 3, smoothed);
+  return smoothed;
 }
 
 namespace {
@@ -134,6 +152,7 @@ constexpr uint32_t kNoKey = ~uint32_t{0};  // key slot of a missing neighbour (k
 constexpr int kDigitBits = 11;  // 2048 counters: the histogram and the open output lines fit L1
 constexpr uint32_t kDigitBuckets = 1u << kDigitBits;
 constexpr size_t kAhead = 16;  // prefetch distance of the merge loop, in edges
+constexpr size_t kGroup = 4;   // edges whose finds are issued together (merge loop)
 
 // Stable LSD radix sort of `n` packed edges by the low `key_bits` bits of their keys, ping-ponging
 // between `data` and `scratch`; digits that are constant over the range are skipped. Returns the
@@ -167,6 +186,50 @@ void ForEachSlot(const uint32_t* key, const Grid& g, Fn&& fn) {
   }
 }
 
+// Calls fn(edge id, key slot) for every edge whose ends have different `root`s (a flattened
+// forest), in generation order; the key slot indexes Workspace::key. Most edges lie inside one
+// component (KITTI: ~9% cross), so a vectorisable pass per row first marks each pixel's crossing
+// directions in a byte (bit d for direction d), and only marked pixels are visited, 8 at a time.
+template <typename Fn>
+void ForEachCrossingEdge(const int32_t* root, const Grid& g, std::vector<uint8_t>* flag_buffer, Fn&& fn) {
+  const int w = g.width;
+  flag_buffer->assign(static_cast<size_t>(w) + 8, 0);  // zero tail: 8-byte reads past the row
+  uint8_t* flag = flag_buffer->data();
+  for (int y = 0; y < g.height; ++y) {
+    const int32_t* r = root + static_cast<size_t>(y) * w;
+    if (y + 1 < g.height) {
+      const int32_t* b = r + w;  // the row below
+      flag[0] = static_cast<uint8_t>((r[0] != b[0]) << 1);
+      if (w > 1) flag[0] |= static_cast<uint8_t>((r[0] != r[1]) | (r[0] != b[1]) << 2);
+      for (int x = 1; x < w - 1; ++x) {
+        flag[x] = static_cast<uint8_t>((r[x] != r[x + 1]) | (r[x] != b[x]) << 1 | (r[x] != b[x + 1]) << 2 |
+                                       (r[x] != b[x - 1]) << 3);
+      }
+      if (w > 1) flag[w - 1] = static_cast<uint8_t>((r[w - 1] != b[w - 1]) << 1 | (r[w - 1] != b[w - 2]) << 3);
+    } else {
+      for (int x = 0; x < w - 1; ++x) flag[x] = static_cast<uint8_t>(r[x] != r[x + 1]);
+      flag[w - 1] = 0;
+    }
+    const uint32_t row_id = 4 * static_cast<uint32_t>(y) * static_cast<uint32_t>(w);
+    const size_t row_slot = 4 * static_cast<size_t>(y) * w;
+    for (int x0 = 0; x0 < w; x0 += 8) {
+      uint64_t marks;
+      std::memcpy(&marks, flag + x0, sizeof(marks));
+      while (marks != 0) {
+        const int byte = __builtin_ctzll(marks) >> 3;
+        marks &= ~(uint64_t{0xFF} << (8 * byte));
+        const int x = x0 + byte;
+        if (x >= w) break;
+        for (uint32_t dirs = flag[x]; dirs != 0; dirs &= dirs - 1) {
+          const int d = __builtin_ctz(dirs);
+          fn(row_id + 4 * static_cast<uint32_t>(x) + static_cast<uint32_t>(d),
+             row_slot + static_cast<size_t>(d) * w + x);
+        }
+      }
+    }
+  }
+}
+
 // What a component's root knows: its merge threshold Int(C) + k/|C| (FH eq. 4) and its size, side
 // by side so that the merge test costs one cache miss per root, not two. A node that is no
 // longer a root has size 0, so reading the stats also tells whether a node is a root.
@@ -196,8 +259,7 @@ class AdjacencySet {
 // Reused between calls on one thread: the ~45 MB of image and edge buffers (KITTI) would
 // otherwise be fresh pages (page faults and zeroing) for every image.
 struct Workspace {
-  cv::Mat converted, smoothed;
-  cv::Mat planes[3];
+  cv::Mat planes[3];  // the smoothed image
   std::vector<float> row_weight;  // one image row of one direction
   // Sort key per slot at (y * 4 + d) * width + x, kNoKey if the neighbour is missing: rows of
   // one direction are contiguous, so the weights kernel's output converts in one SIMD loop.
@@ -207,6 +269,7 @@ struct Workspace {
   std::vector<int32_t> parent, remap;
   std::vector<ComponentStats> stats;
   std::vector<uint32_t> crossing;  // ids of edges between two components after the merges
+  std::vector<uint8_t> crossing_flags;  // one image row of ForEachCrossingEdge's marks
 };
 
 // Union-find over pixels. The parent array is kept apart from the stats: every edge reads its
@@ -236,6 +299,22 @@ struct Forest {
     }
     return x2;
   }
+  // One path-halving step from x: its grandparent, which is x's root when trees are at most two
+  // deep (nearly always; RootFrom checks).
+  int32_t Halve(int32_t x) const {
+    const int32_t x2 = parent[parent[x]];
+    parent[x] = x2;
+    return x2;
+  }
+  // The root at or above x, with its stats; the stats load doubles as the root test.
+  int32_t RootFrom(int32_t x, ComponentStats* root_stats) const {
+    *root_stats = stats[x];
+    if (root_stats->size == 0) {
+      x = Find(x);
+      *root_stats = stats[x];
+    }
+    return x;
+  }
   // Union by size; returns the new root.
   int32_t Join(int32_t a, int32_t b) const {
     if (stats[a].size < stats[b].size) std::swap(a, b);
@@ -262,6 +341,7 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
       if (slot_key != kNoKey) bucketed[next[slot_key >> low_bits]++] = pk.Pack(slot_key & low_mask, id);
     });
   }
+  UL_PHASE(2);
   uint32_t largest_bucket = 0;
   for (uint32_t b = 0; b < kDigitBuckets; ++b) largest_bucket = std::max(largest_bucket, top_start[b + 1] - top_start[b]);
   scratch->resize(largest_bucket);
@@ -271,40 +351,55 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
     const size_t count = top_start[b + 1] - top_start[b];
     if (count == 0) continue;
     const Word* sorted = SortByKey(bucketed + top_start[b], scratch->data(), count, low_bits, pk);
-    for (size_t i = 0; i < count; ++i) {
-      // Edges come in weight order, so their pixels are all over the image: fetch the ends'
-      // parents kAhead edges early and their roots' stats kAhead / 2 early (flat trees: the
-      // parent is nearly always the root), so that the misses overlap instead of queueing.
-      if (i + kAhead < count) {
-        const uint32_t id = pk.Id(sorted[i + kAhead]);
-        __builtin_prefetch(par + (id >> 2));
-        __builtin_prefetch(par + (id >> 2) + offset[id & 3]);
+    UL_PHASE(3);
+    // Edges in groups of kGroup: first every end's candidate root (two parent loads with path
+    // halving each, all independent, so their loads overlap), then the merges in order. A merge
+    // earlier in the group can only turn a candidate root into a non-root, which its stats
+    // (size 0) show, so the merge step re-finds it then: the same decisions as one at a time.
+    auto group = [&](size_t i0, auto group_size) {
+      constexpr size_t kG = decltype(group_size)::value;
+      int32_t ra[kG], rc[kG];
+      float w[kG];
+      for (size_t j = 0; j < kG; ++j) {
+        const size_t i = i0 + j;
+        if (i + kAhead < count) {
+          const uint32_t id = pk.Id(sorted[i + kAhead]);
+          __builtin_prefetch(par + (id >> 2));
+          __builtin_prefetch(par + (id >> 2) + offset[id & 3]);
+        }
+        if (i + kAhead / 2 < count) {
+          const uint32_t id = pk.Id(sorted[i + kAhead / 2]);
+          const int32_t pp = par[id >> 2], pq = par[(id >> 2) + offset[id & 3]];
+          __builtin_prefetch(stats + pp);
+          __builtin_prefetch(stats + pq);
+          __builtin_prefetch(par + pp);
+          __builtin_prefetch(par + pq);
+        }
+        const uint32_t bits = ((b << low_bits) | pk.Key(sorted[i])) << drop;
+        std::memcpy(&w[j], &bits, sizeof(float));
+        const int32_t p = static_cast<int32_t>(pk.Id(sorted[i]) >> 2);
+        const int32_t q = p + offset[pk.Id(sorted[i]) & 3];
+        ra[j] = forest.Halve(p);
+        rc[j] = forest.Halve(q);
       }
-      if (i + kAhead / 2 < count) {
-        const uint32_t id = pk.Id(sorted[i + kAhead / 2]);
-        const int32_t pp = par[id >> 2], pq = par[(id >> 2) + offset[id & 3]];
-        __builtin_prefetch(stats + pp);
-        __builtin_prefetch(stats + pq);
-        __builtin_prefetch(par + pp);
-        __builtin_prefetch(par + pq);
+      for (size_t j = 0; j < kG; ++j) {
+        ComponentStats sa, sc;
+        const int32_t a = forest.RootFrom(ra[j], &sa), c = forest.RootFrom(rc[j], &sc);
+        const bool merge = (a != c) & (w[j] <= sa.threshold) & (w[j] <= sc.threshold);
+        const bool a_big = sa.size >= sc.size;
+        const int32_t big = a_big ? a : c, small = a_big ? c : a;
+        const int32_t merged_size = sa.size + sc.size;
+        const float merged_threshold = w[j] + k / static_cast<float>(merged_size);
+        par[small] = merge ? big : small;
+        stats[small].size = merge ? 0 : stats[small].size;
+        stats[big].size = merge ? merged_size : stats[big].size;
+        stats[big].threshold = merge ? merged_threshold : stats[big].threshold;
       }
-      const uint32_t bits = ((b << low_bits) | pk.Key(sorted[i])) << drop;
-      float w;
-      std::memcpy(&w, &bits, sizeof(w));
-      const int32_t p = static_cast<int32_t>(pk.Id(sorted[i]) >> 2);
-      const int32_t q = p + offset[pk.Id(sorted[i]) & 3];
-      ComponentStats sa, sc;
-      const int32_t a = forest.FindShallow(p, &sa), c = forest.FindShallow(q, &sc);
-      const bool merge = (a != c) & (w <= sa.threshold) & (w <= sc.threshold);
-      const bool a_big = sa.size >= sc.size;
-      const int32_t big = a_big ? a : c, small = a_big ? c : a;
-      const int32_t merged_size = sa.size + sc.size;
-      const float merged_threshold = w + k / static_cast<float>(merged_size);
-      par[small] = merge ? big : small;
-      stats[small].size = merge ? 0 : stats[small].size;
-      stats[big].size = merge ? merged_size : stats[big].size;
-      stats[big].threshold = merge ? merged_threshold : stats[big].threshold;
-    }
+    };
+    size_t i0 = 0;
+    for (; i0 + kGroup <= count; i0 += kGroup) group(i0, std::integral_constant<size_t, kGroup>());
+    for (; i0 < count; ++i0) group(i0, std::integral_constant<size_t, 1>());
+    UL_PHASE(4);
   }
 }
 
@@ -326,7 +421,9 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   UL_RETURN_IF_ERROR(ValidateImage(bgr, "ComputeSuperpixels"));
   UL_RETURN_IF_ERROR(ValidateConfig(config));
   thread_local Workspace ws;
-  UL_ASSIGN_OR_RETURN(const cv::Mat* smoothed, SmoothInto(bgr, config.sigma, &ws.converted, &ws.smoothed));
+  UL_PHASE(-1);
+  UL_RETURN_IF_ERROR(SmoothIntoPlanes(bgr, config.sigma, ws.planes));
+  UL_PHASE(0);
   const Grid g{bgr.cols, bgr.rows};
   const size_t n = static_cast<size_t>(g.width) * g.height;
   const int drop = config.weight_drop_bits;
@@ -334,7 +431,6 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   const int low_bits = std::max(0, key_bits - kDigitBits);
 
   // 1. Sort keys in generation order and the top-digit histogram.
-  cv::split(*smoothed, ws.planes);
   ws.row_weight.resize(g.width);
   ws.key.resize(4 * n);
   // One histogram per direction: neighbouring edges often share a bucket, and increments of one
@@ -361,6 +457,7 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
       for (int x = x0; x < x1; ++x) ++top_count[d][key[x] >> low_bits];
     }
   }
+  UL_PHASE(1);
   uint32_t top_start[kDigitBuckets + 1];
   top_start[0] = 0;
   for (uint32_t b = 0; b < kDigitBuckets; ++b) {
@@ -390,17 +487,17 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   // that finds them also keeps every edge between two components: the only ones that can
   // make superpixels adjacent.
   for (size_t i = 0; i < n; ++i) par[i] = forest.Find(static_cast<int32_t>(i));  // one hop each
+  UL_PHASE(8);
   ws.candidates.clear();
   ws.crossing.clear();
-  ForEachSlot(ws.key.data(), g, [&](uint32_t id, uint32_t slot_key) {
-    if (slot_key == kNoKey) return;
+  ForEachCrossingEdge(par, g, &ws.crossing_flags, [&](uint32_t id, size_t key_slot) {
     const int32_t a = par[id >> 2], c = par[(id >> 2) + offset[id & 3]];
-    if (a == c) return;
     ws.crossing.push_back(id);
     if (stats[a].size < config.min_size || stats[c].size < config.min_size) {
-      ws.candidates.push_back(kWidePacking.Pack(slot_key, id));
+      ws.candidates.push_back(kWidePacking.Pack(ws.key[key_slot], id));
     }
   });
+  UL_PHASE(5);
   ws.scratch64.resize(std::max(ws.scratch64.size(), ws.candidates.size()));
   const uint64_t* sorted = ws.candidates.empty() ? nullptr
       : SortByKey(ws.candidates.data(), ws.scratch64.data(), ws.candidates.size(), key_bits, kWidePacking);
@@ -410,15 +507,19 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
     if (a != c && (stats[a].size < config.min_size || stats[c].size < config.min_size)) forest.Join(a, c);
   }
 
+  UL_PHASE(6);
   // 5. Labels in raster order, adjacency from the crossing edges.
   for (size_t i = 0; i < n; ++i) par[i] = forest.Find(static_cast<int32_t>(i));
+  UL_PHASE(9);
   Superpixels out;
   out.labels.create(g.height, g.width, CV_32S);
   LabelInRasterOrder(par, n, &ws.remap, &out);
+  UL_PHASE(10);
   const int32_t* lab = out.labels.ptr<int32_t>(0);
   AdjacencySet adjacency;
   for (const uint32_t id : ws.crossing) adjacency.Add(lab[id >> 2], lab[(id >> 2) + offset[id & 3]]);
   out.adjacency = adjacency.Sorted();
+  UL_PHASE(7);
   return out;
 }
 
@@ -427,15 +528,25 @@ namespace {
 void LabelInRasterOrder(const int32_t* ids, size_t n, std::vector<int32_t>* remap, Superpixels* out) {
   int32_t* lab = out->labels.ptr<int32_t>(0);
   remap->assign(n, -1);
+  // Runs of one id (most pixels continue their left neighbour's run) are looked up and counted
+  // once: no per-pixel remap load or size increment chained through memory.
+  size_t run_start = 0;
+  int32_t run_id = -1, run_label = -1;
   for (size_t i = 0; i < n; ++i) {
-    int32_t& r = (*remap)[ids[i]];
-    if (r < 0) {
-      r = out->count++;
-      out->size_px.push_back(0);
+    if (ids[i] != run_id) {
+      if (run_label >= 0) out->size_px[run_label] += static_cast<int>(i - run_start);
+      run_id = ids[i];
+      run_start = i;
+      int32_t& r = (*remap)[run_id];
+      if (r < 0) {
+        r = out->count++;
+        out->size_px.push_back(0);
+      }
+      run_label = r;
     }
-    lab[i] = r;
-    ++out->size_px[r];
+    lab[i] = run_label;
   }
+  if (run_label >= 0) out->size_px[run_label] += static_cast<int>(n - run_start);
 }
 
 AdjacencySet::AdjacencySet() : seen_(4096, ~uint64_t{0}) {}

@@ -47,8 +47,10 @@ struct Superpixels {
   std::vector<std::pair<int, int>> adjacency;
 };
 
-/// Gaussian smoothing as FH prescribes: BGR -> CV_32FC3 (0..255), blurred by sigma (OpenCV's
-/// separable SIMD filter, kernel size from sigma). kInvalidArgument for a non-CV_8UC3 or empty image.
+/// Gaussian smoothing as FH prescribes: BGR -> CV_32FC3 (0..255), blurred by sigma with OpenCV's
+/// GaussianBlur kernel for float images (size cvRound(8 sigma + 1) | 1, BORDER_REFLECT_101), by
+/// the SIMD separable filter kernels::SmoothInterleaved3ToPlanes (the values ComputeSuperpixels
+/// uses, bit for bit). kInvalidArgument for a non-CV_8UC3 or empty image.
 Result<cv::Mat> SmoothForSegmentation(const cv::Mat& bgr, double sigma);
 
 /// The grid graph of a smoothed CV_32FC3 image in generation order: pixels in raster order, and
