@@ -360,6 +360,7 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
       constexpr size_t kG = decltype(group_size)::value;
       int32_t ra[kG], rc[kG];
       float w[kG];
+#pragma GCC unroll 8
       for (size_t j = 0; j < kG; ++j) {
         const size_t i = i0 + j;
         if (i + kAhead < count) {
@@ -382,18 +383,21 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
         ra[j] = forest.Halve(p);
         rc[j] = forest.Halve(q);
       }
+#pragma GCC unroll 8
       for (size_t j = 0; j < kG; ++j) {
         ComponentStats sa, sc;
         const int32_t a = forest.RootFrom(ra[j], &sa), c = forest.RootFrom(rc[j], &sc);
         const bool merge = (a != c) & (w[j] <= sa.threshold) & (w[j] <= sc.threshold);
         const bool a_big = sa.size >= sc.size;
         const int32_t big = a_big ? a : c, small = a_big ? c : a;
-        const int32_t merged_size = sa.size + sc.size;
-        const float merged_threshold = w[j] + k / static_cast<float>(merged_size);
-        par[small] = merge ? big : small;
-        stats[small].size = merge ? 0 : stats[small].size;
-        stats[big].size = merge ? merged_size : stats[big].size;
-        stats[big].threshold = merge ? merged_threshold : stats[big].threshold;
+        // Written only on a merge (a quarter of the edges): an unconditional write of the
+        // same values would give every later find of these roots a store to wait behind.
+        if (merge) {
+          const int32_t merged_size = sa.size + sc.size;
+          par[small] = big;
+          stats[small].size = 0;
+          stats[big] = ComponentStats{w[j] + k / static_cast<float>(merged_size), merged_size};  // FH eq. 4
+        }
       }
     };
     size_t i0 = 0;
