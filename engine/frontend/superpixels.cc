@@ -15,16 +15,6 @@
 
 #include "kernels/gaussian_smooth.h"
 
-#ifdef UL_SPX_PHASES
-#include <time.h>
-extern double ul_spx_phase[16];
-static double ul_phase_t;
-static double UlPhaseNow() { timespec t; clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t); return t.tv_sec * 1e3 + t.tv_nsec * 1e-6; }
-static void UlPhase(int i) { const double n = UlPhaseNow(); if (i >= 0) ul_spx_phase[i] += n - ul_phase_t; ul_phase_t = n; }
-#define UL_PHASE(i) UlPhase(i)
-#else
-#define UL_PHASE(i) (void)0
-#endif
 namespace ul::frontend {
 namespace {
 
@@ -341,7 +331,6 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
       if (slot_key != kNoKey) bucketed[next[slot_key >> low_bits]++] = pk.Pack(slot_key & low_mask, id);
     });
   }
-  UL_PHASE(2);
   uint32_t largest_bucket = 0;
   for (uint32_t b = 0; b < kDigitBuckets; ++b) largest_bucket = std::max(largest_bucket, top_start[b + 1] - top_start[b]);
   scratch->resize(largest_bucket);
@@ -351,7 +340,6 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
     const size_t count = top_start[b + 1] - top_start[b];
     if (count == 0) continue;
     const Word* sorted = SortByKey(bucketed + top_start[b], scratch->data(), count, low_bits, pk);
-    UL_PHASE(3);
     // Edges in groups of kGroup: first every end's candidate root (two parent loads with path
     // halving each, all independent, so their loads overlap), then the merges in order. A merge
     // earlier in the group can only turn a candidate root into a non-root, which its stats
@@ -403,31 +391,35 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
     size_t i0 = 0;
     for (; i0 + kGroup <= count; i0 += kGroup) group(i0, std::integral_constant<size_t, kGroup>());
     for (; i0 < count; ++i0) group(i0, std::integral_constant<size_t, 1>());
-    UL_PHASE(4);
   }
 }
 
 }  // namespace
 
 // Cost model (KITTI 1241x376: n = 466k pixels, 1.86M edges, one core). The textbook algorithm
-// sorts all edges by weight (OpenCV: std::sort, ~60% of its time) and walks them twice. Here:
+// sorts all edges by weight (OpenCV: std::sort, ~60% of its time) and walks them twice. Here
+// (thread CPU ms on frame 00/000000, bench/RESULTS.md "frontend"):
+//  0. SIMD smoothing straight from the 8-bit image into float planes (~1.6 ms);
 //  1. weights row by row (SIMD), turned into sort keys in generation order, with a histogram of
-//     the top key digit (11 bits: the float exponent and 3 mantissa bits for 9 dropped bits);
+//     the top key digit (11 bits: the float exponent and 3 mantissa bits for 9 dropped bits)
+//     (~2.7 ms);
 //  2. one stable scatter of all edges into those top-digit buckets (the only pass over memory
-//     that the sort needs; ~200 buckets are in use, so the open output lines stay in L1);
+//     that the sort needs; ~200 buckets are in use, so the open output lines stay in L1) (~5 ms);
 //  3. per bucket, in weight order: a stable counting sort on the remaining key bits while the
-//     bucket is in cache, then FH's merges on it at once (the sorted list is never stored whole);
+//     bucket is in cache (~5 ms), then FH's merges on it at once (the sorted list is never stored
+//     whole), four edges' finds at a time (~20 ms: ~11 ns an edge, 65% of them inside one
+//     component by then, 25% merges);
 //  4. the min-size pass visits only edges that can still merge: between two components of which
 //     one is smaller than min_size (components only grow, so an edge between two big ones or
 //     inside one never merges later). They are collected in generation order by one raster pass
-//     and sorted by key, which is the full order restricted to them, so the result is exact.
+//     over byte masks of the crossing edges and sorted by key, which is the full order restricted
+//     to them, so the result is exact (~3.5 ms);
+//  5. labels by runs and adjacency from the crossing edges (~2 ms).
 Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfig& config) {
   UL_RETURN_IF_ERROR(ValidateImage(bgr, "ComputeSuperpixels"));
   UL_RETURN_IF_ERROR(ValidateConfig(config));
   thread_local Workspace ws;
-  UL_PHASE(-1);
   UL_RETURN_IF_ERROR(SmoothIntoPlanes(bgr, config.sigma, ws.planes));
-  UL_PHASE(0);
   const Grid g{bgr.cols, bgr.rows};
   const size_t n = static_cast<size_t>(g.width) * g.height;
   const int drop = config.weight_drop_bits;
@@ -461,7 +453,6 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
       for (int x = x0; x < x1; ++x) ++top_count[d][key[x] >> low_bits];
     }
   }
-  UL_PHASE(1);
   uint32_t top_start[kDigitBuckets + 1];
   top_start[0] = 0;
   for (uint32_t b = 0; b < kDigitBuckets; ++b) {
@@ -491,7 +482,6 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   // that finds them also keeps every edge between two components: the only ones that can
   // make superpixels adjacent.
   for (size_t i = 0; i < n; ++i) par[i] = forest.Find(static_cast<int32_t>(i));  // one hop each
-  UL_PHASE(8);
   ws.candidates.clear();
   ws.crossing.clear();
   ForEachCrossingEdge(par, g, &ws.crossing_flags, [&](uint32_t id, size_t key_slot) {
@@ -501,7 +491,6 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
       ws.candidates.push_back(kWidePacking.Pack(ws.key[key_slot], id));
     }
   });
-  UL_PHASE(5);
   ws.scratch64.resize(std::max(ws.scratch64.size(), ws.candidates.size()));
   const uint64_t* sorted = ws.candidates.empty() ? nullptr
       : SortByKey(ws.candidates.data(), ws.scratch64.data(), ws.candidates.size(), key_bits, kWidePacking);
@@ -511,19 +500,15 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
     if (a != c && (stats[a].size < config.min_size || stats[c].size < config.min_size)) forest.Join(a, c);
   }
 
-  UL_PHASE(6);
   // 5. Labels in raster order, adjacency from the crossing edges.
   for (size_t i = 0; i < n; ++i) par[i] = forest.Find(static_cast<int32_t>(i));
-  UL_PHASE(9);
   Superpixels out;
   out.labels.create(g.height, g.width, CV_32S);
   LabelInRasterOrder(par, n, &ws.remap, &out);
-  UL_PHASE(10);
   const int32_t* lab = out.labels.ptr<int32_t>(0);
   AdjacencySet adjacency;
   for (const uint32_t id : ws.crossing) adjacency.Add(lab[id >> 2], lab[(id >> 2) + offset[id & 3]]);
   out.adjacency = adjacency.Sorted();
-  UL_PHASE(7);
   return out;
 }
 

@@ -1,10 +1,10 @@
 // engine/frontend/superpixels.h
 // Front end step 1 (SPEC section 2.1): Felzenszwalb-Huttenlocher graph segmentation of the colour
 // image into superpixels (Felzenszwalb & Huttenlocher 2004, IJCV, section 4), plus their adjacency.
-// Fast path: SIMD edge weights, a radix sort of the float weights' bit patterns (optionally
-// truncated to fewer mantissa bits) as one scatter into top-digit buckets that are finished and
-// merged one at a time in cache, flat union-find with path halving, and a min-size pass over
-// only the edges that can still merge.
+// Fast path: SIMD smoothing and edge weights, a radix sort of the float weights' bit patterns
+// (optionally truncated to fewer mantissa bits) as one scatter into top-digit buckets that are
+// finished and merged one at a time in cache, flat union-find with path halving (the finds of four
+// edges issued together), and a min-size pass over only the edges that can still merge.
 #pragma once
 
 #include <cstdint>
