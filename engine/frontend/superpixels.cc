@@ -222,7 +222,7 @@ void ForEachCrossingEdge(const int32_t* root, const Grid& g, std::vector<uint8_t
 
 // What a component's root knows: its merge threshold Int(C) + k/|C| (FH eq. 4) and its size, side
 // by side so that the merge test costs one cache miss per root, not two. A node that is no
-// longer a root has size 0, so reading the stats also tells whether a node is a root.
+// longer a root has size 0.
 struct ComponentStats {
   float threshold;
   int32_t size;
@@ -277,33 +277,12 @@ struct Forest {
     }
     return x;
   }
-  // Find for the common case of trees at most two deep, with the root's stats: the stats load
-  // doubles as the root test (no third parent load), and the loop runs only for deeper trees.
-  int32_t FindShallow(int32_t x, ComponentStats* root_stats) const {
-    int32_t x2 = parent[parent[x]];
-    parent[x] = x2;  // path halving
-    *root_stats = stats[x2];
-    if (root_stats->size == 0) {
-      x2 = Find(x2);
-      *root_stats = stats[x2];
-    }
-    return x2;
-  }
   // One path-halving step from x: its grandparent, which is x's root when trees are at most two
-  // deep (nearly always; RootFrom checks).
+  // deep (nearly always; the merge loop checks).
   int32_t Halve(int32_t x) const {
     const int32_t x2 = parent[parent[x]];
     parent[x] = x2;
     return x2;
-  }
-  // The root at or above x, with its stats; the stats load doubles as the root test.
-  int32_t RootFrom(int32_t x, ComponentStats* root_stats) const {
-    *root_stats = stats[x];
-    if (root_stats->size == 0) {
-      x = Find(x);
-      *root_stats = stats[x];
-    }
-    return x;
   }
   // Union by size; returns the new root.
   int32_t Join(int32_t a, int32_t b) const {
@@ -373,9 +352,15 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
       }
 #pragma GCC unroll 8
       for (size_t j = 0; j < kG; ++j) {
-        ComponentStats sa, sc;
-        const int32_t a = forest.RootFrom(ra[j], &sa), c = forest.RootFrom(rc[j], &sc);
-        const bool merge = (a != c) & (w[j] <= sa.threshold) & (w[j] <= sc.threshold);
+        // The root test reads the parent array (the roots' entries are hot); the stats are read
+        // only for an edge between two components (a third of them), the others read one
+        // cached slot instead of a cold one.
+        int32_t a = ra[j], c = rc[j];
+        if (par[a] != a) a = forest.Find(a);  // trees deeper than two: rare
+        if (par[c] != c) c = forest.Find(c);
+        const bool distinct = a != c;
+        const ComponentStats sa = stats[distinct ? a : 0], sc = stats[distinct ? c : 0];
+        const bool merge = distinct & (w[j] <= sa.threshold) & (w[j] <= sc.threshold);
         const bool a_big = sa.size >= sc.size;
         const int32_t big = a_big ? a : c, small = a_big ? c : a;
         // Written only on a merge (a quarter of the edges): an unconditional write of the
