@@ -50,9 +50,10 @@ void SourceRows(const uint8_t* src, size_t src_stride, size_t height, size_t rad
 }
 
 // Splits an interleaved row of vertical sums into three planar rows of width + 2 * radius with
-// the reflected border values written out (padded[c][radius + x] is column x).
-void SplitAndPad(const float* vrow, size_t width, size_t radius, float* const padded[3]) {
-  for (size_t x = 0; x < width; ++x) {
+// the reflected border values written out (padded[c][radius + x] is column x), columns from
+// `first` on (the vector loop does the ones before).
+void SplitAndPad(const float* vrow, size_t width, size_t radius, size_t first, float* const padded[3]) {
+  for (size_t x = first; x < width; ++x) {
     for (int c = 0; c < 3; ++c) padded[c][radius + x] = vrow[3 * x + c];
   }
   for (int c = 0; c < 3; ++c) {
@@ -101,7 +102,15 @@ void SmoothImpl(const uint8_t* HWY_RESTRICT src, size_t src_stride, size_t width
       hn::StoreU(acc, df, vrow.data() + x);
     }
     for (; x < row_len; ++x) vrow[x] = VerticalSum(rows.data(), taps, count, x);
-    SplitAndPad(vrow.data(), width, radius, padded);
+    size_t split = 0;
+    for (; split + lanes <= width; split += lanes) {
+      hn::Vec<decltype(df)> v0, v1, v2;
+      hn::LoadInterleaved3(df, vrow.data() + 3 * split, v0, v1, v2);
+      hn::StoreU(v0, df, padded[0] + radius + split);
+      hn::StoreU(v1, df, padded[1] + radius + split);
+      hn::StoreU(v2, df, padded[2] + radius + split);
+    }
+    SplitAndPad(vrow.data(), width, radius, split, padded);
     for (int c = 0; c < 3; ++c) {
       float* out = planes[c] + y * plane_stride;
       const float* in = padded[c];
