@@ -229,7 +229,8 @@ struct ComponentStats {
 };
 
 // Raster-order labels 0..count-1 (numbered by first pixel) and sizes of per-pixel ids in [0, n),
-// into out->labels (allocated, n pixels), out->count and out->size_px.
+// into out->labels (allocated, n pixels), out->count and out->size_px. `remap` is all -1 on entry
+// (it is grown with -1 to n entries) and on return, so a reused one needs no refill per image.
 void LabelInRasterOrder(const int32_t* ids, size_t n, std::vector<int32_t>* remap, Superpixels* out);
 
 // Distinct unordered pairs of different labels. Pairs repeat along every shared border, so a
@@ -501,7 +502,8 @@ namespace {
 
 void LabelInRasterOrder(const int32_t* ids, size_t n, std::vector<int32_t>* remap, Superpixels* out) {
   int32_t* lab = out->labels.ptr<int32_t>(0);
-  remap->assign(n, -1);
+  if (remap->size() < n) remap->resize(n, -1);
+  std::vector<int32_t> labelled_ids;  // the entries of `remap` to reset
   // Runs of one id (most pixels continue their left neighbour's run) are looked up and counted
   // once: no per-pixel remap load or size increment chained through memory.
   size_t run_start = 0;
@@ -515,12 +517,14 @@ void LabelInRasterOrder(const int32_t* ids, size_t n, std::vector<int32_t>* rema
       if (r < 0) {
         r = out->count++;
         out->size_px.push_back(0);
+        labelled_ids.push_back(run_id);
       }
       run_label = r;
     }
     lab[i] = run_label;
   }
   if (run_label >= 0) out->size_px[run_label] += static_cast<int>(n - run_start);
+  for (const int32_t id : labelled_ids) (*remap)[id] = -1;
 }
 
 AdjacencySet::AdjacencySet() : seen_(4096, ~uint64_t{0}) {}
