@@ -322,8 +322,8 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
     const Word* sorted = SortByKey(bucketed + top_start[b], scratch->data(), count, low_bits, pk);
     // Edges in groups of kGroup: first every end's candidate root (two parent loads with path
     // halving each, all independent, so their loads overlap), then the merges in order. A merge
-    // earlier in the group can only turn a candidate root into a non-root, which its stats
-    // (size 0) show, so the merge step re-finds it then: the same decisions as one at a time.
+    // earlier in the group can only turn a candidate root into a non-root, which the merge
+    // step's parent test sees, and it re-finds it then: the same decisions as one at a time.
     auto group = [&](size_t i0, auto group_size) {
       constexpr size_t kG = decltype(group_size)::value;
       int32_t ra[kG], rc[kG];
@@ -375,7 +375,17 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
       }
     };
     size_t i0 = 0;
-    for (; i0 + kGroup <= count; i0 += kGroup) group(i0, std::integral_constant<size_t, kGroup>());
+    // The merges wait on the forest's loads and leave memory bandwidth unused: meanwhile the
+    // next bucket is fetched into L2, a line (16 edge words) per group, for its counting sort.
+    const char* next_line = reinterpret_cast<const char*>(bucketed + top_start[b + 1]);
+    const char* next_end = reinterpret_cast<const char*>(bucketed + top_start[std::min(b + 2, kDigitBuckets)]);
+    for (; i0 + kGroup <= count; i0 += kGroup) {
+      if (next_line < next_end) {
+        __builtin_prefetch(next_line, 0, 2);  // locality 2: L2 and outward
+        next_line += 64;
+      }
+      group(i0, std::integral_constant<size_t, kGroup>());
+    }
     for (; i0 < count; ++i0) group(i0, std::integral_constant<size_t, 1>());
   }
 }
