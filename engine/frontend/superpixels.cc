@@ -425,9 +425,10 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   // 1. Sort keys in generation order and the top-digit histogram.
   ws.row_weight.resize(g.width);
   ws.key.resize(4 * n);
-  // One histogram per direction: neighbouring edges often share a bucket, and increments of one
-  // counter in a row would wait on each other's stores.
-  uint32_t top_count[4][kDigitBuckets] = {};
+  // Four histograms per direction, by x mod 4: neighbouring edges often share a bucket, and
+  // increments of one counter in a row would wait on each other's stores.
+  constexpr int kLanes = 4;
+  uint32_t top_count[4 * kLanes][kDigitBuckets] = {};
   for (int y = 0; y < g.height; ++y) {
     for (int d = 0; d < 4; ++d) {
       uint32_t* key = ws.key.data() + (4 * static_cast<size_t>(y) + d) * g.width;
@@ -446,13 +447,20 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
         std::memcpy(&bits, &w[x - x0], sizeof(bits));
         key[x] = bits >> drop;
       }
-      for (int x = x0; x < x1; ++x) ++top_count[d][key[x] >> low_bits];
+      uint32_t(*count)[kDigitBuckets] = top_count + kLanes * d;
+      int x = x0;
+      for (; x + kLanes <= x1; x += kLanes) {
+        for (int lane = 0; lane < kLanes; ++lane) ++count[lane][key[x + lane] >> low_bits];
+      }
+      for (; x < x1; ++x) ++count[0][key[x] >> low_bits];
     }
   }
   uint32_t top_start[kDigitBuckets + 1];
   top_start[0] = 0;
   for (uint32_t b = 0; b < kDigitBuckets; ++b) {
-    top_start[b + 1] = top_start[b] + top_count[0][b] + top_count[1][b] + top_count[2][b] + top_count[3][b];
+    uint32_t total = 0;
+    for (const auto& count : top_count) total += count[b];
+    top_start[b + 1] = top_start[b] + total;
   }
 
   // 2-3. Stable scatter into the top-digit buckets; per bucket, finish the sort in cache, then
