@@ -285,6 +285,16 @@ struct Forest {
     parent[x] = x2;
     return x2;
   }
+  // Points every node of [0, n) at its root. In raster order a node's parent is mostly either
+  // flattened already or a root, so the grandparent is the root and the deeper search (a
+  // branch, not a loop exit per node) is rare.
+  void Flatten(size_t n) const {
+    for (size_t i = 0; i < n; ++i) {
+      int32_t r = parent[parent[i]];
+      if (parent[r] != r) r = Find(r);
+      parent[i] = r;
+    }
+  }
   // Union by size; returns the new root.
   int32_t Join(int32_t a, int32_t b) const {
     if (stats[a].size < stats[b].size) std::swap(a, b);
@@ -485,7 +495,7 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   // 4. Min-size pass over the edges that can still merge, in the same order. The raster pass
   // that finds them also keeps every edge between two components: the only ones that can
   // make superpixels adjacent.
-  for (size_t i = 0; i < n; ++i) par[i] = forest.Find(static_cast<int32_t>(i));  // one hop each
+  forest.Flatten(n);
   ws.candidates.clear();
   ws.crossing.clear();
   ForEachCrossingEdge(par, g, &ws.crossing_flags, [&](uint32_t id, size_t key_slot) {
@@ -505,7 +515,7 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   }
 
   // 5. Labels in raster order, adjacency from the crossing edges.
-  for (size_t i = 0; i < n; ++i) par[i] = forest.Find(static_cast<int32_t>(i));
+  forest.Flatten(n);
   Superpixels out;
   out.labels.create(g.height, g.width, CV_32S);
   LabelInRasterOrder(par, n, &ws.remap, &out);
