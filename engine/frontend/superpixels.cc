@@ -142,6 +142,7 @@ constexpr uint32_t kNoKey = ~uint32_t{0};  // key slot of a missing neighbour (k
 constexpr int kDigitBits = 11;  // 2048 counters: the histogram and the open output lines fit L1
 constexpr uint32_t kDigitBuckets = 1u << kDigitBits;
 constexpr size_t kAhead = 16;  // prefetch distance of the merge loop, in edges
+constexpr uint32_t kScatterAhead = 32;  // write-prefetch distance of the scatter, in edge words
 constexpr size_t kGroup = 4;   // edges whose finds are issued together (merge loop)
 
 // Stable LSD radix sort of `n` packed edges by the low `key_bits` bits of their keys, ping-ponging
@@ -311,14 +312,20 @@ template <typename Word>
 void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_start, int low_bits,
                         int drop, float k, const int32_t* offset, EdgePacking<Word> pk,
                         std::vector<Word>* bucket_buffer, std::vector<Word>* scratch, const Forest& forest) {
-  bucket_buffer->resize(top_start[kDigitBuckets]);
+  bucket_buffer->resize(top_start[kDigitBuckets] + kScatterAhead);  // slack: the prefetches stay inside
   Word* bucketed = bucket_buffer->data();
   {
     uint32_t next[kDigitBuckets];
     std::copy(top_start, top_start + kDigitBuckets, next);
     const uint32_t low_mask = (1u << low_bits) - 1;
     ForEachSlot(key, g, [&](uint32_t id, uint32_t slot_key) {
-      if (slot_key != kNoKey) bucketed[next[slot_key >> low_bits]++] = pk.Pack(slot_key & low_mask, id);
+      if (slot_key != kNoKey) {
+        const uint32_t pos = next[slot_key >> low_bits]++;
+        // Each bucket's output fills its lines in order: asking for the line a few writes
+        // ahead (for writing) overlaps its fetch with the writes before it.
+        __builtin_prefetch(bucketed + pos + kScatterAhead, 1);
+        bucketed[pos] = pk.Pack(slot_key & low_mask, id);
+      }
     });
   }
   uint32_t largest_bucket = 0;
