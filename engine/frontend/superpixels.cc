@@ -417,7 +417,8 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
 //     the top key digit (11 bits: the float exponent and 3 mantissa bits for 9 dropped bits)
 //     (~2.7 ms);
 //  2. one stable scatter of all edges into those top-digit buckets (the only pass over memory
-//     that the sort needs; ~200 buckets are in use, so the open output lines stay in L1) (~5 ms);
+//     that the sort needs; ~200 buckets are in use, so the open output lines stay in L1), each
+//     bucket's next lines prefetched for writing (~5 ms without that prefetch, ~3 ms less with);
 //  3. per bucket, in weight order: a stable counting sort on the remaining key bits while the
 //     bucket is in cache (~5 ms), then FH's merges on it at once (the sorted list is never stored
 //     whole), four edges' finds at a time (~20 ms: ~11 ns an edge, 65% of them inside one
