@@ -13,6 +13,8 @@
 #include <string>
 #include <utility>
 
+#include "kernels/gaussian_smooth.h"
+
 namespace ul::frontend {
 namespace {
 
@@ -37,26 +39,32 @@ Status ValidateImage(const cv::Mat& bgr, const char* where) {
 
 namespace {
 
-// SmoothForSegmentation into caller-owned buffers (reused between calls, no fresh pages);
-// returns the one that holds the result.
-Result<const cv::Mat*> SmoothInto(const cv::Mat& bgr, double sigma, cv::Mat* converted, cv::Mat* smoothed) {
+// SmoothForSegmentation as three CV_32F planes (the edge-weight kernel's layout), into
+// caller-owned buffers (reused between calls, no fresh pages). The taps are OpenCV's
+// GaussianBlur kernel for float images (size cvRound(8 sigma + 1) | 1), so sigma means what it
+// means to GraphSegmentation.
+Status SmoothIntoPlanes(const cv::Mat& bgr, double sigma, cv::Mat planes[3]) {
   UL_RETURN_IF_ERROR(ValidateImage(bgr, "SmoothForSegmentation"));
   if (!(sigma >= 0.0) || sigma > 100.0) {
     return Status(ErrorCode::kInvalidArgument,
                   "SmoothForSegmentation: sigma " + std::to_string(sigma) + " is outside [0, 100]");
   }
-  bgr.convertTo(*converted, CV_32FC3);
-  if (sigma == 0.0) return converted;
-  cv::GaussianBlur(*converted, *smoothed, cv::Size(0, 0), sigma, sigma, cv::BORDER_REFLECT_101);
-  return smoothed;
+  cv::Mat taps(1, 1, CV_32F, cv::Scalar(1.0));  // sigma 0: no smoothing, only the conversion
+  if (sigma > 0.0) taps = cv::getGaussianKernel(cvRound(sigma * 8 + 1) | 1, sigma, CV_32F);
+  for (int c = 0; c < 3; ++c) planes[c].create(bgr.rows, bgr.cols, CV_32F);
+  float* const out[3] = {planes[0].ptr<float>(), planes[1].ptr<float>(), planes[2].ptr<float>()};
+  kernels::SmoothInterleaved3ToPlanes(bgr.data, bgr.step, bgr.cols, bgr.rows, taps.ptr<float>(),
+                                      taps.total() / 2, out, bgr.cols);
+  return Status::Ok();
 }
 
 }  // namespace
 
 Result<cv::Mat> SmoothForSegmentation(const cv::Mat& bgr, double sigma) {
-  cv::Mat converted, smoothed;
-  UL_ASSIGN_OR_RETURN(const cv::Mat* result, SmoothInto(bgr, sigma, &converted, &smoothed));
-  return *result;
+  cv::Mat planes[3], smoothed;
+  UL_RETURN_IF_ERROR(SmoothIntoPlanes(bgr, sigma, planes));
+  cv::merge(planes, 3, smoothed);
+  return smoothed;
 }
 
 namespace {
@@ -134,6 +142,8 @@ constexpr uint32_t kNoKey = ~uint32_t{0};  // key slot of a missing neighbour (k
 constexpr int kDigitBits = 11;  // 2048 counters: the histogram and the open output lines fit L1
 constexpr uint32_t kDigitBuckets = 1u << kDigitBits;
 constexpr size_t kAhead = 16;  // prefetch distance of the merge loop, in edges
+constexpr uint32_t kScatterAhead = 32;  // write-prefetch distance of the scatter, in edge words
+constexpr size_t kGroup = 4;   // edges whose finds are issued together (merge loop)
 
 // Stable LSD radix sort of `n` packed edges by the low `key_bits` bits of their keys, ping-ponging
 // between `data` and `scratch`; digits that are constant over the range are skipped. Returns the
@@ -167,16 +177,61 @@ void ForEachSlot(const uint32_t* key, const Grid& g, Fn&& fn) {
   }
 }
 
+// Calls fn(edge id, key slot) for every edge whose ends have different `root`s (a flattened
+// forest), in generation order; the key slot indexes Workspace::key. Most edges lie inside one
+// component (KITTI: ~9% cross), so a vectorisable pass per row first marks each pixel's crossing
+// directions in a byte (bit d for direction d), and only marked pixels are visited, 8 at a time.
+template <typename Fn>
+void ForEachCrossingEdge(const int32_t* root, const Grid& g, std::vector<uint8_t>* flag_buffer, Fn&& fn) {
+  const int w = g.width;
+  flag_buffer->assign(static_cast<size_t>(w) + 8, 0);  // zero tail: 8-byte reads past the row
+  uint8_t* flag = flag_buffer->data();
+  for (int y = 0; y < g.height; ++y) {
+    const int32_t* r = root + static_cast<size_t>(y) * w;
+    if (y + 1 < g.height) {
+      const int32_t* b = r + w;  // the row below
+      flag[0] = static_cast<uint8_t>((r[0] != b[0]) << 1);
+      if (w > 1) flag[0] |= static_cast<uint8_t>((r[0] != r[1]) | (r[0] != b[1]) << 2);
+      for (int x = 1; x < w - 1; ++x) {
+        flag[x] = static_cast<uint8_t>((r[x] != r[x + 1]) | (r[x] != b[x]) << 1 | (r[x] != b[x + 1]) << 2 |
+                                       (r[x] != b[x - 1]) << 3);
+      }
+      if (w > 1) flag[w - 1] = static_cast<uint8_t>((r[w - 1] != b[w - 1]) << 1 | (r[w - 1] != b[w - 2]) << 3);
+    } else {
+      for (int x = 0; x < w - 1; ++x) flag[x] = static_cast<uint8_t>(r[x] != r[x + 1]);
+      flag[w - 1] = 0;
+    }
+    const uint32_t row_id = 4 * static_cast<uint32_t>(y) * static_cast<uint32_t>(w);
+    const size_t row_slot = 4 * static_cast<size_t>(y) * w;
+    for (int x0 = 0; x0 < w; x0 += 8) {
+      uint64_t marks;
+      std::memcpy(&marks, flag + x0, sizeof(marks));
+      while (marks != 0) {
+        const int byte = __builtin_ctzll(marks) >> 3;
+        marks &= ~(uint64_t{0xFF} << (8 * byte));
+        const int x = x0 + byte;
+        if (x >= w) break;
+        for (uint32_t dirs = flag[x]; dirs != 0; dirs &= dirs - 1) {
+          const int d = __builtin_ctz(dirs);
+          fn(row_id + 4 * static_cast<uint32_t>(x) + static_cast<uint32_t>(d),
+             row_slot + static_cast<size_t>(d) * w + x);
+        }
+      }
+    }
+  }
+}
+
 // What a component's root knows: its merge threshold Int(C) + k/|C| (FH eq. 4) and its size, side
 // by side so that the merge test costs one cache miss per root, not two. A node that is no
-// longer a root has size 0, so reading the stats also tells whether a node is a root.
+// longer a root has size 0.
 struct ComponentStats {
   float threshold;
   int32_t size;
 };
 
 // Raster-order labels 0..count-1 (numbered by first pixel) and sizes of per-pixel ids in [0, n),
-// into out->labels (allocated, n pixels), out->count and out->size_px.
+// into out->labels (allocated, n pixels), out->count and out->size_px. `remap` is all -1 on entry
+// (it is grown with -1 to n entries) and on return, so a reused one needs no refill per image.
 void LabelInRasterOrder(const int32_t* ids, size_t n, std::vector<int32_t>* remap, Superpixels* out);
 
 // Distinct unordered pairs of different labels. Pairs repeat along every shared border, so a
@@ -196,8 +251,7 @@ class AdjacencySet {
 // Reused between calls on one thread: the ~45 MB of image and edge buffers (KITTI) would
 // otherwise be fresh pages (page faults and zeroing) for every image.
 struct Workspace {
-  cv::Mat converted, smoothed;
-  cv::Mat planes[3];
+  cv::Mat planes[3];  // the smoothed image
   std::vector<float> row_weight;  // one image row of one direction
   // Sort key per slot at (y * 4 + d) * width + x, kNoKey if the neighbour is missing: rows of
   // one direction are contiguous, so the weights kernel's output converts in one SIMD loop.
@@ -207,6 +261,7 @@ struct Workspace {
   std::vector<int32_t> parent, remap;
   std::vector<ComponentStats> stats;
   std::vector<uint32_t> crossing;  // ids of edges between two components after the merges
+  std::vector<uint8_t> crossing_flags;  // one image row of ForEachCrossingEdge's marks
 };
 
 // Union-find over pixels. The parent array is kept apart from the stats: every edge reads its
@@ -224,17 +279,22 @@ struct Forest {
     }
     return x;
   }
-  // Find for the common case of trees at most two deep, with the root's stats: the stats load
-  // doubles as the root test (no third parent load), and the loop runs only for deeper trees.
-  int32_t FindShallow(int32_t x, ComponentStats* root_stats) const {
-    int32_t x2 = parent[parent[x]];
-    parent[x] = x2;  // path halving
-    *root_stats = stats[x2];
-    if (root_stats->size == 0) {
-      x2 = Find(x2);
-      *root_stats = stats[x2];
-    }
+  // One path-halving step from x: its grandparent, which is x's root when trees are at most two
+  // deep (nearly always; the merge loop checks).
+  int32_t Halve(int32_t x) const {
+    const int32_t x2 = parent[parent[x]];
+    parent[x] = x2;
     return x2;
+  }
+  // Points every node of [0, n) at its root. In raster order a node's parent is mostly either
+  // flattened already or a root, so the grandparent is the root and the deeper search (a
+  // branch, not a loop exit per node) is rare.
+  void Flatten(size_t n) const {
+    for (size_t i = 0; i < n; ++i) {
+      int32_t r = parent[parent[i]];
+      if (parent[r] != r) r = Find(r);
+      parent[i] = r;
+    }
   }
   // Union by size; returns the new root.
   int32_t Join(int32_t a, int32_t b) const {
@@ -252,14 +312,20 @@ template <typename Word>
 void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_start, int low_bits,
                         int drop, float k, const int32_t* offset, EdgePacking<Word> pk,
                         std::vector<Word>* bucket_buffer, std::vector<Word>* scratch, const Forest& forest) {
-  bucket_buffer->resize(top_start[kDigitBuckets]);
+  bucket_buffer->resize(top_start[kDigitBuckets] + kScatterAhead);  // slack: the prefetches stay inside
   Word* bucketed = bucket_buffer->data();
   {
     uint32_t next[kDigitBuckets];
     std::copy(top_start, top_start + kDigitBuckets, next);
     const uint32_t low_mask = (1u << low_bits) - 1;
     ForEachSlot(key, g, [&](uint32_t id, uint32_t slot_key) {
-      if (slot_key != kNoKey) bucketed[next[slot_key >> low_bits]++] = pk.Pack(slot_key & low_mask, id);
+      if (slot_key != kNoKey) {
+        const uint32_t pos = next[slot_key >> low_bits]++;
+        // Each bucket's output fills its lines in order: asking for the line a few writes
+        // ahead (for writing) overlaps its fetch with the writes before it.
+        __builtin_prefetch(bucketed + pos + kScatterAhead, 1);
+        bucketed[pos] = pk.Pack(slot_key & low_mask, id);
+      }
     });
   }
   uint32_t largest_bucket = 0;
@@ -271,62 +337,103 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
     const size_t count = top_start[b + 1] - top_start[b];
     if (count == 0) continue;
     const Word* sorted = SortByKey(bucketed + top_start[b], scratch->data(), count, low_bits, pk);
-    for (size_t i = 0; i < count; ++i) {
-      // Edges come in weight order, so their pixels are all over the image: fetch the ends'
-      // parents kAhead edges early and their roots' stats kAhead / 2 early (flat trees: the
-      // parent is nearly always the root), so that the misses overlap instead of queueing.
-      if (i + kAhead < count) {
-        const uint32_t id = pk.Id(sorted[i + kAhead]);
-        __builtin_prefetch(par + (id >> 2));
-        __builtin_prefetch(par + (id >> 2) + offset[id & 3]);
+    // Edges in groups of kGroup: first every end's candidate root (two parent loads with path
+    // halving each, all independent, so their loads overlap), then the merges in order. A merge
+    // earlier in the group can only turn a candidate root into a non-root, which the merge
+    // step's parent test sees, and it re-finds it then: the same decisions as one at a time.
+    auto group = [&](size_t i0, auto group_size) {
+      constexpr size_t kG = decltype(group_size)::value;
+      int32_t ra[kG], rc[kG];
+      float w[kG];
+#pragma GCC unroll 8
+      for (size_t j = 0; j < kG; ++j) {
+        const size_t i = i0 + j;
+        if (i + kAhead < count) {
+          const uint32_t id = pk.Id(sorted[i + kAhead]);
+          __builtin_prefetch(par + (id >> 2));
+          __builtin_prefetch(par + (id >> 2) + offset[id & 3]);
+        }
+        if (i + kAhead / 2 < count) {
+          const uint32_t id = pk.Id(sorted[i + kAhead / 2]);
+          const int32_t pp = par[id >> 2], pq = par[(id >> 2) + offset[id & 3]];
+          __builtin_prefetch(stats + pp);
+          __builtin_prefetch(stats + pq);
+          __builtin_prefetch(par + pp);
+          __builtin_prefetch(par + pq);
+        }
+        const uint32_t bits = ((b << low_bits) | pk.Key(sorted[i])) << drop;
+        std::memcpy(&w[j], &bits, sizeof(float));
+        const int32_t p = static_cast<int32_t>(pk.Id(sorted[i]) >> 2);
+        const int32_t q = p + offset[pk.Id(sorted[i]) & 3];
+        ra[j] = forest.Halve(p);
+        rc[j] = forest.Halve(q);
       }
-      if (i + kAhead / 2 < count) {
-        const uint32_t id = pk.Id(sorted[i + kAhead / 2]);
-        const int32_t pp = par[id >> 2], pq = par[(id >> 2) + offset[id & 3]];
-        __builtin_prefetch(stats + pp);
-        __builtin_prefetch(stats + pq);
-        __builtin_prefetch(par + pp);
-        __builtin_prefetch(par + pq);
+#pragma GCC unroll 8
+      for (size_t j = 0; j < kG; ++j) {
+        // The root test reads the parent array (the roots' entries are hot); the stats are read
+        // only for an edge between two components (a third of them), the others read one
+        // cached slot instead of a cold one.
+        int32_t a = ra[j], c = rc[j];
+        if (par[a] != a) a = forest.Find(a);  // trees deeper than two: rare
+        if (par[c] != c) c = forest.Find(c);
+        const bool distinct = a != c;
+        const ComponentStats sa = stats[distinct ? a : 0], sc = stats[distinct ? c : 0];
+        const bool merge = distinct & (w[j] <= sa.threshold) & (w[j] <= sc.threshold);
+        const bool a_big = sa.size >= sc.size;
+        const int32_t big = a_big ? a : c, small = a_big ? c : a;
+        // Written only on a merge (a quarter of the edges): an unconditional write of the
+        // same values would give every later find of these roots a store to wait behind.
+        if (merge) {
+          const int32_t merged_size = sa.size + sc.size;
+          par[small] = big;
+          stats[small].size = 0;
+          stats[big] = ComponentStats{w[j] + k / static_cast<float>(merged_size), merged_size};  // FH eq. 4
+        }
       }
-      const uint32_t bits = ((b << low_bits) | pk.Key(sorted[i])) << drop;
-      float w;
-      std::memcpy(&w, &bits, sizeof(w));
-      const int32_t p = static_cast<int32_t>(pk.Id(sorted[i]) >> 2);
-      const int32_t q = p + offset[pk.Id(sorted[i]) & 3];
-      ComponentStats sa, sc;
-      const int32_t a = forest.FindShallow(p, &sa), c = forest.FindShallow(q, &sc);
-      const bool merge = (a != c) & (w <= sa.threshold) & (w <= sc.threshold);
-      const bool a_big = sa.size >= sc.size;
-      const int32_t big = a_big ? a : c, small = a_big ? c : a;
-      const int32_t merged_size = sa.size + sc.size;
-      const float merged_threshold = w + k / static_cast<float>(merged_size);
-      par[small] = merge ? big : small;
-      stats[small].size = merge ? 0 : stats[small].size;
-      stats[big].size = merge ? merged_size : stats[big].size;
-      stats[big].threshold = merge ? merged_threshold : stats[big].threshold;
+    };
+    size_t i0 = 0;
+    // The merges wait on the forest's loads and leave memory bandwidth unused: meanwhile the
+    // next bucket is fetched into L2, a line (16 edge words) per group, for its counting sort.
+    const char* next_line = reinterpret_cast<const char*>(bucketed + top_start[b + 1]);
+    const char* next_end = reinterpret_cast<const char*>(bucketed + top_start[std::min(b + 2, kDigitBuckets)]);
+    for (; i0 + kGroup <= count; i0 += kGroup) {
+      if (next_line < next_end) {
+        __builtin_prefetch(next_line, 0, 2);  // locality 2: L2 and outward
+        next_line += 64;
+      }
+      group(i0, std::integral_constant<size_t, kGroup>());
     }
+    for (; i0 < count; ++i0) group(i0, std::integral_constant<size_t, 1>());
   }
 }
 
 }  // namespace
 
 // Cost model (KITTI 1241x376: n = 466k pixels, 1.86M edges, one core). The textbook algorithm
-// sorts all edges by weight (OpenCV: std::sort, ~60% of its time) and walks them twice. Here:
+// sorts all edges by weight (OpenCV: std::sort, ~60% of its time) and walks them twice. Here
+// (thread CPU ms on frame 00/000000, bench/RESULTS.md "frontend"):
+//  0. SIMD smoothing straight from the 8-bit image into float planes (~1.6 ms);
 //  1. weights row by row (SIMD), turned into sort keys in generation order, with a histogram of
-//     the top key digit (11 bits: the float exponent and 3 mantissa bits for 9 dropped bits);
+//     the top key digit (11 bits: the float exponent and 3 mantissa bits for 9 dropped bits)
+//     (~2.7 ms);
 //  2. one stable scatter of all edges into those top-digit buckets (the only pass over memory
-//     that the sort needs; ~200 buckets are in use, so the open output lines stay in L1);
+//     that the sort needs; ~200 buckets are in use, so the open output lines stay in L1), each
+//     bucket's next lines prefetched for writing (~5 ms without that prefetch, ~3 ms less with);
 //  3. per bucket, in weight order: a stable counting sort on the remaining key bits while the
-//     bucket is in cache, then FH's merges on it at once (the sorted list is never stored whole);
+//     bucket is in cache (~5 ms), then FH's merges on it at once (the sorted list is never stored
+//     whole), four edges' finds at a time (~20 ms: ~11 ns an edge, 65% of them inside one
+//     component by then, 25% merges);
 //  4. the min-size pass visits only edges that can still merge: between two components of which
 //     one is smaller than min_size (components only grow, so an edge between two big ones or
 //     inside one never merges later). They are collected in generation order by one raster pass
-//     and sorted by key, which is the full order restricted to them, so the result is exact.
+//     over byte masks of the crossing edges and sorted by key, which is the full order restricted
+//     to them, so the result is exact (~3.5 ms);
+//  5. labels by runs and adjacency from the crossing edges (~2 ms).
 Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfig& config) {
   UL_RETURN_IF_ERROR(ValidateImage(bgr, "ComputeSuperpixels"));
   UL_RETURN_IF_ERROR(ValidateConfig(config));
   thread_local Workspace ws;
-  UL_ASSIGN_OR_RETURN(const cv::Mat* smoothed, SmoothInto(bgr, config.sigma, &ws.converted, &ws.smoothed));
+  UL_RETURN_IF_ERROR(SmoothIntoPlanes(bgr, config.sigma, ws.planes));
   const Grid g{bgr.cols, bgr.rows};
   const size_t n = static_cast<size_t>(g.width) * g.height;
   const int drop = config.weight_drop_bits;
@@ -334,12 +441,12 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   const int low_bits = std::max(0, key_bits - kDigitBits);
 
   // 1. Sort keys in generation order and the top-digit histogram.
-  cv::split(*smoothed, ws.planes);
   ws.row_weight.resize(g.width);
   ws.key.resize(4 * n);
-  // One histogram per direction: neighbouring edges often share a bucket, and increments of one
-  // counter in a row would wait on each other's stores.
-  uint32_t top_count[4][kDigitBuckets] = {};
+  // Four histograms per direction, by x mod 4: neighbouring edges often share a bucket, and
+  // increments of one counter in a row would wait on each other's stores.
+  constexpr int kLanes = 4;
+  uint32_t top_count[4 * kLanes][kDigitBuckets] = {};
   for (int y = 0; y < g.height; ++y) {
     for (int d = 0; d < 4; ++d) {
       uint32_t* key = ws.key.data() + (4 * static_cast<size_t>(y) + d) * g.width;
@@ -358,13 +465,20 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
         std::memcpy(&bits, &w[x - x0], sizeof(bits));
         key[x] = bits >> drop;
       }
-      for (int x = x0; x < x1; ++x) ++top_count[d][key[x] >> low_bits];
+      uint32_t(*count)[kDigitBuckets] = top_count + kLanes * d;
+      int x = x0;
+      for (; x + kLanes <= x1; x += kLanes) {
+        for (int lane = 0; lane < kLanes; ++lane) ++count[lane][key[x + lane] >> low_bits];
+      }
+      for (; x < x1; ++x) ++count[0][key[x] >> low_bits];
     }
   }
   uint32_t top_start[kDigitBuckets + 1];
   top_start[0] = 0;
   for (uint32_t b = 0; b < kDigitBuckets; ++b) {
-    top_start[b + 1] = top_start[b] + top_count[0][b] + top_count[1][b] + top_count[2][b] + top_count[3][b];
+    uint32_t total = 0;
+    for (const auto& count : top_count) total += count[b];
+    top_start[b + 1] = top_start[b] + total;
   }
 
   // 2-3. Stable scatter into the top-digit buckets; per bucket, finish the sort in cache, then
@@ -389,16 +503,14 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   // 4. Min-size pass over the edges that can still merge, in the same order. The raster pass
   // that finds them also keeps every edge between two components: the only ones that can
   // make superpixels adjacent.
-  for (size_t i = 0; i < n; ++i) par[i] = forest.Find(static_cast<int32_t>(i));  // one hop each
+  forest.Flatten(n);
   ws.candidates.clear();
   ws.crossing.clear();
-  ForEachSlot(ws.key.data(), g, [&](uint32_t id, uint32_t slot_key) {
-    if (slot_key == kNoKey) return;
+  ForEachCrossingEdge(par, g, &ws.crossing_flags, [&](uint32_t id, size_t key_slot) {
     const int32_t a = par[id >> 2], c = par[(id >> 2) + offset[id & 3]];
-    if (a == c) return;
     ws.crossing.push_back(id);
     if (stats[a].size < config.min_size || stats[c].size < config.min_size) {
-      ws.candidates.push_back(kWidePacking.Pack(slot_key, id));
+      ws.candidates.push_back(kWidePacking.Pack(ws.key[key_slot], id));
     }
   });
   ws.scratch64.resize(std::max(ws.scratch64.size(), ws.candidates.size()));
@@ -411,7 +523,7 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   }
 
   // 5. Labels in raster order, adjacency from the crossing edges.
-  for (size_t i = 0; i < n; ++i) par[i] = forest.Find(static_cast<int32_t>(i));
+  forest.Flatten(n);
   Superpixels out;
   out.labels.create(g.height, g.width, CV_32S);
   LabelInRasterOrder(par, n, &ws.remap, &out);
@@ -426,16 +538,29 @@ namespace {
 
 void LabelInRasterOrder(const int32_t* ids, size_t n, std::vector<int32_t>* remap, Superpixels* out) {
   int32_t* lab = out->labels.ptr<int32_t>(0);
-  remap->assign(n, -1);
+  if (remap->size() < n) remap->resize(n, -1);
+  std::vector<int32_t> labelled_ids;  // the entries of `remap` to reset
+  // Runs of one id (most pixels continue their left neighbour's run) are looked up and counted
+  // once: no per-pixel remap load or size increment chained through memory.
+  size_t run_start = 0;
+  int32_t run_id = -1, run_label = -1;
   for (size_t i = 0; i < n; ++i) {
-    int32_t& r = (*remap)[ids[i]];
-    if (r < 0) {
-      r = out->count++;
-      out->size_px.push_back(0);
+    if (ids[i] != run_id) {
+      if (run_label >= 0) out->size_px[run_label] += static_cast<int>(i - run_start);
+      run_id = ids[i];
+      run_start = i;
+      int32_t& r = (*remap)[run_id];
+      if (r < 0) {
+        r = out->count++;
+        out->size_px.push_back(0);
+        labelled_ids.push_back(run_id);
+      }
+      run_label = r;
     }
-    lab[i] = r;
-    ++out->size_px[r];
+    lab[i] = run_label;
   }
+  if (run_label >= 0) out->size_px[run_label] += static_cast<int>(n - run_start);
+  for (const int32_t id : labelled_ids) (*remap)[id] = -1;
 }
 
 AdjacencySet::AdjacencySet() : seen_(4096, ~uint64_t{0}) {}

@@ -1,10 +1,10 @@
 // engine/frontend/superpixels.h
 // Front end step 1 (SPEC section 2.1): Felzenszwalb-Huttenlocher graph segmentation of the colour
 // image into superpixels (Felzenszwalb & Huttenlocher 2004, IJCV, section 4), plus their adjacency.
-// Fast path: SIMD edge weights, a radix sort of the float weights' bit patterns (optionally
-// truncated to fewer mantissa bits) as one scatter into top-digit buckets that are finished and
-// merged one at a time in cache, flat union-find with path halving, and a min-size pass over
-// only the edges that can still merge.
+// Fast path: SIMD smoothing and edge weights, a radix sort of the float weights' bit patterns
+// (optionally truncated to fewer mantissa bits) as one scatter into top-digit buckets that are
+// finished and merged one at a time in cache, flat union-find with path halving (the finds of four
+// edges issued together), and a min-size pass over only the edges that can still merge.
 #pragma once
 
 #include <cstdint>
@@ -47,8 +47,10 @@ struct Superpixels {
   std::vector<std::pair<int, int>> adjacency;
 };
 
-/// Gaussian smoothing as FH prescribes: BGR -> CV_32FC3 (0..255), blurred by sigma (OpenCV's
-/// separable SIMD filter, kernel size from sigma). kInvalidArgument for a non-CV_8UC3 or empty image.
+/// Gaussian smoothing as FH prescribes: BGR -> CV_32FC3 (0..255), blurred by sigma with OpenCV's
+/// GaussianBlur kernel for float images (size cvRound(8 sigma + 1) | 1, BORDER_REFLECT_101), by
+/// the SIMD separable filter kernels::SmoothInterleaved3ToPlanes (the values ComputeSuperpixels
+/// uses, bit for bit). kInvalidArgument for a non-CV_8UC3 or empty image.
 Result<cv::Mat> SmoothForSegmentation(const cv::Mat& bgr, double sigma);
 
 /// The grid graph of a smoothed CV_32FC3 image in generation order: pixels in raster order, and
