@@ -149,6 +149,105 @@ HWY_INLINE void SendPair(V16 scaled, const float* HWY_RESTRICT M1, const float* 
 }
 
 HWY_INLINE V16 BothHalves(V row) { return hn::Combine(D16(), row, row); }
+
+// Lanes = edges: the messages of 16 of one node's edges at once, lane j holding edge j's value
+// of one label, so the min-convolution is L x L adds and mins of whole vectors with no
+// horizontal minimum (SendPair spends L permutes and a reduction per pair). The rows are moved
+// between the two layouts by three stages of two-source permutes, each halving the rows a vector
+// holds per label (16 rows of 8 <-> 8 vectors of 16). Every lane performs Send's IEEE
+// operations in Send's order (no FMA; min is exact), so the messages are Send's to the bit.
+HWY_INLINE V16 Permute2(V16 a, V16 b, const int32_t* idx) {
+  return V16{_mm512_permutex2var_ps(a.raw, _mm512_load_si512(idx), b.raw)};
+}
+
+// Index tables of the transposition (lane i of the result: lane idx[i] of a, or of b for idx[i]
+// >= 16). Row-major input z_k = rows 2k, 2k + 1 (lane 8h + c: row 2k + h, label c).
+struct EdgeLaneShuffles {
+  // Rows to lanes: T (4 rows x 4 labels: lane 4c + q), then U (8 rows x 2 labels: lane 8c' + r),
+  // then V_c (16 rows: lane j).
+  HWY_ALIGN int32_t to_t[2][16], to_u[2][16], to_v[2][16];
+  // Lanes to rows, the inverse stages.
+  HWY_ALIGN int32_t from_v[2][16], from_u[2][16], from_t[2][16];
+  EdgeLaneShuffles() {
+    for (int half = 0; half < 2; ++half) {
+      for (int i = 0; i < 16; ++i) {
+        // T_{p, half} lane 4c + q = label 4 half + c of row 4p + q, from z_{2p} (q < 2), z_{2p+1}.
+        const int c = half * 4 + i / 4, q = i % 4;
+        to_t[half][i] = (q < 2 ? 0 : 16) + 8 * (q % 2) + c;
+        // U_{g, pair} lane 8c' + r = label 2 pair + c' of row 8g + r, from T_{2g} (r < 4) or
+        // T_{2g+1}, which hold labels (2 pair) % 4 .. + 1; `half` is the pair's parity.
+        const int c2 = 2 * half + i / 8, r = i % 8;
+        to_u[half][i] = (r < 4 ? 0 : 16) + 4 * c2 + r % 4;
+        // V_c lane j = label c of row j, from U_{0, c / 2} (j < 8) or U_{1, c / 2}; half: c % 2.
+        to_v[half][i] = (i < 8 ? 0 : 16) + 8 * half + i % 8;
+        // Inverses. U_{g, pair} lane 8c' + r from V_{2 pair} (c' = 0) or V_{2 pair + 1}; half: g.
+        from_v[half][i] = (i < 8 ? 0 : 16) + 8 * half + i % 8;
+        // T_{p, tl} lane 4c + q (label 4 tl + c, row 4p + q) from U_{p / 2, 2 tl} (c < 2) or
+        // U_{p / 2, 2 tl + 1}, whichever tl; half: p % 2.
+        from_u[half][i] = (i / 4 < 2 ? 0 : 16) + 8 * ((i / 4) % 2) + 4 * half + q;
+        // z_{2p + s} lane 8h + c (row 4p + 2s + h, label c) from T_{p, 0} (c < 4) or T_{p, 1};
+        // half: s.
+        const int h = i / 8, cz = i % 8;
+        from_t[half][i] = (cz < 4 ? 0 : 16) + 4 * (cz % 4) + 2 * half + h;
+      }
+    }
+  }
+};
+
+// Sends along 16 edges (ids edge[0..16)) with one matrix M, from a node whose belief times gamma
+// is `scaled`; each message's minimum into mins[j].
+template <int kL>
+HWY_INLINE void SendSixteen(const int32_t* HWY_RESTRICT edge, const float* HWY_RESTRICT M,
+                            V scaled, int runtime_L, const EdgeLaneShuffles& sh,
+                            float* HWY_RESTRICT msg, float* mins) {
+  const D16 d;
+  const D d8;
+  const int L = kL > 0 ? kL : runtime_L;
+  V16 z[8];
+  for (int j = 0; j < 8; ++j) {
+    z[j] = hn::Combine(d, hn::LoadU(d8, msg + size_t(edge[2 * j + 1]) * 8),
+                       hn::LoadU(d8, msg + size_t(edge[2 * j]) * 8));
+  }
+  V16 t[4][2], u[2][4];
+  V16 h[8] = {};  // labels c < L used; zeros keep -Wmaybe-uninitialized quiet for runtime L
+  for (int p = 0; p < 4; ++p) {
+    for (int half = 0; half < 2; ++half) t[p][half] = Permute2(z[2 * p], z[2 * p + 1], sh.to_t[half]);
+  }
+  for (int g = 0; g < 2; ++g) {
+    for (int pair = 0; pair < 4; ++pair) {
+      u[g][pair] = Permute2(t[2 * g][pair / 2], t[2 * g + 1][pair / 2], sh.to_u[pair % 2]);
+    }
+  }
+  HWY_ALIGN float s[8];
+  hn::Store(scaled, d8, s);
+  for (int c = 0; c < L; ++c) {
+    h[c] = hn::Sub(hn::Set(d, s[c]), Permute2(u[0][c / 2], u[1][c / 2], sh.to_v[c % 2]));
+  }
+  V16 acc[8] = {};
+  for (int c = 0; c < L; ++c) {
+    acc[c] = hn::Add(h[0], hn::Set(d, M[c]));
+    for (int r = 1; r < L; ++r) acc[c] = hn::Min(acc[c], hn::Add(h[r], hn::Set(d, M[r * 8 + c])));
+  }
+  V16 mn = acc[0];
+  for (int c = 1; c < L; ++c) mn = hn::Min(mn, acc[c]);
+  hn::StoreU(mn, d, mins);
+  for (int c = 0; c < 8; ++c) acc[c] = c < L ? hn::Sub(acc[c], mn) : hn::Zero(d);
+  for (int g = 0; g < 2; ++g) {
+    for (int pair = 0; pair < 4; ++pair) {
+      u[g][pair] = Permute2(acc[2 * pair], acc[2 * pair + 1], sh.from_v[g]);
+    }
+  }
+  for (int p = 0; p < 4; ++p) {
+    for (int tl = 0; tl < 2; ++tl) {
+      t[p][tl] = Permute2(u[p / 2][2 * tl], u[p / 2][2 * tl + 1], sh.from_u[p % 2]);
+    }
+  }
+  for (int j = 0; j < 8; ++j) {
+    const V16 row2 = Permute2(t[j / 2][0], t[j / 2][1], sh.from_t[j % 2]);
+    hn::StoreU(hn::LowerHalf(d8, row2), d8, msg + size_t(edge[2 * j]) * 8);
+    hn::StoreU(hn::UpperHalf(d8, row2), d8, msg + size_t(edge[2 * j + 1]) * 8);
+  }
+}
 #endif
 
 // SumRowsRef (message_graph.h) in vectors: four chains of adds in flight.
@@ -220,6 +319,7 @@ struct SendLanes {
   LabelLanes<kNV> labels;
 #ifdef UL_TRWS_PAIRED_SENDS
   PairLanes pairs;
+  EdgeLaneShuffles sixteen;
   explicit SendLanes(int L) : labels(L), pairs(L) {}
 #else
   explicit SendLanes(int L) : labels(L) {}
@@ -233,15 +333,32 @@ HWY_INLINE void SendAlong(const Flat& f, const Row<kNV>& scaled, int k, int end,
 #ifdef UL_TRWS_PAIRED_SENDS
   if constexpr (P == 8) {
     const V16 both = BothHalves(scaled.v[0]);
-    float mn1, mn2;
-    for (; k + 2 <= end; k += 2) {
-      SendPair<kL>(both, f.matrix(f.send[k]), f.matrix(f.send[k + 1]), L, lanes.pairs,
-                   msg + size_t(f.edge[k]) * P, msg + size_t(f.edge[k + 1]) * P, &mn1, &mn2);
-      if constexpr (kBound) {
-        *bound += mn1;
-        *bound += mn2;
+    auto send_pairs = [&](int to) {
+      float mn1, mn2;
+      for (; k + 2 <= to; k += 2) {
+        SendPair<kL>(both, f.matrix(f.send[k]), f.matrix(f.send[k + 1]), L, lanes.pairs,
+                     msg + size_t(f.edge[k]) * P, msg + size_t(f.edge[k + 1]) * P, &mn1, &mn2);
+        if constexpr (kBound) {
+          *bound += mn1;
+          *bound += mn2;
+        }
       }
+    };
+    // Sixteen slots with one matrix at a time, lanes = edges; the others in pairs.
+    const hn::RebindToSigned<D16> di;
+    HWY_ALIGN float mins[16];
+    while (k + 16 <= end) {
+      if (!hn::AllTrue(di, hn::Eq(hn::LoadU(di, f.send + k), hn::Set(di, f.send[k])))) {
+        send_pairs(k + 16);
+        continue;
+      }
+      SendSixteen<kL>(f.edge + k, f.matrix(f.send[k]), scaled.v[0], L, lanes.sixteen, msg, mins);
+      if constexpr (kBound) {
+        for (float mn : mins) *bound += mn;
+      }
+      k += 16;
     }
+    send_pairs(end);
   }
 #endif
   for (; k < end; ++k) {

@@ -7,6 +7,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstring>
 #include <random>
 #include <string>
 
@@ -17,9 +19,13 @@ namespace ul::mrf {
 namespace {
 
 // A random model with `matrices` shared matrices (0: one per edge, as MakeRandomModel gives).
-PairwiseModel Model(int nodes, int labels, int edges, int matrices, uint64_t seed) {
-  const PairwiseModel general = MakeRandomModel(
-      {.num_nodes = nodes, .num_labels = labels, .num_edges = edges, .locality = 20, .seed = seed});
+// With `ordered`, every edge (s, t) has s < t, so a node's edges with one matrix share one
+// orientation of it.
+PairwiseModel Model(int nodes, int labels, int edges, int matrices, uint64_t seed,
+                    int locality = 20, bool ordered = false) {
+  const PairwiseModel general = MakeRandomModel({.num_nodes = nodes, .num_labels = labels,
+                                                 .num_edges = edges, .locality = locality,
+                                                 .seed = seed});
   if (matrices == 0) return general;
   PairwiseModel shared(nodes, labels);
   for (int i = 0; i < nodes; ++i) {
@@ -31,7 +37,9 @@ PairwiseModel Model(int nodes, int labels, int edges, int matrices, uint64_t see
   }
   for (size_t e = 0; e < general.num_edges(); ++e) {
     const Edge& edge = general.edges()[e];
-    EXPECT_TRUE(shared.AddEdge(edge.s, edge.t, int(e % matrices)).ok());
+    const int s = ordered ? std::min(edge.s, edge.t) : edge.s;
+    const int t = ordered ? std::max(edge.s, edge.t) : edge.t;
+    EXPECT_TRUE(shared.AddEdge(s, t, int(e % matrices)).ok());
   }
   return shared;
 }
@@ -47,6 +55,38 @@ class TargetGuard {
   ~TargetGuard() { simd::ForceTarget("best"); }
 };
 
+// The bits of each float: messages must agree to the bit (+0 and -0 included).
+std::vector<uint32_t> Bits(const std::vector<float>& v) {
+  std::vector<uint32_t> bits(v.size());
+  std::memcpy(bits.data(), v.data(), v.size() * sizeof(float));
+  return bits;
+}
+
+// The passes and labellings of `model` on the current target against the references.
+void ExpectPassesMatchReference(const PairwiseModel& model) {
+  const internal::MessageGraph g = internal::BuildMessageGraph(model);
+  std::vector<float> gamma(g.num_nodes);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> uni(0.2f, 1.0f);
+  for (float& v : gamma) v = uni(rng);
+  std::vector<float> got(g.a.size() * g.padded, 0.0f), want = got;
+  for (int pass = 0; pass < 3; ++pass) {
+    internal::TrwsForwardPass(g, gamma.data(), got.data());
+    internal::TrwsForwardPassRef(g, gamma.data(), want.data());
+    ASSERT_EQ(Bits(got), Bits(want)) << "forward pass " << pass;
+    for (bool descending : {true, false}) {
+      std::vector<int> x, y;
+      internal::ExtractStoredLabels(g, descending, got.data(), &x);
+      internal::ExtractStoredLabelsRef(g, descending, want.data(), &y);
+      ASSERT_EQ(x, y) << "labels, descending " << descending;
+    }
+    const double b_got = internal::TrwsBackwardPass(g, gamma.data(), got.data(), 0.5);
+    const double b_want = internal::TrwsBackwardPassRef(g, gamma.data(), want.data(), 0.5);
+    ASSERT_EQ(Bits(got), Bits(want)) << "backward pass " << pass;
+    ASSERT_EQ(b_got, b_want) << "bound, pass " << pass;
+  }
+}
+
 TEST(MrfTrwsPasses, VectorPassesMatchReferenceOnEveryTarget) {
   TargetGuard guard;
   for (const std::string& target : simd::AvailableTargetNames()) {
@@ -54,27 +94,26 @@ TEST(MrfTrwsPasses, VectorPassesMatchReferenceOnEveryTarget) {
     for (const Case& c : kCases) {
       SCOPED_TRACE(target + " L " + std::to_string(c.labels) + " matrices " +
                    std::to_string(c.matrices));
-      const PairwiseModel model = Model(60, c.labels, 240, c.matrices, 17 + c.labels);
-      const internal::MessageGraph g = internal::BuildMessageGraph(model);
-      std::vector<float> gamma(g.num_nodes);
-      std::mt19937 rng(3);
-      std::uniform_real_distribution<float> uni(0.2f, 1.0f);
-      for (float& v : gamma) v = uni(rng);
-      std::vector<float> got(g.a.size() * g.padded, 0.0f), want = got;
-      for (int pass = 0; pass < 3; ++pass) {
-        internal::TrwsForwardPass(g, gamma.data(), got.data());
-        internal::TrwsForwardPassRef(g, gamma.data(), want.data());
-        ASSERT_EQ(got, want) << "forward pass " << pass;
-        for (bool descending : {true, false}) {
-          std::vector<int> x, y;
-          internal::ExtractStoredLabels(g, descending, got.data(), &x);
-          internal::ExtractStoredLabelsRef(g, descending, want.data(), &y);
-          ASSERT_EQ(x, y) << "labels, descending " << descending;
+      ExpectPassesMatchReference(Model(60, c.labels, 240, c.matrices, 17 + c.labels));
+    }
+  }
+}
+
+// Nodes with dozens of edges each way, as KITTI windows have: the AVX-512 passes send sixteen
+// edges sharing a matrix at once (lanes = edges), the others in pairs; one matrix (every block
+// of sixteen shared when the edges are ordered) or several (blocks mixed and shared).
+TEST(MrfTrwsPasses, DenseNodesMatchReferenceOnEveryTarget) {
+  TargetGuard guard;
+  for (const std::string& target : simd::AvailableTargetNames()) {
+    ASSERT_TRUE(simd::ForceTarget(target));
+    for (const int labels : {1, 2, 5, 7, 8}) {
+      for (const int matrices : {1, 2, 3}) {
+        for (const bool ordered : {true, false}) {
+          SCOPED_TRACE(target + " L " + std::to_string(labels) + " matrices " +
+                       std::to_string(matrices) + " ordered " + std::to_string(ordered));
+          ExpectPassesMatchReference(Model(120, labels, 3000, matrices, 7 * labels + matrices,
+                                           /*locality=*/0, ordered));
         }
-        const double b_got = internal::TrwsBackwardPass(g, gamma.data(), got.data(), 0.5);
-        const double b_want = internal::TrwsBackwardPassRef(g, gamma.data(), want.data(), 0.5);
-        ASSERT_EQ(got, want) << "backward pass " << pass;
-        ASSERT_EQ(b_got, b_want) << "bound, pass " << pass;
       }
     }
   }
