@@ -194,12 +194,30 @@ struct EdgeLaneShuffles {
   }
 };
 
-// Sends along 16 edges (ids edge[0..16)) with one matrix M, from a node whose belief times gamma
-// is `scaled`; each message's minimum into mins[j].
-template <int kL>
-HWY_INLINE void SendSixteen(const int32_t* HWY_RESTRICT edge, const float* HWY_RESTRICT M,
-                            V scaled, int runtime_L, const EdgeLaneShuffles& sh,
-                            float* HWY_RESTRICT msg, float* mins) {
+// Per lane (edge) costs of a pool of at most 16 matrices: entries[r * 8 + c] lane m is entry
+// (r, c) of pool matrix m, so one permute by the lanes' matrix numbers gives every lane's entry.
+struct PoolEntries {
+  bool usable = false;
+  HWY_ALIGN float entries[64][16];
+  explicit PoolEntries(const MessageGraph& g) {
+    const size_t lp = size_t(g.num_labels) * size_t(g.padded);
+    const size_t matrices = lp == 0 ? 0 : g.pool.size() / lp;
+    usable = g.padded == 8 && matrices <= 16;
+    if (!usable) return;
+    for (size_t rc = 0; rc < 64; ++rc) {
+      for (size_t m = 0; m < 16; ++m) {
+        entries[rc][m] = m < matrices && rc < lp ? g.pool[m * lp + rc] : 0.0f;
+      }
+    }
+  }
+};
+
+// Sends along 16 edges (ids edge[0..16)) from a node whose belief times gamma is `scaled`; each
+// message's minimum into mins[j]. cost(r * 8 + c): every lane's matrix entry (r, c).
+template <int kL, typename CostFn>
+HWY_INLINE void SendSixteen(const int32_t* HWY_RESTRICT edge, CostFn cost, V scaled,
+                            int runtime_L, const EdgeLaneShuffles& sh, float* HWY_RESTRICT msg,
+                            float* mins) {
   const D16 d;
   const D d8;
   const int L = kL > 0 ? kL : runtime_L;
@@ -225,8 +243,8 @@ HWY_INLINE void SendSixteen(const int32_t* HWY_RESTRICT edge, const float* HWY_R
   }
   V16 acc[8] = {};
   for (int c = 0; c < L; ++c) {
-    acc[c] = hn::Add(h[0], hn::Set(d, M[c]));
-    for (int r = 1; r < L; ++r) acc[c] = hn::Min(acc[c], hn::Add(h[r], hn::Set(d, M[r * 8 + c])));
+    acc[c] = hn::Add(h[0], cost(c));
+    for (int r = 1; r < L; ++r) acc[c] = hn::Min(acc[c], hn::Add(h[r], cost(r * 8 + c)));
   }
   V16 mn = acc[0];
   for (int c = 1; c < L; ++c) mn = hn::Min(mn, acc[c]);
@@ -320,9 +338,10 @@ struct SendLanes {
 #ifdef UL_TRWS_PAIRED_SENDS
   PairLanes pairs;
   EdgeLaneShuffles sixteen;
-  explicit SendLanes(int L) : labels(L), pairs(L) {}
+  PoolEntries pool;
+  explicit SendLanes(const MessageGraph& g) : labels(g.num_labels), pairs(g.num_labels), pool(g) {}
 #else
-  explicit SendLanes(int L) : labels(L) {}
+  explicit SendLanes(const MessageGraph& g) : labels(g.num_labels) {}
 #endif
 };
 
@@ -344,15 +363,29 @@ HWY_INLINE void SendAlong(const Flat& f, const Row<kNV>& scaled, int k, int end,
         }
       }
     };
-    // Sixteen slots with one matrix at a time, lanes = edges; the others in pairs.
+    // Sixteen slots at a time, lanes = edges: the costs broadcast when the slots share a matrix,
+    // else permuted from the pool's entries (when it has at most 16 matrices, else in pairs).
+    const D16 d;
     const hn::RebindToSigned<D16> di;
     HWY_ALIGN float mins[16];
     while (k + 16 <= end) {
-      if (!hn::AllTrue(di, hn::Eq(hn::LoadU(di, f.send + k), hn::Set(di, f.send[k])))) {
+      const auto matrix = hn::LoadU(di, f.send + k);
+      if (hn::AllTrue(di, hn::Eq(matrix, hn::Set(di, f.send[k])))) {
+        const float* HWY_RESTRICT M = f.matrix(f.send[k]);
+        SendSixteen<kL>(f.edge + k, [&](int rc) { return hn::Set(d, M[rc]); }, scaled.v[0], L,
+                        lanes.sixteen, msg, mins);
+      } else if (lanes.pool.usable) {
+        const auto lane_matrix = hn::IndicesFromVec(d, matrix);
+        SendSixteen<kL>(
+            f.edge + k,
+            [&](int rc) {
+              return hn::TableLookupLanes(hn::Load(d, lanes.pool.entries[rc]), lane_matrix);
+            },
+            scaled.v[0], L, lanes.sixteen, msg, mins);
+      } else {
         send_pairs(k + 16);
         continue;
       }
-      SendSixteen<kL>(f.edge + k, f.matrix(f.send[k]), scaled.v[0], L, lanes.sixteen, msg, mins);
       if constexpr (kBound) {
         for (float mn : mins) *bound += mn;
       }
@@ -372,7 +405,7 @@ template <size_t kNV, int kL>
 void ForwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* HWY_RESTRICT msg) {
   const Flat f(g);
   const int N = g.num_nodes, L = g.num_labels;
-  const SendLanes<kNV> lanes(L);
+  const SendLanes<kNV> lanes(g);
   for (int i = 0; i < N; ++i) {
     const Row<kNV> scaled = Scale(Belief<kNV>(f, i, msg), gamma[i]);
     SendAlong<kNV, kL, false>(f, scaled, f.mid[i], f.begin[i + 1], L, lanes, msg, nullptr);
@@ -385,7 +418,7 @@ double BackwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* 
   const D d;
   const Flat f(g);
   const int L = g.num_labels;
-  const SendLanes<kNV> lanes(L);
+  const SendLanes<kNV> lanes(g);
   for (int i = g.num_nodes - 1; i >= 0; --i) {
     Row<kNV> b = Belief<kNV>(f, i, msg);
     const float dmin = MinOfLabels(b, lanes.labels);

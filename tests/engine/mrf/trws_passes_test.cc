@@ -100,14 +100,15 @@ TEST(MrfTrwsPasses, VectorPassesMatchReferenceOnEveryTarget) {
 }
 
 // Nodes with dozens of edges each way, as KITTI windows have: the AVX-512 passes send sixteen
-// edges sharing a matrix at once (lanes = edges), the others in pairs; one matrix (every block
-// of sixteen shared when the edges are ordered) or several (blocks mixed and shared).
+// edges at once (lanes = edges) with one shared matrix (every block of sixteen when the edges
+// are ordered) or mixed ones (a pool of at most 16 oriented matrices), the others in pairs
+// (one matrix per edge: 0, or 9 shared, 18 oriented).
 TEST(MrfTrwsPasses, DenseNodesMatchReferenceOnEveryTarget) {
   TargetGuard guard;
   for (const std::string& target : simd::AvailableTargetNames()) {
     ASSERT_TRUE(simd::ForceTarget(target));
     for (const int labels : {1, 2, 5, 7, 8}) {
-      for (const int matrices : {1, 2, 3}) {
+      for (const int matrices : {0, 1, 2, 3, 9}) {
         for (const bool ordered : {true, false}) {
           SCOPED_TRACE(target + " L " + std::to_string(labels) + " matrices " +
                        std::to_string(matrices) + " ordered " + std::to_string(ordered));
