@@ -212,10 +212,11 @@ struct PoolEntries {
   }
 };
 
-// Sends along 16 edges (ids edge[0..16)) from a node whose belief times gamma is `scaled`; each
-// message's minimum into mins[j]. cost(r * 8 + c): every lane's matrix entry (r, c).
+// Sends along the first n <= 16 of 16 edges (ids edge[0..16), the spare ones any valid edge)
+// from a node whose belief times gamma is `scaled`; each message's minimum into mins[j].
+// cost(r * 8 + c): every lane's matrix entry (r, c).
 template <int kL, typename CostFn>
-HWY_INLINE void SendSixteen(const int32_t* HWY_RESTRICT edge, CostFn cost, V scaled,
+HWY_INLINE void SendSixteen(const int32_t* HWY_RESTRICT edge, int n, CostFn cost, V scaled,
                             int runtime_L, const EdgeLaneShuffles& sh, float* HWY_RESTRICT msg,
                             float* mins) {
   const D16 d;
@@ -262,8 +263,8 @@ HWY_INLINE void SendSixteen(const int32_t* HWY_RESTRICT edge, CostFn cost, V sca
   }
   for (int j = 0; j < 8; ++j) {
     const V16 row2 = Permute2(t[j / 2][0], t[j / 2][1], sh.from_t[j % 2]);
-    hn::StoreU(hn::LowerHalf(d8, row2), d8, msg + size_t(edge[2 * j]) * 8);
-    hn::StoreU(hn::UpperHalf(d8, row2), d8, msg + size_t(edge[2 * j + 1]) * 8);
+    if (2 * j < n) hn::StoreU(hn::LowerHalf(d8, row2), d8, msg + size_t(edge[2 * j]) * 8);
+    if (2 * j + 1 < n) hn::StoreU(hn::UpperHalf(d8, row2), d8, msg + size_t(edge[2 * j + 1]) * 8);
   }
 }
 #endif
@@ -363,33 +364,48 @@ HWY_INLINE void SendAlong(const Flat& f, const Row<kNV>& scaled, int k, int end,
         }
       }
     };
-    // Sixteen slots at a time, lanes = edges: the costs broadcast when the slots share a matrix,
-    // else permuted from the pool's entries (when it has at most 16 matrices, else in pairs).
+    // Sixteen slots at a time, lanes = edges (at least kMinBlock: fewer are cheaper in pairs):
+    // the costs broadcast when the slots share a matrix, else permuted from the pool's entries
+    // (when it has at most 16 matrices, else in pairs). A last block of n < 16 slots fills its
+    // spare lanes with its first slot.
+    constexpr int kMinBlock = 8;
     const D16 d;
     const hn::RebindToSigned<D16> di;
     HWY_ALIGN float mins[16];
-    while (k + 16 <= end) {
-      const auto matrix = hn::LoadU(di, f.send + k);
-      if (hn::AllTrue(di, hn::Eq(matrix, hn::Set(di, f.send[k])))) {
-        const float* HWY_RESTRICT M = f.matrix(f.send[k]);
-        SendSixteen<kL>(f.edge + k, [&](int rc) { return hn::Set(d, M[rc]); }, scaled.v[0], L,
+    HWY_ALIGN int32_t edge_tail[16], send_tail[16];
+    while (end - k >= kMinBlock) {
+      const int n = std::min(16, end - k);
+      const int32_t* edge = f.edge + k;
+      const int32_t* send = f.send + k;
+      if (n < 16) {
+        for (int j = 0; j < 16; ++j) {
+          edge_tail[j] = edge[j < n ? j : 0];
+          send_tail[j] = send[j < n ? j : 0];
+        }
+        edge = edge_tail;
+        send = send_tail;
+      }
+      const auto matrix = hn::LoadU(di, send);
+      if (hn::AllTrue(di, hn::Eq(matrix, hn::Set(di, send[0])))) {
+        const float* HWY_RESTRICT M = f.matrix(send[0]);
+        SendSixteen<kL>(edge, n, [&](int rc) { return hn::Set(d, M[rc]); }, scaled.v[0], L,
                         lanes.sixteen, msg, mins);
       } else if (lanes.pool.usable) {
         const auto lane_matrix = hn::IndicesFromVec(d, matrix);
         SendSixteen<kL>(
-            f.edge + k,
+            edge, n,
             [&](int rc) {
               return hn::TableLookupLanes(hn::Load(d, lanes.pool.entries[rc]), lane_matrix);
             },
             scaled.v[0], L, lanes.sixteen, msg, mins);
       } else {
-        send_pairs(k + 16);
+        send_pairs(k + n);
         continue;
       }
       if constexpr (kBound) {
-        for (float mn : mins) *bound += mn;
+        for (int j = 0; j < n; ++j) *bound += mins[j];
       }
-      k += 16;
+      k += n;
     }
     send_pairs(end);
   }
