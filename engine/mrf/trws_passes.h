@@ -8,8 +8,13 @@
 // rows of P: L x P adds and mins, with the edge's cost matrix, which windows share between all
 // spatial and all temporal edges, so it stays in L1). KITTI windows (K = 5, P = 8, ~125
 // neighbours a patch) are bound by these adds: one 8-float vector per message row on AVX2 and
-// AVX-512. The vector code performs the scalar code's IEEE operations in the same order (no
-// fused multiply-add), so every target gives the reference's messages, bound and labels.
+// AVX-512. On AVX-512 with P = 8 a node's messages are sent sixteen at a time with lanes = edges
+// (L x L adds and mins of 16-lane vectors, no horizontal minimum; the rows transposed in and out
+// by 3 stages of two-source permutes, ~60 shuffle uops a block of 16 with the row inserts and
+// extracts): the forward sends cost ~0.65x the paired rows-of-labels code; the beliefs (4
+// chains of row adds, ~40% of the forward pass now) are unchanged. The vector code performs the
+// scalar code's IEEE operations in the same order (no fused multiply-add), so every target
+// gives the reference's messages, bound and labels.
 #pragma once
 
 #include <cstdint>
