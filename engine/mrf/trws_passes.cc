@@ -222,10 +222,18 @@ HWY_INLINE void SendSixteen(const int32_t* HWY_RESTRICT edge, int n, CostFn cost
   const D16 d;
   const D d8;
   const int L = kL > 0 ? kL : runtime_L;
+  // Edges numbered in a run (a node's edges to higher nodes, in the forward pass): whole
+  // vectors of two rows, without the row inserts and extracts.
+  const hn::RebindToSigned<D16> di;
+  float* HWY_RESTRICT run = msg + size_t(edge[0]) * 8;
+  const bool in_run =
+      n == 16 && hn::AllTrue(di, hn::Eq(hn::LoadU(di, edge),
+                                        hn::Add(hn::Set(di, edge[0]), hn::Iota(di, 0))));
   V16 z[8];
   for (int j = 0; j < 8; ++j) {
-    z[j] = hn::Combine(d, hn::LoadU(d8, msg + size_t(edge[2 * j + 1]) * 8),
-                       hn::LoadU(d8, msg + size_t(edge[2 * j]) * 8));
+    z[j] = in_run ? hn::LoadU(d, run + 16 * j)
+                  : hn::Combine(d, hn::LoadU(d8, msg + size_t(edge[2 * j + 1]) * 8),
+                                hn::LoadU(d8, msg + size_t(edge[2 * j]) * 8));
   }
   V16 t[4][2], u[2][4];
   V16 h[8] = {};  // labels c < L used; zeros keep -Wmaybe-uninitialized quiet for runtime L
@@ -263,6 +271,10 @@ HWY_INLINE void SendSixteen(const int32_t* HWY_RESTRICT edge, int n, CostFn cost
   }
   for (int j = 0; j < 8; ++j) {
     const V16 row2 = Permute2(t[j / 2][0], t[j / 2][1], sh.from_t[j % 2]);
+    if (in_run) {
+      hn::StoreU(row2, d, run + 16 * j);
+      continue;
+    }
     if (2 * j < n) hn::StoreU(hn::LowerHalf(d8, row2), d8, msg + size_t(edge[2 * j]) * 8);
     if (2 * j + 1 < n) hn::StoreU(hn::UpperHalf(d8, row2), d8, msg + size_t(edge[2 * j + 1]) * 8);
   }
