@@ -1,6 +1,7 @@
 // engine/mrf/trws_passes.cc
 // TRW-S passes and labelling, Highway over the labels: one row of P floats is P / lanes vectors
-// (lanes = min(8, the target's width)), kept in registers for the whole of a node's edges.
+// (lanes = min(8, the target's width)), kept in registers for the whole of a node's edges; on
+// AVX-512 the sends go sixteen edges at a time over lanes = edges (SendSixteen).
 #include "engine/mrf/trws_passes.h"
 
 #include <algorithm>
@@ -238,7 +239,9 @@ HWY_INLINE void SendSixteen(const int32_t* HWY_RESTRICT edge, int n, CostFn cost
   V16 t[4][2], u[2][4];
   V16 h[8] = {};  // labels c < L used; zeros keep -Wmaybe-uninitialized quiet for runtime L
   for (int p = 0; p < 4; ++p) {
-    for (int half = 0; half < 2; ++half) t[p][half] = Permute2(z[2 * p], z[2 * p + 1], sh.to_t[half]);
+    for (int half = 0; half < 2; ++half) {
+      t[p][half] = Permute2(z[2 * p], z[2 * p + 1], sh.to_t[half]);
+    }
   }
   for (int g = 0; g < 2; ++g) {
     for (int pair = 0; pair < 4; ++pair) {

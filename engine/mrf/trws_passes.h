@@ -11,10 +11,11 @@
 // AVX-512. On AVX-512 with P = 8 a node's messages are sent sixteen at a time with lanes = edges
 // (L x L adds and mins of 16-lane vectors, no horizontal minimum; the rows transposed in and out
 // by 3 stages of two-source permutes, ~60 shuffle uops a block of 16 with the row inserts and
-// extracts): the forward sends cost ~0.65x the paired rows-of-labels code; the beliefs (4
-// chains of row adds, ~40% of the forward pass now) are unchanged. The vector code performs the
-// scalar code's IEEE operations in the same order (no fused multiply-add), so every target
-// gives the reference's messages, bound and labels.
+// extracts, fewer where a block's edges are numbered in a run): the forward sends cost ~0.6x
+// the paired rows-of-labels code; the beliefs (4 chains of row adds, ~45% of the forward pass
+// now) are unchanged. The vector code performs the scalar code's IEEE operations in the same
+// order (no fused multiply-add), so every target gives the reference's messages, bound and
+// labels.
 #pragma once
 
 #include <cstdint>
