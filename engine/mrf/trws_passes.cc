@@ -1,6 +1,7 @@
 // engine/mrf/trws_passes.cc
 // TRW-S passes and labelling, Highway over the labels: one row of P floats is P / lanes vectors
-// (lanes = min(8, the target's width)), kept in registers for the whole of a node's edges.
+// (lanes = min(8, the target's width)), kept in registers for the whole of a node's edges; on
+// AVX-512 the sends go sixteen edges at a time over lanes = edges (SendSixteen).
 #include "engine/mrf/trws_passes.h"
 
 #include <algorithm>
@@ -149,6 +150,138 @@ HWY_INLINE void SendPair(V16 scaled, const float* HWY_RESTRICT M1, const float* 
 }
 
 HWY_INLINE V16 BothHalves(V row) { return hn::Combine(D16(), row, row); }
+
+// Lanes = edges: the messages of 16 of one node's edges at once, lane j holding edge j's value
+// of one label, so the min-convolution is L x L adds and mins of whole vectors with no
+// horizontal minimum (SendPair spends L permutes and a reduction per pair). The rows are moved
+// between the two layouts by three stages of two-source permutes, each halving the rows a vector
+// holds per label (16 rows of 8 <-> 8 vectors of 16). Every lane performs Send's IEEE
+// operations in Send's order (no FMA; min is exact), so the messages are Send's to the bit.
+HWY_INLINE V16 Permute2(V16 a, V16 b, const int32_t* idx) {
+  return V16{_mm512_permutex2var_ps(a.raw, _mm512_load_si512(idx), b.raw)};
+}
+
+// Index tables of the transposition (lane i of the result: lane idx[i] of a, or of b for idx[i]
+// >= 16). Row-major input z_k = rows 2k, 2k + 1 (lane 8h + c: row 2k + h, label c).
+struct EdgeLaneShuffles {
+  // Rows to lanes: T (4 rows x 4 labels: lane 4c + q), then U (8 rows x 2 labels: lane 8c' + r),
+  // then V_c (16 rows: lane j).
+  HWY_ALIGN int32_t to_t[2][16], to_u[2][16], to_v[2][16];
+  // Lanes to rows, the inverse stages.
+  HWY_ALIGN int32_t from_v[2][16], from_u[2][16], from_t[2][16];
+  EdgeLaneShuffles() {
+    for (int half = 0; half < 2; ++half) {
+      for (int i = 0; i < 16; ++i) {
+        // T_{p, half} lane 4c + q = label 4 half + c of row 4p + q, from z_{2p} (q < 2), z_{2p+1}.
+        const int c = half * 4 + i / 4, q = i % 4;
+        to_t[half][i] = (q < 2 ? 0 : 16) + 8 * (q % 2) + c;
+        // U_{g, pair} lane 8c' + r = label 2 pair + c' of row 8g + r, from T_{2g} (r < 4) or
+        // T_{2g+1}, which hold labels (2 pair) % 4 .. + 1; `half` is the pair's parity.
+        const int c2 = 2 * half + i / 8, r = i % 8;
+        to_u[half][i] = (r < 4 ? 0 : 16) + 4 * c2 + r % 4;
+        // V_c lane j = label c of row j, from U_{0, c / 2} (j < 8) or U_{1, c / 2}; half: c % 2.
+        to_v[half][i] = (i < 8 ? 0 : 16) + 8 * half + i % 8;
+        // Inverses. U_{g, pair} lane 8c' + r from V_{2 pair} (c' = 0) or V_{2 pair + 1}; half: g.
+        from_v[half][i] = (i < 8 ? 0 : 16) + 8 * half + i % 8;
+        // T_{p, tl} lane 4c + q (label 4 tl + c, row 4p + q) from U_{p / 2, 2 tl} (c < 2) or
+        // U_{p / 2, 2 tl + 1}, whichever tl; half: p % 2.
+        from_u[half][i] = (i / 4 < 2 ? 0 : 16) + 8 * ((i / 4) % 2) + 4 * half + q;
+        // z_{2p + s} lane 8h + c (row 4p + 2s + h, label c) from T_{p, 0} (c < 4) or T_{p, 1};
+        // half: s.
+        const int h = i / 8, cz = i % 8;
+        from_t[half][i] = (cz < 4 ? 0 : 16) + 4 * (cz % 4) + 2 * half + h;
+      }
+    }
+  }
+};
+
+// Per lane (edge) costs of a pool of at most 16 matrices: entries[r * 8 + c] lane m is entry
+// (r, c) of pool matrix m, so one permute by the lanes' matrix numbers gives every lane's entry.
+struct PoolEntries {
+  bool usable = false;
+  HWY_ALIGN float entries[64][16];
+  explicit PoolEntries(const MessageGraph& g) {
+    const size_t lp = size_t(g.num_labels) * size_t(g.padded);
+    const size_t matrices = lp == 0 ? 0 : g.pool.size() / lp;
+    usable = g.padded == 8 && matrices <= 16;
+    if (!usable) return;
+    for (size_t rc = 0; rc < 64; ++rc) {
+      for (size_t m = 0; m < 16; ++m) {
+        entries[rc][m] = m < matrices && rc < lp ? g.pool[m * lp + rc] : 0.0f;
+      }
+    }
+  }
+};
+
+// Sends along the first n <= 16 of 16 edges (ids edge[0..16), the spare ones any valid edge)
+// from a node whose belief times gamma is `scaled`; each message's minimum into mins[j].
+// cost(r * 8 + c): every lane's matrix entry (r, c).
+template <int kL, typename CostFn>
+HWY_INLINE void SendSixteen(const int32_t* HWY_RESTRICT edge, int n, CostFn cost, V scaled,
+                            int runtime_L, const EdgeLaneShuffles& sh, float* HWY_RESTRICT msg,
+                            float* mins) {
+  const D16 d;
+  const D d8;
+  const int L = kL > 0 ? kL : runtime_L;
+  // Edges numbered in a run (a node's edges to higher nodes, in the forward pass): whole
+  // vectors of two rows, without the row inserts and extracts.
+  const hn::RebindToSigned<D16> di;
+  float* HWY_RESTRICT run = msg + size_t(edge[0]) * 8;
+  const bool in_run =
+      n == 16 && hn::AllTrue(di, hn::Eq(hn::LoadU(di, edge),
+                                        hn::Add(hn::Set(di, edge[0]), hn::Iota(di, 0))));
+  V16 z[8];
+  for (int j = 0; j < 8; ++j) {
+    z[j] = in_run ? hn::LoadU(d, run + 16 * j)
+                  : hn::Combine(d, hn::LoadU(d8, msg + size_t(edge[2 * j + 1]) * 8),
+                                hn::LoadU(d8, msg + size_t(edge[2 * j]) * 8));
+  }
+  V16 t[4][2], u[2][4];
+  V16 h[8] = {};  // labels c < L used; zeros keep -Wmaybe-uninitialized quiet for runtime L
+  for (int p = 0; p < 4; ++p) {
+    for (int half = 0; half < 2; ++half) {
+      t[p][half] = Permute2(z[2 * p], z[2 * p + 1], sh.to_t[half]);
+    }
+  }
+  for (int g = 0; g < 2; ++g) {
+    for (int pair = 0; pair < 4; ++pair) {
+      u[g][pair] = Permute2(t[2 * g][pair / 2], t[2 * g + 1][pair / 2], sh.to_u[pair % 2]);
+    }
+  }
+  HWY_ALIGN float s[8];
+  hn::Store(scaled, d8, s);
+  for (int c = 0; c < L; ++c) {
+    h[c] = hn::Sub(hn::Set(d, s[c]), Permute2(u[0][c / 2], u[1][c / 2], sh.to_v[c % 2]));
+  }
+  V16 acc[8] = {};
+  for (int c = 0; c < L; ++c) {
+    acc[c] = hn::Add(h[0], cost(c));
+    for (int r = 1; r < L; ++r) acc[c] = hn::Min(acc[c], hn::Add(h[r], cost(r * 8 + c)));
+  }
+  V16 mn = acc[0];
+  for (int c = 1; c < L; ++c) mn = hn::Min(mn, acc[c]);
+  hn::StoreU(mn, d, mins);
+  for (int c = 0; c < 8; ++c) acc[c] = c < L ? hn::Sub(acc[c], mn) : hn::Zero(d);
+  for (int g = 0; g < 2; ++g) {
+    for (int pair = 0; pair < 4; ++pair) {
+      u[g][pair] = Permute2(acc[2 * pair], acc[2 * pair + 1], sh.from_v[g]);
+    }
+  }
+  for (int p = 0; p < 4; ++p) {
+    for (int tl = 0; tl < 2; ++tl) {
+      t[p][tl] = Permute2(u[p / 2][2 * tl], u[p / 2][2 * tl + 1], sh.from_u[p % 2]);
+    }
+  }
+  for (int j = 0; j < 8; ++j) {
+    const V16 row2 = Permute2(t[j / 2][0], t[j / 2][1], sh.from_t[j % 2]);
+    if (in_run) {
+      hn::StoreU(row2, d, run + 16 * j);
+      continue;
+    }
+    if (2 * j < n) hn::StoreU(hn::LowerHalf(d8, row2), d8, msg + size_t(edge[2 * j]) * 8);
+    if (2 * j + 1 < n) hn::StoreU(hn::UpperHalf(d8, row2), d8, msg + size_t(edge[2 * j + 1]) * 8);
+  }
+}
 #endif
 
 // SumRowsRef (message_graph.h) in vectors: four chains of adds in flight.
@@ -220,9 +353,11 @@ struct SendLanes {
   LabelLanes<kNV> labels;
 #ifdef UL_TRWS_PAIRED_SENDS
   PairLanes pairs;
-  explicit SendLanes(int L) : labels(L), pairs(L) {}
+  EdgeLaneShuffles sixteen;
+  PoolEntries pool;
+  explicit SendLanes(const MessageGraph& g) : labels(g.num_labels), pairs(g.num_labels), pool(g) {}
 #else
-  explicit SendLanes(int L) : labels(L) {}
+  explicit SendLanes(const MessageGraph& g) : labels(g.num_labels) {}
 #endif
 };
 
@@ -233,15 +368,61 @@ HWY_INLINE void SendAlong(const Flat& f, const Row<kNV>& scaled, int k, int end,
 #ifdef UL_TRWS_PAIRED_SENDS
   if constexpr (P == 8) {
     const V16 both = BothHalves(scaled.v[0]);
-    float mn1, mn2;
-    for (; k + 2 <= end; k += 2) {
-      SendPair<kL>(both, f.matrix(f.send[k]), f.matrix(f.send[k + 1]), L, lanes.pairs,
-                   msg + size_t(f.edge[k]) * P, msg + size_t(f.edge[k + 1]) * P, &mn1, &mn2);
-      if constexpr (kBound) {
-        *bound += mn1;
-        *bound += mn2;
+    auto send_pairs = [&](int to) {
+      float mn1, mn2;
+      for (; k + 2 <= to; k += 2) {
+        SendPair<kL>(both, f.matrix(f.send[k]), f.matrix(f.send[k + 1]), L, lanes.pairs,
+                     msg + size_t(f.edge[k]) * P, msg + size_t(f.edge[k + 1]) * P, &mn1, &mn2);
+        if constexpr (kBound) {
+          *bound += mn1;
+          *bound += mn2;
+        }
       }
+    };
+    // Sixteen slots at a time, lanes = edges (at least kMinBlock: fewer are cheaper in pairs):
+    // the costs broadcast when the slots share a matrix, else permuted from the pool's entries
+    // (when it has at most 16 matrices, else in pairs). A last block of n < 16 slots fills its
+    // spare lanes with its first slot.
+    constexpr int kMinBlock = 8;
+    const D16 d;
+    const hn::RebindToSigned<D16> di;
+    HWY_ALIGN float mins[16];
+    HWY_ALIGN int32_t edge_tail[16], send_tail[16];
+    while (end - k >= kMinBlock) {
+      const int n = std::min(16, end - k);
+      const int32_t* edge = f.edge + k;
+      const int32_t* send = f.send + k;
+      if (n < 16) {
+        for (int j = 0; j < 16; ++j) {
+          edge_tail[j] = edge[j < n ? j : 0];
+          send_tail[j] = send[j < n ? j : 0];
+        }
+        edge = edge_tail;
+        send = send_tail;
+      }
+      const auto matrix = hn::LoadU(di, send);
+      if (hn::AllTrue(di, hn::Eq(matrix, hn::Set(di, send[0])))) {
+        const float* HWY_RESTRICT M = f.matrix(send[0]);
+        SendSixteen<kL>(edge, n, [&](int rc) { return hn::Set(d, M[rc]); }, scaled.v[0], L,
+                        lanes.sixteen, msg, mins);
+      } else if (lanes.pool.usable) {
+        const auto lane_matrix = hn::IndicesFromVec(d, matrix);
+        SendSixteen<kL>(
+            edge, n,
+            [&](int rc) {
+              return hn::TableLookupLanes(hn::Load(d, lanes.pool.entries[rc]), lane_matrix);
+            },
+            scaled.v[0], L, lanes.sixteen, msg, mins);
+      } else {
+        send_pairs(k + n);
+        continue;
+      }
+      if constexpr (kBound) {
+        for (int j = 0; j < n; ++j) *bound += mins[j];
+      }
+      k += n;
     }
+    send_pairs(end);
   }
 #endif
   for (; k < end; ++k) {
@@ -255,7 +436,7 @@ template <size_t kNV, int kL>
 void ForwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* HWY_RESTRICT msg) {
   const Flat f(g);
   const int N = g.num_nodes, L = g.num_labels;
-  const SendLanes<kNV> lanes(L);
+  const SendLanes<kNV> lanes(g);
   for (int i = 0; i < N; ++i) {
     const Row<kNV> scaled = Scale(Belief<kNV>(f, i, msg), gamma[i]);
     SendAlong<kNV, kL, false>(f, scaled, f.mid[i], f.begin[i + 1], L, lanes, msg, nullptr);
@@ -268,7 +449,7 @@ double BackwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* 
   const D d;
   const Flat f(g);
   const int L = g.num_labels;
-  const SendLanes<kNV> lanes(L);
+  const SendLanes<kNV> lanes(g);
   for (int i = g.num_nodes - 1; i >= 0; --i) {
     Row<kNV> b = Belief<kNV>(f, i, msg);
     const float dmin = MinOfLabels(b, lanes.labels);
