@@ -1,9 +1,10 @@
 // engine/learn/frame_classification.cc
-// One frame's words, bags and posteriors without per-patch allocations (SPEC sections 2-3).
+// One frame's words, bags and posteriors with buffers reused between frames (SPEC sections 2-3).
 #include "engine/learn/frame_classification.h"
 
-#include <algorithm>
 #include <string>
+
+#include "engine/learn/observations.h"
 
 namespace ul::learn {
 
@@ -22,32 +23,13 @@ Status ClassifyFramePosteriors(const TrainedModel& model, const ExemplarClassifi
   FrameClassificationScratch& s = *scratch;
   s.words.resize(n);
   model.quantiser.AssignStandardised(features.data(), n, model.standardiser, s.words.data());
-  // Rows grouped by patch (counting sort), then each patch's distinct words, sorted: the
-  // observation of SPEC step 6, as ObservationsFromPointWords builds it.
-  s.patch_start.assign(num_patches + 1, 0);
-  for (size_t i = 0; i < n; ++i) {
-    if (point_patch[i] < num_patches) ++s.patch_start[point_patch[i] + 1];
-  }
-  for (size_t p = 0; p < num_patches; ++p) s.patch_start[p + 1] += s.patch_start[p];
-  s.grouped.resize(s.patch_start[num_patches]);
-  s.bag.assign(s.patch_start.begin(), s.patch_start.end() - 1);  // fill cursors, reused below
-  for (size_t i = 0; i < n; ++i) {
-    if (point_patch[i] < num_patches) s.grouped[s.bag[point_patch[i]]++] = s.words[i];
-  }
-  s.last_patch.assign(model.vocabulary.size(), UINT32_MAX);
+  const Observations observations = ObservationsFromPointWords(
+      s.words, point_patch, num_patches, static_cast<uint32_t>(model.vocabulary.size()));
   posteriors->assign(num_patches * K, 0.0);
   for (size_t p = 0; p < num_patches; ++p) {
-    s.bag.clear();
-    for (uint32_t r = s.patch_start[p]; r < s.patch_start[p + 1]; ++r) {
-      const uint32_t w = s.grouped[r];
-      if (s.last_patch[w] != p) {
-        s.last_patch[w] = static_cast<uint32_t>(p);
-        s.bag.push_back(w);
-      }
-    }
-    if (s.bag.empty()) continue;
-    std::sort(s.bag.begin(), s.bag.end());
-    UL_RETURN_IF_ERROR(classifier.PosteriorInto(s.bag, std::span<double>(posteriors->data() + p * K, K)));
+    if (observations.row(p).empty()) continue;
+    UL_RETURN_IF_ERROR(
+        classifier.PosteriorInto(observations.row(p), std::span<double>(posteriors->data() + p * K, K)));
   }
   return Status::Ok();
 }

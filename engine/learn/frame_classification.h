@@ -19,16 +19,15 @@ namespace ul::learn {
 
 /// Reusable per-thread buffers of ClassifyFramePosteriors (kept between frames).
 struct FrameClassificationScratch {
-  std::vector<uint32_t> words, patch_start, grouped, bag;
-  std::vector<uint32_t> last_patch;  ///< per word: the last patch whose bag holds it
+  std::vector<uint32_t> words;  ///< per row: its word
 };
 
 /// posteriors (resized to num_patches x K, row-major): patch p's class posterior, all zero for a
 /// patch without points; bit-identical to ClassifyFrame(...).posteriors[p]. `features` are raw
 /// (num_points x the model's dimension), `point_patch[i]` the patch of row i or >= num_patches
 /// (kNoPatch) for none. kInvalidArgument when the sizes disagree; the classifier's errors pass
-/// through. Cost: the word look-up (CentreGraph::Assign), a counting sort of the rows by patch,
-/// a sort of each patch's distinct words, and one ExemplarClassifier::PosteriorInto per patch.
+/// through. Cost: the word look-up (CentreGraph::Assign), the bags of words
+/// (ObservationsFromPointWords), and one ExemplarClassifier::PosteriorInto per patch.
 Status ClassifyFramePosteriors(const TrainedModel& model, const ExemplarClassifier& classifier,
                                std::span<const float> features, std::span<const uint32_t> point_patch,
                                size_t num_patches, std::vector<double>* posteriors,

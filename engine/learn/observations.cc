@@ -46,12 +46,26 @@ Observations ObservationsFromPointWords(std::span<const uint32_t> point_words,
   for (size_t i = 0; i < n; ++i) {
     if (point_patch[i] < num_patches) grouped[fill[point_patch[i]]++] = point_words[i];
   }
+  // Each patch's distinct words straight into the CSR array (a per-word "last patch" mark
+  // instead of a copy and std::unique per patch), then sorted in place.
   Observations obs;
   obs.num_words = num_words;
   obs.offsets.reserve(num_patches + 1);
+  obs.words.reserve(grouped.size());
+  std::vector<uint32_t> last_patch(num_words, UINT32_MAX);
   for (size_t p = 0; p < num_patches; ++p) {
-    obs.Append(std::vector<uint32_t>(grouped.begin() + static_cast<std::ptrdiff_t>(start[p]),
-                                     grouped.begin() + static_cast<std::ptrdiff_t>(start[p + 1])));
+    const size_t row_begin = obs.words.size();
+    for (uint64_t r = start[p]; r < start[p + 1]; ++r) {
+      const uint32_t w = grouped[r];
+      if (w < num_words && last_patch[w] == p) continue;
+      if (w < num_words) last_patch[w] = static_cast<uint32_t>(p);
+      obs.words.push_back(w);
+    }
+    std::sort(obs.words.begin() + static_cast<std::ptrdiff_t>(row_begin), obs.words.end());
+    // Words >= num_words (invalid input) are kept once each, as before, for ValidateObservations.
+    obs.words.erase(std::unique(obs.words.begin() + static_cast<std::ptrdiff_t>(row_begin), obs.words.end()),
+                    obs.words.end());
+    obs.offsets.push_back(obs.words.size());
   }
   return obs;
 }
