@@ -89,10 +89,9 @@ struct BuildScratch {
   std::vector<std::pair<float, float>> gap_buckets;
 };
 
-std::vector<float> Azimuths(std::span<const io::LidarPoint> points) {
-  std::vector<float> az(points.size());
-  for (size_t k = 0; k < points.size(); ++k) az[k] = std::atan2(points[k].y, points[k].x);
-  return az;
+void Azimuths(std::span<const io::LidarPoint> points, std::vector<float>* az) {
+  az->resize(points.size());
+  for (size_t k = 0; k < points.size(); ++k) (*az)[k] = std::atan2(points[k].y, points[k].x);
 }
 
 }  // namespace
@@ -141,7 +140,9 @@ AzimuthGap LargestAzimuthGapRef(std::span<const float> az) {
 }  // namespace internal
 
 std::vector<uint32_t> FindRings(std::span<const io::LidarPoint> points) {
-  return RingsFromAzimuths(Azimuths(points));
+  std::vector<float> az;
+  Azimuths(points, &az);
+  return RingsFromAzimuths(az);
 }
 
 Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame,
@@ -178,8 +179,7 @@ Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame
   // fresh ones each frame would cost page faults on every build.
   thread_local BuildScratch scratch;
   std::vector<float>& az = scratch.az;
-  az.resize(pts.size());
-  for (size_t k = 0; k < pts.size(); ++k) az[k] = std::atan2(pts[k].y, pts[k].x);
+  Azimuths(pts, &az);
   const std::vector<uint32_t> rings = RingsFromAzimuths(az);
   out->num_rings_ = rings.size() - 1;
   std::vector<float>& range = scratch.range;
