@@ -3,6 +3,7 @@
 // model; paper Sect. 5.6, SPEC sections 4 and 7).
 #include "kernels/lockstep_kernels.h"
 
+#include <algorithm>
 #include <limits>
 
 #undef HWY_TARGET_INCLUDE
@@ -234,6 +235,14 @@ float LockstepMaxImpl(const float* totals, size_t n) {
 }
 
 // ---- Bail-out test and compaction: one compare per lane group.
+// Lanes past the survivors must stay valid ids for the next padded group: one vector of
+// zeros after them. Returns `kept`.
+size_t PadPastSurvivors(int32_t* ids, float* totals, size_t kept, size_t lanes) {
+  std::fill(ids + kept, ids + kept + lanes, 0);
+  std::fill(totals + kept, totals + kept + lanes, 0.0f);
+  return kept;
+}
+
 size_t LockstepCompactImpl(int32_t* ids, float* totals, size_t num_lanes, float best,
                            float threshold) {
   const DF df;
@@ -251,12 +260,7 @@ size_t LockstepCompactImpl(int32_t* ids, float* totals, size_t num_lanes, float 
     hn::CompressStore(id, hn::RebindMask(di, keep), di, ids + kept);
     kept += hn::CompressStore(total, keep, df, totals + kept);
   }
-  // Lanes past the survivors must stay valid ids for the next padded group.
-  for (size_t j = kept; j < kept + N; ++j) {
-    ids[j] = 0;
-    totals[j] = 0.0f;
-  }
-  return kept;
+  return PadPastSurvivors(ids, totals, kept, N);
 }
 
 // ---- Output vectors (E doubles per patch): full-width stores instead of the baseline SSE2.
@@ -303,11 +307,7 @@ size_t LockstepCompactFirstImpl(const float* totals, size_t n, float best, float
     hn::CompressStore(hn::Iota(di, static_cast<int32_t>(i)), hn::RebindMask(di, keep), di, ids + kept);
     kept += hn::CompressStore(total, keep, df, kept_totals + kept);
   }
-  for (size_t j = kept; j < kept + N; ++j) {
-    ids[j] = 0;
-    kept_totals[j] = 0.0f;
-  }
-  return kept;
+  return PadPastSurvivors(ids, kept_totals, kept, N);
 }
 
 }  // namespace HWY_NAMESPACE
