@@ -120,24 +120,31 @@ int RunBenchKernels(const BenchKernelsArgs& a) {
               a.bailout.block_words ? a.bailout.block_words : 32u, a.bailout.margin_nats,
               a.bailout.posterior_tolerance,
               kernels::ClassPosteriorMargin(model.exemplars.exemplar_class, a.bailout.posterior_tolerance));
-  std::printf("%-15s %12s %9s %11s %10s %14s %s\n", "kernel", "patches/s", "speedup", "terms",
-              "top-class", "max-post-diff", "target");
+  std::printf("%-15s %12s %9s %11s %10s %14s %12s %s\n", "kernel", "patches/s", "speedup", "terms",
+              "top-class", "max-post-diff", "posterior/s", "target");
   nlohmann::json json = nlohmann::json::object();
   for (const auto& s : stats) {
     const char* name = kernels::LikelihoodKernelName(s.kernel);
-    std::printf("%-15s %12.1f %8.2fx %10.4f%% %9.2f%% %14.3g %s\n", name, s.patches_per_s,
+    std::printf("%-15s %12.1f %8.2fx %10.4f%% %9.2f%% %14.3g %12.1f %s\n", name, s.patches_per_s,
                 s.speedup, 100 * s.terms_evaluated, 100 * s.top_class_agreement,
-                s.max_posterior_diff, s.simd_target.c_str());
+                s.max_posterior_diff, s.posterior_patches_per_s, s.simd_target.c_str());
     json[name] = {{"patches_per_s", s.patches_per_s},
                   {"speedup", s.speedup},
                   {"terms_evaluated", s.terms_evaluated},
                   {"top_class_agreement", s.top_class_agreement},
                   {"max_posterior_diff", s.max_posterior_diff},
+                  {"posterior_patches_per_s", s.posterior_patches_per_s},
                   {"simd_target", s.simd_target}};
   }
   auto rate = [&](kernels::LikelihoodKernel k) {
     for (const auto& s : stats) {
       if (s.kernel == k) return s.patches_per_s;
+    }
+    return 0.0;
+  };
+  auto posterior_rate = [&](kernels::LikelihoodKernel k) {
+    for (const auto& s : stats) {
+      if (s.kernel == k) return s.posterior_patches_per_s;
     }
     return 0.0;
   };
@@ -148,6 +155,10 @@ int RunBenchKernels(const BenchKernelsArgs& a) {
               rate(K::kSimdFull) / rate(K::kScalarFull), rate(K::kSimdBailout) / rate(K::kScalarBailout),
               rate(K::kScalarBailout) / rate(K::kScalarFull), rate(K::kSimdBailout) / rate(K::kSimdFull),
               rate(K::kSparseExact) / rate(K::kSimdBailout));
+  std::printf("up to the class posterior (eq. 4): sparse_exact/simd_bailout %.1fx, "
+              "simd_bailout/scalar_bailout %.1fx\n",
+              posterior_rate(K::kSparseExact) / posterior_rate(K::kSimdBailout),
+              posterior_rate(K::kSimdBailout) / posterior_rate(K::kScalarBailout));
   if (!a.json.empty()) {
     const Status st = io::WriteFileAtomic(a.json, json.dump(2) + "\n");
     if (!st.ok()) throw CommandError{"bench kernels: --json: " + st.ToString()};

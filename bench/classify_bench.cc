@@ -157,8 +157,11 @@ void BM_QuantiseStageKitti(benchmark::State& state) {
 BENCHMARK(BM_QuantiseStageKitti)->Unit(benchmark::kMillisecond);
 
 // Every patch of every frame through sparse_exact (eq. 11) and the class posterior (eq. 4),
-// words given. Arg 0: the scalar reference posterior (one std::exp per exemplar); arg 1: the SIMD
-// one (kernels/class_posterior.h), as ExemplarClassifier runs it; arg 2: the likelihoods alone.
+// words given. Arg 0: the scalar reference posterior (one std::exp per exemplar, over the
+// output expanded to E entries); arg 1: from the sparse output itself
+// (kernels/class_log_sums.h), as ExemplarClassifier runs it; arg 2: the likelihoods alone;
+// arg 3: the SIMD dense posterior (kernels/class_posterior.h) over the expanded output, the
+// classifier's path before the sparse form.
 void BM_PatchPosteriorsKitti(benchmark::State& state) {
   if (!Ready(state)) return;
   const KittiStage& k = Stage();
@@ -175,17 +178,26 @@ void BM_PatchPosteriorsKitti(benchmark::State& state) {
   const auto& cls = k.classifier->model().exemplars.exemplar_class;
   const auto& priors = k.classifier->priors();
   const std::vector<uint32_t> members = ClassMemberCounts(cls, priors.size());
-  std::vector<double> posterior(priors.size());
+  const kernels::ClassLogSums sums(cls, priors.size(), evaluator->SparseBaseline());
+  std::vector<double> posterior(priors.size()), dense;
   kernels::LikelihoodOutput out;
+  const auto fast_posterior = [&] {
+    sums.Compute(out, posterior);
+    kernels::PosteriorFromClassLogSums(priors, members, posterior);
+  };
   for (auto _ : state) {
     for (const Observations& o : obs) {
       for (size_t p = 0; p < o.size(); ++p) {
         if (o.row(p).empty()) continue;
         evaluator->Evaluate(o.row(p), &out);
         if (state.range(0) == 0) {
-          posterior = PosteriorFromLogLikelihoodsRef(out.log_lik, cls, priors);
+          out.ToDense(&dense);
+          posterior = PosteriorFromLogLikelihoodsRef(dense, cls, priors);
         } else if (state.range(0) == 1) {
-          PosteriorFromLogLikelihoods(out.log_lik, cls, priors, members, posterior);
+          fast_posterior();
+        } else if (state.range(0) == 3) {
+          out.ToDense(&dense);
+          PosteriorFromLogLikelihoods(dense, cls, priors, members, posterior);
         }
         benchmark::DoNotOptimize(posterior.data());
         benchmark::DoNotOptimize(out.log_lik.data());
@@ -194,15 +206,20 @@ void BM_PatchPosteriorsKitti(benchmark::State& state) {
   }
   PerFrameCounters(state, k.frames.size());
   state.counters["patches_per_frame"] = static_cast<double>(patches) / static_cast<double>(k.frames.size());
-  if (state.range(0) == 1) {
+  if (state.range(0) == 1 || state.range(0) == 3) {
     // Untimed: the largest relative difference of any class posterior from the reference's.
     double worst = 0.0;
     for (const Observations& o : obs) {
       for (size_t p = 0; p < o.size(); ++p) {
         if (o.row(p).empty()) continue;
         evaluator->Evaluate(o.row(p), &out);
-        const auto want = PosteriorFromLogLikelihoodsRef(out.log_lik, cls, priors);
-        PosteriorFromLogLikelihoods(out.log_lik, cls, priors, members, posterior);
+        out.ToDense(&dense);
+        const auto want = PosteriorFromLogLikelihoodsRef(dense, cls, priors);
+        if (state.range(0) == 1) {
+          fast_posterior();
+        } else {
+          PosteriorFromLogLikelihoods(dense, cls, priors, members, posterior);
+        }
         for (size_t c = 0; c < want.size(); ++c) {
           if (want[c] > 0.0) worst = std::max(worst, std::abs(posterior[c] - want[c]) / want[c]);
         }
@@ -211,7 +228,7 @@ void BM_PatchPosteriorsKitti(benchmark::State& state) {
     state.counters["max_rel_diff_vs_ref"] = worst;
   }
 }
-BENCHMARK(BM_PatchPosteriorsKitti)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_PatchPosteriorsKitti)->Arg(0)->Arg(1)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace ul::learn

@@ -15,7 +15,16 @@ namespace ul::kernels {
 namespace {
 
 constexpr float kNegInf = -std::numeric_limits<float>::infinity();
-constexpr double kNegInfD = -std::numeric_limits<double>::infinity();
+
+// The kSurvivors form with room for `count` values: after a test discarded any exemplar only
+// the survivors are written (not E doubles of -infinity).
+void SetSurvivors(uint32_t E, const uint32_t* ids, size_t count, LikelihoodOutput* out) {
+  out->form = LikelihoodOutput::Form::kSurvivors;
+  out->num_exemplars = E;
+  out->baseline = {};
+  out->exemplars.assign(ids, ids + count);
+  out->log_lik.resize(count);
+}
 
 }  // namespace
 
@@ -53,9 +62,13 @@ void ScalarBailout(const WordTermTables& tables, const BailoutSchedule& schedule
     }
     begin = end;
   }
-  out->log_lik.resize(E);
-  if (alive.size() < E) FillDoubles(out->log_lik.data(), E, kNegInfD);
-  for (uint32_t e : alive) out->log_lik[e] = total[e];
+  if (alive.size() < E) {
+    SetSurvivors(E, alive.data(), alive.size(), out);
+    for (size_t j = 0; j < alive.size(); ++j) out->log_lik[j] = total[alive[j]];
+  } else {
+    out->SetDense(E);
+    for (uint32_t e = 0; e < E; ++e) out->log_lik[e] = total[e];
+  }
   out->terms_evaluated = terms;
 }
 
@@ -73,10 +86,10 @@ void SimdBailoutBatch(const WordTermTables& tables, const BailoutSchedule& sched
   for (size_t i = 0; i < observations.size(); ++i) {
     schedule.Plan(observations[i], &plan);
     LikelihoodOutput& out = outs[i];
-    out.log_lik.resize(E);
     out.terms_evaluated = 0;
     const size_t blocks = plan.block_end.size();
     if (blocks == 0) {  // nothing touched: every exemplar is at its all-zero log-likelihood
+      out.SetDense(E);
       WidenToDoubles(zero, out.log_lik.data(), E);
       continue;
     }
@@ -85,6 +98,7 @@ void SimdBailoutBatch(const WordTermTables& tables, const BailoutSchedule& sched
                           first_block.data());
     out.terms_evaluated += uint64_t{E} * plan.block_end[0];
     if (blocks == 1) {  // no test: every exemplar's total is its exact log-likelihood
+      out.SetDense(E);
       WidenToDoubles(first_block.data(), out.log_lik.data(), E);
       continue;
     }
@@ -101,8 +115,8 @@ void SimdBailoutBatch(const WordTermTables& tables, const BailoutSchedule& sched
                                 LockstepMax(totals.data(), count), threshold);
       }
     }
-    FillDoubles(out.log_lik.data(), E, kNegInfD);
-    for (size_t j = 0; j < count; ++j) out.log_lik[ids[j]] = totals[j];
+    SetSurvivors(E, reinterpret_cast<const uint32_t*>(ids.data()), count, &out);
+    WidenToDoubles(totals.data(), out.log_lik.data(), count);
   }
 }
 

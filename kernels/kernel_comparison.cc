@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 
+#include "kernels/class_log_sums.h"
 #include "simd/targets.h"
 
 namespace ul::kernels {
@@ -49,6 +50,11 @@ double ThreadSeconds() {
   return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
 }
 
+double Median(std::vector<double>* x) {
+  std::nth_element(x->begin(), x->begin() + x->size() / 2, x->end());
+  return (*x)[x->size() / 2];
+}
+
 }  // namespace
 
 std::vector<KernelRunStats> CompareKernels(const ExemplarModel& model,
@@ -62,6 +68,9 @@ std::vector<KernelRunStats> CompareKernels(const ExemplarModel& model,
   uint32_t num_classes = 0;
   for (uint16_t c : classes) num_classes = std::max<uint32_t>(num_classes, c + 1u);
   const std::vector<std::span<const uint32_t>> spans(patches.begin(), patches.end());
+  const std::vector<double> uniform_priors(num_classes, 1.0);
+  std::vector<uint32_t> members(num_classes, 0);
+  for (uint16_t c : classes) ++members[c];
   const double all_terms = double(model.exemplars.num_exemplars()) * model.exemplars.num_words *
                            double(patches.size());
 
@@ -79,16 +88,32 @@ std::vector<KernelRunStats> CompareKernels(const ExemplarModel& model,
       evaluator->EvaluateBatch(spans, outs);
       pass_s.push_back(ThreadSeconds() - t0);
     }
-    std::nth_element(pass_s.begin(), pass_s.begin() + pass_s.size() / 2, pass_s.end());
+    // The same again up to the class posterior (eq. 4) of every patch, as the classifier
+    // computes it from the kernel's own output form (kernels/class_log_sums.h).
+    const ClassLogSums sums(classes, num_classes, evaluator->SparseBaseline());
+    std::vector<double> posterior(num_classes);
+    std::vector<double> posterior_pass_s;
+    const double posterior_start = ThreadSeconds();
+    while (posterior_pass_s.size() < static_cast<size_t>(std::max(options.min_passes, 1)) ||
+           ThreadSeconds() - posterior_start < options.min_seconds) {
+      const double t0 = ThreadSeconds();
+      evaluator->EvaluateBatch(spans, outs);
+      for (const LikelihoodOutput& out : outs) {
+        sums.Compute(out, posterior);
+        PosteriorFromClassLogSums(uniform_priors, members, posterior);
+      }
+      posterior_pass_s.push_back(ThreadSeconds() - t0);
+    }
     KernelRunStats s;
     s.kernel = kernel;
-    s.seconds_per_pass = pass_s[pass_s.size() / 2];
+    s.seconds_per_pass = Median(&pass_s);
+    s.posterior_patches_per_s = patches.size() / std::max(Median(&posterior_pass_s), 1e-12);
     s.patches_per_s = patches.size() / std::max(s.seconds_per_pass, 1e-12);
     s.simd_target = simd::DispatchedTargetName();
     double terms = 0, agree = 0;
     for (size_t i = 0; i < patches.size(); ++i) {
       terms += double(outs[i].terms_evaluated);
-      const auto post = ClassPosterior(classes, num_classes, outs[i].log_lik);
+      const auto post = ClassPosterior(classes, num_classes, outs[i].Dense());
       const size_t top = std::max_element(post.begin(), post.end()) - post.begin();
       if (kernel == LikelihoodKernel::kScalarFull) {
         ref_post.push_back(post);

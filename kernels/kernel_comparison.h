@@ -23,6 +23,9 @@ struct KernelRunStats {
   LikelihoodKernel kernel;
   double seconds_per_pass = 0;      ///< thread CPU seconds, median over passes over all patches
   double patches_per_s = 0;
+  /// Patches per second up to the class posterior: the kernel, then eq. (4) from its output
+  /// form (kernels/class_log_sums.h), as the classifier runs it. Median pass, thread CPU time.
+  double posterior_patches_per_s = 0;
   double speedup = 0;               ///< over scalar_full, same run
   double terms_evaluated = 0;       ///< share of the E * V * patches exemplar-word terms summed
   double top_class_agreement = 0;   ///< share of patches whose arg-max class equals scalar_full's

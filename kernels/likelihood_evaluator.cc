@@ -4,6 +4,7 @@
 #include "kernels/likelihood_evaluator.h"
 
 #include <algorithm>
+#include <limits>
 #include <numeric>
 
 #include "engine/status.h"
@@ -36,7 +37,7 @@ class ScalarFullEvaluator final : public LikelihoodEvaluator {
  public:
   explicit ScalarFullEvaluator(const ExemplarModel& model) : model_(model) {}
   void Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const override {
-    out->log_lik.resize(model_.exemplars.num_exemplars());
+    out->SetDense(static_cast<uint32_t>(model_.exemplars.num_exemplars()));
     ExemplarLogLikelihoodsRef(model_, observed, out->log_lik.data());
     out->terms_evaluated = uint64_t{model_.exemplars.num_exemplars()} * model_.exemplars.num_words;
   }
@@ -97,7 +98,7 @@ class SimdFullEvaluator final : public LikelihoodEvaluator {
       }
       for (size_t p = 0; p < P; ++p) {
         LikelihoodOutput& out = outs[i + p];
-        out.log_lik.resize(E);
+        out.SetDense(E);
         for (uint32_t e = 0; e < E; ++e) out.log_lik[e] = base[p] + totals[p][e];
         out.terms_evaluated = uint64_t{E} * V;
       }
@@ -158,6 +159,7 @@ class SparseExactEvaluator final : public LikelihoodEvaluator {
     index_.Evaluate(observed, out);
   }
   LikelihoodKernel kind() const override { return LikelihoodKernel::kSparseExact; }
+  std::span<const double> SparseBaseline() const override { return tables_.ZeroObservationLogLik(); }
 
  private:
   WordTermTables tables_;
@@ -165,6 +167,21 @@ class SparseExactEvaluator final : public LikelihoodEvaluator {
 };
 
 }  // namespace
+
+void LikelihoodOutput::ToDense(std::vector<double>* dense) const {
+  if (form == Form::kDense) {
+    dense->assign(log_lik.begin(), log_lik.end());
+    return;
+  }
+  if (form == Form::kSparse) {
+    UL_CHECK(baseline.size() == num_exemplars);
+    dense->resize(num_exemplars);
+    for (uint32_t i = 0; i < num_exemplars; ++i) (*dense)[i] = baseline[i] + offset;
+  } else {
+    dense->assign(num_exemplars, -std::numeric_limits<double>::infinity());
+  }
+  for (size_t j = 0; j < exemplars.size(); ++j) (*dense)[exemplars[j]] = log_lik[j];
+}
 
 const char* LikelihoodKernelName(LikelihoodKernel kernel) {
   for (const auto& k : kNames) {

@@ -46,11 +46,41 @@ struct BailoutOptions {
   double posterior_tolerance = 1e-2;
 };
 
+/// One observation's exemplar log-likelihoods ln p(z | C_i) (eq. 11), the same function as
+/// ExemplarLogLikelihoodsRef, in one of three forms so that a kernel that touches few exemplars
+/// need not write all E of them (writing E doubles alone outweighs sparse_exact's arithmetic on
+/// a KITTI model, and every consumer's pass over E entries after it):
+///  * kDense: log_lik[i] for every exemplar i (-infinity: discarded by a bail-out).
+///  * kSurvivors: exemplar `exemplars[j]` has log_lik[j]; every other one was discarded
+///    (-infinity). The bail-outs when they discarded any.
+///  * kSparse: exemplar `exemplars[j]` has log_lik[j]; every other exemplar i has
+///    baseline[i] + offset (sparse_exact: its all-zero constant K_i plus the touched words'
+///    corrections common to all exemplars).
+/// In the two listed forms `exemplars` holds distinct ids < num_exemplars, in no fixed order.
 struct LikelihoodOutput {
-  /// ln p(z | C_i) per exemplar (eq. 11), the same function as ExemplarLogLikelihoodsRef;
-  /// -infinity for exemplars a bail-out kernel discarded.
-  std::vector<double> log_lik;
+  enum class Form : uint8_t { kDense, kSurvivors, kSparse };
+  Form form = Form::kDense;
+  uint32_t num_exemplars = 0;        ///< E
+  std::vector<double> log_lik;       ///< E entries (kDense) or one per listed exemplar
+  std::vector<uint32_t> exemplars;   ///< kSurvivors, kSparse: the listed exemplars
+  std::span<const double> baseline;  ///< kSparse: E entries, owned by the evaluator
+  double offset = 0.0;               ///< kSparse
   uint64_t terms_evaluated = 0;  ///< exemplar-word terms actually summed (E * V for full kernels)
+
+  /// Every exemplar's log-likelihood, E entries, whatever the form.
+  void ToDense(std::vector<double>* dense) const;
+  std::vector<double> Dense() const {
+    std::vector<double> dense;
+    ToDense(&dense);
+    return dense;
+  }
+  /// Sets the dense form with E entries (contents left to the caller).
+  void SetDense(uint32_t E) {
+    form = Form::kDense;
+    num_exemplars = E;
+    log_lik.resize(E);
+    baseline = {};
+  }
 };
 
 /// Evaluates one model with one kernel. Built once per model (it may precompute layouts);
@@ -68,6 +98,9 @@ class LikelihoodEvaluator {
     for (size_t i = 0; i < observations.size(); ++i) Evaluate(observations[i], &outs[i]);
   }
   virtual LikelihoodKernel kind() const = 0;
+  /// The baseline of this evaluator's kSparse outputs (E entries, alive as long as the
+  /// evaluator); empty when it never writes that form.
+  virtual std::span<const double> SparseBaseline() const { return {}; }
 };
 
 /// The evaluator for `kernel`. The model must be valid (ValidateExemplarModel() == "").

@@ -4,6 +4,7 @@
 #include "kernels/sparse_exact.h"
 
 #include <algorithm>
+#include <bit>
 
 #include "kernels/lockstep_kernels.h"
 
@@ -35,7 +36,8 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
       const float* row = tables.Row(st, q);
       const float* row0 = tables.Row(0, q);
       w.base_delta[st] = double(row[b]) - double(row0[b]);
-      w.other_delta[st - 1] = (double(row[other]) - double(row0[other])) - w.base_delta[st];
+      // + 0.0: a zero delta is +0.0, never the accumulators' untouched mark -0.0 (Evaluate).
+      w.other_delta[st - 1] = ((double(row[other]) - double(row0[other])) - w.base_delta[st]) + 0.0;
     }
   }
   posting_exemplar_.resize(next);
@@ -53,42 +55,84 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
   }
 }
 
+namespace {
+
+// An accumulator no correction has reached yet: -0.0, which no sum of corrections can produce
+// (x + y is -0.0 only when both are, and every delta is stored as +0.0 when zero), so the first
+// touch of an exemplar is told by the very load its accumulation needs.
+constexpr uint64_t kUntouchedBits = uint64_t{1} << 63;
+
+}  // namespace
+
 void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const {
   thread_local std::vector<TouchedWord> touched;
   tables_.FindTouched(observed, &touched);
   // Per touched word: the correction at its base level applies to every exemplar (summed into
-  // `common`); the postings add the difference of their own level's correction to it.
+  // `common`, the output's offset); the postings add the difference of their own level's
+  // correction to it.
+  const std::span<const double> constant = tables_.ZeroObservationLogLik();
+  const uint32_t E = static_cast<uint32_t>(constant.size());
   double common = 0.0;
+  size_t postings = 0;
   for (const auto [q, s] : touched) {
     const WordEntry& w = words_[q];
     common += w.base_delta[s];
+    postings += w.posting_end - w.posting_begin;
   }
-  const std::span<const double> constant = tables_.ZeroObservationLogLik();
-  const size_t E = constant.size();
-  out->log_lik.resize(E);
-  double* ll = out->log_lik.data();
-  AddToDoubles(constant.data(), common, ll, E);  // full-width SIMD (the baseline is SSE2)
-  uint64_t terms = touched.size();
+  out->terms_evaluated = touched.size() + postings;
+  // Posting visits: (exemplar, delta) for every posting of every touched word.
   double delta[16];
-  for (const auto [q, s] : touched) {
-    const WordEntry& w = words_[q];
-    terms += w.posting_end - w.posting_begin;
-    if (num_levels_ <= 2) {
-      // Two levels: every posting holds the other level, so one delta serves the whole list.
-      const double d = w.other_delta[s - 1];
-      for (uint32_t k = w.posting_begin; k < w.posting_end; ++k) ll[posting_exemplar_[k]] += d;
-    } else {
-      const float* row = tables_.Row(s, q);
-      const float* row0 = tables_.Row(0, q);
-      for (uint32_t l = 0; l < num_levels_; ++l) {
-        delta[l] = (double(row[l]) - double(row0[l])) - w.base_delta[s];
-      }
-      for (uint32_t k = w.posting_begin; k < w.posting_end; ++k) {
-        ll[posting_exemplar_[k]] += delta[posting_level_[k]];
+  const auto for_each_posting = [&](auto visit) {
+    for (const auto [q, s] : touched) {
+      const WordEntry& w = words_[q];
+      if (num_levels_ <= 2) {
+        // Two levels: every posting holds the other level, so one delta serves the whole list.
+        const double d = w.other_delta[s - 1];
+        for (uint32_t k = w.posting_begin; k < w.posting_end; ++k) visit(posting_exemplar_[k], d);
+      } else {
+        const float* row = tables_.Row(s, q);
+        const float* row0 = tables_.Row(0, q);
+        for (uint32_t l = 0; l < num_levels_; ++l) {
+          delta[l] = ((double(row[l]) - double(row0[l])) - w.base_delta[s]) + 0.0;  // never -0.0
+        }
+        for (uint32_t k = w.posting_begin; k < w.posting_end; ++k) visit(posting_exemplar_[k], delta[posting_level_[k]]);
       }
     }
+  };
+  if (postings >= E / 2) {
+    // The postings reach about half the exemplars or more (the paper-sized random model):
+    // listing them would cost as much as the dense form, so write that.
+    out->SetDense(E);
+    double* ll = out->log_lik.data();
+    AddToDoubles(constant.data(), common, ll, E);  // full-width SIMD (the baseline is SSE2)
+    for_each_posting([ll](uint32_t e, double d) { ll[e] += d; });
+    return;
   }
-  out->terms_evaluated = terms;
+  // Corrections summed per exemplar in a scratch of E accumulators, -0.0 between calls.
+  thread_local std::vector<double> acc;
+  thread_local std::vector<uint32_t> listed;
+  if (acc.size() < E) acc.assign(E, -0.0);
+  if (listed.size() < postings) listed.resize(postings);
+  double* a = acc.data();
+  uint32_t* ids = listed.data();
+  size_t n = 0;
+  for_each_posting([a, ids, &n](uint32_t e, double d) {
+    const double before = a[e];
+    ids[n] = e;
+    n += std::bit_cast<uint64_t>(before) == kUntouchedBits;  // listed once, without a branch
+    a[e] = before + d;
+  });
+  out->form = LikelihoodOutput::Form::kSparse;
+  out->num_exemplars = E;
+  out->baseline = constant;
+  out->offset = common;
+  out->exemplars.assign(ids, ids + n);
+  out->log_lik.resize(n);
+  for (size_t j = 0; j < n; ++j) {
+    const uint32_t e = ids[j];
+    out->log_lik[j] = (constant[e] + common) + a[e];
+    a[e] = -0.0;
+  }
 }
 
 }  // namespace ul::kernels

@@ -8,7 +8,7 @@
 #include <string>
 
 #include "engine/learn/exemplars.h"
-#include "kernels/class_posterior.h"
+#include "kernels/class_log_sums.h"
 
 namespace ul::learn {
 
@@ -54,61 +54,11 @@ std::vector<uint32_t> ClassMemberCounts(std::span<const uint16_t> exemplar_class
   return members;
 }
 
-namespace {
-
-// ln sum_{i in class k} exp(log_lik[i] - shift) for a class whose exps relative to the overall
-// maximum `shift` are too small to trust: relative to its own maximum, as the reference does.
-// Rare (every exemplar of the class trails the maximum by > ~460 nats).
-double SmallClassLogSum(std::span<const double> log_lik, std::span<const uint16_t> exemplar_class, uint16_t k,
-                        double shift) {
-  constexpr double kNegInf = -std::numeric_limits<double>::infinity();
-  double peak = kNegInf;
-  for (size_t i = 0; i < log_lik.size(); ++i) {
-    if (exemplar_class[i] == k) peak = std::max(peak, log_lik[i]);
-  }
-  if (peak == kNegInf) return kNegInf;
-  double sum = 0.0;
-  for (size_t i = 0; i < log_lik.size(); ++i) {
-    if (exemplar_class[i] == k) sum += std::exp(log_lik[i] - peak);
-  }
-  return (peak - shift) + std::log(sum);
-}
-
-}  // namespace
-
 void PosteriorFromLogLikelihoods(std::span<const double> log_lik, std::span<const uint16_t> exemplar_class,
                                  std::span<const double> priors, std::span<const uint32_t> class_members,
                                  std::span<double> posterior) {
-  // Below this a class sum may hold exps that lost precision (subnormal or flushed, < 2.3e-308
-  // each, so < E * 2.3e-308 in all): 1e-200 keeps that under 1e-100 relative.
-  constexpr double kTrustedSum = 1e-200;
-  constexpr double kNegInf = -std::numeric_limits<double>::infinity();
-  const size_t K = priors.size();
-  std::fill(posterior.begin(), posterior.end(), 0.0);
-  const double shift = kernels::MaxOfDoubles(log_lik.data(), log_lik.size());
-  if (shift == kNegInf) return;
-  kernels::ClassExpSums(log_lik.data(), exemplar_class.data(), log_lik.size(), shift, K, posterior.data());
-  // Class scores relative to e^shift: ln prior_k - ln n_k + ln sum (K logs, not E exps).
-  double best = kNegInf;
-  for (size_t k = 0; k < K; ++k) {
-    double& score = posterior[k];  // the class sum, then its score
-    if (class_members[k] == 0 || !(priors[k] > 0.0)) {
-      score = kNegInf;
-      continue;
-    }
-    const double log_sum = score >= kTrustedSum
-                               ? std::log(score)
-                               : SmallClassLogSum(log_lik, exemplar_class, static_cast<uint16_t>(k), shift);
-    score = log_sum == kNegInf ? kNegInf : std::log(priors[k] / class_members[k]) + log_sum;
-    best = std::max(best, score);
-  }
-  if (best == kNegInf) {
-    std::fill(posterior.begin(), posterior.end(), 0.0);
-    return;
-  }
-  double total = 0.0;
-  for (double& p : posterior) total += p = p == kNegInf ? 0.0 : std::exp(p - best);
-  for (double& p : posterior) p /= total;
+  kernels::DenseClassLogSums(log_lik, exemplar_class, posterior);
+  kernels::PosteriorFromClassLogSums(priors, class_members, posterior);
 }
 
 std::vector<double> PosteriorFromLogLikelihoods(std::span<const double> log_lik,
@@ -145,7 +95,7 @@ Result<ExemplarClassifier> ExemplarClassifier::Create(kernels::ExemplarModel mod
   c.priors_ = std::move(priors);
   c.config_ = config;
   c.class_members_ = ClassMemberCounts(c.model_->exemplars.exemplar_class, c.priors_.size());
-  c.evaluator_ = kernels::MakeLikelihoodEvaluator(config.kernel, *c.model_, config.bailout);
+  c.MakeEvaluator();
   return c;
 }
 
@@ -166,7 +116,8 @@ Status ExemplarClassifier::PosteriorInto(std::span<const uint32_t> observed, std
   // Per thread, so the E log-likelihoods are neither allocated nor zeroed per observation.
   thread_local kernels::LikelihoodOutput out;
   evaluator_->Evaluate(observed, &out);
-  PosteriorFromLogLikelihoods(out.log_lik, model_->exemplars.exemplar_class, priors_, class_members_, posterior);
+  class_log_sums_->Compute(out, posterior);
+  kernels::PosteriorFromClassLogSums(priors_, class_members_, posterior);
   return Status::Ok();
 }
 
@@ -177,11 +128,18 @@ Result<std::vector<double>> ExemplarClassifier::Posterior(std::span<const uint32
 }
 
 Status ExemplarClassifier::AddExemplar(std::span<const uint32_t> observed, uint16_t class_index) {
-  evaluator_.reset();  // it refers to the exemplar arrays that the append may reallocate
+  class_log_sums_.reset();  // they refer to the exemplar arrays that the append may reallocate
+  evaluator_.reset();
   const Status s = AppendExemplar(&model_->exemplars, observed, class_index, priors_.size());
   class_members_ = ClassMemberCounts(model_->exemplars.exemplar_class, priors_.size());
-  evaluator_ = kernels::MakeLikelihoodEvaluator(config_.kernel, *model_, config_.bailout);
+  MakeEvaluator();
   return s;
+}
+
+void ExemplarClassifier::MakeEvaluator() {
+  evaluator_ = kernels::MakeLikelihoodEvaluator(config_.kernel, *model_, config_.bailout);
+  class_log_sums_ = std::make_unique<kernels::ClassLogSums>(model_->exemplars.exemplar_class, priors_.size(),
+                                                            evaluator_->SparseBaseline());
 }
 
 }  // namespace ul::learn

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "engine/status.h"
+#include "kernels/class_log_sums.h"
 #include "kernels/exemplar_model.h"
 #include "kernels/likelihood_evaluator.h"
 
@@ -74,7 +75,10 @@ class ExemplarClassifier {
 
  private:
   std::unique_ptr<kernels::ExemplarModel> model_;  // stable address: the evaluator refers to it
+  void MakeEvaluator();  // evaluator_ and class_log_sums_ for the current model
+
   std::unique_ptr<kernels::LikelihoodEvaluator> evaluator_;
+  std::unique_ptr<kernels::ClassLogSums> class_log_sums_;  ///< eq. (4)'s sums from its outputs
   std::vector<double> priors_;
   std::vector<uint32_t> class_members_;  ///< exemplars per class
   ClassifierConfig config_;

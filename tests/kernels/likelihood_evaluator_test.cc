@@ -68,6 +68,7 @@ class LikelihoodKernelTest : public hwy::TestWithParamTarget {};
 HWY_TARGET_INSTANTIATE_TEST_SUITE_P(LikelihoodKernelTest);
 
 TEST_P(LikelihoodKernelTest, EveryKernelMatchesScalarReference) {
+  size_t sparse_forms[2] = {0, 0};  // sparse_exact's dense and sparse outputs: both must occur
   for (const Case& c : Cases()) {
     RandomModelOptions o;
     o.num_words = c.words;
@@ -97,23 +98,38 @@ TEST_P(LikelihoodKernelTest, EveryKernelMatchesScalarReference) {
       scalar_bail->Evaluate(obs, &sb);
       simd_bail->Evaluate(obs, &vb);
       ASSERT_EQ(full.log_lik.size(), want.size());
-      ASSERT_EQ(sp.log_lik.size(), want.size());
+      // sparse_exact lists each exemplar a touched word's postings reach once, the others
+      // sitting at baseline + offset; or, when the postings reach half the exemplars or more,
+      // writes them all.
+      ASSERT_TRUE(sp.form == LikelihoodOutput::Form::kSparse || sp.form == LikelihoodOutput::Form::kDense);
+      ++sparse_forms[sp.form == LikelihoodOutput::Form::kSparse];
+      if (sp.form == LikelihoodOutput::Form::kSparse) {
+        ASSERT_EQ(sp.exemplars.size(), sp.log_lik.size());
+        std::vector<uint32_t> listed = sp.exemplars;
+        std::sort(listed.begin(), listed.end());
+        EXPECT_EQ(std::adjacent_find(listed.begin(), listed.end()), listed.end()) << "an exemplar listed twice";
+      }
+      const std::vector<double> spd = sp.Dense(), sbd = sb.Dense(), vbd = vb.Dense();
+      ASSERT_EQ(spd.size(), want.size());
+      ASSERT_EQ(sbd.size(), want.size());
       EXPECT_EQ(full.terms_evaluated, uint64_t{c.words} * c.exemplars);
       for (size_t e = 0; e < want.size(); ++e) {
         ASSERT_TRUE(std::isfinite(want[e]));
         EXPECT_LE(RelErr(full.log_lik[e], want[e]), 1e-5) << "simd_full e=" << e;
-        EXPECT_LE(RelErr(sp.log_lik[e], want[e]), 1e-5) << "sparse_exact e=" << e;
+        EXPECT_LE(RelErr(spd[e], want[e]), 1e-5) << "sparse_exact e=" << e;
         // Same survivors, bit-identical running totals.
-        EXPECT_EQ(sb.log_lik[e], vb.log_lik[e]) << "bail-out kernels differ at e=" << e;
-        if (std::isfinite(sb.log_lik[e])) {
-          EXPECT_LE(RelErr(sb.log_lik[e], want[e]), 1e-5) << e;
+        EXPECT_EQ(sbd[e], vbd[e]) << "bail-out kernels differ at e=" << e;
+        if (std::isfinite(sbd[e])) {
+          EXPECT_LE(RelErr(sbd[e], want[e]), 1e-5) << e;
         }
       }
-      EXPECT_TRUE(std::isfinite(sb.log_lik[best])) << "the best exemplar " << best << " was discarded";
+      EXPECT_TRUE(std::isfinite(sbd[best])) << "the best exemplar " << best << " was discarded";
       EXPECT_EQ(sb.terms_evaluated, vb.terms_evaluated);
       EXPECT_LE(sb.terms_evaluated, uint64_t{c.words} * c.exemplars);
     }
   }
+  EXPECT_GT(sparse_forms[0], 0u);
+  EXPECT_GT(sparse_forms[1], 0u);
 }
 
 TEST_P(LikelihoodKernelTest, BailoutKernelsAgreeUnderEveryOptionAndInBatches) {
@@ -136,12 +152,13 @@ TEST_P(LikelihoodKernelTest, BailoutKernelsAgreeUnderEveryOptionAndInBatches) {
     for (size_t k = 0; k < obs.size(); ++k) {
       LikelihoodOutput sb;
       scalar_bail->Evaluate(obs[k], &sb);
-      ASSERT_EQ(sb.log_lik, batch[k].log_lik) << "patch " << k;
+      const std::vector<double> sbd = sb.Dense();
+      ASSERT_EQ(sbd, batch[k].Dense()) << "patch " << k;
       EXPECT_EQ(sb.terms_evaluated, batch[k].terms_evaluated);
       std::vector<double> want(model.exemplars.num_exemplars());
       ExemplarLogLikelihoodsRef(model, obs[k], want.data());
       const size_t best = std::max_element(want.begin(), want.end()) - want.begin();
-      EXPECT_TRUE(std::isfinite(sb.log_lik[best])) << "patch " << k;
+      EXPECT_TRUE(std::isfinite(sbd[best])) << "patch " << k;
       terms += sb.terms_evaluated;
     }
     // The bail-out must actually bite on these clustered models (else the test proves little).
@@ -165,7 +182,8 @@ TEST_P(LikelihoodKernelTest, OneBlockBailoutDiscardsNothing) {
     LikelihoodOutput sb, vb;
     scalar_bail->Evaluate(obs, &sb);
     simd_bail->Evaluate(obs, &vb);
-    ASSERT_EQ(sb.log_lik, vb.log_lik);
+    EXPECT_EQ(sb.form, LikelihoodOutput::Form::kDense);
+    ASSERT_EQ(sb.log_lik, vb.Dense());
     for (size_t e = 0; e < want.size(); ++e) EXPECT_LE(RelErr(sb.log_lik[e], want[e]), 1e-5) << e;
   }
 }
@@ -205,12 +223,13 @@ TEST_P(LikelihoodKernelTest, BailoutKeepsTheBestOnCorrelatedWords) {
       LikelihoodOutput sb, vb;
       scalar_bail->Evaluate(obs, &sb);
       simd_bail->Evaluate(obs, &vb);
-      ASSERT_EQ(sb.log_lik, vb.log_lik) << "patch " << k;
-      EXPECT_TRUE(std::isfinite(sb.log_lik[best])) << "patch " << k << " |z|=" << obs.size()
-                                                   << ": the best exemplar " << best << " was discarded";
-      discarded += std::count_if(sb.log_lik.begin(), sb.log_lik.end(), [](double v) { return std::isinf(v); });
+      const std::vector<double> sbd = sb.Dense();
+      ASSERT_EQ(sbd, vb.Dense()) << "patch " << k;
+      EXPECT_TRUE(std::isfinite(sbd[best])) << "patch " << k << " |z|=" << obs.size()
+                                            << ": the best exemplar " << best << " was discarded";
+      discarded += std::count_if(sbd.begin(), sbd.end(), [](double v) { return std::isinf(v); });
       if (tolerance > 0) {
-        const auto got = ClassPosterior(classes, num_classes, sb.log_lik);
+        const auto got = ClassPosterior(classes, num_classes, sbd);
         const auto ref = ClassPosterior(classes, num_classes, want);
         for (uint32_t c = 0; c < num_classes; ++c) EXPECT_LE(std::abs(got[c] - ref[c]), tolerance) << k;
       }

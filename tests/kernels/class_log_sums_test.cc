@@ -1,0 +1,170 @@
+// ClassLogSums against a long-double log-sum-exp over the output expanded to E entries, for
+// all three output forms, on random outputs and on the cases its fallbacks exist for: a listed
+// exemplar holding almost all of its class's baseline mass (the subtraction S_k - W_k would
+// cancel), a class far below the others (own-peak sums), classes without exemplars or without
+// survivors.
+#include "kernels/class_log_sums.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+#include <random>
+
+namespace ul::kernels {
+namespace {
+
+constexpr double kNegInf = -std::numeric_limits<double>::infinity();
+
+// ln sum_{i in class k} exp(dense[i]) in long double about the class's own maximum.
+std::vector<double> ReferenceLogSums(const std::vector<double>& dense, const std::vector<uint16_t>& cls,
+                                     size_t K) {
+  std::vector<double> peak(K, kNegInf), out(K, kNegInf);
+  for (size_t i = 0; i < dense.size(); ++i) peak[cls[i]] = std::max(peak[cls[i]], dense[i]);
+  std::vector<long double> sum(K, 0.0L);
+  for (size_t i = 0; i < dense.size(); ++i) {
+    if (dense[i] != kNegInf) sum[cls[i]] += std::exp(static_cast<long double>(dense[i]) - peak[cls[i]]);
+  }
+  for (size_t k = 0; k < K; ++k) {
+    if (peak[k] != kNegInf) out[k] = static_cast<double>(peak[k] + std::log(sum[k]));
+  }
+  return out;
+}
+
+void ExpectMatchesReference(const ClassLogSums& sums, const LikelihoodOutput& out, const std::vector<uint16_t>& cls,
+                            size_t K, double tolerance = 1e-9) {
+  std::vector<double> got(K);
+  const double shift = sums.Compute(out, got);
+  ASSERT_TRUE(std::isfinite(shift));
+  const std::vector<double> want = ReferenceLogSums(out.Dense(), cls, K);
+  for (size_t k = 0; k < K; ++k) {
+    if (want[k] == kNegInf) {
+      EXPECT_EQ(got[k], kNegInf) << "class " << k;
+    } else {
+      EXPECT_NEAR(got[k] + shift, want[k], tolerance * std::max(1.0, std::abs(want[k]))) << "class " << k;
+    }
+  }
+}
+
+struct Model {
+  std::vector<uint16_t> cls;
+  std::vector<double> baseline;
+};
+
+Model RandomModel(std::mt19937_64& rng, size_t E, size_t K_used) {
+  Model m;
+  std::uniform_real_distribution<double> b(-300.0, -50.0);
+  for (size_t i = 0; i < E; ++i) {
+    m.cls.push_back(static_cast<uint16_t>(rng() % K_used));
+    m.baseline.push_back(b(rng));
+  }
+  return m;
+}
+
+// A kSparse output listing a random share of the exemplars with random corrections.
+LikelihoodOutput RandomSparse(std::mt19937_64& rng, const Model& m, double share, double spread) {
+  LikelihoodOutput out;
+  out.form = LikelihoodOutput::Form::kSparse;
+  out.num_exemplars = static_cast<uint32_t>(m.cls.size());
+  out.baseline = m.baseline;
+  out.offset = std::uniform_real_distribution<double>(-500.0, 100.0)(rng);
+  std::normal_distribution<double> delta(0.0, spread);
+  std::vector<uint32_t> order(m.cls.size());
+  std::iota(order.begin(), order.end(), 0u);
+  std::shuffle(order.begin(), order.end(), rng);
+  order.resize(static_cast<size_t>(share * order.size()));
+  for (uint32_t e : order) {
+    out.exemplars.push_back(e);
+    out.log_lik.push_back(m.baseline[e] + out.offset + delta(rng));
+  }
+  return out;
+}
+
+TEST(ClassLogSumsTest, SparseOutputsMatchReference) {
+  std::mt19937_64 rng(11);
+  for (size_t E : {1, 2, 7, 64, 300, 1000}) {
+    for (size_t K : {1, 3, 7}) {
+      const Model m = RandomModel(rng, E, K);
+      const ClassLogSums sums(m.cls, K + 1, m.baseline);  // one class without exemplars
+      for (double share : {0.0, 0.05, 0.5, 1.0}) {
+        for (double spread : {0.1, 5.0, 60.0}) {
+          SCOPED_TRACE(testing::Message() << "E=" << E << " K=" << K << " share=" << share << " spread=" << spread);
+          ExpectMatchesReference(sums, RandomSparse(rng, m, share, spread), m.cls, K + 1);
+        }
+      }
+    }
+  }
+}
+
+// Class 0: one exemplar at baseline 0 holds all but ~e^-40 of the class's baseline mass; listing
+// it with a large negative correction leaves S_0 - W_0 to cancellation, so the unlisted mass
+// must be summed directly. Class 1 sits 1,000 nats below: its sum about the overall maximum
+// underflows and is taken about its own peak.
+TEST(ClassLogSumsTest, CancellationAndFarBelowClasses) {
+  Model m;
+  m.cls = {0, 0, 0, 0, 1, 1, 2};
+  m.baseline = {0.0, -40.0, -41.0, -45.0, -1000.0, -1003.0, -5.0};
+  const ClassLogSums sums(m.cls, 3, m.baseline);
+  for (double delta : {-1.0, -30.0, -80.0, -700.0, 3.0}) {
+    SCOPED_TRACE(testing::Message() << "delta=" << delta);
+    LikelihoodOutput out;
+    out.form = LikelihoodOutput::Form::kSparse;
+    out.num_exemplars = 7;
+    out.baseline = m.baseline;
+    out.offset = -123.5;
+    out.exemplars = {0, 4};
+    out.log_lik = {m.baseline[0] + out.offset + delta, m.baseline[4] + out.offset + 2.0};
+    ExpectMatchesReference(sums, out, m.cls, 3, 1e-12);
+    // The same with every exemplar listed (nothing unlisted in any class).
+    out.exemplars = {0, 1, 2, 3, 4, 5, 6};
+    out.log_lik.clear();
+    for (uint32_t e : out.exemplars) out.log_lik.push_back(m.baseline[e] + out.offset + (e == 0 ? delta : 0.5));
+    ExpectMatchesReference(sums, out, m.cls, 3, 1e-12);
+  }
+}
+
+TEST(ClassLogSumsTest, DenseAndSurvivorOutputs) {
+  std::mt19937_64 rng(5);
+  const Model m = RandomModel(rng, 500, 4);
+  const ClassLogSums sums(m.cls, 5, {});
+  std::uniform_real_distribution<double> ll(-900.0, -100.0);
+  LikelihoodOutput dense;
+  dense.SetDense(500);
+  for (double& v : dense.log_lik) v = rng() % 4 == 0 ? kNegInf : ll(rng);
+  dense.log_lik[17] = -2000.0;  // a lone far-below survivor
+  ExpectMatchesReference(sums, dense, m.cls, 5);
+  LikelihoodOutput survivors;
+  survivors.form = LikelihoodOutput::Form::kSurvivors;
+  survivors.num_exemplars = 500;
+  for (uint32_t e = 0; e < 500; e += 7) {
+    if (m.cls[e] == 2) continue;  // class 2 keeps no survivor
+    survivors.exemplars.push_back(e);
+    survivors.log_lik.push_back(ll(rng));
+  }
+  ExpectMatchesReference(sums, survivors, m.cls, 5);
+  // Everything discarded: no class has a finite sum.
+  LikelihoodOutput none;
+  none.form = LikelihoodOutput::Form::kSurvivors;
+  none.num_exemplars = 500;
+  std::vector<double> got(5);
+  sums.Compute(none, got);
+  for (double g : got) EXPECT_EQ(g, kNegInf);
+}
+
+TEST(ClassLogSumsTest, PosteriorFromClassLogSumsWeighsPriorsAndClassSizes) {
+  // Two classes of 1 and 3 exemplars with equal log-sums: the mean likelihood (eq. 4) favours
+  // the smaller class 3:1 at equal priors; class 2 has no exemplars and class 3 prior 0.
+  std::vector<double> posterior = {5.0, 5.0, kNegInf, 5.0};
+  const std::vector<double> priors = {1.0, 1.0, 1.0, 0.0};
+  const std::vector<uint32_t> members = {1, 3, 0, 2};
+  PosteriorFromClassLogSums(priors, members, posterior);
+  EXPECT_NEAR(posterior[0], 0.75, 1e-15);
+  EXPECT_NEAR(posterior[1], 0.25, 1e-15);
+  EXPECT_EQ(posterior[2], 0.0);
+  EXPECT_EQ(posterior[3], 0.0);
+}
+
+}  // namespace
+}  // namespace ul::kernels
