@@ -30,6 +30,7 @@ namespace {
 
 struct KittiStage {
   std::vector<TrainingFrame> frames;  ///< 00 then 02, frames 0-9 each, front-end row order
+  size_t first_02 = 0;                ///< index in `frames` of sequence 02's first frame
   std::optional<TrainedModel> model;
   std::optional<ExemplarClassifier> classifier;
   std::string error;
@@ -55,6 +56,8 @@ const KittiStage& Stage() {
       return k;
     }
     k.frames = std::move(*frames);
+    k.first_02 = static_cast<size_t>(
+        std::count_if(refs.begin(), refs.end(), [](const FrameRef& r) { return r.sequence->name() == "00"; }));
     if (const char* path = std::getenv("UL_BENCH_MODEL")) {
       auto m = LoadModel(path);
       if (!m.ok()) {
@@ -229,6 +232,51 @@ void BM_PatchPosteriorsKitti(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_PatchPosteriorsKitti)->Arg(0)->Arg(1)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond);
+
+// `urbanlabel bench kernels --model M --sequences 02` as a Google Benchmark: each likelihood
+// kernel (arg 0: LikelihoodKernel) on the first 100 non-empty patches of sequence 02 (model from
+// 00), EvaluateBatch over all of them per iteration; arg 1 = 1 adds the class posterior (eq. 4)
+// from each output as ExemplarClassifier computes it. Items = patches, CPU time.
+void BM_LikelihoodKernelKitti(benchmark::State& state) {
+  if (!Ready(state)) return;
+  const KittiStage& k = Stage();
+  std::vector<std::vector<uint32_t>> patches;
+  for (size_t i = k.first_02; i < k.frames.size(); ++i) {
+    const TrainingFrame& f = k.frames[i];
+    auto words = QuantiseFeatures(*k.model, f.features);
+    const Observations o = ObservationsFromPointWords(*words, f.point_patch, f.num_patches(),
+                                                      static_cast<uint32_t>(k.model->vocabulary.size()));
+    for (size_t p = 0; p < o.size() && patches.size() < 100; ++p) {
+      if (!o.row(p).empty()) patches.emplace_back(o.row(p).begin(), o.row(p).end());
+    }
+  }
+  const std::vector<std::span<const uint32_t>> spans(patches.begin(), patches.end());
+  const auto kernel = static_cast<kernels::LikelihoodKernel>(state.range(0));
+  const auto& model = k.classifier->model();
+  const auto evaluator = kernels::MakeLikelihoodEvaluator(kernel, model);
+  const auto& priors = k.classifier->priors();
+  const std::vector<uint32_t> members = ClassMemberCounts(model.exemplars.exemplar_class, priors.size());
+  const kernels::ClassLogSums sums(model.exemplars.exemplar_class, priors.size(), evaluator->SparseBaseline());
+  std::vector<kernels::LikelihoodOutput> outs(spans.size());
+  std::vector<double> posterior(priors.size());
+  for (auto _ : state) {
+    evaluator->EvaluateBatch(spans, outs);
+    if (state.range(1) == 1) {
+      for (const auto& out : outs) {
+        sums.Compute(out, posterior);
+        kernels::PosteriorFromClassLogSums(priors, members, posterior);
+        benchmark::DoNotOptimize(posterior.data());
+      }
+    }
+    benchmark::DoNotOptimize(outs.data());
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * spans.size()));
+  state.SetLabel(std::string(kernels::LikelihoodKernelName(kernel)) + (state.range(1) ? "+posterior" : ""));
+}
+BENCHMARK(BM_LikelihoodKernelKitti)
+    ->ArgsProduct({{0, 1, 2, 3, 4}, {0, 1}})
+    ->ArgNames({"kernel", "posterior"})
+    ->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace ul::learn

@@ -56,9 +56,10 @@ void BM_LikelihoodKernel(benchmark::State& state) {
   state.SetLabel(ul::kernels::LikelihoodKernelName(kernel));
 }
 
-// The floor under every kernel's contract (a log-likelihood for every exemplar): writing the
-// E-double outputs of the same 64 patches with full-width stores, nothing computed. No kernel
-// runs faster, so sparse_exact / simd_bailout <= (simd_bailout's time) / (this time).
+// The floor under the dense output form (a log-likelihood for every exemplar): writing the
+// E-double outputs of the same 64 patches with full-width stores, nothing computed. On this
+// model sparse_exact's postings reach ~45% of the exemplars, so it writes the dense form and
+// runs no faster than this (kernels/sparse_exact.h); on the KITTI model it lists ~7% of them.
 void BM_LikelihoodKernelOutputFloor(benchmark::State& state) {
   const Fixture& f = GetFixture(2);
   const size_t E = f.model.exemplars.num_exemplars();

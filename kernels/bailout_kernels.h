@@ -12,8 +12,8 @@
 //    words' info and children, the ranked entries), the first block's word-major rows
 //    prefetched (E/8 bytes each), one Bennett solve per block but the last (a few Newton
 //    steps, one asinh each). ~1-1.5 us, memory-latency bound.
-//  * both: the E-double output: -infinity but for the survivors (E * 8 bytes, SIMD stores),
-//    or every total widened when nothing was discarded (one block).
+//  * both: the output: the survivors' ids and totals when a test discarded any (kSurvivors,
+//    12 bytes a survivor), else every total widened (kDense, E * 8 bytes, SIMD stores).
 //  * scalar_bailout: E * min(T, block) + sum_b S_b * words_b terms, each a bit (nibble)
 //    extraction from the word-major rows (the block's rows stay in L1 across exemplars) and a
 //    dependent float add (~1 ns), plus E float starting totals read. Limit: the serial add

@@ -85,17 +85,21 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
   const auto for_each_posting = [&](auto visit) {
     for (const auto [q, s] : touched) {
       const WordEntry& w = words_[q];
+      // The bounds in locals: the visits' stores may alias the entry (the compiler cannot tell).
+      const uint32_t* const begin = posting_exemplar_.data() + w.posting_begin;
+      const uint32_t* const end = posting_exemplar_.data() + w.posting_end;
       if (num_levels_ <= 2) {
         // Two levels: every posting holds the other level, so one delta serves the whole list.
         const double d = w.other_delta[s - 1];
-        for (uint32_t k = w.posting_begin; k < w.posting_end; ++k) visit(posting_exemplar_[k], d);
+        for (const uint32_t* e = begin; e != end; ++e) visit(*e, d);
       } else {
         const float* row = tables_.Row(s, q);
         const float* row0 = tables_.Row(0, q);
         for (uint32_t l = 0; l < num_levels_; ++l) {
           delta[l] = ((double(row[l]) - double(row0[l])) - w.base_delta[s]) + 0.0;  // never -0.0
         }
-        for (uint32_t k = w.posting_begin; k < w.posting_end; ++k) visit(posting_exemplar_[k], delta[posting_level_[k]]);
+        const uint8_t* level = posting_level_.data() + w.posting_begin;
+        for (const uint32_t* e = begin; e != end; ++e) visit(*e, delta[*level++]);
       }
     }
   };

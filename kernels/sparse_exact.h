@@ -7,17 +7,22 @@
 // from the base. Exact for any sensor model and any level count (untouched words have the same
 // term as in the all-zero case).
 //
+// Output (LikelihoodOutput): kSparse, listing only the exemplars some posting reaches, with
+// baseline K_i and offset = the common corrections for all others, so that neither this kernel
+// nor the class posterior after it (kernels/class_log_sums.h) pays O(E) per patch; kDense
+// instead when the postings reach about half the exemplars or more (listing would cost as much).
+//
 // Cost model per patch: O(T) to find the T touched words (observed words and their children;
-// T ~ 57 on the paper-sized random model), T common corrections, sum over touched words of
-// their posting-list lengths (a double add each; ~E * f_q per word, f_q the share of
-// exemplars off the base level; ~570 a patch), and E double writes for K_i + common (full
-// SIMD width). Bytes: E * 16 for the constants and the output, 2 lines per touched word (its
-// tables entry and WordEntry), 4 bytes per posting. Limit (perf): scattered cache misses, not
-// arithmetic: ~T * 2 entry lines and the posting lists' first lines, and the E-double output
-// lines, which in a batch of distinct outputs are written to L3 (1.6-2.5 us a patch here; an
-// L1 scratch accumulator with streaming output stores, a compact 64-byte entry holding the
-// tree links, and prefetching the postings all measured no faster, so they were left out).
-// Nothing scales with V.
+// T ~ 20 on the KITTI-trained model, ~57 on the paper-sized random one), T common corrections,
+// then one visit per posting (sum over touched words of their posting-list lengths; ~320 a
+// patch on KITTI of E = 4,693, ~560 on the random model of E = 1,055): a double add into an
+// E-entry scratch whose untouched mark (-0.0) is read by that same load, so each exemplar is
+// listed once without a branch; then per listed exemplar one double written and its scratch
+// reset. Bytes: 2 lines per touched word (its tables entry and WordEntry), 4 bytes per
+// posting, 8 + 12 per listed exemplar (scratch, output). Limit (perf): the posting visits
+// (~1 ns each: a dependent load-add-store) and the touched words' scattered lines; on the
+// random model the E-double dense output (~0.2 us) and FindTouched (~0.3 us) too. Nothing
+// scales with V; on KITTI nothing scales with E.
 #pragma once
 
 #include <cstdint>

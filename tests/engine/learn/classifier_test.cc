@@ -17,6 +17,7 @@
 #include "engine/learn/exemplars.h"
 #include "engine/learn/synthetic_data.h"
 #include "hwy/tests/hwy_gtest.h"
+#include "kernels/random_model.h"
 
 namespace ul::learn {
 namespace {
@@ -133,6 +134,58 @@ TEST(ExemplarClassifierTest, OnlineExemplarAppendFavoursItsClass) {
   EXPECT_EQ(ExemplarWords(c->model().exemplars, 30), z);
   EXPECT_FALSE(c->AddExemplar(z, 3).ok());                          // no such class
   EXPECT_FALSE(c->AddExemplar(std::vector<uint32_t>{60}, 0).ok());  // no such word
+}
+
+// Every kernel through the classifier (each output form: dense, survivors, sparse, and the
+// sparse-form class sums of kernels/class_log_sums.h) against the scalar reference posterior of
+// the reference log-likelihoods, with unequal priors and a class without exemplars, before and
+// after an online append (which rebuilds the evaluator and its class sums). Many exemplars
+// of few words each, so sparse_exact's postings reach a small share of them (its sparse form).
+TEST(ExemplarClassifierTest, EveryKernelMatchesReferencePosterior) {
+  kernels::RandomModelOptions o;
+  o.num_words = 900;
+  o.num_exemplars = 400;
+  o.num_classes = 4;
+  o.min_words = 3;
+  o.max_words = 12;
+  o.seed = 21;
+  const kernels::ExemplarModel model = kernels::RandomExemplarModel(o);
+  const std::vector<double> priors = {0.1, 0.4, 0.2, 0.25, 0.05};  // class 4: no exemplars
+  size_t sparse_forms = 0;
+  for (kernels::LikelihoodKernel kernel : kernels::AllLikelihoodKernels()) {
+    SCOPED_TRACE(kernels::LikelihoodKernelName(kernel));
+    ClassifierConfig config;
+    config.kernel = kernel;
+    auto c = ExemplarClassifier::Create(model, priors, config);
+    ASSERT_TRUE(c.ok()) << c.status().message();
+    for (int round = 0; round < 2; ++round) {
+      for (uint64_t r = 0; r < 40; ++r) {
+        const std::vector<uint32_t> z = kernels::RandomObservation(model, o, r);
+        std::vector<double> ll(c->model().exemplars.num_exemplars());
+        kernels::ExemplarLogLikelihoodsRef(c->model(), z, ll.data());
+        const auto want = PosteriorFromLogLikelihoodsRef(ll, c->model().exemplars.exemplar_class, priors);
+        const auto got = c->Posterior(z);
+        ASSERT_TRUE(got.ok());
+        const bool exact = kernel == kernels::LikelihoodKernel::kScalarFull ||
+                           kernel == kernels::LikelihoodKernel::kSparseExact;
+        for (size_t k = 0; k < priors.size(); ++k) {
+          // Exact kernels: double sums, ~1e-12. The float kernels: 1e-5 relative in
+          // log-likelihoods of a few hundred nats, ~1e-3 nats, so a posterior moves by ~1e-3.
+          // The bail-outs: also their discards, bounded by the posterior tolerance 1e-2 for
+          // uniform priors or priors proportional to class sizes (kernels/bailout_bounds.h);
+          // these priors are neither, so 1e-2 here is an observed, not a proven, margin.
+          EXPECT_NEAR((*got)[k], want[k], exact ? 1e-9 : 1e-2) << "patch " << r << " class " << k;
+        }
+        if (kernel == kernels::LikelihoodKernel::kSparseExact) {
+          kernels::LikelihoodOutput out;
+          kernels::MakeLikelihoodEvaluator(kernel, c->model())->Evaluate(z, &out);
+          sparse_forms += out.form == kernels::LikelihoodOutput::Form::kSparse;
+        }
+      }
+      ASSERT_TRUE(c->AddExemplar(kernels::RandomObservation(model, o, 1000 + round), 1).ok());
+    }
+  }
+  EXPECT_GT(sparse_forms, 40u) << "sparse_exact hardly ever wrote its sparse form: the test proves little";
 }
 
 TEST(ExemplarClassifierTest, RejectsBadInput) {
