@@ -50,9 +50,20 @@ double ThreadSeconds() {
   return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
 }
 
-double Median(std::vector<double>* x) {
-  std::nth_element(x->begin(), x->begin() + x->size() / 2, x->end());
-  return (*x)[x->size() / 2];
+// Thread CPU seconds of one call of `pass`, median over passes repeated until both
+// options.min_passes and options.min_seconds are reached.
+template <class Pass>
+double MedianPassSeconds(const KernelComparisonOptions& options, Pass pass) {
+  std::vector<double> pass_s;
+  const double start = ThreadSeconds();
+  while (pass_s.size() < static_cast<size_t>(std::max(options.min_passes, 1)) ||
+         ThreadSeconds() - start < options.min_seconds) {
+    const double t0 = ThreadSeconds();
+    pass();
+    pass_s.push_back(ThreadSeconds() - t0);
+  }
+  std::nth_element(pass_s.begin(), pass_s.begin() + pass_s.size() / 2, pass_s.end());
+  return pass_s[pass_s.size() / 2];
 }
 
 }  // namespace
@@ -80,34 +91,22 @@ std::vector<KernelRunStats> CompareKernels(const ExemplarModel& model,
   for (LikelihoodKernel kernel : kernels) {
     const auto evaluator = MakeLikelihoodEvaluator(kernel, model, options.bailout);
     std::vector<LikelihoodOutput> outs(patches.size());
-    std::vector<double> pass_s;
-    const double start = ThreadSeconds();
-    while (pass_s.size() < static_cast<size_t>(std::max(options.min_passes, 1)) ||
-           ThreadSeconds() - start < options.min_seconds) {
-      const double t0 = ThreadSeconds();
-      evaluator->EvaluateBatch(spans, outs);
-      pass_s.push_back(ThreadSeconds() - t0);
-    }
+    const double kernel_s = MedianPassSeconds(options, [&] { evaluator->EvaluateBatch(spans, outs); });
     // The same again up to the class posterior (eq. 4) of every patch, as the classifier
     // computes it from the kernel's own output form (kernels/class_log_sums.h).
     const ClassLogSums sums(classes, num_classes, evaluator->SparseBaseline());
     std::vector<double> posterior(num_classes);
-    std::vector<double> posterior_pass_s;
-    const double posterior_start = ThreadSeconds();
-    while (posterior_pass_s.size() < static_cast<size_t>(std::max(options.min_passes, 1)) ||
-           ThreadSeconds() - posterior_start < options.min_seconds) {
-      const double t0 = ThreadSeconds();
+    const double posterior_s = MedianPassSeconds(options, [&] {
       evaluator->EvaluateBatch(spans, outs);
       for (const LikelihoodOutput& out : outs) {
         sums.Compute(out, posterior);
         PosteriorFromClassLogSums(uniform_priors, members, posterior);
       }
-      posterior_pass_s.push_back(ThreadSeconds() - t0);
-    }
+    });
     KernelRunStats s;
     s.kernel = kernel;
-    s.seconds_per_pass = Median(&pass_s);
-    s.posterior_patches_per_s = patches.size() / std::max(Median(&posterior_pass_s), 1e-12);
+    s.seconds_per_pass = kernel_s;
+    s.posterior_patches_per_s = patches.size() / std::max(posterior_s, 1e-12);
     s.patches_per_s = patches.size() / std::max(s.seconds_per_pass, 1e-12);
     s.simd_target = simd::DispatchedTargetName();
     double terms = 0, agree = 0;
