@@ -103,15 +103,6 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
       }
     }
   };
-  if (postings >= E / 2) {
-    // The postings reach about half the exemplars or more (the paper-sized random model):
-    // listing them would cost as much as the dense form, so write that.
-    out->SetDense(E);
-    double* ll = out->log_lik.data();
-    AddToDoubles(constant.data(), common, ll, E);  // full-width SIMD (the baseline is SSE2)
-    for_each_posting([ll](uint32_t e, double d) { ll[e] += d; });
-    return;
-  }
   // Corrections summed per exemplar in a scratch of E accumulators, -0.0 between calls.
   thread_local std::vector<double> acc;
   thread_local std::vector<uint32_t> listed;

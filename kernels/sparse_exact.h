@@ -9,8 +9,9 @@
 //
 // Output (LikelihoodOutput): kSparse, listing only the exemplars some posting reaches, with
 // baseline K_i and offset = the common corrections for all others, so that neither this kernel
-// nor the class posterior after it (kernels/class_log_sums.h) pays O(E) per patch; kDense
-// instead when the postings reach about half the exemplars or more (listing would cost as much).
+// nor the class posterior after it (kernels/class_log_sums.h) pays O(E) per patch. (Where the
+// postings reach ~45% of the exemplars, as on the paper-sized random model, the dense form
+// measured no faster, kernel or posterior, so there is one form.)
 //
 // Cost model per patch: O(T) to find the T touched words (observed words and their children;
 // T ~ 20 on the KITTI-trained model, ~57 on the paper-sized random one), T common corrections,
@@ -21,8 +22,8 @@
 // reset. Bytes: 2 lines per touched word (its tables entry and WordEntry), 4 bytes per
 // posting, 8 + 12 per listed exemplar (scratch, output). Limit (perf): the posting visits
 // (~1 ns each: a dependent load-add-store) and the touched words' scattered lines; on the
-// random model the E-double dense output (~0.2 us) and FindTouched (~0.3 us) too. Nothing
-// scales with V; on KITTI nothing scales with E.
+// random model FindTouched (~0.3 us) and the ~450 listed outputs too. Nothing scales with V;
+// on KITTI nothing scales with E.
 #pragma once
 
 #include <cstdint>

@@ -68,7 +68,6 @@ class LikelihoodKernelTest : public hwy::TestWithParamTarget {};
 HWY_TARGET_INSTANTIATE_TEST_SUITE_P(LikelihoodKernelTest);
 
 TEST_P(LikelihoodKernelTest, EveryKernelMatchesScalarReference) {
-  size_t sparse_forms[2] = {0, 0};  // sparse_exact's dense and sparse outputs: both must occur
   for (const Case& c : Cases()) {
     RandomModelOptions o;
     o.num_words = c.words;
@@ -99,15 +98,14 @@ TEST_P(LikelihoodKernelTest, EveryKernelMatchesScalarReference) {
       simd_bail->Evaluate(obs, &vb);
       ASSERT_EQ(full.log_lik.size(), want.size());
       // sparse_exact lists each exemplar a touched word's postings reach once, the others
-      // sitting at baseline + offset; or, when the postings reach half the exemplars or more,
-      // writes them all.
-      ASSERT_TRUE(sp.form == LikelihoodOutput::Form::kSparse || sp.form == LikelihoodOutput::Form::kDense);
-      ++sparse_forms[sp.form == LikelihoodOutput::Form::kSparse];
-      if (sp.form == LikelihoodOutput::Form::kSparse) {
-        ASSERT_EQ(sp.exemplars.size(), sp.log_lik.size());
-        std::vector<uint32_t> listed = sp.exemplars;
-        std::sort(listed.begin(), listed.end());
-        EXPECT_EQ(std::adjacent_find(listed.begin(), listed.end()), listed.end()) << "an exemplar listed twice";
+      // sitting at baseline + offset.
+      ASSERT_EQ(sp.form, LikelihoodOutput::Form::kSparse);
+      ASSERT_EQ(sp.exemplars.size(), sp.log_lik.size());
+      std::vector<uint32_t> listed = sp.exemplars;
+      std::sort(listed.begin(), listed.end());
+      EXPECT_EQ(std::adjacent_find(listed.begin(), listed.end()), listed.end()) << "an exemplar listed twice";
+      if (obs.empty()) {
+        EXPECT_TRUE(sp.exemplars.empty());
       }
       const std::vector<double> spd = sp.Dense(), sbd = sb.Dense(), vbd = vb.Dense();
       ASSERT_EQ(spd.size(), want.size());
@@ -128,8 +126,6 @@ TEST_P(LikelihoodKernelTest, EveryKernelMatchesScalarReference) {
       EXPECT_LE(sb.terms_evaluated, uint64_t{c.words} * c.exemplars);
     }
   }
-  EXPECT_GT(sparse_forms[0], 0u);
-  EXPECT_GT(sparse_forms[1], 0u);
 }
 
 TEST_P(LikelihoodKernelTest, BailoutKernelsAgreeUnderEveryOptionAndInBatches) {

@@ -140,7 +140,7 @@ TEST(ExemplarClassifierTest, OnlineExemplarAppendFavoursItsClass) {
 // sparse-form class sums of kernels/class_log_sums.h) against the scalar reference posterior of
 // the reference log-likelihoods, with unequal priors and a class without exemplars, before and
 // after an online append (which rebuilds the evaluator and its class sums). Many exemplars
-// of few words each, so sparse_exact's postings reach a small share of them (its sparse form).
+// of few words each, so sparse_exact's postings reach a small share of them, as on KITTI.
 TEST(ExemplarClassifierTest, EveryKernelMatchesReferencePosterior) {
   kernels::RandomModelOptions o;
   o.num_words = 900;
@@ -151,7 +151,7 @@ TEST(ExemplarClassifierTest, EveryKernelMatchesReferencePosterior) {
   o.seed = 21;
   const kernels::ExemplarModel model = kernels::RandomExemplarModel(o);
   const std::vector<double> priors = {0.1, 0.4, 0.2, 0.25, 0.05};  // class 4: no exemplars
-  size_t sparse_forms = 0;
+  double listed_share = 0.0;  // sparse_exact: the largest share of exemplars it listed
   for (kernels::LikelihoodKernel kernel : kernels::AllLikelihoodKernels()) {
     SCOPED_TRACE(kernels::LikelihoodKernelName(kernel));
     ClassifierConfig config;
@@ -179,13 +179,15 @@ TEST(ExemplarClassifierTest, EveryKernelMatchesReferencePosterior) {
         if (kernel == kernels::LikelihoodKernel::kSparseExact) {
           kernels::LikelihoodOutput out;
           kernels::MakeLikelihoodEvaluator(kernel, c->model())->Evaluate(z, &out);
-          sparse_forms += out.form == kernels::LikelihoodOutput::Form::kSparse;
+          listed_share = std::max(listed_share, double(out.exemplars.size()) / out.num_exemplars);
         }
       }
       ASSERT_TRUE(c->AddExemplar(kernels::RandomObservation(model, o, 1000 + round), 1).ok());
     }
   }
-  EXPECT_GT(sparse_forms, 40u) << "sparse_exact hardly ever wrote its sparse form: the test proves little";
+  // Some exemplars listed, most not: both parts of the sparse-form sums are exercised.
+  EXPECT_GT(listed_share, 0.0);
+  EXPECT_LT(listed_share, 0.5);
 }
 
 TEST(ExemplarClassifierTest, RejectsBadInput) {
