@@ -7,6 +7,7 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <mutex>
@@ -26,15 +27,27 @@ float WrapPi(float a) {
   return a;
 }
 
-// One Embree device for the process; errors land in the thread's last message.
+// One Embree device for the process; errors land in the thread's last message (Embree reports
+// a failed build on the thread that called rtcCommitScene).
 thread_local std::string g_embree_error;
 void EmbreeError(void*, RTCError code, const char* str) {
   g_embree_error = "Embree error " + std::to_string(int(code)) + ": " + (str ? str : "");
 }
+// internal::SetEmbreeAllocationsFailForTesting. Embree's builders allocate on TBB workers, so
+// the switch is process-wide rather than per thread.
+std::atomic<bool> g_fail_allocations{false};
+bool EmbreeMemoryMonitor(void*, ssize_t bytes, bool /*post*/) {
+  // Returning false for an allocation (bytes > 0) makes Embree cancel the call with
+  // RTC_ERROR_OUT_OF_MEMORY; frees are never refused.
+  return !(bytes > 0 && g_fail_allocations.load(std::memory_order_relaxed));
+}
 RTCDevice Device() {
   static RTCDevice device = [] {
     RTCDevice d = rtcNewDevice(nullptr);
-    if (d != nullptr) rtcSetDeviceErrorFunction(d, EmbreeError, nullptr);
+    if (d != nullptr) {
+      rtcSetDeviceErrorFunction(d, EmbreeError, nullptr);
+      rtcSetDeviceMemoryMonitorFunction(d, EmbreeMemoryMonitor, nullptr);
+    }
     return d;
   }();
   return device;
@@ -97,6 +110,8 @@ void Azimuths(std::span<const io::LidarPoint> points, std::vector<float>* az) {
 }  // namespace
 
 namespace internal {
+
+void SetEmbreeAllocationsFailForTesting(bool fail) { g_fail_allocations.store(fail); }
 
 // O(n) by pigeonholes: n buckets over [min, max] are narrower than the largest of the n - 1
 // gaps, so it lies between the maximum of one non-empty bucket and the minimum of the next,
@@ -355,14 +370,26 @@ Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame
   } else {
     compact(&out->core_.indices);
   }
-  UL_RETURN_IF_ERROR(out->MakeEmbreeScene(&out->core_));
+  UL_RETURN_IF_ERROR(out->MakeEmbreeScene(
+      &out->core_, out->core_everywhere_ ? "ScanScene::Build" : "ScanScene::Build (core mesh)"));
   return std::shared_ptr<const ScanScene>(std::move(out));
 }
 
-Status ScanScene::MakeEmbreeScene(Mesh* mesh) const {
+Status ScanScene::MakeEmbreeScene(Mesh* mesh, const std::string& what) const {
+  const auto failed = [&] {
+    return Status(ErrorCode::kInternal,
+                  what + ": Embree cannot build the mesh of " +
+                      std::to_string(mesh->indices.size() / 3) + " triangles (" +
+                      (g_embree_error.empty() ? std::string("no message") : g_embree_error) + ")");
+  };
   RTCDevice device = Device();
   g_embree_error.clear();
+  if (device == nullptr) {
+    g_embree_error = "rtcNewDevice failed";
+    return failed();
+  }
   RTCScene scene = rtcNewScene(device);
+  if (scene == nullptr) return failed();
   // Each scene is cast against by ~20k rays per later frame, a few windows' worth: a fast
   // (Morton) build pays more than a better tree.
   rtcSetSceneBuildQuality(scene, RTC_BUILD_QUALITY_LOW);
@@ -379,16 +406,14 @@ Status ScanScene::MakeEmbreeScene(Mesh* mesh) const {
                                mesh->indices.size() / 3);
     if (!g_embree_error.empty()) {
       rtcReleaseGeometry(geom);
-      return Status(ErrorCode::kInternal, "ScanScene::Build: " + g_embree_error);
+      return failed();
     }
     rtcCommitGeometry(geom);
     rtcAttachGeometry(scene, geom);
     rtcReleaseGeometry(geom);
   }
   rtcCommitScene(scene);
-  if (rtcGetDeviceError(device) != RTC_ERROR_NONE || !g_embree_error.empty()) {
-    return Status(ErrorCode::kInternal, "ScanScene::Build: " + g_embree_error);
-  }
+  if (rtcGetDeviceError(device) != RTC_ERROR_NONE || !g_embree_error.empty()) return failed();
   return Status::Ok();
 }
 
@@ -409,15 +434,21 @@ bool ScanScene::InCore(const Eigen::Vector3f& d) const {
   return d.z() >= core_slope_lo_ * rho && d.z() <= core_slope_hi_ * rho;
 }
 
-const ScanScene::Mesh& ScanScene::FullMesh() const {
+Result<const ScanScene::Mesh*> ScanScene::FullMesh() const {
+  // call_once: one thread builds, the others wait and then see full_ and full_status_. A failed
+  // build (Embree out of memory) is kept, not retried, so every window that needs this frame's
+  // whole mesh fails the same way whatever the thread timing.
   std::call_once(full_once_, [&] {
-    const Status built = MakeEmbreeScene(&full_);
-    UL_CHECK(built.ok());  // the core mesh, a subset, was built from the same buffers
+    full_status_ = MakeEmbreeScene(&full_, "ScanScene: the whole-scan mesh (for rays outside "
+                                           "the core)");
   });
-  return full_;
+  if (!full_status_.ok()) return full_status_;
+  return &full_;
 }
 
-bool ScanScene::full_mesh_built() const { return core_everywhere_ || full_.scene != nullptr; }
+bool ScanScene::full_mesh_built() const {
+  return core_everywhere_ || (full_.scene != nullptr && full_status_.ok());
+}
 
 size_t ScanScene::num_triangles() const {
   return (core_everywhere_ ? core_ : full_).patches.size() / 3;
@@ -435,8 +466,11 @@ ScanScene::Hit ScanScene::HitOf(const Mesh& mesh, unsigned prim, float u, float 
   return hit;
 }
 
-ScanScene::Hit ScanScene::Cast(const Eigen::Vector3f& direction, float max_distance_m) const {
-  const Mesh& mesh = InCore(direction) ? core_ : FullMesh();
+Result<ScanScene::Hit> ScanScene::Cast(const Eigen::Vector3f& direction,
+                                       float max_distance_m) const {
+  const Result<const Mesh*> mesh_or = InCore(direction) ? &core_ : FullMesh();
+  if (!mesh_or.ok()) return mesh_or.status();
+  const Mesh& mesh = **mesh_or;
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   RTCRayHit rh = MakeRayHit(Eigen::Vector3f::Zero(), direction, max_distance_m);
@@ -445,8 +479,8 @@ ScanScene::Hit ScanScene::Cast(const Eigen::Vector3f& direction, float max_dista
   return HitOf(mesh, rh.hit.primID, rh.hit.u, rh.hit.v, rh.ray.tfar);
 }
 
-int ScanScene::CastPacket(const Eigen::Vector3f* directions, const float* max_distance_m, int n,
-                          Hit* hits) const {
+Result<int> ScanScene::CastPacket(const Eigen::Vector3f* directions, const float* max_distance_m,
+                                  int n, Hit* hits) const {
   UL_CHECK(n >= 0 && n <= 16);
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
@@ -464,7 +498,8 @@ int ScanScene::CastPacket(const Eigen::Vector3f* directions, const float* max_di
   }
   if (num_outside < n) rtcIntersect16(valid, static_cast<RTCScene>(core_.scene), &context, &rh);
   if (num_outside > 0) {
-    rtcIntersect16(outside, static_cast<RTCScene>(FullMesh().scene), &context, &rh);
+    UL_ASSIGN_OR_RETURN(const Mesh* full, FullMesh());
+    rtcIntersect16(outside, static_cast<RTCScene>(full->scene), &context, &rh);
   }
   for (int l = 0; l < n; ++l) {
     hits[l] = rh.hit.geomID[l] == RTC_INVALID_GEOMETRY_ID
@@ -501,8 +536,9 @@ Result<std::vector<PatchLink>> LinkPatches(const ScanScene& earlier, const LinkF
   int32_t patch[16];
   ScanScene::Hit hits[16];
   int n = 0;
-  auto flush = [&] {
-    local.outside_core += size_t(earlier.CastPacket(dirs, reach, n, hits));
+  auto flush = [&]() -> Status {
+    UL_ASSIGN_OR_RETURN(const int outside, earlier.CastPacket(dirs, reach, n, hits));
+    local.outside_core += size_t(outside);
     for (int l = 0; l < n; ++l) {
       if (!hits[l].hit) {
         ++local.missed;
@@ -514,6 +550,7 @@ Result<std::vector<PatchLink>> LinkPatches(const ScanScene& earlier, const LinkF
       }
     }
     n = 0;
+    return Status::Ok();
   };
   for (size_t k = 0; k < later.points.size(); ++k) {
     const int32_t p = later.patch_of_point[k];
@@ -530,9 +567,9 @@ Result<std::vector<PatchLink>> LinkPatches(const ScanScene& earlier, const LinkF
     tolerance[n] = tol;
     reach[n] = r + tol;
     patch[n] = p;
-    if (++n == 16) flush();
+    if (++n == 16) UL_RETURN_IF_ERROR(flush());
   }
-  if (n > 0) flush();
+  if (n > 0) UL_RETURN_IF_ERROR(flush());
   std::sort(pairs.begin(), pairs.end());
   std::vector<PatchLink> links;
   for (size_t k = 0; k < pairs.size();) {

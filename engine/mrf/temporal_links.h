@@ -11,6 +11,7 @@
 #include <memory>
 #include <mutex>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "engine/io/kitti.h"
@@ -48,6 +49,10 @@ struct AzimuthGap {
 AzimuthGap LargestAzimuthGap(std::span<const float> az,
                              std::vector<std::pair<float, float>>* buckets);
 AzimuthGap LargestAzimuthGapRef(std::span<const float> az);
+/// For tests of the out-of-memory paths: while `fail` is true, every allocation of the
+/// process's Embree device is refused (its memory monitor returns false), so scene builds fail
+/// as they do when memory runs out. Not for use while other threads build scenes.
+void SetEmbreeAllocationsFailForTesting(bool fail);
 }  // namespace internal
 
 struct ScanMeshOptions {
@@ -74,6 +79,9 @@ struct ScanMeshOptions {
 /// The Embree scene of one frame's scan: triangles between neighbouring rings and azimuth
 /// steps, each carrying the patch ids of its three points. Built once per frame and shared (via
 /// shared_ptr) by every window that uses the frame as the earlier frame. Cast() is thread-safe.
+/// The whole mesh, when it differs from the core, is built on the first cast that needs it; if
+/// Embree fails then (out of memory), that cast and every later one that needs it return the
+/// same kInternal Status (casts inside the core keep working).
 class ScanScene {
  public:
   /// kInvalidArgument if patch_of_point's size differs from points' or a point is not finite;
@@ -104,13 +112,15 @@ class ScanScene {
     int32_t patch = -1;       ///< patch of the hit triangle's vertex nearest the hit point
   };
   /// First surface along the ray from the sensor origin in `direction` (unit, lidar frame of
-  /// this scan) up to max_distance_m.
-  Hit Cast(const Eigen::Vector3f& direction, float max_distance_m) const;
+  /// this scan) up to max_distance_m. kInternal naming Embree's error when the ray needs the
+  /// whole mesh and Embree cannot build it.
+  Result<Hit> Cast(const Eigen::Vector3f& direction, float max_distance_m) const;
   /// Cast for n <= 16 rays at once (one rtcIntersect16 packet): hits[l] for directions[l].
   /// Neighbouring points of a scan give coherent rays, which a packet traverses together.
-  /// Returns how many of the rays were outside the core.
-  int CastPacket(const Eigen::Vector3f* directions, const float* max_distance_m, int n,
-                 Hit* hits) const;
+  /// Returns how many of the rays were outside the core; the errors of Cast (then `hits` is
+  /// unspecified).
+  Result<int> CastPacket(const Eigen::Vector3f* directions, const float* max_distance_m, int n,
+                         Hit* hits) const;
 
  private:
   struct Mesh {
@@ -119,13 +129,17 @@ class ScanScene {
     std::vector<int32_t> patches;   // 3 per triangle: the vertices' patches
   };
   ScanScene() = default;
-  Status MakeEmbreeScene(Mesh* mesh) const;
-  const Mesh& FullMesh() const;
+  /// `what` names the mesh in error messages.
+  Status MakeEmbreeScene(Mesh* mesh, const std::string& what) const;
+  /// The whole mesh, its Embree scene built on the first call (thread-safe), or why it could
+  /// not be.
+  Result<const Mesh*> FullMesh() const;
   Hit HitOf(const Mesh& mesh, unsigned prim, float u, float v, float tfar) const;
   std::vector<io::LidarPoint> vertices_;  // the triangles' vertices (x, y, z; 16-byte stride)
   Mesh core_;
   mutable Mesh full_;  // its scene built on first need (unless core_everywhere_)
   mutable std::once_flag full_once_;
+  mutable Status full_status_;  // of that build; written once, under full_once_
   bool core_everywhere_ = true;  // core_ is the whole mesh
   // The core: unit azimuth direction, cos of its half-width (-2: all azimuths), slope range.
   float core_dir_x_ = 1.0f, core_dir_y_ = 0.0f, core_cos_half_ = -2.0f;
@@ -161,7 +175,7 @@ struct LinkStats {
 /// Links the patches of `later` (frame i) to those of the scene of frame i-d: each patch point
 /// goes lidar_i -> cam0_i -> world -> cam0_{i-d} -> lidar_{i-d} and is cast from frame i-d's
 /// sensor. Links sorted by (earlier, later). kInvalidArgument on size mismatches or non-finite
-/// poses.
+/// poses; kInternal when a cast needs the earlier scan's whole mesh and Embree cannot build it.
 Result<std::vector<PatchLink>> LinkPatches(const ScanScene& earlier, const LinkFrame& later,
                                            const TemporalLinkOptions& options = {},
                                            LinkStats* stats = nullptr);

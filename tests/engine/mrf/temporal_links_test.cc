@@ -11,6 +11,7 @@
 #include <cmath>
 #include <map>
 #include <random>
+#include <thread>
 #include <tuple>
 
 namespace ul::mrf {
@@ -240,15 +241,19 @@ TEST(MrfTemporalLinks, LargestAzimuthGapMatchesSortedScan) {
 // The core mesh (the directions near the patch points) against one whole mesh: every ray, in
 // the core or outside it, alone or in packets, gets the same hit; the whole mesh is built only
 // once a ray outside the core is cast.
+// Patches only ahead (|azimuth| < 0.6) and on the upper rings (elevation > -12 deg), as a
+// camera's view would give them: the core mesh is then a part of the whole.
+void KeepPatchesAhead(Frame* f) {
+  for (size_t k = 0; k < f->points.size(); ++k) {
+    const auto& p = f->points[k];
+    const double elevation = std::atan2(p.z, std::hypot(p.x, p.y));
+    if (std::abs(std::atan2(p.y, p.x)) > 0.6 || elevation < -12.0 * M_PI / 180.0) f->patch[k] = -1;
+  }
+}
+
 TEST(MrfTemporalLinks, CoreMeshHitsEqualWholeMeshHits) {
   Frame a = Scan(Street(), 0, 0, 0);
-  // Patches only ahead (|azimuth| < 0.6) and on the upper rings (elevation > -12 deg), as a
-  // camera's view would give them.
-  for (size_t k = 0; k < a.points.size(); ++k) {
-    const auto& p = a.points[k];
-    const double elevation = std::atan2(p.z, std::hypot(p.x, p.y));
-    if (std::abs(std::atan2(p.y, p.x)) > 0.6 || elevation < -12.0 * M_PI / 180.0) a.patch[k] = -1;
-  }
+  KeepPatchesAhead(&a);
   ScanMeshOptions whole_options;
   whole_options.core_margin_rad = -1.0f;
   auto core = ScanScene::Build(AsLink(a, a.T_world_cam0)).value();
@@ -276,7 +281,7 @@ TEST(MrfTemporalLinks, CoreMeshHitsEqualWholeMeshHits) {
     const Eigen::Vector3f d = direction();
     if (!core->InCore(d)) continue;
     ++inside;
-    expect_same(whole->Cast(d, 80.0f), core->Cast(d, 80.0f));
+    expect_same(whole->Cast(d, 80.0f).value(), core->Cast(d, 80.0f).value());
   }
   EXPECT_GT(inside, 200);
   EXPECT_FALSE(core->full_mesh_built());
@@ -287,17 +292,88 @@ TEST(MrfTemporalLinks, CoreMeshHitsEqualWholeMeshHits) {
     ScanScene::Hit want[16], got[16];
     const int n = 1 + packet % 16;
     for (int l = 0; l < n; ++l) dirs[l] = direction(), reach[l] = 5.0f + float(l) * 4.0f;
-    EXPECT_EQ(whole->CastPacket(dirs, reach, n, want), 0);
-    outside += core->CastPacket(dirs, reach, n, got);
+    EXPECT_EQ(whole->CastPacket(dirs, reach, n, want).value(), 0);
+    outside += core->CastPacket(dirs, reach, n, got).value();
     for (int l = 0; l < n; ++l) {
       expect_same(want[l], got[l]);
-      expect_same(whole->Cast(dirs[l], reach[l]), core->Cast(dirs[l], reach[l]));
+      expect_same(whole->Cast(dirs[l], reach[l]).value(), core->Cast(dirs[l], reach[l]).value());
       hits += got[l].hit;
     }
   }
   EXPECT_GT(outside, 200);
   EXPECT_GT(hits, 300);
   EXPECT_TRUE(core->full_mesh_built());
+}
+
+// Refuses every Embree allocation while alive (the out-of-memory path), on again at scope exit
+// even when an assertion returns early.
+struct EmbreeOutOfMemory {
+  EmbreeOutOfMemory() { internal::SetEmbreeAllocationsFailForTesting(true); }
+  ~EmbreeOutOfMemory() { internal::SetEmbreeAllocationsFailForTesting(false); }
+};
+
+// An Embree failure while building the whole-scan mesh on first need (a ray outside the core)
+// used to abort the process (UL_CHECK); it must fail the linking with a Status instead, the
+// same one for every caller and thread, while casts inside the core keep working.
+TEST(MrfTemporalLinks, WholeMeshBuildFailureIsAStatus) {
+  Frame a = Scan(Street(), 0, 0, 0);
+  KeepPatchesAhead(&a);
+  const Frame b = Scan(Street(), 1.0, 0.2, 0.05);  // patches all round: rays outside a's core
+  auto scene = ScanScene::Build(AsLink(a, a.T_world_cam0)).value();
+  const auto healthy = ScanScene::Build(AsLink(a, a.T_world_cam0)).value();
+  ASSERT_LT(scene->num_core_triangles(), scene->num_triangles());
+  const Eigen::Vector3f behind(-1, 0, -0.1f);
+  ASSERT_FALSE(scene->InCore(behind.normalized()));
+  std::string message;
+  {
+    EmbreeOutOfMemory oom;
+    const auto links = LinkPatches(*scene, AsLink(b, b.T_world_cam0));
+    ASSERT_FALSE(links.ok());
+    EXPECT_EQ(links.status().code(), ErrorCode::kInternal);
+    message = links.status().message();
+    EXPECT_NE(message.find("whole-scan mesh"), std::string::npos) << message;
+    EXPECT_NE(message.find("Embree error"), std::string::npos) << message;
+    EXPECT_FALSE(scene->full_mesh_built());
+    // A build that fails at once (the core) is a Status too.
+    const auto fresh = ScanScene::Build(AsLink(a, a.T_world_cam0));
+    ASSERT_FALSE(fresh.ok());
+    EXPECT_EQ(fresh.status().code(), ErrorCode::kInternal);
+    EXPECT_NE(fresh.status().message().find("core mesh"), std::string::npos)
+        << fresh.status().message();
+  }
+  // The failure is kept: later casts that need the whole mesh, from any thread, get the same
+  // Status; casts in the core still hit.
+  std::vector<std::string> seen(4);
+  std::vector<std::thread> threads;
+  for (size_t t = 0; t < seen.size(); ++t) {
+    threads.emplace_back([&, t] {
+      const auto r = scene->Cast(behind.normalized(), 80.0f);
+      seen[t] = r.ok() ? "ok" : r.status().message();
+    });
+  }
+  for (auto& t : threads) t.join();
+  for (const auto& m : seen) EXPECT_EQ(m, message);
+  EXPECT_EQ(LinkPatches(*scene, AsLink(b, b.T_world_cam0)).status().message(), message);
+  int cast = 0, hit = 0;
+  for (size_t k = 0; k < a.points.size() && cast < 100; k += 7) {
+    const Eigen::Vector3f p(a.points[k].x, a.points[k].y, a.points[k].z);
+    if (a.patch[k] < 0 || !scene->InCore(p.normalized())) continue;
+    ++cast;
+    const auto inside = scene->Cast(p.normalized(), p.norm() + 1.0f);
+    ASSERT_TRUE(inside.ok()) << inside.status().ToString();
+    const auto want = healthy->Cast(p.normalized(), p.norm() + 1.0f).value();
+    EXPECT_EQ(inside->hit, want.hit);
+    EXPECT_EQ(inside->patch, want.patch);
+    hit += inside->hit;
+  }
+  EXPECT_EQ(cast, 100);
+  EXPECT_GT(hit, 50);
+  // With memory back, a new scene of the same frame links.
+  auto rebuilt = ScanScene::Build(AsLink(a, a.T_world_cam0)).value();
+  const auto links = LinkPatches(*rebuilt, AsLink(b, b.T_world_cam0));
+  ASSERT_TRUE(links.ok()) << links.status().ToString();
+  EXPECT_FALSE(links->empty());
+  EXPECT_TRUE(rebuilt->full_mesh_built());
 }
 
 TEST(MrfTemporalLinks, SceneCacheBuildsOncePerFrame) {
