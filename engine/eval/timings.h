@@ -4,6 +4,11 @@
 //   {"sequence":"02","frame":"000003","total_ms":41.2,"stages":[["image_segmentation",12.5],...]}
 // The file is diagnostic (times vary run to run), so it is appended, not part of the byte-stable
 // outputs; a frame appended twice (a resumed run) counts once, its last line wins.
+// Stages the labeller writes, in pipeline order: load (image, scan, labels), image_segmentation
+// (superpixels), plane_extraction (the lidar-to-camera projection, then the planes),
+// patches, feature_extraction, classification, spatial_mrf, mrf_construction (scan mesh and
+// temporal links), inference (the window's TRW-S). total_ms is the frame's own wall clock, so it
+// exceeds their sum by the unstaged glue (copying patch arrays, ground-truth tallies).
 #pragma once
 
 #include <chrono>

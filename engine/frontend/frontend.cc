@@ -76,8 +76,13 @@ Result<FrontendResult> RunFrontend(const cv::Mat& bgr, const io::CameraView& vie
 
 Result<FrontendResult> RunFrontend(const io::Scene& scene, const FrontendConfig& config,
                                    io::CameraView* view_out) {
+  // The projection (~0.5 ms a KITTI scene) is the first step of the lidar geometry, so it is
+  // charged to the planes stage: the stage times then add up to the front end's total.
+  const auto t0 = std::chrono::steady_clock::now();
   io::CameraView view = io::ProjectToCamera(scene.calib, scene.points, scene.image.cols, scene.image.rows);
+  const double projection_ms = MsSince(t0);
   auto result = RunFrontend(scene.image, view, VerticalAxisCam0(scene.calib), config);
+  if (result.ok()) result->timings.planes_ms += projection_ms;
   if (view_out != nullptr) *view_out = std::move(view);
   return result;
 }

@@ -22,7 +22,8 @@ struct FrontendConfig {
   PatchConfig patches;
 };
 
-/// Wall-clock per stage of the last run, milliseconds.
+/// Wall-clock per stage of the last run, milliseconds. planes_ms includes the lidar-to-camera
+/// projection (io::ProjectToCamera) when RunFrontend(scene) projects the scan.
 struct FrontendTimings {
   double superpixels_ms = 0, planes_ms = 0, patches_ms = 0, features_ms = 0;
   double total_ms() const { return superpixels_ms + planes_ms + patches_ms + features_ms; }

@@ -7,6 +7,7 @@
 #include <bit>
 #include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <string_view>
@@ -84,7 +85,8 @@ Status MalformedLine(const std::string& what, const fs::path& file, size_t line_
 }
 
 // Reads `file` (`what` names it in messages) as rows of exactly `count` finite numbers, blank
-// lines skipped, and calls on_row(values) per row; the first bad line is the error.
+// lines skipped, and calls on_row(values, line_no) -> Status per row; the first bad line is the
+// error.
 template <typename OnRow>
 Status ForEachNumberRow(const fs::path& file, const char* what, size_t count, const char* layout,
                         OnRow&& on_row) {
@@ -101,9 +103,18 @@ Status ForEachNumberRow(const fs::path& file, const char* what, size_t count, co
                            std::to_string(values.size()) + " numbers; expected " +
                                std::to_string(count) + " (" + layout + ")");
     }
-    on_row(values);
-    return Status::Ok();
+    return on_row(values, line_no);
   });
+}
+
+// A rigid motion's rotation part: R R^T = I (to 1e-2, as printed calibrations and poses carry
+// 6 to 9 digits) and det R > 0. Empty when it is one, else what is wrong with it.
+std::string NotARotation(const Eigen::Matrix4d& T) {
+  const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
+  const double orthogonality_error = (R * R.transpose() - Eigen::Matrix3d::Identity()).norm();
+  if (orthogonality_error < 1e-2 && R.determinant() > 0.0) return {};
+  return "the rotation part is not a rotation (|R R^T - I| = " +
+         std::to_string(orthogonality_error) + ", det = " + std::to_string(R.determinant()) + ")";
 }
 
 Eigen::Matrix4d To4x4(const std::vector<double>& row_major_3x4) {
@@ -111,6 +122,25 @@ Eigen::Matrix4d To4x4(const std::vector<double>& row_major_3x4) {
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 4; ++c) m(r, c) = row_major_3x4[r * 4 + c];
   return m;
+}
+
+// The principal point of P2 (the image of the optical axis: x0 = M m3 / |m3|^2 for P = [M | p4]
+// with m3 the third row of M; Hartley & Zisserman 6.2.2) lies inside any image of that camera.
+// An image of another camera or scale (a thumbnail, a crop) would otherwise be labelled from
+// the few points that happen to project into it.
+Status CheckImageFitsCalibration(const fs::path& image_path, const cv::Mat& image,
+                                 const Calibration& calib) {
+  const Eigen::Matrix3d M = calib.P2.leftCols<3>();
+  const Eigen::Vector3d m3 = M.row(2).transpose();
+  const Eigen::Vector3d x0 = M * m3 / m3.squaredNorm();
+  const double u = x0.x() / x0.z(), v = x0.y() / x0.z();
+  if (u >= 0.0 && v >= 0.0 && u < double(image.cols) && v < double(image.rows)) return Status::Ok();
+  char where[96];
+  std::snprintf(where, sizeof(where), "(%.1f, %.1f)", u, v);
+  return Status(ErrorCode::kCorruptData,
+                "image " + Quoted(image_path) + " is " + std::to_string(image.cols) + "x" +
+                    std::to_string(image.rows) + " but the calibration's P2 puts the principal point at " +
+                    where + ", outside it (an image of another camera or size?)");
 }
 
 }  // namespace
@@ -163,14 +193,8 @@ Result<Calibration> LoadCalibration(const fs::path& calib_txt) {
   calib.T_cam0_lidar = To4x4(tr);
   // A Tr that is not a rigid motion (a transposed or mistyped matrix) would project every point
   // to nonsense; catch it here rather than as an empty camera view later.
-  const Eigen::Matrix3d R = calib.T_cam0_lidar.topLeftCorner<3, 3>();
-  const double orthogonality_error = (R * R.transpose() - Eigen::Matrix3d::Identity()).norm();
-  if (!(orthogonality_error < 1e-2) || !(R.determinant() > 0.0)) {
-    return Status(ErrorCode::kCorruptData,
-                  "calibration " + Quoted(calib_txt) +
-                      ": the rotation part of Tr is not a rotation (|R R^T - I| = " +
-                      std::to_string(orthogonality_error) +
-                      ", det = " + std::to_string(R.determinant()) + ")");
+  if (const std::string wrong = NotARotation(calib.T_cam0_lidar); !wrong.empty()) {
+    return Status(ErrorCode::kCorruptData, "calibration " + Quoted(calib_txt) + ": Tr: " + wrong);
   }
   if (calib.P2.row(2).head<3>().norm() == 0.0) {
     return Status(ErrorCode::kCorruptData,
@@ -181,18 +205,26 @@ Result<Calibration> LoadCalibration(const fs::path& calib_txt) {
 
 Result<std::vector<Eigen::Matrix4d>> LoadPoses(const fs::path& poses_txt) {
   std::vector<Eigen::Matrix4d> poses;
-  UL_RETURN_IF_ERROR(ForEachNumberRow(poses_txt, "poses", 12, "3x4 row-major",
-                                      [&](const std::vector<double>& row) {
-                                        poses.push_back(To4x4(row));
-                                      }));
+  UL_RETURN_IF_ERROR(ForEachNumberRow(
+      poses_txt, "poses", 12, "3x4 row-major",
+      [&](const std::vector<double>& row, size_t line_no) -> Status {
+        poses.push_back(To4x4(row));
+        // Temporal links move points by these poses (and invert them): a scaled, sheared or
+        // zeroed row would link unrelated patches or none, silently.
+        if (const std::string wrong = NotARotation(poses.back()); !wrong.empty()) {
+          return MalformedLine("poses", poses_txt, line_no, wrong);
+        }
+        return Status::Ok();
+      }));
   return poses;
 }
 
 Result<std::vector<double>> LoadTimes(const fs::path& times_txt) {
   std::vector<double> times;
   UL_RETURN_IF_ERROR(ForEachNumberRow(times_txt, "times", 1, "seconds",
-                                      [&](const std::vector<double>& row) {
+                                      [&](const std::vector<double>& row, size_t) {
                                         times.push_back(row[0]);
+                                        return Status::Ok();
                                       }));
   return times;
 }
@@ -302,7 +334,9 @@ Result<Scene> LoadScene(const fs::path& seq_dir, const std::string& frame, size_
   scene.calib = calib;
   scene.T_world_cam0 = T_world_cam0;
   if (parts.image) {
-    UL_ASSIGN_OR_RETURN(scene.image, LoadImage(seq_dir / "image_2" / (frame + ".png")));
+    const fs::path image_path = seq_dir / "image_2" / (frame + ".png");
+    UL_ASSIGN_OR_RETURN(scene.image, LoadImage(image_path));
+    UL_RETURN_IF_ERROR(CheckImageFitsCalibration(image_path, scene.image, calib));
   }
   UL_RETURN_IF_ERROR(LoadScan(seq_dir / "velodyne" / (frame + ".bin"), &scene));
   const fs::path label_path = seq_dir / "labels" / (frame + ".label");

@@ -60,7 +60,8 @@ Result<Calibration> LoadCalibration(const std::filesystem::path& calib_txt);
 
 /// Parses poses.txt (or any file of 3x4 row-major matrices, one per line; blank lines skipped).
 /// kCorruptData naming the file, the line and the token when a line does not hold 12 finite
-/// numbers.
+/// numbers, or naming the line when its rotation part is not a rotation (|R R^T - I| >= 1e-2 or
+/// det R <= 0).
 Result<std::vector<Eigen::Matrix4d>> LoadPoses(const std::filesystem::path& poses_txt);
 
 /// Parses times.txt: one finite number (seconds) per non-blank line. kCorruptData naming the file
@@ -82,6 +83,8 @@ Result<cv::Mat> LoadImage(const std::filesystem::path& image_file);
 
 /// Loads frame `frame` ("000005") of the sequence folder `seq_dir` (…/sequences/00).
 /// `frame_index` selects the poses.txt row. Labels are read when labels/<frame>.label exists.
+/// Besides the errors of LoadImage, LoadScan and LoadLabels: kCorruptData naming the image when
+/// the principal point of `calib`'s P2 falls outside it (an image of another camera or size).
 Result<Scene> LoadScene(const std::filesystem::path& seq_dir, const std::string& frame,
                         size_t frame_index, const Calibration& calib,
                         const Eigen::Matrix4d& T_world_cam0);
