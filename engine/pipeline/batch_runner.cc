@@ -12,10 +12,12 @@
 #include <algorithm>
 #include <atomic>
 #include <cerrno>
+#include <charconv>
 #include <chrono>
 #include <condition_variable>
 #include <deque>
 #include <exception>
+#include <limits>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -44,7 +46,7 @@ bool IsFrameDone(const fs::path& out_dir, const FrameJob& job) {
   uintmax_t bytes = 0;
   std::string rel;
   while (in >> bytes) {
-    in.get();  // the single space before the path
+    if (in.get() != ' ') return false;  // the single space before the path
     if (!std::getline(in, rel) || rel.empty()) return false;
     std::error_code ec;
     const uintmax_t size = fs::file_size(out_dir / rel, ec);
@@ -174,7 +176,12 @@ void RemoveStaleTemporaries(const fs::path& out_dir) {
     std::smatch m;
     const std::string name = it->path().filename().string();
     if (!it->is_regular_file(ec) || !std::regex_match(name, m, kTemp)) continue;
-    const long pid = std::stol(m[1].str());
+    // from_chars, not stol: a name with more digits than a pid (any file can sit in OUT) must
+    // not throw out of the run.
+    const std::string digits = m[1].str();
+    long pid = 0;
+    const auto [end, parse_error] = std::from_chars(digits.data(), digits.data() + digits.size(), pid);
+    if (parse_error != std::errc() || pid <= 0 || pid > std::numeric_limits<pid_t>::max()) continue;
     if (pid != ::getpid() && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH) {
       stale.push_back(it->path());
     }

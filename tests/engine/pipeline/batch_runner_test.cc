@@ -306,6 +306,22 @@ TEST(BatchRunnerTest, ResumeRedoesFramesWhoseMarkerOrFileIsBroken) {
   fs::remove_all(dir);
 }
 
+// Any file can sit in OUT: a temporary-looking name whose "pid" has more digits than a long
+// used to throw std::out_of_range out of the run (std::stol); it is now left alone.
+TEST(BatchRunnerTest, ResumeSurvivesTemporaryNamesThatAreNotPids) {
+  const fs::path dir = testing::MakeTempDir("runner_odd_tmp");
+  const auto jobs = MakeJobs(1, 3);
+  const fs::path odd = dir / "sequences/00/labels/000001.label.tmp.123456789012345678901234567.0";
+  ASSERT_TRUE(io::WriteFileAtomic(odd, "not ours").ok());
+  BatchOptions o = Options(dir, 1);
+  o.resume = true;
+  auto summary = RunBatch<Payload>(jobs, FakeStages(std::make_shared<WindowState>(), 0), o);
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  EXPECT_EQ(summary->processed, 3u);
+  EXPECT_TRUE(fs::exists(odd));
+  fs::remove_all(dir);
+}
+
 // The child of the kill test: runs the slow fake job list into $UL_BATCH_CHILD_OUT. Disabled so
 // it runs only when the parent test re-executes this binary for it.
 TEST(BatchRunnerChild, DISABLED_Run) {
