@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <functional>
 #include <limits>
+#include <random>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
@@ -22,6 +23,7 @@
 #include "engine/io/atomic_file.h"
 #include "engine/io/dataset.h"
 #include "engine/label/labeller.h"
+#include "engine/learn/model_file.h"
 #include "engine/learn/scene_frames.h"
 #include "engine/learn/training.h"
 #include "engine/synth/generator.h"
@@ -369,6 +371,131 @@ TEST_F(BadInputTest, EveryDamagedFileIsNamedAndTheBatchCarriesOn) {
     }
     fs::remove_all(cases_dir / c.name);
   }
+}
+
+// `eval` reads the ground truth under ROOT and label's outputs under OUT: each damaged file
+// fails the evaluation with its name and the fault.
+TEST_F(BadInputTest, EvalNamesTheDamagedTruthOrPrediction) {
+  const fs::path dir = *root_ / "eval";
+  const fs::path out = dir / "clean_out";
+  ASSERT_TRUE(Label(*MakeLabeller(), *root_ / "city", out).ok());
+  const auto classes = io::ClassMap::Load("paper7").value();
+  struct EvalCase {
+    std::string name;
+    std::function<void(const fs::path& truth_seq, const fs::path& pred_seq)> damage;
+    std::vector<std::string> needles;
+  };
+  const std::vector<EvalCase> cases = {
+      {"truth_absent", [](const fs::path& t, const fs::path&) { fs::remove(Labels(t)); },
+       {"000001.label", "does not exist"}},
+      {"truth_wrong_length",
+       [](const fs::path& t, const fs::path&) { Truncate(Labels(t), fs::file_size(Labels(t)) - 8); },
+       {"000001.label", "points but its ground truth"}},
+      {"truth_odd_bytes",
+       [](const fs::path& t, const fs::path&) { Truncate(Labels(t), fs::file_size(Labels(t)) - 3); },
+       {"000001.label", "multiple of 4"}},
+      {"prediction_truncated",
+       [](const fs::path&, const fs::path& p) { Truncate(Labels(p), fs::file_size(Labels(p)) - 4); },
+       {"000001.label", "points but its ground truth"}},
+      {"prediction_unknown_class",
+       [](const fs::path&, const fs::path& p) {
+         std::string bytes = io::ReadFile(Labels(p)).value();
+         bytes[0] = char(0xee), bytes[1] = char(0xee);
+         ::ul::testing::WriteText(Labels(p), bytes);
+       },
+       {"000001.label", "not an output id"}},
+      {"patches_bit_flipped",
+       [](const fs::path&, const fs::path& p) {
+         const fs::path f = p / "patches" / (std::string(kBad) + ".patches");
+         std::string bytes = io::ReadFile(f).value();
+         bytes[bytes.size() / 2] ^= 0x08;
+         ::ul::testing::WriteText(f, bytes);
+       },
+       {"000001.patches"}},
+      {"patches_truncated",
+       [](const fs::path&, const fs::path& p) {
+         const fs::path f = p / "patches" / (std::string(kBad) + ".patches");
+         Truncate(f, fs::file_size(f) / 2);
+       },
+       {"000001.patches"}},
+  };
+  for (const EvalCase& c : cases) {
+    SCOPED_TRACE(c.name);
+    const fs::path data = dir / c.name / "data", pred = dir / c.name / "out";
+    fs::create_directories(data);
+    fs::copy(*root_ / "city", data, fs::copy_options::recursive);
+    fs::copy(out, pred, fs::copy_options::recursive);
+    c.damage(data / "sequences" / kSeq, pred / "sequences" / kSeq);
+    eval::EvaluateOptions options;
+    options.pred_dir = pred;
+    options.data_root = data;
+    const auto e = eval::Evaluate(options, classes);
+    ASSERT_FALSE(e.ok());
+    ExpectHasAll(e.status().message(), c.needles);
+    fs::remove_all(dir / c.name);
+  }
+  fs::remove_all(dir);
+}
+
+// The model `label` loads: truncated, bit-flipped or randomly damaged (a small fuzz loop, fixed
+// seed), it fails to load naming the file; it never reaches the labeller half-read.
+TEST_F(BadInputTest, DamagedModelFilesFailToLoadNamingTheFile) {
+  const fs::path dir = *root_ / "model";
+  const fs::path file = dir / "m.ulm";
+  const std::string& good = *model_bytes_;
+  ::ul::testing::WriteText(file, good.substr(0, good.size() - 100));
+  auto r = learn::LoadModel(file);
+  ASSERT_FALSE(r.ok());
+  ExpectHasAll(r.status().message(), {"m.ulm", "truncated"});
+  std::string flipped = good;
+  flipped[good.size() * 2 / 3] ^= 0x01;
+  ::ul::testing::WriteText(file, flipped);
+  r = learn::LoadModel(file);
+  ASSERT_FALSE(r.ok());
+  ExpectHasAll(r.status().message(), {"m.ulm", "checksum"});
+  ::ul::testing::WriteText(file, "");
+  r = learn::LoadModel(file);
+  ASSERT_FALSE(r.ok());
+  ExpectHasAll(r.status().message(), {"m.ulm"});
+
+  std::mt19937 rng(21);
+  std::uniform_int_distribution<size_t> pos(0, good.size() - 1);
+  for (int iter = 0; iter < 300; ++iter) {
+    std::string bytes = good;
+    if (iter % 3 == 0) {
+      bytes.resize(pos(rng));
+    } else {
+      const int n = 1 + int(rng() % 4);
+      for (int k = 0; k < n; ++k) bytes[pos(rng)] ^= char(1 + rng() % 255);
+    }
+    const auto m = learn::ParseModel(bytes, "fuzz.ulm");
+    ASSERT_FALSE(m.ok()) << "iteration " << iter;  // the checksum covers every byte
+    EXPECT_TRUE(Contains(m.status().message(), "fuzz.ulm")) << m.status().message();
+  }
+  fs::remove_all(dir);
+}
+
+// An output folder that cannot be written: the run fails naming the place, and leaves neither
+// outputs nor temporaries behind.
+TEST_F(BadInputTest, UnwritableOutputFailsNamingThePlace) {
+  const fs::path dir = *root_ / "unwritable";
+  const auto labeller = MakeLabeller();
+  // OUT is a file (the test runs as root, so permissions alone would not stop it).
+  ::ul::testing::WriteText(dir / "out_file", "x");
+  auto summary = Label(*labeller, *root_ / "city", dir / "out_file");
+  ASSERT_FALSE(summary.ok());
+  ExpectHasAll(summary.status().message(), {"out_file"});
+  // OUT exists but its labels folder is a file: writing the first frame fails and stops the
+  // run (continuing would fail every frame), naming the path.
+  const fs::path out = dir / "out";
+  ::ul::testing::WriteText(out / "sequences" / kSeq / "labels", "in the way");
+  summary = Label(*labeller, *root_ / "city", out);
+  ASSERT_FALSE(summary.ok());
+  ExpectHasAll(summary.status().message(), {"labels"});
+  EXPECT_EQ(Joined(Temporaries(out)), "");
+  EXPECT_FALSE(fs::exists(out / "sequences" / kSeq / "patches" / "000000.patches") &&
+               fs::exists(DoneMarkerPath(out, FrameJob{kSeq, "000000", 0, ""})));
+  fs::remove_all(dir);
 }
 
 }  // namespace
