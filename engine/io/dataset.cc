@@ -57,6 +57,39 @@ Result<std::vector<std::string>> ListFrameIds(const fs::path& velodyne_dir) {
   return ids;
 }
 
+// Frame ids in the order Sequence keeps them: numerically when every id is decimal (so "10"
+// follows "9" even without zero padding; `numbers` then holds each id's number), else by name.
+// Returns whether the ids are all decimal.
+bool SortFrameIds(std::vector<std::string>* ids, std::vector<size_t>* numbers) {
+  numbers->clear();
+  numbers->reserve(ids->size());
+  for (const std::string& id : *ids) {
+    const auto n = DecimalId(id);
+    if (!n) {
+      numbers->clear();
+      std::sort(ids->begin(), ids->end());
+      return false;
+    }
+    numbers->push_back(*n);
+  }
+  std::vector<size_t> order(ids->size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return (*numbers)[a] != (*numbers)[b] ? (*numbers)[a] < (*numbers)[b] : (*ids)[a] < (*ids)[b];
+  });
+  std::vector<std::string> sorted;
+  std::vector<size_t> sorted_numbers;
+  sorted.reserve(order.size());
+  sorted_numbers.reserve(order.size());
+  for (size_t i : order) {
+    sorted.push_back(std::move((*ids)[i]));
+    sorted_numbers.push_back((*numbers)[i]);
+  }
+  *ids = std::move(sorted);
+  *numbers = std::move(sorted_numbers);
+  return true;
+}
+
 }  // namespace
 
 Result<Sequence> Sequence::Open(const fs::path& seq_dir) {
@@ -70,41 +103,19 @@ Result<Sequence> Sequence::Open(const fs::path& seq_dir) {
   if (seq.name_.empty()) seq.name_ = seq_dir.parent_path().filename().string();  // "…/00/"
   UL_ASSIGN_OR_RETURN(seq.frame_ids_, ListFrameIds(seq_dir / "velodyne"));
 
-  // Numeric order when every id is decimal (so "10" follows "9" even without zero padding).
   std::vector<size_t> numbers;
-  numbers.reserve(seq.frame_ids_.size());
-  seq.numeric_ids_ = true;
-  for (const std::string& id : seq.frame_ids_) {
-    const auto n = DecimalId(id);
-    if (!n) {
-      seq.numeric_ids_ = false;
-      break;
-    }
-    numbers.push_back(*n);
-  }
+  seq.numeric_ids_ = SortFrameIds(&seq.frame_ids_, &numbers);
   size_t rows_needed = seq.frame_ids_.size();
   if (seq.numeric_ids_) {
-    std::vector<size_t> order(seq.frame_ids_.size());
-    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-      return numbers[a] != numbers[b] ? numbers[a] < numbers[b]
-                                      : seq.frame_ids_[a] < seq.frame_ids_[b];
-    });
-    std::vector<std::string> sorted;
-    sorted.reserve(order.size());
-    for (size_t i = 1; i < order.size(); ++i) {
-      if (numbers[order[i]] == numbers[order[i - 1]]) {
+    for (size_t i = 1; i < numbers.size(); ++i) {
+      if (numbers[i] == numbers[i - 1]) {
         return Status(ErrorCode::kCorruptData,
-                      "sequence " + Quoted(seq_dir) + ": frames '" + seq.frame_ids_[order[i - 1]] +
-                          "' and '" + seq.frame_ids_[order[i]] +
+                      "sequence " + Quoted(seq_dir) + ": frames '" + seq.frame_ids_[i - 1] +
+                          "' and '" + seq.frame_ids_[i] +
                           "' have the same number and would share a pose");
       }
     }
-    for (size_t i : order) sorted.push_back(std::move(seq.frame_ids_[i]));
-    seq.frame_ids_ = std::move(sorted);
-    rows_needed = seq.frame_ids_.empty() ? 0 : numbers[order.back()] + 1;
-  } else {
-    std::sort(seq.frame_ids_.begin(), seq.frame_ids_.end());
+    rows_needed = numbers.empty() ? 0 : numbers.back() + 1;
   }
 
   UL_ASSIGN_OR_RETURN(seq.calib_, LoadCalibration(seq_dir / "calib.txt"));
@@ -225,6 +236,32 @@ Result<Dataset> Dataset::Open(const fs::path& root,
   for (const std::string& name : names) {
     UL_ASSIGN_OR_RETURN(Sequence seq, Sequence::Open(root / "sequences" / name));
     dataset.sequences_.push_back(std::move(seq));
+  }
+  return dataset;
+}
+
+Result<Dataset> Dataset::OpenSkippingBadSequences(
+    const fs::path& root, const std::optional<std::vector<std::string>>& sequence_filter,
+    std::vector<SequenceFailure>* failures) {
+  UL_ASSIGN_OR_RETURN(const std::vector<std::string> names,
+                      ListSequenceNames(root, sequence_filter));
+  Dataset dataset;
+  dataset.root_ = root;
+  for (const std::string& name : names) {
+    const fs::path seq_dir = root / "sequences" / name;
+    auto seq = Sequence::Open(seq_dir);
+    if (seq.ok()) {
+      dataset.sequences_.push_back(std::move(seq).value());
+      continue;
+    }
+    SequenceFailure failure{name, {}, seq.status()};
+    // The frames are still listed (when the scan folder can be), so each can be reported.
+    if (auto ids = ListFrameIds(seq_dir / "velodyne"); ids.ok()) {
+      failure.frame_ids = std::move(ids).value();
+      std::vector<size_t> numbers;
+      SortFrameIds(&failure.frame_ids, &numbers);
+    }
+    failures->push_back(std::move(failure));
   }
   return dataset;
 }

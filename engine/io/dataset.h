@@ -75,6 +75,13 @@ Result<std::vector<std::string>> ListSequenceNames(
     const std::filesystem::path& root,
     const std::optional<std::vector<std::string>>& sequence_filter = {});
 
+/// A sequence that Sequence::Open refused, and what a batch needs to report its frames.
+struct SequenceFailure {
+  std::string name;                    ///< folder name, "03"
+  std::vector<std::string> frame_ids;  ///< its velodyne/*.bin stems in Sequence's order; may be empty
+  Status status;                       ///< why it cannot be opened (names the file)
+};
+
 /// A dataset root holding sequences/<seq>/ folders.
 class Dataset {
  public:
@@ -82,6 +89,13 @@ class Dataset {
   /// first error of Sequence::Open.
   static Result<Dataset> Open(const std::filesystem::path& root,
                               const std::optional<std::vector<std::string>>& sequence_filter = {});
+  /// As Open, except that a sequence Sequence::Open refuses (a malformed calib.txt, poses.txt or
+  /// times.txt) is left out and appended to *failures, in sequence order, so a bulk run can
+  /// report its frames and label the others. Fails only with ListSequenceNames' errors.
+  static Result<Dataset> OpenSkippingBadSequences(
+      const std::filesystem::path& root,
+      const std::optional<std::vector<std::string>>& sequence_filter,
+      std::vector<SequenceFailure>* failures);
 
   const std::filesystem::path& root() const { return root_; }
   const std::vector<Sequence>& sequences() const { return sequences_; }

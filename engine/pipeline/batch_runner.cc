@@ -271,10 +271,27 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
     return Status(ErrorCode::kInvalidArgument, "RunBatch: compute and emit must both be set");
   }
   std::set<std::pair<std::string, std::string>> seen;
-  for (const auto& job : jobs) {
-    if (!seen.insert({job.sequence, job.frame}).second) {
-      return Status(ErrorCode::kInvalidArgument, "RunBatch: sequence " + job.sequence + " frame " +
-                                                     job.frame + " is listed twice");
+  std::vector<const Status*> known_failure(jobs.size(), nullptr);  // per job, from the options
+  for (size_t i = 0; i < jobs.size(); ++i) {
+    const auto key = std::make_pair(jobs[i].sequence, jobs[i].frame);
+    if (!seen.insert(key).second) {
+      return Status(ErrorCode::kInvalidArgument, "RunBatch: sequence " + jobs[i].sequence +
+                                                     " frame " + jobs[i].frame + " is listed twice");
+    }
+    if (const auto it = options.known_failures.find(key); it != options.known_failures.end()) {
+      if (it->second.ok()) {
+        return Status(ErrorCode::kInvalidArgument, "RunBatch: the known failure of sequence " +
+                                                       jobs[i].sequence + " frame " +
+                                                       jobs[i].frame + " is an ok Status");
+      }
+      known_failure[i] = &it->second;
+    }
+  }
+  for (const auto& [key, status] : options.known_failures) {
+    if (!seen.count(key)) {
+      return Status(ErrorCode::kInvalidArgument, "RunBatch: a known failure names sequence " +
+                                                     key.first + " frame " + key.second +
+                                                     ", which is not a job");
     }
   }
   std::error_code ec;
@@ -467,6 +484,10 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
             tbb::make_filter<Item*, Item*>(tbb::filter_mode::parallel,
                                            [&](Item* item) -> Item* {
                                              if (stop.load()) return item;
+                                             if (const Status* known = known_failure[item->job]) {
+                                               item->value.emplace(*known);
+                                               return item;
+                                             }
                                              try {
                                                item->value.emplace(stages.compute(job_of(*item)));
                                              } catch (const std::exception& e) {

@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <memory>
 #include <span>
 #include <string>
@@ -75,6 +76,11 @@ struct BatchOptions {
   /// on the frame (`urbanlabel label --mode batch`). With resume, up to this many done frames
   /// after each frame to redo are recomputed as context too. 0: emit as soon as computed.
   int lookahead = 0;
+  /// Frames known to be unreadable before the run, by (sequence, frame): e.g. those of a
+  /// sequence whose calib.txt is malformed (io::Dataset::OpenSkippingBadSequences). Each is
+  /// recorded as failed with its Status, like a compute that returned it, without calling
+  /// compute; the run carries on. Every key must be a job.
+  std::map<std::pair<std::string, std::string>, Status> known_failures;
   ProgressMode progress = ProgressMode::kAuto;
   double plain_interval_s = 10.0;
   std::FILE* progress_stream = stderr;

@@ -153,6 +153,53 @@ TEST(DatasetTest, PosesShorterThanFrameListNamesFileAndCounts) {
   fs::remove_all(root);
 }
 
+// A bulk run opens what it can: a sequence whose calib.txt or poses.txt is bad, or that has no
+// scan folder, is left out and described (its frames listed in Sequence's order, for the
+// report); Open proper still fails on it.
+TEST(DatasetTest, OpenSkippingBadSequencesDescribesThem) {
+  const fs::path root = MakeTempDir("skip_bad");
+  WriteFakeSequence(root, "00", 2);
+  const fs::path s01 = WriteFakeSequence(root, "01", 3);
+  WriteText(s01 / "calib.txt", ::ul::testing::FakeCalibText(/*with_p2=*/false));
+  for (const char* id : {"000009", "000010"}) {  // numeric order: 9 before 10
+    ::ul::testing::WriteScan(s01 / "velodyne" / (std::string(id) + ".bin"),
+                             ::ul::testing::MakeFakeScan().points);
+  }
+  const fs::path s02 = WriteFakeSequence(root, "02", 1);
+  WriteText(s02 / "poses.txt", "1 0 0\n");
+  fs::create_directories(root / "sequences" / "03");  // no velodyne/
+  WriteFakeSequence(root, "04", 1);
+
+  EXPECT_FALSE(Dataset::Open(root).ok());
+  std::vector<SequenceFailure> failures;
+  auto dataset = Dataset::OpenSkippingBadSequences(root, std::nullopt, &failures);
+  ASSERT_TRUE(dataset.ok()) << dataset.status().ToString();
+  ASSERT_EQ(dataset->sequences().size(), 2u);
+  EXPECT_EQ(dataset->sequences()[0].name(), "00");
+  EXPECT_EQ(dataset->sequences()[1].name(), "04");
+  EXPECT_EQ(dataset->num_frames(), 3u);
+  ASSERT_EQ(failures.size(), 3u);
+  EXPECT_EQ(failures[0].name, "01");
+  EXPECT_EQ(failures[0].frame_ids,
+            (std::vector<std::string>{"000000", "000001", "000002", "000009", "000010"}));
+  EXPECT_MESSAGE_HAS(failures[0].status, "calib.txt");
+  EXPECT_MESSAGE_HAS(failures[0].status, "no P2 line");
+  EXPECT_EQ(failures[1].name, "02");
+  EXPECT_EQ(failures[1].frame_ids, std::vector<std::string>{"000000"});
+  EXPECT_MESSAGE_HAS(failures[1].status, "poses.txt");
+  EXPECT_EQ(failures[2].name, "03");
+  EXPECT_TRUE(failures[2].frame_ids.empty());
+  EXPECT_EQ(failures[2].status.code(), ErrorCode::kNotFound);
+  EXPECT_MESSAGE_HAS(failures[2].status, "velodyne");
+  // A missing requested sequence is still an error of the whole request.
+  failures.clear();
+  EXPECT_EQ(Dataset::OpenSkippingBadSequences(root, std::vector<std::string>{"07"}, &failures)
+                .status()
+                .code(),
+            ErrorCode::kNotFound);
+  fs::remove_all(root);
+}
+
 TEST(DatasetTest, OpeningErrorsNameThePlace) {
   const fs::path root = MakeTempDir("open_errors");
   auto missing = Dataset::Open(root / "nope");

@@ -199,7 +199,9 @@ TEST(ReaderFuzzTest, EvalAndResumeFilesDecodeOrFail) {
   timings.Add("load", 1.5);
   timings.Add("inference", 2.5);
   const std::string timing_lines = eval::FormatTimingsLine(timings) + eval::FormatTimingsLine(timings);
-  const pipeline::FrameJob job{"00", "000001", 1, "in.bin"};
+  pipeline::FrameJob job;
+  job.sequence = "00";
+  job.frame = "000001";
   ::ul::testing::WriteText(dir / "out" / "sequences" / "00" / "labels" / "000001.label", "abcd");
   const std::string marker = "ul_done 1\n4 sequences/00/labels/000001.label\n";
   std::mt19937 rng(14);

@@ -493,8 +493,11 @@ TEST_F(BadInputTest, UnwritableOutputFailsNamingThePlace) {
   ASSERT_FALSE(summary.ok());
   ExpectHasAll(summary.status().message(), {"labels"});
   EXPECT_EQ(Joined(Temporaries(out)), "");
-  EXPECT_FALSE(fs::exists(out / "sequences" / kSeq / "patches" / "000000.patches") &&
-               fs::exists(DoneMarkerPath(out, FrameJob{kSeq, "000000", 0, ""})));
+  FrameJob first;
+  first.sequence = kSeq;
+  first.frame = "000000";
+  EXPECT_FALSE(IsFrameDone(out, first));
+  EXPECT_FALSE(fs::exists(out / "sequences" / kSeq / "patches" / "000000.patches"));
   fs::remove_all(dir);
 }
 

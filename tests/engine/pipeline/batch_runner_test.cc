@@ -306,6 +306,47 @@ TEST(BatchRunnerTest, ResumeRedoesFramesWhoseMarkerOrFileIsBroken) {
   fs::remove_all(dir);
 }
 
+// Frames known to be unreadable before the run (their sequence could not be opened) are
+// recorded with their Status without calling compute, and the other frames are written.
+TEST(BatchRunnerTest, KnownFailuresAreRecordedWithoutCompute) {
+  const fs::path dir = testing::MakeTempDir("runner_known");
+  const auto jobs = MakeJobs(3, 4);
+  const Status bad_calib(ErrorCode::kCorruptData, "calibration '/in/01/calib.txt' has no P2 line");
+  BatchOptions o = Options(dir, 2);
+  for (const auto& job : jobs) {
+    if (job.sequence == "01") o.known_failures[{job.sequence, job.frame}] = bad_calib;
+  }
+  std::atomic<int> computed_01{0};
+  FrameStages<Payload> stages = FakeStages(std::make_shared<WindowState>(), 0);
+  auto compute = stages.compute;
+  stages.compute = [&, compute](const FrameJob& job) {
+    if (job.sequence == "01") ++computed_01;
+    return compute(job);
+  };
+  auto summary = RunBatch<Payload>(jobs, stages, o);
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  EXPECT_EQ(computed_01.load(), 0);
+  EXPECT_EQ(summary->processed, 8u);
+  ASSERT_EQ(summary->failed, 4u);
+  for (size_t i = 0; i < 4; ++i) {
+    const FrameFailure& f = summary->failures[i];
+    EXPECT_EQ(f.sequence, "01");
+    EXPECT_EQ(f.frame, jobs[4 + i].frame);
+    EXPECT_EQ(f.file, "/in/01/calib.txt");
+    EXPECT_EQ(f.message, bad_calib.ToString());
+  }
+  const auto j = nlohmann::json::parse(*io::ReadFile(FailuresPath(dir)));
+  EXPECT_EQ(j["failed"], 4);
+  for (const auto& job : jobs) EXPECT_EQ(IsFrameDone(dir, job), job.sequence != "01") << job.frame;
+  // A key that is no job, or an ok Status, is a bad request.
+  BatchOptions stray = Options(dir / "stray", 1);
+  stray.known_failures[{"07", "000000"}] = bad_calib;
+  EXPECT_EQ(RunBatch<Payload>(jobs, stages, stray).status().code(), ErrorCode::kInvalidArgument);
+  stray.known_failures = {{{"00", "000000"}, Status::Ok()}};
+  EXPECT_EQ(RunBatch<Payload>(jobs, stages, stray).status().code(), ErrorCode::kInvalidArgument);
+  fs::remove_all(dir);
+}
+
 // Any file can sit in OUT: a temporary-looking name whose "pid" has more digits than a long
 // used to throw std::out_of_range out of the run (std::stol); it is now left alone.
 TEST(BatchRunnerTest, ResumeSurvivesTemporaryNamesThatAreNotPids) {
