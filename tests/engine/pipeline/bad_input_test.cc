@@ -29,6 +29,7 @@
 #include "engine/synth/generator.h"
 #include "tests/engine/io/fake_kitti.h"
 #include "tests/testing/shared_data.h"
+#include "tests/testing/synthetic_model.h"
 
 namespace ul::pipeline {
 namespace {
@@ -238,17 +239,9 @@ class BadInputTest : public ::testing::Test {
     ASSERT_TRUE(written.ok()) << written.status().ToString();
     auto dataset = io::Dataset::Open(*root_ / "city");
     ASSERT_TRUE(dataset.ok()) << dataset.status().ToString();
-    std::vector<learn::FrameRef> refs;
-    for (size_t i = 0; i < dataset->sequences()[0].size(); ++i) refs.push_back({&dataset->sequences()[0], i});
-    auto frames = learn::RunFrontendOnFrames(refs, frontend::FrontendConfig{}, 0, true);
-    ASSERT_TRUE(frames.ok()) << frames.status().ToString();
-    auto class_map = io::ClassMap::Load("paper7");
-    ASSERT_TRUE(class_map.ok());
-    learn::LearnConfig config;
-    config.vocabulary.tau = 3.0f;
-    auto trained = learn::Train(*frames, *class_map, config);
-    ASSERT_TRUE(trained.ok()) << trained.status().ToString();
-    model_bytes_ = new std::string(learn::SerializeModel(trained->model));
+    auto model = ::ul::testing::TrainModelBytes(dataset->sequences()[0]);
+    ASSERT_TRUE(model.ok()) << model.status().ToString();
+    model_bytes_ = new std::string(std::move(model).value());
   }
   static void TearDownTestSuite() {
     fs::remove_all(*root_);
@@ -316,9 +309,19 @@ TEST_F(BadInputTest, EveryDamagedFileIsNamedAndTheBatchCarriesOn) {
     const fs::path labels_dir = out / "sequences" / kSeq / "labels";
     switch (c.expect) {
       case Expect::kRunFails: {
+        // LabelDataset opens with Dataset::Open, so one bad sequence stops the whole run
+        // (the labeller's to change: see OpenSkippingBadSequences and known_failures).
         ASSERT_FALSE(summary.ok());
         ExpectHasAll(summary.status().message(), c.needles);
         EXPECT_FALSE(fs::exists(labels_dir));
+        // What a bulk run can report instead: the sequence, its frames and the same message.
+        std::vector<io::SequenceFailure> bad;
+        const auto rest = io::Dataset::OpenSkippingBadSequences(data, std::nullopt, &bad);
+        ASSERT_TRUE(rest.ok()) << rest.status().ToString();
+        EXPECT_TRUE(rest->sequences().empty());
+        ASSERT_EQ(bad.size(), 1u);
+        EXPECT_EQ(bad[0].frame_ids.size(), kFrames);
+        EXPECT_EQ(bad[0].status.message(), summary.status().message());
         break;
       }
       case Expect::kFrameFails: {
@@ -359,9 +362,8 @@ TEST_F(BadInputTest, EveryDamagedFileIsNamedAndTheBatchCarriesOn) {
     if (!dataset.ok()) {
       ExpectHasAll(dataset.status().message(), c.train_needles);
     } else {
-      std::vector<learn::FrameRef> refs;
-      for (size_t i = 0; i < dataset->sequences()[0].size(); ++i) refs.push_back({&dataset->sequences()[0], i});
-      const auto frames = learn::RunFrontendOnFrames(refs, frontend::FrontendConfig{}, 2, true);
+      const auto frames = learn::RunFrontendOnFrames(
+          ::ul::testing::AllFrames(dataset->sequences()[0]), frontend::FrontendConfig{}, 2, true);
       if (c.train_needles.empty()) {
         EXPECT_TRUE(frames.ok()) << frames.status().ToString();
       } else {
