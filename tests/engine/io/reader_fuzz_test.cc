@@ -16,6 +16,7 @@
 #include "engine/eval/timings.h"
 #include "engine/frontend/frontend.h"
 #include "engine/io/atomic_file.h"
+#include "engine/io/classmap.h"
 #include "engine/io/kitti.h"
 #include "engine/pipeline/batch_runner.h"
 #include "engine/synth/generator.h"
@@ -94,6 +95,22 @@ TEST(ReaderFuzzTest, TextFilesReadOrNameTheFile) {
     }
   }
   fs::remove_all(dir);
+}
+
+TEST(ReaderFuzzTest, ClassMapsParseOrNameTheFile) {
+  const auto path = ResolveClassMapPath("semantickitti");
+  ASSERT_TRUE(path.ok()) << path.status().ToString();
+  const std::string good = ReadFile(*path).value();
+  std::mt19937 rng(15);
+  for (int iter = 0; iter < 300; ++iter) {
+    const std::string text = Mutate(good, &rng, iter % 2 == 0);
+    const auto map = ClassMap::FromJson(text, "fuzz.json");
+    if (map.ok()) {
+      EXPECT_GE(map->num_classes(), 1);
+    } else {
+      EXPECT_TRUE(Contains(map.status().message(), "fuzz.json")) << map.status().message();
+    }
+  }
 }
 
 TEST(ReaderFuzzTest, ImagesDecodeOrNameTheFile) {
