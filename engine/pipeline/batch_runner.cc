@@ -12,10 +12,12 @@
 #include <algorithm>
 #include <atomic>
 #include <cerrno>
+#include <charconv>
 #include <chrono>
 #include <condition_variable>
 #include <deque>
 #include <exception>
+#include <limits>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -44,7 +46,7 @@ bool IsFrameDone(const fs::path& out_dir, const FrameJob& job) {
   uintmax_t bytes = 0;
   std::string rel;
   while (in >> bytes) {
-    in.get();  // the single space before the path
+    if (in.get() != ' ') return false;  // the single space before the path
     if (!std::getline(in, rel) || rel.empty()) return false;
     std::error_code ec;
     const uintmax_t size = fs::file_size(out_dir / rel, ec);
@@ -174,7 +176,12 @@ void RemoveStaleTemporaries(const fs::path& out_dir) {
     std::smatch m;
     const std::string name = it->path().filename().string();
     if (!it->is_regular_file(ec) || !std::regex_match(name, m, kTemp)) continue;
-    const long pid = std::stol(m[1].str());
+    // from_chars, not stol: a name with more digits than a pid (any file can sit in OUT) must
+    // not throw out of the run.
+    const std::string digits = m[1].str();
+    long pid = 0;
+    const auto [end, parse_error] = std::from_chars(digits.data(), digits.data() + digits.size(), pid);
+    if (parse_error != std::errc() || pid <= 0 || pid > std::numeric_limits<pid_t>::max()) continue;
     if (pid != ::getpid() && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH) {
       stale.push_back(it->path());
     }
@@ -264,10 +271,27 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
     return Status(ErrorCode::kInvalidArgument, "RunBatch: compute and emit must both be set");
   }
   std::set<std::pair<std::string, std::string>> seen;
-  for (const auto& job : jobs) {
-    if (!seen.insert({job.sequence, job.frame}).second) {
-      return Status(ErrorCode::kInvalidArgument, "RunBatch: sequence " + job.sequence + " frame " +
-                                                     job.frame + " is listed twice");
+  std::vector<const Status*> known_failure(jobs.size(), nullptr);  // per job, from the options
+  for (size_t i = 0; i < jobs.size(); ++i) {
+    const auto key = std::make_pair(jobs[i].sequence, jobs[i].frame);
+    if (!seen.insert(key).second) {
+      return Status(ErrorCode::kInvalidArgument, "RunBatch: sequence " + jobs[i].sequence +
+                                                     " frame " + jobs[i].frame + " is listed twice");
+    }
+    if (const auto it = options.known_failures.find(key); it != options.known_failures.end()) {
+      if (it->second.ok()) {
+        return Status(ErrorCode::kInvalidArgument, "RunBatch: the known failure of sequence " +
+                                                       jobs[i].sequence + " frame " +
+                                                       jobs[i].frame + " is an ok Status");
+      }
+      known_failure[i] = &it->second;
+    }
+  }
+  for (const auto& [key, status] : options.known_failures) {
+    if (!seen.count(key)) {
+      return Status(ErrorCode::kInvalidArgument, "RunBatch: a known failure names sequence " +
+                                                     key.first + " frame " + key.second +
+                                                     ", which is not a job");
     }
   }
   std::error_code ec;
@@ -460,6 +484,10 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
             tbb::make_filter<Item*, Item*>(tbb::filter_mode::parallel,
                                            [&](Item* item) -> Item* {
                                              if (stop.load()) return item;
+                                             if (const Status* known = known_failure[item->job]) {
+                                               item->value.emplace(*known);
+                                               return item;
+                                             }
                                              try {
                                                item->value.emplace(stages.compute(job_of(*item)));
                                              } catch (const std::exception& e) {
