@@ -7,18 +7,44 @@
 
 #include "apps/command_registry.h"
 #include "engine/label/labeller.h"
+#include "engine/label/pairwise_tuning.h"
 
 namespace ul::app {
 namespace {
 
 struct LabelArgs {
-  std::string model, data, out, kernel, dump_mrf, progress = "auto", mode = "online";
+  std::string model, data, out, kernel, dump_mrf, progress = "auto", mode = "online", pairwise,
+      temporal_term;
   std::vector<std::string> sequences;
   int window = 3, history = 1, threads = 0,
       iterations = label::LabelConfig{}.trws.max_iterations;
   float lambda_s = label::LabelConfig{}.lambda_s, lambda_t = label::LabelConfig{}.lambda_t;
   bool overlays = false, resume = false;
+  CLI::Option* lambda_s_option = nullptr;  // given on the command line: overrides the file's
+  CLI::Option* lambda_t_option = nullptr;
 };
+
+// The pairwise weights: the tuned ones beside the model (`urbanlabel tune`), or --pairwise's
+// file, then any given on the command line; the built-in defaults where there is no file.
+void ChoosePairwiseWeights(const LabelArgs& a, label::LabelConfig* config) {
+  const std::string path =
+      a.pairwise.empty() ? label::PairwiseWeightsPath(a.model).string() : a.pairwise;
+  if (a.pairwise != "none") {
+    const auto weights = ValueOrThrow(label::LoadPairwiseWeights(path));
+    if (!weights && !a.pairwise.empty()) throw CommandError{"no weights file '" + path + "'"};
+    if (weights) {
+      config->lambda_s = weights->lambda_s;
+      config->lambda_t = weights->lambda_t;
+      config->temporal_term = weights->temporal_term;
+      std::fprintf(stderr, "label: pairwise weights from %s\n", path.c_str());
+    }
+  }
+  if (a.lambda_s_option->count() > 0) config->lambda_s = a.lambda_s;
+  if (a.lambda_t_option->count() > 0) config->lambda_t = a.lambda_t;
+  if (!a.temporal_term.empty()) config->temporal_term = *mrf::ParseTemporalTerm(a.temporal_term);
+  std::fprintf(stderr, "label: lambda_s %g, lambda_t %g, temporal term %s\n", config->lambda_s,
+               config->lambda_t, mrf::TemporalTermName(config->temporal_term));
+}
 
 int RunLabel(const LabelArgs& a) {
   learn::TrainedModel model = ValueOrThrow(learn::LoadModel(a.model));
@@ -26,8 +52,7 @@ int RunLabel(const LabelArgs& a) {
   config.window = a.window;
   config.history = a.history;
   config.mode = *label::ParseWindowMode(a.mode);  // CLI11 checked the name
-  config.lambda_s = a.lambda_s;
-  config.lambda_t = a.lambda_t;
+  ChoosePairwiseWeights(a, &config);
   config.kernel = a.kernel;
   config.overlays = a.overlays;
   config.dump_mrf_dir = a.dump_mrf;
@@ -80,8 +105,21 @@ const CommandRegistrar kLabel{
           ->capture_default_str();
       sub->add_option("--threads", a->threads, "Worker threads (0: all cores)")->capture_default_str();
       sub->add_option("--iterations", a->iterations, "TRW-S iteration limit")->capture_default_str();
-      sub->add_option("--lambda-s", a->lambda_s, "Weight of the spatial term")->capture_default_str();
-      sub->add_option("--lambda-t", a->lambda_t, "Weight of the temporal term")->capture_default_str();
+      a->lambda_s_option =
+          sub->add_option("--lambda-s", a->lambda_s,
+                          "Weight of the spatial term (default: the weights file's, else this)")
+              ->capture_default_str();
+      a->lambda_t_option =
+          sub->add_option("--lambda-t", a->lambda_t,
+                          "Weight of the temporal term (default: the weights file's, else this)")
+              ->capture_default_str();
+      sub->add_option("--temporal-term", a->temporal_term,
+                      "potts (the paper's), link_strength or confidence (default: the weights "
+                      "file's, else potts)")
+          ->check(CLI::IsMember({"potts", "link_strength", "confidence"}));
+      sub->add_option("--pairwise", a->pairwise,
+                      "Weights file from `urbanlabel tune` (default: <model>.mrf.json when it "
+                      "exists; 'none': ignore it)");
       sub->add_option("--kernel", a->kernel,
                       "Likelihood kernel: scalar_full, scalar_bailout, simd_full, simd_bailout, "
                       "sparse_exact (default: the model's)");

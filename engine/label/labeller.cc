@@ -55,15 +55,27 @@ std::optional<WindowMode> ParseWindowMode(std::string_view name) {
   return std::nullopt;
 }
 
+Result<PairwiseCosts> MakePairwiseCosts(const learn::TrainedModel& model, int num_classes,
+                                        float lambda_s, float lambda_t,
+                                        mrf::TemporalTerm temporal_term) {
+  const int K = num_classes;
+  std::vector<double> counts(model.spatial.counts.begin(), model.spatial.counts.end());
+  if (counts.size() != size_t(K) * K) counts.assign(size_t(K) * K, 0.0);
+  UL_ASSIGN_OR_RETURN(mrf::LabelCooccurrence cooc, mrf::LabelCooccurrence::FromCounts(K, counts));
+  PairwiseCosts costs;
+  UL_ASSIGN_OR_RETURN(costs.spatial, mrf::SpatialCostMatrix(cooc, lambda_s));
+  UL_ASSIGN_OR_RETURN(costs.temporal, mrf::TemporalPottsMatrix(K, lambda_t));
+  costs.temporal_term = temporal_term;
+  return costs;
+}
+
 Labeller::Labeller(learn::TrainedModel model, LabelConfig config, io::ClassMap class_map,
-                   learn::ExemplarClassifier classifier, std::vector<float> spatial_costs,
-                   std::vector<float> temporal_costs)
+                   learn::ExemplarClassifier classifier, PairwiseCosts costs)
     : model_(std::move(model)),
       config_(std::move(config)),
       class_map_(std::move(class_map)),
       classifier_(std::move(classifier)),
-      spatial_costs_(std::move(spatial_costs)),
-      temporal_costs_(std::move(temporal_costs)) {}
+      costs_(std::move(costs)) {}
 
 Result<std::unique_ptr<Labeller>> Labeller::Create(learn::TrainedModel model, LabelConfig config) {
   if (config.window < 1) return Invalid("--window must be >= 1, got " + std::to_string(config.window));
@@ -87,15 +99,12 @@ Result<std::unique_ptr<Labeller>> Labeller::Create(learn::TrainedModel model, La
                    ") has " + std::to_string(class_map.num_classes()));
   }
   UL_ASSIGN_OR_RETURN(learn::ExemplarClassifier classifier, learn::MakeClassifier(model));
-  const int K = class_map.num_classes();
-  std::vector<double> counts(model.spatial.counts.begin(), model.spatial.counts.end());
-  if (counts.size() != size_t(K) * K) counts.assign(size_t(K) * K, 0.0);
-  UL_ASSIGN_OR_RETURN(mrf::LabelCooccurrence cooc, mrf::LabelCooccurrence::FromCounts(K, counts));
-  UL_ASSIGN_OR_RETURN(std::vector<float> spatial, mrf::SpatialCostMatrix(cooc, config.lambda_s));
-  UL_ASSIGN_OR_RETURN(std::vector<float> temporal, mrf::TemporalPottsMatrix(K, config.lambda_t));
+  UL_ASSIGN_OR_RETURN(PairwiseCosts costs,
+                      MakePairwiseCosts(model, class_map.num_classes(), config.lambda_s,
+                                        config.lambda_t, config.temporal_term));
   return std::unique_ptr<Labeller>(new Labeller(std::move(model), std::move(config),
                                                 std::move(class_map), std::move(classifier),
-                                                std::move(spatial), std::move(temporal)));
+                                                std::move(costs)));
 }
 
 Result<FrameResult> Labeller::ComputeFrame(const io::Sequence& sequence, size_t index) const {
@@ -192,7 +201,8 @@ Result<FrameResult> Labeller::ComputeFrame(const io::Sequence& sequence, size_t 
 
 Result<std::vector<int>> Labeller::SolveWindow(
     std::span<const FrameResult* const> frames, size_t target, bool temporal,
-    const std::string& dump_name) const {
+    const std::string& dump_name, const PairwiseCosts* costs) const {
+  if (costs == nullptr) costs = &costs_;
   const int K = class_map_.num_classes();
   std::vector<mrf::WindowFrame> wf(frames.size());
   for (size_t f = 0; f < frames.size(); ++f) {
@@ -201,6 +211,7 @@ Result<std::vector<int>> Labeller::SolveWindow(
     wf[f].spatial_edges = frames[f]->spatial_edges;
   }
   std::vector<mrf::WindowLinks> links;
+  std::vector<std::vector<float>> scales;  // per link set, when the term scales its links
   if (temporal) {
     // links_to_earlier[d - 1] leads to frame index - d, wherever it sits in the window (a
     // failed frame leaves a gap).
@@ -213,8 +224,29 @@ Result<std::vector<int>> Labeller::SolveWindow(
         }
       }
     }
+    if (costs->temporal_term != mrf::TemporalTerm::kPotts) {
+      scales.reserve(links.size());  // spans into it stay valid
+      for (mrf::WindowLinks& set : links) {
+        const FrameResult& earlier = *frames[size_t(set.earlier)];
+        const FrameResult& later = *frames[size_t(set.later)];
+        std::vector<float>& s = scales.emplace_back();
+        s.reserve(set.links.size());
+        for (const mrf::PatchLink& l : set.links) {
+          if (costs->temporal_term == mrf::TemporalTerm::kLinkStrength) {
+            s.push_back(mrf::LinkStrengthScale(l.shared_points,
+                                               earlier.patch_points[size_t(l.earlier)].size(),
+                                               later.patch_points[size_t(l.later)].size()));
+          } else {
+            s.push_back(mrf::ConfidenceScale(
+                {earlier.posteriors.data() + size_t(l.earlier) * K, size_t(K)},
+                {later.posteriors.data() + size_t(l.later) * K, size_t(K)}));
+          }
+        }
+        set.scales = s;
+      }
+    }
   }
-  mrf::WindowPotentials potentials{spatial_costs_, temporal_costs_};
+  mrf::WindowPotentials potentials{costs->spatial, costs->temporal};
   UL_ASSIGN_OR_RETURN(mrf::WindowMrf window, mrf::BuildWindowMrf(wf, links, potentials, K));
   if (!dump_name.empty() && !config_.dump_mrf_dir.empty()) {
     UL_RETURN_IF_ERROR(mrf::WriteWindowUai(window, config_.dump_mrf_dir / (dump_name + ".uai")));
@@ -319,6 +351,20 @@ int Labeller::lookahead() const {
   return config_.mode == WindowMode::kBatch ? config_.window / 2 : 0;
 }
 
+Status Labeller::LinkToEarlier(FrameResult* frame,
+                               std::span<const FrameResult* const> earlier) const {
+  frame->links_to_earlier.assign(size_t(config_.history), {});
+  const mrf::LinkFrame later = LinkFrameOf(*frame);
+  for (const FrameResult* e : earlier) {
+    if (e->sequence != frame->sequence || e->frame_index >= frame->frame_index) continue;
+    const size_t d = frame->frame_index - e->frame_index;
+    if (d > size_t(config_.history) || !e->scan_scene) continue;
+    UL_ASSIGN_OR_RETURN(frame->links_to_earlier[d - 1],
+                        mrf::LinkPatches(*e->scan_scene, later, config_.links));
+  }
+  return Status();
+}
+
 Status Labeller::AdmitFrame(std::shared_ptr<FrameResult> frame, SequenceWindow* window) const {
   const auto start = std::chrono::steady_clock::now();
   auto& frames = window->frames();
@@ -331,14 +377,10 @@ Status Labeller::AdmitFrame(std::shared_ptr<FrameResult> frame, SequenceWindow* 
   }
   {
     eval::ScopedStageTimer t(&frame->timings, "mrf_construction");
-    frame->links_to_earlier.assign(size_t(config_.history), {});
-    const mrf::LinkFrame later = LinkFrameOf(*frame);
-    for (const auto& earlier : frames) {
-      const size_t d = frame->frame_index - earlier->frame_index;
-      if (d < 1 || d > size_t(config_.history) || !earlier->scan_scene) continue;
-      UL_ASSIGN_OR_RETURN(frame->links_to_earlier[d - 1],
-                          mrf::LinkPatches(*earlier->scan_scene, later, config_.links));
-    }
+    std::vector<const FrameResult*> earlier;
+    earlier.reserve(frames.size());
+    for (const auto& f : frames) earlier.push_back(f.get());
+    UL_RETURN_IF_ERROR(LinkToEarlier(frame.get(), earlier));
   }
   // Charged to the admitted frame, even when an earlier frame's emit admits it as look-ahead.
   frame->timings.total_ms += MsSince(start);

@@ -20,6 +20,7 @@
 #include "engine/io/dataset.h"
 #include "engine/learn/model_file.h"
 #include "engine/learn/training.h"
+#include "engine/mrf/potentials.h"
 #include "engine/mrf/temporal_links.h"
 #include "engine/mrf/trws.h"
 #include "engine/pipeline/batch_runner.h"
@@ -46,8 +47,13 @@ struct LabelConfig {
   /// that raise mean F0.5 over pre-MRF both on KITTI (model from seq 00, labelling seq 02) and on
   /// the synthetic demo city. There is no separate validation drive in the mini data, so these
   /// are fitted on the evaluated sequences: refit them on your own validation drives.
+  /// `urbanlabel tune` picks these three on the training drives (held-out frames, never the
+  /// evaluated ones) and writes them beside the model (pairwise_tuning.h); `label` reads them.
   float lambda_s = 0.02f;
   float lambda_t = 0.3f;
+  /// How each temporal link scales lambda_t's Potts cost (potentials.h). The paper's uniform
+  /// term stays the default for a model without tuned weights.
+  mrf::TemporalTerm temporal_term = mrf::TemporalTerm::kPotts;
   /// TRW-S stopping rules. 10 iterations: on KITTI windows (~1,800 nodes, ~50k edges) the mean
   /// F0.5 at 10 equals that at 30 within 0.001, at a third of the time (bench/RESULTS.md).
   /// Labellings (each with its ICM polish and energy) read off at iterations 5 and 10 instead of
@@ -104,7 +110,20 @@ class SequenceWindow {
   std::deque<std::shared_ptr<FrameResult>> frames_;
 };
 
-/// Immutable after Create(); ComputeFrame() is thread-safe, EmitFrame() is called serially.
+/// The window MRF's pairwise terms (paper Sect. 6.2): the weighted K x K matrices and how the
+/// temporal links scale theirs.
+struct PairwiseCosts {
+  std::vector<float> spatial;   ///< lambda_s (1 - phi_ij), eqs. (21)-(22)
+  std::vector<float> temporal;  ///< lambda_t [i != j]
+  mrf::TemporalTerm temporal_term = mrf::TemporalTerm::kPotts;
+};
+/// From the model's spatial counts. kInvalidArgument for negative or non-finite lambdas.
+Result<PairwiseCosts> MakePairwiseCosts(const learn::TrainedModel& model, int num_classes,
+                                        float lambda_s, float lambda_t,
+                                        mrf::TemporalTerm temporal_term);
+
+/// Immutable after Create(); ComputeFrame() and SolveWindow() are thread-safe, EmitFrame() is
+/// called serially.
 class Labeller {
  public:
   /// kInvalidArgument for a bad config (window < 1, history < 0 or >= window, negative
@@ -128,14 +147,19 @@ class Labeller {
   const learn::TrainedModel& model() const { return model_; }
   const LabelConfig& config() const { return config_; }
 
+  /// Fills frame->links_to_earlier with its links to the frames of `earlier` (of its sequence)
+  /// that lie within the history.
+  Status LinkToEarlier(FrameResult* frame, std::span<const FrameResult* const> earlier) const;
+  /// The labels of frames[target] from the MRF over `frames` (consecutive frames of one
+  /// sequence in order, gaps allowed, linked), with temporal edges when `temporal`, under
+  /// `costs` (the labeller's own when null: `urbanlabel tune` tries others).
+  Result<std::vector<int>> SolveWindow(std::span<const FrameResult* const> frames, size_t target,
+                                       bool temporal, const std::string& dump_name,
+                                       const PairwiseCosts* costs = nullptr) const;
+
  private:
   Labeller(learn::TrainedModel model, LabelConfig config, io::ClassMap class_map,
-           learn::ExemplarClassifier classifier, std::vector<float> spatial_costs,
-           std::vector<float> temporal_costs);
-  /// The labels of frames[target] from the MRF over `frames` (consecutive frames of one
-  /// sequence in order, gaps allowed), with temporal edges when `temporal`.
-  Result<std::vector<int>> SolveWindow(std::span<const FrameResult* const> frames, size_t target,
-                                       bool temporal, const std::string& dump_name) const;
+           learn::ExemplarClassifier classifier, PairwiseCosts costs);
   /// Adds `frame` as the newest frame of `window`, after dropping the frames it no longer needs
   /// and linking it to the earlier ones within the history.
   Status AdmitFrame(std::shared_ptr<FrameResult> frame, SequenceWindow* window) const;
@@ -146,8 +170,7 @@ class Labeller {
   LabelConfig config_;
   io::ClassMap class_map_;
   learn::ExemplarClassifier classifier_;
-  std::vector<float> spatial_costs_;   // K x K, lambda_s (1 - phi_ij)
-  std::vector<float> temporal_costs_;  // K x K, lambda_t [i != j]
+  PairwiseCosts costs_;
 };
 
 struct LabelRunOptions {

@@ -2,6 +2,7 @@
 // Eqs. (20)-(24) of the paper, as cost vectors and matrices for PairwiseModel.
 #include "engine/mrf/potentials.h"
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -112,6 +113,40 @@ Result<std::vector<float>> TemporalPottsMatrix(int num_classes, float lambda_t) 
     for (int b = 0; b < num_classes; ++b) m[size_t(a) * num_classes + b] = a == b ? 0.0f : lambda_t;
   }
   return m;
+}
+
+const char* TemporalTermName(TemporalTerm term) {
+  switch (term) {
+    case TemporalTerm::kLinkStrength: return "link_strength";
+    case TemporalTerm::kConfidence: return "confidence";
+    case TemporalTerm::kPotts: break;
+  }
+  return "potts";
+}
+
+std::optional<TemporalTerm> ParseTemporalTerm(std::string_view name) {
+  for (TemporalTerm t : {TemporalTerm::kPotts, TemporalTerm::kLinkStrength, TemporalTerm::kConfidence}) {
+    if (name == TemporalTermName(t)) return t;
+  }
+  return std::nullopt;
+}
+
+float LinkStrengthScale(int32_t shared_points, size_t earlier_points, size_t later_points) {
+  const size_t smaller = std::min(earlier_points, later_points);
+  if (smaller == 0 || shared_points <= 0) return 0.0f;
+  return std::min(1.0f, float(shared_points) / float(smaller));
+}
+
+float ConfidenceScale(std::span<const float> posterior_a, std::span<const float> posterior_b) {
+  UL_CHECK(posterior_a.size() == posterior_b.size() && !posterior_a.empty());
+  const float conf_a = *std::max_element(posterior_a.begin(), posterior_a.end());
+  const float conf_b = *std::max_element(posterior_b.begin(), posterior_b.end());
+  return std::clamp(1.0f - std::min(conf_a, conf_b), 0.0f, 1.0f);
+}
+
+int TemporalScaleStep(float scale) {
+  if (!(scale > 0.0f)) return 0;  // also NaN
+  return int(std::lround(std::min(scale, 1.0f) * float(kTemporalScaleSteps)));
 }
 
 }  // namespace ul::mrf

@@ -4,7 +4,11 @@
 // the paper prints the wrong way round; SPEC section 5), weighted by lambda_s and lambda_t.
 #pragma once
 
+#include <cstddef>
+#include <cstdint>
+#include <optional>
 #include <span>
+#include <string_view>
 #include <vector>
 
 #include "engine/status.h"
@@ -46,5 +50,29 @@ Result<std::vector<float>> SpatialCostMatrix(const LabelCooccurrence& cooccurren
 
 /// lambda_t * [i != j] as a K x K matrix. kInvalidArgument as above.
 Result<std::vector<float>> TemporalPottsMatrix(int num_classes, float lambda_t = 1.0f);
+
+/// How each temporal link weighs its Potts cost lambda_t [i != j]: the paper's uniform term, or
+/// a per-link scale s_e in [0, 1] (the cost becomes s_e lambda_t [i != j]) so that the term
+/// stops carrying a patch's label across a link that says little about it.
+enum class TemporalTerm {
+  kPotts,         ///< s_e = 1 (SPEC section 5, the paper's intent of eqs. 23-24)
+  kLinkStrength,  ///< s_e = shared points / points of the smaller patch (the link's evidence)
+  kConfidence,    ///< s_e = 1 - min(max_k p_a(k), max_k p_b(k)): strong only where an end is
+                  ///< unsure, so a confident error does not overwrite a confident neighbour
+};
+const char* TemporalTermName(TemporalTerm term);  ///< "potts", "link_strength", "confidence"
+std::optional<TemporalTerm> ParseTemporalTerm(std::string_view name);
+
+/// min(1, shared / min(earlier_points, later_points)); 0 when either patch is empty.
+float LinkStrengthScale(int32_t shared_points, size_t earlier_points, size_t later_points);
+/// 1 - min(max_k p_a(k), max_k p_b(k)) for two posteriors of the same length.
+float ConfidenceScale(std::span<const float> posterior_a, std::span<const float> posterior_b);
+
+/// Per-link scales are rounded to multiples of 1 / kTemporalScaleSteps, so that a window shares
+/// at most kTemporalScaleSteps temporal matrices (TRW-S pads and transposes each distinct matrix
+/// once) instead of one per link; a link whose scale rounds to 0 is left out of the MRF.
+inline constexpr int kTemporalScaleSteps = 8;
+/// round(scale * kTemporalScaleSteps), scale clamped to [0, 1].
+int TemporalScaleStep(float scale);
 
 }  // namespace ul::mrf

@@ -36,7 +36,18 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
   }
   w.model = PairwiseModel(w.frame_begin.back(), K);
   UL_ASSIGN_OR_RETURN(const int spatial, w.model.AddMatrix(potentials.spatial));
-  UL_ASSIGN_OR_RETURN(const int temporal_id, w.model.AddMatrix(potentials.temporal));
+  // temporal_matrix[step]: the temporal matrix times step / kTemporalScaleSteps; the full one
+  // always (matrix 1, as before scales existed), the others when a link first needs one.
+  std::vector<int> temporal_matrix(kTemporalScaleSteps + 1, -1);
+  UL_ASSIGN_OR_RETURN(temporal_matrix[kTemporalScaleSteps], w.model.AddMatrix(potentials.temporal));
+  const auto temporal_matrix_of = [&](int step) -> Result<int> {
+    if (temporal_matrix[step] < 0) {
+      std::vector<float> scaled(potentials.temporal);
+      for (float& c : scaled) c *= float(step) / float(kTemporalScaleSteps);
+      UL_ASSIGN_OR_RETURN(temporal_matrix[step], w.model.AddMatrix(scaled));
+    }
+    return temporal_matrix[step];
+  };
   size_t max_edges = 0;
   for (const WindowFrame& fr : frames) max_edges += fr.spatial_edges.size();
   for (const WindowLinks& set : temporal) max_edges += set.links.size();
@@ -81,7 +92,14 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
                         std::to_string(set.earlier) + " and " + std::to_string(set.later) +
                         " of a " + std::to_string(W) + "-frame window");
     }
-    for (const PatchLink& link : set.links) {
+    if (!set.scales.empty() && set.scales.size() != set.links.size()) {
+      return Status(ErrorCode::kInvalidArgument,
+                    "BuildWindowMrf: " + std::to_string(set.scales.size()) + " scales for " +
+                        std::to_string(set.links.size()) + " temporal links between frames " +
+                        std::to_string(set.earlier) + " and " + std::to_string(set.later));
+    }
+    for (size_t l = 0; l < set.links.size(); ++l) {
+      const PatchLink& link = set.links[l];
       if (link.earlier < 0 || link.earlier >= frames[set.earlier].num_patches ||
           link.later < 0 || link.later >= frames[set.later].num_patches) {
         return Status(ErrorCode::kInvalidArgument,
@@ -89,6 +107,9 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
                           std::to_string(link.later) + ") names a patch missing from frame " +
                           std::to_string(set.earlier) + " or " + std::to_string(set.later));
       }
+      const int step = set.scales.empty() ? kTemporalScaleSteps : TemporalScaleStep(set.scales[l]);
+      if (step == 0) continue;
+      UL_ASSIGN_OR_RETURN(const int temporal_id, temporal_matrix_of(step));
       UL_RETURN_IF_ERROR(w.model.AddEdge(w.node(set.earlier, link.earlier),
                                          w.node(set.later, link.later), temporal_id));
       ++w.num_temporal_edges;

@@ -28,6 +28,10 @@ struct WindowLinks {
   int32_t earlier = 0;
   int32_t later = 1;
   std::span<const PatchLink> links;
+  /// Empty: every link costs the full temporal matrix (the paper's Potts). Otherwise one scale
+  /// in [0, 1] per link (potentials.h, TemporalTerm): the link costs TemporalScaleStep(scale) /
+  /// kTemporalScaleSteps times the temporal matrix, and is left out when that is 0.
+  std::span<const float> scales = {};
 };
 
 /// The K x K cost matrices, already weighted: SpatialCostMatrix(.., lambda_s) and
@@ -43,12 +47,13 @@ struct WindowMrf {
   /// numbered frame by frame, so TRW-S's monotone chains run through the window in time order.
   std::vector<int32_t> frame_begin;
   size_t num_spatial_edges = 0;
-  size_t num_temporal_edges = 0;
+  size_t num_temporal_edges = 0;  ///< links in the MRF (scaled-to-0 links are not)
   int32_t node(int32_t frame, int32_t patch) const { return frame_begin[frame] + patch; }
 };
 
 /// kInvalidArgument naming the frame and patch for: posteriors of the wrong size or not a
-/// distribution, edges or links naming missing patches or frames, matrices not K x K.
+/// distribution, edges or links naming missing patches or frames, matrices not K x K, scales
+/// not one per link.
 /// Duplicate spatial edges are kept once; self edges are rejected.
 Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
                                  std::span<const WindowLinks> temporal,

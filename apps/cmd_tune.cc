@@ -1,0 +1,198 @@
+// apps/cmd_tune.cc
+// `urbanlabel tune`: picks the MRF's pairwise weights and temporal term on the training drives
+// alone (engine/label/pairwise_tuning.h) and writes them to <model>.mrf.json for `label`.
+// Folds: every training sequence is cut into --folds consecutive blocks of frames; fold k holds
+// out block k of every sequence. Each fold's model is trained, with the model's own config, on
+// the other blocks only, so no frame is labelled by a model that saw it, and each fold model
+// has seen every drive (holding out whole drives instead leaves a fold model far weaker than
+// the final one, which favours heavier smoothing than the final model wants).
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "apps/command_registry.h"
+#include "apps/frontend_data.h"
+#include "engine/io/classmap.h"
+#include "engine/io/dataset.h"
+#include "engine/label/pairwise_tuning.h"
+#include "engine/learn/model_file.h"
+#include "engine/learn/scene_frames.h"
+#include "engine/learn/training.h"
+
+namespace ul::app {
+namespace {
+
+struct TuneArgs {
+  std::string model, data = DefaultKittiRoot(), out;
+  std::vector<std::string> sequences;
+  int folds = 3, threads = 0, window = 3, history = 1;
+  double min_purity = 0.5;
+  bool quiet = false;
+};
+
+// Frames `indices` of `sequence`, held out together in fold `fold`.
+struct Block {
+  const io::Sequence* sequence = nullptr;
+  std::vector<size_t> indices;
+  int fold = 0;
+  std::string name() const {
+    return sequence->name() + "/" + sequence->frame_id(indices.front()) + ".." +
+           sequence->frame_id(indices.back());
+  }
+};
+
+std::vector<Block> MakeBlocks(const io::Dataset& dataset, int folds) {
+  std::vector<Block> blocks;
+  for (const io::Sequence& seq : dataset.sequences()) {
+    for (int f = 0; f < folds; ++f) {
+      Block b{&seq, {}, f};
+      for (size_t i = seq.size() * size_t(f) / size_t(folds);
+           i < seq.size() * size_t(f + 1) / size_t(folds); ++i) {
+        b.indices.push_back(i);
+      }
+      if (!b.indices.empty()) blocks.push_back(std::move(b));
+    }
+  }
+  return blocks;
+}
+
+nlohmann::json ScoresJson(const label::HeldOutScores& s) {
+  return {{"per_patch", s.per_patch}, {"per_point", s.per_point}};
+}
+
+int RunTune(const TuneArgs& a) {
+  const auto progress = [&](std::string_view m) {
+    if (!a.quiet) std::fprintf(stderr, "[tune] %.*s\n", static_cast<int>(m.size()), m.data());
+  };
+  const learn::TrainedModel model = ValueOrThrow(learn::LoadModel(a.model));
+  const io::ClassMap class_map = ValueOrThrow(io::ClassMap::Load(model.class_map_name));
+  const io::Dataset dataset = ValueOrThrow(io::Dataset::Open(a.data, a.sequences));
+  if (dataset.sequences().empty()) throw CommandError{"no sequences under '" + a.data + "'"};
+  if (a.folds < 2) throw CommandError{"--folds must be >= 2"};
+  const std::vector<Block> blocks = MakeBlocks(dataset, a.folds);
+
+  std::vector<learn::FrameRef> refs;
+  std::vector<size_t> block_begin;  // first ref of each block
+  for (const Block& b : blocks) {
+    block_begin.push_back(refs.size());
+    for (size_t i : b.indices) refs.push_back({b.sequence, i});
+  }
+  block_begin.push_back(refs.size());
+  const std::vector<learn::TrainingFrame> frames = ValueOrThrow(learn::RunFrontendOnFrames(
+      refs, frontend::FrontendConfig{}, a.threads, /*require_labels=*/true, progress));
+
+  label::LabelConfig config;
+  config.window = a.window;
+  config.history = a.history;
+  std::vector<label::HeldOutFold> folds;
+  nlohmann::json fold_names = nlohmann::json::array();
+  for (int k = 0; k < a.folds; ++k) {
+    std::vector<learn::TrainingFrame> training;
+    std::string held_out;
+    for (size_t b = 0; b < blocks.size(); ++b) {
+      if (blocks[b].fold == k) {
+        held_out += (held_out.empty() ? "" : ", ") + blocks[b].name();
+        continue;
+      }
+      training.insert(training.end(), frames.begin() + ptrdiff_t(block_begin[b]),
+                      frames.begin() + ptrdiff_t(block_begin[b + 1]));
+    }
+    if (held_out.empty()) continue;
+    progress("fold " + std::to_string(k + 1) + "/" + std::to_string(a.folds) +
+             ": training without " + held_out);
+    learn::TrainingResult trained =
+        ValueOrThrow(learn::Train(training, class_map, model.config, {}));
+    std::shared_ptr<const label::Labeller> labeller =
+        ValueOrThrow(label::Labeller::Create(std::move(trained.model), config));
+    for (const Block& b : blocks) {
+      if (b.fold != k) continue;
+      folds.push_back(
+          ValueOrThrow(label::PrepareHeldOutFold(labeller, *b.sequence, b.indices, a.threads)));
+    }
+    fold_names.push_back(held_out);
+  }
+  progress("scoring the grid on the held-out frames");
+  const label::TuningGrid grid;
+  const label::TuningResult result =
+      ValueOrThrow(label::TunePairwiseWeights(folds, grid, a.min_purity, a.threads));
+
+  // The best candidate of each term, and the paper's term at the untuned defaults.
+  std::printf("held-out mean F0.5 (per patch / per point), online window %d, history %d:\n",
+              a.window, a.history);
+  std::printf("  %-34s %.3f / %.3f\n", "pre-MRF", result.pre_mrf.per_patch,
+              result.pre_mrf.per_point);
+  const label::PairwiseWeights defaults;
+  for (const auto& c : result.candidates) {
+    if (c.weights.temporal_term == defaults.temporal_term && c.weights.lambda_s == defaults.lambda_s &&
+        c.weights.lambda_t == defaults.lambda_t) {
+      std::printf("  %-34s %.3f / %.3f\n", "potts 0.02 / 0.3 (untuned default)",
+                  c.spatiotemporal.per_patch, c.spatiotemporal.per_point);
+    }
+  }
+  for (mrf::TemporalTerm term : grid.terms) {
+    const label::TuningCandidate* best = nullptr;
+    for (const auto& c : result.candidates) {
+      if (c.weights.temporal_term == term && c.weights.lambda_t > 0.0f &&
+          (!best || c.spatiotemporal.objective() > best->spatiotemporal.objective())) {
+        best = &c;
+      }
+    }
+    if (!best) continue;
+    char name[64];
+    std::snprintf(name, sizeof name, "best %s: %.2f / %.2f", mrf::TemporalTermName(term),
+                  best->weights.lambda_s, best->weights.lambda_t);
+    std::printf("  %-34s %.3f / %.3f\n", name, best->spatiotemporal.per_patch,
+                best->spatiotemporal.per_point);
+  }
+  const label::TuningCandidate& chosen = result.candidates[result.best];
+  nlohmann::json provenance = {
+      {"data", a.data},
+      {"held_out", fold_names},
+      {"window", a.window},
+      {"history", a.history},
+      {"min_purity", a.min_purity},
+      {"candidates", result.candidates.size()},
+      {"pre_mrf", ScoresJson(result.pre_mrf)},
+      {"chosen", ScoresJson(chosen.spatiotemporal)},
+  };
+  const std::string out = a.out.empty() ? label::PairwiseWeightsPath(a.model).string() : a.out;
+  if (const Status s = label::SavePairwiseWeights(chosen.weights, provenance.dump(), out); !s.ok()) {
+    throw CommandError{s.message()};
+  }
+  std::printf("chosen: lambda_s %.2f, lambda_t %.2f, temporal term %s (%.3f / %.3f) -> %s\n",
+              chosen.weights.lambda_s, chosen.weights.lambda_t,
+              mrf::TemporalTermName(chosen.weights.temporal_term), chosen.spatiotemporal.per_patch,
+              chosen.spatiotemporal.per_point, out.c_str());
+  return 0;
+}
+
+const CommandRegistrar kTune{
+    "tune",
+    "Choose the MRF's pairwise weights on held-out training frames (writes <model>.mrf.json)",
+    [](CLI::App* sub) {
+      auto a = std::make_shared<TuneArgs>();
+      sub->add_option("--model", a->model, "Model from `urbanlabel train` on these sequences")
+          ->required();
+      sub->add_option("--data", a->data, "KITTI-layout root (holds sequences/)")->capture_default_str();
+      sub->add_option("--sequences", a->sequences,
+                      "The model's training sequences (never the ones you evaluate)")
+          ->required();
+      sub->add_option("--folds", a->folds,
+                      "Consecutive blocks each sequence is cut into; fold k holds out block k "
+                      "of every sequence")
+          ->capture_default_str();
+      sub->add_option("--window", a->window, "Frames per joint MRF (W), as for label")
+          ->capture_default_str();
+      sub->add_option("--history", a->history, "Temporal edges to frames i-1..i-history")
+          ->capture_default_str();
+      sub->add_option("--min-purity", a->min_purity, "Patches scored per patch: purity >= this")
+          ->capture_default_str();
+      sub->add_option("--out", a->out, "Weights file (default: <model>.mrf.json)");
+      sub->add_option("--threads", a->threads, "Worker threads (0: all cores)")->capture_default_str();
+      sub->add_flag("--quiet", a->quiet, "No progress messages");
+      return std::function<int()>([a] { return RunTune(*a); });
+    }};
+
+}  // namespace
+}  // namespace ul::app
