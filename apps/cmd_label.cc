@@ -114,9 +114,9 @@ const CommandRegistrar kLabel{
                           "Weight of the temporal term (default: the weights file's, else this)")
               ->capture_default_str();
       sub->add_option("--temporal-term", a->temporal_term,
-                      "potts (the paper's), link_strength or confidence (default: the weights "
-                      "file's, else potts)")
-          ->check(CLI::IsMember({"potts", "link_strength", "confidence"}));
+                      "potts (the paper's), link_strength, link_overlap or confidence (default: "
+                      "the weights file's, else potts)")
+          ->check(CLI::IsMember({"potts", "link_strength", "link_overlap", "confidence"}));
       sub->add_option("--pairwise", a->pairwise,
                       "Weights file from `urbanlabel tune` (default: <model>.mrf.json when it "
                       "exists; 'none': ignore it)");

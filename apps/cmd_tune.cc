@@ -25,7 +25,7 @@ namespace {
 
 struct TuneArgs {
   std::string model, data = DefaultKittiRoot(), out;
-  std::vector<std::string> sequences;
+  std::vector<std::string> sequences, terms;
   int folds = 3, threads = 0, window = 3, history = 1;
   double min_purity = 0.5;
   bool quiet = false;
@@ -113,7 +113,11 @@ int RunTune(const TuneArgs& a) {
     fold_names.push_back(held_out);
   }
   progress("scoring the grid on the held-out frames");
-  const label::TuningGrid grid;
+  label::TuningGrid grid;
+  if (!a.terms.empty()) {
+    grid.terms.clear();
+    for (const std::string& t : a.terms) grid.terms.push_back(*mrf::ParseTemporalTerm(t));
+  }
   const label::TuningResult result =
       ValueOrThrow(label::TunePairwiseWeights(folds, grid, a.min_purity, a.threads));
 
@@ -188,6 +192,9 @@ const CommandRegistrar kTune{
           ->capture_default_str();
       sub->add_option("--min-purity", a->min_purity, "Patches scored per patch: purity >= this")
           ->capture_default_str();
+      sub->add_option("--terms", a->terms, "Temporal terms to try (default: all)")
+          ->delimiter(',')
+          ->check(CLI::IsMember({"potts", "link_strength", "link_overlap", "confidence"}));
       sub->add_option("--out", a->out, "Weights file (default: <model>.mrf.json)");
       sub->add_option("--threads", a->threads, "Worker threads (0: all cores)")->capture_default_str();
       sub->add_flag("--quiet", a->quiet, "No progress messages");

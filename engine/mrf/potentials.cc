@@ -118,6 +118,7 @@ Result<std::vector<float>> TemporalPottsMatrix(int num_classes, float lambda_t) 
 const char* TemporalTermName(TemporalTerm term) {
   switch (term) {
     case TemporalTerm::kLinkStrength: return "link_strength";
+    case TemporalTerm::kLinkOverlap: return "link_overlap";
     case TemporalTerm::kConfidence: return "confidence";
     case TemporalTerm::kPotts: break;
   }
@@ -125,7 +126,8 @@ const char* TemporalTermName(TemporalTerm term) {
 }
 
 std::optional<TemporalTerm> ParseTemporalTerm(std::string_view name) {
-  for (TemporalTerm t : {TemporalTerm::kPotts, TemporalTerm::kLinkStrength, TemporalTerm::kConfidence}) {
+  for (TemporalTerm t : {TemporalTerm::kPotts, TemporalTerm::kLinkStrength,
+                         TemporalTerm::kLinkOverlap, TemporalTerm::kConfidence}) {
     if (name == TemporalTermName(t)) return t;
   }
   return std::nullopt;
@@ -135,6 +137,11 @@ float LinkStrengthScale(int32_t shared_points, size_t earlier_points, size_t lat
   const size_t smaller = std::min(earlier_points, later_points);
   if (smaller == 0 || shared_points <= 0) return 0.0f;
   return std::min(1.0f, float(shared_points) / float(smaller));
+}
+
+float LinkOverlapScale(int32_t shared_points, size_t earlier_points, size_t later_points) {
+  if (std::min(earlier_points, later_points) == 0 || shared_points <= 0) return 0.0f;
+  return std::min(1.0f, float(shared_points) / float(std::max(earlier_points, later_points)));
 }
 
 float ConfidenceScale(std::span<const float> posterior_a, std::span<const float> posterior_b) {

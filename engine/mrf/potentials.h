@@ -57,14 +57,19 @@ Result<std::vector<float>> TemporalPottsMatrix(int num_classes, float lambda_t =
 enum class TemporalTerm {
   kPotts,         ///< s_e = 1 (SPEC section 5, the paper's intent of eqs. 23-24)
   kLinkStrength,  ///< s_e = shared points / points of the smaller patch (the link's evidence)
+  kLinkOverlap,   ///< s_e = shared points / points of the larger patch: a small patch can
+                  ///< neither drag a large one nor be dragged by it
   kConfidence,    ///< s_e = 1 - min(max_k p_a(k), max_k p_b(k)): strong only where an end is
                   ///< unsure, so a confident error does not overwrite a confident neighbour
 };
-const char* TemporalTermName(TemporalTerm term);  ///< "potts", "link_strength", "confidence"
+/// "potts", "link_strength", "link_overlap", "confidence".
+const char* TemporalTermName(TemporalTerm term);
 std::optional<TemporalTerm> ParseTemporalTerm(std::string_view name);
 
 /// min(1, shared / min(earlier_points, later_points)); 0 when either patch is empty.
 float LinkStrengthScale(int32_t shared_points, size_t earlier_points, size_t later_points);
+/// min(1, shared / max(earlier_points, later_points)); 0 when either patch is empty.
+float LinkOverlapScale(int32_t shared_points, size_t earlier_points, size_t later_points);
 /// 1 - min(max_k p_a(k), max_k p_b(k)) for two posteriors of the same length.
 float ConfidenceScale(std::span<const float> posterior_a, std::span<const float> posterior_b);
 

@@ -1,8 +1,10 @@
 // Tests engine/label/labeller end to end on a small synthetic city, online and batch mode:
 // outputs do not depend on the thread count, a resumed run (second half of the frames redone,
 // with their window context) gives the same bytes as an uninterrupted one, batch windows are
-// centred, and a corrupt frame is reported in failures.json while the others are labelled.
+// centred, a corrupt frame is reported in failures.json while the others are labelled, and the
+// held-out tuning of the pairwise weights (pairwise_tuning.h) scores what the labeller labels.
 #include "engine/label/labeller.h"
+#include "engine/label/pairwise_tuning.h"
 
 #include <gtest/gtest.h>
 
@@ -10,6 +12,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "engine/eval/patch_records.h"
 #include "engine/io/atomic_file.h"
 #include "engine/learn/scene_frames.h"
 #include "engine/synth/generator.h"
@@ -175,6 +178,91 @@ TEST_F(LabellerTest, CorruptFrameIsReportedAndTheRestLabelled) {
       EXPECT_TRUE(fs::exists(out / "sequences" / "01" / "labels" / (std::string(frame) + ".label")))
           << frame;
     }
+  }
+  fs::remove_all(dir);
+}
+
+TEST_F(LabellerTest, ScaledTemporalTermOutputsIndependentOfThreads) {
+  auto model = learn::ParseModel(*model_bytes_, "test model").value();
+  LabelConfig config;
+  config.temporal_term = mrf::TemporalTerm::kLinkStrength;
+  config.lambda_t = 1.0f;
+  const auto labeller = Labeller::Create(std::move(model), config).value();
+  const fs::path dir = testing::MakeTempDir("label_scaled");
+  EXPECT_EQ(Run(*labeller, *root_, dir / "one", 1, false).processed, 5u);
+  Run(*labeller, *root_, dir / "two", 2, false);
+  EXPECT_TRUE(Outputs(dir / "one") == Outputs(dir / "two"));
+  fs::remove_all(dir);
+}
+
+TEST_F(LabellerTest, TuningScoresTheHeldOutFramesAsTheLabellerLabelsThem) {
+  std::shared_ptr<const Labeller> labeller = MakeLabeller();
+  auto dataset = io::Dataset::Open(*root_, std::vector<std::string>{"01"}).value();
+  const std::vector<size_t> indices = {0, 1, 2, 3, 4};
+  std::vector<HeldOutFold> folds;
+  folds.push_back(
+      PrepareHeldOutFold(labeller, dataset.sequences()[0], indices, 2).value());
+  ASSERT_EQ(folds[0].frames.size(), 5u);
+  EXPECT_FALSE(folds[0].frames[1].links_to_earlier.at(0).empty());
+
+  TuningGrid grid;
+  grid.lambda_s = {0.0f, 0.02f};
+  grid.lambda_t = {0.0f, 0.3f};
+  grid.terms = {mrf::TemporalTerm::kPotts, mrf::TemporalTerm::kLinkStrength};
+  const TuningResult r = TunePairwiseWeights(folds, grid, 0.5, 2).value();
+  // lambda_t = 0 once per lambda_s (under the first term): 2 + 2 x 2.
+  ASSERT_EQ(r.candidates.size(), 6u);
+  // No pairwise weight: the MRF's labels are the argmax, so the scores are pre-MRF's.
+  EXPECT_EQ(r.candidates[0].weights.lambda_s, 0.0f);
+  EXPECT_EQ(r.candidates[0].weights.lambda_t, 0.0f);
+  EXPECT_DOUBLE_EQ(r.candidates[0].spatiotemporal.per_patch, r.pre_mrf.per_patch);
+  EXPECT_DOUBLE_EQ(r.candidates[0].spatiotemporal.per_point, r.pre_mrf.per_point);
+  for (const auto& c : r.candidates) {
+    EXPECT_LE(c.spatiotemporal.objective(), r.candidates[r.best].spatiotemporal.objective());
+  }
+  EXPECT_GT(r.pre_mrf.per_patch, 0.0);
+
+  // The candidate of the labeller's own weights scores what `label` writes for the frames.
+  const auto& own = *std::find_if(r.candidates.begin(), r.candidates.end(), [](const auto& c) {
+    return c.weights.lambda_s == 0.02f && c.weights.lambda_t == 0.3f &&
+           c.weights.temporal_term == mrf::TemporalTerm::kPotts;
+  });
+  const fs::path dir = testing::MakeTempDir("label_tune");
+  Run(*labeller, *root_, dir, 1, false);
+  eval::ConfusionMatrix patch(labeller->class_map().num_classes()),
+      point(labeller->class_map().num_classes());
+  for (const auto& e : fs::directory_iterator(dir / "sequences" / "01" / "patches")) {
+    const auto table = eval::DecodePatchRecords(*io::ReadFile(e.path()), e.path().string()).value();
+    const size_t frame = table.rows.at(0).frame_index;
+    std::vector<int> labels;
+    for (const auto& row : table.rows) labels.push_back(row.spatiotemporal_label);
+    AddToConfusions(folds[0].frames.at(frame), labels, labeller->class_map(), 0.5, &patch, &point);
+  }
+  EXPECT_DOUBLE_EQ(eval::ScoreConfusion(patch).mean_f05.value_or(0.0), own.spatiotemporal.per_patch);
+  EXPECT_DOUBLE_EQ(eval::ScoreConfusion(point).mean_f05.value_or(0.0), own.spatiotemporal.per_point);
+  fs::remove_all(dir);
+}
+
+TEST(PairwiseWeightsFile, RoundTripMissingAndCorrupt) {
+  const fs::path dir = testing::MakeTempDir("pairwise_weights");
+  EXPECT_EQ(PairwiseWeightsPath("/a/m.ulm"), fs::path("/a/m.ulm.mrf.json"));
+  EXPECT_FALSE(LoadPairwiseWeights(dir / "none.json").value().has_value());
+  const PairwiseWeights w{0.03f, 1.0f, mrf::TemporalTerm::kLinkOverlap};
+  ASSERT_TRUE(SavePairwiseWeights(w, R"({"held_out": ["00/000000..000004"]})", dir / "w.json").ok());
+  const PairwiseWeights back = LoadPairwiseWeights(dir / "w.json").value().value();
+  EXPECT_EQ(back.lambda_s, 0.03f);
+  EXPECT_EQ(back.lambda_t, 1.0f);
+  EXPECT_EQ(back.temporal_term, mrf::TemporalTerm::kLinkOverlap);
+  EXPECT_NE(io::ReadFile(dir / "w.json")->find("\"lambda_s\": 0.03,"), std::string::npos)
+      << *io::ReadFile(dir / "w.json");
+  for (const char* bad : {"[1, 2]", R"({"lambda_s": 0.1})", R"({"lambda_s": -1, "lambda_t": 1})",
+                          R"({"lambda_s": 0.1, "lambda_t": 1, "temporal_term": "uniform"})",
+                          "not json"}) {
+    ASSERT_TRUE(io::WriteFileAtomic(dir / "bad.json", bad).ok());
+    const auto r = LoadPairwiseWeights(dir / "bad.json");
+    ASSERT_FALSE(r.ok()) << bad;
+    EXPECT_EQ(r.status().code(), ErrorCode::kCorruptData);
+    EXPECT_NE(r.status().message().find("bad.json"), std::string::npos);
   }
   fs::remove_all(dir);
 }

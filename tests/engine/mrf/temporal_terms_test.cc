@@ -1,0 +1,140 @@
+// tests/engine/mrf/temporal_terms_test.cc
+// The scaled temporal terms (potentials.h TemporalTerm, window_mrf.h WindowLinks::scales): exact
+// scale values, and on small random windows the built model's energy against a plain reference
+// energy written from the definition for every labelling, its brute-force minimum, and TRW-S's
+// bound (<= the minimum) and labelling (>= it; loopy graphs with non-Potts spatial costs need
+// not be solved exactly).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "engine/mrf/brute_force.h"
+#include "engine/mrf/potentials.h"
+#include "engine/mrf/trws.h"
+#include "engine/mrf/window_mrf.h"
+
+namespace ul::mrf {
+namespace {
+
+TEST(MrfTemporalTerm, ScalesAndNames) {
+  EXPECT_FLOAT_EQ(LinkStrengthScale(6, 10, 20), 0.6f);
+  EXPECT_FLOAT_EQ(LinkStrengthScale(30, 10, 20), 1.0f);  // clamped
+  EXPECT_FLOAT_EQ(LinkStrengthScale(6, 0, 20), 0.0f);
+  EXPECT_FLOAT_EQ(LinkOverlapScale(6, 10, 20), 0.3f);
+  EXPECT_FLOAT_EQ(LinkOverlapScale(6, 10, 0), 0.0f);
+  const std::vector<float> sure = {0.9f, 0.05f, 0.05f}, unsure = {0.4f, 0.35f, 0.25f};
+  EXPECT_FLOAT_EQ(ConfidenceScale(sure, unsure), 0.6f);
+  EXPECT_FLOAT_EQ(ConfidenceScale(sure, sure), 1.0f - 0.9f);
+  EXPECT_EQ(TemporalScaleStep(0.0f), 0);
+  EXPECT_EQ(TemporalScaleStep(0.06f), 0);
+  EXPECT_EQ(TemporalScaleStep(0.07f), 1);
+  EXPECT_EQ(TemporalScaleStep(0.5f), kTemporalScaleSteps / 2);
+  EXPECT_EQ(TemporalScaleStep(3.0f), kTemporalScaleSteps);
+  EXPECT_EQ(TemporalScaleStep(std::nanf("")), 0);
+  for (TemporalTerm t : {TemporalTerm::kPotts, TemporalTerm::kLinkStrength,
+                         TemporalTerm::kLinkOverlap, TemporalTerm::kConfidence}) {
+    EXPECT_EQ(ParseTemporalTerm(TemporalTermName(t)), t);
+  }
+  EXPECT_FALSE(ParseTemporalTerm("uniform").has_value());
+}
+
+TEST(MrfTemporalTerm, ScaledLinksCostTheirShareAndZeroLinksAreLeftOut) {
+  const int K = 2;
+  const std::vector<float> p = {0.9f, 0.1f, 0.6f, 0.4f};
+  const std::vector<WindowFrame> frames = {{2, p, {}}, {2, p, {}}};
+  const std::vector<PatchLink> links = {{0, 0, 5}, {1, 1, 5}};
+  const std::vector<float> scales = {0.5f, 0.01f};  // the second rounds to 0
+  const WindowPotentials pot{{0, 0, 0, 0}, TemporalPottsMatrix(K, 2.0f).value()};
+  const std::vector<WindowLinks> scaled = {{0, 1, links, scales}};
+  const WindowMrf w = BuildWindowMrf(frames, scaled, pot, K).value();
+  EXPECT_EQ(w.num_temporal_edges, 1u);
+  // Labels (0, 0 | 1, 1): unary 0.1 + 0.4 + 0.9 + 0.6 = 2.0, link (0 -> 2) 0.5 * 2.
+  EXPECT_NEAR(w.model.Energy(std::vector<int>{0, 0, 1, 1}), 3.0, 1e-6);
+  const std::vector<WindowLinks> potts = {{0, 1, links}};
+  const WindowMrf full = BuildWindowMrf(frames, potts, pot, K).value();
+  EXPECT_EQ(full.num_temporal_edges, 2u);
+  EXPECT_EQ(full.model.num_matrices(), 2u);  // spatial + Potts, as before scales existed
+  EXPECT_NEAR(full.model.Energy(std::vector<int>{0, 0, 1, 1}), 2.0 + 2.0 + 2.0, 1e-6);
+  const std::vector<float> ones = {1.0f, 1.0f};
+  const std::vector<WindowLinks> unit = {{0, 1, links, ones}};
+  EXPECT_NEAR(BuildWindowMrf(frames, unit, pot, K)->model.Energy(std::vector<int>{0, 0, 1, 1}),
+              6.0, 1e-6);
+  const std::vector<float> one_scale = {1.0f};
+  const std::vector<WindowLinks> short_scales = {{0, 1, links, one_scale}};
+  EXPECT_FALSE(BuildWindowMrf(frames, short_scales, pot, K).ok());
+}
+
+// Random distributions over K classes, one row per patch.
+std::vector<float> RandomPosteriors(int patches, int K, std::mt19937* rng) {
+  std::uniform_real_distribution<float> u(0.01f, 1.0f);
+  std::vector<float> p(size_t(patches) * K);
+  for (int i = 0; i < patches; ++i) {
+    float sum = 0;
+    for (int k = 0; k < K; ++k) sum += p[size_t(i) * K + k] = u(*rng);
+    for (int k = 0; k < K; ++k) p[size_t(i) * K + k] /= sum;
+  }
+  return p;
+}
+
+TEST(MrfTemporalTerm, RandomScaledWindowsMatchTheDefinitionAndBruteForce) {
+  std::mt19937 rng(20261215);
+  const int K = 3;
+  for (int trial = 0; trial < 25; ++trial) {
+    SCOPED_TRACE(trial);
+    const int n0 = 3, n1 = 4;
+    const std::vector<float> p0 = RandomPosteriors(n0, K, &rng), p1 = RandomPosteriors(n1, K, &rng);
+    const std::vector<std::pair<int32_t, int32_t>> e0 = {{0, 1}, {1, 2}}, e1 = {{0, 1}, {2, 3}, {1, 3}};
+    std::vector<PatchLink> links;
+    std::vector<float> scales;
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    for (int a = 0; a < n0; ++a) {
+      for (int b = 0; b < n1; ++b) {
+        if (u(rng) < 0.4f) {
+          links.push_back({a, b, 1});
+          scales.push_back(u(rng));
+        }
+      }
+    }
+    const float lambda_s = 0.3f, lambda_t = 0.8f;
+    LabelCooccurrence co(K);
+    for (int k = 0; k < 20; ++k) co.AddEdge(int(rng() % K), int(rng() % K));
+    const WindowPotentials pot{SpatialCostMatrix(co, lambda_s).value(),
+                               TemporalPottsMatrix(K, lambda_t).value()};
+    const std::vector<WindowFrame> frames = {{n0, p0, e0}, {n1, p1, e1}};
+    const std::vector<WindowLinks> temporal = {{0, 1, links, scales}};
+    const WindowMrf w = BuildWindowMrf(frames, temporal, pot, K).value();
+
+    // E(x) from the definition: eq. (20) unaries, eq. (21) spatial costs, and each link's
+    // lambda_t [x_a != x_b] times its scale rounded to 1 / kTemporalScaleSteps.
+    const auto reference = [&](const std::vector<int>& x) {
+      double e = 0;
+      for (int i = 0; i < n0; ++i) e += 1.0 - p0[size_t(i) * K + x[i]];
+      for (int i = 0; i < n1; ++i) e += 1.0 - p1[size_t(i) * K + x[n0 + i]];
+      for (auto [a, b] : e0) e += lambda_s * (1.0 - co.Phi(x[a], x[b]));
+      for (auto [a, b] : e1) e += lambda_s * (1.0 - co.Phi(x[n0 + a], x[n0 + b]));
+      for (size_t l = 0; l < links.size(); ++l) {
+        const double s = std::round(scales[l] * kTemporalScaleSteps) / kTemporalScaleSteps;
+        if (x[links[l].earlier] != x[n0 + links[l].later]) e += s * lambda_t;
+      }
+      return e;
+    };
+    std::vector<int> x(size_t(n0 + n1), 0);
+    double best = 1e30;
+    for (int code = 0; code < 2187; ++code) {  // 3^7 labellings
+      for (int i = 0, c = code; i < n0 + n1; ++i, c /= K) x[size_t(i)] = c % K;
+      const double e = reference(x);
+      ASSERT_NEAR(w.model.Energy(x), e, 1e-5);
+      best = std::min(best, e);
+    }
+    const SolveResult brute = SolveBruteForce(w.model).value();
+    EXPECT_NEAR(brute.energy, best, 1e-5);
+    const SolveResult trws = SolveTrws(w.model).value();
+    EXPECT_LE(trws.lower_bound, best + 1e-4);
+    EXPECT_GE(trws.energy, best - 1e-5);
+    EXPECT_NEAR(w.model.Energy(trws.labels), trws.energy, 1e-5);
+  }
+}
+
+}  // namespace
+}  // namespace ul::mrf
