@@ -130,8 +130,12 @@ int RunTune(const TuneArgs& a) {
   for (const auto& c : result.candidates) {
     if (c.weights.temporal_term == defaults.temporal_term && c.weights.lambda_s == defaults.lambda_s &&
         c.weights.lambda_t == defaults.lambda_t) {
-      std::printf("  %-34s %.3f / %.3f\n", "potts 0.02 / 0.3 (untuned default)",
-                  c.spatiotemporal.per_patch, c.spatiotemporal.per_point);
+      char name[64];
+      std::snprintf(name, sizeof name, "%s %.2f / %.2f (untuned default)",
+                    mrf::TemporalTermName(c.weights.temporal_term), c.weights.lambda_s,
+                    c.weights.lambda_t);
+      std::printf("  %-34s %.3f / %.3f\n", name, c.spatiotemporal.per_patch,
+                  c.spatiotemporal.per_point);
     }
   }
   for (mrf::TemporalTerm term : grid.terms) {
@@ -150,6 +154,11 @@ int RunTune(const TuneArgs& a) {
                 best->spatiotemporal.per_point);
   }
   const label::TuningCandidate& chosen = result.candidates[result.best];
+  nlohmann::json scored = nlohmann::json::array();  // every candidate, for comparing data sets
+  for (const auto& c : result.candidates) {
+    scored.push_back({mrf::TemporalTermName(c.weights.temporal_term), c.weights.lambda_s,
+                      c.weights.lambda_t, c.spatiotemporal.per_patch, c.spatiotemporal.per_point});
+  }
   nlohmann::json provenance = {
       {"data", a.data},
       {"held_out", fold_names},
@@ -159,6 +168,8 @@ int RunTune(const TuneArgs& a) {
       {"candidates", result.candidates.size()},
       {"pre_mrf", ScoresJson(result.pre_mrf)},
       {"chosen", ScoresJson(chosen.spatiotemporal)},
+      {"grid", {{"columns", {"temporal_term", "lambda_s", "lambda_t", "per_patch", "per_point"}},
+                {"rows", scored}}},
   };
   const std::string out = a.out.empty() ? label::PairwiseWeightsPath(a.model).string() : a.out;
   if (const Status s = label::SavePairwiseWeights(chosen.weights, provenance.dump(), out); !s.ok()) {

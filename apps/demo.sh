@@ -25,7 +25,10 @@ train=$(seq -f '%02g' 0 $((sequences - 2)) | paste -sd, -)
 step "2/4 train on sequences $train (paper7 classes)"
 "$cli" train --data "$city" --sequences ${train//,/ } --classmap paper7 --out "$out/model.ulm"
 
-step "3/4 label the unseen sequence $last (window 3, history 1, TRW-S)"
+step "2b/4 tune the MRF's pairwise weights on held-out blocks of sequences $train (not $last)"
+"$cli" tune --model "$out/model.ulm" --data "$city" --sequences ${train//,/ } --quiet
+
+step "3/4 label the unseen sequence $last (window 3, history 1, TRW-S, the tuned weights)"
 rm -rf "$out/labels"
 "$cli" label --model "$out/model.ulm" --data "$city" --sequences "$last" --out "$out/labels" \
   --overlays --progress plain

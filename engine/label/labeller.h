@@ -43,16 +43,15 @@ struct LabelConfig {
   /// Weights of the pairwise terms (eq. 21 and Potts). The paper uses 1 and names the weights as
   /// its remedy for over-smoothing: the front end links every pair of patches sharing a
   /// superpixel (~50 spatial edges per patch on KITTI), so at 1 the pairwise sum swamps the
-  /// unaries. Defaults from a small grid (bench/RESULTS.md, "End to end"): the largest weights
-  /// that raise mean F0.5 over pre-MRF both on KITTI (model from seq 00, labelling seq 02) and on
-  /// the synthetic demo city. There is no separate validation drive in the mini data, so these
-  /// are fitted on the evaluated sequences: refit them on your own validation drives.
-  /// `urbanlabel tune` picks these three on the training drives (held-out frames, never the
-  /// evaluated ones) and writes them beside the model (pairwise_tuning.h); `label` reads them.
-  float lambda_s = 0.02f;
-  float lambda_t = 0.3f;
+  /// unaries. `urbanlabel tune` picks weights and temporal term on the training drives alone
+  /// (held-out blocks, pairwise_tuning.h) and writes them beside the model, where `label` reads
+  /// them. These defaults, for a model without such a file, are the grid point with the largest
+  /// mean held-out gain over pre-MRF across the two training sets at hand (KITTI 00 and the demo
+  /// city's 00-01; bench/RESULTS.md "Pairwise weights"): no evaluated frame chose them.
+  float lambda_s = 0.01f;
+  float lambda_t = 1.0f;
   /// How each temporal link scales lambda_t's Potts cost (potentials.h). The paper's uniform
-  /// term stays the default for a model without tuned weights.
+  /// term is the default: the scaled ones won on the demo city's held-out blocks only.
   mrf::TemporalTerm temporal_term = mrf::TemporalTerm::kPotts;
   /// TRW-S stopping rules. 10 iterations: on KITTI windows (~1,800 nodes, ~50k edges) the mean
   /// F0.5 at 10 equals that at 30 within 0.001, at a third of the time (bench/RESULTS.md).

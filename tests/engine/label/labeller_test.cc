@@ -206,8 +206,9 @@ TEST_F(LabellerTest, TuningScoresTheHeldOutFramesAsTheLabellerLabelsThem) {
   EXPECT_FALSE(folds[0].frames[1].links_to_earlier.at(0).empty());
 
   TuningGrid grid;
-  grid.lambda_s = {0.0f, 0.02f};
-  grid.lambda_t = {0.0f, 0.3f};
+  const LabelConfig own_config;
+  grid.lambda_s = {0.0f, own_config.lambda_s};
+  grid.lambda_t = {0.0f, own_config.lambda_t};
   grid.terms = {mrf::TemporalTerm::kPotts, mrf::TemporalTerm::kLinkStrength};
   const TuningResult r = TunePairwiseWeights(folds, grid, 0.5, 2).value();
   // lambda_t = 0 once per lambda_s (under the first term): 2 + 2 x 2.
@@ -223,9 +224,9 @@ TEST_F(LabellerTest, TuningScoresTheHeldOutFramesAsTheLabellerLabelsThem) {
   EXPECT_GT(r.pre_mrf.per_patch, 0.0);
 
   // The candidate of the labeller's own weights scores what `label` writes for the frames.
-  const auto& own = *std::find_if(r.candidates.begin(), r.candidates.end(), [](const auto& c) {
-    return c.weights.lambda_s == 0.02f && c.weights.lambda_t == 0.3f &&
-           c.weights.temporal_term == mrf::TemporalTerm::kPotts;
+  const auto& own = *std::find_if(r.candidates.begin(), r.candidates.end(), [&](const auto& c) {
+    return c.weights.lambda_s == own_config.lambda_s && c.weights.lambda_t == own_config.lambda_t &&
+           c.weights.temporal_term == own_config.temporal_term;
   });
   const fs::path dir = testing::MakeTempDir("label_tune");
   Run(*labeller, *root_, dir, 1, false);
