@@ -116,7 +116,7 @@ const CommandRegistrar kLabel{
       sub->add_option("--temporal-term", a->temporal_term,
                       "potts (the paper's), link_strength, link_overlap or confidence (default: "
                       "the weights file's, else potts)")
-          ->check(CLI::IsMember({"potts", "link_strength", "link_overlap", "confidence"}));
+          ->check(CLI::IsMember(mrf::TemporalTermNames()));
       sub->add_option("--pairwise", a->pairwise,
                       "Weights file from `urbanlabel tune` (default: <model>.mrf.json when it "
                       "exists; 'none': ignore it)");

@@ -205,7 +205,7 @@ const CommandRegistrar kTune{
           ->capture_default_str();
       sub->add_option("--terms", a->terms, "Temporal terms to try (default: all)")
           ->delimiter(',')
-          ->check(CLI::IsMember({"potts", "link_strength", "link_overlap", "confidence"}));
+          ->check(CLI::IsMember(mrf::TemporalTermNames()));
       sub->add_option("--out", a->out, "Weights file (default: <model>.mrf.json)");
       sub->add_option("--threads", a->threads, "Worker threads (0: all cores)")->capture_default_str();
       sub->add_flag("--quiet", a->quiet, "No progress messages");

@@ -63,9 +63,7 @@ struct TuningGrid {
   std::vector<float> lambda_s = {0.0f, 0.01f, 0.02f, 0.03f, 0.05f};
   /// 0 included: where no weight helps the held-out frames, the MRF is switched off.
   std::vector<float> lambda_t = {0.0f, 0.1f, 0.2f, 0.3f, 0.5f, 1.0f, 2.0f};
-  std::vector<mrf::TemporalTerm> terms = {
-      mrf::TemporalTerm::kPotts, mrf::TemporalTerm::kLinkStrength,
-      mrf::TemporalTerm::kLinkOverlap, mrf::TemporalTerm::kConfidence};
+  std::vector<mrf::TemporalTerm> terms = mrf::AllTemporalTerms();  ///< Potts first
 };
 
 struct TuningCandidate {

@@ -125,9 +125,19 @@ const char* TemporalTermName(TemporalTerm term) {
   return "potts";
 }
 
+std::vector<TemporalTerm> AllTemporalTerms() {
+  return {TemporalTerm::kPotts, TemporalTerm::kLinkStrength, TemporalTerm::kLinkOverlap,
+          TemporalTerm::kConfidence};
+}
+
+std::vector<std::string> TemporalTermNames() {
+  std::vector<std::string> names;
+  for (TemporalTerm t : AllTemporalTerms()) names.emplace_back(TemporalTermName(t));
+  return names;
+}
+
 std::optional<TemporalTerm> ParseTemporalTerm(std::string_view name) {
-  for (TemporalTerm t : {TemporalTerm::kPotts, TemporalTerm::kLinkStrength,
-                         TemporalTerm::kLinkOverlap, TemporalTerm::kConfidence}) {
+  for (TemporalTerm t : AllTemporalTerms()) {
     if (name == TemporalTermName(t)) return t;
   }
   return std::nullopt;

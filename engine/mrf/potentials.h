@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <optional>
 #include <span>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -65,6 +66,9 @@ enum class TemporalTerm {
 /// "potts", "link_strength", "link_overlap", "confidence".
 const char* TemporalTermName(TemporalTerm term);
 std::optional<TemporalTerm> ParseTemporalTerm(std::string_view name);
+/// Every term, in declaration order.
+std::vector<TemporalTerm> AllTemporalTerms();
+std::vector<std::string> TemporalTermNames();  ///< their names, for command-line checks
 
 /// min(1, shared / min(earlier_points, later_points)); 0 when either patch is empty.
 float LinkStrengthScale(int32_t shared_points, size_t earlier_points, size_t later_points);

@@ -32,8 +32,9 @@ TEST(MrfTemporalTerm, ScalesAndNames) {
   EXPECT_EQ(TemporalScaleStep(0.5f), kTemporalScaleSteps / 2);
   EXPECT_EQ(TemporalScaleStep(3.0f), kTemporalScaleSteps);
   EXPECT_EQ(TemporalScaleStep(std::nanf("")), 0);
-  for (TemporalTerm t : {TemporalTerm::kPotts, TemporalTerm::kLinkStrength,
-                         TemporalTerm::kLinkOverlap, TemporalTerm::kConfidence}) {
+  EXPECT_EQ(AllTemporalTerms().size(), 4u);
+  EXPECT_EQ(AllTemporalTerms().front(), TemporalTerm::kPotts);
+  for (TemporalTerm t : AllTemporalTerms()) {
     EXPECT_EQ(ParseTemporalTerm(TemporalTermName(t)), t);
   }
   EXPECT_FALSE(ParseTemporalTerm("uniform").has_value());
