@@ -124,7 +124,7 @@ int RunTune(const TuneArgs& a) {
   // The best candidate of each term, and the paper's term at the untuned defaults.
   std::printf("held-out mean F0.5 (per patch / per point), online window %d, history %d:\n",
               a.window, a.history);
-  std::printf("  %-34s %.3f / %.3f\n", "pre-MRF", result.pre_mrf.per_patch,
+  std::printf("  %-38s %.3f / %.3f\n", "pre-MRF", result.pre_mrf.per_patch,
               result.pre_mrf.per_point);
   const label::PairwiseWeights defaults;
   for (const auto& c : result.candidates) {
@@ -134,7 +134,7 @@ int RunTune(const TuneArgs& a) {
       std::snprintf(name, sizeof name, "%s %.2f / %.2f (untuned default)",
                     mrf::TemporalTermName(c.weights.temporal_term), c.weights.lambda_s,
                     c.weights.lambda_t);
-      std::printf("  %-34s %.3f / %.3f\n", name, c.spatiotemporal.per_patch,
+      std::printf("  %-38s %.3f / %.3f\n", name, c.spatiotemporal.per_patch,
                   c.spatiotemporal.per_point);
     }
   }
@@ -150,7 +150,7 @@ int RunTune(const TuneArgs& a) {
     char name[64];
     std::snprintf(name, sizeof name, "best %s: %.2f / %.2f", mrf::TemporalTermName(term),
                   best->weights.lambda_s, best->weights.lambda_t);
-    std::printf("  %-34s %.3f / %.3f\n", name, best->spatiotemporal.per_patch,
+    std::printf("  %-38s %.3f / %.3f\n", name, best->spatiotemporal.per_patch,
                 best->spatiotemporal.per_point);
   }
   const label::TuningCandidate& chosen = result.candidates[result.best];
