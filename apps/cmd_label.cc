@@ -114,8 +114,8 @@ const CommandRegistrar kLabel{
                           "Weight of the temporal term (default: the weights file's, else this)")
               ->capture_default_str();
       sub->add_option("--temporal-term", a->temporal_term,
-                      "potts (the paper's), link_strength, link_overlap or confidence (default: "
-                      "the weights file's, else potts)")
+                      "potts (the paper's), link_strength, link_overlap, confidence or agreement "
+                      "(default: the weights file's, else potts)")
           ->check(CLI::IsMember(mrf::TemporalTermNames()));
       sub->add_option("--pairwise", a->pairwise,
                       "Weights file from `urbanlabel tune` (default: <model>.mrf.json when it "

@@ -239,9 +239,13 @@ Result<std::vector<int>> Labeller::SolveWindow(
           } else if (costs->temporal_term == mrf::TemporalTerm::kLinkOverlap) {
             s.push_back(mrf::LinkOverlapScale(l.shared_points, earlier_points, later_points));
           } else {
-            s.push_back(mrf::ConfidenceScale(
-                {earlier.posteriors.data() + size_t(l.earlier) * K, size_t(K)},
-                {later.posteriors.data() + size_t(l.later) * K, size_t(K)}));
+            const std::span<const float> pa(earlier.posteriors.data() + size_t(l.earlier) * K,
+                                            size_t(K));
+            const std::span<const float> pb(later.posteriors.data() + size_t(l.later) * K,
+                                            size_t(K));
+            s.push_back(costs->temporal_term == mrf::TemporalTerm::kConfidence
+                            ? mrf::ConfidenceScale(pa, pb)
+                            : mrf::AgreementScale(pa, pb));
           }
         }
         set.scales = s;

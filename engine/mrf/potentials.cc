@@ -120,6 +120,7 @@ const char* TemporalTermName(TemporalTerm term) {
     case TemporalTerm::kLinkStrength: return "link_strength";
     case TemporalTerm::kLinkOverlap: return "link_overlap";
     case TemporalTerm::kConfidence: return "confidence";
+    case TemporalTerm::kAgreement: return "agreement";
     case TemporalTerm::kPotts: break;
   }
   return "potts";
@@ -127,7 +128,7 @@ const char* TemporalTermName(TemporalTerm term) {
 
 std::vector<TemporalTerm> AllTemporalTerms() {
   return {TemporalTerm::kPotts, TemporalTerm::kLinkStrength, TemporalTerm::kLinkOverlap,
-          TemporalTerm::kConfidence};
+          TemporalTerm::kConfidence, TemporalTerm::kAgreement};
 }
 
 std::vector<std::string> TemporalTermNames() {
@@ -159,6 +160,15 @@ float ConfidenceScale(std::span<const float> posterior_a, std::span<const float>
   const float conf_a = *std::max_element(posterior_a.begin(), posterior_a.end());
   const float conf_b = *std::max_element(posterior_b.begin(), posterior_b.end());
   return std::clamp(1.0f - std::min(conf_a, conf_b), 0.0f, 1.0f);
+}
+
+float AgreementScale(std::span<const float> posterior_a, std::span<const float> posterior_b) {
+  UL_CHECK(posterior_a.size() == posterior_b.size() && !posterior_a.empty());
+  double bc = 0.0;
+  for (size_t k = 0; k < posterior_a.size(); ++k) {
+    bc += std::sqrt(double(std::max(posterior_a[k], 0.0f)) * double(std::max(posterior_b[k], 0.0f)));
+  }
+  return float(std::min(bc, 1.0));
 }
 
 int TemporalScaleStep(float scale) {

@@ -62,8 +62,10 @@ enum class TemporalTerm {
                   ///< neither drag a large one nor be dragged by it
   kConfidence,    ///< s_e = 1 - min(max_k p_a(k), max_k p_b(k)): strong only where an end is
                   ///< unsure, so a confident error does not overwrite a confident neighbour
+  kAgreement,     ///< s_e = sum_k sqrt(p_a(k) p_b(k)) (Bhattacharyya): weak between ends whose
+                  ///< classifiers disagree, so neither drags the other
 };
-/// "potts", "link_strength", "link_overlap", "confidence".
+/// "potts", "link_strength", "link_overlap", "confidence", "agreement".
 const char* TemporalTermName(TemporalTerm term);
 std::optional<TemporalTerm> ParseTemporalTerm(std::string_view name);
 /// Every term, in declaration order.
@@ -76,6 +78,8 @@ float LinkStrengthScale(int32_t shared_points, size_t earlier_points, size_t lat
 float LinkOverlapScale(int32_t shared_points, size_t earlier_points, size_t later_points);
 /// 1 - min(max_k p_a(k), max_k p_b(k)) for two posteriors of the same length.
 float ConfidenceScale(std::span<const float> posterior_a, std::span<const float> posterior_b);
+/// min(1, sum_k sqrt(p_a(k) p_b(k))) for two posteriors of the same length.
+float AgreementScale(std::span<const float> posterior_a, std::span<const float> posterior_b);
 
 /// Per-link scales are rounded to multiples of 1 / kTemporalScaleSteps, so that a window shares
 /// at most kTemporalScaleSteps temporal matrices (TRW-S pads and transposes each distinct matrix

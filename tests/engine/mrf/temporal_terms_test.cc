@@ -26,13 +26,17 @@ TEST(MrfTemporalTerm, ScalesAndNames) {
   const std::vector<float> sure = {0.9f, 0.05f, 0.05f}, unsure = {0.4f, 0.35f, 0.25f};
   EXPECT_FLOAT_EQ(ConfidenceScale(sure, unsure), 0.6f);
   EXPECT_FLOAT_EQ(ConfidenceScale(sure, sure), 1.0f - 0.9f);
+  EXPECT_NEAR(AgreementScale(sure, sure), 1.0f, 1e-6f);
+  const std::vector<float> a = {1.0f, 0.0f, 0.0f}, b = {0.25f, 0.75f, 0.0f};
+  EXPECT_FLOAT_EQ(AgreementScale(a, b), 0.5f);  // sqrt(1 * 0.25)
+  EXPECT_FLOAT_EQ(AgreementScale(a, std::vector<float>{0.0f, 0.0f, 1.0f}), 0.0f);
   EXPECT_EQ(TemporalScaleStep(0.0f), 0);
   EXPECT_EQ(TemporalScaleStep(0.06f), 0);
   EXPECT_EQ(TemporalScaleStep(0.07f), 1);
   EXPECT_EQ(TemporalScaleStep(0.5f), kTemporalScaleSteps / 2);
   EXPECT_EQ(TemporalScaleStep(3.0f), kTemporalScaleSteps);
   EXPECT_EQ(TemporalScaleStep(std::nanf("")), 0);
-  EXPECT_EQ(AllTemporalTerms().size(), 4u);
+  EXPECT_EQ(AllTemporalTerms().size(), 5u);
   EXPECT_EQ(AllTemporalTerms().front(), TemporalTerm::kPotts);
   for (TemporalTerm t : AllTemporalTerms()) {
     EXPECT_EQ(ParseTemporalTerm(TemporalTermName(t)), t);
