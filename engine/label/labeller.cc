@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cstring>
 #include <map>
+#include <set>
 #include <omp.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -473,11 +475,39 @@ Result<pipeline::FrameOutputs> Labeller::EmitFrame(
 
 Result<pipeline::BatchSummary> LabelDataset(const Labeller& labeller, const fs::path& data_root,
                                             const LabelRunOptions& options) {
-  UL_ASSIGN_OR_RETURN(io::Dataset dataset, io::Dataset::Open(data_root, options.sequences));
+  // A sequence that cannot be opened (a bad calib.txt, poses.txt or times.txt) is skipped, not
+  // the whole run: each of its frames is reported failed with the reason, the others labelled.
+  std::vector<io::SequenceFailure> bad_sequences;
+  UL_ASSIGN_OR_RETURN(io::Dataset dataset,
+                      io::Dataset::OpenSkippingBadSequences(data_root, options.sequences, &bad_sequences));
+  pipeline::BatchOptions batch = options.batch;
   std::vector<pipeline::FrameJob> jobs;
   std::map<std::string, const io::Sequence*> by_name;
-  for (const auto& seq : dataset.sequences()) {
-    by_name[seq.name()] = &seq;
+  std::map<std::string, const io::SequenceFailure*> bad_by_name;
+  for (const auto& seq : dataset.sequences()) by_name[seq.name()] = &seq;
+  for (const auto& bad : bad_sequences) bad_by_name[bad.name] = &bad;
+  std::set<std::string> names;  // jobs in sequence order, good and bad alike
+  for (const auto& [name, seq] : by_name) names.insert(name);
+  for (const auto& [name, bad] : bad_by_name) names.insert(name);
+  for (const std::string& name : names) {
+    if (const auto it = bad_by_name.find(name); it != bad_by_name.end()) {
+      const io::SequenceFailure& bad = *it->second;
+      if (bad.frame_ids.empty() && batch.progress_stream) {  // nothing to list it under
+        std::fprintf(batch.progress_stream, "label: sequence %s skipped, no frames listed: %s\n", name.c_str(),
+                     bad.status.ToString().c_str());
+      }
+      for (size_t i = 0; i < bad.frame_ids.size(); ++i) {
+        pipeline::FrameJob job;
+        job.sequence = name;
+        job.frame = bad.frame_ids[i];
+        job.frame_index = i;
+        job.input_file = (data_root / "sequences" / name / "velodyne" / (bad.frame_ids[i] + ".bin")).string();
+        batch.known_failures[{job.sequence, job.frame}] = bad.status;
+        jobs.push_back(std::move(job));
+      }
+      continue;
+    }
+    const io::Sequence& seq = *by_name.at(name);
     for (size_t i = 0; i < seq.size(); ++i) {
       pipeline::FrameJob job;
       job.sequence = seq.name();
@@ -487,7 +517,6 @@ Result<pipeline::BatchSummary> LabelDataset(const Labeller& labeller, const fs::
       jobs.push_back(std::move(job));
     }
   }
-  pipeline::BatchOptions batch = options.batch;
   batch.context_frames = std::max(0, labeller.config().window - 1);
   batch.lookahead = labeller.lookahead();
   UL_ASSIGN_OR_RETURN(eval::TimingsWriter timings,

@@ -38,12 +38,14 @@ using ::ul::testing::Contains;
 
 constexpr size_t kFrames = 3;       // frames of the labelled sequence
 constexpr const char* kSeq = "00";  // the sequence every case damages
+constexpr const char* kSeqCopy = "01";  // its undamaged copy, where a case damages a whole sequence
 constexpr const char* kBad = "000001";
 
 // What a case expects of `label`.
 enum class Expect {
   kFrameFails,  ///< frame kBad is skipped and listed, the other frames are labelled
-  kRunFails,    ///< the run stops before labelling anything, naming the file
+  kSequenceFails,  ///< every frame of the sequence is skipped and listed, naming the file; an
+                   ///< undamaged second sequence is labelled
   kAllLabelled  ///< harmless: every frame is labelled
 };
 
@@ -185,38 +187,38 @@ std::vector<Case> Cases() {
                },
                Expect::kAllLabelled, {}, {}});
   // Per-sequence text files: the sequence cannot be opened.
-  c.push_back({"calib_absent", [](const fs::path& s) { fs::remove(s / "calib.txt"); }, Expect::kRunFails,
+  c.push_back({"calib_absent", [](const fs::path& s) { fs::remove(s / "calib.txt"); }, Expect::kSequenceFails,
                {"calib.txt", "does not exist"}, {"calib.txt", "does not exist"}});
   c.push_back({"calib_missing_p2", [](const fs::path& s) { RemoveLine(s / "calib.txt", "P2:"); },
-               Expect::kRunFails, {"calib.txt", "no P2 line"}, {"calib.txt", "no P2 line"}});
+               Expect::kSequenceFails, {"calib.txt", "no P2 line"}, {"calib.txt", "no P2 line"}});
   c.push_back({"calib_missing_tr", [](const fs::path& s) { RemoveLine(s / "calib.txt", "Tr:"); },
-               Expect::kRunFails, {"calib.txt", "no Tr"}, {"calib.txt", "no Tr"}});
+               Expect::kSequenceFails, {"calib.txt", "no Tr"}, {"calib.txt", "no Tr"}});
   c.push_back({"calib_malformed_number",
                [](const fs::path& s) { ReplaceLine(s / "calib.txt", 3, "P2: 1 2 3 4 5 6.0.1 7 8 9 10 11 12"); },
-               Expect::kRunFails, {"calib.txt", "line 3", "'6.0.1' is not a finite number"},
+               Expect::kSequenceFails, {"calib.txt", "line 3", "'6.0.1' is not a finite number"},
                {"calib.txt", "line 3"}});
   c.push_back({"calib_short_matrix",
                [](const fs::path& s) { ReplaceLine(s / "calib.txt", 3, "P2: 1 2 3 4 5 6 7 8 9 10 11"); },
-               Expect::kRunFails, {"calib.txt", "P2 has 11 numbers"}, {"calib.txt", "P2 has 11"}});
-  c.push_back({"poses_absent", [](const fs::path& s) { fs::remove(s / "poses.txt"); }, Expect::kRunFails,
+               Expect::kSequenceFails, {"calib.txt", "P2 has 11 numbers"}, {"calib.txt", "P2 has 11"}});
+  c.push_back({"poses_absent", [](const fs::path& s) { fs::remove(s / "poses.txt"); }, Expect::kSequenceFails,
                {"poses.txt", "does not exist"}, {"poses.txt", "does not exist"}});
   c.push_back({"poses_missing_line", [](const fs::path& s) { ::ul::testing::WriteText(s / "poses.txt", "1 0 0 0 0 1 0 0 0 0 1 0\n"); },
-               Expect::kRunFails, {"poses.txt", "has 1 rows", "needs 3"}, {"poses.txt", "needs 3"}});
+               Expect::kSequenceFails, {"poses.txt", "has 1 rows", "needs 3"}, {"poses.txt", "needs 3"}});
   c.push_back({"poses_malformed_row",
                [](const fs::path& s) { ReplaceLine(s / "poses.txt", 2, "1 0 0 0 0 1 0 0 0 0 1"); },
-               Expect::kRunFails, {"poses.txt", "line 2", "11 numbers; expected 12"},
+               Expect::kSequenceFails, {"poses.txt", "line 2", "11 numbers; expected 12"},
                {"poses.txt", "line 2"}});
   c.push_back({"poses_nan",
                [](const fs::path& s) { ReplaceLine(s / "poses.txt", 2, "1 0 0 nan 0 1 0 0 0 0 1 0"); },
-               Expect::kRunFails, {"poses.txt", "line 2", "'nan' is not a finite number"},
+               Expect::kSequenceFails, {"poses.txt", "line 2", "'nan' is not a finite number"},
                {"poses.txt", "line 2"}});
   c.push_back({"poses_not_a_rotation",
                [](const fs::path& s) { ReplaceLine(s / "poses.txt", 2, "0 0 0 1 0 0 0 2 0 0 0 3"); },
-               Expect::kRunFails, {"poses.txt", "line 2", "not a rotation"}, {"poses.txt", "line 2"}});
+               Expect::kSequenceFails, {"poses.txt", "line 2", "not a rotation"}, {"poses.txt", "line 2"}});
   c.push_back({"times_short", [](const fs::path& s) { ::ul::testing::WriteText(s / "times.txt", "0.0\n0.1\n"); },
-               Expect::kRunFails, {"times.txt", "has 2 rows", "needs 3"}, {"times.txt", "needs 3"}});
+               Expect::kSequenceFails, {"times.txt", "has 2 rows", "needs 3"}, {"times.txt", "needs 3"}});
   c.push_back({"times_malformed", [](const fs::path& s) { ReplaceLine(s / "times.txt", 2, "0.1s"); },
-               Expect::kRunFails, {"times.txt", "line 2", "'0.1s' is not a finite number"},
+               Expect::kSequenceFails, {"times.txt", "line 2", "'0.1s' is not a finite number"},
                {"times.txt", "line 2"}});
   c.push_back({"times_absent", [](const fs::path& s) { fs::remove(s / "times.txt"); },
                Expect::kAllLabelled, {}, {}});
@@ -303,25 +305,31 @@ TEST_F(BadInputTest, EveryDamagedFileIsNamedAndTheBatchCarriesOn) {
     fs::create_directories(data);
     fs::copy(*root_ / "city", data, fs::copy_options::recursive);
     const fs::path seq = data / "sequences" / kSeq;
+    if (c.expect == Expect::kSequenceFails) {  // a second, undamaged sequence to carry on with
+      fs::copy(seq, data / "sequences" / kSeqCopy, fs::copy_options::recursive);
+    }
     c.damage(seq);
 
     const auto summary = Label(*labeller, data, out);
     const fs::path labels_dir = out / "sequences" / kSeq / "labels";
     switch (c.expect) {
-      case Expect::kRunFails: {
-        // LabelDataset opens with Dataset::Open, so one bad sequence stops the whole run
-        // (the labeller's to change: see OpenSkippingBadSequences and known_failures).
-        ASSERT_FALSE(summary.ok());
-        ExpectHasAll(summary.status().message(), c.needles);
+      case Expect::kSequenceFails: {
+        // The sequence cannot be opened: its frames are reported, the run carries on.
+        ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+        EXPECT_EQ(summary->processed, kFrames);  // all of the undamaged copy, kSeqCopy
+        ASSERT_EQ(summary->failed, kFrames);
+        for (const FrameFailure& f : summary->failures) {
+          EXPECT_EQ(f.sequence, kSeq);
+          ExpectHasAll(f.message, c.needles);
+          EXPECT_TRUE(Contains(f.file, c.needles[0])) << f.file;
+        }
+        const auto listed = nlohmann::json::parse(io::ReadFile(FailuresPath(out)).value());
+        EXPECT_EQ(listed["failures"].size(), kFrames);
         EXPECT_FALSE(fs::exists(labels_dir));
-        // What a bulk run can report instead: the sequence, its frames and the same message.
-        std::vector<io::SequenceFailure> bad;
-        const auto rest = io::Dataset::OpenSkippingBadSequences(data, std::nullopt, &bad);
-        ASSERT_TRUE(rest.ok()) << rest.status().ToString();
-        EXPECT_TRUE(rest->sequences().empty());
-        ASSERT_EQ(bad.size(), 1u);
-        EXPECT_EQ(bad[0].frame_ids.size(), kFrames);
-        EXPECT_EQ(bad[0].status.message(), summary.status().message());
+        for (size_t i = 0; i < kFrames; ++i) {
+          const std::string id = ::ul::testing::FrameId(i);
+          EXPECT_TRUE(fs::exists(out / "sequences" / kSeqCopy / "labels" / (id + ".label"))) << id;
+        }
         break;
       }
       case Expect::kFrameFails: {
