@@ -21,6 +21,9 @@ run() { printf '\n$ %s\n' "$*" | tee -a "$log"; "$@" 2>&1 | tee -a "$log"; }
 
 echo "reproduce: $(date -u +%FT%TZ), $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg)" | tee -a "$log"
 run "$cli" train --data "$data" --sequences 00 --out "$out/kitti00.ulm" --quiet
+# The MRF's pairwise weights from held-out blocks of the training sequence (kitti00.ulm.mrf.json,
+# which label reads); the last label run below ignores it for the untuned defaults.
+run "$cli" tune --model "$out/kitti00.ulm" --data "$data" --sequences 00 --quiet
 run "$cli" bench frontend --data "$data" --repeats 3 --json "$out/frontend.json"
 run "$bench" --benchmark_filter='QuantiseKitti' --benchmark_min_time=0.2
 run "$cli" bench kernels --random --patches 200 --json "$out/kernels_random.json"
@@ -35,4 +38,9 @@ for mode in online batch; do
   run "$cli" eval --pred "$out/label_$mode" --data "$data" --sequences 02 \
     --json "$out/eval_$mode.json"
 done
+rm -rf "$out/label_default"
+run "$cli" label --model "$out/kitti00.ulm" --data "$data" --sequences 02 --pairwise none \
+  --out "$out/label_default" --progress off
+run "$cli" eval --pred "$out/label_default" --data "$data" --sequences 02 \
+  --json "$out/eval_default.json"
 echo "reproduce: done -> $out (log.txt, *.json)"
