@@ -53,6 +53,52 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
       }
     }
   }
+  BuildBundles();
+}
+
+double SparseExactIndex::Extra(uint32_t q, uint8_t state, uint8_t level) const {
+  const float* row = tables_.Row(state, q);
+  const float* row0 = tables_.Row(0, q);
+  return (double(row[level]) - double(row0[level])) - words_[q].base_delta[state];
+}
+
+void SparseExactIndex::BuildBundles() {
+  const uint32_t V = tables_.num_words();
+  bundles_.resize(V);
+  parent_.resize(V);
+  std::vector<std::pair<uint32_t, double>> entries;
+  for (uint32_t q = 0; q < V; ++q) {
+    parent_[q] = tables_.Parent(q);
+    Bundle& b = bundles_[q];
+    // q observed with its parent not (state 2), every child not observed (state 1).
+    entries.clear();
+    b.common = words_[q].base_delta[2];
+    const auto add_word = [&](uint32_t w, uint8_t state) {
+      for (uint32_t k = words_[w].posting_begin; k < words_[w].posting_end; ++k) {
+        entries.emplace_back(posting_exemplar_[k], Extra(w, state, posting_level_[k]));
+      }
+    };
+    add_word(q, 2);
+    for (uint32_t c : tables_.Children(q)) {
+      b.common += words_[c].base_delta[1];
+      add_word(c, 1);
+    }
+    std::sort(entries.begin(), entries.end(),
+              [](const auto& a, const auto& b) { return a.first < b.first; });  // stable sums below
+    b.begin = static_cast<uint32_t>(bundle_exemplar_.size());
+    for (size_t i = 0; i < entries.size();) {
+      const uint32_t e = entries[i].first;
+      double sum = 0.0;
+      for (; i < entries.size() && entries[i].first == e; ++i) sum += entries[i].second;
+      bundle_exemplar_.push_back(e);
+      bundle_delta_.push_back(sum + 0.0);  // + 0.0: never the accumulators' untouched mark -0.0
+    }
+    b.end = static_cast<uint32_t>(bundle_exemplar_.size());
+    // q observed with its parent observed too: q at state 3 replaces q at 2 (its own bundle) and
+    // q at 1 (its parent's). Two levels: one delta for the whole posting list.
+    b.pair_common = words_[q].base_delta[3] - words_[q].base_delta[2] - words_[q].base_delta[1];
+    b.pair_other = (words_[q].other_delta[2] - words_[q].other_delta[1] - words_[q].other_delta[0]) + 0.0;
+  }
 }
 
 namespace {
@@ -65,58 +111,61 @@ constexpr uint64_t kUntouchedBits = uint64_t{1} << 63;
 }  // namespace
 
 void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const {
-  thread_local std::vector<TouchedWord> touched;
-  tables_.FindTouched(observed, &touched);
-  // Per touched word: the correction at its base level applies to every exemplar (summed into
-  // `common`, the output's offset); the postings add the difference of their own level's
-  // correction to it.
   const std::span<const double> constant = tables_.ZeroObservationLogLik();
   const uint32_t E = static_cast<uint32_t>(constant.size());
-  double common = 0.0;
-  size_t postings = 0;
-  for (const auto [q, s] : touched) {
-    const WordEntry& w = words_[q];
-    common += w.base_delta[s];
-    postings += w.posting_end - w.posting_begin;
-  }
-  out->terms_evaluated = touched.size() + postings;
-  // Posting visits: (exemplar, delta) for every posting of every touched word.
-  double delta[16];
-  const auto for_each_posting = [&](auto visit) {
-    for (const auto [q, s] : touched) {
-      const WordEntry& w = words_[q];
-      // The bounds in locals: the visits' stores may alias the entry (the compiler cannot tell).
-      const uint32_t* const begin = posting_exemplar_.data() + w.posting_begin;
-      const uint32_t* const end = posting_exemplar_.data() + w.posting_end;
-      if (num_levels_ <= 2) {
-        // Two levels: every posting holds the other level, so one delta serves the whole list.
-        const double d = w.other_delta[s - 1];
-        for (const uint32_t* e = begin; e != end; ++e) visit(*e, d);
-      } else {
-        const float* row = tables_.Row(s, q);
-        const float* row0 = tables_.Row(0, q);
-        for (uint32_t l = 0; l < num_levels_; ++l) {
-          delta[l] = ((double(row[l]) - double(row0[l])) - w.base_delta[s]) + 0.0;  // never -0.0
-        }
-        const uint8_t* level = posting_level_.data() + w.posting_begin;
-        for (const uint32_t* e = begin; e != end; ++e) visit(*e, delta[*level++]);
-      }
-    }
+  // Which observed words have an observed parent: a bit per word, set and cleared here.
+  thread_local std::vector<uint64_t> is_observed;
+  if (is_observed.size() < tables_.num_words() / 64 + 1) is_observed.assign(tables_.num_words() / 64 + 1, 0);
+  for (uint32_t q : observed) is_observed[q >> 6] |= uint64_t{1} << (q & 63);
+  const auto observed_parent = [&](uint32_t q) {
+    const int32_t p = parent_[q];
+    return p >= 0 && (is_observed[uint32_t(p) >> 6] >> (uint32_t(p) & 63) & 1) != 0;
   };
+  double common = 0.0;
+  size_t visits = 0;
+  for (uint32_t q : observed) {
+    const Bundle& b = bundles_[q];
+    common += b.common;
+    visits += b.end - b.begin;
+    if (observed_parent(q)) {
+      common += b.pair_common;
+      visits += words_[q].posting_end - words_[q].posting_begin;
+    }
+  }
+  out->terms_evaluated = observed.size() + visits;
   // Corrections summed per exemplar in a scratch of E accumulators, -0.0 between calls.
   thread_local std::vector<double> acc;
   thread_local std::vector<uint32_t> listed;
   if (acc.size() < E) acc.assign(E, -0.0);
-  if (listed.size() < postings) listed.resize(postings);
+  if (listed.size() < visits) listed.resize(visits);
   double* a = acc.data();
   uint32_t* ids = listed.data();
   size_t n = 0;
-  for_each_posting([a, ids, &n](uint32_t e, double d) {
+  const auto visit = [a, ids, &n](uint32_t e, double d) {
     const double before = a[e];
     ids[n] = e;
     n += std::bit_cast<uint64_t>(before) == kUntouchedBits;  // listed once, without a branch
     a[e] = before + d;
-  });
+  };
+  double delta[16];
+  for (uint32_t q : observed) {
+    const Bundle& b = bundles_[q];
+    const uint32_t* exemplar = bundle_exemplar_.data();
+    const double* d = bundle_delta_.data();
+    for (uint32_t k = b.begin; k < b.end; ++k) visit(exemplar[k], d[k]);
+    if (!observed_parent(q)) continue;
+    // The parent is observed too: q's pair fix over q's own postings.
+    const uint32_t* begin = posting_exemplar_.data() + words_[q].posting_begin;
+    const uint32_t* end = posting_exemplar_.data() + words_[q].posting_end;
+    if (num_levels_ <= 2) {
+      for (const uint32_t* e = begin; e != end; ++e) visit(*e, b.pair_other);
+    } else {
+      for (uint8_t l = 0; l < num_levels_; ++l) delta[l] = (Extra(q, 3, l) - Extra(q, 2, l) - Extra(q, 1, l)) + 0.0;
+      const uint8_t* level = posting_level_.data() + words_[q].posting_begin;
+      for (const uint32_t* e = begin; e != end; ++e) visit(*e, delta[*level++]);
+    }
+  }
+  for (uint32_t q : observed) is_observed[q >> 6] = 0;
   out->form = LikelihoodOutput::Form::kSparse;
   out->num_exemplars = E;
   out->baseline = constant;

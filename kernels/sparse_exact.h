@@ -2,28 +2,34 @@
 // sparse_exact (SPEC section 4): ln p(z | C_i) = K_i + sum over touched words q (observed, or
 // whose parent is observed) of d_q(l_iq | z) - d_q(l_iq | 0), where K_i is exemplar i's
 // log-likelihood of the all-zero observation (WordTermTables::ZeroObservationLogLik, built
-// once). The corrections split into one common term per touched word (at the word's base
-// level, its most frequent one) plus an inverted index over the exemplars whose level differs
-// from the base. Exact for any sensor model and any level count (untouched words have the same
-// term as in the all-zero case).
+// once). Each touched word's correction splits into one common part (at the word's base level,
+// its most frequent one) plus an inverted index over the exemplars whose level differs from the
+// base. Exact for any sensor model and any level count (untouched words have the same term as
+// in the all-zero case).
 //
-// Output (LikelihoodOutput): kSparse, listing only the exemplars some posting reaches, with
-// baseline K_i and offset = the common corrections for all others, so that neither this kernel
-// nor the class posterior after it (kernels/class_log_sums.h) pays O(E) per patch. (Where the
-// postings reach ~45% of the exemplars, as on the paper-sized random model, the dense form
+// The corrections are grouped by observed word, so that the touched words need not be found:
+// an observed word q contributes its own correction at state 2 and its children's at state 1
+// (when neither its parent nor those children are observed), merged per exemplar at build into
+// one "bundle" (on a trained model an exemplar with word q often has q's children too: the
+// Chow-Liu tree links co-occurring words). When q's parent is observed as well, q is at state 3,
+// not at 2 (its bundle) and 1 (its parent's): a pair fix over q's own postings puts it right.
+//
+// Output (LikelihoodOutput): kSparse, listing only the exemplars some correction reaches, with
+// baseline K_i and offset = the common parts for all others, so that neither this kernel nor
+// the class posterior after it (kernels/class_log_sums.h) pays O(E) per patch. (Where the
+// corrections reach ~30% of the exemplars, as on the paper-sized random model, the dense form
 // measured no faster, kernel or posterior, so there is one form.)
 //
-// Cost model per patch: O(T) to find the T touched words (observed words and their children;
-// T ~ 20 on the KITTI-trained model, ~57 on the paper-sized random one), T common corrections,
-// then one visit per posting (sum over touched words of their posting-list lengths; ~320 a
-// patch on KITTI of E = 4,693, ~560 on the random model of E = 1,055): a double add into an
-// E-entry scratch whose untouched mark (-0.0) is read by that same load, so each exemplar is
-// listed once without a branch; then per listed exemplar one double written and its scratch
-// reset. Bytes: 2 lines per touched word (its tables entry and WordEntry), 4 bytes per
-// posting, 8 + 12 per listed exemplar (scratch, output). Limit (perf): the posting visits
-// (~1 ns each: a dependent load-add-store) and the touched words' scattered lines; on the
-// random model FindTouched (~0.3 us) and the ~450 listed outputs too. Nothing scales with V;
-// on KITTI nothing scales with E.
+// Cost model per patch of O observed words (KITTI-trained model: O ~ 10, E = 4,693; paper-sized
+// random model: O ~ 29, E = 1,055): per observed word its 24-byte bundle header and a parent
+// bit test; one visit per bundle entry and per pair-fix posting (~250 a patch on KITTI, ~150
+// exemplars listed; ~450 on the random model, ~290 listed): a double add into an E-entry
+// scratch whose untouched mark (-0.0) is read by that same load, so each exemplar is listed
+// once without a branch; then per listed exemplar one double written and its scratch reset.
+// Bytes: 12 per bundle entry (read in exemplar order), 8 + 12 per listed exemplar (scratch,
+// output). Limit (perf): the visits (~1 ns each, a dependent load-add-store at a scattered
+// exemplar). Nothing scales with V; nothing scales with E but the build. Build: bundles hold
+// each posting list twice (its word's and its parent's), 12 bytes an entry.
 #pragma once
 
 #include <cstdint>
@@ -50,12 +56,29 @@ class SparseExactIndex {
     double other_delta[3];  ///< [state - 1]
   };
   static_assert(sizeof(WordEntry) == 64);
+  // An observed word's corrections when its parent and children are not observed (its own at
+  // state 2, its children's at state 1), merged per exemplar at build; and the fix for when its
+  // parent is observed too (state 3 instead of 2 and of the parent bundle's 1).
+  struct Bundle {
+    uint32_t begin, end;  ///< into bundle_exemplar_ / bundle_delta_, exemplars ascending
+    double common;        ///< the base-level parts, common to all exemplars
+    double pair_common;   ///< the fix's common part
+    double pair_other;    ///< the fix at the other level (2 levels)
+  };
+  void BuildBundles();
+  /// d_q(l | state) - d_q(l | 0) less the word's common (base-level) part at that state.
+  double Extra(uint32_t q, uint8_t state, uint8_t level) const;
+
   const WordTermTables& tables_;
   uint32_t num_levels_;
   std::vector<uint8_t> base_level_;     ///< per word, its most frequent level
   std::vector<WordEntry> words_;
   std::vector<uint32_t> posting_exemplar_;  ///< exemplars off the word's base level, by word
-  std::vector<uint8_t> posting_level_;      ///< and their levels (unused for 2 levels: the other one)
+  std::vector<uint8_t> posting_level_;      ///< and their levels
+  std::vector<Bundle> bundles_;             ///< per word
+  std::vector<int32_t> parent_;             ///< per word, -1 for the root
+  std::vector<uint32_t> bundle_exemplar_;
+  std::vector<double> bundle_delta_;
 };
 
 }  // namespace ul::kernels
