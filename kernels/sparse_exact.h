@@ -10,8 +10,7 @@
 // The corrections are grouped by observed word, so that the touched words need not be found:
 // an observed word q contributes its own correction at state 2 and its children's at state 1
 // (when neither its parent nor those children are observed), merged per exemplar at build into
-// one "bundle" (on a trained model an exemplar with word q often has q's children too: the
-// Chow-Liu tree links co-occurring words). When q's parent is observed as well, q is at state 3,
+// one "bundle", read in exemplar order. When q's parent is observed as well, q is at state 3,
 // not at 2 (its bundle) and 1 (its parent's): a pair fix over q's own postings puts it right.
 //
 // Output (LikelihoodOutput): kSparse, listing only the exemplars some correction reaches, with
@@ -22,8 +21,9 @@
 //
 // Cost model per patch of O observed words (KITTI-trained model: O ~ 10, E = 4,693; paper-sized
 // random model: O ~ 29, E = 1,055): per observed word its 24-byte bundle header and a parent
-// bit test; one visit per bundle entry and per pair-fix posting (~250 a patch on KITTI, ~150
-// exemplars listed; ~450 on the random model, ~290 listed): a double add into an E-entry
+// bit test; one visit per bundle entry and per pair-fix posting (~285 a patch on KITTI, ~150
+// exemplars listed; ~505 on the random model, ~290 listed; merging saves only ~5% of the visits
+// of searching the touched words, the gain is that search): a double add into an E-entry
 // scratch whose untouched mark (-0.0) is read by that same load, so each exemplar is listed
 // once without a branch; then per listed exemplar one double written and its scratch reset.
 // Bytes: 12 per bundle entry (read in exemplar order), 8 + 12 per listed exemplar (scratch,
