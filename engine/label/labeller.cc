@@ -127,7 +127,10 @@ Result<FrameResult> Labeller::ComputeFrame(const io::Sequence& sequence, size_t 
   io::CameraView view;
   auto fe_or = frontend::RunFrontend(r.scene, config_.frontend, &view);
   if (!fe_or.ok()) {
-    return Status(fe_or.status().code(), sequence.ScanPath(index).string() + ": front end: " +
+    // The front end reads both inputs of the frame (superpixels from the image, planes and
+    // features from the scan and the image): name both.
+    return Status(fe_or.status().code(), sequence.ScanPath(index).string() + " with " +
+                                             sequence.ImagePath(index).string() + ": front end: " +
                                              fe_or.status().message());
   }
   const frontend::FrontendResult& fe = *fe_or;
