@@ -7,8 +7,10 @@
 // Stages the labeller writes, in pipeline order: load (image, scan, labels), image_segmentation
 // (superpixels), plane_extraction (the lidar-to-camera projection, then the planes),
 // patches, feature_extraction, classification, spatial_mrf, mrf_construction (scan mesh and
-// temporal links), inference (the window's TRW-S). total_ms is the frame's own wall clock, so it
-// exceeds their sum by the unstaged glue (copying patch arrays, ground-truth tallies).
+// temporal links), inference (the window's TRW-S), output (per-point labels, patch records and
+// overlays encoded for writing; the writing itself is the runner's). total_ms is the frame's own
+// wall clock, so it exceeds their sum by the unstaged glue (copying patch arrays, ground-truth
+// tallies).
 #pragma once
 
 #include <chrono>

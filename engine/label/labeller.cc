@@ -438,6 +438,7 @@ Result<pipeline::FrameOutputs> Labeller::EmitFrame(
   // of this frame is needed beyond its outputs.
   const FrameResult& f = *current;
   pipeline::FrameOutputs out;
+  eval::ScopedStageTimer output_timer(&current->timings, "output");  // until the return
   const std::vector<uint32_t> point_labels = PointLabels(f, f.spatiotemporal_labels);
   {
     std::string bytes(point_labels.size() * sizeof(uint32_t), '\0');
