@@ -57,9 +57,9 @@ void BM_LikelihoodKernel(benchmark::State& state) {
 }
 
 // The floor under the dense output form (a log-likelihood for every exemplar): writing the
-// E-double outputs of the same 64 patches with full-width stores, nothing computed. On this
-// model sparse_exact's postings reach ~45% of the exemplars, so it writes the dense form and
-// runs no faster than this (kernels/sparse_exact.h); on the KITTI model it lists ~7% of them.
+// E-double outputs of the same 64 patches with full-width stores, nothing computed. The
+// full kernels and the one-block bail-outs pay it; sparse_exact lists only the exemplars its
+// corrections reach (~28% of them on this model, ~3% on the KITTI one).
 void BM_LikelihoodKernelOutputFloor(benchmark::State& state) {
   const Fixture& f = GetFixture(2);
   const size_t E = f.model.exemplars.num_exemplars();
@@ -73,9 +73,10 @@ void BM_LikelihoodKernelOutputFloor(benchmark::State& state) {
 }
 BENCHMARK(BM_LikelihoodKernelOutputFloor)->Unit(benchmark::kMicrosecond);
 
-// The other floor that sparse_exact and both bail-outs share: finding the touched words (the
-// observed words and their children in the Chow-Liu tree, scattered look-ups) of the same 64
-// patches, nothing evaluated.
+// The other floor under both bail-outs: finding the touched words (the observed words and their
+// children in the Chow-Liu tree, scattered look-ups) of the same 64 patches, nothing evaluated.
+// (sparse_exact no longer searches them: its corrections are grouped per observed word at
+// build, kernels/sparse_exact.h.)
 void BM_LikelihoodKernelFindTouchedFloor(benchmark::State& state) {
   const Fixture& f = GetFixture(2);
   const ul::kernels::WordTermTables tables(f.model);
