@@ -83,8 +83,9 @@ void SparseExactIndex::BuildBundles() {
       b.common += words_[c].base_delta[1];
       add_word(c, 1);
     }
-    std::sort(entries.begin(), entries.end(),
-              [](const auto& a, const auto& b) { return a.first < b.first; });  // stable sums below
+    // Stable: each exemplar's entries are summed in a fixed order (q, then its children).
+    std::stable_sort(entries.begin(), entries.end(),
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
     b.begin = static_cast<uint32_t>(bundle_exemplar_.size());
     for (size_t i = 0; i < entries.size();) {
       const uint32_t e = entries[i].first;
