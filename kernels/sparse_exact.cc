@@ -151,9 +151,11 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
   double delta[16];
   for (uint32_t q : observed) {
     const Bundle& b = bundles_[q];
-    const uint32_t* exemplar = bundle_exemplar_.data();
-    const double* d = bundle_delta_.data();
-    for (uint32_t k = b.begin; k < b.end; ++k) visit(exemplar[k], d[k]);
+    // The bounds in locals: the listing's stores may alias the bundle (the compiler cannot tell).
+    const uint32_t* exemplar = bundle_exemplar_.data() + b.begin;
+    const uint32_t* const exemplar_end = bundle_exemplar_.data() + b.end;
+    const double* d = bundle_delta_.data() + b.begin;
+    for (; exemplar != exemplar_end; ++exemplar, ++d) visit(*exemplar, *d);
     if (!observed_parent(q)) continue;
     // The parent is observed too: q's pair fix over q's own postings.
     const uint32_t* begin = posting_exemplar_.data() + words_[q].posting_begin;
