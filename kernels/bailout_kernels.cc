@@ -16,16 +16,6 @@ namespace {
 
 constexpr float kNegInf = -std::numeric_limits<float>::infinity();
 
-// The kSurvivors form with room for `count` values: after a test discarded any exemplar only
-// the survivors are written (not E doubles of -infinity).
-void SetSurvivors(uint32_t E, const uint32_t* ids, size_t count, LikelihoodOutput* out) {
-  out->form = LikelihoodOutput::Form::kSurvivors;
-  out->num_exemplars = E;
-  out->baseline = {};
-  out->exemplars.assign(ids, ids + count);
-  out->log_lik.resize(count);
-}
-
 }  // namespace
 
 void ScalarBailout(const WordTermTables& tables, const BailoutSchedule& schedule,
@@ -63,7 +53,7 @@ void ScalarBailout(const WordTermTables& tables, const BailoutSchedule& schedule
     begin = end;
   }
   if (alive.size() < E) {
-    SetSurvivors(E, alive.data(), alive.size(), out);
+    out->SetListed(LikelihoodOutput::Form::kSurvivors, E, alive);
     for (size_t j = 0; j < alive.size(); ++j) out->log_lik[j] = total[alive[j]];
   } else {
     out->SetDense(E);
@@ -115,7 +105,9 @@ void SimdBailoutBatch(const WordTermTables& tables, const BailoutSchedule& sched
                                 LockstepMax(totals.data(), count), threshold);
       }
     }
-    SetSurvivors(E, reinterpret_cast<const uint32_t*>(ids.data()), count, &out);
+    // After a test discarded exemplars only the survivors are written, not E -infinities.
+    out.SetListed(LikelihoodOutput::Form::kSurvivors, E,
+                  {reinterpret_cast<const uint32_t*>(ids.data()), count});
     WidenToDoubles(totals.data(), out.log_lik.data(), count);
   }
 }

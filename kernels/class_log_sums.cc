@@ -20,21 +20,27 @@ constexpr double kTrustedSum = 1e-200;
 // The unlisted baseline mass is taken as S_k - W_k only while it keeps this share of S_k.
 constexpr double kTrustedRemainder = 1.0 / 1024.0;
 
-// ln sum over the entries i < n of class k of exp(value(i)) - shift, about the class's own
+// ln sum over the values v that for_each(f) passes to f of exp(v) - shift, about their own
 // maximum (the reference's way), for a class whose sum about the overall maximum is too small
 // to trust. Rare: every exemplar of the class trails the maximum by > ~460 nats.
-template <class Value>
-double OwnPeakLogSum(size_t n, const uint16_t* cls, uint16_t k, double shift, Value value) {
+template <class ForEach>
+double OwnPeakLogSum(double shift, ForEach for_each) {
   double peak = kNegInf;
-  for (size_t i = 0; i < n; ++i) {
-    if (cls[i] == k) peak = std::max(peak, value(i));
-  }
+  for_each([&](double v) { peak = std::max(peak, v); });
   if (peak == kNegInf) return kNegInf;
   double sum = 0.0;
-  for (size_t i = 0; i < n; ++i) {
-    if (cls[i] == k) sum += std::exp(value(i) - peak);
-  }
+  for_each([&](double v) { sum += std::exp(v - peak); });
   return (peak - shift) + std::log(sum);
+}
+
+// OwnPeakLogSum over the entries i < n of class k.
+template <class Value>
+double OwnPeakLogSum(size_t n, const uint16_t* cls, uint16_t k, double shift, Value value) {
+  return OwnPeakLogSum(shift, [&](auto f) {
+    for (size_t i = 0; i < n; ++i) {
+      if (cls[i] == k) f(value(i));
+    }
+  });
 }
 
 // From per-class sums of exp(v - shift): their logarithms, or the own-peak sum where too small.
@@ -154,15 +160,13 @@ double ClassLogSums::ComputeListed(const LikelihoodOutput& out, std::span<double
       log_sums[k] = std::log(total);
       continue;
     }
-    fill_slots();  // every member about the class's own maximum
-    const auto member_value = [&](size_t m) {
-      const int32_t j = slot[begin[m]];
-      return j >= 0 ? value[j] : baseline_[begin[m]];
-    };
-    double peak = kNegInf, sum = 0.0;
-    for (size_t m = 0; m < count; ++m) peak = std::max(peak, member_value(m));
-    for (size_t m = 0; m < count; ++m) sum += std::exp(member_value(m) - peak);
-    log_sums[k] = peak == kNegInf ? kNegInf : (peak - shift) + std::log(sum);
+    fill_slots();  // every member, listed or not, about the class's own maximum
+    log_sums[k] = OwnPeakLogSum(shift, [&](auto f) {
+      for (size_t m = 0; m < count; ++m) {
+        const int32_t j = slot[begin[m]];
+        f(j >= 0 ? value[j] : baseline_[begin[m]]);
+      }
+    });
   }
   if (slots_filled) {
     for (size_t j = 0; j < n; ++j) slot[out.exemplars[j]] = -1;

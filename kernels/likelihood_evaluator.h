@@ -81,6 +81,17 @@ struct LikelihoodOutput {
     log_lik.resize(E);
     baseline = {};
   }
+  /// Sets a listed form (kSurvivors, or kSparse with its baseline and offset) listing `ids`,
+  /// with room for their values (left to the caller).
+  void SetListed(Form listed_form, uint32_t E, std::span<const uint32_t> ids,
+                 std::span<const double> sparse_baseline = {}, double sparse_offset = 0.0) {
+    form = listed_form;
+    num_exemplars = E;
+    baseline = sparse_baseline;
+    offset = sparse_offset;
+    exemplars.assign(ids.begin(), ids.end());
+    log_lik.resize(ids.size());
+  }
 };
 
 /// Evaluates one model with one kernel. Built once per model (it may precompute layouts);

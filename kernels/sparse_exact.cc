@@ -19,13 +19,13 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
   for (size_t e = 0; e < E; ++e) {
     for (uint32_t q = 0; q < V; ++q) ++counts[size_t{q} * L + ex.level(e, q)];
   }
-  base_level_.resize(V);
+  std::vector<uint8_t> base_level(V);  // per word, its most frequent level
   words_.resize(V);
   uint32_t next = 0;
   for (uint32_t q = 0; q < V; ++q) {
     const uint32_t* c = &counts[size_t{q} * L];
     const uint8_t b = static_cast<uint8_t>(std::max_element(c, c + L) - c);
-    base_level_[q] = b;
+    base_level[q] = b;
     WordEntry& w = words_[q];
     w.posting_begin = next;
     next += static_cast<uint32_t>(E - c[b]);
@@ -33,11 +33,9 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
     const uint8_t other = L <= 2 ? 1 - b : b;
     w.base_delta[0] = 0.0;
     for (uint8_t st = 1; st < 4; ++st) {
-      const float* row = tables.Row(st, q);
-      const float* row0 = tables.Row(0, q);
-      w.base_delta[st] = double(row[b]) - double(row0[b]);
+      w.base_delta[st] = double(tables.Row(st, q)[b]) - double(tables.Row(0, q)[b]);
       // + 0.0: a zero delta is +0.0, never the accumulators' untouched mark -0.0 (Evaluate).
-      w.other_delta[st - 1] = ((double(row[other]) - double(row0[other])) - w.base_delta[st]) + 0.0;
+      w.other_delta[st - 1] = Extra(q, st, other) + 0.0;
     }
   }
   posting_exemplar_.resize(next);
@@ -47,7 +45,7 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
   for (size_t e = 0; e < E; ++e) {
     for (uint32_t q = 0; q < V; ++q) {
       const uint8_t l = ex.level(e, q);
-      if (l != base_level_[q]) {
+      if (l != base_level[q]) {
         posting_exemplar_[fill[q]] = static_cast<uint32_t>(e);
         posting_level_[fill[q]++] = l;
       }
@@ -65,11 +63,10 @@ double SparseExactIndex::Extra(uint32_t q, uint8_t state, uint8_t level) const {
 void SparseExactIndex::BuildBundles() {
   const uint32_t V = tables_.num_words();
   bundles_.resize(V);
-  parent_.resize(V);
   std::vector<std::pair<uint32_t, double>> entries;
   for (uint32_t q = 0; q < V; ++q) {
-    parent_[q] = tables_.Parent(q);
     Bundle& b = bundles_[q];
+    b.parent = tables_.Parent(q);
     // q observed with its parent not (state 2), every child not observed (state 1).
     entries.clear();
     b.common = words_[q].base_delta[2];
@@ -119,7 +116,7 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
   if (is_observed.size() < tables_.num_words() / 64 + 1) is_observed.assign(tables_.num_words() / 64 + 1, 0);
   for (uint32_t q : observed) is_observed[q >> 6] |= uint64_t{1} << (q & 63);
   const auto observed_parent = [&](uint32_t q) {
-    const int32_t p = parent_[q];
+    const int32_t p = bundles_[q].parent;
     return p >= 0 && (is_observed[uint32_t(p) >> 6] >> (uint32_t(p) & 63) & 1) != 0;
   };
   double common = 0.0;
@@ -169,12 +166,7 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
     }
   }
   for (uint32_t q : observed) is_observed[q >> 6] = 0;
-  out->form = LikelihoodOutput::Form::kSparse;
-  out->num_exemplars = E;
-  out->baseline = constant;
-  out->offset = common;
-  out->exemplars.assign(ids, ids + n);
-  out->log_lik.resize(n);
+  out->SetListed(LikelihoodOutput::Form::kSparse, E, {ids, n}, constant, common);
   for (size_t j = 0; j < n; ++j) {
     const uint32_t e = ids[j];
     out->log_lik[j] = (constant[e] + common) + a[e];

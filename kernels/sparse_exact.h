@@ -48,8 +48,9 @@ class SparseExactIndex {
   void Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const;
 
  private:
-  // Everything one touched word needs, in one cache line: the postings range, the correction
-  // at the base level per state, and (2 levels) the extra correction at the other level.
+  // A word's postings range, the common (base-level) part of its correction per state and (2
+  // levels) the extra correction at the other level: what the bundles are built from and what
+  // the pair fix reads.
   struct alignas(64) WordEntry {
     uint32_t posting_begin, posting_end;
     double base_delta[4];   ///< [state]; state 0 unused (no correction)
@@ -64,6 +65,7 @@ class SparseExactIndex {
     double common;        ///< the base-level parts, common to all exemplars
     double pair_common;   ///< the fix's common part
     double pair_other;    ///< the fix at the other level (2 levels)
+    int32_t parent;       ///< the word's parent in the tree, -1 for the root
   };
   void BuildBundles();
   /// d_q(l | state) - d_q(l | 0) less the word's common (base-level) part at that state.
@@ -71,12 +73,10 @@ class SparseExactIndex {
 
   const WordTermTables& tables_;
   uint32_t num_levels_;
-  std::vector<uint8_t> base_level_;     ///< per word, its most frequent level
   std::vector<WordEntry> words_;
   std::vector<uint32_t> posting_exemplar_;  ///< exemplars off the word's base level, by word
   std::vector<uint8_t> posting_level_;      ///< and their levels
   std::vector<Bundle> bundles_;             ///< per word
-  std::vector<int32_t> parent_;             ///< per word, -1 for the root
   std::vector<uint32_t> bundle_exemplar_;
   std::vector<double> bundle_delta_;
 };

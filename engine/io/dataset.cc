@@ -228,15 +228,9 @@ Result<std::vector<std::string>> ListSequenceNames(
 
 Result<Dataset> Dataset::Open(const fs::path& root,
                               const std::optional<std::vector<std::string>>& sequence_filter) {
-  UL_ASSIGN_OR_RETURN(const std::vector<std::string> names,
-                      ListSequenceNames(root, sequence_filter));
-  Dataset dataset;
-  dataset.root_ = root;
-  dataset.sequences_.reserve(names.size());
-  for (const std::string& name : names) {
-    UL_ASSIGN_OR_RETURN(Sequence seq, Sequence::Open(root / "sequences" / name));
-    dataset.sequences_.push_back(std::move(seq));
-  }
+  std::vector<SequenceFailure> failures;
+  UL_ASSIGN_OR_RETURN(Dataset dataset, OpenSkippingBadSequences(root, sequence_filter, &failures));
+  if (!failures.empty()) return failures.front().status;  // the first in name order
   return dataset;
 }
 

@@ -237,21 +237,11 @@ Result<std::vector<int>> Labeller::SolveWindow(
         std::vector<float>& s = scales.emplace_back();
         s.reserve(set.links.size());
         for (const mrf::PatchLink& l : set.links) {
-          const size_t earlier_points = earlier.patch_points[size_t(l.earlier)].size();
-          const size_t later_points = later.patch_points[size_t(l.later)].size();
-          if (costs->temporal_term == mrf::TemporalTerm::kLinkStrength) {
-            s.push_back(mrf::LinkStrengthScale(l.shared_points, earlier_points, later_points));
-          } else if (costs->temporal_term == mrf::TemporalTerm::kLinkOverlap) {
-            s.push_back(mrf::LinkOverlapScale(l.shared_points, earlier_points, later_points));
-          } else {
-            const std::span<const float> pa(earlier.posteriors.data() + size_t(l.earlier) * K,
-                                            size_t(K));
-            const std::span<const float> pb(later.posteriors.data() + size_t(l.later) * K,
-                                            size_t(K));
-            s.push_back(costs->temporal_term == mrf::TemporalTerm::kConfidence
-                            ? mrf::ConfidenceScale(pa, pb)
-                            : mrf::AgreementScale(pa, pb));
-          }
+          s.push_back(mrf::TemporalLinkScale(
+              costs->temporal_term, l.shared_points, earlier.patch_points[size_t(l.earlier)].size(),
+              later.patch_points[size_t(l.later)].size(),
+              std::span<const float>(earlier.posteriors.data() + size_t(l.earlier) * K, size_t(K)),
+              std::span<const float>(later.posteriors.data() + size_t(l.later) * K, size_t(K))));
         }
         set.scales = s;
       }

@@ -171,6 +171,19 @@ float AgreementScale(std::span<const float> posterior_a, std::span<const float> 
   return float(std::min(bc, 1.0));
 }
 
+float TemporalLinkScale(TemporalTerm term, int32_t shared_points, size_t earlier_points,
+                        size_t later_points, std::span<const float> earlier_posterior,
+                        std::span<const float> later_posterior) {
+  switch (term) {
+    case TemporalTerm::kLinkStrength: return LinkStrengthScale(shared_points, earlier_points, later_points);
+    case TemporalTerm::kLinkOverlap: return LinkOverlapScale(shared_points, earlier_points, later_points);
+    case TemporalTerm::kConfidence: return ConfidenceScale(earlier_posterior, later_posterior);
+    case TemporalTerm::kAgreement: return AgreementScale(earlier_posterior, later_posterior);
+    case TemporalTerm::kPotts: break;
+  }
+  return 1.0f;
+}
+
 int TemporalScaleStep(float scale) {
   if (!(scale > 0.0f)) return 0;  // also NaN
   return int(std::lround(std::min(scale, 1.0f) * float(kTemporalScaleSteps)));

@@ -81,6 +81,12 @@ float ConfidenceScale(std::span<const float> posterior_a, std::span<const float>
 /// min(1, sum_k sqrt(p_a(k) p_b(k))) for two posteriors of the same length.
 float AgreementScale(std::span<const float> posterior_a, std::span<const float> posterior_b);
 
+/// The scale s_e of one temporal link under `term`: 1 for Potts, else the matching function
+/// above, from the link's shared points, its two patches' point counts and their posteriors.
+float TemporalLinkScale(TemporalTerm term, int32_t shared_points, size_t earlier_points,
+                        size_t later_points, std::span<const float> earlier_posterior,
+                        std::span<const float> later_posterior);
+
 /// Per-link scales are rounded to multiples of 1 / kTemporalScaleSteps, so that a window shares
 /// at most kTemporalScaleSteps temporal matrices (TRW-S pads and transposes each distinct matrix
 /// once) instead of one per link; a link whose scale rounds to 0 is left out of the MRF.
