@@ -91,6 +91,52 @@ void BM_LikelihoodKernelFindTouchedFloor(benchmark::State& state) {
 }
 BENCHMARK(BM_LikelihoodKernelFindTouchedFloor)->Unit(benchmark::kMicrosecond);
 
+// The floor under any exact inverted-index evaluation, sparse_exact's included: one double
+// add per correction (each touched word's posting list: the exemplars off its most frequent
+// level), read from one contiguous list per patch into one E-entry scratch, nothing listed,
+// reset or written out. Every correction must be added at least once for an exact answer, so
+// this rate, against simd_bailout's in the same run, bounds the `sparse_exact >= 10x
+// simd_bailout` ratio any such kernel can reach on this model (bench/RESULTS.md, "kernels").
+void BM_LikelihoodKernelCorrectionsFloor(benchmark::State& state) {
+  const Fixture& f = GetFixture(2);
+  const auto& ex = f.model.exemplars;
+  const size_t E = ex.num_exemplars();
+  std::vector<uint32_t> most_frequent(ex.num_words);
+  for (uint32_t q = 0; q < ex.num_words; ++q) {
+    size_t ones = 0;
+    for (size_t e = 0; e < E; ++e) ones += ex.level(e, q) != 0;
+    most_frequent[q] = 2 * ones > E ? 1 : 0;
+  }
+  const ul::kernels::WordTermTables tables(f.model);
+  std::vector<std::vector<uint32_t>> exemplars(f.patches.size());
+  std::vector<std::vector<double>> deltas(f.patches.size());
+  std::vector<ul::kernels::TouchedWord> touched;
+  size_t corrections = 0;
+  for (size_t p = 0; p < f.spans.size(); ++p) {
+    tables.FindTouched(f.spans[p], &touched);
+    for (const auto& t : touched) {
+      for (size_t e = 0; e < E; ++e) {
+        if (ex.level(e, t.word) == most_frequent[t.word]) continue;
+        exemplars[p].push_back(static_cast<uint32_t>(e));
+        deltas[p].push_back(0.25 * t.state - 0.5);
+      }
+    }
+    corrections += exemplars[p].size();
+  }
+  std::vector<double> scratch(E, 0.0);
+  for (auto _ : state) {
+    for (size_t p = 0; p < f.spans.size(); ++p) {
+      double* a = scratch.data();
+      const double* d = deltas[p].data();
+      for (const uint32_t e : exemplars[p]) a[e] += *d++;
+    }
+    benchmark::DoNotOptimize(scratch.data());
+  }
+  state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(f.patches.size()));
+  state.counters["corrections_per_patch"] = double(corrections) / double(f.patches.size());
+}
+BENCHMARK(BM_LikelihoodKernelCorrectionsFloor)->Unit(benchmark::kMicrosecond);
+
 void KernelArgs(benchmark::internal::Benchmark* b) {
   for (int levels : {2, 16}) {
     for (LikelihoodKernel k : ul::kernels::AllLikelihoodKernels()) b->Args({int(k), levels});
