@@ -31,6 +31,10 @@ class Tokens {
     return text_.substr(start, pos_ - start);
   }
 
+  /// The most tokens the rest of the text can hold (each needs a character and a separator):
+  /// declared counts are checked against it before anything is allocated by them.
+  size_t MaxTokensLeft() const { return (text_.size() - pos_ + 1) / 2; }
+
   Status Error(const std::string& what) const {
     return Status(ErrorCode::kCorruptData,
                   name_ + ":" + std::to_string(token_line_) + ": " + what);
@@ -92,6 +96,10 @@ Result<PairwiseModel> ParseUai(std::string_view text, const std::string& name) {
   }
   constexpr long kMaxCount = 1L << 28;
   UL_ASSIGN_OR_RETURN(const long n, tok.Integer("the number of variables", kMaxCount));
+  if (size_t(n) > tok.MaxTokensLeft()) {
+    return tok.Error("declares " + std::to_string(n) + " variables, but the rest of the file (" +
+                     std::to_string(tok.MaxTokensLeft()) + " tokens at most) cannot hold their cardinalities");
+  }
   std::vector<int> card(n);
   int L = 1;
   for (long v = 0; v < n; ++v) {
@@ -102,6 +110,11 @@ Result<PairwiseModel> ParseUai(std::string_view text, const std::string& name) {
     L = std::max(L, int(c));
   }
   UL_ASSIGN_OR_RETURN(const long f, tok.Integer("the number of factors", kMaxCount));
+  if (size_t(f) > tok.MaxTokensLeft() / 2) {
+    return tok.Error("declares " + std::to_string(f) + " factors, but the rest of the file (" +
+                     std::to_string(tok.MaxTokensLeft()) +
+                     " tokens at most) cannot hold their scopes and tables (two tokens each at least)");
+  }
   std::vector<std::vector<int>> scopes(f);
   for (long k = 0; k < f; ++k) {
     UL_ASSIGN_OR_RETURN(const long arity, tok.Integer("the scope size of factor " +
@@ -124,6 +137,20 @@ Result<PairwiseModel> ParseUai(std::string_view text, const std::string& name) {
     }
   }
 
+  // The model is dense over L labels: n x L unary costs and an L x L matrix per pairwise factor,
+  // however small the factor's own table. Refuse what would not fit rather than allocate it.
+  size_t pairwise = 0;
+  for (const auto& scope : scopes) pairwise += scope.size() == 2;
+  const double bytes = 4.0 * (double(n) * L + double(pairwise) * L * L);
+  constexpr double kMaxBytes = 4.0 * (1ull << 30);
+  if (bytes > kMaxBytes) {
+    return Status(ErrorCode::kUnsupported,
+                  name + ": the model would need " + std::to_string(bytes / (1ull << 30)).substr(0, 6) +
+                      " GiB (" + std::to_string(n) + " variables x " + std::to_string(L) +
+                      " labels, " + std::to_string(pairwise) + " pairwise tables of " +
+                      std::to_string(L) + " x " + std::to_string(L) +
+                      "); the largest supported is 4 GiB");
+  }
   PairwiseModel model(int(n), L);
   for (long v = 0; v < n; ++v) {
     for (int x = card[v]; x < L; ++x) model.unary(int(v))[x] = kHardCost;

@@ -81,6 +81,15 @@ TEST(MrfUai, MalformedFilesNameTheLine) {
   ExpectError("MARKOV\n2\n2 2\n1\n1 0\n2\n1 nan\n", ErrorCode::kCorruptData, "t.uai:7:");
   ExpectError("MARKOV\n1\n2\n1\n1 0\n2\n1 1\n9\n", ErrorCode::kCorruptData,
               "t.uai:8: unexpected '9'");
+  // Declared counts are checked against what the file can hold before anything is allocated.
+  ExpectError("MARKOV\n200000000\n2 2\n", ErrorCode::kCorruptData,
+              "t.uai:2: declares 200000000 variables, but the rest of the file");
+  ExpectError("MARKOV\n2\n2 2\n100000000\n2 0 1\n", ErrorCode::kCorruptData,
+              "t.uai:4: declares 100000000 factors");
+  // A dense model over L = 4095 labels with 65 pairwise tables of L x L would need > 4 GiB.
+  std::string huge = "MARKOV\n3\n4095 1 1\n65\n";
+  for (int k = 0; k < 65; ++k) huge += "2 1 2\n";
+  ExpectError(huge, ErrorCode::kUnsupported, "t.uai: the model would need 4.0");
   const auto missing = ReadUai("/nonexistent/x.uai");
   ASSERT_FALSE(missing.ok());
   EXPECT_NE(missing.status().message().find("/nonexistent/x.uai"), std::string::npos);
