@@ -51,7 +51,7 @@ std::vector<std::vector<uint32_t>> PatchesFromData(const learn::TrainedModel& mo
     if (!wanted.empty() && std::find(wanted.begin(), wanted.end(), f.sequence) == wanted.end()) continue;
     ++frames;
     const io::Scene scene = LoadKittiFrame(root, f.sequence, f.frame, f.index);
-    auto front = frontend::RunFrontend(scene, frontend::FrontendConfig{});
+    auto front = frontend::RunFrontend(scene, model.config.frontend);
     if (!front.ok()) throw CommandError{"bench kernels: " + f.sequence + "/" + f.frame + ": " + front.status().message()};
     std::vector<uint32_t> point_patch(front->feature_point.size(), learn::kNoPatch);
     for (size_t r = 0; r < point_patch.size(); ++r) {

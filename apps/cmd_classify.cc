@@ -37,7 +37,7 @@ int RunClassify(const ClassifyArgs& args) {
   const io::Sequence& seq = dataset->sequences().front();
   const auto index = seq.Find(args.frame);
   if (!index) throw CommandError{"sequence " + args.sequence + " has no frame '" + args.frame + "'"};
-  auto frames = learn::RunFrontendOnFrames({{&seq, *index}}, frontend::FrontendConfig{}, 1, false);
+  auto frames = learn::RunFrontendOnFrames({{&seq, *index}}, model->config.frontend, 1, false);
   if (!frames.ok()) throw CommandError{frames.status().message()};
   const learn::TrainingFrame& f = frames->front();
   auto classifier = learn::MakeClassifier(*model);

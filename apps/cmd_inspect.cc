@@ -1,7 +1,9 @@
 // apps/cmd_inspect.cc
 // `urbanlabel inspect`: runs the front end (SPEC section 2, steps 1-4) on one KITTI frame and
 // writes PNGs for a person to check: superpixels, plane segments, and the patch graph over the
-// image (like Fig. 5 of Posner et al. 2009).
+// image (like Fig. 5 of Posner et al. 2009). The front end's settings come from a training
+// config (`--config`, to try settings before training with them) or a model (`--model`, to see
+// what it was trained with); the defaults otherwise.
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
@@ -15,6 +17,8 @@
 #include "apps/command_registry.h"
 #include "apps/frontend_data.h"
 #include "engine/frontend/frontend.h"
+#include "engine/learn/config.h"
+#include "engine/learn/model_file.h"
 
 namespace ul::app {
 namespace {
@@ -22,7 +26,23 @@ namespace {
 struct Options {
   std::string data = DefaultKittiRoot();
   std::string sequence, frame, out;
+  std::string config, model;  ///< where the front end's settings come from (at most one)
 };
+
+frontend::FrontendConfig FrontendSettings(const Options& opt) {
+  if (!opt.config.empty() && !opt.model.empty()) throw CommandError{"give --config or --model, not both"};
+  if (!opt.config.empty()) {
+    auto c = learn::LoadLearnConfig(opt.config);
+    if (!c.ok()) throw CommandError{c.status().message()};
+    return c->frontend;
+  }
+  if (!opt.model.empty()) {
+    auto m = learn::LoadModel(opt.model);
+    if (!m.ok()) throw CommandError{m.status().message()};
+    return m->config.frontend;
+  }
+  return {};
+}
 
 cv::Vec3b RandomColour(std::mt19937* rng) {
   std::uniform_int_distribution<int> c(40, 255);
@@ -50,6 +70,7 @@ void Write(const std::filesystem::path& path, const cv::Mat& img) {
 }
 
 int Run(const Options& opt) {
+  const frontend::FrontendConfig settings = FrontendSettings(opt);
   const auto frames = ListKittiFrames(opt.data);
   const FrameRef* ref = nullptr;
   for (const auto& f : frames) {
@@ -61,7 +82,7 @@ int Run(const Options& opt) {
   }
   const io::Scene scene = LoadKittiFrame(opt.data, ref->sequence, ref->frame, ref->index);
   io::CameraView view;
-  auto result = frontend::RunFrontend(scene, frontend::FrontendConfig(), &view);
+  auto result = frontend::RunFrontend(scene, settings, &view);
   if (!result.ok()) throw CommandError{result.status().ToString()};
   const frontend::FrontendResult& r = *result;
   std::error_code ec;
@@ -133,7 +154,7 @@ int Run(const Options& opt) {
               "times: superpixels %.1f ms, planes %.1f ms, patches %.1f ms, features %.1f ms\n",
               ref->sequence.c_str(), ref->frame.c_str(), r.superpixels.count, r.planes.segments.size(),
               r.planes.num_planar_cells, r.planes.num_cells, view.size(), r.patches.patches.size(),
-              r.patches.dropped_small_patch, frontend::FrontendConfig().patches.min_points,
+              r.patches.dropped_small_patch, settings.patches.min_points,
               r.patches.edges.size(), r.timings.superpixels_ms, r.timings.planes_ms,
               r.timings.patches_ms, r.timings.features_ms);
   return 0;
@@ -147,6 +168,10 @@ const CommandRegistrar kRegistrar(
       sub->add_option("--sequence", opt->sequence, "sequence, e.g. 00")->required();
       sub->add_option("--frame", opt->frame, "frame file stem, e.g. 000000")->required();
       sub->add_option("--out", opt->out, "output folder for the PNGs")->required();
+      sub->add_option("--config", opt->config,
+                      "front-end settings from a training config JSON (its superpixels, planes and patches "
+                      "sections; engine/learn/config.h)");
+      sub->add_option("--model", opt->model, "front-end settings a model was trained with");
       return [opt] { return Run(*opt); };
     });
 

@@ -51,7 +51,7 @@ int RunTrain(const TrainArgs& args) {
   }
   if (refs.empty()) throw CommandError{"no frames in the training sequences under '" + args.data + "'"};
   const auto progress = [&](std::string_view m) { Progress(args, m); };
-  auto frames = learn::RunFrontendOnFrames(refs, frontend::FrontendConfig{}, args.threads,
+  auto frames = learn::RunFrontendOnFrames(refs, config.frontend, args.threads,
                                            /*require_labels=*/true, progress);
   if (!frames.ok()) throw CommandError{frames.status().message()};
   const double frontend_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

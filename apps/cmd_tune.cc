@@ -80,7 +80,7 @@ int RunTune(const TuneArgs& a) {
   }
   block_begin.push_back(refs.size());
   const std::vector<learn::TrainingFrame> frames = ValueOrThrow(learn::RunFrontendOnFrames(
-      refs, frontend::FrontendConfig{}, a.threads, /*require_labels=*/true, progress));
+      refs, model.config.frontend, a.threads, /*require_labels=*/true, progress));
 
   label::LabelConfig config;
   config.window = a.window;

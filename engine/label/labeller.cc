@@ -125,7 +125,7 @@ Result<FrameResult> Labeller::ComputeFrame(const io::Sequence& sequence, size_t 
     UL_ASSIGN_OR_RETURN(r.scene, sequence.LoadFrame(index));
   }
   io::CameraView view;
-  auto fe_or = frontend::RunFrontend(r.scene, config_.frontend, &view);
+  auto fe_or = frontend::RunFrontend(r.scene, model_.config.frontend, &view);
   if (!fe_or.ok()) {
     // The front end reads both inputs of the frame (superpixels from the image, planes and
     // features from the scan and the image): name both.

@@ -61,7 +61,6 @@ struct LabelConfig {
   mrf::TrwsOptions trws = {.max_iterations = 10, .labels_every = 5};
   mrf::ScanMeshOptions mesh;
   mrf::TemporalLinkOptions links;
-  frontend::FrontendConfig frontend;  ///< must match the one the model was trained with
   /// Overrides the model's classifier kernel (e.g. "sparse_exact"); empty keeps the model's.
   std::string kernel;
   bool overlays = false;              ///< write OUT/sequences/<seq>/overlays/<frame>.png

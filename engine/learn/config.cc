@@ -62,8 +62,9 @@ Result<LearnConfig> ParseLearnConfig(std::string_view text) {
     return Status(ErrorCode::kCorruptData, std::string("learn config: malformed JSON: ") + e.what());
   }
   if (!root.is_object()) return Status(ErrorCode::kInvalidArgument, "learn config: the document must be an object");
-  static const std::set<std::string> kSections = {"vocabulary", "quantiser", "chow_liu",
-                                                  "sensor",     "exemplars", "classifier"};
+  static const std::set<std::string> kSections = {"superpixels", "planes",   "patches",
+                                                  "vocabulary",  "quantiser", "chow_liu",
+                                                  "sensor",      "exemplars", "classifier"};
   for (const auto& item : root.items()) {
     if (!kSections.count(item.key())) {
       return Status(ErrorCode::kInvalidArgument, "learn config: unknown section '" + item.key() + "'");
@@ -71,6 +72,49 @@ Result<LearnConfig> ParseLearnConfig(std::string_view text) {
   }
   LearnConfig c;
   Status status;
+  {
+    auto& sp = c.frontend.superpixels;
+    Section s(root, "superpixels", &status);
+    s.Get("sigma", &sp.sigma);
+    s.Get("k", &sp.k);
+    s.Get("min_size", &sp.min_size);
+    s.Get("weight_drop_bits", &sp.weight_drop_bits);
+    s.Check(sp.sigma >= 0.0 && sp.sigma <= 100.0, "sigma", "in [0, 100] (pixels)");
+    s.Check(sp.k > 0.0f, "k", "> 0");
+    s.Check(sp.min_size >= 0, "min_size", ">= 0");
+    s.Check(sp.weight_drop_bits >= 0 && sp.weight_drop_bits <= 23, "weight_drop_bits", "in [0, 23]");
+    s.RejectUnknown();
+  }
+  {
+    auto& pl = c.frontend.planes;
+    Section s(root, "planes", &status);
+    s.Get("cell_size_m", &pl.cell_size_m);
+    s.Get("min_cell_points", &pl.min_cell_points);
+    s.Get("max_iterations", &pl.max_iterations);
+    s.Get("max_scoring_points", &pl.max_scoring_points);
+    s.Get("noise_sigma_m", &pl.noise_sigma_m);
+    s.Get("min_inlier_fraction", &pl.min_inlier_fraction);
+    s.Get("max_rms_m", &pl.max_rms_m);
+    s.Get("merge_angle_deg", &pl.merge_angle_deg);
+    s.Get("merge_offset_m", &pl.merge_offset_m);
+    s.Get("seed", &pl.seed);
+    s.Check(pl.cell_size_m > 0.0f, "cell_size_m", "> 0 (metres)");
+    s.Check(pl.min_cell_points >= 3, "min_cell_points", ">= 3 (a plane needs three points)");
+    s.Check(pl.max_iterations >= 1, "max_iterations", ">= 1");
+    s.Check(pl.max_scoring_points >= 3, "max_scoring_points", ">= 3");
+    s.Check(pl.noise_sigma_m > 0.0f, "noise_sigma_m", "> 0");
+    s.Check(pl.min_inlier_fraction > 0.0f && pl.min_inlier_fraction <= 1.0f, "min_inlier_fraction", "in (0, 1]");
+    s.Check(pl.max_rms_m > 0.0f, "max_rms_m", "> 0");
+    s.Check(pl.merge_angle_deg >= 0.0f && pl.merge_angle_deg <= 90.0f, "merge_angle_deg", "in [0, 90]");
+    s.Check(pl.merge_offset_m >= 0.0f, "merge_offset_m", ">= 0");
+    s.RejectUnknown();
+  }
+  {
+    Section s(root, "patches", &status);
+    s.Get("min_points", &c.frontend.patches.min_points);
+    s.Check(c.frontend.patches.min_points >= 1, "min_points", ">= 1");
+    s.RejectUnknown();
+  }
   {
     Section s(root, "vocabulary", &status);
     s.Get("tau", &c.vocabulary.tau);
@@ -153,6 +197,23 @@ Result<LearnConfig> LoadLearnConfig(const std::string& path) {
 
 std::string LearnConfigToJson(const LearnConfig& c) {
   json root;
+  const auto& sp = c.frontend.superpixels;
+  root["superpixels"] = {{"sigma", sp.sigma},
+                         {"k", sp.k},
+                         {"min_size", sp.min_size},
+                         {"weight_drop_bits", sp.weight_drop_bits}};
+  const auto& pl = c.frontend.planes;
+  root["planes"] = {{"cell_size_m", pl.cell_size_m},
+                    {"min_cell_points", pl.min_cell_points},
+                    {"max_iterations", pl.max_iterations},
+                    {"max_scoring_points", pl.max_scoring_points},
+                    {"noise_sigma_m", pl.noise_sigma_m},
+                    {"min_inlier_fraction", pl.min_inlier_fraction},
+                    {"max_rms_m", pl.max_rms_m},
+                    {"merge_angle_deg", pl.merge_angle_deg},
+                    {"merge_offset_m", pl.merge_offset_m},
+                    {"seed", pl.seed}};
+  root["patches"] = {{"min_points", c.frontend.patches.min_points}};
   root["vocabulary"] = {{"tau", c.vocabulary.tau},
                         {"learning_rate", c.vocabulary.learning_rate},
                         {"seed", c.vocabulary.seed},

@@ -1,13 +1,16 @@
 // engine/learn/config.h
-// Everything `urbanlabel train` learns with, as one JSON document (nlohmann): vocabulary,
-// quantiser, Chow-Liu, sensor model, exemplar selection and classifier settings. Defaults are the
-// paper's where it gives one (TP 0.35, FP 0, bail-out epsilon 1e-6); the model file stores the
-// config it was trained with.
+// Everything `urbanlabel train` learns with, as one JSON document (nlohmann): the front end
+// (superpixels, planes, patches), vocabulary, quantiser, Chow-Liu, sensor model, exemplar
+// selection and classifier settings. Defaults are the paper's where it gives one (TP 0.35, FP 0,
+// bail-out epsilon 1e-6); the model file stores the config it was trained with, and every
+// command that runs the front end for a model (label, tune, classify) takes it from there, so
+// the patches a model labels are cut the way its exemplars were.
 #pragma once
 
 #include <string>
 #include <string_view>
 
+#include "engine/frontend/frontend.h"
 #include "engine/learn/chow_liu.h"
 #include "engine/learn/classifier.h"
 #include "engine/learn/quantiser.h"
@@ -19,6 +22,11 @@ namespace ul::learn {
 
 /// JSON layout (every key optional; unknown keys are an error so typos do not pass silently):
 /// {
+///   "superpixels": {"sigma": 0.8, "k": 400, "min_size": 80, "weight_drop_bits": 9},
+///   "planes": {"cell_size_m": 0.75, "min_cell_points": 6, "max_iterations": 40,
+///              "max_scoring_points": 48, "noise_sigma_m": 0.03, "min_inlier_fraction": 0.6,
+///              "max_rms_m": 0.05, "merge_angle_deg": 10, "merge_offset_m": 0.1, "seed": 1},
+///   "patches": {"min_points": 5},
 ///   "vocabulary": {"tau": 2.6, "learning_rate": 0.0, "seed": 1, "batch_size": 256,
 ///                  "max_words": 0, "max_training_points": 60000},
 ///   "quantiser": {"kind": "seeded" | "flat" | "hnsw" | "ivf", "hnsw_m": 16,
@@ -31,6 +39,10 @@ namespace ul::learn {
 ///                  "block_words": 0}
 /// }
 struct LearnConfig {
+  /// The front end (engine/frontend: superpixels.h, planes.h, patches.h document each key).
+  /// Models trained before it was configurable store no such sections and get these defaults,
+  /// which is what they were trained with.
+  frontend::FrontendConfig frontend;
   LeaderFollowerConfig vocabulary;
   /// Points drawn (seeded, without replacement) for the vocabulary; 0: all training points.
   /// The default bounds the clustering time (about 40 s on the loaded 2-core host for 60,000

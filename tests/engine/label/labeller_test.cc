@@ -100,6 +100,28 @@ std::string* LabellerTest::model_bytes_ = nullptr;
 
 class LabellerModeTest : public LabellerTest, public ::testing::WithParamInterface<WindowMode> {};
 
+// The front end runs with the settings the model was trained with (its stored config), not
+// the defaults: a model whose patches need 60 points gets no smaller patch in label.
+TEST_F(LabellerTest, FrontEndUsesTheModelsSettings) {
+  auto dataset = io::Dataset::Open(*root_, std::vector<std::string>{"01"});
+  ASSERT_TRUE(dataset.ok()) << dataset.status().ToString();
+  const auto smallest_patch = [&](int min_points) {
+    auto model = learn::ParseModel(*model_bytes_, "test model");
+    EXPECT_TRUE(model.ok());
+    model->config.frontend.patches.min_points = min_points;
+    auto labeller = Labeller::Create(std::move(model).value(), LabelConfig{});
+    EXPECT_TRUE(labeller.ok()) << labeller.status().ToString();
+    auto frame = (*labeller)->ComputeFrame(dataset->sequences()[0], 0);
+    EXPECT_TRUE(frame.ok()) << frame.status().ToString();
+    size_t smallest = SIZE_MAX;
+    for (const auto& p : frame->patch_points) smallest = std::min(smallest, p.size());
+    EXPECT_GT(frame->num_patches, 0);
+    return smallest;
+  };
+  EXPECT_LT(smallest_patch(5), 60u);  // the default leaves smaller patches in this frame
+  EXPECT_GE(smallest_patch(60), 60u);
+}
+
 TEST_P(LabellerModeTest, OutputsIndependentOfThreadsAndResumable) {
   auto labeller = MakeLabeller(GetParam());
   const fs::path dir = testing::MakeTempDir("label");

@@ -69,6 +69,19 @@ TEST(ModelFileTest, SaveLoadClassifyIsBitIdentical) {
   ExpectSamePosteriors(f.model, *loaded, f.frames[2]);
 }
 
+// The front end's settings travel in the stored config, for label, tune and classify to use.
+TEST(ModelFileTest, FrontEndSettingsRoundTrip) {
+  TrainedModel model = Trained().model;
+  model.config.frontend.superpixels.k = 123.0f;
+  model.config.frontend.planes.cell_size_m = 0.5f;
+  model.config.frontend.patches.min_points = 9;
+  auto loaded = ParseModel(SerializeModel(model), "frontend.ulm");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().message();
+  EXPECT_FLOAT_EQ(loaded->config.frontend.superpixels.k, 123.0f);
+  EXPECT_FLOAT_EQ(loaded->config.frontend.planes.cell_size_m, 0.5f);
+  EXPECT_EQ(loaded->config.frontend.patches.min_points, 9);
+}
+
 // The default quantiser stores its centre graph, not a FAISS index.
 TEST(ModelFileTest, SeededQuantiserRoundTrips) {
   ASSERT_EQ(LearnConfig{}.quantiser.kind, QuantiserKind::kSeeded);

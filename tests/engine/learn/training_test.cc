@@ -118,5 +118,40 @@ TEST(LearnConfigTest, DefaultsRoundTripAndErrorsNameTheKey) {
   EXPECT_NE(typo.status().message().find("vocabulary.tua"), std::string::npos) << typo.status().message();
 }
 
+TEST(LearnConfigTest, FrontEndSettingsParseRoundTripAndDefaultWhenAbsent) {
+  // A stored config from before the front end was configurable has no such sections: defaults.
+  auto old = ParseLearnConfig(R"({"vocabulary": {"tau": 2.6}})");
+  ASSERT_TRUE(old.ok()) << old.status().message();
+  const frontend::FrontendConfig defaults;
+  EXPECT_EQ(old->frontend.superpixels.k, defaults.superpixels.k);
+  EXPECT_EQ(old->frontend.patches.min_points, defaults.patches.min_points);
+  auto custom = ParseLearnConfig(
+      R"({"superpixels": {"k": 250, "sigma": 0.5, "min_size": 40, "weight_drop_bits": 0},
+          "planes": {"cell_size_m": 1.0, "seed": 7}, "patches": {"min_points": 12}})");
+  ASSERT_TRUE(custom.ok()) << custom.status().message();
+  EXPECT_FLOAT_EQ(custom->frontend.superpixels.k, 250.0f);
+  EXPECT_DOUBLE_EQ(custom->frontend.superpixels.sigma, 0.5);
+  EXPECT_EQ(custom->frontend.superpixels.min_size, 40);
+  EXPECT_EQ(custom->frontend.superpixels.weight_drop_bits, 0);
+  EXPECT_FLOAT_EQ(custom->frontend.planes.cell_size_m, 1.0f);
+  EXPECT_EQ(custom->frontend.planes.seed, 7u);
+  EXPECT_EQ(custom->frontend.patches.min_points, 12);
+  auto again = ParseLearnConfig(LearnConfigToJson(*custom));
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(LearnConfigToJson(*again), LearnConfigToJson(*custom));
+  for (const auto& [bad, key] : std::vector<std::pair<const char*, const char*>>{
+           {R"({"superpixels": {"k": 0}})", "superpixels.k"},
+           {R"({"superpixels": {"weight_drop_bits": 24}})", "superpixels.weight_drop_bits"},
+           {R"({"superpixels": {"sigma": -1}})", "superpixels.sigma"},
+           {R"({"planes": {"min_cell_points": 2}})", "planes.min_cell_points"},
+           {R"({"planes": {"min_inlier_fraction": 1.5}})", "planes.min_inlier_fraction"},
+           {R"({"patches": {"min_points": 0}})", "patches.min_points"},
+           {R"({"patches": {"min_pts": 3}})", "patches.min_pts"}}) {
+    auto r = ParseLearnConfig(bad);
+    ASSERT_FALSE(r.ok()) << bad;
+    EXPECT_NE(r.status().message().find(key), std::string::npos) << r.status().message();
+  }
+}
+
 }  // namespace
 }  // namespace ul::learn
