@@ -11,6 +11,8 @@
 #include <cstring>
 #include <string_view>
 
+#include "engine/io/png_decode.h"
+
 namespace ul::io {
 namespace fs = std::filesystem;
 
@@ -135,6 +137,7 @@ Result<Sequence> Sequence::Open(const fs::path& seq_dir) {
     UL_ASSIGN_OR_RETURN(seq.times_, LoadTimes(times_txt));
     if (seq.times_.size() < rows_needed) return too_short(times_txt, seq.times_.size(), "times");
   }
+  if (!seq.frame_ids_.empty()) seq.image_size_ = PeekPngSize(seq.ImagePath(0));
   return seq;
 }
 
@@ -166,6 +169,15 @@ Result<Scene> Sequence::LoadFrame(size_t i, const SceneParts& parts) const {
   }
   UL_ASSIGN_OR_RETURN(Scene scene,
                       LoadScene(dir_, frame_ids_[i], pose_row(i), calib_, pose(i), parts));
+  // An image at another size (a thumbnail, another camera) may still contain the principal
+  // point (LoadScene's check), and would be labelled from the points that happen to fall in it.
+  if (parts.image && image_size_ && scene.image.size() != *image_size_) {
+    const auto size = [](const cv::Size& s) { return std::to_string(s.width) + "x" + std::to_string(s.height); };
+    return Status(ErrorCode::kCorruptData,
+                  "image " + Quoted(ImagePath(i)) + " is " + size(scene.image.size()) +
+                      " but the sequence's first image " + Quoted(ImagePath(0)) + " is " +
+                      size(*image_size_) + " (one calibration, one camera, one image size)");
+  }
   scene.sequence = name_;
   scene.time_s = time_s(i);
   return scene;

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <opencv2/core.hpp>
 #include <cstddef>
 #include <filesystem>
 #include <optional>
@@ -65,6 +66,10 @@ class Sequence {
   Calibration calib_;
   std::vector<Eigen::Matrix4d> poses_;
   std::vector<double> times_;
+  /// The first frame's image size (read from its PNG header at Open), which every image of the
+  /// sequence must share: the calibration is for one camera at one size. Unset when that image
+  /// cannot be read as a PNG; the frame itself then reports why.
+  std::optional<cv::Size> image_size_;
 };
 
 /// Names of the sequence folders under <root>/sequences (sorted), or those of `sequence_filter`

@@ -5,6 +5,8 @@
 // ~0.03 ms, Adler-32 ~0.1 ms, unfiltering into BGR (png_unfilter.h) ~0.1 ms.
 #include "engine/io/png_decode.h"
 
+#include <fstream>
+
 #include <libdeflate.h>
 
 #include <cstdint>
@@ -311,6 +313,21 @@ Status DecodePng(std::string_view bytes, cv::Mat* bgr) {
   scratch.filtered.Trim(kKeepScratchBytes);
   if (status.ok()) *bgr = std::move(image);
   return status;
+}
+
+std::optional<cv::Size> PeekPngSize(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  char head[24];
+  if (!in.read(head, sizeof(head))) return std::nullopt;
+  static constexpr char kSignature[8] = {'\x89', 'P', 'N', 'G', '\r', '\n', '\x1a', '\n'};
+  if (std::memcmp(head, kSignature, 8) != 0 || std::memcmp(head + 12, "IHDR", 4) != 0) return std::nullopt;
+  const auto be32 = [&](int at) {
+    return uint32_t(uint8_t(head[at])) << 24 | uint32_t(uint8_t(head[at + 1])) << 16 |
+           uint32_t(uint8_t(head[at + 2])) << 8 | uint32_t(uint8_t(head[at + 3]));
+  };
+  const uint32_t width = be32(16), height = be32(20);
+  if (width == 0 || height == 0 || width > uint32_t(INT32_MAX) || height > uint32_t(INT32_MAX)) return std::nullopt;
+  return cv::Size(int(width), int(height));
 }
 
 }  // namespace ul::io

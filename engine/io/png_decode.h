@@ -4,7 +4,9 @@
 // (2.5x zlib on KITTI's images); unfiltering (PNG spec section 9) writes BGR bytes directly.
 #pragma once
 
+#include <filesystem>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string_view>
 
 #include "engine/status.h"
@@ -22,5 +24,9 @@ namespace ul::io {
 ///  - kInternal: memory ran out. On any error `*bgr` is left as it was.
 /// Thread-safe; each thread keeps an inflater and its scratch buffers (at most 16 MB) for reuse.
 Status DecodePng(std::string_view bytes, cv::Mat* bgr);
+
+/// Width and height from the IHDR chunk of the PNG file `path` (its first 24 bytes), or nullopt
+/// when the file cannot be read or does not start like a PNG. Reads nothing else.
+std::optional<cv::Size> PeekPngSize(const std::filesystem::path& path);
 
 }  // namespace ul::io

@@ -16,6 +16,7 @@
 #include <random>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <string>
 #include <vector>
 
@@ -178,6 +179,16 @@ std::vector<Case> Cases() {
                [](const fs::path& s) { ::ul::testing::WritePng(Image(s), 10, 8); },
                Expect::kFrameFails, {"000001.png", "is 10x8", "principal point"},
                {"000001.png", "is 10x8"}});
+  // Three quarters of the size: the principal point still falls inside it.
+  c.push_back({"image_other_size",
+               [](const fs::path& s) {
+                 const cv::Mat colour = cv::imread(Image(s).string(), cv::IMREAD_COLOR);
+                 cv::Mat smaller;
+                 cv::resize(colour, smaller, cv::Size(colour.cols * 3 / 4, colour.rows * 3 / 4));
+                 ASSERT_TRUE(cv::imwrite(Image(s).string(), smaller));
+               },
+               Expect::kFrameFails, {"000001.png", "but the sequence's first image", "000000.png"},
+               {"000001.png", "but the sequence's first image"}});
   c.push_back({"image_grey",
                [](const fs::path& s) {
                  const cv::Mat colour = cv::imread(Image(s).string(), cv::IMREAD_COLOR);
