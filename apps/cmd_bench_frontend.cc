@@ -53,13 +53,14 @@ struct Options {
   std::string json;
   int repeats = 3;
   int max_frames = 0;
+  FrontendSettingsSource settings;
 };
 
 int Run(const Options& opt) {
   const auto frames = ListKittiFrames(opt.data);
   if (frames.empty()) throw CommandError{"no frames under '" + opt.data + "/sequences/*/image_2'"};
   const size_t num_frames = opt.max_frames > 0 ? std::min<size_t>(opt.max_frames, frames.size()) : frames.size();
-  const frontend::FrontendConfig config;
+  const frontend::FrontendConfig config = opt.settings.Load();
   const auto& sp = config.superpixels;
   auto opencv_seg = cv::ximgproc::segmentation::createGraphSegmentation(sp.sigma, sp.k, sp.min_size);
 
@@ -127,6 +128,10 @@ int Run(const Options& opt) {
   const double ratio = Median(theirs) / std::max(1e-9, Median(ours));
   std::printf("\nfront end, median per frame over %zu KITTI frames (%d repeats each), thread CPU time on one core, SIMD %s\n",
               num_frames, opt.repeats, simd::DispatchedTargetName().c_str());
+  std::printf("settings: superpixels sigma %g k %g min_size %d weight_drop_bits %d; plane cells %g m; "
+              "patches of >= %d points\n",
+              sp.sigma, double(sp.k), sp.min_size, sp.weight_drop_bits, double(config.planes.cell_size_m),
+              config.patches.min_points);
   std::printf("  superpixels (ours)          %8.2f ms\n", Median(ours));
   std::printf("  superpixels (OpenCV)        %8.2f ms   ratio OpenCV/ours %.2fx\n", Median(theirs), ratio);
   std::printf("  planes (in-view points)     %8.2f ms   (%.0f points)\n", Median(planes), Median(num_points));
@@ -155,6 +160,9 @@ int Run(const Options& opt) {
     j["in_view_points"] = Median(num_points);
     j["scan_points"] = Median(num_all_points);
     j["rand_index_vs_opencv"] = Median(rand_vs_opencv);
+    j["settings"] = {{"sigma", sp.sigma}, {"k", sp.k}, {"min_size", sp.min_size},
+                     {"weight_drop_bits", sp.weight_drop_bits}, {"cell_size_m", config.planes.cell_size_m},
+                     {"min_patch_points", config.patches.min_points}};
     const Status st = io::WriteFileAtomic(opt.json, j.dump(2) + "\n");
     if (!st.ok()) throw CommandError{st.ToString()};
   }
@@ -170,6 +178,7 @@ const CommandRegistrar kRegistrar(
       sub->add_option("--json", opt->json, "also write the medians to this JSON file");
       sub->add_option("--repeats", opt->repeats, "timed runs per frame (median taken)")->check(CLI::Range(1, 1000));
       sub->add_option("--max-frames", opt->max_frames, "use at most this many frames (0: all)")->check(CLI::NonNegativeNumber);
+      opt->settings.AddOptions(sub);
       return [opt] { return Run(*opt); };
     });
 

@@ -17,8 +17,6 @@
 #include "apps/command_registry.h"
 #include "apps/frontend_data.h"
 #include "engine/frontend/frontend.h"
-#include "engine/learn/config.h"
-#include "engine/learn/model_file.h"
 
 namespace ul::app {
 namespace {
@@ -26,23 +24,8 @@ namespace {
 struct Options {
   std::string data = DefaultKittiRoot();
   std::string sequence, frame, out;
-  std::string config, model;  ///< where the front end's settings come from (at most one)
+  FrontendSettingsSource settings;
 };
-
-frontend::FrontendConfig FrontendSettings(const Options& opt) {
-  if (!opt.config.empty() && !opt.model.empty()) throw CommandError{"give --config or --model, not both"};
-  if (!opt.config.empty()) {
-    auto c = learn::LoadLearnConfig(opt.config);
-    if (!c.ok()) throw CommandError{c.status().message()};
-    return c->frontend;
-  }
-  if (!opt.model.empty()) {
-    auto m = learn::LoadModel(opt.model);
-    if (!m.ok()) throw CommandError{m.status().message()};
-    return m->config.frontend;
-  }
-  return {};
-}
 
 cv::Vec3b RandomColour(std::mt19937* rng) {
   std::uniform_int_distribution<int> c(40, 255);
@@ -70,7 +53,7 @@ void Write(const std::filesystem::path& path, const cv::Mat& img) {
 }
 
 int Run(const Options& opt) {
-  const frontend::FrontendConfig settings = FrontendSettings(opt);
+  const frontend::FrontendConfig settings = opt.settings.Load();
   const auto frames = ListKittiFrames(opt.data);
   const FrameRef* ref = nullptr;
   for (const auto& f : frames) {
@@ -168,10 +151,7 @@ const CommandRegistrar kRegistrar(
       sub->add_option("--sequence", opt->sequence, "sequence, e.g. 00")->required();
       sub->add_option("--frame", opt->frame, "frame file stem, e.g. 000000")->required();
       sub->add_option("--out", opt->out, "output folder for the PNGs")->required();
-      sub->add_option("--config", opt->config,
-                      "front-end settings from a training config JSON (its superpixels, planes and patches "
-                      "sections; engine/learn/config.h)");
-      sub->add_option("--model", opt->model, "front-end settings a model was trained with");
+      opt->settings.AddOptions(sub);
       return [opt] { return Run(*opt); };
     });
 

@@ -1,6 +1,7 @@
 // apps/frontend_data.h
-// Shared by `inspect` and `bench frontend`: finds the KITTI frames under a data root and loads
-// one scene with its sequence's calibration and poses.
+// Shared by `inspect` and `bench frontend`: finds the KITTI frames under a data root, loads
+// one scene with its sequence's calibration and poses, and takes the front end's settings from
+// a training config or a model.
 #pragma once
 
 #include <algorithm>
@@ -8,8 +9,13 @@
 #include <string>
 #include <vector>
 
+#include <CLI/CLI.hpp>
+
 #include "apps/command_registry.h"
+#include "engine/frontend/frontend.h"
 #include "engine/io/kitti.h"
+#include "engine/learn/config.h"
+#include "engine/learn/model_file.h"
 
 namespace ul::app {
 
@@ -21,6 +27,34 @@ inline std::string DefaultKittiRoot() {
   if (fs::is_directory(local, ec)) return fs::weakly_canonical(local).string();
   return "/work/shared/data/semantickitti-mini";
 }
+
+/// Where the front end's settings come from: a training config's superpixels / planes /
+/// patches sections, or the settings a model was trained with; the defaults when neither.
+struct FrontendSettingsSource {
+  std::string config, model;
+
+  void AddOptions(CLI::App* sub) {
+    sub->add_option("--config", config,
+                    "front-end settings from a training config JSON (its superpixels, planes and "
+                    "patches sections; engine/learn/config.h)");
+    sub->add_option("--model", model, "front-end settings a model was trained with");
+  }
+  /// Throws CommandError for both given, or a config or model that does not load.
+  frontend::FrontendConfig Load() const {
+    if (!config.empty() && !model.empty()) throw CommandError{"give --config or --model, not both"};
+    if (!config.empty()) {
+      auto c = learn::LoadLearnConfig(config);
+      if (!c.ok()) throw CommandError{c.status().message()};
+      return c->frontend;
+    }
+    if (!model.empty()) {
+      auto m = learn::LoadModel(model);
+      if (!m.ok()) throw CommandError{m.status().message()};
+      return m->config.frontend;
+    }
+    return {};
+  }
+};
 
 struct FrameRef {
   std::string sequence, frame;

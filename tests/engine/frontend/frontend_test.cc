@@ -11,6 +11,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 
+#include "tests/engine/io/fake_kitti.h"
 #include "tests/testing/shared_data.h"
 
 namespace ul::frontend {
@@ -130,6 +131,27 @@ TEST(FrontendCliTest, InspectWritesPngsAndBenchWritesJson) {
     EXPECT_TRUE(j.contains(k)) << k;
     EXPECT_GT(j[k].get<double>(), 0.0) << k;
   }
+  // Settings from a training config: coarser superpixels, fewer patches, all in the JSON.
+  ::ul::testing::WriteText(dir / "fe.json", R"({"superpixels": {"k": 1600}, "patches": {"min_points": 20}})");
+  ASSERT_EQ(RunCli("bench frontend --data " + root.string() + " --repeats 1 --max-frames 1 --config " +
+                   (dir / "fe.json").string() + " --json " + (dir / "c.json").string()),
+            0);
+  std::ifstream in2(dir / "c.json");
+  const auto c = nlohmann::json::parse(in2);
+  EXPECT_EQ(c["settings"]["k"].get<double>(), 1600.0);
+  EXPECT_EQ(c["settings"]["min_patch_points"].get<int>(), 20);
+  EXPECT_LT(c["superpixels"].get<double>(), j["superpixels"].get<double>());
+  EXPECT_LT(c["patches"].get<double>(), j["patches"].get<double>());
+  EXPECT_EQ(RunCli("inspect --data " + root.string() + " --sequence 00 --frame 000001 --out " +
+                   (dir / "png2").string() + " --config " + (dir / "fe.json").string()),
+            0);
+  ::ul::testing::WriteText(dir / "typo.json", R"({"patches": {"min_pts": 20}})");
+  EXPECT_EQ(RunCli("inspect --data " + root.string() + " --sequence 00 --frame 000001 --out " +
+                   (dir / "png3").string() + " --config " + (dir / "typo.json").string()),
+            1);
+  EXPECT_EQ(RunCli("inspect --data " + root.string() + " --sequence 00 --frame 000001 --out " +
+                   (dir / "png3").string() + " --config a.json --model b.ulm"),
+            1);
   // Missing frame / data: runtime errors (exit 1); bad usage: exit 2.
   EXPECT_EQ(RunCli("inspect --data " + root.string() + " --sequence 00 --frame 999999 --out " + dir.string()), 1);
   EXPECT_EQ(RunCli("bench frontend --data " + (dir / "nothing").string()), 1);
