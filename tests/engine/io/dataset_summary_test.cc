@@ -78,19 +78,34 @@ TEST_F(SummaryTest, ExactTalliesOnFabricatedFrames) {
 TEST_F(SummaryTest, BadFrameIsRecordedAndTheRestTallied) {
   const fs::path bin = seq_dir_ / "velodyne" / "000001.bin";
   WriteText(bin, std::string(33, 'x'));  // truncated
-  ul::testing::WritePng(seq_dir_ / "image_2" / "000002.png", 80, 40);  // another size
+  // Another size than the first image's: a bad frame too (one calibration, one image size).
+  ul::testing::WritePng(seq_dir_ / "image_2" / "000002.png", 80, 40);
   const SequenceSummary s = Summarize();
   EXPECT_EQ(s.num_frames, 3u);
-  EXPECT_EQ(s.frames_ok, 2u);
-  ASSERT_EQ(s.bad_frames.size(), 1u);
+  EXPECT_EQ(s.frames_ok, 1u);
+  ASSERT_EQ(s.bad_frames.size(), 2u);
   EXPECT_EQ(s.bad_frames[0].frame, "000001");
   EXPECT_NE(s.bad_frames[0].message.find(bin.string()), std::string::npos)
       << s.bad_frames[0].message;
   EXPECT_NE(s.bad_frames[0].message.find("multiple of 16"), std::string::npos);
-  EXPECT_EQ(s.finite_points, 200u);
-  EXPECT_EQ(s.class_points[K("tarmac")], 24u);
+  EXPECT_EQ(s.bad_frames[1].frame, "000002");
+  EXPECT_NE(s.bad_frames[1].message.find("is 80x40 but the sequence's first image"), std::string::npos)
+      << s.bad_frames[1].message;
+  EXPECT_EQ(s.finite_points, 100u);
+  EXPECT_FALSE(s.image_size_varies);
+  EXPECT_EQ(s.image_width, ul::testing::kFakeWidth);
+}
+
+// When the first image cannot be read as a PNG there is no size to hold the others to: that
+// frame fails, and the summary still notes that the good frames' sizes differ.
+TEST_F(SummaryTest, ImageSizesVaryWhenTheFirstImageIsUnreadable) {
+  WriteText(seq_dir_ / "image_2" / "000000.png", "not a picture");
+  ul::testing::WritePng(seq_dir_ / "image_2" / "000002.png", 80, 40);
+  const SequenceSummary s = Summarize();
+  EXPECT_EQ(s.frames_ok, 2u);
+  ASSERT_EQ(s.bad_frames.size(), 1u);
+  EXPECT_EQ(s.bad_frames[0].frame, "000000");
   EXPECT_TRUE(s.image_size_varies);
-  EXPECT_EQ(s.image_width, ul::testing::kFakeWidth);  // of the first good frame
 }
 
 TEST_F(SummaryTest, NonFinitePointsAreCountedNotFatal) {
