@@ -86,8 +86,8 @@ ClassLogSums::ClassLogSums(std::span<const uint16_t> exemplar_class, size_t num_
   for (size_t i = 0; i < E; ++i) {
     const uint16_t k = class_[i];
     members_[fill[k]++] = static_cast<uint32_t>(i);
-    weight_[i] = std::exp(baseline_[i] - peak_[k]);
-    mass[k] += weight_[i];
+    weight_[i] = {std::exp(baseline_[i] - peak_[k]), k};
+    mass[k] += weight_[i].weight;
   }
   mass_.assign(mass.begin(), mass.end());
 }
@@ -108,12 +108,28 @@ double ClassLogSums::ComputeListed(const LikelihoodOutput& out, std::span<double
   value.resize(n);
   cls.resize(n);
   const double offset = sparse ? out.offset : 0.0;
-  double shift = kNegInf;
-  for (size_t j = 0; j < n; ++j) {
-    value[j] = out.log_lik[j] - offset;
-    cls[j] = class_[out.exemplars[j]];
-    shift = std::max(shift, value[j]);
+  const uint32_t* ids = out.exemplars.data();
+  // W_k in kChains interleaved sets of class accumulators: one set's add waits on its previous
+  // store to the same class (~9 cycles, and consecutive listed exemplars often share a class),
+  // so one set would make a chain of the whole list.
+  constexpr size_t kChains = 4;
+  thread_local std::vector<double> listed_mass;  // W_k: [chain * K + k]
+  if (sparse) {
+    listed_mass.assign(kChains * K, 0.0);
+    for (size_t j = 0; j < n; ++j) {
+      const ExemplarWeight& w = weight_[ids[j]];
+      value[j] = out.log_lik[j] - offset;
+      cls[j] = static_cast<uint16_t>(w.cls);
+      listed_mass[(j % kChains) * K + w.cls] += w.weight;
+    }
+  } else {
+    for (size_t j = 0; j < n; ++j) {
+      value[j] = out.log_lik[j];
+      cls[j] = class_[ids[j]];
+    }
   }
+  // Not folded into the loop above: a running max is a chain of n dependent maxsd.
+  double shift = MaxOfDoubles(value.data(), n);
   if (!sparse) {  // kSurvivors: the listed exemplars are all there is
     if (shift == kNegInf) {
       std::fill(log_sums.begin(), log_sums.end(), kNegInf);
@@ -125,9 +141,9 @@ double ClassLogSums::ComputeListed(const LikelihoodOutput& out, std::span<double
   }
   for (size_t k = 0; k < K; ++k) shift = std::max(shift, peak_[k]);
   ClassExpSums(value.data(), cls.data(), n, shift, K, log_sums.data());  // L_k
-  thread_local std::vector<double> listed_mass;  // W_k
-  listed_mass.assign(K, 0.0);
-  for (size_t j = 0; j < n; ++j) listed_mass[cls[j]] += weight_[out.exemplars[j]];
+  for (size_t c = 1; c < kChains; ++c) {
+    for (size_t k = 0; k < K; ++k) listed_mass[k] += listed_mass[c * K + k];
+  }
   // Each exemplar's listed slot, filled only if some class needs its unlisted members directly.
   thread_local std::vector<int32_t> slot;
   bool slots_filled = false;

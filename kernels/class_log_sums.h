@@ -50,8 +50,14 @@ class ClassLogSums {
   size_t num_classes_;
   std::span<const double> baseline_;
   // kSparse only: per class its baseline peak and sum_i e^(baseline_i - peak) (S_k); per
-  // exemplar e^(baseline_i - peak of its class) (its share of W_k); members by class.
-  std::vector<double> peak_, mass_, weight_;
+  // exemplar e^(baseline_i - peak of its class) (its share of W_k) beside its class, so that a
+  // listed exemplar's two look-ups share a cache line; members by class.
+  struct ExemplarWeight {
+    double weight;
+    uint32_t cls;
+  };
+  std::vector<double> peak_, mass_;
+  std::vector<ExemplarWeight> weight_;
   std::vector<uint32_t> member_begin_, members_;
 };
 
