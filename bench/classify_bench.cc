@@ -18,6 +18,7 @@
 #include <string>
 
 #include "bench/bench_context.h"
+#include "bench/correction_floors.h"
 #include "engine/io/classmap.h"
 #include "engine/io/dataset.h"
 #include "engine/learn/frame_classification.h"
@@ -237,20 +238,29 @@ BENCHMARK(BM_PatchPosteriorsKitti)->Arg(0)->Arg(1)->Arg(2)->Arg(3)->Unit(benchma
 // kernel (arg 0: LikelihoodKernel) on the first 100 non-empty patches of sequence 02 (model from
 // 00), EvaluateBatch over all of them per iteration; arg 1 = 1 adds the class posterior (eq. 4)
 // from each output as ExemplarClassifier computes it. Items = patches, CPU time.
+// The first 100 non-empty patches of sequence 02 (Ready() first).
+const std::vector<std::vector<uint32_t>>& KittiPatches() {
+  static const std::vector<std::vector<uint32_t>> patches = [] {
+    const KittiStage& k = Stage();
+    std::vector<std::vector<uint32_t>> out;
+    for (size_t i = k.first_02; i < k.frames.size(); ++i) {
+      const TrainingFrame& f = k.frames[i];
+      auto words = QuantiseFeatures(*k.model, f.features);
+      const Observations o = ObservationsFromPointWords(*words, f.point_patch, f.num_patches(),
+                                                        static_cast<uint32_t>(k.model->vocabulary.size()));
+      for (size_t p = 0; p < o.size() && out.size() < 100; ++p) {
+        if (!o.row(p).empty()) out.emplace_back(o.row(p).begin(), o.row(p).end());
+      }
+    }
+    return out;
+  }();
+  return patches;
+}
+
 void BM_LikelihoodKernelKitti(benchmark::State& state) {
   if (!Ready(state)) return;
   const KittiStage& k = Stage();
-  std::vector<std::vector<uint32_t>> patches;
-  for (size_t i = k.first_02; i < k.frames.size(); ++i) {
-    const TrainingFrame& f = k.frames[i];
-    auto words = QuantiseFeatures(*k.model, f.features);
-    const Observations o = ObservationsFromPointWords(*words, f.point_patch, f.num_patches(),
-                                                      static_cast<uint32_t>(k.model->vocabulary.size()));
-    for (size_t p = 0; p < o.size() && patches.size() < 100; ++p) {
-      if (!o.row(p).empty()) patches.emplace_back(o.row(p).begin(), o.row(p).end());
-    }
-  }
-  const std::vector<std::span<const uint32_t>> spans(patches.begin(), patches.end());
+  const std::vector<std::span<const uint32_t>> spans(KittiPatches().begin(), KittiPatches().end());
   const auto kernel = static_cast<kernels::LikelihoodKernel>(state.range(0));
   const auto& model = k.classifier->model();
   const auto evaluator = kernels::MakeLikelihoodEvaluator(kernel, model);
@@ -277,6 +287,29 @@ BENCHMARK(BM_LikelihoodKernelKitti)
     ->ArgsProduct({{0, 1, 2, 3, 4}, {0, 1}})
     ->ArgNames({"kernel", "posterior"})
     ->Unit(benchmark::kMicrosecond);
+
+// The floors under any exact inverted-index evaluation (bench/correction_floors.h) on the same
+// 100 patches and model as BM_LikelihoodKernelKitti, to set against its simd_bailout and
+// sparse_exact rates in the same run (arg 0: one contiguous list per patch made beforehand; 1:
+// the same corrections read from per-word posting lists).
+void BM_LikelihoodKernelKittiCorrectionsFloor(benchmark::State& state) {
+  if (!Ready(state)) return;
+  const std::vector<std::span<const uint32_t>> spans(KittiPatches().begin(), KittiPatches().end());
+  const bench::CorrectionFloors floors(Stage().classifier->model(), spans);
+  std::vector<double> scratch(floors.num_exemplars(), 0.0);
+  for (auto _ : state) {
+    if (state.range(0) == 0) {
+      floors.AddContiguous(scratch.data());
+    } else {
+      floors.AddPerWordLists(scratch.data());
+    }
+    benchmark::DoNotOptimize(scratch.data());
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * spans.size()));
+  state.counters["corrections_per_patch"] = floors.corrections_per_patch();
+  state.SetLabel(state.range(0) == 0 ? "contiguous" : "per-word lists");
+}
+BENCHMARK(BM_LikelihoodKernelKittiCorrectionsFloor)->ArgName("lists")->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace ul::learn

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "bench/bench_context.h"
+#include "bench/correction_floors.h"
 #include "engine/status.h"
 #include "kernels/likelihood_evaluator.h"
 #include "kernels/lockstep_kernels.h"
@@ -91,102 +92,27 @@ void BM_LikelihoodKernelFindTouchedFloor(benchmark::State& state) {
 }
 BENCHMARK(BM_LikelihoodKernelFindTouchedFloor)->Unit(benchmark::kMicrosecond);
 
-// The floor under any exact inverted-index evaluation, sparse_exact's included: one double
-// add per correction (each touched word's posting list: the exemplars off its most frequent
-// level), read from one contiguous list per patch into one E-entry scratch, nothing listed,
-// reset or written out. Every correction must be added at least once for an exact answer, so
-// this rate, against simd_bailout's in the same run, bounds the `sparse_exact >= 10x
-// simd_bailout` ratio any such kernel can reach on this model (bench/RESULTS.md, "kernels").
-// Per word of a 2-level model, its most frequent level (the base of its posting list).
-std::vector<uint32_t> MostFrequentLevels(const ul::kernels::ExemplarSet& ex) {
-  const size_t E = ex.num_exemplars();
-  std::vector<uint32_t> most_frequent(ex.num_words);
-  for (uint32_t q = 0; q < ex.num_words; ++q) {
-    size_t ones = 0;
-    for (size_t e = 0; e < E; ++e) ones += ex.level(e, q) != 0;
-    most_frequent[q] = 2 * ones > E ? 1 : 0;
-  }
-  return most_frequent;
-}
-
+// The floors under any exact inverted-index evaluation on this model (bench/correction_floors.h;
+// arg 0: CorrectionFloors::AddContiguous, one list per patch made beforehand; 1:
+// AddPerWordLists, the same corrections read from per-word posting lists, ~57 short lists a
+// patch at scattered places of a 1.5 MB index; sparse_exact reads ~29 merged bundles a patch).
 void BM_LikelihoodKernelCorrectionsFloor(benchmark::State& state) {
   const Fixture& f = GetFixture(2);
-  const auto& ex = f.model.exemplars;
-  const size_t E = ex.num_exemplars();
-  const std::vector<uint32_t> most_frequent = MostFrequentLevels(ex);
-  const ul::kernels::WordTermTables tables(f.model);
-  std::vector<std::vector<uint32_t>> exemplars(f.patches.size());
-  std::vector<std::vector<double>> deltas(f.patches.size());
-  std::vector<ul::kernels::TouchedWord> touched;
-  size_t corrections = 0;
-  for (size_t p = 0; p < f.spans.size(); ++p) {
-    tables.FindTouched(f.spans[p], &touched);
-    for (const auto& t : touched) {
-      for (size_t e = 0; e < E; ++e) {
-        if (ex.level(e, t.word) == most_frequent[t.word]) continue;
-        exemplars[p].push_back(static_cast<uint32_t>(e));
-        deltas[p].push_back(0.25 * t.state - 0.5);
-      }
-    }
-    corrections += exemplars[p].size();
-  }
-  std::vector<double> scratch(E, 0.0);
+  const ul::bench::CorrectionFloors floors(f.model, f.spans);
+  std::vector<double> scratch(floors.num_exemplars(), 0.0);
   for (auto _ : state) {
-    for (size_t p = 0; p < f.spans.size(); ++p) {
-      double* a = scratch.data();
-      const double* d = deltas[p].data();
-      for (const uint32_t e : exemplars[p]) a[e] += *d++;
+    if (state.range(0) == 0) {
+      floors.AddContiguous(scratch.data());
+    } else {
+      floors.AddPerWordLists(scratch.data());
     }
     benchmark::DoNotOptimize(scratch.data());
   }
   state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(f.patches.size()));
-  state.counters["corrections_per_patch"] = double(corrections) / double(f.patches.size());
+  state.counters["corrections_per_patch"] = floors.corrections_per_patch();
+  state.SetLabel(state.range(0) == 0 ? "contiguous" : "per-word lists");
 }
-BENCHMARK(BM_LikelihoodKernelCorrectionsFloor)->Unit(benchmark::kMicrosecond);
-
-// The same corrections read where an inverted index keeps them: per word one posting list (all
-// words' lists in one array, exemplars ascending, one delta each), walked word by word over each
-// patch's touched words into one E-entry scratch, one double add each, nothing listed, reset
-// or written out. Against CorrectionsFloor it prices reading ~57 short lists at scattered
-// places of a 1.5 MB index instead of one list made for the patch beforehand; it is the floor
-// of a kernel that reads per-word lists (sparse_exact reads ~29 merged bundles a patch).
-void BM_LikelihoodKernelListsFloor(benchmark::State& state) {
-  const Fixture& f = GetFixture(2);
-  const auto& ex = f.model.exemplars;
-  const size_t E = ex.num_exemplars();
-  const std::vector<uint32_t> most_frequent = MostFrequentLevels(ex);
-  std::vector<uint32_t> list_begin(ex.num_words + 1, 0), list_exemplar;
-  std::vector<double> list_delta;
-  for (uint32_t q = 0; q < ex.num_words; ++q) {
-    for (size_t e = 0; e < E; ++e) {
-      if (ex.level(e, q) == most_frequent[q]) continue;
-      list_exemplar.push_back(static_cast<uint32_t>(e));
-      list_delta.push_back(0.25 * (q % 4) - 0.5);
-    }
-    list_begin[q + 1] = static_cast<uint32_t>(list_exemplar.size());
-  }
-  const ul::kernels::WordTermTables tables(f.model);
-  std::vector<std::vector<uint32_t>> touched_words(f.patches.size());
-  std::vector<ul::kernels::TouchedWord> touched;
-  for (size_t p = 0; p < f.spans.size(); ++p) {
-    tables.FindTouched(f.spans[p], &touched);
-    for (const auto& t : touched) touched_words[p].push_back(t.word);
-  }
-  std::vector<double> scratch(E, 0.0);
-  for (auto _ : state) {
-    double* a = scratch.data();
-    for (const auto& words : touched_words) {
-      for (const uint32_t q : words) {
-        const double* d = list_delta.data() + list_begin[q];
-        const uint32_t* const end = list_exemplar.data() + list_begin[q + 1];
-        for (const uint32_t* e = list_exemplar.data() + list_begin[q]; e != end; ++e) a[*e] += *d++;
-      }
-    }
-    benchmark::DoNotOptimize(scratch.data());
-  }
-  state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(f.patches.size()));
-}
-BENCHMARK(BM_LikelihoodKernelListsFloor)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_LikelihoodKernelCorrectionsFloor)->ArgName("lists")->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
 void KernelArgs(benchmark::internal::Benchmark* b) {
   for (int levels : {2, 16}) {

@@ -10,7 +10,10 @@
 // per listed exemplar, no exp). The subtraction is exact enough while U_k keeps >= 2^-10 of S_k
 // (relative error <= (listed + 2) * eps * 2^10, ~3e-11 at 300 listed); below that the unlisted
 // exemplars of the class are summed directly. Cost per patch: O(listed + K) and those rare
-// per-class passes, against E exps for the dense form (KITTI: ~300 listed of 4,693).
+// per-class passes, against E exps for the dense form (KITTI: ~300 listed of 4,693). Per listed
+// exemplar: its value and one 16-byte look-up (its weight beside its class) into W_k, kept in
+// four interleaved sets of class accumulators (one set would chain every listed exemplar of a
+// class through a store and a reload of its sum), then one lane of the SIMD exp pass.
 //
 // Precision as kernels/class_posterior.h: exps within 1 ulp of std::exp, another summation
 // order than the scalar reference; a class whose sum about the overall maximum falls below

@@ -28,8 +28,17 @@
 // once without a branch; then per listed exemplar one double written and its scratch reset.
 // Bytes: 12 per bundle entry (read in exemplar order), 8 + 12 per listed exemplar (scratch,
 // output). Limit (perf): the visits (~1 ns each, a dependent load-add-store at a scattered
-// exemplar). Nothing scales with V; nothing scales with E but the build. Build: bundles hold
-// each posting list twice (its word's and its parent's), 12 bytes an entry.
+// exemplar) and, above all, where they are read from: the same corrections read from per-word
+// lists at scattered places of the index, one double add each and nothing listed
+// (bench/kernels_bench.cc BM_LikelihoodKernelListsFloor), take ~2.5-3x the time of one list made
+// for the patch beforehand (BM_LikelihoodKernelCorrectionsFloor), and this kernel ~2x the
+// former (random model; bench/RESULTS.md, kernels, session 5). Measured and dropped (session 5):
+// listing by a SIMD pass over the E accumulators after a plain scatter (slower on both models:
+// the scatter alone costs nearly what scatter plus listing does), gathering the patch's lists
+// into one before a single scatter loop (the copies cost what the loop exits saved), each
+// accumulator beside its constant K_i, prefetching the bundles (no difference beyond noise).
+// Nothing scales with V; nothing scales with E but the build. Build: bundles hold each posting
+// list twice (its word's and its parent's), 12 bytes an entry.
 #pragma once
 
 #include <cstdint>
