@@ -295,19 +295,7 @@ BENCHMARK(BM_LikelihoodKernelKitti)
 void BM_LikelihoodKernelKittiCorrectionsFloor(benchmark::State& state) {
   if (!Ready(state)) return;
   const std::vector<std::span<const uint32_t>> spans(KittiPatches().begin(), KittiPatches().end());
-  const bench::CorrectionFloors floors(Stage().classifier->model(), spans);
-  std::vector<double> scratch(floors.num_exemplars(), 0.0);
-  for (auto _ : state) {
-    if (state.range(0) == 0) {
-      floors.AddContiguous(scratch.data());
-    } else {
-      floors.AddPerWordLists(scratch.data());
-    }
-    benchmark::DoNotOptimize(scratch.data());
-  }
-  state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * spans.size()));
-  state.counters["corrections_per_patch"] = floors.corrections_per_patch();
-  state.SetLabel(state.range(0) == 0 ? "contiguous" : "per-word lists");
+  bench::RunCorrectionFloor(state, bench::CorrectionFloors(Stage().classifier->model(), spans), spans.size());
 }
 BENCHMARK(BM_LikelihoodKernelKittiCorrectionsFloor)->ArgName("lists")->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 

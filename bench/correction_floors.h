@@ -13,6 +13,8 @@
 //    per-word lists cannot go below.
 #pragma once
 
+#include <benchmark/benchmark.h>
+
 #include <algorithm>
 #include <cstdint>
 #include <span>
@@ -89,5 +91,23 @@ class CorrectionFloors {
   std::vector<std::vector<uint32_t>> touched_words_, patch_exemplar_;  ///< per patch
   std::vector<std::vector<double>> patch_delta_;
 };
+
+/// The body of a floor benchmark: state.range(0) == 0 AddContiguous, else AddPerWordLists, over
+/// all of `floors`' patches per iteration; items = patches.
+inline void RunCorrectionFloor(benchmark::State& state, const CorrectionFloors& floors, size_t num_patches) {
+  std::vector<double> scratch(floors.num_exemplars(), 0.0);
+  const bool per_word_lists = state.range(0) != 0;
+  for (auto _ : state) {
+    if (per_word_lists) {
+      floors.AddPerWordLists(scratch.data());
+    } else {
+      floors.AddContiguous(scratch.data());
+    }
+    benchmark::DoNotOptimize(scratch.data());
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations()) * static_cast<int64_t>(num_patches));
+  state.counters["corrections_per_patch"] = floors.corrections_per_patch();
+  state.SetLabel(per_word_lists ? "per-word lists" : "contiguous");
+}
 
 }  // namespace ul::bench

@@ -98,19 +98,7 @@ BENCHMARK(BM_LikelihoodKernelFindTouchedFloor)->Unit(benchmark::kMicrosecond);
 // patch at scattered places of a 1.5 MB index; sparse_exact reads ~29 merged bundles a patch).
 void BM_LikelihoodKernelCorrectionsFloor(benchmark::State& state) {
   const Fixture& f = GetFixture(2);
-  const ul::bench::CorrectionFloors floors(f.model, f.spans);
-  std::vector<double> scratch(floors.num_exemplars(), 0.0);
-  for (auto _ : state) {
-    if (state.range(0) == 0) {
-      floors.AddContiguous(scratch.data());
-    } else {
-      floors.AddPerWordLists(scratch.data());
-    }
-    benchmark::DoNotOptimize(scratch.data());
-  }
-  state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(f.patches.size()));
-  state.counters["corrections_per_patch"] = floors.corrections_per_patch();
-  state.SetLabel(state.range(0) == 0 ? "contiguous" : "per-word lists");
+  ul::bench::RunCorrectionFloor(state, ul::bench::CorrectionFloors(f.model, f.spans), f.patches.size());
 }
 BENCHMARK(BM_LikelihoodKernelCorrectionsFloor)->ArgName("lists")->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 

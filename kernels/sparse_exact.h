@@ -28,15 +28,16 @@
 // once without a branch; then per listed exemplar one double written and its scratch reset.
 // Bytes: 12 per bundle entry (read in exemplar order), 8 + 12 per listed exemplar (scratch,
 // output). Limit (perf): the visits (~1 ns each, a dependent load-add-store at a scattered
-// exemplar) and, above all, where they are read from: the same corrections read from per-word
-// lists at scattered places of the index, one double add each and nothing listed
-// (bench/kernels_bench.cc BM_LikelihoodKernelListsFloor), take ~2.5-3x the time of one list made
-// for the patch beforehand (BM_LikelihoodKernelCorrectionsFloor), and this kernel ~2x the
-// former (random model; bench/RESULTS.md, kernels, session 5). Measured and dropped (session 5):
-// listing by a SIMD pass over the E accumulators after a plain scatter (slower on both models:
-// the scatter alone costs nearly what scatter plus listing does), gathering the patch's lists
-// into one before a single scatter loop (the copies cost what the loop exits saved), each
-// accumulator beside its constant K_i, prefetching the bundles (no difference beyond noise).
+// exemplar) and where they are read from. The floors of bench/correction_floors.h, one double
+// add per correction and nothing listed (BM_LikelihoodKernel[Kitti]CorrectionsFloor): read from
+// per-word lists at scattered places of the index (lists:1) the random model's corrections take
+// ~2.5-3x the time of one list made for the patch beforehand (lists:0), the KITTI model's
+// ~1.2-1.8x; this kernel takes ~2x the per-word-list floor on both (bench/RESULTS.md, kernels,
+// session 5). Measured and dropped (session 5): listing by a SIMD pass over the E accumulators
+// after a plain scatter (slower on the random model, where it should pay most: the scatter
+// alone costs nearly what scatter plus listing does), gathering the patch's lists into one before a single scatter loop (the
+// copies cost what the loop exits saved), each accumulator beside its constant K_i, and
+// prefetching the bundles (no difference beyond the noise).
 // Nothing scales with V; nothing scales with E but the build. Build: bundles hold each posting
 // list twice (its word's and its parent's), 12 bytes an entry.
 #pragma once
