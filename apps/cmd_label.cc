@@ -14,7 +14,7 @@ namespace {
 
 struct LabelArgs {
   std::string model, data, out, kernel, dump_mrf, progress = "auto", mode = "online", pairwise,
-      temporal_term;
+      temporal_term, patch_weight;
   std::vector<std::string> sequences;
   int window = 3, history = 1, threads = 0,
       iterations = label::LabelConfig{}.trws.max_iterations;
@@ -36,14 +36,17 @@ void ChoosePairwiseWeights(const LabelArgs& a, label::LabelConfig* config) {
       config->lambda_s = weights->lambda_s;
       config->lambda_t = weights->lambda_t;
       config->temporal_term = weights->temporal_term;
+      config->patch_weight = weights->patch_weight;
       std::fprintf(stderr, "label: pairwise weights from %s\n", path.c_str());
     }
   }
   if (a.lambda_s_option->count() > 0) config->lambda_s = a.lambda_s;
   if (a.lambda_t_option->count() > 0) config->lambda_t = a.lambda_t;
   if (!a.temporal_term.empty()) config->temporal_term = *mrf::ParseTemporalTerm(a.temporal_term);
-  std::fprintf(stderr, "label: lambda_s %g, lambda_t %g, temporal term %s\n", config->lambda_s,
-               config->lambda_t, mrf::TemporalTermName(config->temporal_term));
+  if (!a.patch_weight.empty()) config->patch_weight = *mrf::ParsePatchWeight(a.patch_weight);
+  std::fprintf(stderr, "label: lambda_s %g, lambda_t %g, temporal term %s, patch weight %s\n",
+               config->lambda_s, config->lambda_t, mrf::TemporalTermName(config->temporal_term),
+               mrf::PatchWeightName(config->patch_weight));
 }
 
 int RunLabel(const LabelArgs& a) {
@@ -117,6 +120,11 @@ const CommandRegistrar kLabel{
                       "potts (the paper's), link_strength, link_overlap, confidence or agreement "
                       "(default: the weights file's, else potts)")
           ->check(CLI::IsMember(mrf::TemporalTermNames()));
+      sub->add_option("--patch-weight", a->patch_weight,
+                      "Weight each patch's unary by its size relative to the window's mean, and "
+                      "each edge by its smaller end's weight: uniform (the paper's), log_points, "
+                      "sqrt_points or points (default: the weights file's, else uniform)")
+          ->check(CLI::IsMember(mrf::PatchWeightNames()));
       sub->add_option("--pairwise", a->pairwise,
                       "Weights file from `urbanlabel tune` (default: <model>.mrf.json when it "
                       "exists; 'none': ignore it)");

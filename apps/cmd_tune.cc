@@ -25,7 +25,7 @@ namespace {
 
 struct TuneArgs {
   std::string model, data = DefaultKittiRoot(), out;
-  std::vector<std::string> sequences, terms;
+  std::vector<std::string> sequences, terms, patch_weights;
   int folds = 3, threads = 0, window = 3, history = 1;
   double min_purity = 0.5;
   bool quiet = false;
@@ -118,6 +118,12 @@ int RunTune(const TuneArgs& a) {
     grid.terms.clear();
     for (const std::string& t : a.terms) grid.terms.push_back(*mrf::ParseTemporalTerm(t));
   }
+  if (!a.patch_weights.empty()) {
+    grid.patch_weights.clear();
+    for (const std::string& w : a.patch_weights) {
+      grid.patch_weights.push_back(*mrf::ParsePatchWeight(w));
+    }
+  }
   const label::TuningResult result =
       ValueOrThrow(label::TunePairwiseWeights(folds, grid, a.min_purity, a.threads));
 
@@ -129,7 +135,7 @@ int RunTune(const TuneArgs& a) {
   const label::PairwiseWeights defaults;
   for (const auto& c : result.candidates) {
     if (c.weights.temporal_term == defaults.temporal_term && c.weights.lambda_s == defaults.lambda_s &&
-        c.weights.lambda_t == defaults.lambda_t) {
+        c.weights.lambda_t == defaults.lambda_t && c.weights.patch_weight == defaults.patch_weight) {
       char name[64];
       std::snprintf(name, sizeof name, "%s %.2f / %.2f (untuned default)",
                     mrf::TemporalTermName(c.weights.temporal_term), c.weights.lambda_s,
@@ -138,26 +144,31 @@ int RunTune(const TuneArgs& a) {
                   c.spatiotemporal.per_point);
     }
   }
-  for (mrf::TemporalTerm term : grid.terms) {
-    const label::TuningCandidate* best = nullptr;
-    for (const auto& c : result.candidates) {
-      if (c.weights.temporal_term == term && c.weights.lambda_t > 0.0f &&
-          (!best || c.spatiotemporal.objective() > best->spatiotemporal.objective())) {
-        best = &c;
+  for (mrf::PatchWeight patch_weight : grid.patch_weights) {
+    for (mrf::TemporalTerm term : grid.terms) {
+      const label::TuningCandidate* best = nullptr;
+      for (const auto& c : result.candidates) {
+        if (c.weights.patch_weight == patch_weight && c.weights.temporal_term == term &&
+            c.weights.lambda_t > 0.0f &&
+            (!best || c.spatiotemporal.objective() > best->spatiotemporal.objective())) {
+          best = &c;
+        }
       }
+      if (!best) continue;
+      char name[80];
+      std::snprintf(name, sizeof name, "best %s, %s: %.2f / %.2f",
+                    mrf::PatchWeightName(patch_weight), mrf::TemporalTermName(term),
+                    best->weights.lambda_s, best->weights.lambda_t);
+      std::printf("  %-44s %.3f / %.3f\n", name, best->spatiotemporal.per_patch,
+                  best->spatiotemporal.per_point);
     }
-    if (!best) continue;
-    char name[64];
-    std::snprintf(name, sizeof name, "best %s: %.2f / %.2f", mrf::TemporalTermName(term),
-                  best->weights.lambda_s, best->weights.lambda_t);
-    std::printf("  %-38s %.3f / %.3f\n", name, best->spatiotemporal.per_patch,
-                best->spatiotemporal.per_point);
   }
   const label::TuningCandidate& chosen = result.candidates[result.best];
   nlohmann::json scored = nlohmann::json::array();  // every candidate, for comparing data sets
   for (const auto& c : result.candidates) {
     scored.push_back({mrf::TemporalTermName(c.weights.temporal_term), c.weights.lambda_s,
-                      c.weights.lambda_t, c.spatiotemporal.per_patch, c.spatiotemporal.per_point});
+                      c.weights.lambda_t, c.spatiotemporal.per_patch, c.spatiotemporal.per_point,
+                      mrf::PatchWeightName(c.weights.patch_weight)});
   }
   nlohmann::json provenance = {
       {"data", a.data},
@@ -168,16 +179,20 @@ int RunTune(const TuneArgs& a) {
       {"candidates", result.candidates.size()},
       {"pre_mrf", ScoresJson(result.pre_mrf)},
       {"chosen", ScoresJson(chosen.spatiotemporal)},
-      {"grid", {{"columns", {"temporal_term", "lambda_s", "lambda_t", "per_patch", "per_point"}},
+      {"grid", {{"columns", {"temporal_term", "lambda_s", "lambda_t", "per_patch", "per_point",
+                              "patch_weight"}},
                 {"rows", scored}}},
   };
   const std::string out = a.out.empty() ? label::PairwiseWeightsPath(a.model).string() : a.out;
   if (const Status s = label::SavePairwiseWeights(chosen.weights, provenance.dump(), out); !s.ok()) {
     throw CommandError{s.message()};
   }
-  std::printf("chosen: lambda_s %.2f, lambda_t %.2f, temporal term %s (%.3f / %.3f) -> %s\n",
-              chosen.weights.lambda_s, chosen.weights.lambda_t,
-              mrf::TemporalTermName(chosen.weights.temporal_term), chosen.spatiotemporal.per_patch,
+  std::printf(
+      "chosen: lambda_s %.2f, lambda_t %.2f, temporal term %s, patch weight %s (%.3f / %.3f) "
+      "-> %s\n",
+      chosen.weights.lambda_s, chosen.weights.lambda_t,
+      mrf::TemporalTermName(chosen.weights.temporal_term),
+      mrf::PatchWeightName(chosen.weights.patch_weight), chosen.spatiotemporal.per_patch,
               chosen.spatiotemporal.per_point, out.c_str());
   return 0;
 }
@@ -206,6 +221,11 @@ const CommandRegistrar kTune{
       sub->add_option("--terms", a->terms, "Temporal terms to try (default: all)")
           ->delimiter(',')
           ->check(CLI::IsMember(mrf::TemporalTermNames()));
+      sub->add_option("--patch-weights", a->patch_weights,
+                      "Patch-size weightings of the MRF to try: uniform (the paper's), "
+                      "log_points, sqrt_points, points (default: all)")
+          ->delimiter(',')
+          ->check(CLI::IsMember(mrf::PatchWeightNames()));
       sub->add_option("--out", a->out, "Weights file (default: <model>.mrf.json)");
       sub->add_option("--threads", a->threads, "Worker threads (0: all cores)")->capture_default_str();
       sub->add_flag("--quiet", a->quiet, "No progress messages");

@@ -59,7 +59,8 @@ std::optional<WindowMode> ParseWindowMode(std::string_view name) {
 
 Result<PairwiseCosts> MakePairwiseCosts(const learn::TrainedModel& model, int num_classes,
                                         float lambda_s, float lambda_t,
-                                        mrf::TemporalTerm temporal_term) {
+                                        mrf::TemporalTerm temporal_term,
+                                        mrf::PatchWeight patch_weight) {
   const int K = num_classes;
   std::vector<double> counts(model.spatial.counts.begin(), model.spatial.counts.end());
   if (counts.size() != size_t(K) * K) counts.assign(size_t(K) * K, 0.0);
@@ -68,6 +69,7 @@ Result<PairwiseCosts> MakePairwiseCosts(const learn::TrainedModel& model, int nu
   UL_ASSIGN_OR_RETURN(costs.spatial, mrf::SpatialCostMatrix(cooc, lambda_s));
   UL_ASSIGN_OR_RETURN(costs.temporal, mrf::TemporalPottsMatrix(K, lambda_t));
   costs.temporal_term = temporal_term;
+  costs.patch_weight = patch_weight;
   return costs;
 }
 
@@ -103,7 +105,8 @@ Result<std::unique_ptr<Labeller>> Labeller::Create(learn::TrainedModel model, La
   UL_ASSIGN_OR_RETURN(learn::ExemplarClassifier classifier, learn::MakeClassifier(model));
   UL_ASSIGN_OR_RETURN(PairwiseCosts costs,
                       MakePairwiseCosts(model, class_map.num_classes(), config.lambda_s,
-                                        config.lambda_t, config.temporal_term));
+                                        config.lambda_t, config.temporal_term,
+                                        config.patch_weight));
   return std::unique_ptr<Labeller>(new Labeller(std::move(model), std::move(config),
                                                 std::move(class_map), std::move(classifier),
                                                 std::move(costs)));
@@ -214,6 +217,21 @@ Result<std::vector<int>> Labeller::SolveWindow(
     wf[f].num_patches = frames[f]->num_patches;
     wf[f].posteriors = frames[f]->posteriors;
     wf[f].spatial_edges = frames[f]->spatial_edges;
+  }
+  // Patch weights relative to the mean over the whole window (potentials.h, PatchWeights).
+  std::vector<float> patch_weights;
+  if (costs->patch_weight != mrf::PatchWeight::kUniform) {
+    std::vector<size_t> points;
+    for (const FrameResult* f : frames) {
+      for (const auto& pts : f->patch_points) points.push_back(pts.size());
+    }
+    patch_weights = mrf::PatchWeights(costs->patch_weight, points);
+    size_t begin = 0;
+    for (size_t f = 0; f < frames.size(); ++f) {
+      wf[f].patch_weights =
+          std::span<const float>(patch_weights).subspan(begin, size_t(frames[f]->num_patches));
+      begin += size_t(frames[f]->num_patches);
+    }
   }
   std::vector<mrf::WindowLinks> links;
   std::vector<std::vector<float>> scales;  // per link set, when the term scales its links

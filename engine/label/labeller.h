@@ -53,6 +53,10 @@ struct LabelConfig {
   /// How each temporal link scales lambda_t's Potts cost (potentials.h). The paper's uniform
   /// term is the default: the scaled ones won on the demo city's held-out blocks only.
   mrf::TemporalTerm temporal_term = mrf::TemporalTerm::kPotts;
+  /// How the MRF weighs each patch by its size, relative to the window's mean: its unary, and
+  /// its edges by the smaller end's weight (potentials.h, PatchWeight). The paper's uniform
+  /// model is the default, for a model without a weights file from `tune`.
+  mrf::PatchWeight patch_weight = mrf::PatchWeight::kUniform;
   /// TRW-S stopping rules. 10 iterations: on KITTI windows (~1,800 nodes, ~50k edges) the mean
   /// F0.5 at 10 equals that at 30 within 0.001, at a third of the time (bench/RESULTS.md).
   /// Labellings (each with its ICM polish and energy) read off at iterations 5 and 10 instead of
@@ -115,11 +119,15 @@ struct PairwiseCosts {
   std::vector<float> spatial;   ///< lambda_s (1 - phi_ij), eqs. (21)-(22)
   std::vector<float> temporal;  ///< lambda_t [i != j]
   mrf::TemporalTerm temporal_term = mrf::TemporalTerm::kPotts;
+  /// The weighting of unaries and edges by patch size (potentials.h), which sets how much the
+  /// pairwise terms can move a patch: `tune` tries it with them.
+  mrf::PatchWeight patch_weight = mrf::PatchWeight::kUniform;
 };
 /// From the model's spatial counts. kInvalidArgument for negative or non-finite lambdas.
 Result<PairwiseCosts> MakePairwiseCosts(const learn::TrainedModel& model, int num_classes,
                                         float lambda_s, float lambda_t,
-                                        mrf::TemporalTerm temporal_term);
+                                        mrf::TemporalTerm temporal_term,
+                                        mrf::PatchWeight patch_weight = mrf::PatchWeight::kUniform);
 
 /// Immutable after Create(); ComputeFrame() and SolveWindow() are thread-safe, EmitFrame() is
 /// called serially.

@@ -25,6 +25,7 @@ Status SavePairwiseWeights(const PairwiseWeights& weights, const std::string& pr
   j["lambda_s"] = decimal(weights.lambda_s);
   j["lambda_t"] = decimal(weights.lambda_t);
   j["temporal_term"] = mrf::TemporalTermName(weights.temporal_term);
+  j["patch_weight"] = mrf::PatchWeightName(weights.patch_weight);
   if (!provenance_json.empty()) j["tuning"] = nlohmann::json::parse(provenance_json);
   return io::WriteFileAtomic(path, j.dump(2) + "\n");
 }
@@ -49,6 +50,12 @@ Result<std::optional<PairwiseWeights>> LoadPairwiseWeights(const fs::path& path)
     const auto term = mrf::ParseTemporalTerm(j["temporal_term"].get<std::string>());
     if (!term) return bad("unknown temporal_term '" + j["temporal_term"].get<std::string>() + "'");
     w.temporal_term = *term;
+  }
+  if (j.contains("patch_weight")) {
+    if (!j["patch_weight"].is_string()) return bad("\"patch_weight\" must be a string");
+    const auto weight = mrf::ParsePatchWeight(j["patch_weight"].get<std::string>());
+    if (!weight) return bad("unknown patch_weight '" + j["patch_weight"].get<std::string>() + "'");
+    w.patch_weight = *weight;
   }
   return std::optional<PairwiseWeights>(w);
 }
@@ -115,7 +122,8 @@ std::vector<const FrameResult*> OnlineWindow(const HeldOutFold& fold, size_t tar
 
 Result<TuningResult> TunePairwiseWeights(std::span<const HeldOutFold> folds,
                                          const TuningGrid& grid, double min_purity, int threads) {
-  if (folds.empty() || grid.lambda_s.empty() || grid.lambda_t.empty() || grid.terms.empty()) {
+  if (folds.empty() || grid.lambda_s.empty() || grid.lambda_t.empty() || grid.terms.empty() ||
+      grid.patch_weights.empty()) {
     return Status(ErrorCode::kInvalidArgument, "tune: no held-out folds or an empty grid");
   }
   const int K = folds[0].labeller->class_map().num_classes();
@@ -130,39 +138,43 @@ Result<TuningResult> TunePairwiseWeights(std::span<const HeldOutFold> folds,
     result.pre_mrf = Score(patch, point);
   }
   tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
-  for (mrf::TemporalTerm term : grid.terms) {
-    for (float lambda_s : grid.lambda_s) {
-      for (float lambda_t : grid.lambda_t) {
-        // Without a temporal weight every term is the same MRF: score it once.
-        if (lambda_t == 0.0f && term != grid.terms.front()) continue;
-        TuningCandidate c;
-        c.weights = {lambda_s, lambda_t, term};
-        eval::ConfusionMatrix patch(K), point(K);
-        for (const HeldOutFold& fold : folds) {
-          const Labeller& labeller = *fold.labeller;
-          UL_ASSIGN_OR_RETURN(const PairwiseCosts costs,
-                              MakePairwiseCosts(labeller.model(), K, lambda_s, lambda_t, term));
-          std::vector<Result<std::vector<int>>> labels(fold.frames.size(), std::vector<int>{});
-          arena.execute([&] {
-            tbb::parallel_for(size_t(0), fold.frames.size(), [&](size_t i) {
-              const std::vector<const FrameResult*> window = OnlineWindow(fold, i);
-              labels[i] = labeller.SolveWindow(window, window.size() - 1,
-                                               labeller.config().window > 1, "", &costs);
+  for (mrf::PatchWeight patch_weight : grid.patch_weights) {
+    for (mrf::TemporalTerm term : grid.terms) {
+      for (float lambda_s : grid.lambda_s) {
+        for (float lambda_t : grid.lambda_t) {
+          // Without a temporal weight every term is the same MRF: score it once.
+          if (lambda_t == 0.0f && term != grid.terms.front()) continue;
+          TuningCandidate c;
+          c.weights = {lambda_s, lambda_t, term, patch_weight};
+          eval::ConfusionMatrix patch(K), point(K);
+          for (const HeldOutFold& fold : folds) {
+            const Labeller& labeller = *fold.labeller;
+            UL_ASSIGN_OR_RETURN(const PairwiseCosts costs,
+                                MakePairwiseCosts(labeller.model(), K, lambda_s, lambda_t, term,
+                                                  patch_weight));
+            std::vector<Result<std::vector<int>>> labels(fold.frames.size(), std::vector<int>{});
+            arena.execute([&] {
+              tbb::parallel_for(size_t(0), fold.frames.size(), [&](size_t i) {
+                const std::vector<const FrameResult*> window = OnlineWindow(fold, i);
+                labels[i] = labeller.SolveWindow(window, window.size() - 1,
+                                                 labeller.config().window > 1, "", &costs);
+              });
             });
-          });
-          for (size_t i = 0; i < fold.frames.size(); ++i) {
-            if (!labels[i].ok()) return labels[i].status();
-            AddToConfusions(fold.frames[i], *labels[i], labeller.class_map(), min_purity, &patch,
-                            &point);
+            for (size_t i = 0; i < fold.frames.size(); ++i) {
+              if (!labels[i].ok()) return labels[i].status();
+              AddToConfusions(fold.frames[i], *labels[i], labeller.class_map(), min_purity, &patch,
+                              &point);
+            }
           }
+          c.spatiotemporal = Score(patch, point);
+          const double best_so_far =
+              result.candidates.empty() ? -1.0
+                                        : result.candidates[result.best].spatiotemporal.objective();
+          if (c.spatiotemporal.objective() > best_so_far) {
+            result.best = result.candidates.size();
+          }
+          result.candidates.push_back(c);
         }
-        c.spatiotemporal = Score(patch, point);
-        if (c.spatiotemporal.objective() >
-            (result.candidates.empty() ? -1.0
-                                       : result.candidates[result.best].spatiotemporal.objective())) {
-          result.best = result.candidates.size();
-        }
-        result.candidates.push_back(c);
       }
     }
   }

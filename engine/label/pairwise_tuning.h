@@ -24,11 +24,14 @@ struct PairwiseWeights {
   float lambda_s = LabelConfig{}.lambda_s;
   float lambda_t = LabelConfig{}.lambda_t;
   mrf::TemporalTerm temporal_term = LabelConfig{}.temporal_term;
+  mrf::PatchWeight patch_weight = LabelConfig{}.patch_weight;
 };
 
 /// Where `tune` writes a model's weights and `label` looks for them: "<model>.mrf.json".
 std::filesystem::path PairwiseWeightsPath(const std::filesystem::path& model_path);
-/// {"lambda_s": .., "lambda_t": .., "temporal_term": "potts", "tuning": <provenance>}; atomic.
+/// {"lambda_s": .., "lambda_t": .., "temporal_term": "potts", "patch_weight": "uniform",
+/// "tuning": <provenance>}; atomic. Files without "temporal_term" or "patch_weight" (earlier
+/// sessions') read as Potts and uniform, the model they were tuned with.
 Status SavePairwiseWeights(const PairwiseWeights& weights, const std::string& provenance_json,
                            const std::filesystem::path& path);
 /// std::nullopt when the file does not exist; kCorruptData naming the path and key when it
@@ -64,6 +67,7 @@ struct TuningGrid {
   /// 0 included: where no weight helps the held-out frames, the MRF is switched off.
   std::vector<float> lambda_t = {0.0f, 0.1f, 0.2f, 0.3f, 0.5f, 1.0f, 2.0f};
   std::vector<mrf::TemporalTerm> terms = mrf::AllTemporalTerms();  ///< Potts first
+  std::vector<mrf::PatchWeight> patch_weights = mrf::AllPatchWeights();  ///< uniform first
 };
 
 struct TuningCandidate {
@@ -73,9 +77,11 @@ struct TuningCandidate {
 
 struct TuningResult {
   HeldOutScores pre_mrf;
-  /// Grid order: term, then lambda_s, then lambda_t (lambda_t = 0 under the first term only).
+  /// Grid order: patch weight, then term, then lambda_s, then lambda_t (lambda_t = 0 under the
+  /// first term only).
   std::vector<TuningCandidate> candidates;
-  size_t best = 0;  ///< highest objective; the earliest of equals (smaller weights, Potts first)
+  /// Highest objective; the earliest of equals (uniform unaries, Potts, smaller weights first).
+  size_t best = 0;
 };
 
 /// Labels every held-out frame of every fold from its online window (the frame and the W - 1

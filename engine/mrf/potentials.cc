@@ -31,6 +31,63 @@ Result<std::vector<float>> UnaryFromPosterior(std::span<const float> posterior) 
   return cost;
 }
 
+const char* PatchWeightName(PatchWeight weight) {
+  switch (weight) {
+    case PatchWeight::kLogPoints: return "log_points";
+    case PatchWeight::kSqrtPoints: return "sqrt_points";
+    case PatchWeight::kPoints: return "points";
+    case PatchWeight::kUniform: break;
+  }
+  return "uniform";
+}
+
+std::vector<PatchWeight> AllPatchWeights() {
+  return {PatchWeight::kUniform, PatchWeight::kLogPoints, PatchWeight::kSqrtPoints,
+          PatchWeight::kPoints};
+}
+
+std::vector<std::string> PatchWeightNames() {
+  std::vector<std::string> names;
+  for (PatchWeight w : AllPatchWeights()) names.emplace_back(PatchWeightName(w));
+  return names;
+}
+
+std::optional<PatchWeight> ParsePatchWeight(std::string_view name) {
+  for (PatchWeight w : AllPatchWeights()) {
+    if (name == PatchWeightName(w)) return w;
+  }
+  return std::nullopt;
+}
+
+std::vector<float> PatchWeights(PatchWeight weight, std::span<const size_t> patch_points) {
+  std::vector<float> w(patch_points.size(), 1.0f);
+  if (weight == PatchWeight::kUniform || patch_points.empty()) return w;
+  std::vector<double> g(patch_points.size());
+  double sum = 0.0;
+  for (size_t p = 0; p < patch_points.size(); ++p) {
+    const double n = double(patch_points[p]);
+    g[p] = weight == PatchWeight::kLogPoints    ? std::log1p(n)
+           : weight == PatchWeight::kSqrtPoints ? std::sqrt(n)
+                                                : n;
+    sum += g[p];
+  }
+  if (!(sum > 0.0)) return w;
+  const double mean = sum / double(g.size());
+  for (size_t p = 0; p < g.size(); ++p) w[p] = float(g[p] / mean);
+  return w;
+}
+
+int PairScaleLevel(float weight_a, float weight_b) {
+  const float smaller = std::min(weight_a, weight_b);
+  if (!(smaller > 0.0f)) return kMinPairScaleLevel;  // also NaN
+  const long level = std::lround(std::log2(double(smaller)) * kPairScaleLevelsPerOctave);
+  return int(std::clamp(level, long(kMinPairScaleLevel), long(kMaxPairScaleLevel)));
+}
+
+float PairScaleOfLevel(int level) {
+  return level == 0 ? 1.0f : float(std::exp2(double(level) / kPairScaleLevelsPerOctave));
+}
+
 LabelCooccurrence::LabelCooccurrence(int num_classes)
     : k_(num_classes), counts_(size_t(num_classes) * num_classes, 0.0) {
   UL_CHECK(num_classes >= 1);

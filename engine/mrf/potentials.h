@@ -20,6 +20,44 @@ namespace ul::mrf {
 /// sum is off 1 by more than 1e-3 (names the index and the value).
 Result<std::vector<float>> UnaryFromPosterior(std::span<const float> posterior);
 
+/// How the window MRF weighs each patch by its size. The paper's energy (eq. 19) counts every
+/// patch once, whatever its size, while per-point scoring weighs a patch by its points: a large
+/// patch the classifier got right can be outvoted by small neighbours. A weighting multiplies
+/// patch p's unary (eq. 20) by w_p = g(n_p) / mean_q g(n_q) over the window's patches (n: laser
+/// points of the patch; the mean weight stays 1, so lambda_s / lambda_t keep their meaning), and
+/// scales every edge between patches a and b (spatial and temporal) consistently, by
+/// min(w_a, w_b): the smaller patch keeps the unary : pairwise balance of the paper's model, the
+/// larger one is moved less (a small patch cannot drag a large one; a large one drags a small
+/// one as before). Weighting the unaries alone lost on the held-out blocks (bench/RESULTS.md).
+enum class PatchWeight {
+  kUniform,     ///< g(n) = 1: w_p = 1, the paper's model
+  kLogPoints,   ///< g(n) = log(1 + n)
+  kSqrtPoints,  ///< g(n) = sqrt(n)
+  kPoints,      ///< g(n) = n: the unary of a patch counts as the sum over its points
+};
+/// "uniform", "log_points", "sqrt_points", "points".
+const char* PatchWeightName(PatchWeight weight);
+std::optional<PatchWeight> ParsePatchWeight(std::string_view name);
+/// Every weighting, in declaration order (uniform first).
+std::vector<PatchWeight> AllPatchWeights();
+std::vector<std::string> PatchWeightNames();  ///< their names, for command-line checks
+
+/// w_p = g(n_p) / mean_q g(n_q) for the patches' point counts `patch_points` (all the patches
+/// of one window). All 1 for kUniform, an empty list, or when every g(n_q) is 0.
+std::vector<float> PatchWeights(PatchWeight weight, std::span<const size_t> patch_points);
+
+/// An edge's scale min(w_a, w_b) is rounded to a power of 2^(1 / kPairScaleLevelsPerOctave)
+/// (at most 9% off), so that a window shares a few matrices instead of one per edge; weights of
+/// 1 give level 0, scale 1 exactly.
+inline constexpr int kPairScaleLevelsPerOctave = 4;
+inline constexpr int kMinPairScaleLevel = -10 * kPairScaleLevelsPerOctave;  ///< scale 2^-10
+inline constexpr int kMaxPairScaleLevel = 10 * kPairScaleLevelsPerOctave;
+/// round(log2(min(w_a, w_b)) * kPairScaleLevelsPerOctave), clamped to the levels above (a
+/// weight of 0 gives the smallest).
+int PairScaleLevel(float weight_a, float weight_b);
+/// 2^(level / kPairScaleLevelsPerOctave); exactly 1 at level 0.
+float PairScaleOfLevel(int level);
+
 /// Label co-occurrence over the spatial edges of labelled training scenes: L_ij = number of
 /// edges joining a node of class i and one of class j (symmetric; an edge of two class-i nodes
 /// counts once in L_ii). L_i = sum_j L_ij is then the number of edges touching class i, and

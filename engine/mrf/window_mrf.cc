@@ -1,8 +1,12 @@
 // engine/mrf/window_mrf.cc
-// Window assembly: nodes frame by frame, unary from posteriors, one shared matrix per edge kind.
+// Window assembly: nodes frame by frame, unary from posteriors, one shared matrix per edge kind
+// and scale (temporal link scale, patch-weight pair scale).
 #include "engine/mrf/window_mrf.h"
 
 #include <algorithm>
+#include <cmath>
+#include <map>
+#include <tuple>
 #include <string>
 
 #include "engine/mrf/potentials.h"
@@ -32,21 +36,47 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
                         std::to_string(fr.num_patches) + " patches x " + std::to_string(K) +
                         " classes");
     }
+    if (!fr.patch_weights.empty() && fr.patch_weights.size() != size_t(fr.num_patches)) {
+      return Status(ErrorCode::kInvalidArgument,
+                    "BuildWindowMrf: frame " + std::to_string(f) + " has " +
+                        std::to_string(fr.patch_weights.size()) + " patch weights for " +
+                        std::to_string(fr.num_patches) + " patches");
+    }
+    for (size_t p = 0; p < fr.patch_weights.size(); ++p) {
+      if (!(std::isfinite(fr.patch_weights[p]) && fr.patch_weights[p] >= 0.0f)) {
+        return Status(ErrorCode::kInvalidArgument,
+                      "BuildWindowMrf: frame " + std::to_string(f) + ", patch " +
+                          std::to_string(p) + ": patch weight " +
+                          std::to_string(fr.patch_weights[p]) + "; expected a finite weight >= 0");
+      }
+    }
     w.frame_begin.push_back(w.frame_begin.back() + fr.num_patches);
   }
   w.model = PairwiseModel(w.frame_begin.back(), K);
-  UL_ASSIGN_OR_RETURN(const int spatial, w.model.AddMatrix(potentials.spatial));
-  // temporal_matrix[step]: the temporal matrix times step / kTemporalScaleSteps; the full one
-  // always (matrix 1, as before scales existed), the others when a link first needs one.
-  std::vector<int> temporal_matrix(kTemporalScaleSteps + 1, -1);
-  UL_ASSIGN_OR_RETURN(temporal_matrix[kTemporalScaleSteps], w.model.AddMatrix(potentials.temporal));
-  const auto temporal_matrix_of = [&](int step) -> Result<int> {
-    if (temporal_matrix[step] < 0) {
-      std::vector<float> scaled(potentials.temporal);
-      for (float& c : scaled) c *= float(step) / float(kTemporalScaleSteps);
-      UL_ASSIGN_OR_RETURN(temporal_matrix[step], w.model.AddMatrix(scaled));
+  // Matrix of (temporal?, temporal step, pair scale level): the spatial or temporal matrix times
+  // step / kTemporalScaleSteps times PairScaleOfLevel(level). The full spatial and temporal ones
+  // always (matrices 0 and 1, as before scales existed), the others when an edge first needs one.
+  std::map<std::tuple<bool, int, int>, int> matrix_ids;
+  const auto matrix_of = [&](bool temporal_edge, int step, int level) -> Result<int> {
+    const auto key = std::make_tuple(temporal_edge, step, level);
+    if (const auto it = matrix_ids.find(key); it != matrix_ids.end()) return it->second;
+    std::vector<float> scaled(temporal_edge ? potentials.temporal : potentials.spatial);
+    if (step != kTemporalScaleSteps || level != 0) {
+      const float scale = float(step) / float(kTemporalScaleSteps) * PairScaleOfLevel(level);
+      for (float& c : scaled) c *= scale;
     }
-    return temporal_matrix[step];
+    UL_ASSIGN_OR_RETURN(const int id, w.model.AddMatrix(scaled));
+    matrix_ids.emplace(key, id);
+    return id;
+  };
+  UL_RETURN_IF_ERROR(matrix_of(false, kTemporalScaleSteps, 0).status());
+  UL_RETURN_IF_ERROR(matrix_of(true, kTemporalScaleSteps, 0).status());
+  // The pair scale level of an edge between patch a of frame fa and patch b of frame fb.
+  const auto level_of = [&](size_t fa, int32_t a, size_t fb, int32_t b) {
+    const auto weight = [&](size_t f, int32_t p) {
+      return frames[f].patch_weights.empty() ? 1.0f : frames[f].patch_weights[size_t(p)];
+    };
+    return PairScaleLevel(weight(fa, a), weight(fb, b));
   };
   size_t max_edges = 0;
   for (const WindowFrame& fr : frames) max_edges += fr.spatial_edges.size();
@@ -60,6 +90,9 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
         return Status(ErrorCode::kInvalidArgument, "BuildWindowMrf: frame " + std::to_string(f) +
                                                        ", patch " + std::to_string(p) + ": " +
                                                        cost.status().message());
+      }
+      if (!fr.patch_weights.empty()) {
+        for (float& c : *cost) c *= fr.patch_weights[size_t(p)];
       }
       std::copy(cost->begin(), cost->end(), w.model.unary(w.node(int32_t(f), p)).begin());
     }
@@ -79,6 +112,8 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
     if (!std::is_sorted(edges.begin(), edges.end())) std::sort(edges.begin(), edges.end());
     edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
     for (auto [a, b] : edges) {
+      UL_ASSIGN_OR_RETURN(const int spatial,
+                          matrix_of(false, kTemporalScaleSteps, level_of(f, a, f, b)));
       UL_RETURN_IF_ERROR(w.model.AddEdge(w.node(int32_t(f), a), w.node(int32_t(f), b), spatial));
     }
     w.num_spatial_edges += edges.size();
@@ -109,7 +144,10 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
       }
       const int step = set.scales.empty() ? kTemporalScaleSteps : TemporalScaleStep(set.scales[l]);
       if (step == 0) continue;
-      UL_ASSIGN_OR_RETURN(const int temporal_id, temporal_matrix_of(step));
+      UL_ASSIGN_OR_RETURN(
+          const int temporal_id,
+          matrix_of(true, step,
+                    level_of(size_t(set.earlier), link.earlier, size_t(set.later), link.later)));
       UL_RETURN_IF_ERROR(w.model.AddEdge(w.node(set.earlier, link.earlier),
                                          w.node(set.later, link.later), temporal_id));
       ++w.num_temporal_edges;

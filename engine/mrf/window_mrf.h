@@ -21,6 +21,11 @@ struct WindowFrame {
   int32_t num_patches = 0;
   std::span<const float> posteriors;  ///< num_patches x K, row per patch: p(C^k | z)
   std::span<const std::pair<int32_t, int32_t>> spatial_edges;  ///< patch pairs within the frame
+  /// Empty: the paper's model, every w_p = 1. Otherwise one weight w_p >= 0 per patch
+  /// (potentials.h, PatchWeights): patch p's unary is w_p (1 - p(C^k | z)), and each edge between
+  /// patches a and b (spatial or temporal, w = 1 in a frame without weights) costs
+  /// PairScaleOfLevel(PairScaleLevel(w_a, w_b)) times its matrix.
+  std::span<const float> patch_weights = {};
 };
 
 /// Links between frame `later` and frame `earlier` of the window (indices into the frames).
@@ -53,7 +58,7 @@ struct WindowMrf {
 
 /// kInvalidArgument naming the frame and patch for: posteriors of the wrong size or not a
 /// distribution, edges or links naming missing patches or frames, matrices not K x K, scales
-/// not one per link.
+/// not one per link, patch weights not one per patch or not finite and >= 0.
 /// Duplicate spatial edges are kept once; self edges are rejected.
 Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
                                  std::span<const WindowLinks> temporal,

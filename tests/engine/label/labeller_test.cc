@@ -210,9 +210,11 @@ TEST_F(LabellerTest, TuningScoresTheHeldOutFramesAsTheLabellerLabelsThem) {
   grid.lambda_s = {0.0f, own_config.lambda_s};
   grid.lambda_t = {0.0f, own_config.lambda_t};
   grid.terms = {mrf::TemporalTerm::kPotts, mrf::TemporalTerm::kLinkStrength};
+  grid.patch_weights = {mrf::PatchWeight::kUniform, mrf::PatchWeight::kSqrtPoints};
   const TuningResult r = TunePairwiseWeights(folds, grid, 0.5, 2).value();
-  // lambda_t = 0 once per lambda_s (under the first term): 2 + 2 x 2.
-  ASSERT_EQ(r.candidates.size(), 6u);
+  // Per patch weight, lambda_t = 0 once per lambda_s (under the first term): 2 x (2 + 2 x 2).
+  ASSERT_EQ(r.candidates.size(), 12u);
+  EXPECT_EQ(r.candidates[6].weights.patch_weight, mrf::PatchWeight::kSqrtPoints);
   // No pairwise weight: the MRF's labels are the argmax, so the scores are pre-MRF's.
   EXPECT_EQ(r.candidates[0].weights.lambda_s, 0.0f);
   EXPECT_EQ(r.candidates[0].weights.lambda_t, 0.0f);
@@ -223,41 +225,63 @@ TEST_F(LabellerTest, TuningScoresTheHeldOutFramesAsTheLabellerLabelsThem) {
   }
   EXPECT_GT(r.pre_mrf.per_patch, 0.0);
 
-  // The candidate of the labeller's own weights scores what `label` writes for the frames.
-  const auto& own = *std::find_if(r.candidates.begin(), r.candidates.end(), [&](const auto& c) {
-    return c.weights.lambda_s == own_config.lambda_s && c.weights.lambda_t == own_config.lambda_t &&
-           c.weights.temporal_term == own_config.temporal_term;
-  });
-  const fs::path dir = testing::MakeTempDir("label_tune");
-  Run(*labeller, *root_, dir, 1, false);
-  eval::ConfusionMatrix patch(labeller->class_map().num_classes()),
-      point(labeller->class_map().num_classes());
-  for (const auto& e : fs::directory_iterator(dir / "sequences" / "01" / "patches")) {
-    const auto table = eval::DecodePatchRecords(*io::ReadFile(e.path()), e.path().string()).value();
-    const size_t frame = table.rows.at(0).frame_index;
-    std::vector<int> labels;
-    for (const auto& row : table.rows) labels.push_back(row.spatiotemporal_label);
-    AddToConfusions(folds[0].frames.at(frame), labels, labeller->class_map(), 0.5, &patch, &point);
+  // The candidate of a labeller's own weights scores what `label` writes for the frames, for
+  // the paper's unaries and the weighted ones.
+  for (const mrf::PatchWeight patch_weight : grid.patch_weights) {
+    SCOPED_TRACE(mrf::PatchWeightName(patch_weight));
+    LabelConfig config;
+    config.patch_weight = patch_weight;
+    const auto run_labeller =
+        Labeller::Create(learn::ParseModel(*model_bytes_, "test model").value(), config).value();
+    const auto& own = *std::find_if(r.candidates.begin(), r.candidates.end(), [&](const auto& c) {
+      return c.weights.lambda_s == config.lambda_s && c.weights.lambda_t == config.lambda_t &&
+             c.weights.temporal_term == config.temporal_term &&
+             c.weights.patch_weight == patch_weight;
+    });
+    const fs::path dir = testing::MakeTempDir("label_tune");
+    Run(*run_labeller, *root_, dir, 1, false);
+    eval::ConfusionMatrix patch(labeller->class_map().num_classes()),
+        point(labeller->class_map().num_classes());
+    for (const auto& e : fs::directory_iterator(dir / "sequences" / "01" / "patches")) {
+      const auto table =
+          eval::DecodePatchRecords(*io::ReadFile(e.path()), e.path().string()).value();
+      const size_t frame = table.rows.at(0).frame_index;
+      std::vector<int> labels;
+      for (const auto& row : table.rows) labels.push_back(row.spatiotemporal_label);
+      AddToConfusions(folds[0].frames.at(frame), labels, labeller->class_map(), 0.5, &patch,
+                      &point);
+    }
+    EXPECT_DOUBLE_EQ(eval::ScoreConfusion(patch).mean_f05.value_or(0.0),
+                     own.spatiotemporal.per_patch);
+    EXPECT_DOUBLE_EQ(eval::ScoreConfusion(point).mean_f05.value_or(0.0),
+                     own.spatiotemporal.per_point);
+    fs::remove_all(dir);
   }
-  EXPECT_DOUBLE_EQ(eval::ScoreConfusion(patch).mean_f05.value_or(0.0), own.spatiotemporal.per_patch);
-  EXPECT_DOUBLE_EQ(eval::ScoreConfusion(point).mean_f05.value_or(0.0), own.spatiotemporal.per_point);
-  fs::remove_all(dir);
 }
 
 TEST(PairwiseWeightsFile, RoundTripMissingAndCorrupt) {
   const fs::path dir = testing::MakeTempDir("pairwise_weights");
   EXPECT_EQ(PairwiseWeightsPath("/a/m.ulm"), fs::path("/a/m.ulm.mrf.json"));
   EXPECT_FALSE(LoadPairwiseWeights(dir / "none.json").value().has_value());
-  const PairwiseWeights w{0.03f, 1.0f, mrf::TemporalTerm::kLinkOverlap};
+  const PairwiseWeights w{0.03f, 1.0f, mrf::TemporalTerm::kLinkOverlap,
+                          mrf::PatchWeight::kSqrtPoints};
   ASSERT_TRUE(SavePairwiseWeights(w, R"({"held_out": ["00/000000..000004"]})", dir / "w.json").ok());
   const PairwiseWeights back = LoadPairwiseWeights(dir / "w.json").value().value();
   EXPECT_EQ(back.lambda_s, 0.03f);
   EXPECT_EQ(back.lambda_t, 1.0f);
   EXPECT_EQ(back.temporal_term, mrf::TemporalTerm::kLinkOverlap);
+  EXPECT_EQ(back.patch_weight, mrf::PatchWeight::kSqrtPoints);
+  // A file of an earlier session (no temporal term, no patch weight) reads as the paper's model.
+  ASSERT_TRUE(io::WriteFileAtomic(dir / "old.json", R"({"lambda_s": 0.02, "lambda_t": 0.3})").ok());
+  const PairwiseWeights old = LoadPairwiseWeights(dir / "old.json").value().value();
+  EXPECT_EQ(old.temporal_term, mrf::TemporalTerm::kPotts);
+  EXPECT_EQ(old.patch_weight, mrf::PatchWeight::kUniform);
   EXPECT_NE(io::ReadFile(dir / "w.json")->find("\"lambda_s\": 0.03,"), std::string::npos)
       << *io::ReadFile(dir / "w.json");
   for (const char* bad : {"[1, 2]", R"({"lambda_s": 0.1})", R"({"lambda_s": -1, "lambda_t": 1})",
                           R"({"lambda_s": 0.1, "lambda_t": 1, "temporal_term": "uniform"})",
+                          R"({"lambda_s": 0.1, "lambda_t": 1, "patch_weight": "potts"})",
+                          R"({"lambda_s": 0.1, "lambda_t": 1, "patch_weight": 2})",
                           "not json"}) {
     ASSERT_TRUE(io::WriteFileAtomic(dir / "bad.json", bad).ok());
     const auto r = LoadPairwiseWeights(dir / "bad.json");

@@ -1,0 +1,164 @@
+// tests/engine/mrf/patch_weights_test.cc
+// The MRF's weighting by patch size (potentials.h PatchWeight, window_mrf.h
+// WindowFrame::patch_weights: unaries times w_p, edges times min(w_a, w_b) rounded): exact
+// weights and scale levels, weights of 1 build the paper's model exactly, bad weights are
+// rejected, and on small random windows the built model's energy equals a plain reference
+// written from the definition for every labelling, and on these tree-shaped windows TRW-S finds
+// the brute-force optimum.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "engine/mrf/brute_force.h"
+#include "engine/mrf/potentials.h"
+#include "engine/mrf/trws.h"
+#include "engine/mrf/window_mrf.h"
+
+namespace ul::mrf {
+namespace {
+
+TEST(MrfPatchWeight, WeightsAreRelativeToTheMeanAndNamesRoundTrip) {
+  const std::vector<size_t> n = {1, 3};
+  EXPECT_EQ(PatchWeights(PatchWeight::kUniform, n), (std::vector<float>{1.0f, 1.0f}));
+  const std::vector<float> points = PatchWeights(PatchWeight::kPoints, n);
+  EXPECT_FLOAT_EQ(points[0], 0.5f);
+  EXPECT_FLOAT_EQ(points[1], 1.5f);
+  const std::vector<size_t> squares = {1, 4, 16};  // sqrt: 1, 2, 4; mean 7/3
+  const std::vector<float> sqrt_w = PatchWeights(PatchWeight::kSqrtPoints, squares);
+  EXPECT_FLOAT_EQ(sqrt_w[0], 3.0f / 7.0f);
+  EXPECT_FLOAT_EQ(sqrt_w[2], 12.0f / 7.0f);
+  const std::vector<size_t> logs = {0, 9};  // log1p: 0, log 10
+  const std::vector<float> log_w = PatchWeights(PatchWeight::kLogPoints, logs);
+  EXPECT_FLOAT_EQ(log_w[0], 0.0f);
+  EXPECT_FLOAT_EQ(log_w[1], 2.0f);
+  EXPECT_TRUE(PatchWeights(PatchWeight::kPoints, {}).empty());
+  EXPECT_EQ(PatchWeights(PatchWeight::kPoints, std::vector<size_t>{0, 0}),
+            (std::vector<float>{1.0f, 1.0f}));  // nothing to weigh by
+  EXPECT_EQ(AllPatchWeights().front(), PatchWeight::kUniform);
+  EXPECT_EQ(AllPatchWeights().size(), 4u);
+  for (PatchWeight w : AllPatchWeights()) EXPECT_EQ(ParsePatchWeight(PatchWeightName(w)), w);
+  EXPECT_FALSE(ParsePatchWeight("potts").has_value());
+}
+
+TEST(MrfPatchWeight, PairScaleLevelsArePowersOfTheSmallerWeight) {
+  EXPECT_EQ(PairScaleLevel(1.0f, 1.0f), 0);
+  EXPECT_EQ(PairScaleOfLevel(0), 1.0f);
+  EXPECT_EQ(PairScaleLevel(0.5f, 3.0f), -kPairScaleLevelsPerOctave);
+  EXPECT_EQ(PairScaleLevel(8.0f, 4.0f), 2 * kPairScaleLevelsPerOctave);
+  EXPECT_FLOAT_EQ(PairScaleOfLevel(-kPairScaleLevelsPerOctave), 0.5f);
+  EXPECT_FLOAT_EQ(PairScaleOfLevel(PairScaleLevel(1.2f, 5.0f)), std::exp2(1.0f / 4.0f));  // 1.19
+  EXPECT_EQ(PairScaleLevel(0.0f, 2.0f), kMinPairScaleLevel);
+  EXPECT_EQ(PairScaleLevel(1e9f, 1e9f), kMaxPairScaleLevel);
+}
+
+TEST(MrfPatchWeight, WeightsOfOneBuildTheOldModelAndBadWeightsAreRejected) {
+  const int K = 3;
+  const std::vector<float> p = {0.7f, 0.2f, 0.1f, 0.3f, 0.3f, 0.4f};
+  const std::vector<std::pair<int32_t, int32_t>> edges = {{0, 1}};
+  const std::vector<float> ones = {1.0f, 1.0f};
+  const std::vector<PatchLink> links = {{0, 1, 4}};
+  const std::vector<WindowLinks> temporal = {{0, 1, links}};
+  const WindowPotentials pot{std::vector<float>(9, 0.25f), TemporalPottsMatrix(K, 0.5f).value()};
+  const std::vector<WindowFrame> plain = {{2, p, edges}, {2, p, edges}};
+  const std::vector<WindowFrame> unit = {{2, p, edges, ones}, {2, p, edges, ones}};
+  const WindowMrf a = BuildWindowMrf(plain, temporal, pot, K).value();
+  const WindowMrf b = BuildWindowMrf(unit, temporal, pot, K).value();
+  ASSERT_EQ(a.model.num_nodes(), b.model.num_nodes());
+  EXPECT_EQ(a.model.num_matrices(), b.model.num_matrices());
+  for (int32_t v = 0; v < a.model.num_nodes(); ++v) {
+    const auto ua = a.model.unary(v), ub = b.model.unary(v);
+    EXPECT_TRUE(std::equal(ua.begin(), ua.end(), ub.begin(), ub.end())) << v;
+  }
+  std::vector<int> x(4, 0);
+  for (int code = 0; code < 81; ++code) {
+    for (int i = 0, c = code; i < 4; ++i, c /= K) x[size_t(i)] = c % K;
+    EXPECT_EQ(a.model.Energy(x), b.model.Energy(x));
+  }
+  EXPECT_EQ(SolveTrws(a.model).value().labels, SolveTrws(b.model).value().labels);
+
+  for (const std::vector<float>& bad :
+       {std::vector<float>{1.0f}, std::vector<float>{1.0f, -0.5f},
+        std::vector<float>{1.0f, std::nanf("")}}) {
+    const std::vector<WindowFrame> frames = {{2, p, edges, bad}, {2, p, edges}};
+    const auto r = BuildWindowMrf(frames, temporal, pot, K);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.status().code(), ErrorCode::kInvalidArgument);
+    EXPECT_NE(r.status().message().find("frame 0"), std::string::npos) << r.status().message();
+  }
+}
+
+// Random distributions over K classes, one row per patch.
+std::vector<float> RandomPosteriors(int patches, int K, std::mt19937* rng) {
+  std::uniform_real_distribution<float> u(0.01f, 1.0f);
+  std::vector<float> p(size_t(patches) * K);
+  for (int i = 0; i < patches; ++i) {
+    float sum = 0;
+    for (int k = 0; k < K; ++k) sum += p[size_t(i) * K + k] = u(*rng);
+    for (int k = 0; k < K; ++k) p[size_t(i) * K + k] /= sum;
+  }
+  return p;
+}
+
+TEST(MrfPatchWeight, RandomWeightedWindowsMatchTheDefinitionAndTrwsSolvesTrees) {
+  std::mt19937 rng(20261215);
+  const int K = 3, n0 = 3, n1 = 4;
+  for (int trial = 0; trial < 40; ++trial) {
+    SCOPED_TRACE(trial);
+    const PatchWeight weighting = AllPatchWeights()[size_t(trial) % AllPatchWeights().size()];
+    const std::vector<float> p0 = RandomPosteriors(n0, K, &rng), p1 = RandomPosteriors(n1, K, &rng);
+    std::vector<size_t> points(size_t(n0 + n1));
+    for (size_t& n : points) n = 1 + rng() % 400;
+    const std::vector<float> w = PatchWeights(weighting, points);
+    const std::span<const float> w0 = std::span<const float>(w).first(n0),
+                                 w1 = std::span<const float>(w).subspan(n0);
+    // Chains in each frame and one temporal link: a tree, which TRW-S solves exactly.
+    const std::vector<std::pair<int32_t, int32_t>> e0 = {{0, 1}, {1, 2}},
+                                                   e1 = {{0, 1}, {1, 2}, {2, 3}};
+    const std::vector<PatchLink> links = {{int32_t(rng() % n0), int32_t(rng() % n1), 1}};
+    const float lambda_s = 0.4f, lambda_t = 0.9f;
+    LabelCooccurrence co(K);
+    for (int k = 0; k < 20; ++k) co.AddEdge(int(rng() % K), int(rng() % K));
+    const WindowPotentials pot{SpatialCostMatrix(co, lambda_s).value(),
+                               TemporalPottsMatrix(K, lambda_t).value()};
+    const std::vector<WindowFrame> frames = {{n0, p0, e0, w0}, {n1, p1, e1, w1}};
+    const std::vector<WindowLinks> temporal = {{0, 1, links}};
+    const WindowMrf mrf = BuildWindowMrf(frames, temporal, pot, K).value();
+
+    // E(x) from the definition: eq. (20) unaries times w_p, eq. (21) spatial costs and the
+    // Potts link, each edge (u, v) times min(w_u, w_v) rounded to a power of 2^(1/4).
+    const auto pair_scale = [&](int u, int v) {
+      const double m = std::min(w[size_t(u)], w[size_t(v)]);
+      return std::exp2(std::round(std::log2(m) * 4.0) / 4.0);
+    };
+    const auto reference = [&](const std::vector<int>& x) {
+      double e = 0;
+      for (int i = 0; i < n0; ++i) e += w[size_t(i)] * (1.0 - p0[size_t(i) * K + x[i]]);
+      for (int i = 0; i < n1; ++i) e += w[size_t(n0 + i)] * (1.0 - p1[size_t(i) * K + x[n0 + i]]);
+      for (auto [a, b] : e0) e += pair_scale(a, b) * lambda_s * (1.0 - co.Phi(x[a], x[b]));
+      for (auto [a, b] : e1) {
+        e += pair_scale(n0 + a, n0 + b) * lambda_s * (1.0 - co.Phi(x[n0 + a], x[n0 + b]));
+      }
+      const int u = links[0].earlier, v = n0 + links[0].later;
+      if (x[u] != x[v]) e += pair_scale(u, v) * lambda_t;
+      return e;
+    };
+    std::vector<int> x(size_t(n0 + n1), 0);
+    double best = 1e30;
+    for (int code = 0; code < 2187; ++code) {  // 3^7 labellings
+      for (int i = 0, c = code; i < n0 + n1; ++i, c /= K) x[size_t(i)] = c % K;
+      const double e = reference(x);
+      ASSERT_NEAR(mrf.model.Energy(x), e, 1e-5);
+      best = std::min(best, e);
+    }
+    EXPECT_NEAR(SolveBruteForce(mrf.model).value().energy, best, 1e-5);
+    TrwsOptions options;
+    options.max_iterations = 50;
+    const SolveResult trws = SolveTrws(mrf.model, options).value();
+    EXPECT_NEAR(trws.energy, best, 1e-4);
+    EXPECT_LE(trws.lower_bound, best + 1e-4);
+  }
+}
+
+}  // namespace
+}  // namespace ul::mrf
