@@ -6,8 +6,8 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
-#include <tuple>
 #include <string>
+#include <tuple>
 
 #include "engine/mrf/potentials.h"
 #include "engine/mrf/uai.h"
@@ -57,7 +57,11 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
   // step / kTemporalScaleSteps times PairScaleOfLevel(level). The full spatial and temporal ones
   // always (matrices 0 and 1, as before scales existed), the others when an edge first needs one.
   std::map<std::tuple<bool, int, int>, int> matrix_ids;
+  int full[2] = {-1, -1};  // the unscaled spatial and temporal ids, without a look-up per edge
   const auto matrix_of = [&](bool temporal_edge, int step, int level) -> Result<int> {
+    if (step == kTemporalScaleSteps && level == 0 && full[temporal_edge] >= 0) {
+      return full[temporal_edge];
+    }
     const auto key = std::make_tuple(temporal_edge, step, level);
     if (const auto it = matrix_ids.find(key); it != matrix_ids.end()) return it->second;
     std::vector<float> scaled(temporal_edge ? potentials.temporal : potentials.spatial);
@@ -69,8 +73,8 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
     matrix_ids.emplace(key, id);
     return id;
   };
-  UL_RETURN_IF_ERROR(matrix_of(false, kTemporalScaleSteps, 0).status());
-  UL_RETURN_IF_ERROR(matrix_of(true, kTemporalScaleSteps, 0).status());
+  UL_ASSIGN_OR_RETURN(full[0], matrix_of(false, kTemporalScaleSteps, 0));
+  UL_ASSIGN_OR_RETURN(full[1], matrix_of(true, kTemporalScaleSteps, 0));
   // The pair scale level of an edge between patch a of frame fa and patch b of frame fb.
   const auto level_of = [&](size_t fa, int32_t a, size_t fb, int32_t b) {
     const auto weight = [&](size_t f, int32_t p) {
