@@ -123,7 +123,7 @@ const CommandRegistrar kLabel{
       sub->add_option("--patch-weight", a->patch_weight,
                       "Weight each patch's unary by its size relative to the window's mean, and "
                       "each edge by its smaller end's weight: uniform (the paper's), log_points, "
-                      "sqrt_points or points (default: the weights file's, else uniform)")
+                      "sqrt_points or points (default: the weights file's, else log_points)")
           ->check(CLI::IsMember(mrf::PatchWeightNames()));
       sub->add_option("--pairwise", a->pairwise,
                       "Weights file from `urbanlabel tune` (default: <model>.mrf.json when it "

@@ -45,18 +45,19 @@ struct LabelConfig {
   /// superpixel (~50 spatial edges per patch on KITTI), so at 1 the pairwise sum swamps the
   /// unaries. `urbanlabel tune` picks weights and temporal term on the training drives alone
   /// (held-out blocks, pairwise_tuning.h) and writes them beside the model, where `label` reads
-  /// them. These defaults, for a model without such a file, are the grid point with the largest
-  /// mean held-out gain over pre-MRF across the two training sets at hand (KITTI 00 and the demo
-  /// city's 00-01; bench/RESULTS.md "Pairwise weights"): no evaluated frame chose them.
-  float lambda_s = 0.01f;
+  /// them. These defaults (with the patch weight below), for a model without such a file, are
+  /// the grid point with the largest mean held-out gain over pre-MRF across the two training
+  /// sets at hand (KITTI 00 and the demo city's 00-01; bench/RESULTS.md "Session 5"): no
+  /// evaluated frame chose them.
+  float lambda_s = 0.02f;
   float lambda_t = 1.0f;
   /// How each temporal link scales lambda_t's Potts cost (potentials.h). The paper's uniform
   /// term is the default: the scaled ones won on the demo city's held-out blocks only.
   mrf::TemporalTerm temporal_term = mrf::TemporalTerm::kPotts;
   /// How the MRF weighs each patch by its size, relative to the window's mean: its unary, and
-  /// its edges by the smaller end's weight (potentials.h, PatchWeight). The paper's uniform
-  /// model is the default, for a model without a weights file from `tune`.
-  mrf::PatchWeight patch_weight = mrf::PatchWeight::kUniform;
+  /// its edges by the smaller end's weight (potentials.h, PatchWeight). log(1 + points): the
+  /// default by the rule above (uniform is the paper's model).
+  mrf::PatchWeight patch_weight = mrf::PatchWeight::kLogPoints;
   /// TRW-S stopping rules. 10 iterations: on KITTI windows (~1,800 nodes, ~50k edges) the mean
   /// F0.5 at 10 equals that at 30 within 0.001, at a third of the time (bench/RESULTS.md).
   /// Labellings (each with its ICM polish and energy) read off at iterations 5 and 10 instead of

@@ -40,6 +40,9 @@ Result<std::optional<PairwiseWeights>> LoadPairwiseWeights(const fs::path& path)
   const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (!j.is_object()) return bad("not a JSON object");
   PairwiseWeights w;
+  // What a file without the key was tuned with, whatever today's defaults.
+  w.temporal_term = mrf::TemporalTerm::kPotts;
+  w.patch_weight = mrf::PatchWeight::kUniform;
   for (auto [key, out] : {std::pair{"lambda_s", &w.lambda_s}, std::pair{"lambda_t", &w.lambda_t}}) {
     if (!j.contains(key) || !j[key].is_number()) return bad(std::string("no number \"") + key + "\"");
     *out = j[key].get<float>();
