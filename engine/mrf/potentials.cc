@@ -7,6 +7,25 @@
 #include <string>
 
 namespace ul::mrf {
+namespace {
+
+// The names of an option enum's values, and the value of a name, from its list and namer.
+template <typename Enum>
+std::vector<std::string> NamesOf(const std::vector<Enum>& all, const char* (*name_of)(Enum)) {
+  std::vector<std::string> names;
+  for (Enum e : all) names.emplace_back(name_of(e));
+  return names;
+}
+template <typename Enum>
+std::optional<Enum> ValueNamed(std::string_view name, const std::vector<Enum>& all,
+                               const char* (*name_of)(Enum)) {
+  for (Enum e : all) {
+    if (name == name_of(e)) return e;
+  }
+  return std::nullopt;
+}
+
+}  // namespace
 
 Result<std::vector<float>> UnaryFromPosterior(std::span<const float> posterior) {
   if (posterior.empty()) {
@@ -47,16 +66,11 @@ std::vector<PatchWeight> AllPatchWeights() {
 }
 
 std::vector<std::string> PatchWeightNames() {
-  std::vector<std::string> names;
-  for (PatchWeight w : AllPatchWeights()) names.emplace_back(PatchWeightName(w));
-  return names;
+  return NamesOf(AllPatchWeights(), &PatchWeightName);
 }
 
 std::optional<PatchWeight> ParsePatchWeight(std::string_view name) {
-  for (PatchWeight w : AllPatchWeights()) {
-    if (name == PatchWeightName(w)) return w;
-  }
-  return std::nullopt;
+  return ValueNamed(name, AllPatchWeights(), &PatchWeightName);
 }
 
 std::vector<float> PatchWeights(PatchWeight weight, std::span<const size_t> patch_points) {
@@ -189,16 +203,11 @@ std::vector<TemporalTerm> AllTemporalTerms() {
 }
 
 std::vector<std::string> TemporalTermNames() {
-  std::vector<std::string> names;
-  for (TemporalTerm t : AllTemporalTerms()) names.emplace_back(TemporalTermName(t));
-  return names;
+  return NamesOf(AllTemporalTerms(), &TemporalTermName);
 }
 
 std::optional<TemporalTerm> ParseTemporalTerm(std::string_view name) {
-  for (TemporalTerm t : AllTemporalTerms()) {
-    if (name == TemporalTermName(t)) return t;
-  }
-  return std::nullopt;
+  return ValueNamed(name, AllTemporalTerms(), &TemporalTermName);
 }
 
 float LinkStrengthScale(int32_t shared_points, size_t earlier_points, size_t later_points) {

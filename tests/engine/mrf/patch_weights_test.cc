@@ -14,6 +14,7 @@
 #include "engine/mrf/potentials.h"
 #include "engine/mrf/trws.h"
 #include "engine/mrf/window_mrf.h"
+#include "tests/testing/mrf_testing.h"
 
 namespace ul::mrf {
 namespace {
@@ -88,17 +89,7 @@ TEST(MrfPatchWeight, WeightsOfOneBuildTheOldModelAndBadWeightsAreRejected) {
   }
 }
 
-// Random distributions over K classes, one row per patch.
-std::vector<float> RandomPosteriors(int patches, int K, std::mt19937* rng) {
-  std::uniform_real_distribution<float> u(0.01f, 1.0f);
-  std::vector<float> p(size_t(patches) * K);
-  for (int i = 0; i < patches; ++i) {
-    float sum = 0;
-    for (int k = 0; k < K; ++k) sum += p[size_t(i) * K + k] = u(*rng);
-    for (int k = 0; k < K; ++k) p[size_t(i) * K + k] /= sum;
-  }
-  return p;
-}
+using ul::testing::RandomPosteriors;
 
 TEST(MrfPatchWeight, RandomWeightedWindowsMatchTheDefinitionAndTrwsSolvesTrees) {
   std::mt19937 rng(20261215);
@@ -143,14 +134,7 @@ TEST(MrfPatchWeight, RandomWeightedWindowsMatchTheDefinitionAndTrwsSolvesTrees) 
       if (x[u] != x[v]) e += pair_scale(u, v) * lambda_t;
       return e;
     };
-    std::vector<int> x(size_t(n0 + n1), 0);
-    double best = 1e30;
-    for (int code = 0; code < 2187; ++code) {  // 3^7 labellings
-      for (int i = 0, c = code; i < n0 + n1; ++i, c /= K) x[size_t(i)] = c % K;
-      const double e = reference(x);
-      ASSERT_NEAR(mrf.model.Energy(x), e, 1e-5);
-      best = std::min(best, e);
-    }
+    const double best = ul::testing::CheckEnergiesAndMinimise(mrf.model, reference);  // 3^7
     EXPECT_NEAR(SolveBruteForce(mrf.model).value().energy, best, 1e-5);
     TrwsOptions options;
     options.max_iterations = 50;
