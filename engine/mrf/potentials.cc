@@ -91,11 +91,14 @@ std::vector<float> PatchWeights(PatchWeight weight, std::span<const size_t> patc
   return w;
 }
 
-int PairScaleLevel(float weight_a, float weight_b) {
-  const float smaller = std::min(weight_a, weight_b);
-  if (!(smaller > 0.0f)) return kMinPairScaleLevel;  // also NaN
-  const long level = std::lround(std::log2(double(smaller)) * kPairScaleLevelsPerOctave);
+int WeightScaleLevel(float weight) {
+  if (!(weight > 0.0f)) return kMinPairScaleLevel;  // also NaN
+  const long level = std::lround(std::log2(double(weight)) * kPairScaleLevelsPerOctave);
   return int(std::clamp(level, long(kMinPairScaleLevel), long(kMaxPairScaleLevel)));
+}
+
+int PairScaleLevel(float weight_a, float weight_b) {
+  return std::min(WeightScaleLevel(weight_a), WeightScaleLevel(weight_b));
 }
 
 float PairScaleOfLevel(int level) {

@@ -52,8 +52,12 @@ std::vector<float> PatchWeights(PatchWeight weight, std::span<const size_t> patc
 inline constexpr int kPairScaleLevelsPerOctave = 4;
 inline constexpr int kMinPairScaleLevel = -10 * kPairScaleLevelsPerOctave;  ///< scale 2^-10
 inline constexpr int kMaxPairScaleLevel = 10 * kPairScaleLevelsPerOctave;
-/// round(log2(min(w_a, w_b)) * kPairScaleLevelsPerOctave), clamped to the levels above (a
-/// weight of 0 gives the smallest).
+inline constexpr int kNumPairScaleLevels = kMaxPairScaleLevel - kMinPairScaleLevel + 1;
+/// round(log2(w) * kPairScaleLevelsPerOctave), clamped to the levels above (a weight of 0 gives
+/// the smallest).
+int WeightScaleLevel(float weight);
+/// The level of min(w_a, w_b): min(WeightScaleLevel(w_a), WeightScaleLevel(w_b)) (the rounding
+/// is monotone), so a window finds each patch's level once, not each edge's.
 int PairScaleLevel(float weight_a, float weight_b);
 /// 2^(level / kPairScaleLevelsPerOctave); exactly 1 at level 0.
 float PairScaleOfLevel(int level);

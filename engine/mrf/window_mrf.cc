@@ -5,9 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <map>
 #include <string>
-#include <tuple>
 
 #include "engine/mrf/potentials.h"
 #include "engine/mrf/uai.h"
@@ -55,32 +53,34 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
   w.model = PairwiseModel(w.frame_begin.back(), K);
   // Matrix of (temporal?, temporal step, pair scale level): the spatial or temporal matrix times
   // step / kTemporalScaleSteps times PairScaleOfLevel(level). The full spatial and temporal ones
-  // always (matrices 0 and 1, as before scales existed), the others when an edge first needs one.
-  std::map<std::tuple<bool, int, int>, int> matrix_ids;
-  int full[2] = {-1, -1};  // the unscaled spatial and temporal ids, without a look-up per edge
+  // always (matrices 0 and 1, as before scales existed), the others when an edge first needs one;
+  // a flat table of ids, as every edge of a weighted window looks its matrix up.
+  std::vector<int> matrix_ids(size_t(2) * (kTemporalScaleSteps + 1) * kNumPairScaleLevels, -1);
   const auto matrix_of = [&](bool temporal_edge, int step, int level) -> Result<int> {
-    if (step == kTemporalScaleSteps && level == 0 && full[temporal_edge] >= 0) {
-      return full[temporal_edge];
-    }
-    const auto key = std::make_tuple(temporal_edge, step, level);
-    if (const auto it = matrix_ids.find(key); it != matrix_ids.end()) return it->second;
+    int& id = matrix_ids[(size_t(temporal_edge) * (kTemporalScaleSteps + 1) + size_t(step)) *
+                             kNumPairScaleLevels +
+                         size_t(level - kMinPairScaleLevel)];
+    if (id >= 0) return id;
     std::vector<float> scaled(temporal_edge ? potentials.temporal : potentials.spatial);
     if (step != kTemporalScaleSteps || level != 0) {
       const float scale = float(step) / float(kTemporalScaleSteps) * PairScaleOfLevel(level);
       for (float& c : scaled) c *= scale;
     }
-    UL_ASSIGN_OR_RETURN(const int id, w.model.AddMatrix(scaled));
-    matrix_ids.emplace(key, id);
+    UL_ASSIGN_OR_RETURN(id, w.model.AddMatrix(scaled));
     return id;
   };
-  UL_ASSIGN_OR_RETURN(full[0], matrix_of(false, kTemporalScaleSteps, 0));
-  UL_ASSIGN_OR_RETURN(full[1], matrix_of(true, kTemporalScaleSteps, 0));
-  // The pair scale level of an edge between patch a of frame fa and patch b of frame fb.
-  const auto level_of = [&](size_t fa, int32_t a, size_t fb, int32_t b) {
-    const auto weight = [&](size_t f, int32_t p) {
-      return frames[f].patch_weights.empty() ? 1.0f : frames[f].patch_weights[size_t(p)];
-    };
-    return PairScaleLevel(weight(fa, a), weight(fb, b));
+  UL_RETURN_IF_ERROR(matrix_of(false, kTemporalScaleSteps, 0).status());
+  UL_RETURN_IF_ERROR(matrix_of(true, kTemporalScaleSteps, 0).status());
+  // Each node's weight level (0 in a frame without weights); an edge's is the smaller of its
+  // ends' (potentials.h, PairScaleLevel).
+  std::vector<int> node_level(size_t(w.frame_begin.back()), 0);
+  for (size_t f = 0; f < frames.size(); ++f) {
+    for (size_t p = 0; p < frames[f].patch_weights.size(); ++p) {
+      node_level[size_t(w.frame_begin[f]) + p] = WeightScaleLevel(frames[f].patch_weights[p]);
+    }
+  }
+  const auto level_of = [&](int32_t node_a, int32_t node_b) {
+    return std::min(node_level[size_t(node_a)], node_level[size_t(node_b)]);
   };
   size_t max_edges = 0;
   for (const WindowFrame& fr : frames) max_edges += fr.spatial_edges.size();
@@ -116,9 +116,9 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
     if (!std::is_sorted(edges.begin(), edges.end())) std::sort(edges.begin(), edges.end());
     edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
     for (auto [a, b] : edges) {
-      UL_ASSIGN_OR_RETURN(const int spatial,
-                          matrix_of(false, kTemporalScaleSteps, level_of(f, a, f, b)));
-      UL_RETURN_IF_ERROR(w.model.AddEdge(w.node(int32_t(f), a), w.node(int32_t(f), b), spatial));
+      const int32_t s = w.node(int32_t(f), a), t = w.node(int32_t(f), b);
+      UL_ASSIGN_OR_RETURN(const int spatial, matrix_of(false, kTemporalScaleSteps, level_of(s, t)));
+      UL_RETURN_IF_ERROR(w.model.AddEdge(s, t, spatial));
     }
     w.num_spatial_edges += edges.size();
   }
@@ -148,12 +148,9 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
       }
       const int step = set.scales.empty() ? kTemporalScaleSteps : TemporalScaleStep(set.scales[l]);
       if (step == 0) continue;
-      UL_ASSIGN_OR_RETURN(
-          const int temporal_id,
-          matrix_of(true, step,
-                    level_of(size_t(set.earlier), link.earlier, size_t(set.later), link.later)));
-      UL_RETURN_IF_ERROR(w.model.AddEdge(w.node(set.earlier, link.earlier),
-                                         w.node(set.later, link.later), temporal_id));
+      const int32_t s = w.node(set.earlier, link.earlier), t = w.node(set.later, link.later);
+      UL_ASSIGN_OR_RETURN(const int temporal_id, matrix_of(true, step, level_of(s, t)));
+      UL_RETURN_IF_ERROR(w.model.AddEdge(s, t, temporal_id));
       ++w.num_temporal_edges;
     }
   }

@@ -51,6 +51,11 @@ TEST(MrfPatchWeight, PairScaleLevelsArePowersOfTheSmallerWeight) {
   EXPECT_FLOAT_EQ(PairScaleOfLevel(PairScaleLevel(1.2f, 5.0f)), std::exp2(1.0f / 4.0f));  // 1.19
   EXPECT_EQ(PairScaleLevel(0.0f, 2.0f), kMinPairScaleLevel);
   EXPECT_EQ(PairScaleLevel(1e9f, 1e9f), kMaxPairScaleLevel);
+  for (float a : {0.0f, 0.3f, 0.9f, 1.0f, 2.7f}) {
+    for (float b : {0.1f, 1.0f, 1.1f, 40.0f}) {
+      EXPECT_EQ(PairScaleLevel(a, b), WeightScaleLevel(std::min(a, b))) << a << " " << b;
+    }
+  }
 }
 
 TEST(MrfPatchWeight, WeightsOfOneBuildTheOldModelAndBadWeightsAreRejected) {
