@@ -7,6 +7,25 @@
 #include <string>
 
 namespace ul::mrf {
+namespace {
+
+// The names of an option enum's values, and the value of a name, from its list and namer.
+template <typename Enum>
+std::vector<std::string> NamesOf(const std::vector<Enum>& all, const char* (*name_of)(Enum)) {
+  std::vector<std::string> names;
+  for (Enum e : all) names.emplace_back(name_of(e));
+  return names;
+}
+template <typename Enum>
+std::optional<Enum> ValueNamed(std::string_view name, const std::vector<Enum>& all,
+                               const char* (*name_of)(Enum)) {
+  for (Enum e : all) {
+    if (name == name_of(e)) return e;
+  }
+  return std::nullopt;
+}
+
+}  // namespace
 
 Result<std::vector<float>> UnaryFromPosterior(std::span<const float> posterior) {
   if (posterior.empty()) {
@@ -29,6 +48,61 @@ Result<std::vector<float>> UnaryFromPosterior(std::span<const float> posterior) 
                                                    std::to_string(sum) + "; expected 1");
   }
   return cost;
+}
+
+const char* PatchWeightName(PatchWeight weight) {
+  switch (weight) {
+    case PatchWeight::kLogPoints: return "log_points";
+    case PatchWeight::kSqrtPoints: return "sqrt_points";
+    case PatchWeight::kPoints: return "points";
+    case PatchWeight::kUniform: break;
+  }
+  return "uniform";
+}
+
+std::vector<PatchWeight> AllPatchWeights() {
+  return {PatchWeight::kUniform, PatchWeight::kLogPoints, PatchWeight::kSqrtPoints,
+          PatchWeight::kPoints};
+}
+
+std::vector<std::string> PatchWeightNames() {
+  return NamesOf(AllPatchWeights(), &PatchWeightName);
+}
+
+std::optional<PatchWeight> ParsePatchWeight(std::string_view name) {
+  return ValueNamed(name, AllPatchWeights(), &PatchWeightName);
+}
+
+std::vector<float> PatchWeights(PatchWeight weight, std::span<const size_t> patch_points) {
+  std::vector<float> w(patch_points.size(), 1.0f);
+  if (weight == PatchWeight::kUniform || patch_points.empty()) return w;
+  std::vector<double> g(patch_points.size());
+  double sum = 0.0;
+  for (size_t p = 0; p < patch_points.size(); ++p) {
+    const double n = double(patch_points[p]);
+    g[p] = weight == PatchWeight::kLogPoints    ? std::log1p(n)
+           : weight == PatchWeight::kSqrtPoints ? std::sqrt(n)
+                                                : n;
+    sum += g[p];
+  }
+  if (!(sum > 0.0)) return w;
+  const double mean = sum / double(g.size());
+  for (size_t p = 0; p < g.size(); ++p) w[p] = float(g[p] / mean);
+  return w;
+}
+
+int WeightScaleLevel(float weight) {
+  if (!(weight > 0.0f)) return kMinPairScaleLevel;  // also NaN
+  const long level = std::lround(std::log2(double(weight)) * kPairScaleLevelsPerOctave);
+  return int(std::clamp(level, long(kMinPairScaleLevel), long(kMaxPairScaleLevel)));
+}
+
+int PairScaleLevel(float weight_a, float weight_b) {
+  return std::min(WeightScaleLevel(weight_a), WeightScaleLevel(weight_b));
+}
+
+float PairScaleOfLevel(int level) {
+  return level == 0 ? 1.0f : float(std::exp2(double(level) / kPairScaleLevelsPerOctave));
 }
 
 LabelCooccurrence::LabelCooccurrence(int num_classes)
@@ -132,16 +206,11 @@ std::vector<TemporalTerm> AllTemporalTerms() {
 }
 
 std::vector<std::string> TemporalTermNames() {
-  std::vector<std::string> names;
-  for (TemporalTerm t : AllTemporalTerms()) names.emplace_back(TemporalTermName(t));
-  return names;
+  return NamesOf(AllTemporalTerms(), &TemporalTermName);
 }
 
 std::optional<TemporalTerm> ParseTemporalTerm(std::string_view name) {
-  for (TemporalTerm t : AllTemporalTerms()) {
-    if (name == TemporalTermName(t)) return t;
-  }
-  return std::nullopt;
+  return ValueNamed(name, AllTemporalTerms(), &TemporalTermName);
 }
 
 float LinkStrengthScale(int32_t shared_points, size_t earlier_points, size_t later_points) {

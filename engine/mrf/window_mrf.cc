@@ -1,8 +1,10 @@
 // engine/mrf/window_mrf.cc
-// Window assembly: nodes frame by frame, unary from posteriors, one shared matrix per edge kind.
+// Window assembly: nodes frame by frame, unary from posteriors, one shared matrix per edge kind
+// and scale (temporal link scale, patch-weight pair scale).
 #include "engine/mrf/window_mrf.h"
 
 #include <algorithm>
+#include <cmath>
 #include <string>
 
 #include "engine/mrf/potentials.h"
@@ -32,21 +34,53 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
                         std::to_string(fr.num_patches) + " patches x " + std::to_string(K) +
                         " classes");
     }
+    if (!fr.patch_weights.empty() && fr.patch_weights.size() != size_t(fr.num_patches)) {
+      return Status(ErrorCode::kInvalidArgument,
+                    "BuildWindowMrf: frame " + std::to_string(f) + " has " +
+                        std::to_string(fr.patch_weights.size()) + " patch weights for " +
+                        std::to_string(fr.num_patches) + " patches");
+    }
+    for (size_t p = 0; p < fr.patch_weights.size(); ++p) {
+      if (!(std::isfinite(fr.patch_weights[p]) && fr.patch_weights[p] >= 0.0f)) {
+        return Status(ErrorCode::kInvalidArgument,
+                      "BuildWindowMrf: frame " + std::to_string(f) + ", patch " +
+                          std::to_string(p) + ": patch weight " +
+                          std::to_string(fr.patch_weights[p]) + "; expected a finite weight >= 0");
+      }
+    }
     w.frame_begin.push_back(w.frame_begin.back() + fr.num_patches);
   }
   w.model = PairwiseModel(w.frame_begin.back(), K);
-  UL_ASSIGN_OR_RETURN(const int spatial, w.model.AddMatrix(potentials.spatial));
-  // temporal_matrix[step]: the temporal matrix times step / kTemporalScaleSteps; the full one
-  // always (matrix 1, as before scales existed), the others when a link first needs one.
-  std::vector<int> temporal_matrix(kTemporalScaleSteps + 1, -1);
-  UL_ASSIGN_OR_RETURN(temporal_matrix[kTemporalScaleSteps], w.model.AddMatrix(potentials.temporal));
-  const auto temporal_matrix_of = [&](int step) -> Result<int> {
-    if (temporal_matrix[step] < 0) {
-      std::vector<float> scaled(potentials.temporal);
-      for (float& c : scaled) c *= float(step) / float(kTemporalScaleSteps);
-      UL_ASSIGN_OR_RETURN(temporal_matrix[step], w.model.AddMatrix(scaled));
+  // Matrix of (temporal?, temporal step, pair scale level): the spatial or temporal matrix times
+  // step / kTemporalScaleSteps times PairScaleOfLevel(level). The full spatial and temporal ones
+  // always (matrices 0 and 1, as before scales existed), the others when an edge first needs one;
+  // a flat table of ids, as every edge of a weighted window looks its matrix up.
+  std::vector<int> matrix_ids(size_t(2) * (kTemporalScaleSteps + 1) * kNumPairScaleLevels, -1);
+  const auto matrix_of = [&](bool temporal_edge, int step, int level) -> Result<int> {
+    int& id = matrix_ids[(size_t(temporal_edge) * (kTemporalScaleSteps + 1) + size_t(step)) *
+                             kNumPairScaleLevels +
+                         size_t(level - kMinPairScaleLevel)];
+    if (id >= 0) return id;
+    std::vector<float> scaled(temporal_edge ? potentials.temporal : potentials.spatial);
+    if (step != kTemporalScaleSteps || level != 0) {
+      const float scale = float(step) / float(kTemporalScaleSteps) * PairScaleOfLevel(level);
+      for (float& c : scaled) c *= scale;
     }
-    return temporal_matrix[step];
+    UL_ASSIGN_OR_RETURN(id, w.model.AddMatrix(scaled));
+    return id;
+  };
+  UL_RETURN_IF_ERROR(matrix_of(false, kTemporalScaleSteps, 0).status());
+  UL_RETURN_IF_ERROR(matrix_of(true, kTemporalScaleSteps, 0).status());
+  // Each node's weight level (0 in a frame without weights); an edge's is the smaller of its
+  // ends' (potentials.h, PairScaleLevel).
+  std::vector<int> node_level(size_t(w.frame_begin.back()), 0);
+  for (size_t f = 0; f < frames.size(); ++f) {
+    for (size_t p = 0; p < frames[f].patch_weights.size(); ++p) {
+      node_level[size_t(w.frame_begin[f]) + p] = WeightScaleLevel(frames[f].patch_weights[p]);
+    }
+  }
+  const auto level_of = [&](int32_t node_a, int32_t node_b) {
+    return std::min(node_level[size_t(node_a)], node_level[size_t(node_b)]);
   };
   size_t max_edges = 0;
   for (const WindowFrame& fr : frames) max_edges += fr.spatial_edges.size();
@@ -60,6 +94,9 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
         return Status(ErrorCode::kInvalidArgument, "BuildWindowMrf: frame " + std::to_string(f) +
                                                        ", patch " + std::to_string(p) + ": " +
                                                        cost.status().message());
+      }
+      if (!fr.patch_weights.empty()) {
+        for (float& c : *cost) c *= fr.patch_weights[size_t(p)];
       }
       std::copy(cost->begin(), cost->end(), w.model.unary(w.node(int32_t(f), p)).begin());
     }
@@ -79,7 +116,9 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
     if (!std::is_sorted(edges.begin(), edges.end())) std::sort(edges.begin(), edges.end());
     edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
     for (auto [a, b] : edges) {
-      UL_RETURN_IF_ERROR(w.model.AddEdge(w.node(int32_t(f), a), w.node(int32_t(f), b), spatial));
+      const int32_t s = w.node(int32_t(f), a), t = w.node(int32_t(f), b);
+      UL_ASSIGN_OR_RETURN(const int spatial, matrix_of(false, kTemporalScaleSteps, level_of(s, t)));
+      UL_RETURN_IF_ERROR(w.model.AddEdge(s, t, spatial));
     }
     w.num_spatial_edges += edges.size();
   }
@@ -109,9 +148,9 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
       }
       const int step = set.scales.empty() ? kTemporalScaleSteps : TemporalScaleStep(set.scales[l]);
       if (step == 0) continue;
-      UL_ASSIGN_OR_RETURN(const int temporal_id, temporal_matrix_of(step));
-      UL_RETURN_IF_ERROR(w.model.AddEdge(w.node(set.earlier, link.earlier),
-                                         w.node(set.later, link.later), temporal_id));
+      const int32_t s = w.node(set.earlier, link.earlier), t = w.node(set.later, link.later);
+      UL_ASSIGN_OR_RETURN(const int temporal_id, matrix_of(true, step, level_of(s, t)));
+      UL_RETURN_IF_ERROR(w.model.AddEdge(s, t, temporal_id));
       ++w.num_temporal_edges;
     }
   }
