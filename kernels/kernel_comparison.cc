@@ -6,6 +6,7 @@
 #include <ctime>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 #include "kernels/class_log_sums.h"
 #include "simd/targets.h"
@@ -50,20 +51,21 @@ double ThreadSeconds() {
   return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
 }
 
-// Thread CPU seconds of one call of `pass`, median over passes repeated until both
-// options.min_passes and options.min_seconds are reached.
+// Thread CPU seconds per call of `pass`, appended to `pass_s`: passes repeated until at least
+// one has run and `budget_s` of CPU time has passed.
 template <class Pass>
-double MedianPassSeconds(const KernelComparisonOptions& options, Pass pass) {
-  std::vector<double> pass_s;
+void TimePasses(double budget_s, Pass pass, std::vector<double>* pass_s) {
   const double start = ThreadSeconds();
-  while (pass_s.size() < static_cast<size_t>(std::max(options.min_passes, 1)) ||
-         ThreadSeconds() - start < options.min_seconds) {
+  do {
     const double t0 = ThreadSeconds();
     pass();
-    pass_s.push_back(ThreadSeconds() - t0);
-  }
-  std::nth_element(pass_s.begin(), pass_s.begin() + pass_s.size() / 2, pass_s.end());
-  return pass_s[pass_s.size() / 2];
+    pass_s->push_back(ThreadSeconds() - t0);
+  } while (ThreadSeconds() - start < budget_s);
+}
+
+double Median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
 }
 
 }  // namespace
@@ -85,24 +87,47 @@ std::vector<KernelRunStats> CompareKernels(const ExemplarModel& model,
   const double all_terms = double(model.exemplars.num_exemplars()) * model.exemplars.num_words *
                            double(patches.size());
 
+  // Every kernel is timed in each of R = min_passes rounds, one after the other, so that all of
+  // them sample the same stretch of a shared machine's load (timed one after another for
+  // min_seconds each, a burst of contention lands on one kernel and moves every ratio to it).
+  struct Timed {
+    LikelihoodKernel kernel;
+    std::unique_ptr<LikelihoodEvaluator> evaluator;
+    std::vector<LikelihoodOutput> outs;
+    std::vector<double> kernel_s, posterior_s;
+  };
+  std::vector<Timed> timed;
+  for (LikelihoodKernel kernel : kernels) {
+    timed.push_back({kernel, MakeLikelihoodEvaluator(kernel, model, options.bailout),
+                     std::vector<LikelihoodOutput>(patches.size()), {}, {}});
+  }
+  const int rounds = std::max(options.min_passes, 1);
+  const double budget_s = options.min_seconds / rounds;
+  std::vector<double> posterior(num_classes);
+  for (int r = 0; r < rounds; ++r) {
+    for (Timed& t : timed) {
+      TimePasses(budget_s, [&] { t.evaluator->EvaluateBatch(spans, t.outs); }, &t.kernel_s);
+      // The same again up to the class posterior (eq. 4) of every patch, as the classifier
+      // computes it from the kernel's own output form (kernels/class_log_sums.h).
+      const ClassLogSums sums(classes, num_classes, t.evaluator->SparseBaseline());
+      TimePasses(budget_s, [&] {
+        t.evaluator->EvaluateBatch(spans, t.outs);
+        for (const LikelihoodOutput& out : t.outs) {
+          sums.Compute(out, posterior);
+          PosteriorFromClassLogSums(uniform_priors, members, posterior);
+        }
+      }, &t.posterior_s);
+    }
+  }
+
   std::vector<std::vector<double>> ref_post;
   std::vector<size_t> ref_top;
   std::vector<KernelRunStats> stats;
-  for (LikelihoodKernel kernel : kernels) {
-    const auto evaluator = MakeLikelihoodEvaluator(kernel, model, options.bailout);
-    std::vector<LikelihoodOutput> outs(patches.size());
-    const double kernel_s = MedianPassSeconds(options, [&] { evaluator->EvaluateBatch(spans, outs); });
-    // The same again up to the class posterior (eq. 4) of every patch, as the classifier
-    // computes it from the kernel's own output form (kernels/class_log_sums.h).
-    const ClassLogSums sums(classes, num_classes, evaluator->SparseBaseline());
-    std::vector<double> posterior(num_classes);
-    const double posterior_s = MedianPassSeconds(options, [&] {
-      evaluator->EvaluateBatch(spans, outs);
-      for (const LikelihoodOutput& out : outs) {
-        sums.Compute(out, posterior);
-        PosteriorFromClassLogSums(uniform_priors, members, posterior);
-      }
-    });
+  for (const Timed& t : timed) {
+    const LikelihoodKernel kernel = t.kernel;
+    const std::vector<LikelihoodOutput>& outs = t.outs;
+    const double kernel_s = Median(t.kernel_s);
+    const double posterior_s = Median(t.posterior_s);
     KernelRunStats s;
     s.kernel = kernel;
     s.seconds_per_pass = kernel_s;

@@ -36,12 +36,16 @@ struct KernelRunStats {
 struct KernelComparisonOptions {
   BailoutOptions bailout;
   std::vector<LikelihoodKernel> kernels = AllLikelihoodKernels();  ///< scalar_full is always run
-  double min_seconds = 0.3;  ///< per kernel: passes repeat until this much CPU time has passed
+  /// Per kernel, for its kernel passes and again for its passes up to the posterior: passes
+  /// repeat until this much CPU time has passed, spread over the rounds.
+  double min_seconds = 0.3;
+  /// Rounds: each kernel is timed once per round, kernels in turn, so that all of them sample
+  /// the same stretch of a shared machine's load; every kernel runs at least one pass a round.
   int min_passes = 3;
 };
 
-/// Times each kernel (EvaluateBatch over all patches per pass; median pass, in thread CPU time
-/// so that other processes on a shared machine do not count) and compares its
+/// Times each kernel (EvaluateBatch over all patches per pass; median pass over the rounds, in
+/// thread CPU time so that other processes on a shared machine do not count) and compares its
 /// outputs with scalar_full's. The model must be valid; patches as for Evaluate().
 std::vector<KernelRunStats> CompareKernels(const ExemplarModel& model,
                                            const std::vector<std::vector<uint32_t>>& patches,
