@@ -193,7 +193,7 @@ int RunTune(const TuneArgs& a) {
       chosen.weights.lambda_s, chosen.weights.lambda_t,
       mrf::TemporalTermName(chosen.weights.temporal_term),
       mrf::PatchWeightName(chosen.weights.patch_weight), chosen.spatiotemporal.per_patch,
-              chosen.spatiotemporal.per_point, out.c_str());
+      chosen.spatiotemporal.per_point, out.c_str());
   return 0;
 }
 

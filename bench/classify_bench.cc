@@ -234,10 +234,6 @@ void BM_PatchPosteriorsKitti(benchmark::State& state) {
 }
 BENCHMARK(BM_PatchPosteriorsKitti)->Arg(0)->Arg(1)->Arg(2)->Arg(3)->Unit(benchmark::kMillisecond);
 
-// `urbanlabel bench kernels --model M --sequences 02` as a Google Benchmark: each likelihood
-// kernel (arg 0: LikelihoodKernel) on the first 100 non-empty patches of sequence 02 (model from
-// 00), EvaluateBatch over all of them per iteration; arg 1 = 1 adds the class posterior (eq. 4)
-// from each output as ExemplarClassifier computes it. Items = patches, CPU time.
 // The first 100 non-empty patches of sequence 02 (Ready() first).
 const std::vector<std::vector<uint32_t>>& KittiPatches() {
   static const std::vector<std::vector<uint32_t>> patches = [] {
@@ -257,6 +253,10 @@ const std::vector<std::vector<uint32_t>>& KittiPatches() {
   return patches;
 }
 
+// `urbanlabel bench kernels --model M --sequences 02` as a Google Benchmark: each likelihood
+// kernel (arg 0: LikelihoodKernel) on the first 100 non-empty patches of sequence 02 (model from
+// 00), EvaluateBatch over all of them per iteration; arg 1 = 1 adds the class posterior (eq. 4)
+// from each output as ExemplarClassifier computes it. Items = patches, CPU time.
 void BM_LikelihoodKernelKitti(benchmark::State& state) {
   if (!Ready(state)) return;
   const KittiStage& k = Stage();

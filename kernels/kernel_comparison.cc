@@ -93,12 +93,17 @@ std::vector<KernelRunStats> CompareKernels(const ExemplarModel& model,
   struct Timed {
     LikelihoodKernel kernel;
     std::unique_ptr<LikelihoodEvaluator> evaluator;
+    // The class posterior (eq. 4) from the kernel's own output form, as the classifier computes
+    // it (kernels/class_log_sums.h).
+    std::unique_ptr<ClassLogSums> sums;
     std::vector<LikelihoodOutput> outs;
     std::vector<double> kernel_s, posterior_s;
   };
   std::vector<Timed> timed;
   for (LikelihoodKernel kernel : kernels) {
-    timed.push_back({kernel, MakeLikelihoodEvaluator(kernel, model, options.bailout),
+    auto evaluator = MakeLikelihoodEvaluator(kernel, model, options.bailout);
+    auto sums = std::make_unique<ClassLogSums>(classes, num_classes, evaluator->SparseBaseline());
+    timed.push_back({kernel, std::move(evaluator), std::move(sums),
                      std::vector<LikelihoodOutput>(patches.size()), {}, {}});
   }
   const int rounds = std::max(options.min_passes, 1);
@@ -107,13 +112,11 @@ std::vector<KernelRunStats> CompareKernels(const ExemplarModel& model,
   for (int r = 0; r < rounds; ++r) {
     for (Timed& t : timed) {
       TimePasses(budget_s, [&] { t.evaluator->EvaluateBatch(spans, t.outs); }, &t.kernel_s);
-      // The same again up to the class posterior (eq. 4) of every patch, as the classifier
-      // computes it from the kernel's own output form (kernels/class_log_sums.h).
-      const ClassLogSums sums(classes, num_classes, t.evaluator->SparseBaseline());
+      // The same again up to the class posterior of every patch.
       TimePasses(budget_s, [&] {
         t.evaluator->EvaluateBatch(spans, t.outs);
         for (const LikelihoodOutput& out : t.outs) {
-          sums.Compute(out, posterior);
+          t.sums->Compute(out, posterior);
           PosteriorFromClassLogSums(uniform_priors, members, posterior);
         }
       }, &t.posterior_s);

@@ -316,17 +316,15 @@ Status DecodePng(std::string_view bytes, cv::Mat* bgr) {
 }
 
 std::optional<cv::Size> PeekPngSize(const std::filesystem::path& path) {
+  // The signature, then IHDR's length and type, then its width and height (section 11.2.2).
+  unsigned char head[24];
   std::ifstream in(path, std::ios::binary);
-  char head[24];
-  if (!in.read(head, sizeof(head))) return std::nullopt;
-  static constexpr char kSignature[8] = {'\x89', 'P', 'N', 'G', '\r', '\n', '\x1a', '\n'};
-  if (std::memcmp(head, kSignature, 8) != 0 || std::memcmp(head + 12, "IHDR", 4) != 0) return std::nullopt;
-  const auto be32 = [&](int at) {
-    return uint32_t(uint8_t(head[at])) << 24 | uint32_t(uint8_t(head[at + 1])) << 16 |
-           uint32_t(uint8_t(head[at + 2])) << 8 | uint32_t(uint8_t(head[at + 3]));
-  };
-  const uint32_t width = be32(16), height = be32(20);
-  if (width == 0 || height == 0 || width > uint32_t(INT32_MAX) || height > uint32_t(INT32_MAX)) return std::nullopt;
+  if (!in.read(reinterpret_cast<char*>(head), sizeof(head))) return std::nullopt;
+  if (std::memcmp(head, kSignature, sizeof(kSignature)) != 0 || std::memcmp(head + 12, "IHDR", 4) != 0) {
+    return std::nullopt;
+  }
+  const uint32_t width = LoadBe32(head + 16), height = LoadBe32(head + 20);
+  if (width == 0 || height == 0 || width > 0x7fffffffu || height > 0x7fffffffu) return std::nullopt;
   return cv::Size(int(width), int(height));
 }
 

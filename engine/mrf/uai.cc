@@ -144,9 +144,10 @@ Result<PairwiseModel> ParseUai(std::string_view text, const std::string& name) {
   const double bytes = 4.0 * (double(n) * L + double(pairwise) * L * L);
   constexpr double kMaxBytes = 4.0 * (1ull << 30);
   if (bytes > kMaxBytes) {
+    char gib[32];
+    std::snprintf(gib, sizeof gib, "%.2f", bytes / double(1ull << 30));
     return Status(ErrorCode::kUnsupported,
-                  name + ": the model would need " + std::to_string(bytes / (1ull << 30)).substr(0, 6) +
-                      " GiB (" + std::to_string(n) + " variables x " + std::to_string(L) +
+                  name + ": the model would need " + gib + " GiB (" + std::to_string(n) + " variables x " + std::to_string(L) +
                       " labels, " + std::to_string(pairwise) + " pairwise tables of " +
                       std::to_string(L) + " x " + std::to_string(L) +
                       "); the largest supported is 4 GiB");
