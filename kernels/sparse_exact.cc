@@ -4,109 +4,160 @@
 #include "kernels/sparse_exact.h"
 
 #include <algorithm>
-#include <bit>
+#include <stdexcept>
 
-#include "kernels/lockstep_kernels.h"
+#include "kernels/sparse_block_kernels.h"
 
 namespace ul::kernels {
+namespace {
+
+// The placing order of the exemplars: a greedy chain, each next the unplaced exemplar sharing
+// most postings (words off their base level) with the one placed last, ties to the lowest
+// index; none sharing any, the lowest unplaced. Neighbours in it fill the blocks, so a posting
+// list's exemplars fall into few blocks. `postings[q]`: word q's exemplars, ascending.
+std::vector<uint32_t> ChainBySharedPostings(const std::vector<std::vector<uint32_t>>& postings, uint32_t E) {
+  std::vector<std::vector<uint32_t>> words_of(E);
+  for (uint32_t q = 0; q < postings.size(); ++q) {
+    for (uint32_t e : postings[q]) words_of[e].push_back(q);
+  }
+  std::vector<uint32_t> order, shared(E, 0), candidates;
+  std::vector<bool> placed(E, false);
+  order.reserve(E);
+  uint32_t first_unplaced = 0;
+  for (uint32_t current = 0; order.size() < E;) {
+    order.push_back(current);
+    placed[current] = true;
+    candidates.clear();
+    for (uint32_t q : words_of[current]) {
+      for (uint32_t e : postings[q]) {
+        if (placed[e]) continue;
+        if (shared[e]++ == 0) candidates.push_back(e);
+      }
+    }
+    uint32_t best = E;
+    for (uint32_t e : candidates) {
+      if (best == E || shared[e] > shared[best] || (shared[e] == shared[best] && e < best)) best = e;
+    }
+    for (uint32_t e : candidates) shared[e] = 0;
+    if (best == E) {
+      while (first_unplaced < E && placed[first_unplaced]) ++first_unplaced;
+      best = first_unplaced;
+    }
+    current = best;
+  }
+  return order;
+}
+
+}  // namespace
 
 SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTables& tables)
-    : tables_(tables), num_levels_(model.exemplars.num_levels) {
+    : tables_(tables) {
   const auto& ex = model.exemplars;
   const uint32_t V = ex.num_words, L = ex.num_levels;
-  const size_t E = ex.num_exemplars();
+  const uint32_t E = static_cast<uint32_t>(ex.num_exemplars());
+  // Per word, its most frequent level (the base) and the exemplars off it.
   std::vector<uint32_t> counts(size_t{V} * L, 0);
   for (size_t e = 0; e < E; ++e) {
     for (uint32_t q = 0; q < V; ++q) ++counts[size_t{q} * L + ex.level(e, q)];
   }
-  std::vector<uint8_t> base_level(V);  // per word, its most frequent level
-  words_.resize(V);
-  uint32_t next = 0;
+  std::vector<uint8_t> base_level(V);
   for (uint32_t q = 0; q < V; ++q) {
     const uint32_t* c = &counts[size_t{q} * L];
-    const uint8_t b = static_cast<uint8_t>(std::max_element(c, c + L) - c);
-    base_level[q] = b;
-    WordEntry& w = words_[q];
-    w.posting_begin = next;
-    next += static_cast<uint32_t>(E - c[b]);
-    w.posting_end = next;
-    const uint8_t other = L <= 2 ? 1 - b : b;
-    w.base_delta[0] = 0.0;
-    for (uint8_t st = 1; st < 4; ++st) {
-      w.base_delta[st] = double(tables.Row(st, q)[b]) - double(tables.Row(0, q)[b]);
-      // + 0.0: a zero delta is +0.0, never the accumulators' untouched mark -0.0 (Evaluate).
-      w.other_delta[st - 1] = Extra(q, st, other) + 0.0;
-    }
+    base_level[q] = static_cast<uint8_t>(std::max_element(c, c + L) - c);
   }
-  posting_exemplar_.resize(next);
-  posting_level_.resize(next);
-  std::vector<uint32_t> fill(V);
-  for (uint32_t q = 0; q < V; ++q) fill[q] = words_[q].posting_begin;
-  for (size_t e = 0; e < E; ++e) {
+  std::vector<std::vector<uint32_t>> postings(V);
+  for (uint32_t e = 0; e < E; ++e) {
     for (uint32_t q = 0; q < V; ++q) {
-      const uint8_t l = ex.level(e, q);
-      if (l != base_level[q]) {
-        posting_exemplar_[fill[q]] = static_cast<uint32_t>(e);
-        posting_level_[fill[q]++] = l;
-      }
+      if (ex.level(e, q) != base_level[q]) postings[q].push_back(e);
     }
   }
-  BuildBundles();
-}
+  // d_q(l | state) - d_q(l | 0) at the base level: the part common to all exemplars.
+  const auto base_delta = [&](uint32_t q, uint8_t state) {
+    return double(tables.Row(state, q)[base_level[q]]) - double(tables.Row(0, q)[base_level[q]]);
+  };
+  // The rest, at level l.
+  const auto extra = [&](uint32_t q, uint8_t state, uint8_t l) {
+    return (double(tables.Row(state, q)[l]) - double(tables.Row(0, q)[l])) - base_delta(q, state);
+  };
 
-double SparseExactIndex::Extra(uint32_t q, uint8_t state, uint8_t level) const {
-  const float* row = tables_.Row(state, q);
-  const float* row0 = tables_.Row(0, q);
-  return (double(row[level]) - double(row0[level])) - words_[q].base_delta[state];
-}
+  const std::vector<uint32_t> order = ChainBySharedPostings(postings, E);
+  num_blocks_ = (E + kSparseBlock - 1) / kSparseBlock;
+  if (num_blocks_ > kMaxSparseBlocks) throw std::length_error("sparse_exact: too many exemplars");
+  const size_t num_slots = size_t{num_blocks_} * kSparseBlock;
+  exemplar_of_slot_.assign(num_slots, ~0u);
+  std::vector<uint32_t> slot_of(E);
+  const std::span<const double> constant = tables.ZeroObservationLogLik();
+  constant_of_slot_ = hwy::AllocateAligned<double>(std::max<size_t>(num_slots, 1));
+  std::fill(constant_of_slot_.get(), constant_of_slot_.get() + num_slots, 0.0);
+  for (uint32_t s = 0; s < E; ++s) {
+    exemplar_of_slot_[s] = order[s];
+    slot_of[order[s]] = s;
+    constant_of_slot_[s] = constant[order[s]];
+  }
 
-void SparseExactIndex::BuildBundles() {
-  const uint32_t V = tables_.num_words();
   bundles_.resize(V);
-  std::vector<std::pair<uint32_t, double>> entries;
+  std::vector<double> delta_rows;
+  std::vector<std::pair<uint32_t, double>> corrections, merged;
   for (uint32_t q = 0; q < V; ++q) {
     Bundle& b = bundles_[q];
-    b.parent = tables_.Parent(q);
+    b.parent = tables.Parent(q);
     // q observed with its parent not (state 2), every child not observed (state 1).
-    entries.clear();
-    b.common = words_[q].base_delta[2];
+    corrections.clear();
+    b.common = base_delta(q, 2);
     const auto add_word = [&](uint32_t w, uint8_t state) {
-      for (uint32_t k = words_[w].posting_begin; k < words_[w].posting_end; ++k) {
-        entries.emplace_back(posting_exemplar_[k], Extra(w, state, posting_level_[k]));
-      }
+      for (uint32_t e : postings[w]) corrections.emplace_back(slot_of[e], extra(w, state, ex.level(e, w)));
     };
     add_word(q, 2);
-    for (uint32_t c : tables_.Children(q)) {
-      b.common += words_[c].base_delta[1];
+    for (uint32_t c : tables.Children(q)) {
+      b.common += base_delta(c, 1);
       add_word(c, 1);
     }
-    // Stable: each exemplar's entries are summed in a fixed order (q, then its children).
-    std::stable_sort(entries.begin(), entries.end(),
-                     [](const auto& a, const auto& b) { return a.first < b.first; });
-    b.begin = static_cast<uint32_t>(bundle_exemplar_.size());
-    for (size_t i = 0; i < entries.size();) {
-      const uint32_t e = entries[i].first;
+    // Stable: each exemplar's deltas are summed in a fixed order (q, then its children).
+    std::stable_sort(corrections.begin(), corrections.end(),
+                     [](const auto& x, const auto& y) { return x.first < y.first; });
+    merged.clear();
+    for (size_t i = 0; i < corrections.size();) {
+      const uint32_t slot = corrections[i].first;
       double sum = 0.0;
-      for (; i < entries.size() && entries[i].first == e; ++i) sum += entries[i].second;
-      bundle_exemplar_.push_back(e);
-      bundle_delta_.push_back(sum + 0.0);  // + 0.0: never the accumulators' untouched mark -0.0
+      for (; i < corrections.size() && corrections[i].first == slot; ++i) sum += corrections[i].second;
+      merged.emplace_back(slot, sum);
     }
-    b.end = static_cast<uint32_t>(bundle_exemplar_.size());
+    b.terms = static_cast<uint32_t>(merged.size());
+    b.entries = AppendEntries(merged, &delta_rows);
     // q observed with its parent observed too: q at state 3 replaces q at 2 (its own bundle) and
-    // q at 1 (its parent's). Two levels: one delta for the whole posting list.
-    b.pair_common = words_[q].base_delta[3] - words_[q].base_delta[2] - words_[q].base_delta[1];
-    b.pair_other = (words_[q].other_delta[2] - words_[q].other_delta[1] - words_[q].other_delta[0]) + 0.0;
+    // q at 1 (its parent's), over q's own postings.
+    b.pair_common = base_delta(q, 3) - base_delta(q, 2) - base_delta(q, 1);
+    merged.clear();
+    for (uint32_t e : postings[q]) {
+      const uint8_t l = ex.level(e, q);
+      merged.emplace_back(slot_of[e], extra(q, 3, l) - extra(q, 2, l) - extra(q, 1, l));
+    }
+    std::sort(merged.begin(), merged.end());
+    b.pair_terms = static_cast<uint32_t>(merged.size());
+    b.pair = AppendEntries(merged, &delta_rows);
   }
+  entry_delta_ = hwy::AllocateAligned<double>(std::max<size_t>(delta_rows.size(), 1));
+  std::copy(delta_rows.begin(), delta_rows.end(), entry_delta_.get());
 }
 
-namespace {
-
-// An accumulator no correction has reached yet: -0.0, which no sum of corrections can produce
-// (x + y is -0.0 only when both are, and every delta is stored as +0.0 when zero), so the first
-// touch of an exemplar is told by the very load its accumulation needs.
-constexpr uint64_t kUntouchedBits = uint64_t{1} << 63;
-
-}  // namespace
+SparseEntryRange SparseExactIndex::AppendEntries(std::span<const std::pair<uint32_t, double>> corrections,
+                                                 std::vector<double>* delta_rows) {
+  const SparseEntryRange range{static_cast<uint32_t>(entries_.size()), 0};
+  for (size_t i = 0; i < corrections.size();) {
+    const uint32_t block = corrections[i].first / kSparseBlock;
+    uint8_t mask = 0;
+    const size_t row = delta_rows->size();
+    delta_rows->resize(row + kSparseBlock, 0.0);
+    for (; i < corrections.size() && corrections[i].first / kSparseBlock == block; ++i) {
+      const uint32_t lane = corrections[i].first % kSparseBlock;
+      mask |= uint8_t(1u << lane);
+      // + 0.0: a zero delta is +0.0, so a lane's sum is the unblocked kernel's to the bit.
+      (*delta_rows)[row + lane] = corrections[i].second + 0.0;
+    }
+    entries_.push_back(SparseEntry(block, mask));
+  }
+  return {range.begin, static_cast<uint32_t>(entries_.size())};
+}
 
 void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const {
   const std::span<const double> constant = tables_.ZeroObservationLogLik();
@@ -119,59 +170,57 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
     const int32_t p = bundles_[q].parent;
     return p >= 0 && (is_observed[uint32_t(p) >> 6] >> (uint32_t(p) & 63) & 1) != 0;
   };
+  // The patch's runs of entries: each observed word's bundle, then its pair fix if its parent
+  // is observed too.
+  thread_local std::vector<SparseEntryRange> ranges;
+  ranges.clear();
   double common = 0.0;
-  size_t visits = 0;
+  uint64_t terms = observed.size();
+  size_t num_entries = 0;
   for (uint32_t q : observed) {
     const Bundle& b = bundles_[q];
     common += b.common;
-    visits += b.end - b.begin;
+    terms += b.terms;
+    ranges.push_back(b.entries);
+    num_entries += b.entries.end - b.entries.begin;
     if (observed_parent(q)) {
       common += b.pair_common;
-      visits += words_[q].posting_end - words_[q].posting_begin;
-    }
-  }
-  out->terms_evaluated = observed.size() + visits;
-  // Corrections summed per exemplar in a scratch of E accumulators, -0.0 between calls.
-  thread_local std::vector<double> acc;
-  thread_local std::vector<uint32_t> listed;
-  if (acc.size() < E) acc.assign(E, -0.0);
-  if (listed.size() < visits) listed.resize(visits);
-  double* a = acc.data();
-  uint32_t* ids = listed.data();
-  size_t n = 0;
-  const auto visit = [a, ids, &n](uint32_t e, double d) {
-    const double before = a[e];
-    ids[n] = e;
-    n += std::bit_cast<uint64_t>(before) == kUntouchedBits;  // listed once, without a branch
-    a[e] = before + d;
-  };
-  double delta[16];
-  for (uint32_t q : observed) {
-    const Bundle& b = bundles_[q];
-    // The bounds in locals: the listing's stores may alias the bundle (the compiler cannot tell).
-    const uint32_t* exemplar = bundle_exemplar_.data() + b.begin;
-    const uint32_t* const exemplar_end = bundle_exemplar_.data() + b.end;
-    const double* d = bundle_delta_.data() + b.begin;
-    for (; exemplar != exemplar_end; ++exemplar, ++d) visit(*exemplar, *d);
-    if (!observed_parent(q)) continue;
-    // The parent is observed too: q's pair fix over q's own postings.
-    const uint32_t* begin = posting_exemplar_.data() + words_[q].posting_begin;
-    const uint32_t* end = posting_exemplar_.data() + words_[q].posting_end;
-    if (num_levels_ <= 2) {
-      for (const uint32_t* e = begin; e != end; ++e) visit(*e, b.pair_other);
-    } else {
-      for (uint8_t l = 0; l < num_levels_; ++l) delta[l] = (Extra(q, 3, l) - Extra(q, 2, l) - Extra(q, 1, l)) + 0.0;
-      const uint8_t* level = posting_level_.data() + words_[q].posting_begin;
-      for (const uint32_t* e = begin; e != end; ++e) visit(*e, delta[*level++]);
+      terms += b.pair_terms;
+      ranges.push_back(b.pair);
+      num_entries += b.pair.end - b.pair.begin;
     }
   }
   for (uint32_t q : observed) is_observed[q >> 6] = 0;
-  out->SetListed(LikelihoodOutput::Form::kSparse, E, {ids, n}, constant, common);
-  for (size_t j = 0; j < n; ++j) {
-    const uint32_t e = ids[j];
-    out->log_lik[j] = (constant[e] + common) + a[e];
-    a[e] = -0.0;
+  out->terms_evaluated = terms;
+
+  // Block accumulators (+0.0) and masks (0) between calls; grown for the largest index seen.
+  struct Scratch {
+    hwy::AlignedFreeUniquePtr<double[]> acc;
+    size_t num_blocks = 0;
+    std::vector<uint8_t> block_mask;
+    std::vector<uint32_t> listed, ids;
+    std::vector<double> values;
+  };
+  thread_local Scratch scratch;
+  if (scratch.num_blocks < num_blocks_) {
+    scratch.acc = hwy::AllocateAligned<double>(size_t{num_blocks_} * kSparseBlock);
+    std::fill(scratch.acc.get(), scratch.acc.get() + size_t{num_blocks_} * kSparseBlock, 0.0);
+    scratch.block_mask.assign(num_blocks_, 0);
+    scratch.num_blocks = num_blocks_;
   }
+  const size_t max_listed = std::min<size_t>(num_entries, num_blocks_);
+  if (scratch.listed.size() < num_entries + 1) scratch.listed.resize(num_entries + 1);
+  if (scratch.ids.size() < (max_listed + 1) * kSparseBlock) {
+    scratch.ids.resize((max_listed + 1) * kSparseBlock);
+    scratch.values.resize((max_listed + 1) * kSparseBlock);
+  }
+  const size_t blocks = AccumulateSparseBlocks(ranges, entries_.data(), entry_delta_.get(), scratch.acc.get(),
+                                               scratch.block_mask.data(), scratch.listed.data(), 0);
+  const size_t n = ListSparseBlocks({scratch.listed.data(), blocks}, constant_of_slot_.get(),
+                                    exemplar_of_slot_.data(), common, scratch.acc.get(),
+                                    scratch.block_mask.data(), scratch.ids.data(), scratch.values.data());
+  out->SetListed(LikelihoodOutput::Form::kSparse, E, {scratch.ids.data(), n}, constant, common);
+  std::copy(scratch.values.begin(), scratch.values.begin() + n, out->log_lik.begin());
 }
 
 }  // namespace ul::kernels

@@ -13,40 +13,45 @@
 // one "bundle", read in exemplar order. When q's parent is observed as well, q is at state 3,
 // not at 2 (its bundle) and 1 (its parent's): a pair fix over q's own postings puts it right.
 //
-// Output (LikelihoodOutput): kSparse, listing only the exemplars some correction reaches, with
-// baseline K_i and offset = the common parts for all others, so that neither this kernel nor
-// the class posterior after it (kernels/class_log_sums.h) pays O(E) per patch. (Where the
-// corrections reach ~30% of the exemplars, as on the paper-sized random model, the dense form
-// measured no faster, kernel or posterior, so there is one form.)
+// Blocks (session 6): the exemplars are put in an order where those that share postings sit
+// side by side (a greedy chain, each next the unplaced exemplar sharing most postings with the
+// last), and eight consecutive ones form a block. Every bundle and pair fix is kept as entries,
+// one per block it reaches: the block's index and lane mask and a row of eight deltas (+0.0 in
+// the lanes not reached). One entry is one vector add over the block's eight accumulators
+// (kernels/sparse_block_kernels.h), serving ~2.7 corrections on both benchmark models, where the
+// per-exemplar scatter spent one dependent load-add-store on each.
+//
+// Output (LikelihoodOutput): kSparse, listing only the exemplars some correction reaches (the
+// lanes of each touched block's mask, compress-stored), with baseline K_i and offset = the
+// common parts for all others, so that neither this kernel nor the class posterior after it
+// (kernels/class_log_sums.h) pays O(E) per patch. Each exemplar's sum is the same as the
+// unblocked kernel's, in the same order (bundles in observation order, a bundle's per-exemplar
+// deltas merged at build in the same order); the lanes an entry does not reach add +0.0.
 //
 // Cost model per patch of O observed words (KITTI-trained model: O ~ 10, E = 4,693; paper-sized
-// random model: O ~ 29, E = 1,055): per observed word its 24-byte bundle header and a parent
-// bit test; one visit per bundle entry and per pair-fix posting (~285 a patch on KITTI, ~150
-// exemplars listed; ~505 on the random model, ~290 listed; merging saves only ~5% of the visits
-// of searching the touched words, the gain is that search): a double add into an E-entry
-// scratch whose untouched mark (-0.0) is read by that same load, so each exemplar is listed
-// once without a branch; then per listed exemplar one double written and its scratch reset.
-// Bytes: 12 per bundle entry (read in exemplar order), 8 + 12 per listed exemplar (scratch,
-// output). Limit (perf): the visits (~1 ns each, a dependent load-add-store at a scattered
-// exemplar) and where they are read from. The floors of bench/correction_floors.h, one double
-// add per correction and nothing listed (BM_LikelihoodKernel[Kitti]CorrectionsFloor): read from
-// per-word lists at scattered places of the index (lists:1) the random model's corrections take
-// ~2.5-3x the time of one list made for the patch beforehand (lists:0), the KITTI model's
-// ~1.2-1.8x; this kernel takes ~2x the per-word-list floor on both (bench/RESULTS.md, kernels,
-// session 5). Measured and dropped (session 5): listing by a SIMD pass over the E accumulators
-// after a plain scatter (slower on the random model, where it should pay most: the scatter
-// alone costs nearly what scatter plus listing does), gathering the patch's lists into one before a single scatter loop (the
-// copies cost what the loop exits saved), each accumulator beside its constant K_i, and
-// prefetching the bundles (no difference beyond the noise).
-// Nothing scales with V; nothing scales with E but the build. Build: bundles hold each posting
-// list twice (its word's and its parent's), 12 bytes an entry.
+// random model: O ~ 29, E = 1,055): per observed word its bundle header and a parent bit test;
+// per entry (~105 on KITTI for ~285 corrections, ~190 on the random model for ~505): a 4-byte
+// entry, a 64-byte delta row, and one 64-byte load-add-store of the block (AVX-512; two on AVX2,
+// four on SSE4, eight scalar), plus the block's mask OR and a branchless listing; per touched
+// block one pass that adds the constants, compress-stores the reached lanes' ids and values and
+// resets the block. Bytes: 68 per entry read, 12 per listed exemplar written. Limits: the
+// dependent block updates at scattered blocks and the index rows they read (~13 KB a patch on
+// the random model, from L2). The floors of bench/correction_floors.h (one scalar add per
+// correction) bound per-exemplar kernels only; this one adds a block of corrections at a time.
+// Measured and dropped before blocks (session 5): listing by a SIMD pass over all E accumulators,
+// one contiguous list per patch, each accumulator beside its constant, prefetching the bundles.
+// Nothing scales with V; nothing scales with E but the build (the order: one pass over the
+// postings of each placed exemplar's words). Build: bundles hold each posting list twice (its
+// word's and its parent's).
 #pragma once
 
 #include <cstdint>
 #include <span>
 #include <vector>
 
+#include "hwy/aligned_allocator.h"
 #include "kernels/likelihood_evaluator.h"
+#include "kernels/sparse_block_kernels.h"
 #include "kernels/word_term_tables.h"
 
 namespace ul::kernels {
@@ -57,38 +62,34 @@ class SparseExactIndex {
   SparseExactIndex(const ExemplarModel& model, const WordTermTables& tables);
   void Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const;
 
+  /// Exemplars per slot (kSparseBlock a block; ~0u past the last exemplar): the build's order.
+  std::span<const uint32_t> ExemplarOfSlot() const { return exemplar_of_slot_; }
+
  private:
-  // A word's postings range, the common (base-level) part of its correction per state and (2
-  // levels) the extra correction at the other level: what the bundles are built from and what
-  // the pair fix reads.
-  struct alignas(64) WordEntry {
-    uint32_t posting_begin, posting_end;
-    double base_delta[4];   ///< [state]; state 0 unused (no correction)
-    double other_delta[3];  ///< [state - 1]
-  };
-  static_assert(sizeof(WordEntry) == 64);
   // An observed word's corrections when its parent and children are not observed (its own at
   // state 2, its children's at state 1), merged per exemplar at build; and the fix for when its
-  // parent is observed too (state 3 instead of 2 and of the parent bundle's 1).
+  // parent is observed too (state 3 instead of 2 and of the parent bundle's 1). Both as entries.
   struct Bundle {
-    uint32_t begin, end;  ///< into bundle_exemplar_ / bundle_delta_, exemplars ascending
-    double common;        ///< the base-level parts, common to all exemplars
-    double pair_common;   ///< the fix's common part
-    double pair_other;    ///< the fix at the other level (2 levels)
-    int32_t parent;       ///< the word's parent in the tree, -1 for the root
+    SparseEntryRange entries;  ///< into entries_ / entry_delta_
+    SparseEntryRange pair;     ///< the pair fix's entries
+    uint32_t terms;            ///< exemplars the bundle corrects (merged exemplar-word terms)
+    uint32_t pair_terms;       ///< corrections of the pair fix
+    double common;             ///< the base-level parts, common to all exemplars
+    double pair_common;        ///< the fix's common part
+    int32_t parent;            ///< the word's parent in the tree, -1 for the root
   };
-  void BuildBundles();
-  /// d_q(l | state) - d_q(l | 0) less the word's common (base-level) part at that state.
-  double Extra(uint32_t q, uint8_t state, uint8_t level) const;
+  /// Appends one entry per block reached by `corrections` (slot, delta; slots ascending, each
+  /// once) and returns their range.
+  SparseEntryRange AppendEntries(std::span<const std::pair<uint32_t, double>> corrections,
+                                 std::vector<double>* delta_rows);
 
   const WordTermTables& tables_;
-  uint32_t num_levels_;
-  std::vector<WordEntry> words_;
-  std::vector<uint32_t> posting_exemplar_;  ///< exemplars off the word's base level, by word
-  std::vector<uint8_t> posting_level_;      ///< and their levels
-  std::vector<Bundle> bundles_;             ///< per word
-  std::vector<uint32_t> bundle_exemplar_;
-  std::vector<double> bundle_delta_;
+  uint32_t num_blocks_ = 0;
+  std::vector<Bundle> bundles_;                       ///< per word
+  std::vector<uint32_t> entries_;                     ///< SparseEntry(block, mask)
+  hwy::AlignedFreeUniquePtr<double[]> entry_delta_;  ///< kSparseBlock per entry
+  std::vector<uint32_t> exemplar_of_slot_;
+  hwy::AlignedFreeUniquePtr<double[]> constant_of_slot_;  ///< K_i by slot, 0 past E
 };
 
 }  // namespace ul::kernels

@@ -18,6 +18,7 @@
 #include "hwy/tests/hwy_gtest.h"
 #include "kernels/kernel_comparison.h"
 #include "kernels/random_model.h"
+#include "kernels/word_term_tables.h"
 
 namespace ul::kernels {
 namespace {
@@ -62,6 +63,29 @@ RandomModelOptions ModelOptions(uint32_t words, uint32_t exemplars, uint64_t see
   return o;
 }
 
+// The exemplars off the base level (the most frequent, ties to the lowest) of some touched word
+// (observed, or a child of an observed one): those sparse_exact must list, ascending.
+std::vector<uint32_t> ReachedExemplars(const ExemplarModel& m, const std::vector<uint32_t>& obs) {
+  const auto& ex = m.exemplars;
+  const WordTermTables tables(m);
+  std::vector<TouchedWord> touched;
+  tables.FindTouched(obs, &touched);
+  std::vector<bool> reached(ex.num_exemplars(), false);
+  for (const TouchedWord& t : touched) {
+    std::vector<uint32_t> count(ex.num_levels, 0);
+    for (size_t e = 0; e < ex.num_exemplars(); ++e) ++count[ex.level(e, t.word)];
+    const auto base = std::max_element(count.begin(), count.end()) - count.begin();
+    for (size_t e = 0; e < ex.num_exemplars(); ++e) {
+      if (ex.level(e, t.word) != base) reached[e] = true;
+    }
+  }
+  std::vector<uint32_t> ids;
+  for (uint32_t e = 0; e < reached.size(); ++e) {
+    if (reached[e]) ids.push_back(e);
+  }
+  return ids;
+}
+
 double RelErr(double got, double want) { return std::abs(got - want) / std::max(1.0, std::abs(want)); }
 
 class LikelihoodKernelTest : public hwy::TestWithParamTarget {};
@@ -104,6 +128,7 @@ TEST_P(LikelihoodKernelTest, EveryKernelMatchesScalarReference) {
       std::vector<uint32_t> listed = sp.exemplars;
       std::sort(listed.begin(), listed.end());
       EXPECT_EQ(std::adjacent_find(listed.begin(), listed.end()), listed.end()) << "an exemplar listed twice";
+      EXPECT_EQ(listed, ReachedExemplars(model, obs)) << "listed other exemplars than the corrections reach";
       if (obs.empty()) {
         EXPECT_TRUE(sp.exemplars.empty());
       }
