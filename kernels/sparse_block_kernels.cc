@@ -3,6 +3,7 @@
 // model in kernels/sparse_exact.h).
 #include "kernels/sparse_block_kernels.h"
 
+
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "kernels/sparse_block_kernels.cc"
 #include "hwy/foreach_target.h"  // IWYU pragma: keep (re-includes this file)
@@ -15,52 +16,74 @@ namespace hn = hwy::HWY_NAMESPACE;
 
 using DD = hn::ScalableTag<double>;
 
-size_t AccumulateSparseBlocksImpl(const SparseEntryRange* ranges, size_t num_ranges,
-                                  const uint32_t* HWY_RESTRICT entries, const double* HWY_RESTRICT delta,
-                                  double* HWY_RESTRICT acc, uint8_t* HWY_RESTRICT block_mask,
-                                  uint32_t* HWY_RESTRICT listed, size_t n) {
-  const DD d;
-  const size_t N = hn::Lanes(d);
-  for (size_t r = 0; r < num_ranges; ++r) {
-    for (uint32_t k = ranges[r].begin; k < ranges[r].end; ++k) {
-      const uint32_t entry = entries[k];
-      const uint32_t b = entry >> 8;
-      // Listed on its first touch, without a branch: the slot is overwritten until n moves.
-      listed[n] = b;
-      n += block_mask[b] == 0;
-      block_mask[b] |= static_cast<uint8_t>(entry);
-      double* a = acc + size_t{b} * kSparseBlock;
-      const double* row = delta + size_t{k} * kSparseBlock;
-      for (size_t j = 0; j < kSparseBlock; j += N) hn::Store(hn::Add(hn::Load(d, a + j), hn::Load(d, row + j)), d, a + j);
-    }
+// acc[0 .. 7] += the entry's row: `value` holds its popcount(mask) deltas in lane order, and the
+// lanes outside the mask add +0.0.
+HWY_INLINE void AddExpandedRow(DD d, const double* HWY_RESTRICT value, uint32_t mask, double* HWY_RESTRICT acc) {
+#if HWY_TARGET <= HWY_AVX3
+  // One vector a block: AVX-512's expanding load reads exactly the entry's deltas into the
+  // mask's lanes and zeros the rest (Highway 1.0.3 has no Expand; measured faster than a full
+  // load and a permutation, which splits a cache line on most entries).
+  const hn::Vec512<double> row{_mm512_maskz_expandloadu_pd(static_cast<__mmask8>(mask), value)};
+  hn::Store(hn::Add(hn::Load(d, acc), row), d, acc);
+#else
+  // Narrower vectors: the row built in memory, then added vector by vector.
+  HWY_ALIGN double row[kSparseBlock];
+  for (uint32_t j = 0, rank = 0; j < kSparseBlock; ++j) {
+    const bool in_mask = mask >> j & 1;
+    row[j] = in_mask ? value[rank] : 0.0;
+    rank += in_mask;
   }
-  return n;
+  const size_t N = hn::Lanes(d);
+  for (size_t j = 0; j < kSparseBlock; j += N) hn::Store(hn::Add(hn::Load(d, acc + j), hn::Load(d, row + j)), d, acc + j);
+#endif
 }
 
-size_t ListSparseBlocksImpl(const uint32_t* HWY_RESTRICT listed, size_t num_listed,
+void AccumulateSparseBlocksImpl(const SparseEntryRange* ranges, size_t num_ranges,
+                                const SparseEntry* HWY_RESTRICT entries, const double* HWY_RESTRICT values,
+                                double* HWY_RESTRICT acc, uint8_t* HWY_RESTRICT touched) {
+  const DD d;
+  for (size_t r = 0; r < num_ranges; ++r) {
+    for (uint32_t k = ranges[r].begin; k < ranges[r].end; ++k) {
+      const uint32_t entry = entries[k].block_and_mask;
+      const uint32_t b = entry >> 8;
+      touched[b] = 1;  // a plain store: no entry waits on another's
+      AddExpandedRow(d, values + entries[k].value, entry & 0xFF, acc + size_t{b} * kSparseBlock);
+    }
+  }
+}
+
+size_t ListSparseBlocksImpl(size_t num_blocks, uint8_t* HWY_RESTRICT touched,
                             const double* HWY_RESTRICT constant_of_slot,
                             const uint32_t* HWY_RESTRICT exemplar_of_slot, double offset,
-                            double* HWY_RESTRICT acc, uint8_t* HWY_RESTRICT block_mask,
-                            uint32_t* HWY_RESTRICT ids, double* HWY_RESTRICT values) {
+                            double* HWY_RESTRICT acc, uint32_t* HWY_RESTRICT ids, double* HWY_RESTRICT values) {
   const DD d;
   const hn::Rebind<uint32_t, DD> du;
-  const size_t N = hn::Lanes(d);
+  const hn::ScalableTag<uint8_t> d8;
+  const size_t N = hn::Lanes(d), N8 = hn::Lanes(d8);
   const auto vo = hn::Set(d, offset);
   size_t n = 0;
-  for (size_t i = 0; i < num_listed; ++i) {
-    const uint32_t b = listed[i];
-    const uint32_t mask = block_mask[b];
-    block_mask[b] = 0;
-    for (size_t j = 0; j < kSparseBlock; j += N) {
-      const size_t s = size_t{b} * kSparseBlock + j;
-      const uint64_t bits = mask >> j;  // LoadMaskBits keeps the low N bits (8 readable bytes)
-      const auto m = hn::LoadMaskBits(d, reinterpret_cast<const uint8_t*>(&bits));
-      const auto mu = hn::LoadMaskBits(du, reinterpret_cast<const uint8_t*>(&bits));
-      // The same sum, in the same order, as the scalar (K_i + offset) + corrections.
-      const auto v = hn::Add(hn::Add(hn::Load(d, constant_of_slot + s), vo), hn::Load(d, acc + s));
-      hn::Store(hn::Zero(d), d, acc + s);
-      hn::CompressStore(hn::LoadU(du, exemplar_of_slot + s), mu, du, ids + n);
-      n += hn::CompressStore(v, m, d, values + n);
+  // The touched blocks, a vector of flags at a time (N8 <= 64 lanes: one 64-bit word of bits).
+  for (size_t first = 0; first < num_blocks; first += N8) {
+    const auto flags = hn::LoadU(d8, touched + first);
+    if (hn::AllTrue(d8, hn::Eq(flags, hn::Zero(d8)))) continue;
+    uint64_t blocks = 0;
+    hn::StoreMaskBits(d8, hn::Ne(flags, hn::Zero(d8)), reinterpret_cast<uint8_t*>(&blocks));
+    hn::StoreU(hn::Zero(d8), d8, touched + first);
+    for (; blocks != 0; blocks &= blocks - 1) {
+      const size_t b = first + static_cast<size_t>(hwy::Num0BitsBelowLS1Bit_Nonzero64(blocks));
+      for (size_t j = 0; j < kSparseBlock; j += N) {
+        const size_t s = b * kSparseBlock + j;
+        const auto sum = hn::Load(d, acc + s);
+        const auto listed = hn::Ne(sum, hn::Zero(d));
+        uint64_t bits = 0;
+        hn::StoreMaskBits(d, listed, reinterpret_cast<uint8_t*>(&bits));
+        // The same sum, in the same order, as the scalar (K_i + offset) + corrections.
+        const auto v = hn::Add(hn::Add(hn::Load(d, constant_of_slot + s), vo), sum);
+        hn::Store(hn::Zero(d), d, acc + s);
+        hn::CompressStore(hn::LoadU(du, exemplar_of_slot + s),
+                          hn::LoadMaskBits(du, reinterpret_cast<const uint8_t*>(&bits)), du, ids + n);
+        n += hn::CompressStore(v, listed, d, values + n);
+      }
     }
   }
   return n;
@@ -76,18 +99,16 @@ namespace ul::kernels {
 HWY_EXPORT(AccumulateSparseBlocksImpl);
 HWY_EXPORT(ListSparseBlocksImpl);
 
-size_t AccumulateSparseBlocks(std::span<const SparseEntryRange> ranges, const uint32_t* entries,
-                              const double* delta, double* acc, uint8_t* block_mask,
-                              uint32_t* listed, size_t num_listed) {
-  return HWY_DYNAMIC_DISPATCH(AccumulateSparseBlocksImpl)(ranges.data(), ranges.size(), entries, delta, acc,
-                                                          block_mask, listed, num_listed);
+void AccumulateSparseBlocks(std::span<const SparseEntryRange> ranges, const SparseEntry* entries,
+                            const double* values, double* acc, uint8_t* touched) {
+  HWY_DYNAMIC_DISPATCH(AccumulateSparseBlocksImpl)(ranges.data(), ranges.size(), entries, values, acc, touched);
 }
 
-size_t ListSparseBlocks(std::span<const uint32_t> listed, const double* constant_of_slot,
-                        const uint32_t* exemplar_of_slot, double offset, double* acc,
-                        uint8_t* block_mask, uint32_t* ids, double* values) {
-  return HWY_DYNAMIC_DISPATCH(ListSparseBlocksImpl)(listed.data(), listed.size(), constant_of_slot,
-                                                    exemplar_of_slot, offset, acc, block_mask, ids, values);
+size_t ListSparseBlocks(size_t num_blocks, uint8_t* touched, const double* constant_of_slot,
+                        const uint32_t* exemplar_of_slot, double offset, double* acc, uint32_t* ids,
+                        double* values) {
+  return HWY_DYNAMIC_DISPATCH(ListSparseBlocksImpl)(num_blocks, touched, constant_of_slot, exemplar_of_slot,
+                                                    offset, acc, ids, values);
 }
 
 }  // namespace ul::kernels

@@ -96,7 +96,7 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
   }
 
   bundles_.resize(V);
-  std::vector<double> delta_rows;
+  std::vector<double> values;
   std::vector<std::pair<uint32_t, double>> corrections, merged;
   for (uint32_t q = 0; q < V; ++q) {
     Bundle& b = bundles_[q];
@@ -123,7 +123,8 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
       merged.emplace_back(slot, sum);
     }
     b.terms = static_cast<uint32_t>(merged.size());
-    b.entries = AppendEntries(merged, &delta_rows);
+    b.first_value = static_cast<uint32_t>(values.size());
+    b.entries = AppendEntries(merged, &values);
     // q observed with its parent observed too: q at state 3 replaces q at 2 (its own bundle) and
     // q at 1 (its parent's), over q's own postings.
     b.pair_common = base_delta(q, 3) - base_delta(q, 2) - base_delta(q, 1);
@@ -134,29 +135,28 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
     }
     std::sort(merged.begin(), merged.end());
     b.pair_terms = static_cast<uint32_t>(merged.size());
-    b.pair = AppendEntries(merged, &delta_rows);
+    b.pair = AppendEntries(merged, &values);
   }
-  entry_delta_ = hwy::AllocateAligned<double>(std::max<size_t>(delta_rows.size(), 1));
-  std::copy(delta_rows.begin(), delta_rows.end(), entry_delta_.get());
+  if (values.size() > UINT32_MAX) throw std::length_error("sparse_exact: index too large");
+  entry_values_ = std::move(values);
 }
 
 SparseEntryRange SparseExactIndex::AppendEntries(std::span<const std::pair<uint32_t, double>> corrections,
-                                                 std::vector<double>* delta_rows) {
-  const SparseEntryRange range{static_cast<uint32_t>(entries_.size()), 0};
+                                                 std::vector<double>* values) {
+  SparseEntryRange range{static_cast<uint32_t>(entries_.size()), 0};
   for (size_t i = 0; i < corrections.size();) {
     const uint32_t block = corrections[i].first / kSparseBlock;
     uint8_t mask = 0;
-    const size_t row = delta_rows->size();
-    delta_rows->resize(row + kSparseBlock, 0.0);
+    const auto first_value = static_cast<uint32_t>(values->size());
     for (; i < corrections.size() && corrections[i].first / kSparseBlock == block; ++i) {
-      const uint32_t lane = corrections[i].first % kSparseBlock;
-      mask |= uint8_t(1u << lane);
+      mask |= uint8_t(1u << corrections[i].first % kSparseBlock);
       // + 0.0: a zero delta is +0.0, so a lane's sum is the unblocked kernel's to the bit.
-      (*delta_rows)[row + lane] = corrections[i].second + 0.0;
+      values->push_back(corrections[i].second + 0.0);
     }
-    entries_.push_back(SparseEntry(block, mask));
+    entries_.push_back({SparseEntry::Pack(block, mask), first_value});
   }
-  return {range.begin, static_cast<uint32_t>(entries_.size())};
+  range.end = static_cast<uint32_t>(entries_.size());
+  return range;
 }
 
 void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const {
@@ -173,52 +173,57 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
   // The patch's runs of entries: each observed word's bundle, then its pair fix if its parent
   // is observed too.
   thread_local std::vector<SparseEntryRange> ranges;
-  ranges.clear();
+  if (ranges.size() < 2 * observed.size()) ranges.resize(2 * observed.size());
+  size_t num_ranges = 0;
   double common = 0.0;
   uint64_t terms = observed.size();
   size_t num_entries = 0;
   for (uint32_t q : observed) {
     const Bundle& b = bundles_[q];
+    // Branchless: the bundle headers are scattered loads, and a branch on each one's parent bit
+    // would hold up the loads of the next ones until it resolved.
+    const bool pair = observed_parent(q);
     common += b.common;
-    terms += b.terms;
-    ranges.push_back(b.entries);
-    num_entries += b.entries.end - b.entries.begin;
-    if (observed_parent(q)) {
-      common += b.pair_common;
-      terms += b.pair_terms;
-      ranges.push_back(b.pair);
-      num_entries += b.pair.end - b.pair.begin;
-    }
+    common += pair ? b.pair_common : 0.0;  // + 0.0 is exact: the unblocked kernel's sum
+    terms += b.terms + (pair ? b.pair_terms : 0u);
+    ranges[num_ranges++] = b.entries;
+    ranges[num_ranges] = b.pair;
+    num_ranges += pair;
+    num_entries += (b.entries.end - b.entries.begin) + (pair ? b.pair.end - b.pair.begin : 0u);
+    // The bundle's entries and deltas, scattered over the index, asked for before the loop
+    // reaches them (two lines of deltas hold most bundles).
+    __builtin_prefetch(entries_.data() + b.entries.begin);
+    __builtin_prefetch(entry_values_.data() + b.first_value);
+    __builtin_prefetch(entry_values_.data() + b.first_value + 8);
   }
   for (uint32_t q : observed) is_observed[q >> 6] = 0;
   out->terms_evaluated = terms;
 
-  // Block accumulators (+0.0) and masks (0) between calls; grown for the largest index seen.
+  // Block accumulators (+0.0) and touched flags (0) between calls; grown for the largest index.
   struct Scratch {
     hwy::AlignedFreeUniquePtr<double[]> acc;
     size_t num_blocks = 0;
-    std::vector<uint8_t> block_mask;
-    std::vector<uint32_t> listed, ids;
+    std::vector<uint8_t> touched;
+    std::vector<uint32_t> ids;
     std::vector<double> values;
   };
   thread_local Scratch scratch;
   if (scratch.num_blocks < num_blocks_) {
     scratch.acc = hwy::AllocateAligned<double>(size_t{num_blocks_} * kSparseBlock);
     std::fill(scratch.acc.get(), scratch.acc.get() + size_t{num_blocks_} * kSparseBlock, 0.0);
-    scratch.block_mask.assign(num_blocks_, 0);
+    scratch.touched.assign(SparseTouchedBytes(num_blocks_), 0);
     scratch.num_blocks = num_blocks_;
   }
-  const size_t max_listed = std::min<size_t>(num_entries, num_blocks_);
-  if (scratch.listed.size() < num_entries + 1) scratch.listed.resize(num_entries + 1);
-  if (scratch.ids.size() < (max_listed + 1) * kSparseBlock) {
-    scratch.ids.resize((max_listed + 1) * kSparseBlock);
-    scratch.values.resize((max_listed + 1) * kSparseBlock);
+  const size_t max_listed = (std::min<size_t>(num_entries, num_blocks_) + 1) * kSparseBlock;
+  if (scratch.ids.size() < max_listed) {
+    scratch.ids.resize(max_listed);
+    scratch.values.resize(max_listed);
   }
-  const size_t blocks = AccumulateSparseBlocks(ranges, entries_.data(), entry_delta_.get(), scratch.acc.get(),
-                                               scratch.block_mask.data(), scratch.listed.data(), 0);
-  const size_t n = ListSparseBlocks({scratch.listed.data(), blocks}, constant_of_slot_.get(),
-                                    exemplar_of_slot_.data(), common, scratch.acc.get(),
-                                    scratch.block_mask.data(), scratch.ids.data(), scratch.values.data());
+  AccumulateSparseBlocks({ranges.data(), num_ranges}, entries_.data(), entry_values_.data(), scratch.acc.get(),
+                         scratch.touched.data());
+  const size_t n = ListSparseBlocks(num_blocks_, scratch.touched.data(), constant_of_slot_.get(),
+                                    exemplar_of_slot_.data(), common, scratch.acc.get(), scratch.ids.data(),
+                                    scratch.values.data());
   out->SetListed(LikelihoodOutput::Form::kSparse, E, {scratch.ids.data(), n}, constant, common);
   std::copy(scratch.values.begin(), scratch.values.begin() + n, out->log_lik.begin());
 }

@@ -70,7 +70,8 @@ class SparseExactIndex {
   // state 2, its children's at state 1), merged per exemplar at build; and the fix for when its
   // parent is observed too (state 3 instead of 2 and of the parent bundle's 1). Both as entries.
   struct Bundle {
-    SparseEntryRange entries;  ///< into entries_ / entry_delta_
+    SparseEntryRange entries;  ///< into entries_
+    uint32_t first_value;      ///< where its entries' deltas start in entry_values_
     SparseEntryRange pair;     ///< the pair fix's entries
     uint32_t terms;            ///< exemplars the bundle corrects (merged exemplar-word terms)
     uint32_t pair_terms;       ///< corrections of the pair fix
@@ -79,15 +80,15 @@ class SparseExactIndex {
     int32_t parent;            ///< the word's parent in the tree, -1 for the root
   };
   /// Appends one entry per block reached by `corrections` (slot, delta; slots ascending, each
-  /// once) and returns their range.
+  /// once), their deltas to `values`, and returns their range.
   SparseEntryRange AppendEntries(std::span<const std::pair<uint32_t, double>> corrections,
-                                 std::vector<double>* delta_rows);
+                                 std::vector<double>* values);
 
   const WordTermTables& tables_;
   uint32_t num_blocks_ = 0;
   std::vector<Bundle> bundles_;                       ///< per word
-  std::vector<uint32_t> entries_;                     ///< SparseEntry(block, mask)
-  hwy::AlignedFreeUniquePtr<double[]> entry_delta_;  ///< kSparseBlock per entry
+  std::vector<SparseEntry> entries_;                  ///< bundles' and pair fixes', one run each
+  std::vector<double> entry_values_;                  ///< per entry its deltas, lane order
   std::vector<uint32_t> exemplar_of_slot_;
   hwy::AlignedFreeUniquePtr<double[]> constant_of_slot_;  ///< K_i by slot, 0 past E
 };

@@ -1,7 +1,8 @@
 // sparse_exact's two SIMD loops (kernels/sparse_block_kernels.h) against plain scalar loops of
 // their definitions, once per compiled Highway target, on random entries: the same sums to the
-// bit (one add per lane, in entry order), the same blocks listed in first-touch order, the
-// same lanes written in block then lane order, and the scratch left zeroed for the next patch.
+// bit (one add per lane, in entry order, +0.0 off the mask), the same lanes written (non-zero
+// sums of touched blocks, in block then lane order; some entries cancel an earlier one so that
+// reached lanes summing to zero occur), and the scratch left zeroed for the next patch.
 #include "kernels/sparse_block_kernels.h"
 
 #include <gtest/gtest.h>
@@ -20,20 +21,30 @@ HWY_TARGET_INSTANTIATE_TEST_SUITE_P(SparseBlockKernelsTest);
 
 TEST_P(SparseBlockKernelsTest, MatchScalarDefinitions) {
   std::mt19937_64 rng(7);
-  for (uint32_t num_blocks : {1u, 2u, 5u, 40u}) {
+  for (uint32_t num_blocks : {1u, 2u, 5u, 40u, 130u}) {
     const size_t slots = size_t{num_blocks} * kSparseBlock;
     // Random entries (masks never empty, as the index builds them), in a few ranges.
     const uint32_t num_entries = 3 * num_blocks + 1;
-    std::vector<uint32_t> entries;
-    auto delta = hwy::AllocateAligned<double>(size_t{num_entries} * kSparseBlock);
+    std::vector<SparseEntry> entries;
+    std::vector<double> values;
+    std::vector<std::vector<double>> rows;  // each entry's deltas as a full row (0 off the mask)
     for (uint32_t k = 0; k < num_entries; ++k) {
-      const uint32_t block = std::uniform_int_distribution<uint32_t>(0, num_blocks - 1)(rng);
-      const auto mask = static_cast<uint8_t>(std::uniform_int_distribution<uint32_t>(1, 255)(rng));
-      entries.push_back(SparseEntry(block, mask));
+      const bool cancel = k > 0 && k % 5 == 0;  // the previous entry again, negated
+      const uint32_t block = cancel ? entries.back().block_and_mask >> 8
+                                    : std::uniform_int_distribution<uint32_t>(0, num_blocks - 1)(rng);
+      const auto mask = cancel ? static_cast<uint8_t>(entries.back().block_and_mask)
+                               : static_cast<uint8_t>(std::uniform_int_distribution<uint32_t>(1, 255)(rng));
+      std::vector<double> row(kSparseBlock, 0.0);
       for (uint32_t j = 0; j < kSparseBlock; ++j) {
-        delta[size_t{k} * kSparseBlock + j] = mask >> j & 1 ? std::normal_distribution<double>(0, 3)(rng) : 0.0;
+        if (mask >> j & 1) row[j] = cancel ? -rows.back()[j] : std::normal_distribution<double>(0, 3)(rng);
       }
+      entries.push_back({SparseEntry::Pack(block, mask), static_cast<uint32_t>(values.size())});
+      for (uint32_t j = 0; j < kSparseBlock; ++j) {
+        if (mask >> j & 1) values.push_back(row[j]);
+      }
+      rows.push_back(row);
     }
+    // Three ranges, the middle one empty.
     const std::vector<SparseEntryRange> ranges = {{0, num_entries / 2}, {num_entries / 2, num_entries / 2},
                                                   {num_entries / 2, num_entries}};
     std::vector<double> constant(slots);
@@ -48,48 +59,52 @@ TEST_P(SparseBlockKernelsTest, MatchScalarDefinitions) {
 
     // Scalar definitions.
     std::vector<double> want_acc(slots, 0.0);
-    std::vector<uint8_t> want_mask(num_blocks, 0);
-    std::vector<uint32_t> want_listed;
+    std::vector<uint8_t> want_touched(SparseTouchedBytes(num_blocks), 0);
     for (const SparseEntryRange& r : ranges) {
       for (uint32_t k = r.begin; k < r.end; ++k) {
-        const uint32_t b = entries[k] >> 8;
-        if (want_mask[b] == 0) want_listed.push_back(b);
-        want_mask[b] |= static_cast<uint8_t>(entries[k]);
-        for (uint32_t j = 0; j < kSparseBlock; ++j) want_acc[b * kSparseBlock + j] += delta[size_t{k} * kSparseBlock + j];
+        const uint32_t b = entries[k].block_and_mask >> 8;
+        want_touched[b] = 1;
+        for (uint32_t j = 0; j < kSparseBlock; ++j) want_acc[b * kSparseBlock + j] += rows[k][j];
       }
     }
     std::vector<uint32_t> want_ids;
     std::vector<double> want_values;
-    for (uint32_t b : want_listed) {
-      for (uint32_t j = 0; j < kSparseBlock; ++j) {
-        if ((want_mask[b] >> j & 1) == 0) continue;
+    size_t reached_zero = 0;
+    for (uint32_t b = 0; b < num_blocks; ++b) {
+      for (uint32_t j = 0; j < kSparseBlock && want_touched[b]; ++j) {
         const size_t s = size_t{b} * kSparseBlock + j;
+        if (want_acc[s] == 0.0) continue;
         want_ids.push_back(exemplar_of_slot[s]);
         want_values.push_back((constant[s] + offset) + want_acc[s]);
+      }
+    }
+    for (const SparseEntry& e : entries) {  // reached lanes whose sum is zero: left out
+      for (uint32_t j = 0; j < kSparseBlock; ++j) {
+        reached_zero += (e.block_and_mask >> j & 1) && want_acc[(e.block_and_mask >> 8) * kSparseBlock + j] == 0.0;
       }
     }
 
     auto acc = hwy::AllocateAligned<double>(slots);
     std::fill(acc.get(), acc.get() + slots, 0.0);
-    std::vector<uint8_t> mask(num_blocks, 0);
-    std::vector<uint32_t> listed(num_entries + 1);
-    const size_t n_listed = AccumulateSparseBlocks(ranges, entries.data(), delta.get(), acc.get(), mask.data(),
-                                                   listed.data(), 0);
-    ASSERT_EQ(std::vector<uint32_t>(listed.begin(), listed.begin() + n_listed), want_listed);
-    EXPECT_EQ(mask, want_mask);
+    std::vector<uint8_t> touched(SparseTouchedBytes(num_blocks), 0);
+    AccumulateSparseBlocks(ranges, entries.data(), values.data(), acc.get(), touched.data());
+    EXPECT_EQ(touched, want_touched);
     for (size_t s = 0; s < slots; ++s) EXPECT_EQ(acc[s], want_acc[s]) << "slot " << s;
 
     std::vector<uint32_t> ids(want_ids.size() + kSparseBlock);
-    std::vector<double> values(want_ids.size() + kSparseBlock);
-    const size_t n = ListSparseBlocks({listed.data(), n_listed}, constant_aligned.get(), exemplar_of_slot.data(),
-                                      offset, acc.get(), mask.data(), ids.data(), values.data());
+    std::vector<double> listed_values(want_ids.size() + kSparseBlock);
+    const size_t n = ListSparseBlocks(num_blocks, touched.data(), constant_aligned.get(), exemplar_of_slot.data(),
+                                      offset, acc.get(), ids.data(), listed_values.data());
     ASSERT_EQ(n, want_ids.size());
     for (size_t i = 0; i < n; ++i) {
       EXPECT_EQ(ids[i], want_ids[i]) << i;
-      EXPECT_EQ(values[i], want_values[i]) << i;
+      EXPECT_EQ(listed_values[i], want_values[i]) << i;
     }
     for (size_t s = 0; s < slots; ++s) EXPECT_EQ(acc[s], 0.0) << "slot " << s << " not reset";
-    EXPECT_EQ(mask, std::vector<uint8_t>(num_blocks, 0));
+    EXPECT_EQ(touched, std::vector<uint8_t>(touched.size(), 0));
+    if (num_blocks >= 40) {
+      EXPECT_GT(reached_zero, 0u) << "no reached lane summed to zero: the case is not exercised";
+    }
   }
 }
 
