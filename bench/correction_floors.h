@@ -15,11 +15,11 @@
 
 #include <benchmark/benchmark.h>
 
-#include <algorithm>
 #include <cstdint>
 #include <span>
 #include <vector>
 
+#include "kernels/base_levels.h"
 #include "kernels/exemplar_model.h"
 #include "kernels/word_term_tables.h"
 
@@ -32,13 +32,10 @@ class CorrectionFloors {
     const auto& ex = model.exemplars;
     const size_t E = num_exemplars_;
     list_begin_.assign(ex.num_words + 1, 0);
-    std::vector<uint32_t> count(ex.num_levels);
+    const std::vector<kernels::WordBaseLevel> base = kernels::BaseLevelPerWord(ex);
     for (uint32_t q = 0; q < ex.num_words; ++q) {
-      std::fill(count.begin(), count.end(), 0);
-      for (size_t e = 0; e < E; ++e) ++count[ex.level(e, q)];
-      const auto base = static_cast<uint8_t>(std::max_element(count.begin(), count.end()) - count.begin());
       for (size_t e = 0; e < E; ++e) {
-        if (ex.level(e, q) == base) continue;
+        if (ex.level(e, q) == base[q].level) continue;
         list_exemplar_.push_back(static_cast<uint32_t>(e));
         list_delta_.push_back(0.25 * (q % 4) - 0.5);
       }

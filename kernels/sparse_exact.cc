@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <stdexcept>
 
+#include "kernels/base_levels.h"
 #include "kernels/sparse_block_kernels.h"
 
 namespace ul::kernels {
@@ -53,18 +54,12 @@ std::vector<uint32_t> ChainBySharedPostings(const std::vector<std::vector<uint32
 SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTables& tables)
     : tables_(tables) {
   const auto& ex = model.exemplars;
-  const uint32_t V = ex.num_words, L = ex.num_levels;
+  const uint32_t V = ex.num_words;
   const uint32_t E = static_cast<uint32_t>(ex.num_exemplars());
   // Per word, its most frequent level (the base) and the exemplars off it.
-  std::vector<uint32_t> counts(size_t{V} * L, 0);
-  for (size_t e = 0; e < E; ++e) {
-    for (uint32_t q = 0; q < V; ++q) ++counts[size_t{q} * L + ex.level(e, q)];
-  }
+  const std::vector<WordBaseLevel> base = BaseLevelPerWord(ex);
   std::vector<uint8_t> base_level(V);
-  for (uint32_t q = 0; q < V; ++q) {
-    const uint32_t* c = &counts[size_t{q} * L];
-    base_level[q] = static_cast<uint8_t>(std::max_element(c, c + L) - c);
-  }
+  for (uint32_t q = 0; q < V; ++q) base_level[q] = base[q].level;
   std::vector<std::vector<uint32_t>> postings(V);
   for (uint32_t e = 0; e < E; ++e) {
     for (uint32_t q = 0; q < V; ++q) {

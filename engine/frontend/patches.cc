@@ -8,6 +8,12 @@
 
 namespace ul::frontend {
 
+std::optional<ConfigProblem> ValidatePatchConfig(const PatchConfig& c) {
+  FirstConfigProblem problem;
+  problem.Check(c.min_points >= 1, "min_points", c.min_points, ">= 1");
+  return problem.problem();
+}
+
 Result<PatchResult> BuildPatches(const Superpixels& superpixels,
                                  std::span<const Eigen::Vector2f> pixels,
                                  std::span<const Eigen::Vector3f> xyz_cam0,
@@ -20,7 +26,7 @@ Result<PatchResult> BuildPatches(const Superpixels& superpixels,
     return bad(std::to_string(n) + " pixels, " + std::to_string(xyz_cam0.size()) + " points, " +
                std::to_string(segment.size()) + " segments; expected equal counts");
   }
-  if (config.min_points < 1) return bad("min_points = " + std::to_string(config.min_points) + "; expected >= 1");
+  UL_RETURN_IF_ERROR(ConfigProblemStatus("BuildPatches", ValidatePatchConfig(config)));
   const cv::Mat& labels = superpixels.labels;
   if (labels.type() != CV_32S) return bad("the superpixel label image is not CV_32S");
   std::vector<int32_t> sp(n);

@@ -5,10 +5,12 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <utility>
 #include <vector>
 
+#include "engine/frontend/config_problem.h"
 #include "engine/frontend/superpixels.h"
 #include "engine/status.h"
 
@@ -17,6 +19,10 @@ namespace ul::frontend {
 struct PatchConfig {
   int min_points = 5;  ///< a (segment, superpixel) group with fewer laser points is dropped
 };
+
+/// The field of `config` out of range (min_points >= 1), or nullopt when valid. BuildPatches and
+/// the learn config parser (engine/learn/config.cc) both check with this.
+std::optional<ConfigProblem> ValidatePatchConfig(const PatchConfig& config);
 
 struct Patch {
   std::vector<uint32_t> points;  ///< indices into the points given to BuildPatches (CameraView)
@@ -41,7 +47,7 @@ struct PatchResult {
 /// Groups points by (plane segment, superpixel at pixel (floor(u), floor(v))). `pixels`,
 /// `xyz_cam0` and `segment` are per point and of equal length; segments are >= 0.
 /// kInvalidArgument for mismatched lengths, a pixel outside the label image (names its index),
-/// a negative segment or min_points < 1. Deterministic; single-threaded.
+/// a negative segment or a bad config (ValidatePatchConfig). Deterministic; single-threaded.
 Result<PatchResult> BuildPatches(const Superpixels& superpixels,
                                  std::span<const Eigen::Vector2f> pixels,
                                  std::span<const Eigen::Vector3f> xyz_cam0,

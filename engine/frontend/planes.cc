@@ -17,6 +17,9 @@
 namespace ul::frontend {
 namespace {
 
+// Mlesac scores hypotheses on at most this many points, in a stack buffer.
+constexpr int kMaxScoringPoints = 256;
+
 // Second moments of a point set, accumulated in double so that cells far from the origin keep
 // their precision. The scatter matrix is symmetric: its 6 distinct entries are summed as plain
 // scalars (the per-point hot loop of the plane fits), each exactly as a full 3x3 update would.
@@ -182,7 +185,7 @@ bool Mlesac(const std::vector<Eigen::Vector3f>& pts, const PlaneConfig& c, CellR
   // Score on an evenly strided subset: the likelihood of a few dozen points ranks hypotheses as
   // well as all of them, and dense near-range cells hold hundreds.
   const int m = std::min(n, c.max_scoring_points);
-  float scored[256];
+  float scored[kMaxScoringPoints];
   std::vector<Eigen::Vector3f> sub(m);
   for (int i = 0; i < m; ++i) sub[i] = pts[static_cast<size_t>(i) * n / m];
   const float sigma = c.noise_sigma_m;
@@ -242,18 +245,7 @@ Status Validate(std::span<const Eigen::Vector3f> points, const PlaneConfig& c) {
   const auto bad = [](const std::string& what) {
     return Status(ErrorCode::kInvalidArgument, "SegmentPlanes: " + what);
   };
-  if (!(c.cell_size_m > 0.0f) || !std::isfinite(c.cell_size_m)) {
-    return bad("cell_size_m = " + std::to_string(c.cell_size_m) + "; expected > 0");
-  }
-  if (c.min_cell_points < 3) return bad("min_cell_points = " + std::to_string(c.min_cell_points) + "; expected >= 3");
-  if (c.max_iterations < 1) return bad("max_iterations = " + std::to_string(c.max_iterations) + "; expected >= 1");
-  if (c.max_scoring_points < 3 || c.max_scoring_points > 256) {
-    return bad("max_scoring_points = " + std::to_string(c.max_scoring_points) + "; expected 3..256");
-  }
-  if (!(c.noise_sigma_m > 0.0f)) return bad("noise_sigma_m = " + std::to_string(c.noise_sigma_m) + "; expected > 0");
-  if (!(c.merge_angle_deg >= 0.0f && c.merge_angle_deg <= 90.0f)) {
-    return bad("merge_angle_deg = " + std::to_string(c.merge_angle_deg) + "; expected 0..90");
-  }
+  UL_RETURN_IF_ERROR(ConfigProblemStatus("SegmentPlanes", ValidatePlaneConfig(c)));
   for (size_t i = 0; i < points.size(); ++i) {
     if (!points[i].allFinite()) return bad("point " + std::to_string(i) + " is not finite");
   }
@@ -264,6 +256,24 @@ Status Validate(std::span<const Eigen::Vector3f> points, const PlaneConfig& c) {
 }
 
 }  // namespace
+
+std::optional<ConfigProblem> ValidatePlaneConfig(const PlaneConfig& c) {
+  FirstConfigProblem problem;
+  problem.Check(c.cell_size_m > 0.0f && std::isfinite(c.cell_size_m), "cell_size_m", c.cell_size_m,
+                "finite and > 0 (metres)");
+  problem.Check(c.min_cell_points >= 3, "min_cell_points", c.min_cell_points, ">= 3 (a plane needs three points)");
+  problem.Check(c.max_iterations >= 1, "max_iterations", c.max_iterations, ">= 1");
+  problem.Check(c.max_scoring_points >= 3 && c.max_scoring_points <= kMaxScoringPoints, "max_scoring_points",
+                c.max_scoring_points, "in [3, " + std::to_string(kMaxScoringPoints) + "]");
+  problem.Check(c.noise_sigma_m > 0.0f, "noise_sigma_m", c.noise_sigma_m, "> 0 (metres)");
+  problem.Check(c.min_inlier_fraction > 0.0f && c.min_inlier_fraction <= 1.0f, "min_inlier_fraction",
+                c.min_inlier_fraction, "in (0, 1]");
+  problem.Check(c.max_rms_m > 0.0f, "max_rms_m", c.max_rms_m, "> 0 (metres)");
+  problem.Check(c.merge_angle_deg >= 0.0f && c.merge_angle_deg <= 90.0f, "merge_angle_deg", c.merge_angle_deg,
+                "in [0, 90] (degrees)");
+  problem.Check(c.merge_offset_m >= 0.0f, "merge_offset_m", c.merge_offset_m, ">= 0 (metres)");
+  return problem.problem();
+}
 
 bool FitPlanePca(std::span<const Eigen::Vector3f> points, Eigen::Vector3f* normal,
                  Eigen::Vector3f* centroid, float* smallest_eigenvalue, float* middle_eigenvalue) {

@@ -6,9 +6,11 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
+#include "engine/frontend/config_problem.h"
 #include "engine/status.h"
 
 namespace ul::frontend {
@@ -25,6 +27,13 @@ struct PlaneConfig {
   float merge_offset_m = 0.10f;   ///< ... when each centroid lies this close to the other's plane
   uint32_t seed = 1;              ///< MLESAC sampling seed (results are deterministic per seed)
 };
+
+/// The first field of `config` out of range, in field order: cell_size_m finite and > 0,
+/// min_cell_points >= 3, max_iterations >= 1, max_scoring_points in [3, 256], noise_sigma_m > 0,
+/// min_inlier_fraction in (0, 1], max_rms_m > 0, merge_angle_deg in [0, 90], merge_offset_m >= 0
+/// (any seed); nullopt when all are valid. SegmentPlanes and the learn config parser
+/// (engine/learn/config.cc) both check with this.
+std::optional<ConfigProblem> ValidatePlaneConfig(const PlaneConfig& config);
 
 /// One connected region: a merged set of planar cells (a plane), or a connected set of
 /// non-planar cells.
@@ -53,7 +62,7 @@ struct PlaneResult {
 
 /// Segments `points` (any metric frame, metres; the in-view camera-0 points in the pipeline).
 /// Empty input gives an empty result. kInvalidArgument for a non-finite point (names its index),
-/// a bad config, or a cloud spanning more than 2^40 cells. Deterministic; single-threaded.
+/// a bad config (ValidatePlaneConfig), or a cloud spanning more than 2^40 cells. Deterministic; single-threaded.
 Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const PlaneConfig& config);
 
 /// Least-squares plane through points (PCA): unit normal (smallest eigenvector of the scatter),

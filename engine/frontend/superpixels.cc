@@ -8,6 +8,7 @@
 #include "engine/frontend/superpixels.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <opencv2/imgproc.hpp>
 #include <string>
@@ -35,7 +36,22 @@ Status ValidateImage(const cv::Mat& bgr, const char* where) {
   return Status::Ok();
 }
 
+// sigma's range, for ValidateSuperpixelConfig and SmoothForSegmentation (which takes it alone).
+void CheckSigma(double sigma, FirstConfigProblem* problem) {
+  problem->Check(sigma >= 0.0 && sigma <= 100.0, "sigma", sigma, "in [0, 100] (pixels)");
+}
+
 }  // namespace
+
+std::optional<ConfigProblem> ValidateSuperpixelConfig(const SuperpixelConfig& c) {
+  FirstConfigProblem problem;
+  CheckSigma(c.sigma, &problem);
+  problem.Check(c.k > 0.0f && std::isfinite(c.k), "k", c.k, "finite and > 0");
+  problem.Check(c.min_size >= 0, "min_size", c.min_size, ">= 0");
+  problem.Check(c.weight_drop_bits >= 0 && c.weight_drop_bits <= 23, "weight_drop_bits", c.weight_drop_bits,
+                "in [0, 23]");
+  return problem.problem();
+}
 
 namespace {
 
@@ -45,10 +61,9 @@ namespace {
 // means to GraphSegmentation.
 Status SmoothIntoPlanes(const cv::Mat& bgr, double sigma, cv::Mat planes[3]) {
   UL_RETURN_IF_ERROR(ValidateImage(bgr, "SmoothForSegmentation"));
-  if (!(sigma >= 0.0) || sigma > 100.0) {
-    return Status(ErrorCode::kInvalidArgument,
-                  "SmoothForSegmentation: sigma " + std::to_string(sigma) + " is outside [0, 100]");
-  }
+  FirstConfigProblem problem;
+  CheckSigma(sigma, &problem);
+  UL_RETURN_IF_ERROR(ConfigProblemStatus("SmoothForSegmentation", problem.problem()));
   cv::Mat taps(1, 1, CV_32F, cv::Scalar(1.0));  // sigma 0: no smoothing, only the conversion
   if (sigma > 0.0) taps = cv::getGaussianKernel(cvRound(sigma * 8 + 1) | 1, sigma, CV_32F);
   for (int c = 0; c < 3; ++c) planes[c].create(bgr.rows, bgr.cols, CV_32F);
@@ -75,22 +90,6 @@ struct Grid {
   int dx[4] = {1, 0, 1, -1};
   int dy[4] = {0, 1, 1, 1};
 };
-
-Status ValidateConfig(const SuperpixelConfig& c) {
-  if (!(c.k > 0.0f) || !std::isfinite(c.k)) {
-    return Status(ErrorCode::kInvalidArgument,
-                  "ComputeSuperpixels: k = " + std::to_string(c.k) + "; expected a finite value > 0");
-  }
-  if (c.weight_drop_bits < 0 || c.weight_drop_bits > 23) {
-    return Status(ErrorCode::kInvalidArgument, "ComputeSuperpixels: weight_drop_bits = " +
-                                                   std::to_string(c.weight_drop_bits) + "; expected 0..23");
-  }
-  if (c.min_size < 0) {
-    return Status(ErrorCode::kInvalidArgument,
-                  "ComputeSuperpixels: min_size = " + std::to_string(c.min_size) + "; expected >= 0");
-  }
-  return Status::Ok();
-}
 
 }  // namespace
 
@@ -431,7 +430,7 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
 //  5. labels by runs and adjacency from the crossing edges (~2 ms).
 Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfig& config) {
   UL_RETURN_IF_ERROR(ValidateImage(bgr, "ComputeSuperpixels"));
-  UL_RETURN_IF_ERROR(ValidateConfig(config));
+  UL_RETURN_IF_ERROR(ConfigProblemStatus("ComputeSuperpixels", ValidateSuperpixelConfig(config)));
   thread_local Workspace ws;
   UL_RETURN_IF_ERROR(SmoothIntoPlanes(bgr, config.sigma, ws.planes));
   const Grid g{bgr.cols, bgr.rows};

@@ -9,9 +9,11 @@
 
 #include <cstdint>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <utility>
 #include <vector>
 
+#include "engine/frontend/config_problem.h"
 #include "engine/status.h"
 #include "kernels/edge_weights.h"
 
@@ -27,6 +29,11 @@ struct SuperpixelConfig {
   /// the KITTI frames (tests/engine/frontend/superpixels_test.cc, bench/RESULTS.md).
   int weight_drop_bits = 9;
 };
+
+/// The first field of `config` out of range, in field order: sigma in [0, 100], k finite and > 0,
+/// min_size >= 0, weight_drop_bits in [0, 23]; nullopt when all are valid. ComputeSuperpixels
+/// and the learn config parser (engine/learn/config.cc) both check with this.
+std::optional<ConfigProblem> ValidateSuperpixelConfig(const SuperpixelConfig& config);
 
 /// A weight with its `drop_bits` low mantissa bits cleared (truncation towards zero): the weight
 /// the segmentation sorts and merges by.
@@ -50,7 +57,8 @@ struct Superpixels {
 /// Gaussian smoothing as FH prescribes: BGR -> CV_32FC3 (0..255), blurred by sigma with OpenCV's
 /// GaussianBlur kernel for float images (size cvRound(8 sigma + 1) | 1, BORDER_REFLECT_101), by
 /// the SIMD separable filter kernels::SmoothInterleaved3ToPlanes (the values ComputeSuperpixels
-/// uses, bit for bit). kInvalidArgument for a non-CV_8UC3 or empty image.
+/// uses, bit for bit). kInvalidArgument for a non-CV_8UC3 or empty image, or a sigma outside
+/// ValidateSuperpixelConfig's range.
 Result<cv::Mat> SmoothForSegmentation(const cv::Mat& bgr, double sigma);
 
 /// The grid graph of a smoothed CV_32FC3 image in generation order: pixels in raster order, and
@@ -64,7 +72,8 @@ std::vector<GridEdge> BuildGridEdges(const cv::Mat& smoothed);
 /// BuildGridEdges' float weights, truncated by TruncateWeight(w, weight_drop_bits), sorted stably
 /// by weight: edges in that order merge components
 /// C1 != C2 when w <= min(Int(C1) + k/|C1|, Int(C2) + k/|C2|) (float arithmetic), then a second
-/// pass over the same order merges any edge with an endpoint component smaller than min_size. kInvalidArgument for an empty or non-CV_8UC3 image or bad config.
+/// pass over the same order merges any edge with an endpoint component smaller than min_size.
+/// kInvalidArgument for an empty or non-CV_8UC3 image or a bad config (ValidateSuperpixelConfig).
 /// Thread-safe; single-threaded. Keeps its image and edge buffers (~100 bytes per pixel) in a
 /// thread_local workspace between calls, so repeated calls allocate little beyond the result.
 Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfig& config);

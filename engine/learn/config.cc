@@ -4,6 +4,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <optional>
 #include <set>
 
 #include "engine/io/atomic_file.h"
@@ -34,6 +35,10 @@ class Section {
   }
   void Check(bool ok, const char* key, const std::string& expected) {
     if (!ok && status_->ok()) Fail(std::string("'") + name_ + "." + key + "' must be " + expected);
+  }
+  // A front-end stage's own range check (frontend::Validate...Config), under this section's key.
+  void Check(const std::optional<frontend::ConfigProblem>& problem) {
+    if (problem) Check(false, problem->field.c_str(), problem->expected);
   }
   void RejectUnknown() {
     if (obj_ == nullptr || !status_->ok()) return;
@@ -79,10 +84,7 @@ Result<LearnConfig> ParseLearnConfig(std::string_view text) {
     s.Get("k", &sp.k);
     s.Get("min_size", &sp.min_size);
     s.Get("weight_drop_bits", &sp.weight_drop_bits);
-    s.Check(sp.sigma >= 0.0 && sp.sigma <= 100.0, "sigma", "in [0, 100] (pixels)");
-    s.Check(sp.k > 0.0f, "k", "> 0");
-    s.Check(sp.min_size >= 0, "min_size", ">= 0");
-    s.Check(sp.weight_drop_bits >= 0 && sp.weight_drop_bits <= 23, "weight_drop_bits", "in [0, 23]");
+    s.Check(frontend::ValidateSuperpixelConfig(sp));
     s.RejectUnknown();
   }
   {
@@ -98,21 +100,13 @@ Result<LearnConfig> ParseLearnConfig(std::string_view text) {
     s.Get("merge_angle_deg", &pl.merge_angle_deg);
     s.Get("merge_offset_m", &pl.merge_offset_m);
     s.Get("seed", &pl.seed);
-    s.Check(pl.cell_size_m > 0.0f, "cell_size_m", "> 0 (metres)");
-    s.Check(pl.min_cell_points >= 3, "min_cell_points", ">= 3 (a plane needs three points)");
-    s.Check(pl.max_iterations >= 1, "max_iterations", ">= 1");
-    s.Check(pl.max_scoring_points >= 3, "max_scoring_points", ">= 3");
-    s.Check(pl.noise_sigma_m > 0.0f, "noise_sigma_m", "> 0");
-    s.Check(pl.min_inlier_fraction > 0.0f && pl.min_inlier_fraction <= 1.0f, "min_inlier_fraction", "in (0, 1]");
-    s.Check(pl.max_rms_m > 0.0f, "max_rms_m", "> 0");
-    s.Check(pl.merge_angle_deg >= 0.0f && pl.merge_angle_deg <= 90.0f, "merge_angle_deg", "in [0, 90]");
-    s.Check(pl.merge_offset_m >= 0.0f, "merge_offset_m", ">= 0");
+    s.Check(frontend::ValidatePlaneConfig(pl));
     s.RejectUnknown();
   }
   {
     Section s(root, "patches", &status);
     s.Get("min_points", &c.frontend.patches.min_points);
-    s.Check(c.frontend.patches.min_points >= 1, "min_points", ">= 1");
+    s.Check(frontend::ValidatePatchConfig(c.frontend.patches));
     s.RejectUnknown();
   }
   {
