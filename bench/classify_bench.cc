@@ -288,7 +288,7 @@ BENCHMARK(BM_LikelihoodKernelKitti)
     ->ArgNames({"kernel", "posterior"})
     ->Unit(benchmark::kMicrosecond);
 
-// The floors under any exact inverted-index evaluation (bench/correction_floors.h) on the same
+// The floors under any exact per-exemplar inverted-index evaluation (bench/correction_floors.h) on the same
 // 100 patches and model as BM_LikelihoodKernelKitti, to set against its simd_bailout and
 // sparse_exact rates in the same run (arg 0: one contiguous list per patch made beforehand; 1:
 // the same corrections read from per-word posting lists).

@@ -1,16 +1,17 @@
 // bench/correction_floors.h
-// The floors under any exact inverted-index evaluation (sparse_exact's included, SPEC section
-// 4), for the random-model (kernels_bench.cc) and KITTI (classify_bench.cc) benchmarks. A
-// patch's corrections are the postings of its touched words (the observed words and their
-// children): per word the exemplars off its most frequent level. Every one must be added at
-// least once for an exact answer, so these rates, against simd_bailout's in the same run,
-// bound the `sparse_exact >= 10x simd_bailout` ratio such kernels can reach on a model
-// (bench/RESULTS.md, "kernels"). Both add one double per correction into one E-entry scratch,
-// nothing listed, reset or written out:
+// The floors under any exact per-exemplar inverted-index evaluation (one scalar add a
+// correction, as sparse_exact did until session 5; SPEC section 4), for the random-model
+// (kernels_bench.cc) and KITTI (classify_bench.cc) benchmarks. A patch's corrections are the
+// postings of its touched words (the observed words and their children): per word the exemplars
+// off its most frequent level. A kernel that adds each one on its own cannot beat these rates;
+// against simd_bailout's in the same run they bound the `sparse_exact >= 10x simd_bailout`
+// ratio such kernels reach (bench/RESULTS.md, "kernels"). Since session 6 sparse_exact adds a
+// block of eight exemplars' corrections with one vector add (kernels/sparse_exact.h), so these
+// no longer bound it; they stay as the reference of what the blocks bought. Both add one double
+// per correction into one E-entry scratch, nothing listed, reset or written out:
 //  * AddContiguous: from one contiguous list per patch made beforehand (no index reads at all);
 //  * AddPerWordLists: from per-word posting lists where an inverted index keeps them (all words'
-//    lists in one array), word by word over the patch's touched words: what a kernel that reads
-//    per-word lists cannot go below.
+//    lists in one array), word by word over the patch's touched words.
 #pragma once
 
 #include <benchmark/benchmark.h>

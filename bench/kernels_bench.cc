@@ -92,10 +92,11 @@ void BM_LikelihoodKernelFindTouchedFloor(benchmark::State& state) {
 }
 BENCHMARK(BM_LikelihoodKernelFindTouchedFloor)->Unit(benchmark::kMicrosecond);
 
-// The floors under any exact inverted-index evaluation on this model (bench/correction_floors.h;
+// The floors under any exact per-exemplar inverted-index evaluation on this model (bench/correction_floors.h;
 // arg 0: CorrectionFloors::AddContiguous, one list per patch made beforehand; 1:
 // AddPerWordLists, the same corrections read from per-word posting lists, ~57 short lists a
-// patch at scattered places of a 1.5 MB index; sparse_exact reads ~29 merged bundles a patch).
+// patch at scattered places of a 1.5 MB index; sparse_exact reads ~29 bundles a patch, ~172 block
+// entries, kernels/sparse_exact.h).
 void BM_LikelihoodKernelCorrectionsFloor(benchmark::State& state) {
   const Fixture& f = GetFixture(2);
   ul::bench::RunCorrectionFloor(state, ul::bench::CorrectionFloors(f.model, f.spans), f.patches.size());

@@ -16,33 +16,43 @@
 // Blocks (session 6): the exemplars are put in an order where those that share postings sit
 // side by side (a greedy chain, each next the unplaced exemplar sharing most postings with the
 // last), and eight consecutive ones form a block. Every bundle and pair fix is kept as entries,
-// one per block it reaches: the block's index and lane mask and a row of eight deltas (+0.0 in
-// the lanes not reached). One entry is one vector add over the block's eight accumulators
-// (kernels/sparse_block_kernels.h), serving ~2.7 corrections on both benchmark models, where the
-// per-exemplar scatter spent one dependent load-add-store on each.
+// one per block it reaches: the block's index, lane mask and where its deltas start (8 bytes),
+// the deltas themselves compact (8 bytes a correction, lane order). One entry is one vector add
+// over the block's eight accumulators (kernels/sparse_block_kernels.h), its deltas expanded into
+// the mask's lanes (+0.0 elsewhere): ~3.0 corrections an entry on the random model, ~2.1 on
+// KITTI, where the per-exemplar scatter before spent a dependent load-add-store on each.
 //
-// Output (LikelihoodOutput): kSparse, listing only the exemplars some correction reaches (the
-// lanes of each touched block's mask, compress-stored), with baseline K_i and offset = the
-// common parts for all others, so that neither this kernel nor the class posterior after it
-// (kernels/class_log_sums.h) pays O(E) per patch. Each exemplar's sum is the same as the
-// unblocked kernel's, in the same order (bundles in observation order, a bundle's per-exemplar
-// deltas merged at build in the same order); the lanes an entry does not reach add +0.0.
+// Output (LikelihoodOutput): kSparse, listing the exemplars whose corrections sum to non-zero
+// (all that some correction reaches but the rare exact cancellations, whose value is the
+// unlisted one), found per touched block by one vector compare and compress-stored, with
+// baseline K_i and offset = the common parts for all others, so that neither this kernel nor
+// the class posterior after it (kernels/class_log_sums.h) pays O(E) per patch. Each exemplar's
+// sum is the unblocked kernel's, in the same order (bundles in observation order, pair fix after
+// its bundle, a bundle's per-exemplar deltas merged at build q first, then its children).
 //
-// Cost model per patch of O observed words (KITTI-trained model: O ~ 10, E = 4,693; paper-sized
-// random model: O ~ 29, E = 1,055): per observed word its bundle header and a parent bit test;
-// per entry (~105 on KITTI for ~285 corrections, ~190 on the random model for ~505): a 4-byte
-// entry, a 64-byte delta row, and one 64-byte load-add-store of the block (AVX-512; two on AVX2,
-// four on SSE4, eight scalar), plus the block's mask OR and a branchless listing; per touched
-// block one pass that adds the constants, compress-stores the reached lanes' ids and values and
-// resets the block. Bytes: 68 per entry read, 12 per listed exemplar written. Limits: the
-// dependent block updates at scattered blocks and the index rows they read (~13 KB a patch on
-// the random model, from L2). The floors of bench/correction_floors.h (one scalar add per
-// correction) bound per-exemplar kernels only; this one adds a block of corrections at a time.
-// Measured and dropped before blocks (session 5): listing by a SIMD pass over all E accumulators,
-// one contiguous list per patch, each accumulator beside its constant, prefetching the bundles.
+// Cost model per patch of O observed words (KITTI-trained model: O ~ 9.7, E = 4,693, the first
+// 100 patches of 02; paper-sized random model: O ~ 29, E = 1,055, 200 patches): per observed word
+// its 48-byte bundle header, a parent bit test (branchless: the headers are scattered loads) and
+// three prefetches of its entries and deltas; per entry (~142 on KITTI for 294 corrections, ~172
+// on the random model for 508): 8 bytes of entry, its deltas (8 bytes each), one touched-flag
+// byte stored, one expanding load and one 64-byte load-add-store of the block (AVX-512; the row
+// built in memory and two vector adds on AVX2, four on SSE4, eight scalar); per patch a SIMD scan
+// of the E / 8 touched flags; per touched block (~75 on the random model) one compare, the
+// constants added and the listed lanes' ids and values compress-stored (12 bytes a listed
+// exemplar: ~149 on KITTI, ~294 on the random model), the block reset. Limits (perf, random
+// model): the block updates ~50% (each waits on its expanding load from a scattered place of the
+// index), the headers ~25%, the listing ~17%. The floors of bench/correction_floors.h (one scalar
+// add per correction) bound per-exemplar kernels, not this one.
+// Measured and dropped: (session 5) listing by a SIMD pass over all E accumulators, one
+// contiguous list per patch, each accumulator beside its constant; (session 6) full 64-byte delta
+// rows (an index of 3.5 MB, slower than compact deltas), a full load and a permutation instead
+// of the expanding load (split cache lines), listing blocks on first touch with a mask OR per
+// entry (a chain through the mask byte: 1.38x -> 1.17x), Highway Compress + whole stores
+// instead of CompressStore (2x slower), two accumulator sets alternating by bundle.
 // Nothing scales with V; nothing scales with E but the build (the order: one pass over the
-// postings of each placed exemplar's words). Build: bundles hold each posting list twice (its
-// word's and its parent's).
+// postings of each placed exemplar's words; the whole evaluator, term tables included, builds
+// in ~0.09 s on KITTI) and the flag scan (E / 64 byte compares). Build: bundles hold each
+// posting list twice (its word's and its parent's).
 #pragma once
 
 #include <cstdint>
