@@ -72,9 +72,6 @@ class SparseExactIndex {
   SparseExactIndex(const ExemplarModel& model, const WordTermTables& tables);
   void Evaluate(std::span<const uint32_t> observed, LikelihoodOutput* out) const;
 
-  /// Exemplars per slot (kSparseBlock a block; ~0u past the last exemplar): the build's order.
-  std::span<const uint32_t> ExemplarOfSlot() const { return exemplar_of_slot_; }
-
  private:
   // An observed word's corrections when its parent and children are not observed (its own at
   // state 2, its children's at state 1), merged per exemplar at build; and the fix for when its
@@ -99,7 +96,7 @@ class SparseExactIndex {
   std::vector<Bundle> bundles_;                       ///< per word
   std::vector<SparseEntry> entries_;                  ///< bundles' and pair fixes', one run each
   std::vector<double> entry_values_;                  ///< per entry its deltas, lane order
-  std::vector<uint32_t> exemplar_of_slot_;
+  std::vector<uint32_t> exemplar_of_slot_;  ///< the build's order; ~0u past the last exemplar
   hwy::AlignedFreeUniquePtr<double[]> constant_of_slot_;  ///< K_i by slot, 0 past E
 };
 
