@@ -145,8 +145,13 @@ Result<TuningResult> TunePairwiseWeights(std::span<const HeldOutFold> folds,
     for (mrf::TemporalTerm term : grid.terms) {
       for (float lambda_s : grid.lambda_s) {
         for (float lambda_t : grid.lambda_t) {
-          // Without a temporal weight every term is the same MRF: score it once.
+          // Without a temporal weight every term is the same MRF: score it once. Without any
+          // pairwise weight the labels are the argmax under every patch weighting (w_p > 0
+          // scales a unary, never reorders it): once in all, under the first weighting.
           if (lambda_t == 0.0f && term != grid.terms.front()) continue;
+          if (lambda_t == 0.0f && lambda_s == 0.0f && patch_weight != grid.patch_weights.front()) {
+            continue;
+          }
           TuningCandidate c;
           c.weights = {lambda_s, lambda_t, term, patch_weight};
           eval::ConfusionMatrix patch(K), point(K);

@@ -78,7 +78,8 @@ struct TuningCandidate {
 struct TuningResult {
   HeldOutScores pre_mrf;
   /// Grid order: patch weight, then term, then lambda_s, then lambda_t (lambda_t = 0 under the
-  /// first term only).
+  /// first term only; lambda_s = lambda_t = 0, the pre-MRF labelling, under the first patch
+  /// weight only).
   std::vector<TuningCandidate> candidates;
   /// Highest objective; the earliest of equals (uniform unaries, Potts, smaller weights first).
   size_t best = 0;

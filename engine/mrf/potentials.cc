@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <tuple>
 
 namespace ul::mrf {
 namespace {
@@ -195,6 +196,8 @@ const char* TemporalTermName(TemporalTerm term) {
     case TemporalTerm::kLinkOverlap: return "link_overlap";
     case TemporalTerm::kConfidence: return "confidence";
     case TemporalTerm::kAgreement: return "agreement";
+    case TemporalTerm::kLinkShare: return "link_share";
+    case TemporalTerm::kPullCap: return "pull_cap";
     case TemporalTerm::kPotts: break;
   }
   return "potts";
@@ -202,7 +205,8 @@ const char* TemporalTermName(TemporalTerm term) {
 
 std::vector<TemporalTerm> AllTemporalTerms() {
   return {TemporalTerm::kPotts, TemporalTerm::kLinkStrength, TemporalTerm::kLinkOverlap,
-          TemporalTerm::kConfidence, TemporalTerm::kAgreement};
+          TemporalTerm::kConfidence, TemporalTerm::kAgreement, TemporalTerm::kLinkShare,
+          TemporalTerm::kPullCap};
 }
 
 std::vector<std::string> TemporalTermNames() {
@@ -248,9 +252,93 @@ float TemporalLinkScale(TemporalTerm term, int32_t shared_points, size_t earlier
     case TemporalTerm::kLinkOverlap: return LinkOverlapScale(shared_points, earlier_points, later_points);
     case TemporalTerm::kConfidence: return ConfidenceScale(earlier_posterior, later_posterior);
     case TemporalTerm::kAgreement: return AgreementScale(earlier_posterior, later_posterior);
+    case TemporalTerm::kLinkShare:
+    case TemporalTerm::kPullCap:
+      UL_CHECK(false);  // a link set's scales: LinkShareScales, PullCapScales
+      break;
     case TemporalTerm::kPotts: break;
   }
   return 1.0f;
+}
+
+std::vector<float> LinkShareScales(std::span<const PatchLink> links) {
+  // Linked points per patch at each end: two passes over the links, maps sized by the ids seen.
+  int32_t max_earlier = -1, max_later = -1;
+  for (const PatchLink& l : links) {
+    UL_CHECK(l.earlier >= 0 && l.later >= 0);  // links come from LinkPatches
+    max_earlier = std::max(max_earlier, l.earlier);
+    max_later = std::max(max_later, l.later);
+  }
+  std::vector<double> earlier_total(size_t(max_earlier + 1), 0.0);
+  std::vector<double> later_total(size_t(max_later + 1), 0.0);
+  for (const PatchLink& l : links) {
+    if (l.shared_points <= 0) continue;
+    earlier_total[size_t(l.earlier)] += l.shared_points;
+    later_total[size_t(l.later)] += l.shared_points;
+  }
+  std::vector<float> scales;
+  scales.reserve(links.size());
+  for (const PatchLink& l : links) {
+    if (l.shared_points <= 0) {
+      scales.push_back(0.0f);
+      continue;
+    }
+    // The busier end (the larger total) gives the smaller share.
+    const double busier =
+        std::max(earlier_total[size_t(l.earlier)], later_total[size_t(l.later)]);
+    scales.push_back(float(double(l.shared_points) / busier));
+  }
+  return scales;
+}
+
+Result<std::vector<float>> PullCapScales(std::span<const PatchLink> links,
+                                         std::span<const float> earlier_weights,
+                                         std::span<const float> later_weights) {
+  int32_t max_earlier = -1, max_later = -1;
+  for (const PatchLink& l : links) {
+    if (l.earlier < 0 || l.later < 0) {
+      return Status(ErrorCode::kInvalidArgument,
+                    "PullCapScales: link (" + std::to_string(l.earlier) + ", " +
+                        std::to_string(l.later) + ") names a negative patch");
+    }
+    max_earlier = std::max(max_earlier, l.earlier);
+    max_later = std::max(max_later, l.later);
+  }
+  for (auto [weights, max_patch, which] :
+       {std::tuple{earlier_weights, max_earlier, "earlier"},
+        std::tuple{later_weights, max_later, "later"}}) {
+    if (!weights.empty() && size_t(max_patch + 1) > weights.size()) {
+      return Status(ErrorCode::kInvalidArgument,
+                    std::string("PullCapScales: a link names ") + which + " patch " +
+                        std::to_string(max_patch) + " of " + std::to_string(weights.size()) +
+                        " weighted patches");
+    }
+  }
+  const auto weight = [](std::span<const float> w, int32_t p) {
+    return w.empty() ? 1.0 : double(w[size_t(p)]);
+  };
+  std::vector<double> earlier_pull(size_t(max_earlier + 1), 0.0);
+  std::vector<double> later_pull(size_t(max_later + 1), 0.0);
+  for (const PatchLink& l : links) {
+    if (l.shared_points <= 0) continue;
+    const double r = std::min(weight(earlier_weights, l.earlier), weight(later_weights, l.later));
+    earlier_pull[size_t(l.earlier)] += r;
+    later_pull[size_t(l.later)] += r;
+  }
+  std::vector<float> scales;
+  scales.reserve(links.size());
+  for (const PatchLink& l : links) {
+    if (l.shared_points <= 0) {
+      scales.push_back(0.0f);
+      continue;
+    }
+    double s = 1.0;
+    const double pa = earlier_pull[size_t(l.earlier)], pb = later_pull[size_t(l.later)];
+    if (pa > 0.0) s = std::min(s, weight(earlier_weights, l.earlier) / pa);
+    if (pb > 0.0) s = std::min(s, weight(later_weights, l.later) / pb);
+    scales.push_back(float(s));
+  }
+  return scales;
 }
 
 int TemporalScaleStep(float scale) {

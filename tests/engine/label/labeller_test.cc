@@ -205,16 +205,21 @@ TEST_F(LabellerTest, CorruptFrameIsReportedAndTheRestLabelled) {
 }
 
 TEST_F(LabellerTest, ScaledTemporalTermOutputsIndependentOfThreads) {
-  auto model = learn::ParseModel(*model_bytes_, "test model").value();
-  LabelConfig config;
-  config.temporal_term = mrf::TemporalTerm::kLinkStrength;
-  config.lambda_t = 1.0f;
-  const auto labeller = Labeller::Create(std::move(model), config).value();
-  const fs::path dir = testing::MakeTempDir("label_scaled");
-  EXPECT_EQ(Run(*labeller, *root_, dir / "one", 1, false).processed, 5u);
-  Run(*labeller, *root_, dir / "two", 2, false);
-  EXPECT_TRUE(Outputs(dir / "one") == Outputs(dir / "two"));
-  fs::remove_all(dir);
+  // A per-link scale (link_strength) and those from the link's neighbours.
+  for (const mrf::TemporalTerm term : {mrf::TemporalTerm::kLinkStrength,
+                                       mrf::TemporalTerm::kLinkShare, mrf::TemporalTerm::kPullCap}) {
+    SCOPED_TRACE(mrf::TemporalTermName(term));
+    auto model = learn::ParseModel(*model_bytes_, "test model").value();
+    LabelConfig config;
+    config.temporal_term = term;
+    config.lambda_t = 1.0f;
+    const auto labeller = Labeller::Create(std::move(model), config).value();
+    const fs::path dir = testing::MakeTempDir("label_scaled");
+    EXPECT_EQ(Run(*labeller, *root_, dir / "one", 1, false).processed, 5u);
+    Run(*labeller, *root_, dir / "two", 2, false);
+    EXPECT_TRUE(Outputs(dir / "one") == Outputs(dir / "two"));
+    fs::remove_all(dir);
+  }
 }
 
 TEST_F(LabellerTest, TuningScoresTheHeldOutFramesAsTheLabellerLabelsThem) {
@@ -234,9 +239,12 @@ TEST_F(LabellerTest, TuningScoresTheHeldOutFramesAsTheLabellerLabelsThem) {
   grid.terms = {mrf::TemporalTerm::kPotts, mrf::TemporalTerm::kLinkStrength};
   grid.patch_weights = {mrf::PatchWeight::kUniform, mrf::PatchWeight::kSqrtPoints};
   const TuningResult r = TunePairwiseWeights(folds, grid, 0.5, 2).value();
-  // Per patch weight, lambda_t = 0 once per lambda_s (under the first term): 2 x (2 + 2 x 2).
-  ASSERT_EQ(r.candidates.size(), 12u);
+  // Per patch weight, lambda_t = 0 once per lambda_s (under the first term): 2 x (2 + 2 x 2),
+  // less the all-zero weights under the second patch weight (the same argmax labelling).
+  ASSERT_EQ(r.candidates.size(), 11u);
   EXPECT_EQ(r.candidates[6].weights.patch_weight, mrf::PatchWeight::kSqrtPoints);
+  EXPECT_EQ(r.candidates[5].weights.patch_weight, mrf::PatchWeight::kUniform);
+  EXPECT_EQ(r.candidates[6].weights.lambda_t, own_config.lambda_t);  // (0, 0) left out
   // No pairwise weight: the MRF's labels are the argmax, so the scores are pre-MRF's.
   EXPECT_EQ(r.candidates[0].weights.lambda_s, 0.0f);
   EXPECT_EQ(r.candidates[0].weights.lambda_t, 0.0f);

@@ -3,7 +3,7 @@
 // scale values, and on small random windows the built model's energy against a plain reference
 // energy written from the definition for every labelling, its brute-force minimum, and TRW-S's
 // bound (<= the minimum) and labelling (>= it; loopy graphs with non-Potts spatial costs need
-// not be solved exactly).
+// not be solved exactly; on trees TRW-S is exact, so there it must find the minimum).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -37,7 +37,7 @@ TEST(MrfTemporalTerm, ScalesAndNames) {
   EXPECT_EQ(TemporalScaleStep(0.5f), kTemporalScaleSteps / 2);
   EXPECT_EQ(TemporalScaleStep(3.0f), kTemporalScaleSteps);
   EXPECT_EQ(TemporalScaleStep(std::nanf("")), 0);
-  EXPECT_EQ(AllTemporalTerms().size(), 5u);
+  EXPECT_EQ(AllTemporalTerms().size(), 7u);
   EXPECT_EQ(AllTemporalTerms().front(), TemporalTerm::kPotts);
   for (TemporalTerm t : AllTemporalTerms()) {
     EXPECT_EQ(ParseTemporalTerm(TemporalTermName(t)), t);
@@ -69,6 +69,51 @@ TEST(MrfTemporalTerm, ScaledLinksCostTheirShareAndZeroLinksAreLeftOut) {
   const std::vector<float> one_scale = {1.0f};
   const std::vector<WindowLinks> short_scales = {{0, 1, links, one_scale}};
   EXPECT_FALSE(BuildWindowMrf(frames, short_scales, pot, K).ok());
+}
+
+TEST(MrfTemporalTerm, LinkSharesSplitOnePottsTermPerPatch) {
+  // Earlier patch 0 holds 40 linked points (10 + 30), later patch 1 holds 40 (30 + 10).
+  const std::vector<PatchLink> links = {
+      {0, 0, 10}, {0, 1, 30}, {1, 1, 10}, {2, 3, 5}, {3, 4, 0}};
+  const std::vector<float> s = LinkShareScales(links);
+  ASSERT_EQ(s.size(), links.size());
+  EXPECT_FLOAT_EQ(s[0], 0.25f);  // 10 / max(40, 10)
+  EXPECT_FLOAT_EQ(s[1], 0.75f);  // 30 / max(40, 40)
+  EXPECT_FLOAT_EQ(s[2], 0.25f);  // 10 / max(10, 40)
+  EXPECT_FLOAT_EQ(s[3], 1.0f);   // one-to-one: the full Potts cost
+  EXPECT_FLOAT_EQ(s[4], 0.0f);   // no shared points
+  EXPECT_TRUE(LinkShareScales({}).empty());
+
+  // On random link sets every patch's scales sum to <= 1 (at each end), and a patch linked
+  // once to a patch linked only to it keeps 1.
+  std::mt19937 rng(7);
+  for (int trial = 0; trial < 200; ++trial) {
+    std::vector<PatchLink> random;
+    const int n0 = 1 + int(rng() % 6), n1 = 1 + int(rng() % 6);
+    for (int a = 0; a < n0; ++a) {
+      for (int b = 0; b < n1; ++b) {
+        if (rng() % 3 == 0) random.push_back({a, b, int32_t(rng() % 50)});
+      }
+    }
+    const std::vector<float> r = LinkShareScales(random);
+    std::vector<double> at_earlier(size_t(n0), 0.0), at_later(size_t(n1), 0.0);
+    std::vector<int> degree_earlier(size_t(n0), 0), degree_later(size_t(n1), 0);
+    for (size_t l = 0; l < random.size(); ++l) {
+      EXPECT_GE(r[l], 0.0f);
+      at_earlier[size_t(random[l].earlier)] += r[l];
+      at_later[size_t(random[l].later)] += r[l];
+      ++degree_earlier[size_t(random[l].earlier)];
+      ++degree_later[size_t(random[l].later)];
+    }
+    for (double t : at_earlier) EXPECT_LE(t, 1.0 + 1e-6);
+    for (double t : at_later) EXPECT_LE(t, 1.0 + 1e-6);
+    for (size_t l = 0; l < random.size(); ++l) {
+      if (degree_earlier[size_t(random[l].earlier)] == 1 &&
+          degree_later[size_t(random[l].later)] == 1 && random[l].shared_points > 0) {
+        EXPECT_FLOAT_EQ(r[l], 1.0f);
+      }
+    }
+  }
 }
 
 using ul::testing::RandomPosteriors;
@@ -122,6 +167,149 @@ TEST(MrfTemporalTerm, RandomScaledWindowsMatchTheDefinitionAndBruteForce) {
     EXPECT_LE(trws.lower_bound, best + 1e-4);
     EXPECT_GE(trws.energy, best - 1e-5);
     EXPECT_NEAR(w.model.Energy(trws.labels), trws.energy, 1e-5);
+  }
+}
+
+TEST(MrfTemporalTerm, PullCapScalesOnlyPatchesOverTheirBudget) {
+  // Unit weights: earlier patch 0 has three links (pull 3 > 1), so each costs a third.
+  const std::vector<PatchLink> links = {{0, 0, 5}, {0, 1, 9}, {0, 2, 5}, {1, 3, 5}, {2, 4, 0}};
+  const std::vector<float> unit = PullCapScales(links, {}, {}).value();
+  ASSERT_EQ(unit.size(), links.size());
+  for (int l = 0; l < 3; ++l) EXPECT_FLOAT_EQ(unit[size_t(l)], 1.0f / 3.0f);
+  EXPECT_FLOAT_EQ(unit[3], 1.0f);  // within budget: the paper's Potts cost
+  EXPECT_FLOAT_EQ(unit[4], 0.0f);  // no shared points
+  // A heavy earlier patch 0 (w = 3) affords its three links to light patches (r = 1 each).
+  const std::vector<float> earlier_w = {3.0f, 1.0f, 1.0f};
+  const std::vector<float> later_w = {1.0f, 1.0f, 1.0f, 1.0f, 1.0f};
+  const std::vector<float> heavy = PullCapScales(links, earlier_w, later_w).value();
+  for (int l = 0; l < 4; ++l) EXPECT_FLOAT_EQ(heavy[size_t(l)], 1.0f);
+  // Half weight at later patch 3: r = 0.5, its own budget 0.5: still 1.
+  const std::vector<float> half_w = {1.0f, 1.0f, 1.0f, 0.5f, 1.0f};
+  EXPECT_FLOAT_EQ(PullCapScales(links, earlier_w, half_w).value()[3], 1.0f);
+  EXPECT_TRUE(PullCapScales({}, {}, {}).value().empty());
+  const std::vector<float> two = {1.0f, 1.0f};
+  const Status short_weights = PullCapScales(links, earlier_w, two).status();
+  EXPECT_EQ(short_weights.code(), ErrorCode::kInvalidArgument);
+  EXPECT_NE(short_weights.message().find("later patch 4"), std::string::npos)
+      << short_weights.message();
+  EXPECT_FALSE(PullCapScales(std::vector<PatchLink>{{-1, 0, 3}}, {}, {}).ok());
+
+  // Random links and weights: each patch's links cost at most its weight together,
+  // sum_e s_e min(w_a, w_b) <= w_p, and links between two patches within budget keep 1.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(0.1f, 3.0f);
+  for (int trial = 0; trial < 200; ++trial) {
+    const int n0 = 1 + int(rng() % 6), n1 = 1 + int(rng() % 6);
+    std::vector<float> w0(static_cast<size_t>(n0)), w1(static_cast<size_t>(n1));
+    for (float& x : w0) x = u(rng);
+    for (float& x : w1) x = u(rng);
+    std::vector<PatchLink> random;
+    for (int a = 0; a < n0; ++a) {
+      for (int b = 0; b < n1; ++b) {
+        if (rng() % 3 == 0) random.push_back({a, b, int32_t(1 + rng() % 50)});
+      }
+    }
+    const std::vector<float> s = PullCapScales(random, w0, w1).value();
+    std::vector<double> cost0(static_cast<size_t>(n0), 0.0), cost1(static_cast<size_t>(n1), 0.0);
+    std::vector<double> raw0(static_cast<size_t>(n0), 0.0), raw1(static_cast<size_t>(n1), 0.0);
+    for (size_t l = 0; l < random.size(); ++l) {
+      const auto [a, b, shared] = random[l];
+      const double r = std::min(w0[size_t(a)], w1[size_t(b)]);
+      cost0[size_t(a)] += s[l] * r;
+      cost1[size_t(b)] += s[l] * r;
+      raw0[size_t(a)] += r;
+      raw1[size_t(b)] += r;
+    }
+    for (int a = 0; a < n0; ++a) EXPECT_LE(cost0[size_t(a)], w0[size_t(a)] * (1 + 1e-5));
+    for (int b = 0; b < n1; ++b) EXPECT_LE(cost1[size_t(b)], w1[size_t(b)] * (1 + 1e-5));
+    for (size_t l = 0; l < random.size(); ++l) {
+      const auto [a, b, shared] = random[l];
+      if (raw0[size_t(a)] <= w0[size_t(a)] && raw1[size_t(b)] <= w1[size_t(b)]) {
+        EXPECT_FLOAT_EQ(s[l], 1.0f);
+      }
+    }
+  }
+}
+
+TEST(MrfTemporalTerm, RandomNeighbourScaledWindowsMatchTheDefinitionAndTrwsSolvesTrees) {
+  // The terms whose link scales depend on the link's neighbours (one-to-many links), with
+  // every patch weighting.
+  std::mt19937 rng(20261216);
+  const int K = 3, n0 = 3, n1 = 4;
+  for (int trial = 0; trial < 40; ++trial) {
+    SCOPED_TRACE(trial);
+    const TemporalTerm term = trial % 2 == 0 ? TemporalTerm::kPullCap : TemporalTerm::kLinkShare;
+    const PatchWeight weighting = AllPatchWeights()[size_t(trial / 2) % AllPatchWeights().size()];
+    const std::vector<float> p0 = RandomPosteriors(n0, K, &rng), p1 = RandomPosteriors(n1, K, &rng);
+    std::vector<size_t> points(size_t(n0 + n1));
+    for (size_t& n : points) n = 1 + rng() % 400;
+    const std::vector<float> w = PatchWeights(weighting, points);
+    const std::span<const float> w0 = std::span<const float>(w).first(n0),
+                                 w1 = std::span<const float>(w).subspan(n0);
+    // A chain in the later frame and each earlier patch linked to one later patch: a tree with
+    // one-to-many links (a later patch may hold several), which TRW-S solves exactly.
+    const std::vector<std::pair<int32_t, int32_t>> e1 = {{0, 1}, {1, 2}, {2, 3}};
+    std::vector<PatchLink> links;
+    for (int a = 0; a < n0; ++a) {
+      links.push_back({a, int32_t(rng() % n1), int32_t(1 + rng() % 60)});
+    }
+    const std::vector<float> scales = term == TemporalTerm::kPullCap
+                                          ? PullCapScales(links, w0, w1).value()
+                                          : LinkShareScales(links);
+    const float lambda_s = 0.4f, lambda_t = 1.3f;
+    LabelCooccurrence co(K);
+    for (int k = 0; k < 20; ++k) co.AddEdge(int(rng() % K), int(rng() % K));
+    const WindowPotentials pot{SpatialCostMatrix(co, lambda_s).value(),
+                               TemporalPottsMatrix(K, lambda_t).value()};
+    const std::vector<WindowFrame> frames = {{n0, p0, {}, w0}, {n1, p1, e1, w1}};
+    const std::vector<WindowLinks> temporal = {{0, 1, links, scales}};
+    const WindowMrf mrf = BuildWindowMrf(frames, temporal, pot, K).value();
+
+    // E(x) from the definition: unaries times w_p; every edge (u, v) times min(w_u, w_v)
+    // rounded to a power of 2^(1/4); a link's Potts cost also times its scale, rounded to
+    // 1 / kTemporalScaleSteps: link_share, shared / the larger of its ends' linked points;
+    // pull_cap, min(1, w_p / R_p) over its ends, R_p = sum of min(w_a, w_b) over p's links.
+    const auto pair_scale = [&](int u, int v) {
+      const double m = std::min(w[size_t(u)], w[size_t(v)]);
+      return std::exp2(std::round(std::log2(m) * 4.0) / 4.0);
+    };
+    const auto at_end = [&](bool earlier, int32_t patch, bool pull) {
+      double total = 0;
+      for (const PatchLink& l : links) {
+        if ((earlier ? l.earlier : l.later) != patch) continue;
+        total += pull ? std::min(w[size_t(l.earlier)], w[size_t(n0 + l.later)]) : l.shared_points;
+      }
+      return total;
+    };
+    const auto link_scale = [&](const PatchLink& l) {
+      if (term == TemporalTerm::kLinkShare) {
+        return l.shared_points / std::max(at_end(true, l.earlier, false),
+                                          at_end(false, l.later, false));
+      }
+      return std::min({1.0, w[size_t(l.earlier)] / at_end(true, l.earlier, true),
+                       w[size_t(n0 + l.later)] / at_end(false, l.later, true)});
+    };
+    const auto reference = [&](const std::vector<int>& x) {
+      double e = 0;
+      for (int i = 0; i < n0; ++i) e += w[size_t(i)] * (1.0 - p0[size_t(i) * K + x[i]]);
+      for (int i = 0; i < n1; ++i) e += w[size_t(n0 + i)] * (1.0 - p1[size_t(i) * K + x[n0 + i]]);
+      for (auto [a, b] : e1) {
+        e += pair_scale(n0 + a, n0 + b) * lambda_s * (1.0 - co.Phi(x[n0 + a], x[n0 + b]));
+      }
+      for (const PatchLink& l : links) {
+        const double s = std::round(link_scale(l) * kTemporalScaleSteps) / kTemporalScaleSteps;
+        const int u = l.earlier, v = n0 + l.later;
+        if (x[u] != x[v]) e += pair_scale(u, v) * s * lambda_t;
+      }
+      return e;
+    };
+    const double best = ul::testing::CheckEnergiesAndMinimise(mrf.model, reference);  // 3^7
+    EXPECT_NEAR(SolveBruteForce(mrf.model).value().energy, best, 1e-5);
+    TrwsOptions options;
+    options.max_iterations = 50;
+    const SolveResult trws = SolveTrws(mrf.model, options).value();
+    EXPECT_NEAR(trws.energy, best, 1e-4);
+    EXPECT_LE(trws.lower_bound, best + 1e-4);
   }
 }
 
