@@ -117,8 +117,8 @@ const CommandRegistrar kLabel{
                           "Weight of the temporal term (default: the weights file's, else this)")
               ->capture_default_str();
       sub->add_option("--temporal-term", a->temporal_term,
-                      "potts (the paper's), link_strength, link_overlap, confidence, agreement, "
-                      "link_share or pull_cap (default: the weights file's, else potts)")
+                      "potts (the paper's), link_strength, link_overlap, confidence, agreement "
+                      "or pull_cap (default: the weights file's, else potts)")
           ->check(CLI::IsMember(mrf::TemporalTermNames()));
       sub->add_option("--patch-weight", a->patch_weight,
                       "Weight each patch's unary by its size relative to the window's mean, and "

@@ -253,13 +253,7 @@ Result<std::vector<int>> Labeller::SolveWindow(
         const FrameResult& earlier = *frames[size_t(set.earlier)];
         const FrameResult& later = *frames[size_t(set.later)];
         std::vector<float>& s = scales.emplace_back();
-        // Each set joins one pair of frames, as these two terms need.
-        if (costs->temporal_term == mrf::TemporalTerm::kLinkShare) {
-          s = mrf::LinkShareScales(set.links);
-          set.scales = s;
-          continue;
-        }
-        if (costs->temporal_term == mrf::TemporalTerm::kPullCap) {
+        if (costs->temporal_term == mrf::TemporalTerm::kPullCap) {  // one set: one frame pair
           UL_ASSIGN_OR_RETURN(s, mrf::PullCapScales(set.links,
                                                     wf[size_t(set.earlier)].patch_weights,
                                                     wf[size_t(set.later)].patch_weights));

@@ -196,7 +196,6 @@ const char* TemporalTermName(TemporalTerm term) {
     case TemporalTerm::kLinkOverlap: return "link_overlap";
     case TemporalTerm::kConfidence: return "confidence";
     case TemporalTerm::kAgreement: return "agreement";
-    case TemporalTerm::kLinkShare: return "link_share";
     case TemporalTerm::kPullCap: return "pull_cap";
     case TemporalTerm::kPotts: break;
   }
@@ -205,8 +204,7 @@ const char* TemporalTermName(TemporalTerm term) {
 
 std::vector<TemporalTerm> AllTemporalTerms() {
   return {TemporalTerm::kPotts, TemporalTerm::kLinkStrength, TemporalTerm::kLinkOverlap,
-          TemporalTerm::kConfidence, TemporalTerm::kAgreement, TemporalTerm::kLinkShare,
-          TemporalTerm::kPullCap};
+          TemporalTerm::kConfidence, TemporalTerm::kAgreement, TemporalTerm::kPullCap};
 }
 
 std::vector<std::string> TemporalTermNames() {
@@ -252,43 +250,12 @@ float TemporalLinkScale(TemporalTerm term, int32_t shared_points, size_t earlier
     case TemporalTerm::kLinkOverlap: return LinkOverlapScale(shared_points, earlier_points, later_points);
     case TemporalTerm::kConfidence: return ConfidenceScale(earlier_posterior, later_posterior);
     case TemporalTerm::kAgreement: return AgreementScale(earlier_posterior, later_posterior);
-    case TemporalTerm::kLinkShare:
     case TemporalTerm::kPullCap:
-      UL_CHECK(false);  // a link set's scales: LinkShareScales, PullCapScales
+      UL_CHECK(term != TemporalTerm::kPullCap);  // a link set's scales: PullCapScales
       break;
     case TemporalTerm::kPotts: break;
   }
   return 1.0f;
-}
-
-std::vector<float> LinkShareScales(std::span<const PatchLink> links) {
-  // Linked points per patch at each end: two passes over the links, maps sized by the ids seen.
-  int32_t max_earlier = -1, max_later = -1;
-  for (const PatchLink& l : links) {
-    UL_CHECK(l.earlier >= 0 && l.later >= 0);  // links come from LinkPatches
-    max_earlier = std::max(max_earlier, l.earlier);
-    max_later = std::max(max_later, l.later);
-  }
-  std::vector<double> earlier_total(size_t(max_earlier + 1), 0.0);
-  std::vector<double> later_total(size_t(max_later + 1), 0.0);
-  for (const PatchLink& l : links) {
-    if (l.shared_points <= 0) continue;
-    earlier_total[size_t(l.earlier)] += l.shared_points;
-    later_total[size_t(l.later)] += l.shared_points;
-  }
-  std::vector<float> scales;
-  scales.reserve(links.size());
-  for (const PatchLink& l : links) {
-    if (l.shared_points <= 0) {
-      scales.push_back(0.0f);
-      continue;
-    }
-    // The busier end (the larger total) gives the smaller share.
-    const double busier =
-        std::max(earlier_total[size_t(l.earlier)], later_total[size_t(l.later)]);
-    scales.push_back(float(double(l.shared_points) / busier));
-  }
-  return scales;
 }
 
 Result<std::vector<float>> PullCapScales(std::span<const PatchLink> links,

@@ -107,15 +107,11 @@ enum class TemporalTerm {
                   ///< unsure, so a confident error does not overwrite a confident neighbour
   kAgreement,     ///< s_e = sum_k sqrt(p_a(k) p_b(k)) (Bhattacharyya): weak between ends whose
                   ///< classifiers disagree, so neither drags the other
-  kLinkShare,     ///< s_e = the link's share of the linked points of its busier end
-                  ///< (LinkShareScales): each patch's links to one frame cost at most one
-                  ///< Potts term together, however many pieces they reach
-  kPullCap,       ///< Potts, except where a patch's links to one frame would cost more than
-                  ///< its own unary weight together: there they are scaled down to it
-                  ///< (PullCapScales)
+  kPullCap,       ///< Potts, except where a patch's links to one frame would together cost
+                  ///< more than one link to a patch of its own weight: there they are scaled
+                  ///< down to that (PullCapScales)
 };
-/// "potts", "link_strength", "link_overlap", "confidence", "agreement", "link_share",
-/// "pull_cap".
+/// "potts", "link_strength", "link_overlap", "confidence", "agreement", "pull_cap".
 const char* TemporalTermName(TemporalTerm term);
 std::optional<TemporalTerm> ParseTemporalTerm(std::string_view name);
 /// Every term, in declaration order.
@@ -132,37 +128,28 @@ float ConfidenceScale(std::span<const float> posterior_a, std::span<const float>
 float AgreementScale(std::span<const float> posterior_a, std::span<const float> posterior_b);
 
 /// The scales of one frame pair's links (all the links between the two frames) under
-/// kLinkShare. A patch's links are one-to-many where the other frame's segmentation cuts its
-/// object into pieces (paper Sect. 6.1), and a link is made when it holds > 20% of the
-/// *smaller* patch's points, so a large patch can link to a dozen small ones; under Potts each
-/// link costs a full lambda_t, and the pieces together outweigh the large patch's unary,
-/// however sure its classifier is (a car seen whole at p = 1.00 in three frames went to tarmac
-/// through its wheels' and shadow's pieces; bench/RESULTS.md "Session 6"). Here each end's
-/// links split one Potts term by the points they carry:
-///   s_e = min(shared_e / S_a, shared_e / S_b),  S_p = sum of shared over p's links in `links`,
-/// so that sum_{e at p} s_e <= 1 for every patch p, and a one-to-one link keeps its full cost.
-/// 0 for a link with no shared points.
-std::vector<float> LinkShareScales(std::span<const PatchLink> links);
-
-/// The scales of one frame pair's links under kPullCap, for patch weights `earlier_weights`
-/// and `later_weights` (PatchWeights; empty: all 1). The same one-to-many case as
-/// LinkShareScales, changing only what must change: a link's cost is r_e = min(w_a, w_b) (the
-/// edge scale BuildWindowMrf applies), and a patch p whose links to this frame sum to
-/// R_p = sum r_e > w_p has them scaled by w_p / R_p, so that no frame's pieces outweigh a
-/// patch's own observation (its unary spans at most w_p):
-///   s_e = min(1, w_a / R_a, w_b / R_b).
-/// Patches within their budget (most: one or two links) keep the paper's Potts cost, and a
-/// small patch linked to a large one keeps its full link unless the large one is over budget.
-/// 0 for a link with no shared points (not a link); kInvalidArgument for a link naming a patch
-/// without a weight.
+/// kPullCap, for patch weights `earlier_weights` and `later_weights` (PatchWeights; empty: all
+/// 1). A patch's links are one-to-many where the other frame's segmentation cuts its object into
+/// pieces (paper Sect. 6.1), and a link is made when it holds > 20% of the *smaller* patch's
+/// points, so a large patch can link to a dozen small ones. Under Potts each link costs a full
+/// lambda_t min(w_a, w_b), and the pieces together outweigh the large patch's unary however
+/// sure its classifier is (on the demo city a car seen whole at p = 1.00 in three frames went
+/// to tarmac through eight pieces of wheel and underside that the classifier took for tarmac;
+/// bench/RESULTS.md "Session 6"). Here the pieces count as one link: with r_e = min(w_a, w_b)
+/// (the edge scale BuildWindowMrf applies) and R_p = sum of r_e over patch p's links in `links`,
+///   s_e = min(1, w_a / R_a, w_b / R_b),
+/// so that a patch's links to one frame cost together at most lambda_t w_p, what one link to a
+/// patch of its own weight costs. Patches within that budget (most: one or two links) keep the
+/// paper's Potts cost, and a small patch linked to a large one keeps its full link unless the
+/// large one is over budget. 0 for a link with no shared points (not a link);
+/// kInvalidArgument for a link naming a negative patch or one without a weight.
 Result<std::vector<float>> PullCapScales(std::span<const PatchLink> links,
                                          std::span<const float> earlier_weights,
                                          std::span<const float> later_weights);
 
 /// The scale s_e of one temporal link under `term`: 1 for Potts, else the matching function
 /// above, from the link's shared points, its two patches' point counts and their posteriors.
-/// Not for kLinkShare and kPullCap, whose scales depend on the link's neighbours
-/// (LinkShareScales, PullCapScales; UL_CHECK).
+/// Not for kPullCap, whose scales depend on the link's neighbours (PullCapScales; UL_CHECK).
 float TemporalLinkScale(TemporalTerm term, int32_t shared_points, size_t earlier_points,
                         size_t later_points, std::span<const float> earlier_posterior,
                         std::span<const float> later_posterior);

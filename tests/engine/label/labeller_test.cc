@@ -205,9 +205,9 @@ TEST_F(LabellerTest, CorruptFrameIsReportedAndTheRestLabelled) {
 }
 
 TEST_F(LabellerTest, ScaledTemporalTermOutputsIndependentOfThreads) {
-  // A per-link scale (link_strength) and those from the link's neighbours.
-  for (const mrf::TemporalTerm term : {mrf::TemporalTerm::kLinkStrength,
-                                       mrf::TemporalTerm::kLinkShare, mrf::TemporalTerm::kPullCap}) {
+  // A per-link scale (link_strength) and one from the link's neighbours (pull_cap).
+  for (const mrf::TemporalTerm term :
+       {mrf::TemporalTerm::kLinkStrength, mrf::TemporalTerm::kPullCap}) {
     SCOPED_TRACE(mrf::TemporalTermName(term));
     auto model = learn::ParseModel(*model_bytes_, "test model").value();
     LabelConfig config;

@@ -37,7 +37,7 @@ TEST(MrfTemporalTerm, ScalesAndNames) {
   EXPECT_EQ(TemporalScaleStep(0.5f), kTemporalScaleSteps / 2);
   EXPECT_EQ(TemporalScaleStep(3.0f), kTemporalScaleSteps);
   EXPECT_EQ(TemporalScaleStep(std::nanf("")), 0);
-  EXPECT_EQ(AllTemporalTerms().size(), 7u);
+  EXPECT_EQ(AllTemporalTerms().size(), 6u);
   EXPECT_EQ(AllTemporalTerms().front(), TemporalTerm::kPotts);
   for (TemporalTerm t : AllTemporalTerms()) {
     EXPECT_EQ(ParseTemporalTerm(TemporalTermName(t)), t);
@@ -69,51 +69,6 @@ TEST(MrfTemporalTerm, ScaledLinksCostTheirShareAndZeroLinksAreLeftOut) {
   const std::vector<float> one_scale = {1.0f};
   const std::vector<WindowLinks> short_scales = {{0, 1, links, one_scale}};
   EXPECT_FALSE(BuildWindowMrf(frames, short_scales, pot, K).ok());
-}
-
-TEST(MrfTemporalTerm, LinkSharesSplitOnePottsTermPerPatch) {
-  // Earlier patch 0 holds 40 linked points (10 + 30), later patch 1 holds 40 (30 + 10).
-  const std::vector<PatchLink> links = {
-      {0, 0, 10}, {0, 1, 30}, {1, 1, 10}, {2, 3, 5}, {3, 4, 0}};
-  const std::vector<float> s = LinkShareScales(links);
-  ASSERT_EQ(s.size(), links.size());
-  EXPECT_FLOAT_EQ(s[0], 0.25f);  // 10 / max(40, 10)
-  EXPECT_FLOAT_EQ(s[1], 0.75f);  // 30 / max(40, 40)
-  EXPECT_FLOAT_EQ(s[2], 0.25f);  // 10 / max(10, 40)
-  EXPECT_FLOAT_EQ(s[3], 1.0f);   // one-to-one: the full Potts cost
-  EXPECT_FLOAT_EQ(s[4], 0.0f);   // no shared points
-  EXPECT_TRUE(LinkShareScales({}).empty());
-
-  // On random link sets every patch's scales sum to <= 1 (at each end), and a patch linked
-  // once to a patch linked only to it keeps 1.
-  std::mt19937 rng(7);
-  for (int trial = 0; trial < 200; ++trial) {
-    std::vector<PatchLink> random;
-    const int n0 = 1 + int(rng() % 6), n1 = 1 + int(rng() % 6);
-    for (int a = 0; a < n0; ++a) {
-      for (int b = 0; b < n1; ++b) {
-        if (rng() % 3 == 0) random.push_back({a, b, int32_t(rng() % 50)});
-      }
-    }
-    const std::vector<float> r = LinkShareScales(random);
-    std::vector<double> at_earlier(size_t(n0), 0.0), at_later(size_t(n1), 0.0);
-    std::vector<int> degree_earlier(size_t(n0), 0), degree_later(size_t(n1), 0);
-    for (size_t l = 0; l < random.size(); ++l) {
-      EXPECT_GE(r[l], 0.0f);
-      at_earlier[size_t(random[l].earlier)] += r[l];
-      at_later[size_t(random[l].later)] += r[l];
-      ++degree_earlier[size_t(random[l].earlier)];
-      ++degree_later[size_t(random[l].later)];
-    }
-    for (double t : at_earlier) EXPECT_LE(t, 1.0 + 1e-6);
-    for (double t : at_later) EXPECT_LE(t, 1.0 + 1e-6);
-    for (size_t l = 0; l < random.size(); ++l) {
-      if (degree_earlier[size_t(random[l].earlier)] == 1 &&
-          degree_later[size_t(random[l].later)] == 1 && random[l].shared_points > 0) {
-        EXPECT_FLOAT_EQ(r[l], 1.0f);
-      }
-    }
-  }
 }
 
 using ul::testing::RandomPosteriors;
@@ -231,15 +186,14 @@ TEST(MrfTemporalTerm, PullCapScalesOnlyPatchesOverTheirBudget) {
   }
 }
 
-TEST(MrfTemporalTerm, RandomNeighbourScaledWindowsMatchTheDefinitionAndTrwsSolvesTrees) {
-  // The terms whose link scales depend on the link's neighbours (one-to-many links), with
-  // every patch weighting.
+TEST(MrfTemporalTerm, RandomPullCapWindowsMatchTheDefinitionAndTrwsSolvesTrees) {
+  // Scales that depend on the link's neighbours (one-to-many links), under every patch
+  // weighting.
   std::mt19937 rng(20261216);
   const int K = 3, n0 = 3, n1 = 4;
   for (int trial = 0; trial < 40; ++trial) {
     SCOPED_TRACE(trial);
-    const TemporalTerm term = trial % 2 == 0 ? TemporalTerm::kPullCap : TemporalTerm::kLinkShare;
-    const PatchWeight weighting = AllPatchWeights()[size_t(trial / 2) % AllPatchWeights().size()];
+    const PatchWeight weighting = AllPatchWeights()[size_t(trial) % AllPatchWeights().size()];
     const std::vector<float> p0 = RandomPosteriors(n0, K, &rng), p1 = RandomPosteriors(n1, K, &rng);
     std::vector<size_t> points(size_t(n0 + n1));
     for (size_t& n : points) n = 1 + rng() % 400;
@@ -253,9 +207,7 @@ TEST(MrfTemporalTerm, RandomNeighbourScaledWindowsMatchTheDefinitionAndTrwsSolve
     for (int a = 0; a < n0; ++a) {
       links.push_back({a, int32_t(rng() % n1), int32_t(1 + rng() % 60)});
     }
-    const std::vector<float> scales = term == TemporalTerm::kPullCap
-                                          ? PullCapScales(links, w0, w1).value()
-                                          : LinkShareScales(links);
+    const std::vector<float> scales = PullCapScales(links, w0, w1).value();
     const float lambda_s = 0.4f, lambda_t = 1.3f;
     LabelCooccurrence co(K);
     for (int k = 0; k < 20; ++k) co.AddEdge(int(rng() % K), int(rng() % K));
@@ -266,28 +218,23 @@ TEST(MrfTemporalTerm, RandomNeighbourScaledWindowsMatchTheDefinitionAndTrwsSolve
     const WindowMrf mrf = BuildWindowMrf(frames, temporal, pot, K).value();
 
     // E(x) from the definition: unaries times w_p; every edge (u, v) times min(w_u, w_v)
-    // rounded to a power of 2^(1/4); a link's Potts cost also times its scale, rounded to
-    // 1 / kTemporalScaleSteps: link_share, shared / the larger of its ends' linked points;
-    // pull_cap, min(1, w_p / R_p) over its ends, R_p = sum of min(w_a, w_b) over p's links.
+    // rounded to a power of 2^(1/4); a link's Potts cost also times min(1, w_p / R_p) over its
+    // ends, R_p = sum of min(w_a, w_b) over p's links, rounded to 1 / kTemporalScaleSteps.
     const auto pair_scale = [&](int u, int v) {
       const double m = std::min(w[size_t(u)], w[size_t(v)]);
       return std::exp2(std::round(std::log2(m) * 4.0) / 4.0);
     };
-    const auto at_end = [&](bool earlier, int32_t patch, bool pull) {
+    const auto pull = [&](bool earlier, int32_t patch) {
       double total = 0;
       for (const PatchLink& l : links) {
         if ((earlier ? l.earlier : l.later) != patch) continue;
-        total += pull ? std::min(w[size_t(l.earlier)], w[size_t(n0 + l.later)]) : l.shared_points;
+        total += std::min(w[size_t(l.earlier)], w[size_t(n0 + l.later)]);
       }
       return total;
     };
     const auto link_scale = [&](const PatchLink& l) {
-      if (term == TemporalTerm::kLinkShare) {
-        return l.shared_points / std::max(at_end(true, l.earlier, false),
-                                          at_end(false, l.later, false));
-      }
-      return std::min({1.0, w[size_t(l.earlier)] / at_end(true, l.earlier, true),
-                       w[size_t(n0 + l.later)] / at_end(false, l.later, true)});
+      return std::min({1.0, w[size_t(l.earlier)] / pull(true, l.earlier),
+                       w[size_t(n0 + l.later)] / pull(false, l.later)});
     };
     const auto reference = [&](const std::vector<int>& x) {
       double e = 0;
