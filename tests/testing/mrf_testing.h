@@ -1,6 +1,7 @@
 // tests/testing/mrf_testing.h
-// Helpers of the MRF tests: random patch posteriors, and the check of a built model against a
-// reference energy written from the definition over every labelling.
+// Helpers of the MRF tests: random patch posteriors, random patch-weighted two-frame windows, and
+// the check of a built model against a reference energy written from the definition over every
+// labelling (and, on trees, of brute force and TRW-S against its minimum).
 #pragma once
 
 #include <gtest/gtest.h>
@@ -8,9 +9,13 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <span>
 #include <vector>
 
+#include "engine/mrf/brute_force.h"
 #include "engine/mrf/pairwise_model.h"
+#include "engine/mrf/potentials.h"
+#include "engine/mrf/trws.h"
 
 namespace ul::testing {
 
@@ -47,6 +52,62 @@ double CheckEnergiesAndMinimise(const mrf::PairwiseModel& model, const Reference
     best = std::min(best, e);
   }
   return best;
+}
+
+/// The random parts of a two-frame window with patch weights: posteriors of n0 + n1 patches over
+/// K classes, weights of one weighting from random point counts (1..400) and spatial counts.
+struct RandomWeightedWindow {
+  int K = 3, n0 = 0, n1 = 0;
+  std::vector<float> p0, p1;
+  std::vector<float> w;  ///< n0 + n1 patch weights, frame 0's first
+  mrf::LabelCooccurrence co{1};
+
+  std::span<const float> w0() const { return std::span<const float>(w).first(size_t(n0)); }
+  std::span<const float> w1() const { return std::span<const float>(w).subspan(size_t(n0)); }
+  /// min(w_u, w_v) rounded to a power of 2^(1/4), for window nodes u and v (frame 1's after
+  /// frame 0's): the scale of an edge between them (potentials.h, PairScaleLevel).
+  double PairScale(int u, int v) const {
+    const double m = std::min(w[size_t(u)], w[size_t(v)]);
+    return std::exp2(std::round(std::log2(m) * 4.0) / 4.0);
+  }
+  /// Eq. (20) times w_p, summed over both frames, for a labelling of the window's nodes.
+  double UnaryEnergy(const std::vector<int>& x) const {
+    double e = 0;
+    for (int i = 0; i < n0; ++i) e += w[size_t(i)] * (1.0 - p0[size_t(i) * K + x[size_t(i)]]);
+    for (int i = 0; i < n1; ++i) {
+      e += w[size_t(n0 + i)] * (1.0 - p1[size_t(i) * K + x[size_t(n0 + i)]]);
+    }
+    return e;
+  }
+};
+
+inline RandomWeightedWindow MakeRandomWeightedWindow(mrf::PatchWeight weighting, int K, int n0,
+                                                     int n1, std::mt19937* rng) {
+  RandomWeightedWindow r;
+  r.K = K;
+  r.n0 = n0;
+  r.n1 = n1;
+  r.p0 = RandomPosteriors(n0, K, rng);
+  r.p1 = RandomPosteriors(n1, K, rng);
+  std::vector<size_t> points(size_t(n0 + n1));
+  for (size_t& n : points) n = 1 + (*rng)() % 400;
+  r.w = mrf::PatchWeights(weighting, points);
+  r.co = mrf::LabelCooccurrence(K);
+  for (int k = 0; k < 20; ++k) r.co.AddEdge(int((*rng)() % K), int((*rng)() % K));
+  return r;
+}
+
+/// For a tree-shaped model: CheckEnergiesAndMinimise, and brute force and TRW-S (exact on
+/// trees, 50 iterations) both reach that minimum, TRW-S's bound not above it.
+template <typename Reference>
+void ExpectTreeSolvedExactly(const mrf::PairwiseModel& model, const Reference& reference) {
+  const double best = CheckEnergiesAndMinimise(model, reference);
+  EXPECT_NEAR(mrf::SolveBruteForce(model).value().energy, best, 1e-5);
+  mrf::TrwsOptions options;
+  options.max_iterations = 50;
+  const mrf::SolveResult trws = mrf::SolveTrws(model, options).value();
+  EXPECT_NEAR(trws.energy, best, 1e-4);
+  EXPECT_LE(trws.lower_bound, best + 1e-4);
 }
 
 }  // namespace ul::testing

@@ -94,58 +94,38 @@ TEST(MrfPatchWeight, WeightsOfOneBuildTheOldModelAndBadWeightsAreRejected) {
   }
 }
 
-using ul::testing::RandomPosteriors;
-
 TEST(MrfPatchWeight, RandomWeightedWindowsMatchTheDefinitionAndTrwsSolvesTrees) {
   std::mt19937 rng(20261215);
   const int K = 3, n0 = 3, n1 = 4;
   for (int trial = 0; trial < 40; ++trial) {
     SCOPED_TRACE(trial);
     const PatchWeight weighting = AllPatchWeights()[size_t(trial) % AllPatchWeights().size()];
-    const std::vector<float> p0 = RandomPosteriors(n0, K, &rng), p1 = RandomPosteriors(n1, K, &rng);
-    std::vector<size_t> points(size_t(n0 + n1));
-    for (size_t& n : points) n = 1 + rng() % 400;
-    const std::vector<float> w = PatchWeights(weighting, points);
-    const std::span<const float> w0 = std::span<const float>(w).first(n0),
-                                 w1 = std::span<const float>(w).subspan(n0);
+    const ul::testing::RandomWeightedWindow r =
+        ul::testing::MakeRandomWeightedWindow(weighting, K, n0, n1, &rng);
     // Chains in each frame and one temporal link: a tree, which TRW-S solves exactly.
     const std::vector<std::pair<int32_t, int32_t>> e0 = {{0, 1}, {1, 2}},
                                                    e1 = {{0, 1}, {1, 2}, {2, 3}};
     const std::vector<PatchLink> links = {{int32_t(rng() % n0), int32_t(rng() % n1), 1}};
     const float lambda_s = 0.4f, lambda_t = 0.9f;
-    LabelCooccurrence co(K);
-    for (int k = 0; k < 20; ++k) co.AddEdge(int(rng() % K), int(rng() % K));
-    const WindowPotentials pot{SpatialCostMatrix(co, lambda_s).value(),
+    const WindowPotentials pot{SpatialCostMatrix(r.co, lambda_s).value(),
                                TemporalPottsMatrix(K, lambda_t).value()};
-    const std::vector<WindowFrame> frames = {{n0, p0, e0, w0}, {n1, p1, e1, w1}};
+    const std::vector<WindowFrame> frames = {{n0, r.p0, e0, r.w0()}, {n1, r.p1, e1, r.w1()}};
     const std::vector<WindowLinks> temporal = {{0, 1, links}};
     const WindowMrf mrf = BuildWindowMrf(frames, temporal, pot, K).value();
 
     // E(x) from the definition: eq. (20) unaries times w_p, eq. (21) spatial costs and the
     // Potts link, each edge (u, v) times min(w_u, w_v) rounded to a power of 2^(1/4).
-    const auto pair_scale = [&](int u, int v) {
-      const double m = std::min(w[size_t(u)], w[size_t(v)]);
-      return std::exp2(std::round(std::log2(m) * 4.0) / 4.0);
-    };
     const auto reference = [&](const std::vector<int>& x) {
-      double e = 0;
-      for (int i = 0; i < n0; ++i) e += w[size_t(i)] * (1.0 - p0[size_t(i) * K + x[i]]);
-      for (int i = 0; i < n1; ++i) e += w[size_t(n0 + i)] * (1.0 - p1[size_t(i) * K + x[n0 + i]]);
-      for (auto [a, b] : e0) e += pair_scale(a, b) * lambda_s * (1.0 - co.Phi(x[a], x[b]));
+      double e = r.UnaryEnergy(x);
+      for (auto [a, b] : e0) e += r.PairScale(a, b) * lambda_s * (1.0 - r.co.Phi(x[a], x[b]));
       for (auto [a, b] : e1) {
-        e += pair_scale(n0 + a, n0 + b) * lambda_s * (1.0 - co.Phi(x[n0 + a], x[n0 + b]));
+        e += r.PairScale(n0 + a, n0 + b) * lambda_s * (1.0 - r.co.Phi(x[n0 + a], x[n0 + b]));
       }
       const int u = links[0].earlier, v = n0 + links[0].later;
-      if (x[u] != x[v]) e += pair_scale(u, v) * lambda_t;
+      if (x[u] != x[v]) e += r.PairScale(u, v) * lambda_t;
       return e;
     };
-    const double best = ul::testing::CheckEnergiesAndMinimise(mrf.model, reference);  // 3^7
-    EXPECT_NEAR(SolveBruteForce(mrf.model).value().energy, best, 1e-5);
-    TrwsOptions options;
-    options.max_iterations = 50;
-    const SolveResult trws = SolveTrws(mrf.model, options).value();
-    EXPECT_NEAR(trws.energy, best, 1e-4);
-    EXPECT_LE(trws.lower_bound, best + 1e-4);
+    ul::testing::ExpectTreeSolvedExactly(mrf.model, reference);  // 3^7 labellings
   }
 }
 

@@ -192,14 +192,9 @@ TEST(MrfTemporalTerm, RandomPullCapWindowsMatchTheDefinitionAndTrwsSolvesTrees) 
   std::mt19937 rng(20261216);
   const int K = 3, n0 = 3, n1 = 4;
   for (int trial = 0; trial < 40; ++trial) {
-    SCOPED_TRACE(trial);
-    const PatchWeight weighting = AllPatchWeights()[size_t(trial) % AllPatchWeights().size()];
-    const std::vector<float> p0 = RandomPosteriors(n0, K, &rng), p1 = RandomPosteriors(n1, K, &rng);
-    std::vector<size_t> points(size_t(n0 + n1));
-    for (size_t& n : points) n = 1 + rng() % 400;
-    const std::vector<float> w = PatchWeights(weighting, points);
-    const std::span<const float> w0 = std::span<const float>(w).first(n0),
-                                 w1 = std::span<const float>(w).subspan(n0);
+    const ul::testing::RandomWeightedWindow r = ul::testing::MakeRandomWeightedWindow(
+        AllPatchWeights()[size_t(trial) % AllPatchWeights().size()], K, n0, n1, &rng);
+    SCOPED_TRACE(::testing::Message() << "trial " << trial);
     // A chain in the later frame and each earlier patch linked to one later patch: a tree with
     // one-to-many links (a later patch may hold several), which TRW-S solves exactly.
     const std::vector<std::pair<int32_t, int32_t>> e1 = {{0, 1}, {1, 2}, {2, 3}};
@@ -207,56 +202,40 @@ TEST(MrfTemporalTerm, RandomPullCapWindowsMatchTheDefinitionAndTrwsSolvesTrees) 
     for (int a = 0; a < n0; ++a) {
       links.push_back({a, int32_t(rng() % n1), int32_t(1 + rng() % 60)});
     }
-    const std::vector<float> scales = PullCapScales(links, w0, w1).value();
+    const std::vector<float> scales = PullCapScales(links, r.w0(), r.w1()).value();
     const float lambda_s = 0.4f, lambda_t = 1.3f;
-    LabelCooccurrence co(K);
-    for (int k = 0; k < 20; ++k) co.AddEdge(int(rng() % K), int(rng() % K));
-    const WindowPotentials pot{SpatialCostMatrix(co, lambda_s).value(),
+    const WindowPotentials pot{SpatialCostMatrix(r.co, lambda_s).value(),
                                TemporalPottsMatrix(K, lambda_t).value()};
-    const std::vector<WindowFrame> frames = {{n0, p0, {}, w0}, {n1, p1, e1, w1}};
+    const std::vector<WindowFrame> frames = {{n0, r.p0, {}, r.w0()}, {n1, r.p1, e1, r.w1()}};
     const std::vector<WindowLinks> temporal = {{0, 1, links, scales}};
     const WindowMrf mrf = BuildWindowMrf(frames, temporal, pot, K).value();
 
     // E(x) from the definition: unaries times w_p; every edge (u, v) times min(w_u, w_v)
     // rounded to a power of 2^(1/4); a link's Potts cost also times min(1, w_p / R_p) over its
     // ends, R_p = sum of min(w_a, w_b) over p's links, rounded to 1 / kTemporalScaleSteps.
-    const auto pair_scale = [&](int u, int v) {
-      const double m = std::min(w[size_t(u)], w[size_t(v)]);
-      return std::exp2(std::round(std::log2(m) * 4.0) / 4.0);
-    };
     const auto pull = [&](bool earlier, int32_t patch) {
       double total = 0;
       for (const PatchLink& l : links) {
         if ((earlier ? l.earlier : l.later) != patch) continue;
-        total += std::min(w[size_t(l.earlier)], w[size_t(n0 + l.later)]);
+        total += std::min(r.w[size_t(l.earlier)], r.w[size_t(n0 + l.later)]);
       }
       return total;
     };
-    const auto link_scale = [&](const PatchLink& l) {
-      return std::min({1.0, w[size_t(l.earlier)] / pull(true, l.earlier),
-                       w[size_t(n0 + l.later)] / pull(false, l.later)});
-    };
     const auto reference = [&](const std::vector<int>& x) {
-      double e = 0;
-      for (int i = 0; i < n0; ++i) e += w[size_t(i)] * (1.0 - p0[size_t(i) * K + x[i]]);
-      for (int i = 0; i < n1; ++i) e += w[size_t(n0 + i)] * (1.0 - p1[size_t(i) * K + x[n0 + i]]);
+      double e = r.UnaryEnergy(x);
       for (auto [a, b] : e1) {
-        e += pair_scale(n0 + a, n0 + b) * lambda_s * (1.0 - co.Phi(x[n0 + a], x[n0 + b]));
+        e += r.PairScale(n0 + a, n0 + b) * lambda_s * (1.0 - r.co.Phi(x[n0 + a], x[n0 + b]));
       }
       for (const PatchLink& l : links) {
-        const double s = std::round(link_scale(l) * kTemporalScaleSteps) / kTemporalScaleSteps;
+        const double cap = std::min({1.0, r.w[size_t(l.earlier)] / pull(true, l.earlier),
+                                     r.w[size_t(n0 + l.later)] / pull(false, l.later)});
+        const double s = std::round(cap * kTemporalScaleSteps) / kTemporalScaleSteps;
         const int u = l.earlier, v = n0 + l.later;
-        if (x[u] != x[v]) e += pair_scale(u, v) * s * lambda_t;
+        if (x[u] != x[v]) e += r.PairScale(u, v) * s * lambda_t;
       }
       return e;
     };
-    const double best = ul::testing::CheckEnergiesAndMinimise(mrf.model, reference);  // 3^7
-    EXPECT_NEAR(SolveBruteForce(mrf.model).value().energy, best, 1e-5);
-    TrwsOptions options;
-    options.max_iterations = 50;
-    const SolveResult trws = SolveTrws(mrf.model, options).value();
-    EXPECT_NEAR(trws.energy, best, 1e-4);
-    EXPECT_LE(trws.lower_bound, best + 1e-4);
+    ul::testing::ExpectTreeSolvedExactly(mrf.model, reference);  // 3^7 labellings
   }
 }
 
