@@ -3,7 +3,7 @@
 // scale values, and on small random windows the built model's energy against a plain reference
 // energy written from the definition for every labelling, its brute-force minimum, and TRW-S's
 // bound (<= the minimum) and labelling (>= it; loopy graphs with non-Potts spatial costs need
-// not be solved exactly).
+// not be solved exactly; on trees TRW-S is exact, so there it must find the minimum).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -37,7 +37,7 @@ TEST(MrfTemporalTerm, ScalesAndNames) {
   EXPECT_EQ(TemporalScaleStep(0.5f), kTemporalScaleSteps / 2);
   EXPECT_EQ(TemporalScaleStep(3.0f), kTemporalScaleSteps);
   EXPECT_EQ(TemporalScaleStep(std::nanf("")), 0);
-  EXPECT_EQ(AllTemporalTerms().size(), 5u);
+  EXPECT_EQ(AllTemporalTerms().size(), 6u);
   EXPECT_EQ(AllTemporalTerms().front(), TemporalTerm::kPotts);
   for (TemporalTerm t : AllTemporalTerms()) {
     EXPECT_EQ(ParseTemporalTerm(TemporalTermName(t)), t);
@@ -122,6 +122,120 @@ TEST(MrfTemporalTerm, RandomScaledWindowsMatchTheDefinitionAndBruteForce) {
     EXPECT_LE(trws.lower_bound, best + 1e-4);
     EXPECT_GE(trws.energy, best - 1e-5);
     EXPECT_NEAR(w.model.Energy(trws.labels), trws.energy, 1e-5);
+  }
+}
+
+TEST(MrfTemporalTerm, PullCapScalesOnlyPatchesOverTheirBudget) {
+  // Unit weights: earlier patch 0 has three links (pull 3 > 1), so each costs a third.
+  const std::vector<PatchLink> links = {{0, 0, 5}, {0, 1, 9}, {0, 2, 5}, {1, 3, 5}, {2, 4, 0}};
+  const std::vector<float> unit = PullCapScales(links, {}, {}).value();
+  ASSERT_EQ(unit.size(), links.size());
+  for (int l = 0; l < 3; ++l) EXPECT_FLOAT_EQ(unit[size_t(l)], 1.0f / 3.0f);
+  EXPECT_FLOAT_EQ(unit[3], 1.0f);  // within budget: the paper's Potts cost
+  EXPECT_FLOAT_EQ(unit[4], 0.0f);  // no shared points
+  // A heavy earlier patch 0 (w = 3) affords its three links to light patches (r = 1 each).
+  const std::vector<float> earlier_w = {3.0f, 1.0f, 1.0f};
+  const std::vector<float> later_w = {1.0f, 1.0f, 1.0f, 1.0f, 1.0f};
+  const std::vector<float> heavy = PullCapScales(links, earlier_w, later_w).value();
+  for (int l = 0; l < 4; ++l) EXPECT_FLOAT_EQ(heavy[size_t(l)], 1.0f);
+  // Half weight at later patch 3: r = 0.5, its own budget 0.5: still 1.
+  const std::vector<float> half_w = {1.0f, 1.0f, 1.0f, 0.5f, 1.0f};
+  EXPECT_FLOAT_EQ(PullCapScales(links, earlier_w, half_w).value()[3], 1.0f);
+  EXPECT_TRUE(PullCapScales({}, {}, {}).value().empty());
+  const std::vector<float> two = {1.0f, 1.0f};
+  const Status short_weights = PullCapScales(links, earlier_w, two).status();
+  EXPECT_EQ(short_weights.code(), ErrorCode::kInvalidArgument);
+  EXPECT_NE(short_weights.message().find("later patch 4"), std::string::npos)
+      << short_weights.message();
+  EXPECT_FALSE(PullCapScales(std::vector<PatchLink>{{-1, 0, 3}}, {}, {}).ok());
+
+  // Random links and weights: each patch's links cost at most its weight together,
+  // sum_e s_e min(w_a, w_b) <= w_p, and links between two patches within budget keep 1.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(0.1f, 3.0f);
+  for (int trial = 0; trial < 200; ++trial) {
+    const int n0 = 1 + int(rng() % 6), n1 = 1 + int(rng() % 6);
+    std::vector<float> w0(static_cast<size_t>(n0)), w1(static_cast<size_t>(n1));
+    for (float& x : w0) x = u(rng);
+    for (float& x : w1) x = u(rng);
+    std::vector<PatchLink> random;
+    for (int a = 0; a < n0; ++a) {
+      for (int b = 0; b < n1; ++b) {
+        if (rng() % 3 == 0) random.push_back({a, b, int32_t(1 + rng() % 50)});
+      }
+    }
+    const std::vector<float> s = PullCapScales(random, w0, w1).value();
+    std::vector<double> cost0(static_cast<size_t>(n0), 0.0), cost1(static_cast<size_t>(n1), 0.0);
+    std::vector<double> raw0(static_cast<size_t>(n0), 0.0), raw1(static_cast<size_t>(n1), 0.0);
+    for (size_t l = 0; l < random.size(); ++l) {
+      const auto [a, b, shared] = random[l];
+      const double r = std::min(w0[size_t(a)], w1[size_t(b)]);
+      cost0[size_t(a)] += s[l] * r;
+      cost1[size_t(b)] += s[l] * r;
+      raw0[size_t(a)] += r;
+      raw1[size_t(b)] += r;
+    }
+    for (int a = 0; a < n0; ++a) EXPECT_LE(cost0[size_t(a)], w0[size_t(a)] * (1 + 1e-5));
+    for (int b = 0; b < n1; ++b) EXPECT_LE(cost1[size_t(b)], w1[size_t(b)] * (1 + 1e-5));
+    for (size_t l = 0; l < random.size(); ++l) {
+      const auto [a, b, shared] = random[l];
+      if (raw0[size_t(a)] <= w0[size_t(a)] && raw1[size_t(b)] <= w1[size_t(b)]) {
+        EXPECT_FLOAT_EQ(s[l], 1.0f);
+      }
+    }
+  }
+}
+
+TEST(MrfTemporalTerm, RandomPullCapWindowsMatchTheDefinitionAndTrwsSolvesTrees) {
+  // Scales that depend on the link's neighbours (one-to-many links), under every patch
+  // weighting.
+  std::mt19937 rng(20261216);
+  const int K = 3, n0 = 3, n1 = 4;
+  for (int trial = 0; trial < 40; ++trial) {
+    const ul::testing::RandomWeightedWindow r = ul::testing::MakeRandomWeightedWindow(
+        AllPatchWeights()[size_t(trial) % AllPatchWeights().size()], K, n0, n1, &rng);
+    SCOPED_TRACE(::testing::Message() << "trial " << trial);
+    // A chain in the later frame and each earlier patch linked to one later patch: a tree with
+    // one-to-many links (a later patch may hold several), which TRW-S solves exactly.
+    const std::vector<std::pair<int32_t, int32_t>> e1 = {{0, 1}, {1, 2}, {2, 3}};
+    std::vector<PatchLink> links;
+    for (int a = 0; a < n0; ++a) {
+      links.push_back({a, int32_t(rng() % n1), int32_t(1 + rng() % 60)});
+    }
+    const std::vector<float> scales = PullCapScales(links, r.w0(), r.w1()).value();
+    const float lambda_s = 0.4f, lambda_t = 1.3f;
+    const WindowPotentials pot{SpatialCostMatrix(r.co, lambda_s).value(),
+                               TemporalPottsMatrix(K, lambda_t).value()};
+    const std::vector<WindowFrame> frames = {{n0, r.p0, {}, r.w0()}, {n1, r.p1, e1, r.w1()}};
+    const std::vector<WindowLinks> temporal = {{0, 1, links, scales}};
+    const WindowMrf mrf = BuildWindowMrf(frames, temporal, pot, K).value();
+
+    // E(x) from the definition: unaries times w_p; every edge (u, v) times min(w_u, w_v)
+    // rounded to a power of 2^(1/4); a link's Potts cost also times min(1, w_p / R_p) over its
+    // ends, R_p = sum of min(w_a, w_b) over p's links, rounded to 1 / kTemporalScaleSteps.
+    const auto pull = [&](bool earlier, int32_t patch) {
+      double total = 0;
+      for (const PatchLink& l : links) {
+        if ((earlier ? l.earlier : l.later) != patch) continue;
+        total += std::min(r.w[size_t(l.earlier)], r.w[size_t(n0 + l.later)]);
+      }
+      return total;
+    };
+    const auto reference = [&](const std::vector<int>& x) {
+      double e = r.UnaryEnergy(x);
+      for (auto [a, b] : e1) {
+        e += r.PairScale(n0 + a, n0 + b) * lambda_s * (1.0 - r.co.Phi(x[n0 + a], x[n0 + b]));
+      }
+      for (const PatchLink& l : links) {
+        const double cap = std::min({1.0, r.w[size_t(l.earlier)] / pull(true, l.earlier),
+                                     r.w[size_t(n0 + l.later)] / pull(false, l.later)});
+        const double s = std::round(cap * kTemporalScaleSteps) / kTemporalScaleSteps;
+        const int u = l.earlier, v = n0 + l.later;
+        if (x[u] != x[v]) e += r.PairScale(u, v) * s * lambda_t;
+      }
+      return e;
+    };
+    ul::testing::ExpectTreeSolvedExactly(mrf.model, reference);  // 3^7 labellings
   }
 }
 
