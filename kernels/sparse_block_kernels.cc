@@ -3,7 +3,6 @@
 // model in kernels/sparse_exact.h).
 #include "kernels/sparse_block_kernels.h"
 
-
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "kernels/sparse_block_kernels.cc"
 #include "hwy/foreach_target.h"  // IWYU pragma: keep (re-includes this file)

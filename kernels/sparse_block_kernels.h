@@ -1,11 +1,12 @@
 // kernels/sparse_block_kernels.h
 // The two SIMD loops of sparse_exact (kernels/sparse_exact.h; SPEC section 4): adding a patch's
-// correction rows into blocks of exemplar accumulators, and listing the reached exemplars'
+// corrections into blocks of exemplar accumulators, and listing the reached exemplars'
 // log-likelihoods. Exemplars sit in slots, kSparseBlock consecutive slots a block (one AVX-512
 // vector of doubles, two AVX2 vectors, ...); a correction entry is a block and the mask of the
 // lanes it reaches, and its deltas are popcount(mask) values of a value stream from the entry's
 // own offset, in lane order (expanded to a row of kSparseBlock, +0.0 in the lanes it does not
-// reach, so that the index keeps 8 bytes per correction, not 64 per entry). Plain scalar references of both are in tests/kernels/sparse_block_kernels_test.cc.
+// reach, so that the index keeps 8 bytes per correction, not 64 per entry). Plain scalar
+// references of both are in tests/kernels/sparse_block_kernels_test.cc.
 #pragma once
 
 #include <cstddef>

@@ -132,6 +132,7 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
     b.pair_terms = static_cast<uint32_t>(merged.size());
     b.pair = AppendEntries(merged, &values);
   }
+  values.resize(values.size() + kSparseBlock, 0.0);  // the prefetches reach a line past a bundle's start
   if (values.size() > UINT32_MAX) throw std::length_error("sparse_exact: index too large");
   entry_values_ = std::move(values);
 }
