@@ -27,9 +27,9 @@ run "$cli" tune --model "$out/kitti00.ulm" --data "$data" --sequences 00 --quiet
 run "$cli" bench frontend --data "$data" --repeats 3 --json "$out/frontend.json"
 run "$bench" --benchmark_filter='QuantiseKitti' --benchmark_min_time=0.2
 run "$cli" bench kernels --random --patches 200 --json "$out/kernels_random.json"
-# The floor under any exact inverted-index kernel on the random model (one add per correction),
-# beside simd_bailout and sparse_exact in the same run: what `sparse_exact >= 10x simd_bailout`
-# can reach there at best.
+# The floors under a per-exemplar inverted-index kernel on the random model (one add per
+# correction), beside simd_bailout and sparse_exact in the same run: what the blocks of
+# sparse_exact (~3 corrections an add) have to beat.
 run "$bench" --benchmark_filter='BM_LikelihoodKernel(/kernel:[34]/levels:2$|CorrectionsFloor)' \
   --benchmark_repetitions=3 --benchmark_report_aggregates_only=true
 run "$cli" bench kernels --model "$out/kitti00.ulm" --data "$data" --sequences 02 \
