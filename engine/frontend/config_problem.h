@@ -1,8 +1,9 @@
 // engine/frontend/config_problem.h
-// A front-end setting outside its range: the field and what it must be. Each stage's options
-// struct has one Validate...Config function returning this (superpixels.h, planes.h, patches.h);
-// the stage and the learn config parser (engine/learn/config.cc) both call it, so the ranges
-// they enforce are one and the same.
+// A stage setting outside its range: the field and what it must be. Each stage's options
+// struct has one Validate...Config function returning this (front end: superpixels.h, planes.h,
+// patches.h; learn, which depends on the front end: vocabulary.h, quantiser.h, chow_liu.h,
+// classifier.h); the stage and the learn config parser (engine/learn/config.cc) both call it,
+// so the ranges they enforce are one and the same.
 #pragma once
 
 #include <optional>

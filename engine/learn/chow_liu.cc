@@ -54,17 +54,20 @@ double TreeMutualInformation(const std::vector<int32_t>& parent, const Observati
   return total;
 }
 
+std::optional<frontend::ConfigProblem> ValidateChowLiuConfig(const ChowLiuConfig& c) {
+  frontend::FirstConfigProblem problem;
+  problem.Check(c.smoothing > 0.0 && std::isfinite(c.smoothing), "smoothing", c.smoothing, "finite and > 0");
+  return problem.problem();
+}
+
 Result<kernels::ChowLiuTables> LearnChowLiuTree(const Observations& obs, const ChowLiuConfig& config,
                                                 ChowLiuStats* stats) {
+  UL_RETURN_IF_ERROR(frontend::ConfigProblemStatus("LearnChowLiuTree", ValidateChowLiuConfig(config)));
   const size_t V = obs.num_words;
   const size_t N = obs.size();
   if (V == 0 || N == 0) {
     return Status(ErrorCode::kInvalidArgument, "LearnChowLiuTree: need a vocabulary and observations; got V=" +
                                                    std::to_string(V) + ", " + std::to_string(N) + " observations");
-  }
-  if (!(config.smoothing > 0.0) || !std::isfinite(config.smoothing)) {
-    return Status(ErrorCode::kInvalidArgument,
-                  "LearnChowLiuTree: smoothing must be > 0; got " + std::to_string(config.smoothing));
   }
   if (const std::string why = ValidateObservations(obs); !why.empty()) {
     return Status(ErrorCode::kInvalidArgument, "LearnChowLiuTree: " + why);

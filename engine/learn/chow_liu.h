@@ -5,8 +5,10 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
+#include "engine/frontend/config_problem.h"
 #include "engine/learn/observations.h"
 #include "engine/status.h"
 #include "kernels/exemplar_model.h"
@@ -18,6 +20,11 @@ struct ChowLiuConfig {
   /// the conditionals, so no probability is 0 or 1. The paper gives no value; a > 0 required.
   double smoothing = 1.0;
 };
+
+/// The first setting of `config` outside its range (smoothing finite and > 0), named by its
+/// config key; nullopt when in range. LearnChowLiuTree and the learn config parser ("chow_liu"
+/// section) both check with it.
+std::optional<frontend::ConfigProblem> ValidateChowLiuConfig(const ChowLiuConfig& config);
 
 struct ChowLiuStats {
   size_t num_observations = 0;
@@ -38,8 +45,8 @@ double PairMutualInformation(uint64_t n_a, uint64_t n_b, uint64_t n_ab, uint64_t
 /// O(V^2) time and O(V + total words) memory: Prim's algorithm over the dense mutual-information
 /// graph, each row of co-occurrence counts gathered on the fly from an inverted index
 /// (sum over observations of |z|^2 work in all). Deterministic; ties go to the lower word.
-/// kInvalidArgument for no observations, an empty vocabulary, inconsistent observations or
-/// smoothing <= 0.
+/// kInvalidArgument for a config outside its range (ValidateChowLiuConfig), no observations,
+/// an empty vocabulary or inconsistent observations.
 Result<kernels::ChowLiuTables> LearnChowLiuTree(const Observations& obs, const ChowLiuConfig& config,
                                                 ChowLiuStats* stats = nullptr);
 

@@ -70,8 +70,17 @@ std::vector<double> PosteriorFromLogLikelihoods(std::span<const double> log_lik,
   return posterior;
 }
 
+std::optional<frontend::ConfigProblem> ValidateClassifierConfig(const ClassifierConfig& c) {
+  frontend::FirstConfigProblem problem;
+  problem.Check(c.bailout.epsilon > 0.0 && c.bailout.epsilon < 1.0, "bailout_epsilon", c.bailout.epsilon, "in (0, 1)");
+  problem.Check(c.bailout.margin_nats >= 0.0, "margin_nats", c.bailout.margin_nats, ">= 0");
+  problem.Check(c.bailout.posterior_tolerance >= 0.0, "posterior_tolerance", c.bailout.posterior_tolerance, ">= 0");
+  return problem.problem();
+}
+
 Result<ExemplarClassifier> ExemplarClassifier::Create(kernels::ExemplarModel model, std::vector<double> priors,
                                                       const ClassifierConfig& config) {
+  UL_RETURN_IF_ERROR(frontend::ConfigProblemStatus("ExemplarClassifier", ValidateClassifierConfig(config)));
   if (const std::string why = kernels::ValidateExemplarModel(model); !why.empty()) {
     return Status(ErrorCode::kInvalidArgument, "ExemplarClassifier: invalid model: " + why);
   }

@@ -6,9 +6,11 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <vector>
 
+#include "engine/frontend/config_problem.h"
 #include "engine/status.h"
 #include "kernels/class_log_sums.h"
 #include "kernels/exemplar_model.h"
@@ -21,6 +23,12 @@ struct ClassifierConfig {
   kernels::LikelihoodKernel kernel = kernels::LikelihoodKernel::kSparseExact;
   kernels::BailoutOptions bailout;  ///< paper: epsilon 1e-6
 };
+
+/// The first bail-out setting of `config` outside the range the likelihood evaluators require
+/// (kernels::MakeLikelihoodEvaluator: bailout_epsilon in (0, 1), margin_nats and
+/// posterior_tolerance >= 0), named by its config key; nullopt when all are in range.
+/// ExemplarClassifier::Create and the learn config parser ("classifier" section) both check with it.
+std::optional<frontend::ConfigProblem> ValidateClassifierConfig(const ClassifierConfig& config);
 
 /// Eqs. (1), (4): posterior[k] = prior_k * mean_{i in class k} exp(log_lik[i]), normalised.
 /// Exemplars with log_lik = -inf (discarded by a bail-out) contribute nothing; classes without
@@ -54,8 +62,8 @@ std::vector<uint32_t> ClassMemberCounts(std::span<const uint16_t> exemplar_class
 /// evaluator). Movable.
 class ExemplarClassifier {
  public:
-  /// kInvalidArgument when the model is invalid (ValidateExemplarModel), a prior is negative or
-  /// not finite, the priors sum to 0, or an exemplar's class is >= priors.size().
+  /// kInvalidArgument when the config is out of range (ValidateClassifierConfig), the model is
+  /// invalid (ValidateExemplarModel), a prior is negative or not finite, the priors sum to 0, or an exemplar's class is >= priors.size().
   static Result<ExemplarClassifier> Create(kernels::ExemplarModel model, std::vector<double> priors,
                                            const ClassifierConfig& config);
 

@@ -36,7 +36,7 @@ class Section {
   void Check(bool ok, const char* key, const std::string& expected) {
     if (!ok && status_->ok()) Fail(std::string("'") + name_ + "." + key + "' must be " + expected);
   }
-  // A front-end stage's own range check (frontend::Validate...Config), under this section's key.
+  // A stage's own range check (Validate...Config, a frontend::ConfigProblem), under this section's key.
   void Check(const std::optional<frontend::ConfigProblem>& problem) {
     if (problem) Check(false, problem->field.c_str(), problem->expected);
   }
@@ -117,9 +117,7 @@ Result<LearnConfig> ParseLearnConfig(std::string_view text) {
     s.Get("batch_size", &c.vocabulary.batch_size);
     s.Get("max_words", &c.vocabulary.max_words);
     s.Get("max_training_points", &c.max_training_points);
-    s.Check(c.vocabulary.tau > 0.0f, "tau", "> 0");
-    s.Check(c.vocabulary.learning_rate >= 0.0f && c.vocabulary.learning_rate <= 1.0f, "learning_rate", "in [0, 1]");
-    s.Check(c.vocabulary.batch_size >= 1, "batch_size", ">= 1");
+    s.Check(ValidateLeaderFollowerConfig(c.vocabulary));
     s.RejectUnknown();
   }
   {
@@ -136,18 +134,13 @@ Result<LearnConfig> ParseLearnConfig(std::string_view text) {
     s.Get("ivf_nprobe", &c.quantiser.ivf_nprobe);
     s.Get("seed", &c.quantiser.seed);
     s.Get("seeded_neighbours", &c.quantiser.seeded_neighbours);
-    s.Check(c.quantiser.hnsw_m >= 2, "hnsw_m", ">= 2");
-    s.Check(c.quantiser.hnsw_ef_construction >= 1, "hnsw_ef_construction", ">= 1");
-    s.Check(c.quantiser.hnsw_ef_search >= 1, "hnsw_ef_search", ">= 1");
-    s.Check(c.quantiser.ivf_nlist >= 0, "ivf_nlist", ">= 0");
-    s.Check(c.quantiser.ivf_nprobe >= 1, "ivf_nprobe", ">= 1");
-    s.Check(c.quantiser.seeded_neighbours >= 1, "seeded_neighbours", ">= 1");
+    s.Check(ValidateQuantiserConfig(c.quantiser));
     s.RejectUnknown();
   }
   {
     Section s(root, "chow_liu", &status);
     s.Get("smoothing", &c.chow_liu.smoothing);
-    s.Check(c.chow_liu.smoothing > 0.0, "smoothing", "> 0");
+    s.Check(ValidateChowLiuConfig(c.chow_liu));
     s.RejectUnknown();
   }
   {
@@ -175,7 +168,7 @@ Result<LearnConfig> ParseLearnConfig(std::string_view text) {
     s.Get("bailout_epsilon", &c.classifier.bailout.epsilon);
     s.Get("hoeffding", &c.classifier.bailout.hoeffding);
     s.Get("block_words", &c.classifier.bailout.block_words);
-    s.Check(c.classifier.bailout.epsilon > 0.0 && c.classifier.bailout.epsilon < 1.0, "bailout_epsilon", "in (0, 1)");
+    s.Check(ValidateClassifierConfig(c.classifier));
     s.RejectUnknown();
   }
   if (!status.ok()) return status;

@@ -37,21 +37,25 @@ std::optional<QuantiserKind> ParseQuantiserKind(std::string_view name) {
   return std::nullopt;
 }
 
+std::optional<frontend::ConfigProblem> ValidateQuantiserConfig(const QuantiserConfig& c) {
+  frontend::FirstConfigProblem problem;
+  problem.Check(c.hnsw_m >= 2, "hnsw_m", c.hnsw_m, ">= 2");
+  problem.Check(c.hnsw_ef_construction >= 1, "hnsw_ef_construction", c.hnsw_ef_construction, ">= 1");
+  problem.Check(c.hnsw_ef_search >= 1, "hnsw_ef_search", c.hnsw_ef_search, ">= 1");
+  problem.Check(c.ivf_nlist >= 0, "ivf_nlist", c.ivf_nlist, ">= 0");
+  problem.Check(c.ivf_nprobe >= 1, "ivf_nprobe", c.ivf_nprobe, ">= 1");
+  problem.Check(c.seeded_neighbours >= 1, "seeded_neighbours", c.seeded_neighbours, ">= 1");
+  return problem.problem();
+}
+
 Result<Quantiser> Quantiser::Build(const Vocabulary& vocabulary, const QuantiserConfig& config) {
+  UL_RETURN_IF_ERROR(frontend::ConfigProblemStatus("Quantiser::Build", ValidateQuantiserConfig(config)));
   const size_t V = vocabulary.size();
   const size_t d = vocabulary.dim;
   if (V == 0 || d == 0 || vocabulary.centres.size() != V * d) {
     return Status(ErrorCode::kInvalidArgument, "Quantiser::Build: the vocabulary is empty or inconsistent (" +
                                                    std::to_string(V) + " words, dim " + std::to_string(d) +
                                                    ", " + std::to_string(vocabulary.centres.size()) + " floats)");
-  }
-  if (config.hnsw_m < 2 || config.hnsw_ef_construction < 1 || config.hnsw_ef_search < 1 ||
-      config.ivf_nlist < 0 || config.ivf_nprobe < 1 || config.seeded_neighbours < 1) {
-    return Status(ErrorCode::kInvalidArgument,
-                  "Quantiser::Build: hnsw_m must be >= 2 and ef/nprobe/seeded_neighbours >= 1; got hnsw_m=" +
-                      std::to_string(config.hnsw_m) + ", ef_search=" + std::to_string(config.hnsw_ef_search) +
-                      ", nprobe=" + std::to_string(config.ivf_nprobe) +
-                      ", seeded_neighbours=" + std::to_string(config.seeded_neighbours));
   }
   Quantiser q;
   q.config_ = config;

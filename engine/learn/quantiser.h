@@ -10,6 +10,7 @@
 #include <string>
 #include <string_view>
 
+#include "engine/frontend/config_problem.h"
 #include "engine/learn/centre_graph.h"
 #include "engine/learn/standardiser.h"
 #include "engine/learn/vocabulary.h"
@@ -46,12 +47,19 @@ struct QuantiserConfig {
   int seeded_neighbours = 64;     ///< seeded: graph neighbours per centre (recall/speed trade-off)
 };
 
+/// The first setting of `config` outside its range (hnsw_m >= 2; hnsw_ef_construction,
+/// hnsw_ef_search, ivf_nprobe, seeded_neighbours >= 1; ivf_nlist >= 0),
+/// named by its config key; nullopt when all are in range. Quantiser::Build and the learn config
+/// parser ("quantiser" section) both check with it.
+std::optional<frontend::ConfigProblem> ValidateQuantiserConfig(const QuantiserConfig& config);
+
 /// Immutable after Build()/Deserialize(); Assign() is const and thread-safe (FAISS searches are
 /// read-only). Copies share the index.
 class Quantiser {
  public:
   Quantiser() = default;
-  /// kInvalidArgument for an empty vocabulary or bad parameters; kInternal when FAISS fails.
+  /// kInvalidArgument for bad parameters (ValidateQuantiserConfig) or an empty vocabulary;
+  /// kInternal when FAISS fails.
   static Result<Quantiser> Build(const Vocabulary& vocabulary, const QuantiserConfig& config);
   /// Restores Serialize()'s bytes of a quantiser of kind config.kind. kCorruptData when FAISS
   /// cannot read them or the seeded graph is truncated or inconsistent.

@@ -23,16 +23,10 @@ constexpr FaissIdx kTopK = 8;
 
 Status ValidateInput(const char* who, const float* x, size_t n, size_t dim, const LeaderFollowerConfig& c) {
   const std::string w = who;
+  UL_RETURN_IF_ERROR(frontend::ConfigProblemStatus(who, ValidateLeaderFollowerConfig(c)));
   if (n == 0 || dim == 0) {
     return Status(ErrorCode::kInvalidArgument, w + ": need at least one vector of at least one dimension; got n=" +
                                                    std::to_string(n) + ", dim=" + std::to_string(dim));
-  }
-  if (!(c.tau > 0.0f) || !std::isfinite(c.tau)) {
-    return Status(ErrorCode::kInvalidArgument, w + ": tau must be a positive distance; got " + std::to_string(c.tau));
-  }
-  if (!(c.learning_rate >= 0.0f && c.learning_rate <= 1.0f)) {
-    return Status(ErrorCode::kInvalidArgument,
-                  w + ": learning_rate must lie in [0, 1]; got " + std::to_string(c.learning_rate));
   }
   for (size_t i = 0; i < n * dim; ++i) {
     if (!std::isfinite(x[i])) {
@@ -123,6 +117,14 @@ double SquaredNorm(const float* x, size_t dim) {
 
 }  // namespace
 
+std::optional<frontend::ConfigProblem> ValidateLeaderFollowerConfig(const LeaderFollowerConfig& c) {
+  frontend::FirstConfigProblem problem;
+  problem.Check(c.tau > 0.0f && std::isfinite(c.tau), "tau", c.tau, "finite and > 0 (a distance)");
+  problem.Check(c.learning_rate >= 0.0f && c.learning_rate <= 1.0f, "learning_rate", c.learning_rate, "in [0, 1]");
+  problem.Check(c.batch_size >= 1, "batch_size", c.batch_size, ">= 1");
+  return problem.problem();
+}
+
 double SquaredDistance(const float* a, const float* b, size_t dim) {
   double s = 0.0;
   for (size_t j = 0; j < dim; ++j) {
@@ -149,7 +151,7 @@ Result<Vocabulary> LeaderFollowerRef(const float* x, size_t n, size_t dim, const
 Result<Vocabulary> LeaderFollower(const float* x, size_t n, size_t dim, const LeaderFollowerConfig& config) {
   UL_RETURN_IF_ERROR(ValidateInput("LeaderFollower", x, n, dim, config));
   const std::vector<uint32_t> order = PresentationOrder(n, config.seed);
-  const size_t batch = std::max<uint32_t>(config.batch_size, 1);
+  const size_t batch = config.batch_size;
   const double tau_sq = static_cast<double>(config.tau) * static_cast<double>(config.tau);
   Clusters clusters(dim, config);
   try {

@@ -5,8 +5,10 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <vector>
 
+#include "engine/frontend/config_problem.h"
 #include "engine/status.h"
 
 namespace ul::learn {
@@ -30,6 +32,11 @@ struct LeaderFollowerConfig {
   uint32_t max_words = 0;
 };
 
+/// The first setting of `config` outside its range (tau finite and > 0, learning_rate in [0, 1],
+/// batch_size >= 1), named by its config key; nullopt when all are in range. LeaderFollower,
+/// LeaderFollowerRef and the learn config parser ("vocabulary" section) all check with it.
+std::optional<frontend::ConfigProblem> ValidateLeaderFollowerConfig(const LeaderFollowerConfig& config);
+
 /// Cluster centres in standardised feature space.
 struct Vocabulary {
   uint32_t dim = 0;              ///< feature dimension (35)
@@ -44,8 +51,8 @@ struct Vocabulary {
 /// centres moved or founded earlier in the batch, with exact distances, and falls back to a full
 /// exact scan whenever the FAISS bound cannot prove the winner. The result is therefore the same,
 /// bit for bit, as LeaderFollowerRef's one-by-one algorithm. Deterministic for a config.
-/// kInvalidArgument for n == 0, dim == 0, tau <= 0, a learning rate outside [0, 1] or a
-/// non-finite value. FAISS uses its OpenMP threads for the batch search.
+/// kInvalidArgument for a config outside its ranges (ValidateLeaderFollowerConfig), n == 0,
+/// dim == 0 or a non-finite value. FAISS uses its OpenMP threads for the batch search.
 Result<Vocabulary> LeaderFollower(const float* x, size_t n, size_t dim, const LeaderFollowerConfig& config);
 
 /// The plain one-by-one algorithm (exact scan of all centres per vector), the reference that

@@ -1,90 +1,136 @@
-// The front-end settings' ranges are one check (frontend::Validate...Config) shared by each stage
-// and the learn config parser: every value just outside a range is refused by all three (the
-// parser naming "section.key", the stage naming "key ="), and every value on a range's edge is
-// accepted by the parser and the check.
+// Every range-checked section's ranges are one check (Validate...Config: the front end's
+// superpixels, planes, patches; learn's vocabulary, quantiser, chow_liu, classifier) shared by its
+// stage and the learn config parser: every value just outside a range is refused by all three
+// (the parser naming "section.key", the stage naming "key ="), and every value on a range's edge
+// is accepted by the parser and the check.
 #include <gtest/gtest.h>
 
 #include <functional>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "engine/frontend/frontend.h"
+#include "engine/learn/chow_liu.h"
+#include "engine/learn/classifier.h"
 #include "engine/learn/config.h"
+#include "engine/learn/quantiser.h"
+#include "engine/learn/vocabulary.h"
 
 namespace ul::learn {
 namespace {
 
-using frontend::FrontendConfig;
-
 struct Setting {
-  const char* section;  ///< "superpixels", "planes" or "patches"
+  const char* section;  ///< a section of LearnConfig's JSON ("superpixels", ..., "classifier")
   const char* key;
   const char* json_value;
-  std::function<void(FrontendConfig*)> set;  ///< the same value in the struct
+  std::function<void(LearnConfig*)> set;  ///< the same value in the struct
   bool in_range;  ///< on the range's edge (accepted), else just outside it (refused)
 };
 
-#define UL_SET(field, value) [](FrontendConfig* c) { c->field = value; }
+#define UL_SET(field, value) [](LearnConfig* c) { c->field = value; }
 
 const std::vector<Setting>& Settings() {
   static const std::vector<Setting> settings = {
-      {"superpixels", "sigma", "-0.5", UL_SET(superpixels.sigma, -0.5), false},
-      {"superpixels", "sigma", "0", UL_SET(superpixels.sigma, 0.0), true},
-      {"superpixels", "sigma", "100", UL_SET(superpixels.sigma, 100.0), true},
-      {"superpixels", "sigma", "100.5", UL_SET(superpixels.sigma, 100.5), false},
-      {"superpixels", "k", "0", UL_SET(superpixels.k, 0.0f), false},
-      {"superpixels", "k", "-3", UL_SET(superpixels.k, -3.0f), false},
-      {"superpixels", "min_size", "-1", UL_SET(superpixels.min_size, -1), false},
-      {"superpixels", "min_size", "0", UL_SET(superpixels.min_size, 0), true},
-      {"superpixels", "weight_drop_bits", "-1", UL_SET(superpixels.weight_drop_bits, -1), false},
-      {"superpixels", "weight_drop_bits", "0", UL_SET(superpixels.weight_drop_bits, 0), true},
-      {"superpixels", "weight_drop_bits", "23", UL_SET(superpixels.weight_drop_bits, 23), true},
-      {"superpixels", "weight_drop_bits", "24", UL_SET(superpixels.weight_drop_bits, 24), false},
-      {"planes", "cell_size_m", "0", UL_SET(planes.cell_size_m, 0.0f), false},
-      {"planes", "min_cell_points", "2", UL_SET(planes.min_cell_points, 2), false},
-      {"planes", "min_cell_points", "3", UL_SET(planes.min_cell_points, 3), true},
-      {"planes", "max_iterations", "0", UL_SET(planes.max_iterations, 0), false},
-      {"planes", "max_iterations", "1", UL_SET(planes.max_iterations, 1), true},
-      {"planes", "max_scoring_points", "2", UL_SET(planes.max_scoring_points, 2), false},
-      {"planes", "max_scoring_points", "3", UL_SET(planes.max_scoring_points, 3), true},
-      {"planes", "max_scoring_points", "256", UL_SET(planes.max_scoring_points, 256), true},
-      {"planes", "max_scoring_points", "257", UL_SET(planes.max_scoring_points, 257), false},
-      {"planes", "noise_sigma_m", "0", UL_SET(planes.noise_sigma_m, 0.0f), false},
-      {"planes", "min_inlier_fraction", "0", UL_SET(planes.min_inlier_fraction, 0.0f), false},
-      {"planes", "min_inlier_fraction", "1", UL_SET(planes.min_inlier_fraction, 1.0f), true},
-      {"planes", "min_inlier_fraction", "1.01", UL_SET(planes.min_inlier_fraction, 1.01f), false},
-      {"planes", "max_rms_m", "0", UL_SET(planes.max_rms_m, 0.0f), false},
-      {"planes", "merge_angle_deg", "-1", UL_SET(planes.merge_angle_deg, -1.0f), false},
-      {"planes", "merge_angle_deg", "0", UL_SET(planes.merge_angle_deg, 0.0f), true},
-      {"planes", "merge_angle_deg", "90", UL_SET(planes.merge_angle_deg, 90.0f), true},
-      {"planes", "merge_angle_deg", "90.5", UL_SET(planes.merge_angle_deg, 90.5f), false},
-      {"planes", "merge_offset_m", "-0.01", UL_SET(planes.merge_offset_m, -0.01f), false},
-      {"planes", "merge_offset_m", "0", UL_SET(planes.merge_offset_m, 0.0f), true},
-      {"patches", "min_points", "0", UL_SET(patches.min_points, 0), false},
-      {"patches", "min_points", "1", UL_SET(patches.min_points, 1), true},
+      {"superpixels", "sigma", "-0.5", UL_SET(frontend.superpixels.sigma, -0.5), false},
+      {"superpixels", "sigma", "0", UL_SET(frontend.superpixels.sigma, 0.0), true},
+      {"superpixels", "sigma", "100", UL_SET(frontend.superpixels.sigma, 100.0), true},
+      {"superpixels", "sigma", "100.5", UL_SET(frontend.superpixels.sigma, 100.5), false},
+      {"superpixels", "k", "0", UL_SET(frontend.superpixels.k, 0.0f), false},
+      {"superpixels", "k", "-3", UL_SET(frontend.superpixels.k, -3.0f), false},
+      {"superpixels", "min_size", "-1", UL_SET(frontend.superpixels.min_size, -1), false},
+      {"superpixels", "min_size", "0", UL_SET(frontend.superpixels.min_size, 0), true},
+      {"superpixels", "weight_drop_bits", "-1", UL_SET(frontend.superpixels.weight_drop_bits, -1), false},
+      {"superpixels", "weight_drop_bits", "0", UL_SET(frontend.superpixels.weight_drop_bits, 0), true},
+      {"superpixels", "weight_drop_bits", "23", UL_SET(frontend.superpixels.weight_drop_bits, 23), true},
+      {"superpixels", "weight_drop_bits", "24", UL_SET(frontend.superpixels.weight_drop_bits, 24), false},
+      {"planes", "cell_size_m", "0", UL_SET(frontend.planes.cell_size_m, 0.0f), false},
+      {"planes", "min_cell_points", "2", UL_SET(frontend.planes.min_cell_points, 2), false},
+      {"planes", "min_cell_points", "3", UL_SET(frontend.planes.min_cell_points, 3), true},
+      {"planes", "max_iterations", "0", UL_SET(frontend.planes.max_iterations, 0), false},
+      {"planes", "max_iterations", "1", UL_SET(frontend.planes.max_iterations, 1), true},
+      {"planes", "max_scoring_points", "2", UL_SET(frontend.planes.max_scoring_points, 2), false},
+      {"planes", "max_scoring_points", "3", UL_SET(frontend.planes.max_scoring_points, 3), true},
+      {"planes", "max_scoring_points", "256", UL_SET(frontend.planes.max_scoring_points, 256), true},
+      {"planes", "max_scoring_points", "257", UL_SET(frontend.planes.max_scoring_points, 257), false},
+      {"planes", "noise_sigma_m", "0", UL_SET(frontend.planes.noise_sigma_m, 0.0f), false},
+      {"planes", "min_inlier_fraction", "0", UL_SET(frontend.planes.min_inlier_fraction, 0.0f), false},
+      {"planes", "min_inlier_fraction", "1", UL_SET(frontend.planes.min_inlier_fraction, 1.0f), true},
+      {"planes", "min_inlier_fraction", "1.01", UL_SET(frontend.planes.min_inlier_fraction, 1.01f), false},
+      {"planes", "max_rms_m", "0", UL_SET(frontend.planes.max_rms_m, 0.0f), false},
+      {"planes", "merge_angle_deg", "-1", UL_SET(frontend.planes.merge_angle_deg, -1.0f), false},
+      {"planes", "merge_angle_deg", "0", UL_SET(frontend.planes.merge_angle_deg, 0.0f), true},
+      {"planes", "merge_angle_deg", "90", UL_SET(frontend.planes.merge_angle_deg, 90.0f), true},
+      {"planes", "merge_angle_deg", "90.5", UL_SET(frontend.planes.merge_angle_deg, 90.5f), false},
+      {"planes", "merge_offset_m", "-0.01", UL_SET(frontend.planes.merge_offset_m, -0.01f), false},
+      {"planes", "merge_offset_m", "0", UL_SET(frontend.planes.merge_offset_m, 0.0f), true},
+      {"patches", "min_points", "0", UL_SET(frontend.patches.min_points, 0), false},
+      {"patches", "min_points", "1", UL_SET(frontend.patches.min_points, 1), true},
+      {"vocabulary", "tau", "0", UL_SET(vocabulary.tau, 0.0f), false},
+      {"vocabulary", "tau", "-1", UL_SET(vocabulary.tau, -1.0f), false},
+      {"vocabulary", "tau", "1e-6", UL_SET(vocabulary.tau, 1e-6f), true},
+      {"vocabulary", "learning_rate", "-0.01", UL_SET(vocabulary.learning_rate, -0.01f), false},
+      {"vocabulary", "learning_rate", "0", UL_SET(vocabulary.learning_rate, 0.0f), true},
+      {"vocabulary", "learning_rate", "1", UL_SET(vocabulary.learning_rate, 1.0f), true},
+      {"vocabulary", "learning_rate", "1.01", UL_SET(vocabulary.learning_rate, 1.01f), false},
+      {"vocabulary", "batch_size", "0", UL_SET(vocabulary.batch_size, 0u), false},
+      {"vocabulary", "batch_size", "1", UL_SET(vocabulary.batch_size, 1u), true},
+      {"quantiser", "hnsw_m", "1", UL_SET(quantiser.hnsw_m, 1), false},
+      {"quantiser", "hnsw_m", "2", UL_SET(quantiser.hnsw_m, 2), true},
+      {"quantiser", "hnsw_ef_construction", "0", UL_SET(quantiser.hnsw_ef_construction, 0), false},
+      {"quantiser", "hnsw_ef_construction", "1", UL_SET(quantiser.hnsw_ef_construction, 1), true},
+      {"quantiser", "hnsw_ef_search", "0", UL_SET(quantiser.hnsw_ef_search, 0), false},
+      {"quantiser", "hnsw_ef_search", "1", UL_SET(quantiser.hnsw_ef_search, 1), true},
+      {"quantiser", "ivf_nlist", "-1", UL_SET(quantiser.ivf_nlist, -1), false},
+      {"quantiser", "ivf_nlist", "0", UL_SET(quantiser.ivf_nlist, 0), true},
+      {"quantiser", "ivf_nprobe", "0", UL_SET(quantiser.ivf_nprobe, 0), false},
+      {"quantiser", "ivf_nprobe", "1", UL_SET(quantiser.ivf_nprobe, 1), true},
+      {"quantiser", "seeded_neighbours", "0", UL_SET(quantiser.seeded_neighbours, 0), false},
+      {"quantiser", "seeded_neighbours", "1", UL_SET(quantiser.seeded_neighbours, 1), true},
+      {"chow_liu", "smoothing", "0", UL_SET(chow_liu.smoothing, 0.0), false},
+      {"chow_liu", "smoothing", "-1", UL_SET(chow_liu.smoothing, -1.0), false},
+      {"chow_liu", "smoothing", "1e-9", UL_SET(chow_liu.smoothing, 1e-9), true},
+      {"classifier", "bailout_epsilon", "0", UL_SET(classifier.bailout.epsilon, 0.0), false},
+      {"classifier", "bailout_epsilon", "1e-12", UL_SET(classifier.bailout.epsilon, 1e-12), true},
+      {"classifier", "bailout_epsilon", "0.999", UL_SET(classifier.bailout.epsilon, 0.999), true},
+      {"classifier", "bailout_epsilon", "1", UL_SET(classifier.bailout.epsilon, 1.0), false},
   };
   return settings;
 }
-
-#undef UL_SET
 
 std::string Document(const Setting& s) {
   return std::string("{\"") + s.section + "\": {\"" + s.key + "\": " + s.json_value + "}}";
 }
 
-// The section's own check on `c`, and the stage that uses the section run on empty input.
-std::optional<frontend::ConfigProblem> Validate(const std::string& section, const FrontendConfig& c) {
-  if (section == "superpixels") return frontend::ValidateSuperpixelConfig(c.superpixels);
-  if (section == "planes") return frontend::ValidatePlaneConfig(c.planes);
-  return frontend::ValidatePatchConfig(c.patches);
+// The section's own check on `c`, and the stage that uses the section run on empty input (each
+// stage checks its config before its input).
+std::optional<frontend::ConfigProblem> Validate(const std::string& section, const LearnConfig& c) {
+  if (section == "superpixels") return frontend::ValidateSuperpixelConfig(c.frontend.superpixels);
+  if (section == "planes") return frontend::ValidatePlaneConfig(c.frontend.planes);
+  if (section == "patches") return frontend::ValidatePatchConfig(c.frontend.patches);
+  if (section == "vocabulary") return ValidateLeaderFollowerConfig(c.vocabulary);
+  if (section == "quantiser") return ValidateQuantiserConfig(c.quantiser);
+  if (section == "chow_liu") return ValidateChowLiuConfig(c.chow_liu);
+  EXPECT_EQ(section, "classifier");
+  return ValidateClassifierConfig(c.classifier);
 }
-Status RunStage(const std::string& section, const FrontendConfig& c) {
+Status RunStage(const std::string& section, const LearnConfig& c) {
   if (section == "superpixels") {
-    return frontend::ComputeSuperpixels(cv::Mat(8, 8, CV_8UC3, cv::Scalar(1, 2, 3)), c.superpixels).status();
+    return frontend::ComputeSuperpixels(cv::Mat(8, 8, CV_8UC3, cv::Scalar(1, 2, 3)), c.frontend.superpixels).status();
   }
-  if (section == "planes") return frontend::SegmentPlanes({}, c.planes).status();
-  return frontend::BuildPatches(frontend::Superpixels(), {}, {}, {}, c.patches).status();
+  if (section == "planes") return frontend::SegmentPlanes({}, c.frontend.planes).status();
+  if (section == "patches") return frontend::BuildPatches(frontend::Superpixels(), {}, {}, {}, c.frontend.patches).status();
+  if (section == "vocabulary") {
+    // Both leader-follower variants have the same contract.
+    const Status ref = LeaderFollowerRef(nullptr, 0, 0, c.vocabulary).status();
+    const Status batched = LeaderFollower(nullptr, 0, 0, c.vocabulary).status();
+    EXPECT_EQ(ref.code(), batched.code());
+    return batched;
+  }
+  if (section == "quantiser") return Quantiser::Build(Vocabulary(), c.quantiser).status();
+  if (section == "chow_liu") return LearnChowLiuTree(Observations(), c.chow_liu).status();
+  return ExemplarClassifier::Create(kernels::ExemplarModel(), {}, c.classifier).status();
 }
 
 TEST(ConfigRangesTest, OutOfRangeIsRefusedByParserCheckAndStage) {
@@ -96,7 +142,7 @@ TEST(ConfigRangesTest, OutOfRangeIsRefusedByParserCheckAndStage) {
     const auto parsed = ParseLearnConfig(doc);
     ASSERT_FALSE(parsed.ok());
     EXPECT_EQ(parsed.status().code(), ErrorCode::kInvalidArgument);
-    FrontendConfig c;
+    LearnConfig c;
     s.set(&c);
     const auto problem = Validate(s.section, c);
     ASSERT_TRUE(problem.has_value());
@@ -118,16 +164,41 @@ TEST(ConfigRangesTest, RangeEdgesAndDefaultsAreAccepted) {
     SCOPED_TRACE(doc);
     const auto parsed = ParseLearnConfig(doc);
     EXPECT_TRUE(parsed.ok()) << parsed.status().message();
-    FrontendConfig c;
+    LearnConfig c;
     s.set(&c);
     EXPECT_FALSE(Validate(s.section, c).has_value());
   }
-  const FrontendConfig defaults;
-  EXPECT_FALSE(frontend::ValidateSuperpixelConfig(defaults.superpixels).has_value());
-  EXPECT_FALSE(frontend::ValidatePlaneConfig(defaults.planes).has_value());
-  EXPECT_FALSE(frontend::ValidatePatchConfig(defaults.patches).has_value());
+  const LearnConfig defaults;
+  for (const char* section :
+       {"superpixels", "planes", "patches", "vocabulary", "quantiser", "chow_liu", "classifier"}) {
+    EXPECT_FALSE(Validate(section, defaults).has_value()) << section;
+  }
 }
 
+// Infinite tau or smoothing (which a JSON number reaches only by overflowing) is refused by the
+// check and the stage alike, as are the bail-out settings the JSON does not expose.
+TEST(ConfigRangesTest, SettingsOutsideTheJsonAreRefusedByCheckAndStage) {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  const std::vector<Setting> settings = {
+      {"vocabulary", "tau", "", UL_SET(vocabulary.tau, static_cast<float>(kInf)), false},
+      {"chow_liu", "smoothing", "", UL_SET(chow_liu.smoothing, kInf), false},
+      {"classifier", "margin_nats", "", UL_SET(classifier.bailout.margin_nats, -0.5), false},
+      {"classifier", "posterior_tolerance", "", UL_SET(classifier.bailout.posterior_tolerance, -1e-3), false},
+  };
+  for (const Setting& s : settings) {
+    SCOPED_TRACE(s.key);
+    LearnConfig c;
+    s.set(&c);
+    const auto problem = Validate(s.section, c);
+    ASSERT_TRUE(problem.has_value());
+    EXPECT_EQ(problem->field, s.key);
+    const Status stage = RunStage(s.section, c);
+    EXPECT_EQ(stage.code(), ErrorCode::kInvalidArgument);
+    EXPECT_NE(stage.message().find(std::string(s.key) + " = "), std::string::npos) << stage.message();
+  }
+}
+
+#undef UL_SET
 
 }  // namespace
 }  // namespace ul::learn
