@@ -63,7 +63,7 @@ Result<LearnConfig> ParseLearnConfig(std::string_view text) {
   json root;
   try {
     root = json::parse(text.begin(), text.end());
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error, or out_of_range for a number past a double's range
     return Status(ErrorCode::kCorruptData, std::string("learn config: malformed JSON: ") + e.what());
   }
   if (!root.is_object()) return Status(ErrorCode::kInvalidArgument, "learn config: the document must be an object");

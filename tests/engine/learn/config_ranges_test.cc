@@ -175,8 +175,21 @@ TEST(ConfigRangesTest, RangeEdgesAndDefaultsAreAccepted) {
   }
 }
 
-// Infinite tau or smoothing (which a JSON number reaches only by overflowing) is refused by the
-// check and the stage alike, as are the bail-out settings the JSON does not expose.
+// A number beyond a double's range is malformed JSON to the parser (nlohmann throws
+// out_of_range 406, not a parse_error), never an infinite setting.
+TEST(ConfigRangesTest, NumberOverflowIsMalformedJson) {
+  for (const char* doc : {R"({"chow_liu": {"smoothing": 1e400}})", R"({"vocabulary": {"tau": -1e400}})"}) {
+    SCOPED_TRACE(doc);
+    const auto parsed = ParseLearnConfig(doc);
+    ASSERT_FALSE(parsed.ok());
+    EXPECT_EQ(parsed.status().code(), ErrorCode::kCorruptData);
+    EXPECT_NE(parsed.status().message().find("1e400"), std::string::npos) << parsed.status().message();
+  }
+}
+
+// Infinite tau or smoothing (which a JSON number reaches only by overflowing: tau, a float, past
+// 3.4e38) is refused by the check and the stage alike, as are the bail-out settings the JSON does
+// not expose.
 TEST(ConfigRangesTest, SettingsOutsideTheJsonAreRefusedByCheckAndStage) {
   constexpr double kInf = std::numeric_limits<double>::infinity();
   const std::vector<Setting> settings = {
