@@ -62,7 +62,8 @@ class WordTermTables {
   const float* ZeroObservationTotals() const { return zero_totals_.data(); }
 
   std::span<const uint32_t> Children(uint32_t q) const {
-    return {&children_[info_[q].child_begin], info_[q].child_end - info_[q].child_begin};
+    // data() + offset, not &children_[offset]: a tree without edges has no children at all.
+    return {children_.data() + info_[q].child_begin, info_[q].child_end - info_[q].child_begin};
   }
   int32_t Parent(uint32_t q) const { return info_[q].parent; }
 

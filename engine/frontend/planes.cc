@@ -288,27 +288,38 @@ Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const
   const size_t n = points.size();
   if (n == 0) return out;
 
-  // Cell keys from the bounding box.
-  Eigen::Vector3f lo = points[0], hi = points[0];
+  // Cell keys from the bounding box of the points within kGridRangeM of the sensor on every
+  // axis. A lidar return beyond that is damaged data (a scan with a coordinate of 1e31 m): such
+  // points are kept, and placed in the box's border cells, where no real return lies.
+  constexpr float kGridRangeM = 1000.0f;
+  const auto in_range = [](const Eigen::Vector3f& p) { return p.cwiseAbs().maxCoeff() <= kGridRangeM; };
+  const auto first = std::find_if(points.begin(), points.end(), in_range);
+  Eigen::Vector3f lo = first != points.end() ? *first : points[0], hi = lo;
   for (const auto& p : points) {
+    if (first != points.end() && !in_range(p)) continue;
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
   const float inv = 1.0f / config.cell_size_m;
-  uint64_t dims[3];
-  for (int a = 0; a < 3; ++a) dims[a] = static_cast<uint64_t>((hi[a] - lo[a]) * inv) + 3;
-  if (static_cast<double>(dims[0]) * static_cast<double>(dims[1]) * static_cast<double>(dims[2]) >
-      static_cast<double>(uint64_t{1} << 40)) {
+  // The extent in cells, in float as the keys below are (so both agree on every cell), tested in
+  // double before any cast (a float-to-integer cast that overflows is undefined).
+  float extent[3];
+  for (int a = 0; a < 3; ++a) extent[a] = (hi[a] - lo[a]) * inv;
+  if (!((double(extent[0]) + 3.0) * (double(extent[1]) + 3.0) * (double(extent[2]) + 3.0) <=
+        static_cast<double>(uint64_t{1} << 40))) {
     return Status(ErrorCode::kInvalidArgument,
                   "SegmentPlanes: the cloud spans more than 2^40 cells of " +
                       std::to_string(config.cell_size_m) + " m; points are far apart");
   }
+  uint64_t dims[3];
+  for (int a = 0; a < 3; ++a) dims[a] = static_cast<uint64_t>(extent[a]) + 3;
   // Cell coordinates start at 1 so every cell has neighbours with valid (non-negative) keys.
+  // Clamped to the box: the identity for the points that made it, the border cells for the rest.
+  const auto cell = [&](float v, float low, int a) {
+    return static_cast<uint64_t>(std::clamp((v - low) * inv, 0.0f, extent[a])) + 1;
+  };
   auto key_of = [&](const Eigen::Vector3f& p) {
-    const uint64_t ix = static_cast<uint64_t>((p.x() - lo.x()) * inv) + 1;
-    const uint64_t iy = static_cast<uint64_t>((p.y() - lo.y()) * inv) + 1;
-    const uint64_t iz = static_cast<uint64_t>((p.z() - lo.z()) * inv) + 1;
-    return ix + dims[0] * (iy + dims[1] * iz);
+    return cell(p.x(), lo.x(), 0) + dims[0] * (cell(p.y(), lo.y(), 1) + dims[1] * cell(p.z(), lo.z(), 2));
   };
   std::vector<uint64_t> packed(n);
   uint64_t max_key = 0;

@@ -40,7 +40,7 @@ void Put(std::string& out, const T* v, size_t n) {
 template <typename T>
 bool Take(std::string_view& in, T* v, size_t n) {
   if (n > in.size() / sizeof(T)) return false;
-  std::memcpy(v, in.data(), n * sizeof(T));
+  if (n > 0) std::memcpy(v, in.data(), n * sizeof(T));  // an empty vector's data() may be null
   in.remove_prefix(n * sizeof(T));
   return true;
 }

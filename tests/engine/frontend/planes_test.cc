@@ -144,8 +144,31 @@ TEST(PlanesTest, BadInputIsAnError) {
   // Points kilometres apart span too many cells.
   cfg = PlaneConfig();
   cfg.cell_size_m = 1e-4f;
-  std::vector<Eigen::Vector3f> far = {{0, 0, 0}, {1e4f, 1e4f, 1e4f}};
+  std::vector<Eigen::Vector3f> far = {{0, 0, 0}, {900.0f, 900.0f, 900.0f}};
   EXPECT_FALSE(SegmentPlanes(far, cfg).ok());
+}
+
+TEST(PlanesTest, PointsBeyondTheGridRangeGoToItsBorder) {
+  // A plane of points, and damaged returns far out (9e31 m on one axis, as the reader fuzz test
+  // makes them; once an overflowing cast that passed the cell-count test and shifted a radix key
+  // by 68 bits): the plane is found as without them, and every point keeps a segment.
+  std::vector<Eigen::Vector3f> pts;
+  for (int i = 0; i < 40; ++i) {
+    for (int j = 0; j < 40; ++j) pts.emplace_back(0.1f * i, 0.1f * j, 5.0f);
+  }
+  const auto clean = SegmentPlanes(pts, PlaneConfig());
+  ASSERT_TRUE(clean.ok()) << clean.status().ToString();
+  std::vector<Eigen::Vector3f> damaged = pts;
+  damaged.emplace_back(0.5f, 0.5f, 9e31f);
+  damaged.emplace_back(-3e38f, 1.0f, 1.0f);
+  const auto res = SegmentPlanes(damaged, PlaneConfig());
+  ASSERT_TRUE(res.ok()) << res.status().ToString();
+  ASSERT_EQ(res->segment.size(), damaged.size());
+  for (size_t i = 0; i < pts.size(); ++i) {
+    EXPECT_EQ(res->segment[i], clean->segment[i]) << i;
+    EXPECT_EQ(res->normal[i], clean->normal[i]) << i;
+  }
+  for (const Eigen::Vector3f& n : res->normal) EXPECT_TRUE(n.allFinite());
 }
 
 }  // namespace
