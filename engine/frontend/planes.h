@@ -61,8 +61,10 @@ struct PlaneResult {
 };
 
 /// Segments `points` (any metric frame, metres; the in-view camera-0 points in the pipeline).
-/// Empty input gives an empty result. kInvalidArgument for a non-finite point (names its index),
-/// a bad config (ValidatePlaneConfig), or a cloud spanning more than 2^40 cells. Deterministic; single-threaded.
+/// The cell grid covers the points within 1 km of the origin on every axis; points beyond (no
+/// lidar return, damaged data) are kept in its border cells. Empty input gives an empty result.
+/// kInvalidArgument for a non-finite point (names its index), a bad config (ValidatePlaneConfig),
+/// or a grid of more than 2^40 cells. Deterministic; single-threaded.
 Result<PlaneResult> SegmentPlanes(std::span<const Eigen::Vector3f> points, const PlaneConfig& config);
 
 /// Least-squares plane through points (PCA): unit normal (smallest eigenvector of the scatter),
