@@ -58,17 +58,16 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
   const uint32_t E = static_cast<uint32_t>(ex.num_exemplars());
   // Per word, its most frequent level (the base) and the exemplars off it.
   const std::vector<WordBaseLevel> base = BaseLevelPerWord(ex);
-  std::vector<uint8_t> base_level(V);
-  for (uint32_t q = 0; q < V; ++q) base_level[q] = base[q].level;
   std::vector<std::vector<uint32_t>> postings(V);
+  for (uint32_t q = 0; q < V; ++q) postings[q].reserve(base[q].num_off_base);
   for (uint32_t e = 0; e < E; ++e) {
     for (uint32_t q = 0; q < V; ++q) {
-      if (ex.level(e, q) != base_level[q]) postings[q].push_back(e);
+      if (ex.level(e, q) != base[q].level) postings[q].push_back(e);
     }
   }
   // d_q(l | state) - d_q(l | 0) at the base level: the part common to all exemplars.
   const auto base_delta = [&](uint32_t q, uint8_t state) {
-    return double(tables.Row(state, q)[base_level[q]]) - double(tables.Row(0, q)[base_level[q]]);
+    return double(tables.Row(state, q)[base[q].level]) - double(tables.Row(0, q)[base[q].level]);
   };
   // The rest, at level l.
   const auto extra = [&](uint32_t q, uint8_t state, uint8_t l) {
