@@ -39,15 +39,30 @@ HWY_INLINE void AddExpandedRow(DD d, const double* HWY_RESTRICT value, uint32_t 
 
 void AccumulateSparseBlocksImpl(const SparseEntryRange* ranges, size_t num_ranges,
                                 const SparseEntry* HWY_RESTRICT entries, const double* HWY_RESTRICT values,
-                                double* HWY_RESTRICT acc, uint8_t* HWY_RESTRICT touched) {
+                                double* HWY_RESTRICT acc, uint8_t* HWY_RESTRICT touched,
+                                SparseEntry* HWY_RESTRICT flat) {
+  static_assert(sizeof(SparseEntry) == sizeof(uint64_t));
   const DD d;
+  const hn::ScalableTag<uint64_t> d64;
+  const size_t N64 = hn::Lanes(d64);
+  // Gather: whole chunks (one 64-byte copy on AVX-512), so that runs of up to a chunk, most of
+  // them, take no branch of their own.
+  SparseEntry* end = flat;
   for (size_t r = 0; r < num_ranges; ++r) {
-    for (uint32_t k = ranges[r].begin; k < ranges[r].end; ++k) {
-      const uint32_t entry = entries[k].block_and_mask;
-      const uint32_t b = entry >> 8;
-      touched[b] = 1;  // a plain store: no entry waits on another's
-      AddExpandedRow(d, values + entries[k].value, entry & 0xFF, acc + size_t{b} * kSparseBlock);
-    }
+    const auto* from = reinterpret_cast<const uint64_t*>(entries + ranges[r].begin);
+    auto* to = reinterpret_cast<uint64_t*>(end);
+    const uint32_t n = ranges[r].end - ranges[r].begin;
+    uint32_t i = 0;
+    do {
+      for (size_t j = 0; j < kSparseGatherChunk; j += N64) hn::StoreU(hn::LoadU(d64, from + i + j), d64, to + i + j);
+      i += kSparseGatherChunk;
+    } while (i < n);
+    end += n;
+  }
+  for (const SparseEntry* e = flat; e != end; ++e) {
+    const uint32_t b = e->block_and_mask >> 8;
+    touched[b] = 1;  // a plain store: no entry waits on another's
+    AddExpandedRow(d, values + e->value, e->block_and_mask & 0xFF, acc + size_t{b} * kSparseBlock);
   }
 }
 
@@ -110,8 +125,8 @@ HWY_EXPORT(AccumulateSparseBlocksImpl);
 HWY_EXPORT(ListSparseBlocksImpl);
 
 void AccumulateSparseBlocks(std::span<const SparseEntryRange> ranges, const SparseEntry* entries,
-                            const double* values, double* acc, uint8_t* touched) {
-  HWY_DYNAMIC_DISPATCH(AccumulateSparseBlocksImpl)(ranges.data(), ranges.size(), entries, values, acc, touched);
+                            const double* values, double* acc, uint8_t* touched, SparseEntry* flat) {
+  HWY_DYNAMIC_DISPATCH(AccumulateSparseBlocksImpl)(ranges.data(), ranges.size(), entries, values, acc, touched, flat);
 }
 
 size_t ListSparseBlocks(size_t num_blocks, uint8_t* touched, const double* constant_of_slot,

@@ -35,10 +35,18 @@ struct SparseEntryRange {
 /// Bytes of a block-touched array for `num_blocks` blocks: rounded up for whole-vector scans.
 inline constexpr size_t SparseTouchedBytes(size_t num_blocks) { return (num_blocks + 63) / 64 * 64; }
 
+/// Entries copied at a time when a patch's runs are gathered into one list: an index keeps this
+/// many entries of padding past its last run.
+inline constexpr uint32_t kSparseGatherChunk = 8;
+
 /// For every entry k of `ranges`, in order, its block b and mask m: acc[8b + j] += the entry's
-/// delta for each lane j in m, and += +0.0 for the others; touched[b] = 1.
+/// delta for each lane j in m, and += +0.0 for the others; touched[b] = 1. The runs are first
+/// gathered into `flat` by whole chunks, so that the adds run as one loop (a loop per run
+/// mispredicts its exit on most runs, which are a few entries long): `entries` must be readable
+/// kSparseGatherChunk entries past every range's end, and `flat` needs room for all the ranges'
+/// entries plus kSparseGatherChunk.
 void AccumulateSparseBlocks(std::span<const SparseEntryRange> ranges, const SparseEntry* entries,
-                            const double* values, double* acc, uint8_t* touched);
+                            const double* values, double* acc, uint8_t* touched, SparseEntry* flat);
 
 /// For each touched block b (touched[b] != 0, ascending), for each lane j whose sum acc[s] is
 /// not zero (s = 8b + j), in lane order: ids[n] = exemplar_of_slot[s], values[n] =

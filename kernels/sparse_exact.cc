@@ -131,6 +131,7 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
     b.pair_terms = static_cast<uint32_t>(merged.size());
     b.pair = AppendEntries(merged, &values);
   }
+  entries_.resize(entries_.size() + kSparseGatherChunk, SparseEntry{0, 0});  // read past the last run by the gather
   values.resize(values.size() + kSparseBlock, 0.0);  // the prefetches reach a line past a bundle's start
   if (values.size() > UINT32_MAX) throw std::length_error("sparse_exact: index too large");
   entry_values_ = std::move(values);
@@ -173,6 +174,8 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
   double common = 0.0;
   uint64_t terms = observed.size();
   size_t num_entries = 0;
+  // The headers asked for all at once (their addresses need no load), before the loop waits on them.
+  for (uint32_t q : observed) __builtin_prefetch(&bundles_[q]);
   for (uint32_t q : observed) {
     const Bundle& b = bundles_[q];
     // Branchless: the bundle headers are scattered loads, and a branch on each one's parent bit
@@ -201,6 +204,7 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
     std::vector<uint8_t> touched;
     std::vector<uint32_t> ids;
     std::vector<double> values;
+    std::vector<SparseEntry> flat;
   };
   thread_local Scratch scratch;
   if (scratch.num_blocks < num_blocks_) {
@@ -214,8 +218,9 @@ void SparseExactIndex::Evaluate(std::span<const uint32_t> observed, LikelihoodOu
     scratch.ids.resize(max_listed);
     scratch.values.resize(max_listed);
   }
+  if (scratch.flat.size() < num_entries + kSparseGatherChunk) scratch.flat.resize(2 * num_entries + kSparseGatherChunk);
   AccumulateSparseBlocks({ranges.data(), num_ranges}, entries_.data(), entry_values_.data(), scratch.acc.get(),
-                         scratch.touched.data());
+                         scratch.touched.data(), scratch.flat.data());
   const size_t n = ListSparseBlocks(num_blocks_, scratch.touched.data(), constant_of_slot_.get(),
                                     exemplar_of_slot_.data(), common, scratch.acc.get(), scratch.ids.data(),
                                     scratch.values.data());

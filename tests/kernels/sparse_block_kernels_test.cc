@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 #include <vector>
 
@@ -44,9 +45,15 @@ TEST_P(SparseBlockKernelsTest, MatchScalarDefinitions) {
       }
       rows.push_back(row);
     }
-    // Three ranges, the middle one empty.
-    const std::vector<SparseEntryRange> ranges = {{0, num_entries / 2}, {num_entries / 2, num_entries / 2},
-                                                  {num_entries / 2, num_entries}};
+    // Ranges of 0 to 19 entries (within a gather chunk, a chunk exactly, several chunks).
+    std::vector<SparseEntryRange> ranges;
+    for (uint32_t begin = 0; begin < num_entries;) {
+      const uint32_t end = std::min(num_entries, begin + std::uniform_int_distribution<uint32_t>(0, 19)(rng));
+      ranges.push_back({begin, end});
+      begin = end;
+    }
+    // The index's padding past its last run, which the gather reads.
+    entries.resize(entries.size() + kSparseGatherChunk, SparseEntry{0, 0});
     std::vector<double> constant(slots);
     std::vector<uint32_t> exemplar_of_slot(slots);
     for (size_t s = 0; s < slots; ++s) {
@@ -87,7 +94,8 @@ TEST_P(SparseBlockKernelsTest, MatchScalarDefinitions) {
     auto acc = hwy::AllocateAligned<double>(slots);
     std::fill(acc.get(), acc.get() + slots, 0.0);
     std::vector<uint8_t> touched(SparseTouchedBytes(num_blocks), 0);
-    AccumulateSparseBlocks(ranges, entries.data(), values.data(), acc.get(), touched.data());
+    std::vector<SparseEntry> flat(num_entries + kSparseGatherChunk);
+    AccumulateSparseBlocks(ranges, entries.data(), values.data(), acc.get(), touched.data(), flat.data());
     EXPECT_EQ(touched, want_touched);
     for (size_t s = 0; s < slots; ++s) EXPECT_EQ(acc[s], want_acc[s]) << "slot " << s;
 
