@@ -37,7 +37,7 @@ inline constexpr size_t SparseTouchedBytes(size_t num_blocks) { return (num_bloc
 
 /// Entries copied at a time when a patch's runs are gathered into one list: an index keeps this
 /// many entries of padding past its last run.
-inline constexpr uint32_t kSparseGatherChunk = 8;
+inline constexpr uint32_t kSparseGatherChunk = 16;
 
 /// For every entry k of `ranges`, in order, its block b and mask m: acc[8b + j] += the entry's
 /// delta for each lane j in m, and += +0.0 for the others; touched[b] = 1. The runs are first
