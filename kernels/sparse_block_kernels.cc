@@ -45,7 +45,7 @@ void AccumulateSparseBlocksImpl(const SparseEntryRange* ranges, size_t num_range
   const DD d;
   const hn::ScalableTag<uint64_t> d64;
   const size_t N64 = hn::Lanes(d64);
-  // Gather: whole chunks (one 64-byte copy on AVX-512), so that runs of up to a chunk, most of
+  // Gather: whole chunks (two 64-byte copies on AVX-512), so that runs of up to a chunk, most of
   // them, take no branch of their own.
   SparseEntry* end = flat;
   for (size_t r = 0; r < num_ranges; ++r) {
