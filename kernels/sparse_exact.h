@@ -32,23 +32,32 @@
 //
 // Cost model per patch of O observed words (KITTI-trained model: O ~ 9.7, E = 4,693, the first
 // 100 patches of 02; paper-sized random model: O ~ 29, E = 1,055, 200 patches): per observed word
-// its 48-byte bundle header, a parent bit test (branchless: the headers are scattered loads) and
-// three prefetches of its entries and deltas; per entry (~142 on KITTI for 294 corrections, ~172
-// on the random model for 508): 8 bytes of entry, its deltas (8 bytes each), one touched-flag
-// byte stored, one expanding load and one 64-byte load-add-store of the block (AVX-512; the row
-// built in memory and two vector adds on AVX2, four on SSE4, eight scalar); per patch a SIMD scan
-// of the E / 8 touched flags; per touched block (~75 on the random model) one compare, the
-// constants added and the listed lanes' ids and values compress-stored (12 bytes a listed
-// exemplar: ~149 on KITTI, ~294 on the random model), the block reset. Limits (perf, random
-// model): the block updates ~50% (each waits on its expanding load from a scattered place of the
-// index), the headers ~25%, the listing ~17%. The floors of bench/correction_floors.h (one scalar
-// add per correction) bound per-exemplar kernels, not this one.
+// a prefetch of its 48-byte bundle header (all asked for before the first is read), the header,
+// a parent bit test (branchless: the headers are scattered loads) and three prefetches of its
+// entries and deltas; per run (bundle or pair fix; ~40 on the random model, ~12 on KITTI) one
+// 128-byte copy of its entries into the patch's list (more for runs past 16 entries); per entry
+// (~142 on KITTI for 294 corrections, ~172 on the random model for 508): 8 bytes of entry, its
+// deltas (8 bytes each), one touched-flag byte stored, one expanding load and one 64-byte
+// load-add-store of the block (AVX-512; the row built in memory and two vector adds on AVX2,
+// four on SSE4, eight scalar); per patch a SIMD scan of the E / 8 touched flags; per touched
+// block (~75 on the random model) one compare, the constants added and the listed lanes' ids and
+// values compressed and stored whole (12 bytes a listed exemplar: ~149 on KITTI, ~294 on the
+// random model), the block reset. Limits (perf, random model, session 7): the adds ~35%, the
+// headers and gather ~25%, the listing ~25%, the output copy ~5%. The adds run near the issue
+// rate: neither removing every expanding load (a broadcast of a value the entry carries) nor
+// splitting the most reached block's chain of adds over two accumulator sets made them faster
+// (timing-only variants, session 7). The floors of bench/correction_floors.h (one scalar add
+// per correction) bound per-exemplar kernels, not this one.
 // Measured and dropped: (session 5) listing by a SIMD pass over all E accumulators, one
 // contiguous list per patch, each accumulator beside its constant; (session 6) full 64-byte delta
 // rows (an index of 3.5 MB, slower than compact deltas), a full load and a permutation instead
 // of the expanding load (split cache lines), listing blocks on first touch with a mask OR per
 // entry (a chain through the mask byte: 1.38x -> 1.17x), Highway Compress + whole stores
-// instead of CompressStore (2x slower), two accumulator sets alternating by bundle.
+// instead of CompressStore (2x slower), two accumulator sets alternating by bundle; (session 7)
+// per-word runs with one broadcast delta per word and state instead of bundles (a branchy loop
+// over each observed word's children and more runs: 1.5x slower), prefetching every line of a
+// bundle's deltas, two patches a pass with their adds interleaved (no faster), gathering in
+// chunks of 8 entries (KITTI's ~12-entry bundles then loop: 1-12% slower there).
 // Nothing scales with V; nothing scales with E but the build (the order: one pass over the
 // postings of each placed exemplar's words; the whole evaluator, term tables included, builds
 // in ~0.09 s on KITTI) and the flag scan (E / 64 byte compares). Build: bundles hold each

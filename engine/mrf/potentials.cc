@@ -251,7 +251,7 @@ float TemporalLinkScale(TemporalTerm term, int32_t shared_points, size_t earlier
     case TemporalTerm::kConfidence: return ConfidenceScale(earlier_posterior, later_posterior);
     case TemporalTerm::kAgreement: return AgreementScale(earlier_posterior, later_posterior);
     case TemporalTerm::kPullCap:
-      UL_CHECK(term != TemporalTerm::kPullCap);  // a link set's scales: PullCapScales
+      UL_CHECK(!"TemporalLinkScale: pull_cap scales a whole link set at once; call PullCapScales");
       break;
     case TemporalTerm::kPotts: break;
   }
