@@ -15,6 +15,35 @@ namespace hn = hwy::HWY_NAMESPACE;
 
 using DD = hn::ScalableTag<double>;
 
+#if HWY_TARGET > HWY_AVX3 && HWY_TARGET != HWY_SCALAR
+// Vectors of N = 2 or 4 doubles (SSE4, AVX2, ...): for each pattern m of a vector's N lanes,
+// the lanes the expansion and the compression take. expand[m][j]: the row's lane j takes the
+// compact value of that rank (the lanes outside m are zeroed after); compress[m][i]: output lane
+// i takes m's i-th set lane. Namespace-level tables: Highway 1.0.3's own for Compress and
+// CompressStore are function-local arrays that GCC copies onto the stack on every call (a `rep
+// movs` per call: the listing ran 10x slower on AVX2 than on AVX-512).
+template <size_t N>
+struct LanePatterns {
+  int64_t expand[1 << N][N] = {};
+  int64_t compress[1 << N][N] = {};
+  int32_t compress32[1 << N][N] = {};
+  constexpr LanePatterns() {
+    for (size_t m = 0; m < (size_t{1} << N); ++m) {
+      for (size_t j = 0, rank = 0; j < N; ++j) {
+        if (!(m >> j & 1)) continue;
+        expand[m][j] = static_cast<int64_t>(rank);
+        compress[m][rank] = static_cast<int64_t>(j);
+        compress32[m][rank] = static_cast<int32_t>(j);
+        ++rank;
+      }
+    }
+  }
+};
+constexpr size_t kLanes = hn::MaxLanes(DD());
+static_assert(kLanes == 2 || kLanes == 4);
+constexpr LanePatterns<kLanes> kLanePatterns;
+#endif
+
 // acc[0 .. 7] += the entry's row: `value` holds its popcount(mask) deltas in lane order, and the
 // lanes outside the mask add +0.0.
 HWY_INLINE void AddExpandedRow(DD d, const double* HWY_RESTRICT value, uint32_t mask, double* HWY_RESTRICT acc) {
@@ -24,16 +53,25 @@ HWY_INLINE void AddExpandedRow(DD d, const double* HWY_RESTRICT value, uint32_t 
   // load and a permutation, which splits a cache line on most entries).
   const hn::Vec512<double> row{_mm512_maskz_expandloadu_pd(static_cast<__mmask8>(mask), value)};
   hn::Store(hn::Add(hn::Load(d, acc), row), d, acc);
-#else
-  // Narrower vectors: the row built in memory, then added vector by vector.
-  HWY_ALIGN double row[kSparseBlock];
+#elif HWY_TARGET == HWY_SCALAR
+  (void)d;
   for (uint32_t j = 0, rank = 0; j < kSparseBlock; ++j) {
     const bool in_mask = mask >> j & 1;
-    row[j] = in_mask ? value[rank] : 0.0;
+    acc[j] += in_mask ? value[rank] : 0.0;
     rank += in_mask;
   }
-  const size_t N = hn::Lanes(d);
-  for (size_t j = 0; j < kSparseBlock; j += N) hn::Store(hn::Add(hn::Load(d, acc + j), hn::Load(d, row + j)), d, acc + j);
+#else
+  // Per vector of the block: the next deltas loaded whole (the value stream is padded past its
+  // end), permuted into the pattern's lanes and the others zeroed, all in registers (a row built
+  // in memory by scalar stores cannot be forwarded to the vector loads that read it).
+  for (size_t j = 0; j < kSparseBlock; j += kLanes) {
+    const uint8_t bits = static_cast<uint8_t>(mask >> j & ((1u << kLanes) - 1));
+    const auto compact = hn::LoadU(d, value);
+    const auto row = hn::IfThenElseZero(hn::LoadMaskBits(d, &bits),
+                                        hn::TableLookupLanes(compact, hn::SetTableIndices(d, kLanePatterns.expand[bits])));
+    hn::Store(hn::Add(hn::Load(d, acc + j), row), d, acc + j);
+    value += hwy::PopCount(bits);
+  }
 #endif
 }
 
@@ -103,10 +141,19 @@ size_t ListSparseBlocksImpl(size_t num_blocks, uint8_t* HWY_RESTRICT touched,
         _mm256_storeu_si256(reinterpret_cast<__m256i*>(ids + n), _mm256_maskz_compress_epi32(k, slot_ids));
         _mm512_storeu_pd(values + n, _mm512_maskz_compress_pd(k, v.raw));
         n += static_cast<size_t>(hwy::PopCount(bits));
+#elif HWY_TARGET == HWY_SCALAR
+        (void)du;
+        ids[n] = exemplar_of_slot[s];
+        hn::StoreU(v, d, values + n);
+        n += bits & 1;
 #else
-        hn::CompressStore(hn::LoadU(du, exemplar_of_slot + s),
-                          hn::LoadMaskBits(du, reinterpret_cast<const uint8_t*>(&bits)), du, ids + n);
-        n += hn::CompressStore(v, listed, d, values + n);
+        // The same in registers with the namespace-level permutations, stored whole.
+        const auto pattern = static_cast<uint8_t>(bits);
+        hn::StoreU(hn::TableLookupLanes(hn::LoadU(du, exemplar_of_slot + s),
+                                        hn::SetTableIndices(du, kLanePatterns.compress32[pattern])),
+                   du, ids + n);
+        hn::StoreU(hn::TableLookupLanes(v, hn::SetTableIndices(d, kLanePatterns.compress[pattern])), d, values + n);
+        n += hwy::PopCount(pattern);
 #endif
       }
     }

@@ -43,8 +43,9 @@ inline constexpr uint32_t kSparseGatherChunk = 16;
 /// delta for each lane j in m, and += +0.0 for the others; touched[b] = 1. The runs are first
 /// gathered into `flat` by whole chunks, so that the adds run as one loop (a loop per run
 /// mispredicts its exit on most runs, which are a few entries long): `entries` must be readable
-/// kSparseGatherChunk entries past every range's end, and `flat` needs room for all the ranges'
-/// entries plus kSparseGatherChunk.
+/// kSparseGatherChunk entries past every range's end, `values` kSparseBlock deltas past every
+/// entry's own (narrower targets load whole vectors of them), and `flat` needs room for all the
+/// ranges' entries plus kSparseGatherChunk.
 void AccumulateSparseBlocks(std::span<const SparseEntryRange> ranges, const SparseEntry* entries,
                             const double* values, double* acc, uint8_t* touched, SparseEntry* flat);
 

@@ -132,7 +132,9 @@ SparseExactIndex::SparseExactIndex(const ExemplarModel& model, const WordTermTab
     b.pair = AppendEntries(merged, &values);
   }
   entries_.resize(entries_.size() + kSparseGatherChunk, SparseEntry{0, 0});  // read past the last run by the gather
-  values.resize(values.size() + kSparseBlock, 0.0);  // the prefetches reach a line past a bundle's start
+  // Read past the last entry's deltas: the prefetches (a line past a bundle's start) and the
+  // narrower targets' whole-vector loads.
+  values.resize(values.size() + kSparseBlock, 0.0);
   if (values.size() > UINT32_MAX) throw std::length_error("sparse_exact: index too large");
   entry_values_ = std::move(values);
 }

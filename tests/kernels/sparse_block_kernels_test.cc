@@ -52,8 +52,10 @@ TEST_P(SparseBlockKernelsTest, MatchScalarDefinitions) {
       ranges.push_back({begin, end});
       begin = end;
     }
-    // The index's padding past its last run, which the gather reads.
+    // The index's padding past its last run and its last deltas, which the gather and the
+    // narrower targets' whole-vector loads read.
     entries.resize(entries.size() + kSparseGatherChunk, SparseEntry{0, 0});
+    values.resize(values.size() + kSparseBlock, 0.0);
     std::vector<double> constant(slots);
     std::vector<uint32_t> exemplar_of_slot(slots);
     for (size_t s = 0; s < slots; ++s) {
