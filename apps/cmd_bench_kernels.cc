@@ -13,6 +13,8 @@
 #include "apps/frontend_data.h"
 #include "engine/frontend/frontend.h"
 #include "engine/io/atomic_file.h"
+#include "engine/learn/classifier.h"
+#include "engine/learn/exemplars.h"
 #include "engine/learn/model_file.h"
 #include "engine/learn/observations.h"
 #include "engine/learn/training.h"
@@ -71,6 +73,34 @@ std::vector<std::vector<uint32_t>> PatchesFromData(const learn::TrainedModel& mo
   return patches;
 }
 
+// The bail-out and random-model settings through the learn side's own checks (the kernels
+// abort on what these refuse: NaN passes CLI11's range checks), each problem named by its option.
+void CheckSettings(const BenchKernelsArgs& a) {
+  const auto fail = [](const char* option, const frontend::ConfigProblem& p) {
+    throw CommandError{std::string("bench kernels: ") + option + " = " + p.value + "; expected " + p.expected};
+  };
+  learn::ClassifierConfig classifier;
+  classifier.bailout = a.bailout;
+  if (const auto p = learn::ValidateClassifierConfig(classifier)) {
+    fail(p->field == "bailout_epsilon" ? "--epsilon" : p->field == "margin_nats" ? "--margin" : "--posterior-tolerance",
+         *p);
+  }
+  if (!(a.min_seconds >= 0.0 && a.min_seconds <= 600.0)) {
+    throw CommandError{"bench kernels: --min-seconds = " + std::to_string(a.min_seconds) + "; expected in [0, 600]"};
+  }
+  if (!a.random) return;
+  // The random model's true positive rate is fixed (0.35), so only --false-positive can be out of range.
+  const kernels::SensorModel sensor{a.model_options.true_positive, a.model_options.false_positive};
+  if (const auto p = learn::ValidateSensorConfig(sensor)) fail("--false-positive", *p);
+  // The reference layout holds one level byte per exemplar and word; the kernels' copies a few more.
+  const uint64_t levels = uint64_t{a.model_options.num_words} * a.model_options.num_exemplars;
+  if (levels > (uint64_t{1} << 30)) {
+    throw CommandError{"bench kernels: --words " + std::to_string(a.model_options.num_words) + " x --exemplars " +
+                       std::to_string(a.model_options.num_exemplars) + " is " + std::to_string(levels) +
+                       " exemplar-word levels; expected at most 2^30 (1 GiB in the reference layout alone)"};
+  }
+}
+
 int RunBenchKernels(const BenchKernelsArgs& a) {
   const bool from_model = !a.model.empty();
   if (from_model == a.random) {
@@ -79,6 +109,7 @@ int RunBenchKernels(const BenchKernelsArgs& a) {
   if (!from_model && (!a.data.empty() || !a.sequences.empty())) {
     throw CommandError{"bench kernels: --data and --sequences need --model"};
   }
+  CheckSettings(a);
   if (!a.simd_target.empty() && !simd::ForceTarget(a.simd_target)) {
     std::string have;
     for (const auto& t : simd::AvailableTargetNames()) have += (have.empty() ? "" : ", ") + t;
@@ -191,22 +222,22 @@ const CommandRegistrar kRegistrar{
           ->default_val(2)->check(CLI::Range(1u, 16u));
       sub->add_option("--classes", a->model_options.num_classes, "Random model: classes")
           ->default_val(7)->check(CLI::Range(1u, 1000u));
-      sub->add_option("--false-positive", a->model_options.false_positive, "Sensor FP rate")
-          ->default_val(0.0)->check(CLI::Range(0.0, 1.0));
+      // The bail-out and sensor settings are range-checked by CheckSettings (the learn side's
+      // checks); CLI11's own range check lets NaN through.
+      sub->add_option("--false-positive", a->model_options.false_positive,
+                      "Random model: sensor false-positive rate, in [0, true positive rate 0.35)")
+          ->default_val(0.0);
       sub->add_option("--seed", a->model_options.seed, "Random model seed")->default_val(1);
-      sub->add_option("--epsilon", a->bailout.epsilon, "Bail-out probability")
-          ->default_val(1e-6)->check(CLI::Range(1e-300, 0.999999));
+      sub->add_option("--epsilon", a->bailout.epsilon, "Bail-out probability, in (0, 1)")->default_val(1e-6);
       sub->add_flag("--hoeffding", a->bailout.hoeffding, "Hoeffding instead of Bennett");
       sub->add_option("--block-words", a->bailout.block_words, "Words per bail-out block (0: 32)")
           ->default_val(0)->check(CLI::Range(0u, 1u << 20));
-      sub->add_option("--margin", a->bailout.margin_nats, "Extra nats on every threshold")
-          ->default_val(0.0)->check(CLI::Range(0.0, 1e6));
+      sub->add_option("--margin", a->bailout.margin_nats, "Extra nats on every threshold, >= 0")->default_val(0.0);
       sub->add_option("--posterior-tolerance", a->bailout.posterior_tolerance,
                       "Class-aware bail-out: discarded exemplars move no class posterior by more "
-                      "than this (0: the paper's test alone)")
-          ->default_val(1e-2)->check(CLI::Range(0.0, 1.0));
-      sub->add_option("--min-seconds", a->min_seconds, "Minimum timing per kernel")
-          ->default_val(0.3)->check(CLI::Range(0.0, 600.0));
+                      "than this (0: the paper's test alone), >= 0")
+          ->default_val(1e-2);
+      sub->add_option("--min-seconds", a->min_seconds, "Minimum timing per kernel, in [0, 600]")->default_val(0.3);
       return [a] { return RunBenchKernels(*a); };
     }};
 

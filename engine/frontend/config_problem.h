@@ -2,8 +2,9 @@
 // A stage setting outside its range: the field and what it must be. Each stage's options
 // struct has one Validate...Config function returning this (front end: superpixels.h, planes.h,
 // patches.h; learn, which depends on the front end: vocabulary.h, quantiser.h, chow_liu.h,
-// classifier.h); the stage and the learn config parser (engine/learn/config.cc) both call it,
-// so the ranges they enforce are one and the same.
+// classifier.h, exemplars.h for the sensor and exemplars sections); the stage and the learn
+// config parser (engine/learn/config.cc) both call it, so the ranges they enforce are one and
+// the same.
 #pragma once
 
 #include <optional>

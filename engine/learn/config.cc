@@ -8,6 +8,7 @@
 #include <set>
 
 #include "engine/io/atomic_file.h"
+#include "engine/learn/exemplars.h"
 
 namespace ul::learn {
 namespace {
@@ -147,15 +148,13 @@ Result<LearnConfig> ParseLearnConfig(std::string_view text) {
     Section s(root, "sensor", &status);
     s.Get("true_positive", &c.sensor.true_positive);
     s.Get("false_positive", &c.sensor.false_positive);
-    s.Check(c.sensor.true_positive > 0.0f && c.sensor.true_positive <= 1.0f, "true_positive", "in (0, 1]");
-    s.Check(c.sensor.false_positive >= 0.0f && c.sensor.false_positive < c.sensor.true_positive, "false_positive",
-            "in [0, true_positive)");
+    s.Check(ValidateSensorConfig(c.sensor));
     s.RejectUnknown();
   }
   {
     Section s(root, "exemplars", &status);
     s.Get("min_purity", &c.min_purity);
-    s.Check(c.min_purity > 0.0 && c.min_purity <= 1.0, "min_purity", "in (0, 1]");
+    s.Check(ValidateExemplarConfig(c.min_purity));
     s.RejectUnknown();
   }
   {

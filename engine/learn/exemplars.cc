@@ -6,6 +6,21 @@
 
 namespace ul::learn {
 
+std::optional<frontend::ConfigProblem> ValidateSensorConfig(const kernels::SensorModel& sensor) {
+  frontend::FirstConfigProblem problem;
+  problem.Check(sensor.true_positive > 0.0f && sensor.true_positive <= 1.0f, "true_positive", sensor.true_positive,
+                "in (0, 1]");
+  problem.Check(sensor.false_positive >= 0.0f && sensor.false_positive < sensor.true_positive, "false_positive",
+                sensor.false_positive, "in [0, true_positive)");
+  return problem.problem();
+}
+
+std::optional<frontend::ConfigProblem> ValidateExemplarConfig(double min_purity) {
+  frontend::FirstConfigProblem problem;
+  problem.Check(min_purity > 0.0 && min_purity <= 1.0, "min_purity", min_purity, "in (0, 1]");
+  return problem.problem();
+}
+
 std::vector<float> TwoLevelExistence(const kernels::ChowLiuTables& tree, const kernels::SensorModel& sensor) {
   const size_t V = tree.num_words();
   std::vector<float> pe1(V * 2);

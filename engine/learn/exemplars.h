@@ -5,13 +5,25 @@
 
 #include <cstdint>
 #include <span>
+#include <optional>
 #include <vector>
 
+#include "engine/frontend/config_problem.h"
 #include "engine/learn/observations.h"
 #include "engine/status.h"
 #include "kernels/exemplar_model.h"
 
 namespace ul::learn {
+
+/// The first detector-model setting outside its range (config section "sensor"), named by its
+/// config key: true_positive in (0, 1], false_positive in [0, true_positive) (eq. 2; a detector
+/// that fires as often without the word as with it carries no evidence); nullopt when both are.
+/// Train and the learn config parser both check with it.
+std::optional<frontend::ConfigProblem> ValidateSensorConfig(const kernels::SensorModel& sensor);
+
+/// The same for the exemplar selection (config section "exemplars", LearnConfig::min_purity):
+/// min_purity in (0, 1].
+std::optional<frontend::ConfigProblem> ValidateExemplarConfig(double min_purity);
 
 /// Per-word level values for single-observation exemplars: level_pe1[q * 2 + b] = pi_q(b) by
 /// eq. (10), prior m_q = tree.p_z1[q] (SPEC section 3).

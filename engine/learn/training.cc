@@ -122,6 +122,9 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
   auto say = [&](const std::string& msg) {
     if (progress) progress(msg);
   };
+  // The sections no step below checks itself (each step checks its own), before any work.
+  UL_RETURN_IF_ERROR(frontend::ConfigProblemStatus("Train", ValidateSensorConfig(config.sensor)));
+  UL_RETURN_IF_ERROR(frontend::ConfigProblemStatus("Train", ValidateExemplarConfig(config.min_purity)));
   if (frames.empty()) return Status(ErrorCode::kInvalidArgument, "Train: no training frames");
   const auto K = static_cast<size_t>(class_map.num_classes());
   if (K == 0) return Status(ErrorCode::kInvalidArgument, "Train: the class map has no classes");

@@ -70,7 +70,9 @@ using ProgressFn = std::function<void(std::string_view)>;
 /// Chow-Liu tree (all patches), exemplars (labelled patches with purity >= min_purity), class
 /// priors (labelled patch counts), spatial co-occurrence (edges between labelled patches).
 /// kInvalidArgument for no frames, a bad frame, a feature-dimension mismatch, no exemplars, or
-/// a bad config; errors of the steps pass through.
+/// a bad config (the sensor and exemplars sections, ValidateSensorConfig and
+/// ValidateExemplarConfig, checked first; the others by the steps that use them); errors of
+/// the steps pass through.
 Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::ClassMap& class_map,
                              const LearnConfig& config, const ProgressFn& progress = {});
 

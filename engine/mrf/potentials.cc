@@ -94,8 +94,10 @@ std::vector<float> PatchWeights(PatchWeight weight, std::span<const size_t> patc
 
 int WeightScaleLevel(float weight) {
   if (!(weight > 0.0f)) return kMinPairScaleLevel;  // also NaN
-  const long level = std::lround(std::log2(double(weight)) * kPairScaleLevelsPerOctave);
-  return int(std::clamp(level, long(kMinPairScaleLevel), long(kMaxPairScaleLevel)));
+  // Clamped before rounding: lround of an infinite weight's level has no defined value (the
+  // same result for every level in range, as the clamp's bounds are integers).
+  const double level = std::log2(double(weight)) * kPairScaleLevelsPerOctave;
+  return int(std::lround(std::clamp(level, double(kMinPairScaleLevel), double(kMaxPairScaleLevel))));
 }
 
 int PairScaleLevel(float weight_a, float weight_b) {

@@ -54,8 +54,8 @@ inline constexpr int kPairScaleLevelsPerOctave = 4;
 inline constexpr int kMinPairScaleLevel = -10 * kPairScaleLevelsPerOctave;  ///< scale 2^-10
 inline constexpr int kMaxPairScaleLevel = 10 * kPairScaleLevelsPerOctave;
 inline constexpr int kNumPairScaleLevels = kMaxPairScaleLevel - kMinPairScaleLevel + 1;
-/// round(log2(w) * kPairScaleLevelsPerOctave), clamped to the levels above (a weight of 0 gives
-/// the smallest).
+/// round(log2(w) * kPairScaleLevelsPerOctave), clamped to the levels above (a weight of 0 or NaN
+/// gives the smallest, an infinite one the largest).
 int WeightScaleLevel(float weight);
 /// The level of min(w_a, w_b): min(WeightScaleLevel(w_a), WeightScaleLevel(w_b)) (the rounding
 /// is monotone), so a window finds each patch's level once, not each edge's.

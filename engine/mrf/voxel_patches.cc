@@ -11,9 +11,20 @@
 
 namespace ul::mrf {
 namespace {
+// 21 bits per axis: a cell and its neighbours have |coordinate| <= kMaxCell + 1 < kOff.
+constexpr int64_t kOff = 1 << 20;
+constexpr int64_t kMaxCell = kOff - 2;
 uint64_t Key(int64_t x, int64_t y, int64_t z) {
-  constexpr int64_t kOff = 1 << 20;
   return uint64_t(x + kOff) << 42 | uint64_t(y + kOff) << 21 | uint64_t(z + kOff);
+}
+
+// The point's cell coordinate on one axis, or false when it is not finite or beyond kMaxCell
+// cells: tested in double before the cast, which would be undefined if it overflowed.
+bool CellCoordinate(float v, float voxel_m, int64_t* cell) {
+  const float c = std::floor(v / voxel_m);
+  if (!(std::abs(double(c)) <= double(kMaxCell))) return false;
+  *cell = int64_t(c);
+  return true;
 }
 }  // namespace
 
@@ -24,10 +35,11 @@ VoxelPatches MakeVoxelPatches(std::span<const io::LidarPoint> points,
   std::vector<std::array<int64_t, 3>> cell_coord;
   std::vector<int32_t> cell_of_point(points.size(), -1), cell_count;
   for (size_t k = 0; k < points.size(); ++k) {
-    if (!in_view[k]) continue;
-    const int64_t x = int64_t(std::floor(points[k].x / voxel_m));
-    const int64_t y = int64_t(std::floor(points[k].y / voxel_m));
-    const int64_t z = int64_t(std::floor(points[k].z / voxel_m));
+    int64_t x = 0, y = 0, z = 0;
+    if (!in_view[k] || !CellCoordinate(points[k].x, voxel_m, &x) || !CellCoordinate(points[k].y, voxel_m, &y) ||
+        !CellCoordinate(points[k].z, voxel_m, &z)) {
+      continue;
+    }
     auto [it, inserted] = cell_of_key.try_emplace(Key(x, y, z), int32_t(cell_coord.size()));
     if (inserted) {
       cell_coord.push_back({x, y, z});

@@ -21,8 +21,9 @@ struct VoxelPatches {
 };
 
 /// Groups the points with in_view[k] != 0 by `voxel_m` cubes (lidar frame); voxels with fewer
-/// than `min_points` points form no patch. Patch ids follow the first point of each voxel in
-/// file order. Deterministic.
+/// than `min_points` points form no patch. A point with a coordinate that is not finite or lies
+/// more than 2^20 - 2 voxels from the origin (about 2,000 km at 2 m: damaged data) is in no
+/// voxel. Patch ids follow the first point of each voxel in file order. Deterministic.
 VoxelPatches MakeVoxelPatches(std::span<const io::LidarPoint> points,
                               std::span<const uint8_t> in_view, float voxel_m = 2.0f,
                               int min_points = 10);

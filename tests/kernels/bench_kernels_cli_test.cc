@@ -73,4 +73,40 @@ TEST(BenchKernelsCliTest, BadOptionsFailClearly) {
   EXPECT_EQ(r.exit_code, 2) << r.output;
 }
 
+// Settings CLI11's range checks let through (NaN passes them) or that only the learn side's
+// checks (ValidateClassifierConfig, ValidateSensorConfig) know: each exits 1 naming the option and
+// what it must be, where the kernels' UL_CHECK used to abort (exit 134).
+TEST(BenchKernelsCliTest, OutOfRangeSettingsAreRefusedNamingTheOption) {
+  const struct {
+    const char* args;
+    const char* message;
+  } cases[] = {
+      {"--epsilon nan", "--epsilon = nan; expected in (0, 1)"},
+      {"--epsilon 0", "--epsilon = 0.000000; expected in (0, 1)"},
+      {"--epsilon 1", "--epsilon = 1.000000; expected in (0, 1)"},
+      {"--margin nan", "--margin = nan; expected >= 0"},
+      {"--margin -1", "--margin = -1.000000; expected >= 0"},
+      {"--posterior-tolerance nan", "--posterior-tolerance = nan; expected >= 0"},
+      {"--posterior-tolerance -0.5", "--posterior-tolerance = -0.500000; expected >= 0"},
+      {"--false-positive nan", "--false-positive = nan; expected in [0, true_positive)"},
+      {"--false-positive -0.1", "--false-positive = -0.100000; expected in [0, true_positive)"},
+      {"--false-positive 0.35", "--false-positive = 0.350000; expected in [0, true_positive)"},
+      {"--min-seconds nan", "--min-seconds = nan; expected in [0, 600]"},
+      {"--min-seconds 601", "--min-seconds = 601.000000; expected in [0, 600]"},
+      {"--exemplars 200000 --words 6000",
+       "--words 6000 x --exemplars 200000 is 1200000000 exemplar-word levels; expected at most 2^30"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(c.args);
+    // The checks come before the model is made, so the default (paper-sized) model costs nothing.
+    const CliRun r = RunCli(std::string("bench kernels --random --patches 2 ") + c.args);
+    EXPECT_EQ(r.exit_code, 1) << r.output;
+    EXPECT_NE(r.output.find(std::string("urbanlabel: bench kernels: ") + c.message), std::string::npos) << r.output;
+  }
+  // The bail-out settings are checked for a trained model too (before it is loaded).
+  const CliRun r = RunCli("bench kernels --model /nonexistent/model.ulm --epsilon nan");
+  EXPECT_EQ(r.exit_code, 1) << r.output;
+  EXPECT_NE(r.output.find("--epsilon = nan"), std::string::npos) << r.output;
+}
+
 }  // namespace

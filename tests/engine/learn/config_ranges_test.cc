@@ -1,10 +1,12 @@
 // Every range-checked section's ranges are one check (Validate...Config: the front end's
-// superpixels, planes, patches; learn's vocabulary, quantiser, chow_liu, classifier) shared by its
+// superpixels, planes, patches; learn's vocabulary, quantiser, chow_liu, classifier, sensor,
+// exemplars) shared by its
 // stage and the learn config parser: every value just outside a range is refused by all three
 // (the parser naming "section.key", the stage naming "key ="), and every value on a range's edge
 // is accepted by the parser and the check.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <functional>
 #include <limits>
 #include <optional>
@@ -15,7 +17,10 @@
 #include "engine/learn/chow_liu.h"
 #include "engine/learn/classifier.h"
 #include "engine/learn/config.h"
+#include "engine/learn/exemplars.h"
 #include "engine/learn/quantiser.h"
+#include "engine/learn/synthetic_data.h"
+#include "engine/learn/training.h"
 #include "engine/learn/vocabulary.h"
 
 namespace ul::learn {
@@ -95,6 +100,18 @@ const std::vector<Setting>& Settings() {
       {"classifier", "bailout_epsilon", "1e-12", UL_SET(classifier.bailout.epsilon, 1e-12), true},
       {"classifier", "bailout_epsilon", "0.999", UL_SET(classifier.bailout.epsilon, 0.999), true},
       {"classifier", "bailout_epsilon", "1", UL_SET(classifier.bailout.epsilon, 1.0), false},
+      {"sensor", "true_positive", "0", UL_SET(sensor.true_positive, 0.0f), false},
+      {"sensor", "true_positive", "1e-3", UL_SET(sensor.true_positive, 1e-3f), true},
+      {"sensor", "true_positive", "1", UL_SET(sensor.true_positive, 1.0f), true},
+      {"sensor", "true_positive", "1.01", UL_SET(sensor.true_positive, 1.01f), false},
+      {"sensor", "false_positive", "-0.01", UL_SET(sensor.false_positive, -0.01f), false},
+      {"sensor", "false_positive", "0", UL_SET(sensor.false_positive, 0.0f), true},
+      {"sensor", "false_positive", "0.34", UL_SET(sensor.false_positive, 0.34f), true},
+      {"sensor", "false_positive", "0.35", UL_SET(sensor.false_positive, 0.35f), false},  // = true_positive
+      {"exemplars", "min_purity", "0", UL_SET(min_purity, 0.0), false},
+      {"exemplars", "min_purity", "1e-3", UL_SET(min_purity, 1e-3), true},
+      {"exemplars", "min_purity", "1", UL_SET(min_purity, 1.0), true},
+      {"exemplars", "min_purity", "1.01", UL_SET(min_purity, 1.01), false},
   };
   return settings;
 }
@@ -112,6 +129,8 @@ std::optional<frontend::ConfigProblem> Validate(const std::string& section, cons
   if (section == "vocabulary") return ValidateLeaderFollowerConfig(c.vocabulary);
   if (section == "quantiser") return ValidateQuantiserConfig(c.quantiser);
   if (section == "chow_liu") return ValidateChowLiuConfig(c.chow_liu);
+  if (section == "sensor") return ValidateSensorConfig(c.sensor);
+  if (section == "exemplars") return ValidateExemplarConfig(c.min_purity);
   EXPECT_EQ(section, "classifier");
   return ValidateClassifierConfig(c.classifier);
 }
@@ -130,6 +149,7 @@ Status RunStage(const std::string& section, const LearnConfig& c) {
   }
   if (section == "quantiser") return Quantiser::Build(Vocabulary(), c.quantiser).status();
   if (section == "chow_liu") return LearnChowLiuTree(Observations(), c.chow_liu).status();
+  if (section == "sensor" || section == "exemplars") return Train({}, SyntheticClassMap(2), c).status();
   return ExemplarClassifier::Create(kernels::ExemplarModel(), {}, c.classifier).status();
 }
 
@@ -170,7 +190,8 @@ TEST(ConfigRangesTest, RangeEdgesAndDefaultsAreAccepted) {
   }
   const LearnConfig defaults;
   for (const char* section :
-       {"superpixels", "planes", "patches", "vocabulary", "quantiser", "chow_liu", "classifier"}) {
+       {"superpixels", "planes", "patches", "vocabulary", "quantiser", "chow_liu", "classifier", "sensor",
+        "exemplars"}) {
     EXPECT_FALSE(Validate(section, defaults).has_value()) << section;
   }
 }
@@ -188,8 +209,8 @@ TEST(ConfigRangesTest, NumberOverflowIsMalformedJson) {
 }
 
 // Infinite tau or smoothing (which a JSON number reaches only by overflowing: tau, a float, past
-// 3.4e38) is refused by the check and the stage alike, as are the bail-out settings the JSON does
-// not expose.
+// 3.4e38) is refused by the check and the stage alike, as are NaN (no JSON number) and the
+// bail-out settings the JSON does not expose.
 TEST(ConfigRangesTest, SettingsOutsideTheJsonAreRefusedByCheckAndStage) {
   constexpr double kInf = std::numeric_limits<double>::infinity();
   const std::vector<Setting> settings = {
@@ -197,6 +218,12 @@ TEST(ConfigRangesTest, SettingsOutsideTheJsonAreRefusedByCheckAndStage) {
       {"chow_liu", "smoothing", "", UL_SET(chow_liu.smoothing, kInf), false},
       {"classifier", "margin_nats", "", UL_SET(classifier.bailout.margin_nats, -0.5), false},
       {"classifier", "posterior_tolerance", "", UL_SET(classifier.bailout.posterior_tolerance, -1e-3), false},
+      {"classifier", "bailout_epsilon", "", UL_SET(classifier.bailout.epsilon, std::nan("")), false},
+      {"classifier", "margin_nats", "", UL_SET(classifier.bailout.margin_nats, std::nan("")), false},
+      {"classifier", "posterior_tolerance", "", UL_SET(classifier.bailout.posterior_tolerance, std::nan("")), false},
+      {"sensor", "true_positive", "", UL_SET(sensor.true_positive, std::nanf("")), false},
+      {"sensor", "false_positive", "", UL_SET(sensor.false_positive, std::nanf("")), false},
+      {"exemplars", "min_purity", "", UL_SET(min_purity, std::nan("")), false},
   };
   for (const Setting& s : settings) {
     SCOPED_TRACE(s.key);

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 
 #include "engine/mrf/brute_force.h"
@@ -51,6 +52,11 @@ TEST(MrfPatchWeight, PairScaleLevelsArePowersOfTheSmallerWeight) {
   EXPECT_FLOAT_EQ(PairScaleOfLevel(PairScaleLevel(1.2f, 5.0f)), std::exp2(1.0f / 4.0f));  // 1.19
   EXPECT_EQ(PairScaleLevel(0.0f, 2.0f), kMinPairScaleLevel);
   EXPECT_EQ(PairScaleLevel(1e9f, 1e9f), kMaxPairScaleLevel);
+  // Extreme weights clamp (an infinite one used to round to LONG_MIN, then the smallest level).
+  EXPECT_EQ(WeightScaleLevel(std::numeric_limits<float>::infinity()), kMaxPairScaleLevel);
+  EXPECT_EQ(WeightScaleLevel(std::numeric_limits<float>::max()), kMaxPairScaleLevel);
+  EXPECT_EQ(WeightScaleLevel(std::numeric_limits<float>::denorm_min()), kMinPairScaleLevel);
+  EXPECT_EQ(WeightScaleLevel(std::nanf("")), kMinPairScaleLevel);
   for (float a : {0.0f, 0.3f, 0.9f, 1.0f, 2.7f}) {
     for (float b : {0.1f, 1.0f, 1.1f, 40.0f}) {
       EXPECT_EQ(PairScaleLevel(a, b), WeightScaleLevel(std::min(a, b))) << a << " " << b;
