@@ -93,18 +93,20 @@ TEST(BenchKernelsCliTest, OutOfRangeSettingsAreRefusedNamingTheOption) {
       {"--false-positive 0.35", "--false-positive = 0.350000; expected in [0, true_positive)"},
       {"--min-seconds nan", "--min-seconds = nan; expected in [0, 600]"},
       {"--min-seconds 601", "--min-seconds = 601.000000; expected in [0, 600]"},
+      {"--min-seconds -1", "--min-seconds = -1.000000; expected in [0, 600]"},
       {"--exemplars 200000 --words 6000",
        "--words 6000 x --exemplars 200000 is 1200000000 exemplar-word levels; expected at most 2^30"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.args);
-    // The checks come before the model is made, so the default (paper-sized) model costs nothing.
-    const CliRun r = RunCli(std::string("bench kernels --random --patches 2 ") + c.args);
+    // The checks come before anything else; were one to let its value through, the unavailable
+    // --simd-target (checked next, as in BadOptionsFailClearly) would stop the run at once.
+    const CliRun r = RunCli(std::string("bench kernels --random --patches 2 --simd-target neon ") + c.args);
     EXPECT_EQ(r.exit_code, 1) << r.output;
     EXPECT_NE(r.output.find(std::string("urbanlabel: bench kernels: ") + c.message), std::string::npos) << r.output;
   }
   // The bail-out settings are checked for a trained model too (before it is loaded).
-  const CliRun r = RunCli("bench kernels --model /nonexistent/model.ulm --epsilon nan");
+  const CliRun r = RunCli("bench kernels --model /nonexistent/model.ulm --simd-target neon --epsilon nan");
   EXPECT_EQ(r.exit_code, 1) << r.output;
   EXPECT_NE(r.output.find("--epsilon = nan"), std::string::npos) << r.output;
 }
