@@ -11,7 +11,11 @@
 namespace ul::synth {
 
 int AzimuthColumns(const LidarConfig& config) {
-  return std::max(1, static_cast<int>(std::lround(360.0 / config.azimuth_step_deg)));
+  // Clamped in double before rounding: a step of 0 or NaN (a LidarConfig not from
+  // ValidateSynthOptions, which allows 0.01..10 deg: 36..36000 columns) would put an infinite or
+  // NaN count through lround, whose result is then unspecified.
+  const double columns = 360.0 / config.azimuth_step_deg;
+  return static_cast<int>(std::lround(columns >= 1.0 ? std::min(columns, double(kMaxAzimuthColumns)) : 1.0));
 }
 
 Eigen::Vector3f LidarRayDirection(const LidarConfig& config, int ring, int col) {

@@ -26,7 +26,10 @@ struct LidarConfig {
   double dropout = 0.015;         ///< base probability that a return is lost
 };
 
-/// Number of azimuth columns of a revolution.
+/// LidarScan::column holds a column in 16 bits.
+inline constexpr int kMaxAzimuthColumns = 65536;
+/// Number of azimuth columns of a revolution: round(360 / azimuth_step_deg), clamped to
+/// 1..kMaxAzimuthColumns (1 for a step that is not a positive number).
 int AzimuthColumns(const LidarConfig& config);
 
 /// Unit direction (lidar frame: x forward, y left, z up) of beam `ring` (0 = top) at column `col`.

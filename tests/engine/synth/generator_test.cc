@@ -11,6 +11,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
 
@@ -324,6 +325,26 @@ TEST(SynthOptionsTest, RejectsBadOptionsNamingThem) {
     EXPECT_NE(s.message().find(name), std::string::npos) << s.message();
   }
   EXPECT_TRUE(ValidateSynthOptions(SynthOptions{}).ok());
+}
+
+// The column count is rounded after clamping, so a step the options check would refuse (0, NaN,
+// negative, tiny) still gives a count the scan can index (16-bit columns), and a valid step
+// gives round(360 / step).
+TEST(SynthLidarTest, AzimuthColumnsStayInRangeForAnyStep) {
+  LidarConfig c;
+  const auto columns = [&](double step) {
+    c.azimuth_step_deg = step;
+    return AzimuthColumns(c);
+  };
+  EXPECT_EQ(columns(0.17), 2118);  // 2117.6
+  EXPECT_EQ(columns(0.01), 36000);
+  EXPECT_EQ(columns(10.0), 36);
+  EXPECT_EQ(columns(400.0), 1);
+  EXPECT_EQ(columns(0.0), kMaxAzimuthColumns);
+  EXPECT_EQ(columns(1e-300), kMaxAzimuthColumns);
+  EXPECT_EQ(columns(std::numeric_limits<double>::infinity()), 1);
+  EXPECT_EQ(columns(-1.0), 1);
+  EXPECT_EQ(columns(std::nan("")), 1);
 }
 
 TEST(SynthOptionsTest, UnwritableOutputFolderIsAnIoError) {
