@@ -190,6 +190,34 @@ int RunBenchKernels(const BenchKernelsArgs& a) {
               "simd_bailout/scalar_bailout %.1fx\n",
               posterior_rate(K::kSparseExact) / posterior_rate(K::kSimdBailout),
               posterior_rate(K::kSimdBailout) / posterior_rate(K::kScalarBailout));
+  // The speed targets (SPEC section 7, issue 6) against this run's rates; a bail-out's also
+  // needs the top class of >= 99.5% of the patches unchanged.
+  auto agreement = [&](kernels::LikelihoodKernel k) {
+    for (const auto& s : stats) {
+      if (s.kernel == k) return s.top_class_agreement;
+    }
+    return 0.0;
+  };
+  struct Target {
+    K fast, slow;
+    double at_least;
+    bool keeps_top_class;
+  };
+  std::printf("targets, this run (%s):\n", simd::DispatchedTargetName().c_str());
+  for (const Target& t : {Target{K::kSimdFull, K::kScalarFull, 10.0, false},
+                          Target{K::kSimdBailout, K::kScalarBailout, 8.0, false},
+                          Target{K::kScalarBailout, K::kScalarFull, 20.0, true},
+                          Target{K::kSimdBailout, K::kSimdFull, 20.0, true},
+                          Target{K::kSparseExact, K::kSimdBailout, 10.0, false}}) {
+    const double ratio = rate(t.fast) / rate(t.slow);
+    const bool top_class_kept = !t.keeps_top_class || agreement(t.fast) >= 0.995;
+    const std::string name = std::string(kernels::LikelihoodKernelName(t.fast)) + " >= " +
+                             std::to_string(static_cast<int>(t.at_least)) + "x " +
+                             kernels::LikelihoodKernelName(t.slow);
+    std::printf("  %-36s %8.1fx  %s%s\n", name.c_str(), ratio,
+                ratio >= t.at_least && top_class_kept ? "met" : "MISSED",
+                t.keeps_top_class ? (top_class_kept ? " (top class kept >= 99.5%)" : " (top class kept < 99.5%)") : "");
+  }
   if (!a.json.empty()) {
     const Status st = io::WriteFileAtomic(a.json, json.dump(2) + "\n");
     if (!st.ok()) throw CommandError{"bench kernels: --json: " + st.ToString()};

@@ -38,6 +38,16 @@ TEST(BenchKernelsCliTest, RandomModelWritesTheJsonTable) {
   ASSERT_EQ(r.exit_code, 0) << r.output;
   EXPECT_NE(r.output.find("simd_bailout"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("SCALAR"), std::string::npos) << r.output;
+  // Each speed target of the issue on a line of its own, with its verdict.
+  EXPECT_NE(r.output.find("targets, this run (SCALAR):"), std::string::npos) << r.output;
+  for (const char* target : {"simd_full >= 10x scalar_full", "simd_bailout >= 8x scalar_bailout",
+                             "scalar_bailout >= 20x scalar_full", "simd_bailout >= 20x simd_full",
+                             "sparse_exact >= 10x simd_bailout"}) {
+    const size_t at = r.output.find(std::string("  ") + target);
+    ASSERT_NE(at, std::string::npos) << target << "\n" << r.output;
+    const std::string line = r.output.substr(at, r.output.find('\n', at) - at);
+    EXPECT_TRUE(line.find("x  met") != std::string::npos || line.find("x  MISSED") != std::string::npos) << line;
+  }
   std::ifstream in(json_path);
   const auto json = nlohmann::json::parse(in);
   ASSERT_EQ(json.size(), 5u);
