@@ -288,6 +288,38 @@ BENCHMARK(BM_LikelihoodKernelKitti)
     ->ArgNames({"kernel", "posterior"})
     ->Unit(benchmark::kMicrosecond);
 
+// The class posterior (eq. 4) alone on the same 100 patches and model as BM_LikelihoodKernelKitti:
+// each kernel's outputs (arg 0: simd_bailout, survivors or dense; sparse_exact, sparse) made once
+// beforehand, then ClassLogSums::Compute and PosteriorFromClassLogSums per patch, as
+// ExemplarClassifier runs them. Items = patches, CPU time.
+void BM_ClassPosteriorFromOutputKitti(benchmark::State& state) {
+  if (!Ready(state)) return;
+  const std::vector<std::span<const uint32_t>> spans(KittiPatches().begin(), KittiPatches().end());
+  const auto kernel = static_cast<kernels::LikelihoodKernel>(state.range(0));
+  const auto& model = Stage().classifier->model();
+  const auto evaluator = kernels::MakeLikelihoodEvaluator(kernel, model);
+  const auto& priors = Stage().classifier->priors();
+  const std::vector<uint32_t> members = ClassMemberCounts(model.exemplars.exemplar_class, priors.size());
+  const kernels::ClassLogSums sums(model.exemplars.exemplar_class, priors.size(), evaluator->SparseBaseline());
+  std::vector<kernels::LikelihoodOutput> outs(spans.size());
+  evaluator->EvaluateBatch(spans, outs);
+  std::vector<double> posterior(priors.size());
+  for (auto _ : state) {
+    for (const auto& out : outs) {
+      sums.Compute(out, posterior);
+      kernels::PosteriorFromClassLogSums(priors, members, posterior);
+      benchmark::DoNotOptimize(posterior.data());
+    }
+  }
+  state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * spans.size()));
+  state.SetLabel(kernels::LikelihoodKernelName(kernel));
+}
+BENCHMARK(BM_ClassPosteriorFromOutputKitti)
+    ->ArgName("kernel")
+    ->Arg(static_cast<int>(kernels::LikelihoodKernel::kSimdBailout))
+    ->Arg(static_cast<int>(kernels::LikelihoodKernel::kSparseExact))
+    ->Unit(benchmark::kMicrosecond);
+
 // The floors under any exact per-exemplar inverted-index evaluation (bench/correction_floors.h) on the same
 // 100 patches and model as BM_LikelihoodKernelKitti, to set against its simd_bailout and
 // sparse_exact rates in the same run (arg 0: one contiguous list per patch made beforehand; 1:

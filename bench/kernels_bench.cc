@@ -11,6 +11,7 @@
 #include "bench/bench_context.h"
 #include "bench/correction_floors.h"
 #include "engine/status.h"
+#include "kernels/class_log_sums.h"
 #include "kernels/likelihood_evaluator.h"
 #include "kernels/lockstep_kernels.h"
 #include "kernels/random_model.h"
@@ -110,5 +111,42 @@ void KernelArgs(benchmark::internal::Benchmark* b) {
   b->ArgNames({"kernel", "levels"})->Unit(benchmark::kMicrosecond);
 }
 BENCHMARK(BM_LikelihoodKernel)->Apply(KernelArgs);
+
+// The class posterior (eq. 4) alone, from outputs made once beforehand in the kernel's own form
+// (arg kernel: LikelihoodKernel; simd_bailout: survivors, sparse_exact: sparse), as the
+// classifier computes it: ClassLogSums::Compute then PosteriorFromClassLogSums (uniform priors),
+// for the same 64 patches of the 2-level random model. Items = patches; set against
+// BM_LikelihoodKernel's rate of the same kernel.
+void BM_ClassPosteriorFromOutput(benchmark::State& state) {
+  const auto kernel = static_cast<LikelihoodKernel>(state.range(0));
+  const Fixture& f = GetFixture(2);
+  const auto evaluator = ul::kernels::MakeLikelihoodEvaluator(kernel, f.model);
+  std::vector<ul::kernels::LikelihoodOutput> outs(f.patches.size());
+  evaluator->EvaluateBatch(f.spans, outs);
+  const auto& cls = f.model.exemplars.exemplar_class;
+  const size_t K = f.options.num_classes;
+  const ul::kernels::ClassLogSums sums(cls, K, evaluator->SparseBaseline());
+  const std::vector<double> priors(K, 1.0);
+  std::vector<uint32_t> members(K, 0);
+  for (uint16_t c : cls) ++members[c];
+  std::vector<double> posterior(K);
+  double listed = 0;
+  for (const auto& o : outs) listed += double(o.form == ul::kernels::LikelihoodOutput::Form::kDense ? o.num_exemplars : o.exemplars.size());
+  for (auto _ : state) {
+    for (const auto& o : outs) {
+      sums.Compute(o, posterior);
+      ul::kernels::PosteriorFromClassLogSums(priors, members, posterior);
+      benchmark::DoNotOptimize(posterior.data());
+    }
+  }
+  state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(f.patches.size()));
+  state.counters["listed"] = listed / double(outs.size());
+  state.SetLabel(ul::kernels::LikelihoodKernelName(kernel));
+}
+BENCHMARK(BM_ClassPosteriorFromOutput)
+    ->ArgName("kernel")
+    ->Arg(int(LikelihoodKernel::kSimdBailout))
+    ->Arg(int(LikelihoodKernel::kSparseExact))
+    ->Unit(benchmark::kMicrosecond);
 
 }  // namespace
