@@ -33,22 +33,22 @@ double OwnPeakLogSum(double shift, ForEach for_each) {
   return (peak - shift) + std::log(sum);
 }
 
-// OwnPeakLogSum over the entries i < n of class k.
-template <class Value>
-double OwnPeakLogSum(size_t n, const uint16_t* cls, uint16_t k, double shift, Value value) {
+// OwnPeakLogSum over the entries i < n of class k (class_of(i) == k).
+template <class ClassOf, class Value>
+double OwnPeakLogSum(size_t n, ClassOf class_of, size_t k, double shift, Value value) {
   return OwnPeakLogSum(shift, [&](auto f) {
     for (size_t i = 0; i < n; ++i) {
-      if (cls[i] == k) f(value(i));
+      if (class_of(i) == k) f(value(i));
     }
   });
 }
 
-// From per-class sums of exp(v - shift): their logarithms, or the own-peak sum where too small.
-template <class Value>
-void LogsOfSums(size_t n, const uint16_t* cls, double shift, Value value, std::span<double> sums) {
+// From per-class sums of exp(value(i) - shift) over n entries: their logarithms, or the own-peak
+// sum where too small.
+template <class ClassOf, class Value>
+void LogsOfSums(size_t n, ClassOf class_of, double shift, Value value, std::span<double> sums) {
   for (size_t k = 0; k < sums.size(); ++k) {
-    sums[k] = sums[k] >= kTrustedSum ? std::log(sums[k])
-                                     : OwnPeakLogSum(n, cls, static_cast<uint16_t>(k), shift, value);
+    sums[k] = sums[k] >= kTrustedSum ? std::log(sums[k]) : OwnPeakLogSum(n, class_of, k, shift, value);
   }
 }
 
@@ -62,14 +62,19 @@ double DenseClassLogSums(std::span<const double> log_lik, std::span<const uint16
     return 0.0;
   }
   ClassExpSums(log_lik.data(), exemplar_class.data(), log_lik.size(), shift, log_sums.size(), log_sums.data());
-  LogsOfSums(log_lik.size(), exemplar_class.data(), shift, [&](size_t i) { return log_lik[i]; }, log_sums);
+  LogsOfSums(log_lik.size(), [&](size_t i) { return size_t{exemplar_class[i]}; }, shift,
+             [&](size_t i) { return log_lik[i]; }, log_sums);
   return shift;
 }
 
 ClassLogSums::ClassLogSums(std::span<const uint16_t> exemplar_class, size_t num_classes,
                            std::span<const double> sparse_baseline)
     : class_(exemplar_class), num_classes_(num_classes), baseline_(sparse_baseline) {
-  if (baseline_.empty()) return;
+  for (uint16_t k : class_) UL_CHECK(k < num_classes_);
+  if (baseline_.empty()) {
+    table_ = ExemplarWeightClassTable(class_, {});
+    return;
+  }
   UL_CHECK(baseline_.size() == class_.size());
   const size_t E = class_.size();
   peak_.assign(num_classes_, kNegInf);
@@ -78,18 +83,23 @@ ClassLogSums::ClassLogSums(std::span<const uint16_t> exemplar_class, size_t num_
     peak_[class_[i]] = std::max(peak_[class_[i]], baseline_[i]);
     ++member_begin_[class_[i] + 1];
   }
-  for (size_t k = 0; k < num_classes_; ++k) member_begin_[k + 1] += member_begin_[k];
+  top_peak_ = kNegInf;
+  for (size_t k = 0; k < num_classes_; ++k) {
+    member_begin_[k + 1] += member_begin_[k];
+    top_peak_ = std::max(top_peak_, peak_[k]);
+  }
   members_.resize(E);
   std::vector<uint32_t> fill(member_begin_.begin(), member_begin_.end() - 1);
-  weight_.resize(E);
+  std::vector<double> weight(E);
   std::vector<long double> mass(num_classes_, 0.0L);  // S_k to ~1e-19: the subtraction's reference
   for (size_t i = 0; i < E; ++i) {
     const uint16_t k = class_[i];
     members_[fill[k]++] = static_cast<uint32_t>(i);
-    weight_[i] = {std::exp(baseline_[i] - peak_[k]), k};
-    mass[k] += weight_[i].weight;
+    weight[i] = std::exp(baseline_[i] - peak_[k]);
+    mass[k] += weight[i];
   }
   mass_.assign(mass.begin(), mass.end());
+  table_ = ExemplarWeightClassTable(class_, weight);
 }
 
 double ClassLogSums::Compute(const LikelihoodOutput& out, std::span<double> log_sums) const {
@@ -101,56 +111,38 @@ double ClassLogSums::Compute(const LikelihoodOutput& out, std::span<double> log_
 double ClassLogSums::ComputeListed(const LikelihoodOutput& out, std::span<double> log_sums) const {
   const bool sparse = out.form == LikelihoodOutput::Form::kSparse;
   UL_CHECK(!sparse || out.baseline.data() == baseline_.data());
+  UL_CHECK(out.log_lik.size() == out.exemplars.size());
   const size_t n = out.exemplars.size(), K = num_classes_;
-  // The listed values relative to the offset, and their classes, contiguous for the SIMD exps.
-  thread_local std::vector<double> value;
-  thread_local std::vector<uint16_t> cls;
-  value.resize(n);
-  cls.resize(n);
-  const double offset = sparse ? out.offset : 0.0;
+  const double* value = out.log_lik.data();
   const uint32_t* ids = out.exemplars.data();
-  // W_k in kChains interleaved sets of class accumulators: one set's add waits on its previous
-  // store to the same class (~9 cycles, and consecutive listed exemplars often share a class),
-  // so one set would make a chain of the whole list.
-  constexpr size_t kChains = 4;
-  thread_local std::vector<double> listed_mass;  // W_k: [chain * K + k]
-  if (sparse) {
-    listed_mass.assign(kChains * K, 0.0);
-    for (size_t j = 0; j < n; ++j) {
-      const ExemplarWeight& w = weight_[ids[j]];
-      value[j] = out.log_lik[j] - offset;
-      cls[j] = static_cast<uint16_t>(w.cls);
-      listed_mass[(j % kChains) * K + w.cls] += w.weight;
-    }
-  } else {
-    for (size_t j = 0; j < n; ++j) {
-      value[j] = out.log_lik[j];
-      cls[j] = class_[ids[j]];
-    }
-  }
-  // Not folded into the loop above: a running max is a chain of n dependent maxsd.
-  double shift = MaxOfDoubles(value.data(), n);
+  // The classes' sums straight from the list (kernels/class_posterior.h: the ids' classes and
+  // weights gathered, nothing copied), about `shift`.
+  double shift = MaxOfDoubles(value, n);
   if (!sparse) {  // kSurvivors: the listed exemplars are all there is
     if (shift == kNegInf) {
       std::fill(log_sums.begin(), log_sums.end(), kNegInf);
       return 0.0;
     }
-    ClassExpSums(value.data(), cls.data(), n, shift, K, log_sums.data());
-    LogsOfSums(n, cls.data(), shift, [&](size_t j) { return value[j]; }, log_sums);
+    ListedClassExpSums(value, ids, n, table_, shift, K, log_sums.data(), nullptr);
+    LogsOfSums(n, [&](size_t j) { return size_t{class_[ids[j]]}; }, shift, [&](size_t j) { return value[j]; },
+               log_sums);
     return shift;
   }
-  for (size_t k = 0; k < K; ++k) shift = std::max(shift, peak_[k]);
-  ClassExpSums(value.data(), cls.data(), n, shift, K, log_sums.data());  // L_k
-  for (size_t c = 1; c < kChains; ++c) {
-    for (size_t k = 0; k < K; ++k) listed_mass[k] += listed_mass[c * K + k];
-  }
+  // kSparse: the unlisted exemplars sit at baseline + offset, every class's peak at most
+  // top_peak_ + offset.
+  const double offset = out.offset;
+  shift = std::max(shift, offset + top_peak_);
+  const double baseline_shift = shift - offset;  // the shift about the baseline
+  thread_local std::vector<double> listed_mass;  // W_k
+  listed_mass.resize(K);
+  ListedClassExpSums(value, ids, n, table_, shift, K, log_sums.data(), listed_mass.data());  // L_k, W_k
   // Each exemplar's listed slot, filled only if some class needs its unlisted members directly.
   thread_local std::vector<int32_t> slot;
   bool slots_filled = false;
   const auto fill_slots = [&] {
     if (slots_filled) return;
     if (slot.size() < class_.size()) slot.assign(class_.size(), -1);
-    for (size_t j = 0; j < n; ++j) slot[out.exemplars[j]] = static_cast<int32_t>(j);
+    for (size_t j = 0; j < n; ++j) slot[ids[j]] = static_cast<int32_t>(j);
     slots_filled = true;
   };
   for (size_t k = 0; k < K; ++k) {
@@ -160,18 +152,16 @@ double ClassLogSums::ComputeListed(const LikelihoodOutput& out, std::span<double
       log_sums[k] = kNegInf;
       continue;
     }
-    const double remainder = mass_[k] - listed_mass[k];
-    double unlisted;
-    if (remainder >= kTrustedRemainder * mass_[k]) {
-      unlisted = std::exp(peak_[k] - shift) * remainder;
-    } else {  // most of the class's baseline mass is listed: sum the rest directly
+    double remainder = mass_[k] - listed_mass[k];
+    if (remainder < kTrustedRemainder * mass_[k]) {
+      // Most of the class's baseline mass is listed: sum the rest's weights directly.
       fill_slots();
-      unlisted = 0.0;
+      remainder = 0.0;
       for (size_t m = 0; m < count; ++m) {
-        if (slot[begin[m]] < 0) unlisted += std::exp(baseline_[begin[m]] - shift);
+        if (slot[begin[m]] < 0) remainder += table_[2 * size_t{begin[m]}];
       }
     }
-    const double total = unlisted + log_sums[k];
+    const double total = std::exp(peak_[k] - baseline_shift) * remainder + log_sums[k];
     if (total >= kTrustedSum) {
       log_sums[k] = std::log(total);
       continue;
@@ -180,14 +170,14 @@ double ClassLogSums::ComputeListed(const LikelihoodOutput& out, std::span<double
     log_sums[k] = OwnPeakLogSum(shift, [&](auto f) {
       for (size_t m = 0; m < count; ++m) {
         const int32_t j = slot[begin[m]];
-        f(j >= 0 ? value[j] : baseline_[begin[m]]);
+        f(j >= 0 ? value[j] : baseline_[begin[m]] + offset);
       }
     });
   }
   if (slots_filled) {
-    for (size_t j = 0; j < n; ++j) slot[out.exemplars[j]] = -1;
+    for (size_t j = 0; j < n; ++j) slot[ids[j]] = -1;
   }
-  return offset + shift;
+  return shift;
 }
 
 void PosteriorFromClassLogSums(std::span<const double> priors, std::span<const uint32_t> class_members,

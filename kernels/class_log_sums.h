@@ -10,10 +10,10 @@
 // per listed exemplar, no exp). The subtraction is exact enough while U_k keeps >= 2^-10 of S_k
 // (relative error <= (listed + 2) * eps * 2^10, ~3e-11 at 300 listed); below that the unlisted
 // exemplars of the class are summed directly. Cost per patch: O(listed + K) and those rare
-// per-class passes, against E exps for the dense form (KITTI: ~300 listed of 4,693). Per listed
-// exemplar: its value and one 16-byte look-up (its weight beside its class) into W_k, kept in
-// four interleaved sets of class accumulators (one set would chain every listed exemplar of a
-// class through a store and a reload of its sum), then one lane of the SIMD exp pass.
+// per-class passes, against E exps for the dense form (KITTI: ~150 listed of 4,693). L_k and W_k
+// come from one SIMD pass over the list (ListedClassExpSums, kernels/class_posterior.h): per
+// vector of listed exemplars their values, two gathers of their classes and weights from one
+// interleaved table, the exps, and per class a compare and two masked adds; nothing is copied.
 //
 // Precision as kernels/class_posterior.h: exps within 1 ulp of std::exp, another summation
 // order than the scalar reference; a class whose sum about the overall maximum falls below
@@ -52,15 +52,13 @@ class ClassLogSums {
   std::span<const uint16_t> class_;  ///< per exemplar (the model's, which outlives this)
   size_t num_classes_;
   std::span<const double> baseline_;
-  // kSparse only: per class its baseline peak and sum_i e^(baseline_i - peak) (S_k); per
-  // exemplar e^(baseline_i - peak of its class) (its share of W_k) beside its class, so that a
-  // listed exemplar's two look-ups share a cache line; members by class.
-  struct ExemplarWeight {
-    double weight;
-    uint32_t cls;
-  };
+  // Per exemplar its weight e^(baseline_i - peak of its class) (its share of W_k; 0 without a
+  // sparse baseline) and its class, interleaved (ExemplarWeightClassTable), for the SIMD pass
+  // over a list. kSparse only: per class its baseline peak and sum_i e^(baseline_i - peak)
+  // (S_k), the largest peak, and members by class.
+  std::vector<double> table_;
   std::vector<double> peak_, mass_;
-  std::vector<ExemplarWeight> weight_;
+  double top_peak_ = 0.0;
   std::vector<uint32_t> member_begin_, members_;
 };
 

@@ -1,11 +1,14 @@
 // kernels/class_posterior.cc
 // Highway kernels of the class posterior's sums (SPEC section 3, eqs. 1 and 4): the maximum
-// log-likelihood and per-class sums of exp(log-likelihood - shift), lanes = exemplars.
+// log-likelihood and per-class sums of exp(log-likelihood - shift), lanes = exemplars (dense, or
+// listed with their classes gathered by id).
 #include "kernels/class_posterior.h"
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
+
+#include "engine/status.h"
 
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "kernels/class_posterior.cc"
@@ -33,60 +36,143 @@ double MaxOfDoublesImpl(const double* HWY_RESTRICT x, size_t n) {
   return result;
 }
 
-// Adds exp(v - shift) of one vector to the accumulators of classes first .. first + G - 1.
-template <size_t G, class V, class VI>
-HWY_INLINE void AddToClasses(DF d, V log_lik, VI cls, V shift, uint16_t first, V* acc) {
-  const hn::Rebind<int64_t, DF> di;
-  const V e = hn::Exp(d, hn::Sub(log_lik, shift));
+// One vector of exemplar lanes: log-likelihoods, classes (exact small integers as doubles; -1
+// in padding lanes, which match no class) and, for the listed sparse form, baseline weights.
+struct Lanes {
+  hn::Vec<DF> log_lik, cls, weight;
+};
+
+// The dense form's lanes i .. i + N - 1: log_lik[i], class cls[i] (16-bit ids).
+class DenseLanes {
+ public:
+  static constexpr bool kWeights = false;
+  DenseLanes(const double* HWY_RESTRICT log_lik, const uint16_t* HWY_RESTRICT cls) : log_lik_(log_lik), cls_(cls) {}
+  Lanes Load(DF d, size_t i) const { return Widen(d, hn::LoadU(d, log_lik_ + i), cls_ + i); }
+  // Lanes i .. n - 1 and padding at -infinity (exp(-inf) = 0) of class -1.
+  Lanes LoadTail(DF d, size_t i, size_t n) const {
+    HWY_ALIGN double ll[hn::MaxLanes(d)];
+    HWY_ALIGN uint16_t cls[hn::MaxLanes(d)];
+    for (size_t t = 0; t < hn::Lanes(d); ++t) {
+      ll[t] = i + t < n ? log_lik_[i + t] : -std::numeric_limits<double>::infinity();
+      cls[t] = i + t < n ? cls_[i + t] : 0;
+    }
+    Lanes lanes = Widen(d, hn::Load(d, ll), cls);
+    lanes.cls = hn::IfThenElse(hn::FirstN(d, n - i), lanes.cls, hn::Set(d, -1.0));
+    return lanes;
+  }
+
+ private:
+  static Lanes Widen(DF d, hn::Vec<DF> log_lik, const uint16_t* cls) {
+    const hn::Rebind<int32_t, DF> di32;
+    const hn::Rebind<uint16_t, DF> du16;
+    return {log_lik, hn::PromoteTo(d, hn::PromoteTo(di32, hn::LoadU(du16, cls))), hn::Zero(d)};
+  }
+  const double* log_lik_;
+  const uint16_t* cls_;
+};
+
+// A listed form's lanes j .. j + N - 1: log_lik[j] of exemplar ids[j], whose class (and with
+// kWithWeights its weight) are gathered from the interleaved table (ExemplarWeightClassTable).
+template <bool kWithWeights>
+class ListedLanes {
+ public:
+  static constexpr bool kWeights = kWithWeights;
+  ListedLanes(const double* HWY_RESTRICT log_lik, const uint32_t* HWY_RESTRICT ids, const double* HWY_RESTRICT table,
+              uint32_t pad_id)
+      : log_lik_(log_lik), ids_(ids), table_(table), pad_id_(pad_id) {}
+  Lanes Load(DF d, size_t j) const { return Gather(d, hn::LoadU(d, log_lik_ + j), ids_ + j); }
+  // Lanes j .. n - 1 and padding at -infinity naming the table's padding entry (weight 0, class -1).
+  Lanes LoadTail(DF d, size_t j, size_t n) const {
+    HWY_ALIGN double ll[hn::MaxLanes(d)];
+    HWY_ALIGN uint32_t ids[hn::MaxLanes(d)];
+    for (size_t t = 0; t < hn::Lanes(d); ++t) {
+      ll[t] = j + t < n ? log_lik_[j + t] : -std::numeric_limits<double>::infinity();
+      ids[t] = j + t < n ? ids_[j + t] : pad_id_;
+    }
+    return Gather(d, hn::Load(d, ll), ids);
+  }
+
+ private:
+  Lanes Gather(DF d, hn::Vec<DF> log_lik, const uint32_t* ids) const {
+    const hn::Rebind<int64_t, DF> di;
+    const hn::Rebind<uint32_t, DF> du32;
+    // Ids < 2^32 widen to non-negative 64-bit indices; entry i starts at table_[2i].
+    const auto id = hn::BitCast(di, hn::PromoteTo(hn::Rebind<uint64_t, DF>(), hn::LoadU(du32, ids)));
+    const auto at = hn::Add(id, id);
+    const auto cls = hn::GatherIndex(d, table_ + 1, at);
+    return {log_lik, cls, kWithWeights ? hn::GatherIndex(d, table_, at) : hn::Zero(d)};
+  }
+  const double* log_lik_;
+  const uint32_t* ids_;
+  const double* table_;
+  uint32_t pad_id_;
+};
+
+// Adds exp(log_lik - shift) of one vector to the accumulators of classes first .. first + G - 1
+// (and the lanes' weights to theirs).
+template <size_t G, bool kWeights>
+HWY_INLINE void AddToClasses(DF d, const Lanes& lanes, hn::Vec<DF> shift, uint16_t first, hn::Vec<DF>* acc,
+                             hn::Vec<DF>* weight_acc) {
+  const auto e = hn::Exp(d, hn::Sub(lanes.log_lik, shift));
   for (size_t j = 0; j < G; ++j) {
-    const auto in_class = hn::RebindMask(d, hn::Eq(cls, hn::Set(di, static_cast<int64_t>(first + j))));
+    const auto in_class = hn::Eq(lanes.cls, hn::Set(d, static_cast<double>(first + j)));
     acc[j] = hn::IfThenElse(in_class, hn::Add(acc[j], e), acc[j]);  // one masked add on AVX-512
+    if constexpr (kWeights) {
+      weight_acc[j] = hn::IfThenElse(in_class, hn::Add(weight_acc[j], lanes.weight), weight_acc[j]);
+    }
   }
 }
 
-// One pass over the exemplars for G <= kGroup classes starting at `first`.
-template <size_t G>
-void ClassGroupSums(const double* HWY_RESTRICT log_lik, const uint16_t* HWY_RESTRICT cls, size_t n, double shift,
-                    uint16_t first, double* HWY_RESTRICT sums) {
+// One pass over the n lanes of `source` for G <= kGroup classes starting at `first`.
+template <size_t G, class Source>
+void ClassGroupSums(const Source& source, size_t n, double shift, uint16_t first, double* HWY_RESTRICT sums,
+                    double* HWY_RESTRICT weights) {
   const DF d;
-  const hn::Rebind<int64_t, DF> di;
-  const hn::Rebind<int32_t, DF> di32;
-  const hn::Rebind<uint16_t, DF> du16;
   const size_t N = hn::Lanes(d);
   const auto vshift = hn::Set(d, shift);
   using V = hn::Vec<DF>;
-  V acc[G];
-  for (size_t j = 0; j < G; ++j) acc[j] = hn::Zero(d);
-  const auto widen = [&](const uint16_t* c) { return hn::PromoteTo(di, hn::PromoteTo(di32, hn::LoadU(du16, c))); };
+  V acc[G], weight_acc[G];
+  for (size_t j = 0; j < G; ++j) acc[j] = weight_acc[j] = hn::Zero(d);
+  constexpr bool kWeights = Source::kWeights;
   size_t i = 0;
-  for (; i + N <= n; i += N) AddToClasses<G>(d, hn::LoadU(d, log_lik + i), widen(cls + i), vshift, first, acc);
-  if (i < n) {
-    // The tail through the same vector code: padding at -infinity adds exp(-inf) = 0.
-    HWY_ALIGN double tail_ll[hn::MaxLanes(d)];
-    HWY_ALIGN uint16_t tail_cls[hn::MaxLanes(d)];
-    for (size_t t = 0; t < N; ++t) {
-      tail_ll[t] = i + t < n ? log_lik[i + t] : -std::numeric_limits<double>::infinity();
-      tail_cls[t] = i + t < n ? cls[i + t] : first;
-    }
-    AddToClasses<G>(d, hn::Load(d, tail_ll), widen(tail_cls), vshift, first, acc);
+  for (; i + N <= n; i += N) AddToClasses<G, kWeights>(d, source.Load(d, i), vshift, first, acc, weight_acc);
+  if (i < n) AddToClasses<G, kWeights>(d, source.LoadTail(d, i, n), vshift, first, acc, weight_acc);
+  for (size_t j = 0; j < G; ++j) {
+    sums[first + j] = hn::GetLane(hn::SumOfLanes(d, acc[j]));
+    if constexpr (kWeights) weights[first + j] = hn::GetLane(hn::SumOfLanes(d, weight_acc[j]));
   }
-  for (size_t j = 0; j < G; ++j) sums[first + j] = hn::GetLane(hn::SumOfLanes(d, acc[j]));
+}
+
+template <class Source>
+void ClassSums(const Source& source, size_t n, double shift, size_t num_classes, double* HWY_RESTRICT sums,
+               double* HWY_RESTRICT weights) {
+  for (size_t first = 0; first < num_classes; first += kGroup) {
+    const auto f = static_cast<uint16_t>(first);
+    switch (std::min(kGroup, num_classes - first)) {
+      case 1: ClassGroupSums<1>(source, n, shift, f, sums, weights); break;
+      case 2: ClassGroupSums<2>(source, n, shift, f, sums, weights); break;
+      case 3: ClassGroupSums<3>(source, n, shift, f, sums, weights); break;
+      case 4: ClassGroupSums<4>(source, n, shift, f, sums, weights); break;
+      case 5: ClassGroupSums<5>(source, n, shift, f, sums, weights); break;
+      case 6: ClassGroupSums<6>(source, n, shift, f, sums, weights); break;
+      case 7: ClassGroupSums<7>(source, n, shift, f, sums, weights); break;
+      default: ClassGroupSums<8>(source, n, shift, f, sums, weights); break;
+    }
+  }
 }
 
 void ClassExpSumsImpl(const double* HWY_RESTRICT log_lik, const uint16_t* HWY_RESTRICT cls, size_t n,
                       double shift, size_t num_classes, double* HWY_RESTRICT sums) {
-  for (size_t first = 0; first < num_classes; first += kGroup) {
-    const auto f = static_cast<uint16_t>(first);
-    switch (std::min(kGroup, num_classes - first)) {
-      case 1: ClassGroupSums<1>(log_lik, cls, n, shift, f, sums); break;
-      case 2: ClassGroupSums<2>(log_lik, cls, n, shift, f, sums); break;
-      case 3: ClassGroupSums<3>(log_lik, cls, n, shift, f, sums); break;
-      case 4: ClassGroupSums<4>(log_lik, cls, n, shift, f, sums); break;
-      case 5: ClassGroupSums<5>(log_lik, cls, n, shift, f, sums); break;
-      case 6: ClassGroupSums<6>(log_lik, cls, n, shift, f, sums); break;
-      case 7: ClassGroupSums<7>(log_lik, cls, n, shift, f, sums); break;
-      default: ClassGroupSums<8>(log_lik, cls, n, shift, f, sums); break;
-    }
+  ClassSums(DenseLanes(log_lik, cls), n, shift, num_classes, sums, nullptr);
+}
+
+void ListedClassExpSumsImpl(const double* HWY_RESTRICT log_lik, const uint32_t* HWY_RESTRICT ids, size_t n,
+                            const double* HWY_RESTRICT table, uint32_t pad_id, double shift, size_t num_classes,
+                            double* HWY_RESTRICT sums, double* HWY_RESTRICT listed_weights) {
+  if (listed_weights != nullptr) {
+    ClassSums(ListedLanes<true>(log_lik, ids, table, pad_id), n, shift, num_classes, sums, listed_weights);
+  } else {
+    ClassSums(ListedLanes<false>(log_lik, ids, table, pad_id), n, shift, num_classes, sums, nullptr);
   }
 }
 
@@ -98,6 +184,7 @@ HWY_AFTER_NAMESPACE();
 namespace ul::kernels {
 HWY_EXPORT(MaxOfDoublesImpl);
 HWY_EXPORT(ClassExpSumsImpl);
+HWY_EXPORT(ListedClassExpSumsImpl);
 
 double MaxOfDoubles(const double* x, size_t n) { return HWY_DYNAMIC_DISPATCH(MaxOfDoublesImpl)(x, n); }
 
@@ -116,6 +203,37 @@ void ClassExpSumsRef(const double* log_lik, const uint16_t* cls, size_t n, doubl
                      double* sums) {
   std::fill(sums, sums + num_classes, 0.0);
   for (size_t i = 0; i < n; ++i) sums[cls[i]] += std::exp(log_lik[i] - shift);
+}
+
+std::vector<double> ExemplarWeightClassTable(std::span<const uint16_t> cls, std::span<const double> weight) {
+  UL_CHECK(weight.empty() || weight.size() == cls.size());
+  std::vector<double> table(2 * (cls.size() + 1));
+  for (size_t i = 0; i < cls.size(); ++i) {
+    table[2 * i] = weight.empty() ? 0.0 : weight[i];
+    table[2 * i + 1] = cls[i];
+  }
+  table[2 * cls.size()] = 0.0;
+  table[2 * cls.size() + 1] = -1.0;
+  return table;
+}
+
+void ListedClassExpSums(const double* log_lik, const uint32_t* ids, size_t n, std::span<const double> table,
+                        double shift, size_t num_classes, double* sums, double* listed_weights) {
+  UL_CHECK(table.size() >= 2 && table.size() % 2 == 0);
+  const auto pad_id = static_cast<uint32_t>(table.size() / 2 - 1);
+  HWY_DYNAMIC_DISPATCH(ListedClassExpSumsImpl)(log_lik, ids, n, table.data(), pad_id, shift, num_classes, sums,
+                                               listed_weights);
+}
+
+void ListedClassExpSumsRef(const double* log_lik, const uint32_t* ids, size_t n, std::span<const double> table,
+                           double shift, size_t num_classes, double* sums, double* listed_weights) {
+  std::fill(sums, sums + num_classes, 0.0);
+  if (listed_weights != nullptr) std::fill(listed_weights, listed_weights + num_classes, 0.0);
+  for (size_t j = 0; j < n; ++j) {
+    const auto k = static_cast<size_t>(table[2 * size_t{ids[j]} + 1]);
+    sums[k] += std::exp(log_lik[j] - shift);
+    if (listed_weights != nullptr) listed_weights[k] += table[2 * size_t{ids[j]}];
+  }
 }
 }  // namespace ul::kernels
 #endif

@@ -1,18 +1,25 @@
 // kernels/class_posterior.h
 // The sums of the class posterior (SPEC section 3; paper eqs. 1 and 4): per class, the sum over
 // its exemplars of exp(ln p(z | C_i) - shift), with a Highway SIMD exp (hwy/contrib/math) over
-// the exemplar log-likelihoods instead of one libm exp per exemplar.
+// the exemplar log-likelihoods instead of one libm exp per exemplar; for the listed output forms
+// (kernels/likelihood_evaluator.h) straight from the kernel's list of exemplar ids.
 //
-// Cost model per observation of E exemplars and K classes: one pass for the maximum (a load and
-// a max per vector) and one for the sums (per vector: ~30 vector operations of exp, two
-// widenings of the 16-bit class ids and, per class, a compare, a select and an add). With
-// K <= 8 one pass holds every class's accumulator in registers; more classes take one pass per
-// group of 8 (each recomputing the exps). KITTI (E = 4,691, K = 5, AVX-512): ~4.7 k vector
-// operations, against 4,691 scalar libm calls (~2.8 ns each).
+// Cost model per observation of n exemplars and K classes, one vector of N lanes at a time: one
+// pass for the maximum (a load and a max per vector) and one for the sums (per vector: ~30
+// vector operations of exp, the lanes' classes and, per class, a compare and a masked add).
+// Dense form: the classes are the 16-bit ids, loaded and widened (two conversions). Listed form
+// (n listed ids): two gathers from one interleaved per-exemplar table (weight, class), which
+// share a cache line per exemplar, and per class a second masked add for the listed baseline
+// weights; nothing is copied first. With K <= 8 one pass holds every class's accumulators in
+// registers; more classes take one pass per group of 8 (each recomputing the exps). KITTI
+// (E = 4,691, K = 5, AVX-512): ~4.7 k vector operations, against 4,691 scalar libm calls
+// (~2.8 ns each); its sparse form (~150 listed): ~40 vector operations per 8 listed.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
+#include <span>
+#include <vector>
 
 namespace ul::kernels {
 
@@ -31,5 +38,23 @@ void ClassExpSums(const double* log_lik, const uint16_t* cls, size_t n, double s
 /// Scalar reference: std::exp per exemplar, summed in index order.
 void ClassExpSumsRef(const double* log_lik, const uint16_t* cls, size_t n, double shift, size_t num_classes,
                      double* sums);
+
+/// The per-exemplar table of the listed forms' sums: exemplar i's weight at [2i] and its class
+/// (exactly, as a double) at [2i + 1], so that a listed exemplar's two look-ups share a cache
+/// line; then one padding entry (weight 0, class -1, no class's), which the SIMD lanes past the
+/// list's end read. `weight` empty: all weights 0. Every cls[i] < 2^16 fits a double exactly.
+std::vector<double> ExemplarWeightClassTable(std::span<const uint16_t> cls, std::span<const double> weight);
+
+/// The listed forms' sums: for j < n, listed exemplar ids[j] (< E, the table's exemplars) has
+/// log-likelihood log_lik[j]; with k(j) its class in `table` (ExemplarWeightClassTable, every
+/// class < num_classes), sums[k] = sum over j with k(j) == k of exp(log_lik[j] - shift) and,
+/// when listed_weights is not null, listed_weights[k] = sum over the same j of their table
+/// weights. Precision as ClassExpSums (each sum within (n + 2) * eps relative of
+/// ListedClassExpSumsRef's, plus n * DBL_MIN absolute for the exps).
+void ListedClassExpSums(const double* log_lik, const uint32_t* ids, size_t n, std::span<const double> table,
+                        double shift, size_t num_classes, double* sums, double* listed_weights);
+/// Scalar reference: std::exp per listed exemplar, summed in list order.
+void ListedClassExpSumsRef(const double* log_lik, const uint32_t* ids, size_t n, std::span<const double> table,
+                           double shift, size_t num_classes, double* sums, double* listed_weights);
 
 }  // namespace ul::kernels

@@ -2,7 +2,8 @@
 // all three output forms, on random outputs and on the cases its fallbacks exist for: a listed
 // exemplar holding almost all of its class's baseline mass (the subtraction S_k - W_k would
 // cancel), a class far below the others (own-peak sums), classes without exemplars or without
-// survivors.
+// survivors. The listed forms' sums run through the SIMD kernels of kernels/class_posterior.h,
+// so the random cases run again on every compiled Highway target.
 #include "kernels/class_log_sums.h"
 
 #include <gtest/gtest.h>
@@ -12,6 +13,9 @@
 #include <limits>
 #include <numeric>
 #include <random>
+
+#include "hwy/tests/hwy_gtest.h"
+#include "kernels/class_posterior.h"
 
 namespace ul::kernels {
 namespace {
@@ -82,7 +86,7 @@ LikelihoodOutput RandomSparse(std::mt19937_64& rng, const Model& m, double share
   return out;
 }
 
-TEST(ClassLogSumsTest, SparseOutputsMatchReference) {
+void SparseOutputsMatchReference() {
   std::mt19937_64 rng(11);
   for (size_t E : {1, 2, 7, 64, 300, 1000}) {
     for (size_t K : {1, 3, 7}) {
@@ -98,11 +102,13 @@ TEST(ClassLogSumsTest, SparseOutputsMatchReference) {
   }
 }
 
+TEST(ClassLogSumsTest, SparseOutputsMatchReference) { SparseOutputsMatchReference(); }
+
 // Class 0: one exemplar at baseline 0 holds all but ~e^-40 of the class's baseline mass; listing
 // it with a large negative correction leaves S_0 - W_0 to cancellation, so the unlisted mass
 // must be summed directly. Class 1 sits 1,000 nats below: its sum about the overall maximum
 // underflows and is taken about its own peak.
-TEST(ClassLogSumsTest, CancellationAndFarBelowClasses) {
+void CancellationAndFarBelowClasses() {
   Model m;
   m.cls = {0, 0, 0, 0, 1, 1, 2};
   m.baseline = {0.0, -40.0, -41.0, -45.0, -1000.0, -1003.0, -5.0};
@@ -125,7 +131,9 @@ TEST(ClassLogSumsTest, CancellationAndFarBelowClasses) {
   }
 }
 
-TEST(ClassLogSumsTest, DenseAndSurvivorOutputs) {
+TEST(ClassLogSumsTest, CancellationAndFarBelowClasses) { CancellationAndFarBelowClasses(); }
+
+void DenseAndSurvivorOutputs() {
   std::mt19937_64 rng(5);
   const Model m = RandomModel(rng, 500, 4);
   const ClassLogSums sums(m.cls, 5, {});
@@ -152,6 +160,45 @@ TEST(ClassLogSumsTest, DenseAndSurvivorOutputs) {
   sums.Compute(none, got);
   for (double g : got) EXPECT_EQ(g, kNegInf);
 }
+
+TEST(ClassLogSumsTest, DenseAndSurvivorOutputs) { DenseAndSurvivorOutputs(); }
+
+// Random survivor lists of every length from 0 to 40 (all tails of the vector widths), classes
+// up to 9 (two groups of class accumulators), some classes without survivors.
+void RandomSurvivorOutputs() {
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> ll(-900.0, -100.0);
+  for (size_t K : {1, 5, 9}) {
+    const Model m = RandomModel(rng, 60, K);
+    const ClassLogSums sums(m.cls, K, {});
+    for (size_t n = 0; n <= 40; ++n) {
+      SCOPED_TRACE(testing::Message() << "K=" << K << " n=" << n);
+      LikelihoodOutput out;
+      out.form = LikelihoodOutput::Form::kSurvivors;
+      out.num_exemplars = 60;
+      std::vector<uint32_t> order(60);
+      std::iota(order.begin(), order.end(), 0u);
+      std::shuffle(order.begin(), order.end(), rng);
+      for (size_t j = 0; j < n; ++j) {
+        out.exemplars.push_back(order[j]);
+        out.log_lik.push_back(rng() % 9 == 0 ? kNegInf : ll(rng));
+      }
+      if (MaxOfDoublesRef(out.log_lik.data(), n) == kNegInf) continue;  // checked in DenseAndSurvivorOutputs
+      ExpectMatchesReference(sums, out, m.cls, K);
+    }
+  }
+}
+
+TEST(ClassLogSumsTest, RandomSurvivorOutputs) { RandomSurvivorOutputs(); }
+
+// The same cases on every compiled Highway target (dynamic dispatch picks the one set).
+class ClassLogSumsTargetTest : public hwy::TestWithParamTarget {};
+HWY_TARGET_INSTANTIATE_TEST_SUITE_P(ClassLogSumsTargetTest);
+
+TEST_P(ClassLogSumsTargetTest, SparseOutputsMatchReference) { SparseOutputsMatchReference(); }
+TEST_P(ClassLogSumsTargetTest, CancellationAndFarBelowClasses) { CancellationAndFarBelowClasses(); }
+TEST_P(ClassLogSumsTargetTest, DenseAndSurvivorOutputs) { DenseAndSurvivorOutputs(); }
+TEST_P(ClassLogSumsTargetTest, RandomSurvivorOutputs) { RandomSurvivorOutputs(); }
 
 TEST(ClassLogSumsTest, PosteriorFromClassLogSumsWeighsPriorsAndClassSizes) {
   // Two classes of 1 and 3 exemplars with equal log-sums: the mean likelihood (eq. 4) favours

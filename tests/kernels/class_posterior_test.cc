@@ -1,12 +1,15 @@
 // Compares the Highway class-posterior sums with their scalar references on every compiled
 // target. The maximum is exact. Each SIMD exp is within 1 ulp of std::exp and all terms are
 // positive, so another summation order moves a class sum by at most (n + 2) * eps relative
-// (plus flushed subnormals, n * DBL_MIN absolute).
+// (plus flushed subnormals, n * DBL_MIN absolute). The listed form's sums gather classes and
+// weights by exemplar id; their weight sums are exact sums of the same terms in another order.
 #include "kernels/class_posterior.h"
 
 #include <cfloat>
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <random>
 #include <vector>
 
@@ -74,6 +77,75 @@ TEST_P(ClassPosteriorKernelTest, EmptyAndExactValues) {
   EXPECT_NEAR(sums[0], std::exp(-2.0), 2 * DBL_EPSILON * std::exp(-2.0));
   EXPECT_EQ(sums[1], 2.0);
   EXPECT_EQ(sums[2], 0.0);
+}
+
+TEST_P(ClassPosteriorKernelTest, ListedClassSumsMatchReference) {
+  std::mt19937 rng(9);
+  for (double spread : {3.0, 50.0, 800.0}) {
+    std::normal_distribution<double> value(-spread, spread);
+    for (size_t classes : {1, 2, 5, 7, 8, 9, 17}) {
+      for (size_t E : {1, 9, 300, 4693}) {
+        std::vector<uint16_t> cls(E);
+        std::vector<double> weight(E);
+        for (size_t i = 0; i < E; ++i) {
+          cls[i] = static_cast<uint16_t>(rng() % classes);
+          weight[i] = std::exp(std::uniform_real_distribution<double>(-50.0, 0.0)(rng));
+        }
+        const std::vector<double> table = ExemplarWeightClassTable(cls, weight);
+        ASSERT_EQ(table.size(), 2 * (E + 1));
+        std::vector<uint32_t> order(E);
+        std::iota(order.begin(), order.end(), 0u);
+        for (size_t n : {size_t{0}, size_t{1}, size_t{3}, size_t{7}, size_t{8}, size_t{9}, size_t{31}, E / 3, E}) {
+          if (n > E) continue;
+          std::shuffle(order.begin(), order.end(), rng);
+          // One entry of offset (unaligned lists), ids distinct, in no order.
+          std::vector<uint32_t> ids(order.begin(), order.begin() + n);
+          ids.insert(ids.begin(), 0u);
+          std::vector<double> ll(n + 1);
+          for (double& v : ll) v = rng() % 17 == 0 ? kNegInf : std::min(0.0, value(rng));
+          const double top = MaxOfDoublesRef(ll.data() + 1, n);
+          const double shift = std::isfinite(top) ? top + (rng() % 2 ? 0.0 : 1.5) : 0.0;
+          for (bool with_weights : {false, true}) {
+            std::vector<double> want(classes, -1.0), got(classes, -1.0);
+            std::vector<double> want_w(classes, -1.0), got_w(classes, -1.0);
+            ListedClassExpSumsRef(ll.data() + 1, ids.data() + 1, n, table, shift, classes, want.data(),
+                                  with_weights ? want_w.data() : nullptr);
+            ListedClassExpSums(ll.data() + 1, ids.data() + 1, n, table, shift, classes, got.data(),
+                               with_weights ? got_w.data() : nullptr);
+            for (size_t k = 0; k < classes; ++k) {
+              SCOPED_TRACE(testing::Message() << "spread=" << spread << " classes=" << classes << " E=" << E
+                                              << " n=" << n << " k=" << k << " weights=" << with_weights);
+              EXPECT_NEAR(got[k], want[k], double(n + 2) * DBL_EPSILON * want[k] + double(n) * DBL_MIN);
+              if (with_weights) {
+                EXPECT_NEAR(got_w[k], want_w[k], double(n + 2) * DBL_EPSILON * want_w[k]);
+              } else {
+                EXPECT_EQ(got_w[k], -1.0);  // not written
+              }
+            }
+          }
+        }
+      }
+    }
+  }
+}
+
+TEST_P(ClassPosteriorKernelTest, ListedClassSumsExactValues) {
+  // Classes 0..2 of five exemplars, weights 1/2^i; exps of 0 and -inf are exact on every target.
+  const std::vector<uint16_t> cls = {2, 0, 1, 0, 2};
+  const std::vector<double> table = ExemplarWeightClassTable(cls, std::vector<double>{1.0, 0.5, 0.25, 0.125, 0.0625});
+  EXPECT_EQ(table[10], 0.0);   // the padding entry: weight 0,
+  EXPECT_EQ(table[11], -1.0);  // no class
+  const std::vector<uint32_t> ids = {3, 0, 1, 4};
+  const std::vector<double> ll = {0.0, kNegInf, 0.0, 0.0};
+  std::vector<double> sums(4, -1.0), weights(4, -1.0);
+  ListedClassExpSums(ll.data(), ids.data(), ids.size(), table, 0.0, 4, sums.data(), weights.data());
+  EXPECT_EQ(sums, (std::vector<double>{2.0, 0.0, 1.0, 0.0}));
+  EXPECT_EQ(weights, (std::vector<double>{0.625, 0.0, 1.0625, 0.0}));
+  // Without weights in the table (all 0) and an empty list.
+  const std::vector<double> unweighted = ExemplarWeightClassTable(cls, {});
+  ListedClassExpSums(ll.data(), ids.data(), 0, unweighted, 0.0, 4, sums.data(), weights.data());
+  EXPECT_EQ(sums, std::vector<double>(4, 0.0));
+  EXPECT_EQ(weights, std::vector<double>(4, 0.0));
 }
 
 }  // namespace
