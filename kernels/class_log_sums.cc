@@ -17,8 +17,9 @@ constexpr double kNegInf = -std::numeric_limits<double>::infinity();
 // Below this a class sum may hold exps that lost precision (subnormal or flushed, < 2.3e-308
 // each, so < E * 2.3e-308 in all): 1e-200 keeps that under 1e-100 relative.
 constexpr double kTrustedSum = 1e-200;
-// The unlisted baseline mass is taken as S_k - W_k only while it keeps this share of S_k.
-constexpr double kTrustedRemainder = 1.0 / 1024.0;
+// A class's sum is taken as T_k + (L_k - a W_k) only while it keeps this share of T_k (the
+// cancellation bound in class_log_sums.h).
+constexpr double kTrustedShare = 1.0 / 512.0;
 
 // ln sum over the values v that for_each(f) passes to f of exp(v) - shift, about their own
 // maximum (the reference's way), for a class whose sum about the overall maximum is too small
@@ -43,13 +44,12 @@ double OwnPeakLogSum(size_t n, ClassOf class_of, size_t k, double shift, Value v
   });
 }
 
-// From per-class sums of exp(value(i) - shift) over n entries: their logarithms, or the own-peak
-// sum where too small.
-template <class ClassOf, class Value>
-void LogsOfSums(size_t n, ClassOf class_of, double shift, Value value, std::span<double> sums) {
-  for (size_t k = 0; k < sums.size(); ++k) {
-    sums[k] = sums[k] >= kTrustedSum ? std::log(sums[k]) : OwnPeakLogSum(n, class_of, k, shift, value);
-  }
+// Replaces per-class sums of exps with their logarithms, and those too small to trust
+// (< kTrustedSum, 0 included) with own_peak(k). (Highway's vector Log over the K classes was
+// tried: slower than K libm calls for K = 5-7.)
+template <class OwnPeak>
+void LogsOfSums(std::span<double> sums, OwnPeak own_peak) {
+  for (size_t k = 0; k < sums.size(); ++k) sums[k] = sums[k] >= kTrustedSum ? std::log(sums[k]) : own_peak(k);
 }
 
 }  // namespace
@@ -62,8 +62,10 @@ double DenseClassLogSums(std::span<const double> log_lik, std::span<const uint16
     return 0.0;
   }
   ClassExpSums(log_lik.data(), exemplar_class.data(), log_lik.size(), shift, log_sums.size(), log_sums.data());
-  LogsOfSums(log_lik.size(), [&](size_t i) { return size_t{exemplar_class[i]}; }, shift,
-             [&](size_t i) { return log_lik[i]; }, log_sums);
+  LogsOfSums(log_sums, [&](size_t k) {
+    return OwnPeakLogSum(log_lik.size(), [&](size_t i) { return size_t{exemplar_class[i]}; }, k, shift,
+                         [&](size_t i) { return log_lik[i]; });
+  });
   return shift;
 }
 
@@ -77,25 +79,21 @@ ClassLogSums::ClassLogSums(std::span<const uint16_t> exemplar_class, size_t num_
   }
   UL_CHECK(baseline_.size() == class_.size());
   const size_t E = class_.size();
-  peak_.assign(num_classes_, kNegInf);
   member_begin_.assign(num_classes_ + 1, 0);
+  top_peak_ = kNegInf;
   for (size_t i = 0; i < E; ++i) {
-    peak_[class_[i]] = std::max(peak_[class_[i]], baseline_[i]);
+    top_peak_ = std::max(top_peak_, baseline_[i]);
     ++member_begin_[class_[i] + 1];
   }
-  top_peak_ = kNegInf;
-  for (size_t k = 0; k < num_classes_; ++k) {
-    member_begin_[k + 1] += member_begin_[k];
-    top_peak_ = std::max(top_peak_, peak_[k]);
-  }
+  for (size_t k = 0; k < num_classes_; ++k) member_begin_[k + 1] += member_begin_[k];
   members_.resize(E);
   std::vector<uint32_t> fill(member_begin_.begin(), member_begin_.end() - 1);
   std::vector<double> weight(E);
-  std::vector<long double> mass(num_classes_, 0.0L);  // S_k to ~1e-19: the subtraction's reference
+  std::vector<long double> mass(num_classes_, 0.0L);  // V_k to ~1e-19: the cancellation's reference
   for (size_t i = 0; i < E; ++i) {
     const uint16_t k = class_[i];
     members_[fill[k]++] = static_cast<uint32_t>(i);
-    weight[i] = std::exp(baseline_[i] - peak_[k]);
+    weight[i] = std::exp(baseline_[i] - top_peak_);
     mass[k] += weight[i];
   }
   mass_.assign(mass.begin(), mass.end());
@@ -115,28 +113,26 @@ double ClassLogSums::ComputeListed(const LikelihoodOutput& out, std::span<double
   const size_t n = out.exemplars.size(), K = num_classes_;
   const double* value = out.log_lik.data();
   const uint32_t* ids = out.exemplars.data();
-  // The classes' sums straight from the list (kernels/class_posterior.h: the ids' classes and
-  // weights gathered, nothing copied), about `shift`.
   double shift = MaxOfDoubles(value, n);
   if (!sparse) {  // kSurvivors: the listed exemplars are all there is
     if (shift == kNegInf) {
       std::fill(log_sums.begin(), log_sums.end(), kNegInf);
       return 0.0;
     }
-    ListedClassExpSums(value, ids, n, table_, shift, K, log_sums.data(), nullptr);
-    LogsOfSums(n, [&](size_t j) { return size_t{class_[ids[j]]}; }, shift, [&](size_t j) { return value[j]; },
-               log_sums);
+    ListedClassExpSums(value, ids, n, table_, shift, 0.0, K, log_sums.data());
+    LogsOfSums(log_sums, [&](size_t k) {
+      return OwnPeakLogSum(n, [&](size_t j) { return size_t{class_[ids[j]]}; }, k, shift,
+                           [&](size_t j) { return value[j]; });
+    });
     return shift;
   }
-  // kSparse: the unlisted exemplars sit at baseline + offset, every class's peak at most
-  // top_peak_ + offset.
+  // kSparse: the unlisted exemplars sit at baseline + offset <= top_peak_ + offset, and exemplar
+  // i's weight u_i times `scale` (a) is e^(baseline_i + offset - shift).
   const double offset = out.offset;
   shift = std::max(shift, offset + top_peak_);
-  const double baseline_shift = shift - offset;  // the shift about the baseline
-  thread_local std::vector<double> listed_mass;  // W_k
-  listed_mass.resize(K);
-  ListedClassExpSums(value, ids, n, table_, shift, K, log_sums.data(), listed_mass.data());  // L_k, W_k
-  // Each exemplar's listed slot, filled only if some class needs its unlisted members directly.
+  const double scale = std::exp(top_peak_ - (shift - offset));
+  ListedClassExpSums(value, ids, n, table_, shift, scale, K, log_sums.data());  // L_k - a W_k
+  // Each exemplar's listed slot, filled only if some class needs its members directly.
   thread_local std::vector<int32_t> slot;
   bool slots_filled = false;
   const auto fill_slots = [&] {
@@ -146,34 +142,34 @@ double ClassLogSums::ComputeListed(const LikelihoodOutput& out, std::span<double
     slots_filled = true;
   };
   for (size_t k = 0; k < K; ++k) {
-    const uint32_t* begin = members_.data() + member_begin_[k];
-    const size_t count = member_begin_[k + 1] - member_begin_[k];
-    if (count == 0) {
-      log_sums[k] = kNegInf;
-      continue;
-    }
-    double remainder = mass_[k] - listed_mass[k];
-    if (remainder < kTrustedRemainder * mass_[k]) {
-      // Most of the class's baseline mass is listed: sum the rest's weights directly.
-      fill_slots();
-      remainder = 0.0;
-      for (size_t m = 0; m < count; ++m) {
-        if (slot[begin[m]] < 0) remainder += table_[2 * size_t{begin[m]}];
+    const double baseline_mass = scale * mass_[k];  // T_k
+    double& total = log_sums[k];
+    total += baseline_mass;
+    if (total >= kTrustedShare * baseline_mass) continue;
+    // The listed exemplars held most of the class's baseline mass and lost it: the subtraction
+    // cancelled, so sum the class directly (unlisted members by weight, listed ones by exp).
+    fill_slots();
+    double unlisted = 0.0, listed = 0.0;
+    for (size_t m = member_begin_[k]; m < member_begin_[k + 1]; ++m) {
+      const int32_t j = slot[members_[m]];
+      if (j < 0) {
+        unlisted += table_[2 * size_t{members_[m]}];
+      } else {
+        listed += std::exp(value[j] - shift);
       }
     }
-    const double total = std::exp(peak_[k] - baseline_shift) * remainder + log_sums[k];
-    if (total >= kTrustedSum) {
-      log_sums[k] = std::log(total);
-      continue;
-    }
+    total = scale * unlisted + listed;
+  }
+  LogsOfSums(log_sums, [&](size_t k) {
+    if (member_begin_[k] == member_begin_[k + 1]) return kNegInf;  // no exemplars
     fill_slots();  // every member, listed or not, about the class's own maximum
-    log_sums[k] = OwnPeakLogSum(shift, [&](auto f) {
-      for (size_t m = 0; m < count; ++m) {
-        const int32_t j = slot[begin[m]];
-        f(j >= 0 ? value[j] : baseline_[begin[m]] + offset);
+    return OwnPeakLogSum(shift, [&](auto f) {
+      for (size_t m = member_begin_[k]; m < member_begin_[k + 1]; ++m) {
+        const int32_t j = slot[members_[m]];
+        f(j >= 0 ? value[j] : baseline_[members_[m]] + offset);
       }
     });
-  }
+  });
   if (slots_filled) {
     for (size_t j = 0; j < n; ++j) slot[ids[j]] = -1;
   }

@@ -3,17 +3,20 @@
 // ln sum_{i in class k} p(z | C_i) from a LikelihoodOutput in any of its forms, without
 // expanding a listed form to E entries.
 //
-// kSparse (sparse_exact): every unlisted exemplar i sits at baseline[i] + offset, so the class
-// sum is e^offset (U_k + L_k), with the listed mass L_k = sum_{listed j in k} e^(v_j - offset)
-// (one SIMD exp per listed exemplar) and the unlisted mass U_k = S_k - W_k: S_k the class's
-// whole baseline mass (built once), W_k the baseline mass of its listed exemplars (a look-up
-// per listed exemplar, no exp). The subtraction is exact enough while U_k keeps >= 2^-10 of S_k
-// (relative error <= (listed + 2) * eps * 2^10, ~3e-11 at 300 listed); below that the unlisted
-// exemplars of the class are summed directly. Cost per patch: O(listed + K) and those rare
-// per-class passes, against E exps for the dense form (KITTI: ~150 listed of 4,693). L_k and W_k
-// come from one SIMD pass over the list (ListedClassExpSums, kernels/class_posterior.h): per
-// vector of listed exemplars their values, two gathers of their classes and weights from one
-// interleaved table, the exps, and per class a compare and two masked adds; nothing is copied.
+// kSparse (sparse_exact): every unlisted exemplar i sits at baseline[i] + offset. With the
+// shift at or above every value and u_i = e^(baseline_i - top) (top: the largest baseline;
+// built once), e^(baseline_i + offset - shift) = a u_i for one factor a per patch, so the class
+// sum about the shift is T_k + sum_{listed j in k} (e^(v_j - shift) - a u_j): T_k = a V_k the
+// class's whole baseline mass (V_k = sum of its u_i, built once), each listed exemplar adding
+// its value's exp less its own baseline share. That is one SIMD pass over the list
+// (ListedClassExpSums, kernels/class_posterior.h: per vector of listed exemplars their values,
+// two gathers of their weights and classes from one interleaved table, the exps, one fused
+// multiply-add, and per class a compare and a masked add; nothing copied) and K multiply-adds:
+// O(listed + K) a patch, no per-class exp, against E exps for the dense form (KITTI: ~150
+// listed of 4,693). The terms' magnitudes sum to at most 2 T_k + the class sum, so while the
+// sum keeps >= 2^-9 of T_k its relative error is <= ~(listed + 4) * 2^-53 * (2^10 + 1) (~3e-11 at
+// 300 listed); below that (listed exemplars that held most of the class's baseline mass lost
+// it) the class is summed directly, unlisted members by weight, listed ones by exp.
 //
 // Precision as kernels/class_posterior.h: exps within 1 ulp of std::exp, another summation
 // order than the scalar reference; a class whose sum about the overall maximum falls below
@@ -52,12 +55,11 @@ class ClassLogSums {
   std::span<const uint16_t> class_;  ///< per exemplar (the model's, which outlives this)
   size_t num_classes_;
   std::span<const double> baseline_;
-  // Per exemplar its weight e^(baseline_i - peak of its class) (its share of W_k; 0 without a
-  // sparse baseline) and its class, interleaved (ExemplarWeightClassTable), for the SIMD pass
-  // over a list. kSparse only: per class its baseline peak and sum_i e^(baseline_i - peak)
-  // (S_k), the largest peak, and members by class.
+  // Per exemplar its class and, kSparse, its weight u_i = e^(baseline_i - top_peak_),
+  // interleaved (ExemplarWeightClassTable) for the SIMD pass over a list. kSparse only: per class
+  // V_k = the sum of its u_i, the largest baseline, and members by class.
   std::vector<double> table_;
-  std::vector<double> peak_, mass_;
+  std::vector<double> mass_;
   double top_peak_ = 0.0;
   std::vector<uint32_t> member_begin_, members_;
 };

@@ -36,10 +36,14 @@ double MaxOfDoublesImpl(const double* HWY_RESTRICT x, size_t n) {
   return result;
 }
 
-// One vector of exemplar lanes: log-likelihoods, classes (exact small integers as doubles; -1
-// in padding lanes, which match no class) and, for the listed sparse form, baseline weights.
+// One vector of exemplar lanes: log-likelihoods, classes (-1 in padding lanes, which match no
+// class; 64-bit integers widened from the dense form's ids, doubles gathered from the listed
+// forms' table) and, for the listed sparse form, the exemplars' baseline weights.
+template <class VC>
 struct Lanes {
-  hn::Vec<DF> log_lik, cls, weight;
+  hn::Vec<DF> log_lik;
+  VC cls;
+  hn::Vec<DF> weight;
 };
 
 // The dense form's lanes i .. i + N - 1: log_lik[i], class cls[i] (16-bit ids).
@@ -47,25 +51,28 @@ class DenseLanes {
  public:
   static constexpr bool kWeights = false;
   DenseLanes(const double* HWY_RESTRICT log_lik, const uint16_t* HWY_RESTRICT cls) : log_lik_(log_lik), cls_(cls) {}
-  Lanes Load(DF d, size_t i) const { return Widen(d, hn::LoadU(d, log_lik_ + i), cls_ + i); }
+  using ClassVec = hn::Vec<hn::Rebind<int64_t, DF>>;
+  Lanes<ClassVec> Load(DF d, size_t i) const { return Widen(d, hn::LoadU(d, log_lik_ + i), cls_ + i); }
   // Lanes i .. n - 1 and padding at -infinity (exp(-inf) = 0) of class -1.
-  Lanes LoadTail(DF d, size_t i, size_t n) const {
+  Lanes<ClassVec> LoadTail(DF d, size_t i, size_t n) const {
     HWY_ALIGN double ll[hn::MaxLanes(d)];
     HWY_ALIGN uint16_t cls[hn::MaxLanes(d)];
     for (size_t t = 0; t < hn::Lanes(d); ++t) {
       ll[t] = i + t < n ? log_lik_[i + t] : -std::numeric_limits<double>::infinity();
       cls[t] = i + t < n ? cls_[i + t] : 0;
     }
-    Lanes lanes = Widen(d, hn::Load(d, ll), cls);
-    lanes.cls = hn::IfThenElse(hn::FirstN(d, n - i), lanes.cls, hn::Set(d, -1.0));
+    Lanes<ClassVec> lanes = Widen(d, hn::Load(d, ll), cls);
+    const hn::Rebind<int64_t, DF> di;
+    lanes.cls = hn::IfThenElse(hn::FirstN(di, n - i), lanes.cls, hn::Set(di, int64_t{-1}));
     return lanes;
   }
 
  private:
-  static Lanes Widen(DF d, hn::Vec<DF> log_lik, const uint16_t* cls) {
+  static Lanes<ClassVec> Widen(DF d, hn::Vec<DF> log_lik, const uint16_t* cls) {
+    const hn::Rebind<int64_t, DF> di;
     const hn::Rebind<int32_t, DF> di32;
     const hn::Rebind<uint16_t, DF> du16;
-    return {log_lik, hn::PromoteTo(d, hn::PromoteTo(di32, hn::LoadU(du16, cls))), hn::Zero(d)};
+    return {log_lik, hn::PromoteTo(di, hn::PromoteTo(di32, hn::LoadU(du16, cls))), hn::Zero(d)};
   }
   const double* log_lik_;
   const uint16_t* cls_;
@@ -80,9 +87,10 @@ class ListedLanes {
   ListedLanes(const double* HWY_RESTRICT log_lik, const uint32_t* HWY_RESTRICT ids, const double* HWY_RESTRICT table,
               uint32_t pad_id)
       : log_lik_(log_lik), ids_(ids), table_(table), pad_id_(pad_id) {}
-  Lanes Load(DF d, size_t j) const { return Gather(d, hn::LoadU(d, log_lik_ + j), ids_ + j); }
+  using ClassVec = hn::Vec<DF>;
+  Lanes<ClassVec> Load(DF d, size_t j) const { return Gather(d, hn::LoadU(d, log_lik_ + j), ids_ + j); }
   // Lanes j .. n - 1 and padding at -infinity naming the table's padding entry (weight 0, class -1).
-  Lanes LoadTail(DF d, size_t j, size_t n) const {
+  Lanes<ClassVec> LoadTail(DF d, size_t j, size_t n) const {
     HWY_ALIGN double ll[hn::MaxLanes(d)];
     HWY_ALIGN uint32_t ids[hn::MaxLanes(d)];
     for (size_t t = 0; t < hn::Lanes(d); ++t) {
@@ -93,7 +101,7 @@ class ListedLanes {
   }
 
  private:
-  Lanes Gather(DF d, hn::Vec<DF> log_lik, const uint32_t* ids) const {
+  Lanes<ClassVec> Gather(DF d, hn::Vec<DF> log_lik, const uint32_t* ids) const {
     const hn::Rebind<int64_t, DF> di;
     const hn::Rebind<uint32_t, DF> du32;
     // Ids < 2^32 widen to non-negative 64-bit indices; entry i starts at table_[2i].
@@ -108,71 +116,67 @@ class ListedLanes {
   uint32_t pad_id_;
 };
 
-// Adds exp(log_lik - shift) of one vector to the accumulators of classes first .. first + G - 1
-// (and the lanes' weights to theirs).
-template <size_t G, bool kWeights>
-HWY_INLINE void AddToClasses(DF d, const Lanes& lanes, hn::Vec<DF> shift, uint16_t first, hn::Vec<DF>* acc,
-                             hn::Vec<DF>* weight_acc) {
-  const auto e = hn::Exp(d, hn::Sub(lanes.log_lik, shift));
+// Adds exp(log_lik - shift), less weight_scale times the lane's weight where Source::kWeights, of
+// one vector to the accumulators of classes first .. first + G - 1.
+template <size_t G, bool kWeights, class VC>
+HWY_INLINE void AddToClasses(DF d, const Lanes<VC>& lanes, hn::Vec<DF> shift, hn::Vec<DF> weight_scale,
+                             uint16_t first, hn::Vec<DF>* acc) {
+  const hn::DFromV<VC> dc;
+  using TC = hn::TFromD<decltype(dc)>;
+  auto term = hn::Exp(d, hn::Sub(lanes.log_lik, shift));
+  if constexpr (kWeights) term = hn::NegMulAdd(weight_scale, lanes.weight, term);  // one rounding
   for (size_t j = 0; j < G; ++j) {
-    const auto in_class = hn::Eq(lanes.cls, hn::Set(d, static_cast<double>(first + j)));
-    acc[j] = hn::IfThenElse(in_class, hn::Add(acc[j], e), acc[j]);  // one masked add on AVX-512
-    if constexpr (kWeights) {
-      weight_acc[j] = hn::IfThenElse(in_class, hn::Add(weight_acc[j], lanes.weight), weight_acc[j]);
-    }
+    const auto in_class = hn::RebindMask(d, hn::Eq(lanes.cls, hn::Set(dc, static_cast<TC>(first + j))));
+    acc[j] = hn::IfThenElse(in_class, hn::Add(acc[j], term), acc[j]);  // one masked add on AVX-512
   }
 }
 
 // One pass over the n lanes of `source` for G <= kGroup classes starting at `first`.
 template <size_t G, class Source>
-void ClassGroupSums(const Source& source, size_t n, double shift, uint16_t first, double* HWY_RESTRICT sums,
-                    double* HWY_RESTRICT weights) {
+void ClassGroupSums(const Source& source, size_t n, double shift, double weight_scale, uint16_t first,
+                    double* HWY_RESTRICT sums) {
   const DF d;
   const size_t N = hn::Lanes(d);
-  const auto vshift = hn::Set(d, shift);
-  using V = hn::Vec<DF>;
-  V acc[G], weight_acc[G];
-  for (size_t j = 0; j < G; ++j) acc[j] = weight_acc[j] = hn::Zero(d);
+  const auto vshift = hn::Set(d, shift), vscale = hn::Set(d, weight_scale);
+  hn::Vec<DF> acc[G];
+  for (size_t j = 0; j < G; ++j) acc[j] = hn::Zero(d);
   constexpr bool kWeights = Source::kWeights;
   size_t i = 0;
-  for (; i + N <= n; i += N) AddToClasses<G, kWeights>(d, source.Load(d, i), vshift, first, acc, weight_acc);
-  if (i < n) AddToClasses<G, kWeights>(d, source.LoadTail(d, i, n), vshift, first, acc, weight_acc);
-  for (size_t j = 0; j < G; ++j) {
-    sums[first + j] = hn::GetLane(hn::SumOfLanes(d, acc[j]));
-    if constexpr (kWeights) weights[first + j] = hn::GetLane(hn::SumOfLanes(d, weight_acc[j]));
-  }
+  for (; i + N <= n; i += N) AddToClasses<G, kWeights>(d, source.Load(d, i), vshift, vscale, first, acc);
+  if (i < n) AddToClasses<G, kWeights>(d, source.LoadTail(d, i, n), vshift, vscale, first, acc);
+  for (size_t j = 0; j < G; ++j) sums[first + j] = hn::GetLane(hn::SumOfLanes(d, acc[j]));
 }
 
 template <class Source>
-void ClassSums(const Source& source, size_t n, double shift, size_t num_classes, double* HWY_RESTRICT sums,
-               double* HWY_RESTRICT weights) {
+void ClassSums(const Source& source, size_t n, double shift, double weight_scale, size_t num_classes,
+               double* HWY_RESTRICT sums) {
   for (size_t first = 0; first < num_classes; first += kGroup) {
     const auto f = static_cast<uint16_t>(first);
     switch (std::min(kGroup, num_classes - first)) {
-      case 1: ClassGroupSums<1>(source, n, shift, f, sums, weights); break;
-      case 2: ClassGroupSums<2>(source, n, shift, f, sums, weights); break;
-      case 3: ClassGroupSums<3>(source, n, shift, f, sums, weights); break;
-      case 4: ClassGroupSums<4>(source, n, shift, f, sums, weights); break;
-      case 5: ClassGroupSums<5>(source, n, shift, f, sums, weights); break;
-      case 6: ClassGroupSums<6>(source, n, shift, f, sums, weights); break;
-      case 7: ClassGroupSums<7>(source, n, shift, f, sums, weights); break;
-      default: ClassGroupSums<8>(source, n, shift, f, sums, weights); break;
+      case 1: ClassGroupSums<1>(source, n, shift, weight_scale, f, sums); break;
+      case 2: ClassGroupSums<2>(source, n, shift, weight_scale, f, sums); break;
+      case 3: ClassGroupSums<3>(source, n, shift, weight_scale, f, sums); break;
+      case 4: ClassGroupSums<4>(source, n, shift, weight_scale, f, sums); break;
+      case 5: ClassGroupSums<5>(source, n, shift, weight_scale, f, sums); break;
+      case 6: ClassGroupSums<6>(source, n, shift, weight_scale, f, sums); break;
+      case 7: ClassGroupSums<7>(source, n, shift, weight_scale, f, sums); break;
+      default: ClassGroupSums<8>(source, n, shift, weight_scale, f, sums); break;
     }
   }
 }
 
 void ClassExpSumsImpl(const double* HWY_RESTRICT log_lik, const uint16_t* HWY_RESTRICT cls, size_t n,
                       double shift, size_t num_classes, double* HWY_RESTRICT sums) {
-  ClassSums(DenseLanes(log_lik, cls), n, shift, num_classes, sums, nullptr);
+  ClassSums(DenseLanes(log_lik, cls), n, shift, 0.0, num_classes, sums);
 }
 
 void ListedClassExpSumsImpl(const double* HWY_RESTRICT log_lik, const uint32_t* HWY_RESTRICT ids, size_t n,
-                            const double* HWY_RESTRICT table, uint32_t pad_id, double shift, size_t num_classes,
-                            double* HWY_RESTRICT sums, double* HWY_RESTRICT listed_weights) {
-  if (listed_weights != nullptr) {
-    ClassSums(ListedLanes<true>(log_lik, ids, table, pad_id), n, shift, num_classes, sums, listed_weights);
-  } else {
-    ClassSums(ListedLanes<false>(log_lik, ids, table, pad_id), n, shift, num_classes, sums, nullptr);
+                            const double* HWY_RESTRICT table, uint32_t pad_id, double shift, double weight_scale,
+                            size_t num_classes, double* HWY_RESTRICT sums) {
+  if (weight_scale != 0.0) {
+    ClassSums(ListedLanes<true>(log_lik, ids, table, pad_id), n, shift, weight_scale, num_classes, sums);
+  } else {  // no weight term: no weight gathers
+    ClassSums(ListedLanes<false>(log_lik, ids, table, pad_id), n, shift, 0.0, num_classes, sums);
   }
 }
 
@@ -218,21 +222,19 @@ std::vector<double> ExemplarWeightClassTable(std::span<const uint16_t> cls, std:
 }
 
 void ListedClassExpSums(const double* log_lik, const uint32_t* ids, size_t n, std::span<const double> table,
-                        double shift, size_t num_classes, double* sums, double* listed_weights) {
+                        double shift, double weight_scale, size_t num_classes, double* sums) {
   UL_CHECK(table.size() >= 2 && table.size() % 2 == 0);
   const auto pad_id = static_cast<uint32_t>(table.size() / 2 - 1);
-  HWY_DYNAMIC_DISPATCH(ListedClassExpSumsImpl)(log_lik, ids, n, table.data(), pad_id, shift, num_classes, sums,
-                                               listed_weights);
+  HWY_DYNAMIC_DISPATCH(ListedClassExpSumsImpl)(log_lik, ids, n, table.data(), pad_id, shift, weight_scale,
+                                               num_classes, sums);
 }
 
 void ListedClassExpSumsRef(const double* log_lik, const uint32_t* ids, size_t n, std::span<const double> table,
-                           double shift, size_t num_classes, double* sums, double* listed_weights) {
+                           double shift, double weight_scale, size_t num_classes, double* sums) {
   std::fill(sums, sums + num_classes, 0.0);
-  if (listed_weights != nullptr) std::fill(listed_weights, listed_weights + num_classes, 0.0);
   for (size_t j = 0; j < n; ++j) {
-    const auto k = static_cast<size_t>(table[2 * size_t{ids[j]} + 1]);
-    sums[k] += std::exp(log_lik[j] - shift);
-    if (listed_weights != nullptr) listed_weights[k] += table[2 * size_t{ids[j]}];
+    const size_t at = 2 * size_t{ids[j]};
+    sums[static_cast<size_t>(table[at + 1])] += std::exp(log_lik[j] - shift) - weight_scale * table[at];
   }
 }
 }  // namespace ul::kernels

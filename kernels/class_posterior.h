@@ -9,8 +9,8 @@
 // vector operations of exp, the lanes' classes and, per class, a compare and a masked add).
 // Dense form: the classes are the 16-bit ids, loaded and widened (two conversions). Listed form
 // (n listed ids): two gathers from one interleaved per-exemplar table (weight, class), which
-// share a cache line per exemplar, and per class a second masked add for the listed baseline
-// weights; nothing is copied first. With K <= 8 one pass holds every class's accumulators in
+// share a cache line per exemplar, and one fused multiply-add taking the listed exemplars'
+// weights off their exps in the same accumulators; nothing is copied first. With K <= 8 one pass holds every class's accumulators in
 // registers; more classes take one pass per group of 8 (each recomputing the exps). KITTI
 // (E = 4,691, K = 5, AVX-512): ~4.7 k vector operations, against 4,691 scalar libm calls
 // (~2.8 ns each); its sparse form (~150 listed): ~40 vector operations per 8 listed.
@@ -46,15 +46,17 @@ void ClassExpSumsRef(const double* log_lik, const uint16_t* cls, size_t n, doubl
 std::vector<double> ExemplarWeightClassTable(std::span<const uint16_t> cls, std::span<const double> weight);
 
 /// The listed forms' sums: for j < n, listed exemplar ids[j] (< E, the table's exemplars) has
-/// log-likelihood log_lik[j]; with k(j) its class in `table` (ExemplarWeightClassTable, every
-/// class < num_classes), sums[k] = sum over j with k(j) == k of exp(log_lik[j] - shift) and,
-/// when listed_weights is not null, listed_weights[k] = sum over the same j of their table
-/// weights. Precision as ClassExpSums (each sum within (n + 2) * eps relative of
-/// ListedClassExpSumsRef's, plus n * DBL_MIN absolute for the exps).
+/// log-likelihood log_lik[j], class k(j) and weight w(j) in `table` (ExemplarWeightClassTable,
+/// every class < num_classes); sums[k] = sum over j with k(j) == k of
+/// exp(log_lik[j] - shift) - weight_scale * w(j) (kernels/class_log_sums.h: a class's listed
+/// mass less their share of its baseline mass; weight_scale 0: no weights read). Each term is
+/// rounded once after its exp (a fused multiply-add; the exp within 1 ulp of std::exp); lanes
+/// sum in another order than the reference: each sum is within (n + 2) * eps times the sum of
+/// its terms' magnitudes of ListedClassExpSumsRef's, plus n * DBL_MIN absolute.
 void ListedClassExpSums(const double* log_lik, const uint32_t* ids, size_t n, std::span<const double> table,
-                        double shift, size_t num_classes, double* sums, double* listed_weights);
+                        double shift, double weight_scale, size_t num_classes, double* sums);
 /// Scalar reference: std::exp per listed exemplar, summed in list order.
 void ListedClassExpSumsRef(const double* log_lik, const uint32_t* ids, size_t n, std::span<const double> table,
-                           double shift, size_t num_classes, double* sums, double* listed_weights);
+                           double shift, double weight_scale, size_t num_classes, double* sums);
 
 }  // namespace ul::kernels

@@ -191,6 +191,48 @@ void RandomSurvivorOutputs() {
 
 TEST(ClassLogSumsTest, RandomSurvivorOutputs) { RandomSurvivorOutputs(); }
 
+// PosteriorFromClassLogSums against the plain formula in long double: random log-sums (some
+// -infinity, some far apart), priors (some 0) and class sizes (some 0).
+void PosteriorMatchesReference() {
+  std::mt19937_64 rng(23);
+  for (size_t K : {1, 2, 5, 7, 8, 9, 17}) {
+    for (int trial = 0; trial < 50; ++trial) {
+      std::vector<double> log_sums(K), priors(K);
+      std::vector<uint32_t> members(K);
+      for (size_t k = 0; k < K; ++k) {
+        log_sums[k] = rng() % 7 == 0 ? kNegInf : std::uniform_real_distribution<double>(-800.0, 50.0)(rng);
+        priors[k] = rng() % 9 == 0 ? 0.0 : std::uniform_real_distribution<double>(1e-3, 1.0)(rng);
+        members[k] = rng() % 11 == 0 ? 0u : static_cast<uint32_t>(1 + rng() % 5000);
+      }
+      std::vector<long double> score(K, -1.0L);
+      long double best = -std::numeric_limits<long double>::infinity();
+      for (size_t k = 0; k < K; ++k) {
+        if (log_sums[k] == kNegInf || priors[k] == 0.0 || members[k] == 0) continue;
+        score[k] = log_sums[k] + std::log(static_cast<long double>(priors[k]) / members[k]);
+        best = std::max(best, score[k]);
+      }
+      std::vector<long double> want(K, 0.0L);
+      long double total = 0.0L;
+      for (size_t k = 0; k < K; ++k) {
+        if (score[k] != -1.0L) total += want[k] = std::exp(score[k] - best);
+      }
+      std::vector<double> got = log_sums;
+      PosteriorFromClassLogSums(priors, members, got);
+      for (size_t k = 0; k < K; ++k) {
+        SCOPED_TRACE(testing::Message() << "K=" << K << " trial=" << trial << " k=" << k);
+        if (total == 0.0L || score[k] == -1.0L) {
+          EXPECT_EQ(got[k], 0.0);
+        } else {
+          const double p = static_cast<double>(want[k] / total);
+          EXPECT_NEAR(got[k], p, 1e-12 * p + 1e-300);
+        }
+      }
+    }
+  }
+}
+
+TEST(ClassLogSumsTest, PosteriorMatchesReference) { PosteriorMatchesReference(); }
+
 // The same cases on every compiled Highway target (dynamic dispatch picks the one set).
 class ClassLogSumsTargetTest : public hwy::TestWithParamTarget {};
 HWY_TARGET_INSTANTIATE_TEST_SUITE_P(ClassLogSumsTargetTest);

@@ -2,7 +2,8 @@
 // target. The maximum is exact. Each SIMD exp is within 1 ulp of std::exp and all terms are
 // positive, so another summation order moves a class sum by at most (n + 2) * eps relative
 // (plus flushed subnormals, n * DBL_MIN absolute). The listed form's sums gather classes and
-// weights by exemplar id; their weight sums are exact sums of the same terms in another order.
+// weights by exemplar id and take a multiple of each weight off its exp: the same bound
+// relative to the sum of the terms' magnitudes.
 #include "kernels/class_posterior.h"
 
 #include <cfloat>
@@ -105,22 +106,18 @@ TEST_P(ClassPosteriorKernelTest, ListedClassSumsMatchReference) {
           for (double& v : ll) v = rng() % 17 == 0 ? kNegInf : std::min(0.0, value(rng));
           const double top = MaxOfDoublesRef(ll.data() + 1, n);
           const double shift = std::isfinite(top) ? top + (rng() % 2 ? 0.0 : 1.5) : 0.0;
-          for (bool with_weights : {false, true}) {
-            std::vector<double> want(classes, -1.0), got(classes, -1.0);
-            std::vector<double> want_w(classes, -1.0), got_w(classes, -1.0);
-            ListedClassExpSumsRef(ll.data() + 1, ids.data() + 1, n, table, shift, classes, want.data(),
-                                  with_weights ? want_w.data() : nullptr);
-            ListedClassExpSums(ll.data() + 1, ids.data() + 1, n, table, shift, classes, got.data(),
-                               with_weights ? got_w.data() : nullptr);
+          // Weight scales: none (no weights read), and ones that make terms of both signs.
+          for (double scale : {0.0, 1e-3, 1.0, 7.5}) {
+            std::vector<double> want(classes, -1.0), got(classes, -1.0), magnitude(classes, 0.0);
+            ListedClassExpSumsRef(ll.data() + 1, ids.data() + 1, n, table, shift, scale, classes, want.data());
+            ListedClassExpSums(ll.data() + 1, ids.data() + 1, n, table, shift, scale, classes, got.data());
+            for (size_t j = 1; j <= n; ++j) {
+              magnitude[cls[ids[j]]] += std::exp(ll[j] - shift) + scale * weight[ids[j]];
+            }
             for (size_t k = 0; k < classes; ++k) {
               SCOPED_TRACE(testing::Message() << "spread=" << spread << " classes=" << classes << " E=" << E
-                                              << " n=" << n << " k=" << k << " weights=" << with_weights);
-              EXPECT_NEAR(got[k], want[k], double(n + 2) * DBL_EPSILON * want[k] + double(n) * DBL_MIN);
-              if (with_weights) {
-                EXPECT_NEAR(got_w[k], want_w[k], double(n + 2) * DBL_EPSILON * want_w[k]);
-              } else {
-                EXPECT_EQ(got_w[k], -1.0);  // not written
-              }
+                                              << " n=" << n << " k=" << k << " scale=" << scale);
+              EXPECT_NEAR(got[k], want[k], double(n + 2) * DBL_EPSILON * magnitude[k] + double(n) * DBL_MIN);
             }
           }
         }
@@ -130,22 +127,26 @@ TEST_P(ClassPosteriorKernelTest, ListedClassSumsMatchReference) {
 }
 
 TEST_P(ClassPosteriorKernelTest, ListedClassSumsExactValues) {
-  // Classes 0..2 of five exemplars, weights 1/2^i; exps of 0 and -inf are exact on every target.
+  // Classes 0..2 of five exemplars, weights 1/2^i; exps of 0 and -inf are exact on every target,
+  // and so are these differences.
   const std::vector<uint16_t> cls = {2, 0, 1, 0, 2};
   const std::vector<double> table = ExemplarWeightClassTable(cls, std::vector<double>{1.0, 0.5, 0.25, 0.125, 0.0625});
   EXPECT_EQ(table[10], 0.0);   // the padding entry: weight 0,
   EXPECT_EQ(table[11], -1.0);  // no class
   const std::vector<uint32_t> ids = {3, 0, 1, 4};
   const std::vector<double> ll = {0.0, kNegInf, 0.0, 0.0};
-  std::vector<double> sums(4, -1.0), weights(4, -1.0);
-  ListedClassExpSums(ll.data(), ids.data(), ids.size(), table, 0.0, 4, sums.data(), weights.data());
+  std::vector<double> sums(4, -1.0);
+  ListedClassExpSums(ll.data(), ids.data(), ids.size(), table, 0.0, 0.0, 4, sums.data());
   EXPECT_EQ(sums, (std::vector<double>{2.0, 0.0, 1.0, 0.0}));
-  EXPECT_EQ(weights, (std::vector<double>{0.625, 0.0, 1.0625, 0.0}));
-  // Without weights in the table (all 0) and an empty list.
+  ListedClassExpSums(ll.data(), ids.data(), ids.size(), table, 0.0, 2.0, 4, sums.data());
+  // class 0: (1 - 2 * 0.125) + (1 - 2 * 0.5); class 2: (0 - 2 * 1) + (1 - 2 * 0.0625)
+  EXPECT_EQ(sums, (std::vector<double>{0.75, 0.0, -1.125, 0.0}));
+  // Without weights in the table (all 0), and an empty list.
   const std::vector<double> unweighted = ExemplarWeightClassTable(cls, {});
-  ListedClassExpSums(ll.data(), ids.data(), 0, unweighted, 0.0, 4, sums.data(), weights.data());
+  ListedClassExpSums(ll.data(), ids.data(), ids.size(), unweighted, 0.0, 2.0, 4, sums.data());
+  EXPECT_EQ(sums, (std::vector<double>{2.0, 0.0, 1.0, 0.0}));
+  ListedClassExpSums(ll.data(), ids.data(), 0, unweighted, 0.0, 2.0, 4, sums.data());
   EXPECT_EQ(sums, std::vector<double>(4, 0.0));
-  EXPECT_EQ(weights, std::vector<double>(4, 0.0));
 }
 
 }  // namespace
