@@ -186,8 +186,7 @@ void BM_PatchPosteriorsKitti(benchmark::State& state) {
   std::vector<double> posterior(priors.size()), dense;
   kernels::LikelihoodOutput out;
   const auto fast_posterior = [&] {
-    sums.Compute(out, posterior);
-    kernels::PosteriorFromClassLogSums(priors, members, posterior);
+    sums.Posterior(out, priors, members, posterior);
   };
   for (auto _ : state) {
     for (const Observations& o : obs) {
@@ -273,8 +272,7 @@ void BM_LikelihoodKernelKitti(benchmark::State& state) {
     evaluator->EvaluateBatch(spans, outs);
     if (state.range(1) == 1) {
       for (const auto& out : outs) {
-        sums.Compute(out, posterior);
-        kernels::PosteriorFromClassLogSums(priors, members, posterior);
+        sums.Posterior(out, priors, members, posterior);
         benchmark::DoNotOptimize(posterior.data());
       }
     }
@@ -290,8 +288,8 @@ BENCHMARK(BM_LikelihoodKernelKitti)
 
 // The class posterior (eq. 4) alone on the same 100 patches and model as BM_LikelihoodKernelKitti:
 // each kernel's outputs (arg 0: simd_bailout, survivors or dense; sparse_exact, sparse) made once
-// beforehand, then ClassLogSums::Compute and PosteriorFromClassLogSums per patch, as
-// ExemplarClassifier runs them. Items = patches, CPU time.
+// beforehand, then ClassLogSums::Posterior per patch (eq. 4 from the output form), as
+// ExemplarClassifier runs it. Items = patches, CPU time.
 void BM_ClassPosteriorFromOutputKitti(benchmark::State& state) {
   if (!Ready(state)) return;
   const std::vector<std::span<const uint32_t>> spans(KittiPatches().begin(), KittiPatches().end());
@@ -306,8 +304,7 @@ void BM_ClassPosteriorFromOutputKitti(benchmark::State& state) {
   std::vector<double> posterior(priors.size());
   for (auto _ : state) {
     for (const auto& out : outs) {
-      sums.Compute(out, posterior);
-      kernels::PosteriorFromClassLogSums(priors, members, posterior);
+      sums.Posterior(out, priors, members, posterior);
       benchmark::DoNotOptimize(posterior.data());
     }
   }

@@ -114,7 +114,7 @@ BENCHMARK(BM_LikelihoodKernel)->Apply(KernelArgs);
 
 // The class posterior (eq. 4) alone, from outputs made once beforehand in the kernel's own form
 // (arg kernel: LikelihoodKernel; simd_bailout: survivors, sparse_exact: sparse), as the
-// classifier computes it: ClassLogSums::Compute then PosteriorFromClassLogSums (uniform priors),
+// classifier computes it: ClassLogSums::Posterior (uniform priors),
 // for the same 64 patches of the 2-level random model. Items = patches; set against
 // BM_LikelihoodKernel's rate of the same kernel.
 void BM_ClassPosteriorFromOutput(benchmark::State& state) {
@@ -134,8 +134,7 @@ void BM_ClassPosteriorFromOutput(benchmark::State& state) {
   for (const auto& o : outs) listed += double(o.form == ul::kernels::LikelihoodOutput::Form::kDense ? o.num_exemplars : o.exemplars.size());
   for (auto _ : state) {
     for (const auto& o : outs) {
-      sums.Compute(o, posterior);
-      ul::kernels::PosteriorFromClassLogSums(priors, members, posterior);
+      sums.Posterior(o, priors, members, posterior);
       benchmark::DoNotOptimize(posterior.data());
     }
   }

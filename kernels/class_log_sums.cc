@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include "engine/status.h"
 #include "kernels/class_posterior.h"
@@ -51,6 +52,23 @@ template <class OwnPeak>
 void LogsOfSums(std::span<double> sums, OwnPeak own_peak) {
   for (size_t k = 0; k < sums.size(); ++k) sums[k] = sums[k] >= kTrustedSum ? std::log(sums[k]) : own_peak(k);
 }
+
+// Fills slot[ids[j]] = j for the listed exemplars (slot: E entries, all -1 before) and clears
+// them again when it goes out of scope.
+class ListedSlots {
+ public:
+  ListedSlots(std::vector<int32_t>& slot, std::span<const uint32_t> ids) : slot_(slot), ids_(ids) {
+    for (size_t j = 0; j < ids.size(); ++j) slot_[ids[j]] = static_cast<int32_t>(j);
+  }
+  ~ListedSlots() {
+    for (uint32_t id : ids_) slot_[id] = -1;
+  }
+  int32_t operator[](uint32_t exemplar) const { return slot_[exemplar]; }
+
+ private:
+  std::vector<int32_t>& slot_;
+  std::span<const uint32_t> ids_;
+};
 
 }  // namespace
 
@@ -107,51 +125,57 @@ double ClassLogSums::Compute(const LikelihoodOutput& out, std::span<double> log_
 }
 
 double ClassLogSums::ComputeListed(const LikelihoodOutput& out, std::span<double> log_sums) const {
-  const bool sparse = out.form == LikelihoodOutput::Form::kSparse;
-  UL_CHECK(!sparse || out.baseline.data() == baseline_.data());
   UL_CHECK(out.log_lik.size() == out.exemplars.size());
-  const size_t n = out.exemplars.size(), K = num_classes_;
-  const double* value = out.log_lik.data();
-  const uint32_t* ids = out.exemplars.data();
-  double shift = MaxOfDoubles(value, n);
-  if (!sparse) {  // kSurvivors: the listed exemplars are all there is
-    if (shift == kNegInf) {
-      std::fill(log_sums.begin(), log_sums.end(), kNegInf);
-      return 0.0;
-    }
-    ListedClassExpSums(value, ids, n, table_, shift, 0.0, K, log_sums.data());
-    LogsOfSums(log_sums, [&](size_t k) {
-      return OwnPeakLogSum(n, [&](size_t j) { return size_t{class_[ids[j]]}; }, k, shift,
-                           [&](size_t j) { return value[j]; });
-    });
+  if (out.form == LikelihoodOutput::Form::kSparse) {
+    UL_CHECK(out.baseline.data() == baseline_.data());
+    const double shift = SparseSums(out, log_sums);
+    LogsOfSums(log_sums, [&](size_t k) { return SparseOwnPeakLogSum(out, k, shift); });
     return shift;
   }
-  // kSparse: the unlisted exemplars sit at baseline + offset <= top_peak_ + offset, and exemplar
-  // i's weight u_i times `scale` (a) is e^(baseline_i + offset - shift).
-  const double offset = out.offset;
-  shift = std::max(shift, offset + top_peak_);
-  const double scale = std::exp(top_peak_ - (shift - offset));
-  ListedClassExpSums(value, ids, n, table_, shift, scale, K, log_sums.data());  // L_k - a W_k
-  // Each exemplar's listed slot, filled only if some class needs its members directly.
+  // kSurvivors: the listed exemplars are all there is.
+  const size_t n = out.exemplars.size();
+  const double* value = out.log_lik.data();
+  const uint32_t* ids = out.exemplars.data();
+  const double shift = MaxOfDoubles(value, n);
+  if (shift == kNegInf) {
+    std::fill(log_sums.begin(), log_sums.end(), kNegInf);
+    return 0.0;
+  }
+  ListedClassExpSums(value, ids, n, table_, shift, 0.0, num_classes_, log_sums.data());
+  LogsOfSums(log_sums, [&](size_t k) {
+    return OwnPeakLogSum(n, [&](size_t j) { return size_t{class_[ids[j]]}; }, k, shift,
+                         [&](size_t j) { return value[j]; });
+  });
+  return shift;
+}
+
+std::vector<int32_t>& ClassLogSums::Slots() const {
   thread_local std::vector<int32_t> slot;
-  bool slots_filled = false;
-  const auto fill_slots = [&] {
-    if (slots_filled) return;
-    if (slot.size() < class_.size()) slot.assign(class_.size(), -1);
-    for (size_t j = 0; j < n; ++j) slot[ids[j]] = static_cast<int32_t>(j);
-    slots_filled = true;
-  };
+  if (slot.size() < class_.size()) slot.assign(class_.size(), -1);
+  return slot;
+}
+
+double ClassLogSums::SparseSums(const LikelihoodOutput& out, std::span<double> sums) const {
+  // The unlisted exemplars sit at baseline + offset <= top_peak_ + offset, and exemplar i's
+  // weight u_i times `scale` (a) is e^(baseline_i + offset - shift).
+  const size_t n = out.exemplars.size(), K = num_classes_;
+  const double* value = out.log_lik.data();
+  const double offset = out.offset;
+  const double shift = std::max(MaxOfDoubles(value, n), offset + top_peak_);
+  const double scale = std::exp(top_peak_ - (shift - offset));
+  ListedClassExpSums(value, out.exemplars.data(), n, table_, shift, scale, K, sums.data());  // L_k - a W_k
+  std::optional<ListedSlots> slots;  // filled only if some class needs its members directly
   for (size_t k = 0; k < K; ++k) {
     const double baseline_mass = scale * mass_[k];  // T_k
-    double& total = log_sums[k];
+    double& total = sums[k];
     total += baseline_mass;
     if (total >= kTrustedShare * baseline_mass) continue;
     // The listed exemplars held most of the class's baseline mass and lost it: the subtraction
     // cancelled, so sum the class directly (unlisted members by weight, listed ones by exp).
-    fill_slots();
+    if (!slots) slots.emplace(Slots(), out.exemplars);
     double unlisted = 0.0, listed = 0.0;
     for (size_t m = member_begin_[k]; m < member_begin_[k + 1]; ++m) {
-      const int32_t j = slot[members_[m]];
+      const int32_t j = (*slots)[members_[m]];
       if (j < 0) {
         unlisted += table_[2 * size_t{members_[m]}];
       } else {
@@ -160,20 +184,50 @@ double ClassLogSums::ComputeListed(const LikelihoodOutput& out, std::span<double
     }
     total = scale * unlisted + listed;
   }
-  LogsOfSums(log_sums, [&](size_t k) {
-    if (member_begin_[k] == member_begin_[k + 1]) return kNegInf;  // no exemplars
-    fill_slots();  // every member, listed or not, about the class's own maximum
-    return OwnPeakLogSum(shift, [&](auto f) {
-      for (size_t m = member_begin_[k]; m < member_begin_[k + 1]; ++m) {
-        const int32_t j = slot[members_[m]];
-        f(j >= 0 ? value[j] : baseline_[members_[m]] + offset);
-      }
-    });
-  });
-  if (slots_filled) {
-    for (size_t j = 0; j < n; ++j) slot[ids[j]] = -1;
-  }
   return shift;
+}
+
+double ClassLogSums::SparseOwnPeakLogSum(const LikelihoodOutput& out, size_t k, double shift) const {
+  if (member_begin_[k] == member_begin_[k + 1]) return kNegInf;  // no exemplars
+  const ListedSlots slots(Slots(), out.exemplars);
+  return OwnPeakLogSum(shift, [&](auto f) {  // every member, listed or not
+    for (size_t m = member_begin_[k]; m < member_begin_[k + 1]; ++m) {
+      const int32_t j = slots[members_[m]];
+      f(j >= 0 ? out.log_lik[j] : baseline_[members_[m]] + out.offset);
+    }
+  });
+}
+
+void ClassLogSums::Posterior(const LikelihoodOutput& out, std::span<const double> priors,
+                             std::span<const uint32_t> class_members, std::span<double> posterior) const {
+  UL_CHECK(priors.size() == num_classes_ && class_members.size() == num_classes_);
+  if (out.form != LikelihoodOutput::Form::kSparse) {
+    Compute(out, posterior);
+    PosteriorFromClassLogSums(priors, class_members, posterior);
+    return;
+  }
+  UL_CHECK(posterior.size() == num_classes_ && out.num_exemplars == class_.size());
+  UL_CHECK(out.baseline.data() == baseline_.data() && out.log_lik.size() == out.exemplars.size());
+  const double shift = SparseSums(out, posterior);
+  // Linear when every class that counts has a trusted sum and a normal score: eq. (4)'s
+  // prior_k s_k / n_k, normalised, with no logarithm or exp per class.
+  const auto counts = [&](size_t k) { return class_members[k] != 0 && priors[k] > 0.0; };
+  double total = 0.0;
+  bool linear = true;
+  for (size_t k = 0; k < num_classes_ && linear; ++k) {
+    if (!counts(k)) continue;
+    const double score = posterior[k] * (priors[k] / class_members[k]);
+    linear = posterior[k] >= kTrustedSum && score >= kTrustedSum && score <= 1e200;
+    total += score;
+  }
+  if (linear) {
+    for (size_t k = 0; k < num_classes_; ++k) {
+      posterior[k] = counts(k) ? posterior[k] * (priors[k] / class_members[k]) / total : 0.0;
+    }
+    return;
+  }
+  LogsOfSums(posterior, [&](size_t k) { return SparseOwnPeakLogSum(out, k, shift); });
+  PosteriorFromClassLogSums(priors, class_members, posterior);
 }
 
 void PosteriorFromClassLogSums(std::span<const double> priors, std::span<const uint32_t> class_members,

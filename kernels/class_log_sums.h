@@ -47,10 +47,25 @@ class ClassLogSums {
   /// evaluator whose SparseBaseline() this was built with, for a model of these classes.
   double Compute(const LikelihoodOutput& out, std::span<double> log_sums) const;
 
+  /// The class posterior of eqs. (1), (4) from `out`: the same as Compute() then
+  /// PosteriorFromClassLogSums(priors, class_members, posterior), to rounding (~1e-15
+  /// relative). For kSparse with every counted class's sum trusted (>= 1e-200 about the shift)
+  /// it is linear, prior_k s_k / n_k normalised: no logarithm or exp per class (2K libm calls
+  /// and K exps fewer a patch).
+  void Posterior(const LikelihoodOutput& out, std::span<const double> priors,
+                 std::span<const uint32_t> class_members, std::span<double> posterior) const;
+
   size_t num_classes() const { return num_classes_; }
 
  private:
   double ComputeListed(const LikelihoodOutput& out, std::span<double> log_sums) const;
+  // kSparse: sums[k] = the class's sum of exp(ln p(z | C_i) - shift) (not yet trusted below
+  // 1e-200); returns the shift.
+  double SparseSums(const LikelihoodOutput& out, std::span<double> sums) const;
+  // kSparse: class k's log-sum about its own maximum, less the shift.
+  double SparseOwnPeakLogSum(const LikelihoodOutput& out, size_t k, double shift) const;
+  // Per-thread listed slots, E entries of -1.
+  std::vector<int32_t>& Slots() const;
 
   std::span<const uint16_t> class_;  ///< per exemplar (the model's, which outlives this)
   size_t num_classes_;

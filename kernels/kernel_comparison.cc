@@ -116,8 +116,7 @@ std::vector<KernelRunStats> CompareKernels(const ExemplarModel& model,
       TimePasses(budget_s, [&] {
         t.evaluator->EvaluateBatch(spans, t.outs);
         for (const LikelihoodOutput& out : t.outs) {
-          t.sums->Compute(out, posterior);
-          PosteriorFromClassLogSums(uniform_priors, members, posterior);
+          t.sums->Posterior(out, uniform_priors, members, posterior);
         }
       }, &t.posterior_s);
     }

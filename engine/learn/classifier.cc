@@ -125,8 +125,7 @@ Status ExemplarClassifier::PosteriorInto(std::span<const uint32_t> observed, std
   // Per thread, so the E log-likelihoods are neither allocated nor zeroed per observation.
   thread_local kernels::LikelihoodOutput out;
   evaluator_->Evaluate(observed, &out);
-  class_log_sums_->Compute(out, posterior);
-  kernels::PosteriorFromClassLogSums(priors_, class_members_, posterior);
+  class_log_sums_->Posterior(out, priors_, class_members_, posterior);
   return Status::Ok();
 }
 

@@ -37,6 +37,20 @@ std::vector<double> ReferenceLogSums(const std::vector<double>& dense, const std
   return out;
 }
 
+// Posterior() against the reference's log-sums through PosteriorFromClassLogSums: priors from
+// `rng` (one class in five at 0), class sizes from `cls`.
+void ExpectPosteriorMatchesReference(const ClassLogSums& sums, const LikelihoodOutput& out,
+                                     const std::vector<uint16_t>& cls, size_t K, std::mt19937_64& rng) {
+  std::vector<double> priors(K);
+  for (double& p : priors) p = rng() % 5 == 0 ? 0.0 : std::uniform_real_distribution<double>(0.01, 1.0)(rng);
+  std::vector<uint32_t> members(K, 0);
+  for (uint16_t c : cls) ++members[c];
+  std::vector<double> want = ReferenceLogSums(out.Dense(), cls, K), got(K);
+  PosteriorFromClassLogSums(priors, members, want);
+  sums.Posterior(out, priors, members, got);
+  for (size_t k = 0; k < K; ++k) EXPECT_NEAR(got[k], want[k], 1e-9 * want[k] + 1e-300) << "class " << k;
+}
+
 void ExpectMatchesReference(const ClassLogSums& sums, const LikelihoodOutput& out, const std::vector<uint16_t>& cls,
                             size_t K, double tolerance = 1e-9) {
   std::vector<double> got(K);
@@ -95,7 +109,9 @@ void SparseOutputsMatchReference() {
       for (double share : {0.0, 0.05, 0.5, 1.0}) {
         for (double spread : {0.1, 5.0, 60.0}) {
           SCOPED_TRACE(testing::Message() << "E=" << E << " K=" << K << " share=" << share << " spread=" << spread);
-          ExpectMatchesReference(sums, RandomSparse(rng, m, share, spread), m.cls, K + 1);
+          const LikelihoodOutput out = RandomSparse(rng, m, share, spread);
+          ExpectMatchesReference(sums, out, m.cls, K + 1);
+          ExpectPosteriorMatchesReference(sums, out, m.cls, K + 1, rng);
         }
       }
     }
@@ -123,6 +139,8 @@ void CancellationAndFarBelowClasses() {
     out.exemplars = {0, 4};
     out.log_lik = {m.baseline[0] + out.offset + delta, m.baseline[4] + out.offset + 2.0};
     ExpectMatchesReference(sums, out, m.cls, 3, 1e-12);
+    std::mt19937_64 rng(3);
+    ExpectPosteriorMatchesReference(sums, out, m.cls, 3, rng);
     // The same with every exemplar listed (nothing unlisted in any class).
     out.exemplars = {0, 1, 2, 3, 4, 5, 6};
     out.log_lik.clear();
@@ -143,6 +161,7 @@ void DenseAndSurvivorOutputs() {
   for (double& v : dense.log_lik) v = rng() % 4 == 0 ? kNegInf : ll(rng);
   dense.log_lik[17] = -2000.0;  // a lone far-below survivor
   ExpectMatchesReference(sums, dense, m.cls, 5);
+  ExpectPosteriorMatchesReference(sums, dense, m.cls, 5, rng);
   LikelihoodOutput survivors;
   survivors.form = LikelihoodOutput::Form::kSurvivors;
   survivors.num_exemplars = 500;
@@ -152,6 +171,7 @@ void DenseAndSurvivorOutputs() {
     survivors.log_lik.push_back(ll(rng));
   }
   ExpectMatchesReference(sums, survivors, m.cls, 5);
+  ExpectPosteriorMatchesReference(sums, survivors, m.cls, 5, rng);
   // Everything discarded: no class has a finite sum.
   LikelihoodOutput none;
   none.form = LikelihoodOutput::Form::kSurvivors;
