@@ -131,7 +131,10 @@ void BM_ClassPosteriorFromOutput(benchmark::State& state) {
   for (uint16_t c : cls) ++members[c];
   std::vector<double> posterior(K);
   double listed = 0;
-  for (const auto& o : outs) listed += double(o.form == ul::kernels::LikelihoodOutput::Form::kDense ? o.num_exemplars : o.exemplars.size());
+  for (const auto& o : outs) {
+    const bool dense = o.form == ul::kernels::LikelihoodOutput::Form::kDense;
+    listed += double(dense ? o.num_exemplars : o.exemplars.size());
+  }
   for (auto _ : state) {
     for (const auto& o : outs) {
       sums.Posterior(o, priors, members, posterior);

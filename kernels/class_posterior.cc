@@ -36,15 +36,26 @@ double MaxOfDoublesImpl(const double* HWY_RESTRICT x, size_t n) {
   return result;
 }
 
-// One vector of exemplar lanes: log-likelihoods, classes (-1 in padding lanes, which match no
-// class; 64-bit integers widened from the dense form's ids, doubles gathered from the listed
-// forms' table) and, for the listed sparse form, the exemplars' baseline weights.
+// One vector of exemplar lanes: log-likelihoods, classes (64-bit integers widened from the dense
+// form's ids, doubles gathered from the listed forms' table, -1 in their padding lanes) and,
+// for the listed sparse form, the exemplars' baseline weights.
 template <class VC>
 struct Lanes {
   hn::Vec<DF> log_lik;
   VC cls;
   hn::Vec<DF> weight;
 };
+
+// Entries i .. n - 1 (fewer than a vector's lanes) of log_lik and key into one vector's buffers,
+// the lanes past n at -infinity (exp(-inf) = 0) with `pad_key`.
+template <class Key>
+HWY_INLINE void CopyTail(DF d, const double* log_lik, const Key* key, size_t i, size_t n, Key pad_key,
+                         double* tail_log_lik, Key* tail_key) {
+  for (size_t t = 0; t < hn::Lanes(d); ++t) {
+    tail_log_lik[t] = i + t < n ? log_lik[i + t] : -std::numeric_limits<double>::infinity();
+    tail_key[t] = i + t < n ? key[i + t] : pad_key;
+  }
+}
 
 // The dense form's lanes i .. i + N - 1: log_lik[i], class cls[i] (16-bit ids).
 class DenseLanes {
@@ -53,18 +64,12 @@ class DenseLanes {
   DenseLanes(const double* HWY_RESTRICT log_lik, const uint16_t* HWY_RESTRICT cls) : log_lik_(log_lik), cls_(cls) {}
   using ClassVec = hn::Vec<hn::Rebind<int64_t, DF>>;
   Lanes<ClassVec> Load(DF d, size_t i) const { return Widen(d, hn::LoadU(d, log_lik_ + i), cls_ + i); }
-  // Lanes i .. n - 1 and padding at -infinity (exp(-inf) = 0) of class -1.
+  // Lanes i .. n - 1, and padding at -infinity of class 0 (no weights: it adds exp(-inf) = 0).
   Lanes<ClassVec> LoadTail(DF d, size_t i, size_t n) const {
     HWY_ALIGN double ll[hn::MaxLanes(d)];
     HWY_ALIGN uint16_t cls[hn::MaxLanes(d)];
-    for (size_t t = 0; t < hn::Lanes(d); ++t) {
-      ll[t] = i + t < n ? log_lik_[i + t] : -std::numeric_limits<double>::infinity();
-      cls[t] = i + t < n ? cls_[i + t] : 0;
-    }
-    Lanes<ClassVec> lanes = Widen(d, hn::Load(d, ll), cls);
-    const hn::Rebind<int64_t, DF> di;
-    lanes.cls = hn::IfThenElse(hn::FirstN(di, n - i), lanes.cls, hn::Set(di, int64_t{-1}));
-    return lanes;
+    CopyTail<uint16_t>(d, log_lik_, cls_, i, n, 0, ll, cls);
+    return Widen(d, hn::Load(d, ll), cls);
   }
 
  private:
@@ -93,10 +98,7 @@ class ListedLanes {
   Lanes<ClassVec> LoadTail(DF d, size_t j, size_t n) const {
     HWY_ALIGN double ll[hn::MaxLanes(d)];
     HWY_ALIGN uint32_t ids[hn::MaxLanes(d)];
-    for (size_t t = 0; t < hn::Lanes(d); ++t) {
-      ll[t] = j + t < n ? log_lik_[j + t] : -std::numeric_limits<double>::infinity();
-      ids[t] = j + t < n ? ids_[j + t] : pad_id_;
-    }
+    CopyTail(d, log_lik_, ids_, j, n, pad_id_, ll, ids);
     return Gather(d, hn::Load(d, ll), ids);
   }
 

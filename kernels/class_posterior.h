@@ -10,10 +10,11 @@
 // Dense form: the classes are the 16-bit ids, loaded and widened (two conversions). Listed form
 // (n listed ids): two gathers from one interleaved per-exemplar table (weight, class), which
 // share a cache line per exemplar, and one fused multiply-add taking the listed exemplars'
-// weights off their exps in the same accumulators; nothing is copied first. With K <= 8 one pass holds every class's accumulators in
-// registers; more classes take one pass per group of 8 (each recomputing the exps). KITTI
-// (E = 4,691, K = 5, AVX-512): ~4.7 k vector operations, against 4,691 scalar libm calls
-// (~2.8 ns each); its sparse form (~150 listed): ~40 vector operations per 8 listed.
+// weights off their exps in the same accumulators; nothing is copied first. With K <= 8 one
+// pass holds every class's accumulators in registers; more classes take one pass per group of 8
+// (each recomputing the exps). KITTI (E = 4,691, K = 5, AVX-512): ~4.7 k vector operations,
+// against 4,691 scalar libm calls (~2.8 ns each). Listed, per vector of 8: ~12 ns on the shared
+// 2-vCPU AVX-512 machine (random model, 7 classes, ~300 listed: ~0.5 us of the 0.61 us posterior).
 #pragma once
 
 #include <cstddef>
