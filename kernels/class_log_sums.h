@@ -32,7 +32,7 @@
 
 namespace ul::kernels {
 
-/// Immutable after construction; Compute() is thread-safe (per-thread scratch).
+/// Immutable after construction; Compute() and Posterior() are thread-safe (per-thread scratch).
 class ClassLogSums {
  public:
   /// `exemplar_class[i] < num_classes`. `sparse_baseline`: the evaluator's SparseBaseline()
