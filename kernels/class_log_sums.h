@@ -3,17 +3,20 @@
 // ln sum_{i in class k} p(z | C_i) from a LikelihoodOutput in any of its forms, without
 // expanding a listed form to E entries.
 //
-// kSparse (sparse_exact): every unlisted exemplar i sits at baseline[i] + offset, so the class
-// sum is e^offset (U_k + L_k), with the listed mass L_k = sum_{listed j in k} e^(v_j - offset)
-// (one SIMD exp per listed exemplar) and the unlisted mass U_k = S_k - W_k: S_k the class's
-// whole baseline mass (built once), W_k the baseline mass of its listed exemplars (a look-up
-// per listed exemplar, no exp). The subtraction is exact enough while U_k keeps >= 2^-10 of S_k
-// (relative error <= (listed + 2) * eps * 2^10, ~3e-11 at 300 listed); below that the unlisted
-// exemplars of the class are summed directly. Cost per patch: O(listed + K) and those rare
-// per-class passes, against E exps for the dense form (KITTI: ~300 listed of 4,693). Per listed
-// exemplar: its value and one 16-byte look-up (its weight beside its class) into W_k, kept in
-// four interleaved sets of class accumulators (one set would chain every listed exemplar of a
-// class through a store and a reload of its sum), then one lane of the SIMD exp pass.
+// kSparse (sparse_exact): every unlisted exemplar i sits at baseline[i] + offset. With the
+// shift at or above every value and u_i = e^(baseline_i - top) (top: the largest baseline;
+// built once), e^(baseline_i + offset - shift) = a u_i for one factor a per patch, so the class
+// sum about the shift is T_k + sum_{listed j in k} (e^(v_j - shift) - a u_j): T_k = a V_k the
+// class's whole baseline mass (V_k = sum of its u_i, built once), each listed exemplar adding
+// its value's exp less its own baseline share. That is one SIMD pass over the list
+// (ListedClassExpSums, kernels/class_posterior.h: per vector of listed exemplars their values,
+// two gathers of their weights and classes from one interleaved table, the exps, one fused
+// multiply-add, and per class a compare and a masked add; nothing copied) and K multiply-adds:
+// O(listed + K) a patch, no per-class exp, against E exps for the dense form (KITTI: ~150
+// listed of 4,693). The terms' magnitudes sum to at most 2 T_k + the class sum, so while the
+// sum keeps >= 2^-9 of T_k its relative error is <= ~(listed + 4) * 2^-53 * (2^10 + 1) (~3e-11 at
+// 300 listed); below that (listed exemplars that held most of the class's baseline mass lost
+// it) the class is summed directly, unlisted members by weight, listed ones by exp.
 //
 // Precision as kernels/class_posterior.h: exps within 1 ulp of std::exp, another summation
 // order than the scalar reference; a class whose sum about the overall maximum falls below
@@ -29,7 +32,7 @@
 
 namespace ul::kernels {
 
-/// Immutable after construction; Compute() is thread-safe (per-thread scratch).
+/// Immutable after construction; Compute() and Posterior() are thread-safe (per-thread scratch).
 class ClassLogSums {
  public:
   /// `exemplar_class[i] < num_classes`. `sparse_baseline`: the evaluator's SparseBaseline()
@@ -44,23 +47,35 @@ class ClassLogSums {
   /// evaluator whose SparseBaseline() this was built with, for a model of these classes.
   double Compute(const LikelihoodOutput& out, std::span<double> log_sums) const;
 
+  /// The class posterior of eqs. (1), (4) from `out`: the same as Compute() then
+  /// PosteriorFromClassLogSums(priors, class_members, posterior), to rounding (~1e-15
+  /// relative). For kSparse with every counted class's sum trusted (>= 1e-200 about the shift)
+  /// it is linear, prior_k s_k / n_k normalised: no logarithm or exp per class (2K libm calls
+  /// and K exps fewer a patch).
+  void Posterior(const LikelihoodOutput& out, std::span<const double> priors,
+                 std::span<const uint32_t> class_members, std::span<double> posterior) const;
+
   size_t num_classes() const { return num_classes_; }
 
  private:
   double ComputeListed(const LikelihoodOutput& out, std::span<double> log_sums) const;
+  // kSparse: sums[k] = the class's sum of exp(ln p(z | C_i) - shift) (not yet trusted below
+  // 1e-200); returns the shift.
+  double SparseSums(const LikelihoodOutput& out, std::span<double> sums) const;
+  // kSparse: class k's log-sum about its own maximum, less the shift.
+  double SparseOwnPeakLogSum(const LikelihoodOutput& out, size_t k, double shift) const;
+  // Per-thread listed slots, E entries of -1.
+  std::vector<int32_t>& Slots() const;
 
   std::span<const uint16_t> class_;  ///< per exemplar (the model's, which outlives this)
   size_t num_classes_;
   std::span<const double> baseline_;
-  // kSparse only: per class its baseline peak and sum_i e^(baseline_i - peak) (S_k); per
-  // exemplar e^(baseline_i - peak of its class) (its share of W_k) beside its class, so that a
-  // listed exemplar's two look-ups share a cache line; members by class.
-  struct ExemplarWeight {
-    double weight;
-    uint32_t cls;
-  };
-  std::vector<double> peak_, mass_;
-  std::vector<ExemplarWeight> weight_;
+  // Per exemplar its class and, kSparse, its weight u_i = e^(baseline_i - top_peak_),
+  // interleaved (ExemplarWeightClassTable) for the SIMD pass over a list. kSparse only: per class
+  // V_k = the sum of its u_i, the largest baseline, and members by class.
+  std::vector<double> table_;
+  std::vector<double> mass_;
+  double top_peak_ = 0.0;
   std::vector<uint32_t> member_begin_, members_;
 };
 

@@ -2,7 +2,8 @@
 // all three output forms, on random outputs and on the cases its fallbacks exist for: a listed
 // exemplar holding almost all of its class's baseline mass (the subtraction S_k - W_k would
 // cancel), a class far below the others (own-peak sums), classes without exemplars or without
-// survivors.
+// survivors. The listed forms' sums run through the SIMD kernels of kernels/class_posterior.h,
+// so the random cases run again on every compiled Highway target.
 #include "kernels/class_log_sums.h"
 
 #include <gtest/gtest.h>
@@ -12,6 +13,9 @@
 #include <limits>
 #include <numeric>
 #include <random>
+
+#include "hwy/tests/hwy_gtest.h"
+#include "kernels/class_posterior.h"
 
 namespace ul::kernels {
 namespace {
@@ -31,6 +35,20 @@ std::vector<double> ReferenceLogSums(const std::vector<double>& dense, const std
     if (peak[k] != kNegInf) out[k] = static_cast<double>(peak[k] + std::log(sum[k]));
   }
   return out;
+}
+
+// Posterior() against the reference's log-sums through PosteriorFromClassLogSums: priors from
+// `rng` (one class in five at 0), class sizes from `cls`.
+void ExpectPosteriorMatchesReference(const ClassLogSums& sums, const LikelihoodOutput& out,
+                                     const std::vector<uint16_t>& cls, size_t K, std::mt19937_64& rng) {
+  std::vector<double> priors(K);
+  for (double& p : priors) p = rng() % 5 == 0 ? 0.0 : std::uniform_real_distribution<double>(0.01, 1.0)(rng);
+  std::vector<uint32_t> members(K, 0);
+  for (uint16_t c : cls) ++members[c];
+  std::vector<double> want = ReferenceLogSums(out.Dense(), cls, K), got(K);
+  PosteriorFromClassLogSums(priors, members, want);
+  sums.Posterior(out, priors, members, got);
+  for (size_t k = 0; k < K; ++k) EXPECT_NEAR(got[k], want[k], 1e-9 * want[k] + 1e-300) << "class " << k;
 }
 
 void ExpectMatchesReference(const ClassLogSums& sums, const LikelihoodOutput& out, const std::vector<uint16_t>& cls,
@@ -82,7 +100,7 @@ LikelihoodOutput RandomSparse(std::mt19937_64& rng, const Model& m, double share
   return out;
 }
 
-TEST(ClassLogSumsTest, SparseOutputsMatchReference) {
+void SparseOutputsMatchReference() {
   std::mt19937_64 rng(11);
   for (size_t E : {1, 2, 7, 64, 300, 1000}) {
     for (size_t K : {1, 3, 7}) {
@@ -91,18 +109,22 @@ TEST(ClassLogSumsTest, SparseOutputsMatchReference) {
       for (double share : {0.0, 0.05, 0.5, 1.0}) {
         for (double spread : {0.1, 5.0, 60.0}) {
           SCOPED_TRACE(testing::Message() << "E=" << E << " K=" << K << " share=" << share << " spread=" << spread);
-          ExpectMatchesReference(sums, RandomSparse(rng, m, share, spread), m.cls, K + 1);
+          const LikelihoodOutput out = RandomSparse(rng, m, share, spread);
+          ExpectMatchesReference(sums, out, m.cls, K + 1);
+          ExpectPosteriorMatchesReference(sums, out, m.cls, K + 1, rng);
         }
       }
     }
   }
 }
 
+TEST(ClassLogSumsTest, SparseOutputsMatchReference) { SparseOutputsMatchReference(); }
+
 // Class 0: one exemplar at baseline 0 holds all but ~e^-40 of the class's baseline mass; listing
 // it with a large negative correction leaves S_0 - W_0 to cancellation, so the unlisted mass
 // must be summed directly. Class 1 sits 1,000 nats below: its sum about the overall maximum
 // underflows and is taken about its own peak.
-TEST(ClassLogSumsTest, CancellationAndFarBelowClasses) {
+void CancellationAndFarBelowClasses() {
   Model m;
   m.cls = {0, 0, 0, 0, 1, 1, 2};
   m.baseline = {0.0, -40.0, -41.0, -45.0, -1000.0, -1003.0, -5.0};
@@ -117,6 +139,8 @@ TEST(ClassLogSumsTest, CancellationAndFarBelowClasses) {
     out.exemplars = {0, 4};
     out.log_lik = {m.baseline[0] + out.offset + delta, m.baseline[4] + out.offset + 2.0};
     ExpectMatchesReference(sums, out, m.cls, 3, 1e-12);
+    std::mt19937_64 rng(3);
+    ExpectPosteriorMatchesReference(sums, out, m.cls, 3, rng);
     // The same with every exemplar listed (nothing unlisted in any class).
     out.exemplars = {0, 1, 2, 3, 4, 5, 6};
     out.log_lik.clear();
@@ -125,7 +149,9 @@ TEST(ClassLogSumsTest, CancellationAndFarBelowClasses) {
   }
 }
 
-TEST(ClassLogSumsTest, DenseAndSurvivorOutputs) {
+TEST(ClassLogSumsTest, CancellationAndFarBelowClasses) { CancellationAndFarBelowClasses(); }
+
+void DenseAndSurvivorOutputs() {
   std::mt19937_64 rng(5);
   const Model m = RandomModel(rng, 500, 4);
   const ClassLogSums sums(m.cls, 5, {});
@@ -135,6 +161,7 @@ TEST(ClassLogSumsTest, DenseAndSurvivorOutputs) {
   for (double& v : dense.log_lik) v = rng() % 4 == 0 ? kNegInf : ll(rng);
   dense.log_lik[17] = -2000.0;  // a lone far-below survivor
   ExpectMatchesReference(sums, dense, m.cls, 5);
+  ExpectPosteriorMatchesReference(sums, dense, m.cls, 5, rng);
   LikelihoodOutput survivors;
   survivors.form = LikelihoodOutput::Form::kSurvivors;
   survivors.num_exemplars = 500;
@@ -144,6 +171,7 @@ TEST(ClassLogSumsTest, DenseAndSurvivorOutputs) {
     survivors.log_lik.push_back(ll(rng));
   }
   ExpectMatchesReference(sums, survivors, m.cls, 5);
+  ExpectPosteriorMatchesReference(sums, survivors, m.cls, 5, rng);
   // Everything discarded: no class has a finite sum.
   LikelihoodOutput none;
   none.form = LikelihoodOutput::Form::kSurvivors;
@@ -152,6 +180,87 @@ TEST(ClassLogSumsTest, DenseAndSurvivorOutputs) {
   sums.Compute(none, got);
   for (double g : got) EXPECT_EQ(g, kNegInf);
 }
+
+TEST(ClassLogSumsTest, DenseAndSurvivorOutputs) { DenseAndSurvivorOutputs(); }
+
+// Random survivor lists of every length from 0 to 40 (all tails of the vector widths), classes
+// up to 9 (two groups of class accumulators), some classes without survivors.
+void RandomSurvivorOutputs() {
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> ll(-900.0, -100.0);
+  for (size_t K : {1, 5, 9}) {
+    const Model m = RandomModel(rng, 60, K);
+    const ClassLogSums sums(m.cls, K, {});
+    for (size_t n = 0; n <= 40; ++n) {
+      SCOPED_TRACE(testing::Message() << "K=" << K << " n=" << n);
+      LikelihoodOutput out;
+      out.form = LikelihoodOutput::Form::kSurvivors;
+      out.num_exemplars = 60;
+      std::vector<uint32_t> order(60);
+      std::iota(order.begin(), order.end(), 0u);
+      std::shuffle(order.begin(), order.end(), rng);
+      for (size_t j = 0; j < n; ++j) {
+        out.exemplars.push_back(order[j]);
+        out.log_lik.push_back(rng() % 9 == 0 ? kNegInf : ll(rng));
+      }
+      if (MaxOfDoublesRef(out.log_lik.data(), n) == kNegInf) continue;  // checked in DenseAndSurvivorOutputs
+      ExpectMatchesReference(sums, out, m.cls, K);
+    }
+  }
+}
+
+TEST(ClassLogSumsTest, RandomSurvivorOutputs) { RandomSurvivorOutputs(); }
+
+// PosteriorFromClassLogSums against the plain formula in long double: random log-sums (some
+// -infinity, some far apart), priors (some 0) and class sizes (some 0).
+void PosteriorMatchesReference() {
+  std::mt19937_64 rng(23);
+  for (size_t K : {1, 2, 5, 7, 8, 9, 17}) {
+    for (int trial = 0; trial < 50; ++trial) {
+      std::vector<double> log_sums(K), priors(K);
+      std::vector<uint32_t> members(K);
+      for (size_t k = 0; k < K; ++k) {
+        log_sums[k] = rng() % 7 == 0 ? kNegInf : std::uniform_real_distribution<double>(-800.0, 50.0)(rng);
+        priors[k] = rng() % 9 == 0 ? 0.0 : std::uniform_real_distribution<double>(1e-3, 1.0)(rng);
+        members[k] = rng() % 11 == 0 ? 0u : static_cast<uint32_t>(1 + rng() % 5000);
+      }
+      std::vector<long double> score(K, -1.0L);
+      long double best = -std::numeric_limits<long double>::infinity();
+      for (size_t k = 0; k < K; ++k) {
+        if (log_sums[k] == kNegInf || priors[k] == 0.0 || members[k] == 0) continue;
+        score[k] = log_sums[k] + std::log(static_cast<long double>(priors[k]) / members[k]);
+        best = std::max(best, score[k]);
+      }
+      std::vector<long double> want(K, 0.0L);
+      long double total = 0.0L;
+      for (size_t k = 0; k < K; ++k) {
+        if (score[k] != -1.0L) total += want[k] = std::exp(score[k] - best);
+      }
+      std::vector<double> got = log_sums;
+      PosteriorFromClassLogSums(priors, members, got);
+      for (size_t k = 0; k < K; ++k) {
+        SCOPED_TRACE(testing::Message() << "K=" << K << " trial=" << trial << " k=" << k);
+        if (total == 0.0L || score[k] == -1.0L) {
+          EXPECT_EQ(got[k], 0.0);
+        } else {
+          const double p = static_cast<double>(want[k] / total);
+          EXPECT_NEAR(got[k], p, 1e-12 * p + 1e-300);
+        }
+      }
+    }
+  }
+}
+
+TEST(ClassLogSumsTest, PosteriorMatchesReference) { PosteriorMatchesReference(); }
+
+// The same cases on every compiled Highway target (dynamic dispatch picks the one set).
+class ClassLogSumsTargetTest : public hwy::TestWithParamTarget {};
+HWY_TARGET_INSTANTIATE_TEST_SUITE_P(ClassLogSumsTargetTest);
+
+TEST_P(ClassLogSumsTargetTest, SparseOutputsMatchReference) { SparseOutputsMatchReference(); }
+TEST_P(ClassLogSumsTargetTest, CancellationAndFarBelowClasses) { CancellationAndFarBelowClasses(); }
+TEST_P(ClassLogSumsTargetTest, DenseAndSurvivorOutputs) { DenseAndSurvivorOutputs(); }
+TEST_P(ClassLogSumsTargetTest, RandomSurvivorOutputs) { RandomSurvivorOutputs(); }
 
 TEST(ClassLogSumsTest, PosteriorFromClassLogSumsWeighsPriorsAndClassSizes) {
   // Two classes of 1 and 3 exemplars with equal log-sums: the mean likelihood (eq. 4) favours
