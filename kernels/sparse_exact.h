@@ -43,10 +43,10 @@
 // block (~75 on the random model) one compare, the constants added and the listed lanes' ids and
 // values compressed and stored whole (12 bytes a listed exemplar: ~149 on KITTI, ~294 on the
 // random model), the block reset. Limits (perf, random model, session 7): the adds ~35%, the
-// headers and gather ~25%, the listing ~25%, the output copy ~5%. The adds run near the issue
-// rate: neither removing every expanding load (a broadcast of a value the entry carries) nor
-// splitting the most reached block's chain of adds over two accumulator sets made them faster
-// (timing-only variants, session 7). The floors of bench/correction_floors.h (one scalar add
+// headers and gather ~25%, the listing ~25%, the output copy ~5%. The adds run about as fast as
+// the core issues them: neither removing every expanding load (a broadcast of a value the entry
+// carries) nor splitting the most reached block's chain of adds over two accumulator sets made
+// them faster (timing-only variants, session 7). The floors of bench/correction_floors.h (one scalar add
 // per correction) bound per-exemplar kernels, not this one.
 // Measured and dropped: (session 5) listing by a SIMD pass over all E accumulators, one
 // contiguous list per patch, each accumulator beside its constant; (session 6) full 64-byte delta
