@@ -5,6 +5,7 @@
 #include <CLI/CLI.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -190,8 +191,9 @@ int RunBenchKernels(const BenchKernelsArgs& a) {
               "simd_bailout/scalar_bailout %.1fx\n",
               posterior_rate(K::kSparseExact) / posterior_rate(K::kSimdBailout),
               posterior_rate(K::kSimdBailout) / posterior_rate(K::kScalarBailout));
-  // The speed targets (SPEC section 7, issue 6) against this run's rates; a bail-out's also
-  // needs the top class of >= 99.5% of the patches unchanged.
+  // The speed targets (SPEC section 7, issue 6) against this run's rates, each ratio rounded down
+  // (a shown figure never passes a target it missed); a bail-out's also needs the top class of
+  // >= 99.5% of the patches unchanged.
   auto agreement = [&](kernels::LikelihoodKernel k) {
     for (const auto& s : stats) {
       if (s.kernel == k) return s.top_class_agreement;
@@ -214,7 +216,7 @@ int RunBenchKernels(const BenchKernelsArgs& a) {
     const std::string name = std::string(kernels::LikelihoodKernelName(t.fast)) + " >= " +
                              std::to_string(static_cast<int>(t.at_least)) + "x " +
                              kernels::LikelihoodKernelName(t.slow);
-    std::printf("  %-36s %8.1fx  %s%s\n", name.c_str(), ratio,
+    std::printf("  %-36s %8.1fx  %s%s\n", name.c_str(), std::floor(ratio * 10) / 10,  // never shown above
                 ratio >= t.at_least && top_class_kept ? "met" : "MISSED",
                 t.keeps_top_class ? (top_class_kept ? " (top class kept >= 99.5%)" : " (top class kept < 99.5%)") : "");
   }

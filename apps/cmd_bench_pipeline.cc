@@ -3,6 +3,7 @@
 // any others asked for), with the per-stage breakdown laid out like Table 4 of the paper.
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -77,6 +78,18 @@ int RunBenchPipeline(const BenchArgs& a) {
     out["stage_ms"][row.stage] = {{"mean", row.mean_ms}, {"max", row.max_ms}};
   }
   std::printf("SIMD target: %s\n", simd::DispatchedTargetName().c_str());
+  // The end-to-end targets (SPEC section 7) against this run's rates; the figures are rounded
+  // against the target (time up, ratio down) so that a shown figure never passes one it missed.
+  if (rate.count(1)) {
+    const double ms = 1000.0 / rate[1];
+    std::printf("targets, this run:\n  %-36s %8.1f ms  %s\n", "one scene <= 100 ms on one thread",
+                std::ceil(ms * 10) / 10, ms <= 100.0 ? "met" : "MISSED");
+  }
+  if (rate.count(1) && rate.count(2)) {
+    const double ratio = rate[2] / rate[1];
+    std::printf("  %-36s %8.2fx    %s\n", "2 threads >= 1.8x one thread", std::floor(ratio * 100) / 100,
+                ratio >= 1.8 ? "met" : "MISSED");
+  }
   if (!a.json.empty()) {
     if (Status s = io::WriteFileAtomic(a.json, out.dump(2) + "\n"); !s.ok())
       throw CommandError{s.message()};

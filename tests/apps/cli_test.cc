@@ -246,6 +246,23 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
   EXPECT_EQ(run.exit_code, 3) << run.output;
   EXPECT_TRUE(Contains(run.output, "3 frames labelled")) << run.output;
   EXPECT_TRUE(fs::exists(batch_out / "sequences" / "01" / "labels" / "000000.label"));
+
+  // `bench pipeline` on the intact sequence: both thread counts, and the SPEC's two end-to-end
+  // targets against the run's rates, each with its verdict.
+  run = RunCli({"bench", "pipeline", "--model", model, "--data", city, "--sequences", "00", "--json",
+                (dir / "pipeline.json").string()});
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, "2 threads / 1 thread:")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "targets, this run:")) << run.output;
+  for (const char* target : {"one scene <= 100 ms on one thread", "2 threads >= 1.8x one thread"}) {
+    const size_t at = run.output.find(target);
+    ASSERT_NE(at, std::string::npos) << target << "\n" << run.output;
+    const std::string line = run.output.substr(at, run.output.find('\n', at) - at);
+    EXPECT_TRUE(Contains(line, "  met") || Contains(line, "  MISSED")) << line;
+  }
+  auto pipeline_json = io::ReadFile(dir / "pipeline.json");
+  ASSERT_TRUE(pipeline_json.ok()) << pipeline_json.status().ToString();
+  EXPECT_TRUE(Contains(*pipeline_json, "speedup_2_over_1")) << *pipeline_json;
   fs::remove_all(dir);
 }
 
