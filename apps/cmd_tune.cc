@@ -13,6 +13,7 @@
 
 #include "apps/command_registry.h"
 #include "apps/frontend_data.h"
+#include "engine/eval/evaluate.h"
 #include "engine/io/classmap.h"
 #include "engine/io/dataset.h"
 #include "engine/label/pairwise_tuning.h"
@@ -70,6 +71,8 @@ int RunTune(const TuneArgs& a) {
   const io::Dataset dataset = ValueOrThrow(io::Dataset::Open(a.data, a.sequences));
   if (dataset.sequences().empty()) throw CommandError{"no sequences under '" + a.data + "'"};
   if (a.folds < 2) throw CommandError{"--folds must be >= 2"};
+  // Before the folds are trained and labelled, which takes minutes.
+  if (const Status s = eval::CheckMinPurity(a.min_purity, "tune"); !s.ok()) throw CommandError{s.message()};
   const std::vector<Block> blocks = MakeBlocks(dataset, a.folds);
 
   std::vector<learn::FrameRef> refs;

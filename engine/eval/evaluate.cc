@@ -253,11 +253,14 @@ Result<std::vector<FrameRef>> ListFrames(const EvaluateOptions& options) {
 
 }  // namespace
 
+Status CheckMinPurity(double min_purity, std::string_view who) {
+  if (min_purity >= 0.0 && min_purity <= 1.0) return Status::Ok();
+  return Status(ErrorCode::kInvalidArgument,
+                std::string(who) + ": min purity " + std::to_string(min_purity) + " is outside [0, 1]");
+}
+
 Result<Evaluation> Evaluate(const EvaluateOptions& options, const io::ClassMap& classes) {
-  if (!(options.min_purity >= 0.0 && options.min_purity <= 1.0)) {
-    return Status(ErrorCode::kInvalidArgument,
-                  "eval: min purity " + std::to_string(options.min_purity) + " is outside [0, 1]");
-  }
+  UL_RETURN_IF_ERROR(CheckMinPurity(options.min_purity, "eval"));
   UL_ASSIGN_OR_RETURN(const auto frames, ListFrames(options));
   const OutputIds output_ids(classes);
   std::vector<std::optional<Result<Evaluation>>> results(frames.size());

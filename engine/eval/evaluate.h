@@ -7,6 +7,7 @@
 #include <array>
 #include <filesystem>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "engine/eval/metrics.h"
@@ -52,6 +53,11 @@ struct Evaluation {
 /// point index beyond the scan, a patch file whose class count differs from the map, or no
 /// frames at all.
 Result<Evaluation> Evaluate(const EvaluateOptions& options, const io::ClassMap& classes);
+
+/// OK when `min_purity` (the share of a patch's points in its majority class needed to score it
+/// per patch) is in [0, 1]; else an error "<who>: min purity <value> is outside [0, 1]" (NaN too,
+/// which would score no patch at all). Evaluate and label::TunePairwiseWeights check with it.
+Status CheckMinPurity(double min_purity, std::string_view who);
 
 /// Reads a .label file (uint32 per point); kCorruptData when its size is not a multiple of 4.
 Result<std::vector<uint32_t>> ReadLabelFile(const std::filesystem::path& path);

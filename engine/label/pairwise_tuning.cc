@@ -8,6 +8,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include "engine/eval/evaluate.h"
 #include "engine/io/atomic_file.h"
 
 namespace ul::label {
@@ -129,6 +130,7 @@ Result<TuningResult> TunePairwiseWeights(std::span<const HeldOutFold> folds,
       grid.patch_weights.empty()) {
     return Status(ErrorCode::kInvalidArgument, "tune: no held-out folds or an empty grid");
   }
+  UL_RETURN_IF_ERROR(eval::CheckMinPurity(min_purity, "tune"));
   const int K = folds[0].labeller->class_map().num_classes();
   TuningResult result;
   {

@@ -247,6 +247,13 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
   EXPECT_TRUE(Contains(run.output, "3 frames labelled")) << run.output;
   EXPECT_TRUE(fs::exists(batch_out / "sequences" / "01" / "labels" / "000000.label"));
 
+  // A min purity that would score no patch is refused before tune trains its folds.
+  run = RunCli({"tune", "--model", model, "--data", city, "--sequences", "00", "--min-purity", "nan", "--out",
+                (dir / "w.json").string()});
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_TRUE(Contains(run.output, "urbanlabel: tune: min purity nan is outside [0, 1]")) << run.output;
+  EXPECT_FALSE(fs::exists(dir / "w.json"));
+
   // `bench pipeline` on the intact sequence: both thread counts, and the SPEC's two end-to-end
   // targets against the run's rates, each with its verdict.
   run = RunCli({"bench", "pipeline", "--model", model, "--data", city, "--sequences", "00", "--json",

@@ -7,7 +7,9 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -138,6 +140,16 @@ TEST(EvaluateTest, HandCountedConfusions) {
   EXPECT_EQ(strict->per_patch[0].Total(), 2u);
   EXPECT_EQ(strict->per_point[0].Total(), 10u);
   fs::remove_all(f.root.parent_path());
+}
+
+TEST(EvaluateTest, MinPurityOutsideZeroToOneIsRefused) {
+  for (double ok : {0.0, 0.5, 1.0}) EXPECT_TRUE(CheckMinPurity(ok, "eval").ok()) << ok;
+  for (double bad : {-0.01, 1.5, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    const Status s = CheckMinPurity(bad, "tune");
+    EXPECT_FALSE(s.ok()) << bad;
+    EXPECT_NE(s.message().find("tune: min purity "), std::string::npos) << s.message();
+    EXPECT_NE(s.message().find("outside [0, 1]"), std::string::npos) << s.message();
+  }
 }
 
 TEST(EvaluateTest, BadInputsNameTheFile) {
