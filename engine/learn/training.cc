@@ -8,7 +8,12 @@
 #include <random>
 #include <sstream>
 
+#include "engine/frontend/patches.h"
+#include "engine/frontend/planes.h"
+#include "engine/frontend/superpixels.h"
 #include "engine/learn/exemplars.h"
+#include "engine/learn/quantiser.h"
+#include "engine/learn/vocabulary.h"
 
 namespace ul::learn {
 namespace {
@@ -122,9 +127,17 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
   auto say = [&](const std::string& msg) {
     if (progress) progress(msg);
   };
-  // The sections no step below checks itself (each step checks its own), before any work.
-  UL_RETURN_IF_ERROR(frontend::ConfigProblemStatus("Train", ValidateSensorConfig(config.sensor)));
-  UL_RETURN_IF_ERROR(frontend::ConfigProblemStatus("Train", ValidateExemplarConfig(config.min_purity)));
+  // Every section before any work: a bad setting then fails at once, not after the vocabulary's
+  // clustering, and never reaches a model file (the front-end and classifier sections are used
+  // only when the model labels).
+  for (const std::optional<frontend::ConfigProblem>& problem :
+       {ValidateSensorConfig(config.sensor), ValidateExemplarConfig(config.min_purity),
+        frontend::ValidateSuperpixelConfig(config.frontend.superpixels),
+        frontend::ValidatePlaneConfig(config.frontend.planes), frontend::ValidatePatchConfig(config.frontend.patches),
+        ValidateLeaderFollowerConfig(config.vocabulary), ValidateQuantiserConfig(config.quantiser),
+        ValidateChowLiuConfig(config.chow_liu), ValidateClassifierConfig(config.classifier)}) {
+    UL_RETURN_IF_ERROR(frontend::ConfigProblemStatus("Train", problem));
+  }
   if (frames.empty()) return Status(ErrorCode::kInvalidArgument, "Train: no training frames");
   const auto K = static_cast<size_t>(class_map.num_classes());
   if (K == 0) return Status(ErrorCode::kInvalidArgument, "Train: the class map has no classes");

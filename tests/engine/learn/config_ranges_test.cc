@@ -174,6 +174,10 @@ TEST(ConfigRangesTest, OutOfRangeIsRefusedByParserCheckAndStage) {
     EXPECT_EQ(stage.code(), ErrorCode::kInvalidArgument);
     EXPECT_NE(stage.message().find(std::string(s.key) + " = "), std::string::npos) << stage.message();
     EXPECT_NE(stage.message().find("expected " + problem->expected), std::string::npos) << stage.message();
+    // Train checks every section before any work, so none reaches a model file.
+    const Status train = Train({}, SyntheticClassMap(2), c).status();
+    EXPECT_EQ(train.code(), ErrorCode::kInvalidArgument);
+    EXPECT_NE(train.message().find(std::string(s.key) + " = "), std::string::npos) << train.message();
   }
 }
 
