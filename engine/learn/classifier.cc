@@ -108,7 +108,7 @@ Result<ExemplarClassifier> ExemplarClassifier::Create(kernels::ExemplarModel mod
   return c;
 }
 
-Status ExemplarClassifier::PosteriorInto(std::span<const uint32_t> observed, std::span<double> posterior) const {
+Status ExemplarClassifier::CheckObserved(std::span<const uint32_t> observed) const {
   const size_t V = model_->tree.num_words();
   for (size_t i = 0; i < observed.size(); ++i) {
     if (observed[i] >= V || (i > 0 && observed[i] <= observed[i - 1])) {
@@ -117,6 +117,11 @@ Status ExemplarClassifier::PosteriorInto(std::span<const uint32_t> observed, std
                         std::to_string(V) + "; entry " + std::to_string(i) + " is " + std::to_string(observed[i]));
     }
   }
+  return Status::Ok();
+}
+
+Status ExemplarClassifier::PosteriorInto(std::span<const uint32_t> observed, std::span<double> posterior) const {
+  UL_RETURN_IF_ERROR(CheckObserved(observed));
   if (posterior.size() != priors_.size()) {
     return Status(ErrorCode::kInvalidArgument, "ExemplarClassifier::PosteriorInto: room for " +
                                                    std::to_string(posterior.size()) + " classes, expected " +
@@ -126,6 +131,29 @@ Status ExemplarClassifier::PosteriorInto(std::span<const uint32_t> observed, std
   thread_local kernels::LikelihoodOutput out;
   evaluator_->Evaluate(observed, &out);
   class_log_sums_->Posterior(out, priors_, class_members_, posterior);
+  return Status::Ok();
+}
+
+Status ExemplarClassifier::PosteriorsInto(std::span<const std::span<const uint32_t>> observed,
+                                          std::span<double> posteriors) const {
+  const size_t K = priors_.size();
+  if (posteriors.size() != observed.size() * K) {
+    return Status(ErrorCode::kInvalidArgument, "ExemplarClassifier::PosteriorsInto: room for " +
+                                                   std::to_string(posteriors.size()) + " values, expected " +
+                                                   std::to_string(observed.size()) + " patches x " +
+                                                   std::to_string(K) + " classes");
+  }
+  for (std::span<const uint32_t> z : observed) UL_RETURN_IF_ERROR(CheckObserved(z));
+  // Passes of up to kPass patches: enough for every kernel's batching, outputs kept per thread.
+  constexpr size_t kPass = 16;
+  thread_local std::vector<kernels::LikelihoodOutput> outs(kPass);
+  for (size_t first = 0; first < observed.size(); first += kPass) {
+    const size_t n = std::min(kPass, observed.size() - first);
+    evaluator_->EvaluateBatch(observed.subspan(first, n), {outs.data(), n});
+    for (size_t p = 0; p < n; ++p) {
+      class_log_sums_->Posterior(outs[p], priors_, class_members_, posteriors.subspan((first + p) * K, K));
+    }
+  }
   return Status::Ok();
 }
 

@@ -72,6 +72,12 @@ class ExemplarClassifier {
   Result<std::vector<double>> Posterior(std::span<const uint32_t> observed) const;
   /// The same posterior into `posterior` (num_classes() entries), allocating nothing.
   Status PosteriorInto(std::span<const uint32_t> observed, std::span<double> posterior) const;
+  /// PosteriorInto() for each of `observed`, into row p of `posteriors` (observed.size() x
+  /// num_classes(), row-major), several patches a kernel pass (LikelihoodEvaluator::
+  /// EvaluateBatch: simd_full serves four patches with each exemplar-bit load, simd_bailout
+  /// batches its first block); the same posteriors as one patch at a time. Nothing is written
+  /// when an observation is invalid.
+  Status PosteriorsInto(std::span<const std::span<const uint32_t>> observed, std::span<double> posteriors) const;
 
   /// Online class update (SPEC section 3): appends a two-level exemplar for `observed`.
   Status AddExemplar(std::span<const uint32_t> observed, uint16_t class_index);
@@ -84,6 +90,7 @@ class ExemplarClassifier {
  private:
   std::unique_ptr<kernels::ExemplarModel> model_;  // stable address: the evaluator refers to it
   void MakeEvaluator();  // evaluator_ and class_log_sums_ for the current model
+  Status CheckObserved(std::span<const uint32_t> observed) const;  // sorted, unique, < V
 
   std::unique_ptr<kernels::LikelihoodEvaluator> evaluator_;
   std::unique_ptr<kernels::ClassLogSums> class_log_sums_;  ///< eq. (4)'s sums from its outputs

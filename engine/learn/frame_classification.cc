@@ -2,6 +2,7 @@
 // One frame's words, bags and posteriors with buffers reused between frames (SPEC sections 2-3).
 #include "engine/learn/frame_classification.h"
 
+#include <algorithm>
 #include <string>
 
 #include "engine/learn/observations.h"
@@ -26,10 +27,18 @@ Status ClassifyFramePosteriors(const TrainedModel& model, const ExemplarClassifi
   const Observations observations = ObservationsFromPointWords(
       s.words, point_patch, num_patches, static_cast<uint32_t>(model.vocabulary.size()));
   posteriors->assign(num_patches * K, 0.0);
+  // The patches with points, classified in passes of several (ExemplarClassifier::PosteriorsInto).
+  s.bags.clear();
+  s.bag_patch.clear();
   for (size_t p = 0; p < num_patches; ++p) {
     if (observations.row(p).empty()) continue;
-    UL_RETURN_IF_ERROR(
-        classifier.PosteriorInto(observations.row(p), std::span<double>(posteriors->data() + p * K, K)));
+    s.bags.push_back(observations.row(p));
+    s.bag_patch.push_back(static_cast<uint32_t>(p));
+  }
+  s.bag_posteriors.resize(s.bags.size() * K);
+  UL_RETURN_IF_ERROR(classifier.PosteriorsInto(s.bags, s.bag_posteriors));
+  for (size_t b = 0; b < s.bags.size(); ++b) {
+    std::copy_n(s.bag_posteriors.data() + b * K, K, posteriors->data() + size_t{s.bag_patch[b]} * K);
   }
   return Status::Ok();
 }

@@ -20,6 +20,9 @@ namespace ul::learn {
 /// Reusable per-thread buffers of ClassifyFramePosteriors (kept between frames).
 struct FrameClassificationScratch {
   std::vector<uint32_t> words;  ///< per row: its word
+  std::vector<std::span<const uint32_t>> bags;  ///< the patches with points: their words
+  std::vector<uint32_t> bag_patch;              ///< and their patch indices
+  std::vector<double> bag_posteriors;           ///< and their posteriors, a row each
 };
 
 /// posteriors (resized to num_patches x K, row-major): patch p's class posterior, all zero for a

@@ -190,6 +190,44 @@ TEST(ExemplarClassifierTest, EveryKernelMatchesReferencePosterior) {
   EXPECT_LT(listed_share, 0.5);
 }
 
+// Passes of several patches (EvaluateBatch) give every kernel's posteriors to the bit, over more
+// patches than one pass takes and with an empty observation among them.
+TEST(ExemplarClassifierTest, PosteriorsIntoEqualsOnePatchAtATime) {
+  kernels::RandomModelOptions o;
+  o.num_words = 700;
+  o.num_exemplars = 150;
+  o.num_classes = 3;
+  o.seed = 5;
+  const kernels::ExemplarModel model = kernels::RandomExemplarModel(o);
+  const std::vector<double> priors = {0.5, 0.3, 0.2};
+  std::vector<std::vector<uint32_t>> bags;
+  for (uint64_t r = 0; r < 37; ++r) bags.push_back(kernels::RandomObservation(model, o, r));
+  bags[20].clear();
+  const std::vector<std::span<const uint32_t>> spans(bags.begin(), bags.end());
+  for (kernels::LikelihoodKernel kernel : kernels::AllLikelihoodKernels()) {
+    SCOPED_TRACE(kernels::LikelihoodKernelName(kernel));
+    ClassifierConfig config;
+    config.kernel = kernel;
+    auto c = ExemplarClassifier::Create(model, priors, config);
+    ASSERT_TRUE(c.ok()) << c.status().message();
+    std::vector<double> batched(bags.size() * priors.size(), -1.0);
+    ASSERT_TRUE(c->PosteriorsInto(spans, batched).ok());
+    for (size_t p = 0; p < bags.size(); ++p) {
+      std::vector<double> one(priors.size());
+      ASSERT_TRUE(c->PosteriorInto(bags[p], one).ok());
+      for (size_t k = 0; k < priors.size(); ++k) EXPECT_EQ(batched[p * priors.size() + k], one[k]) << p << " " << k;
+    }
+    // An unsorted observation or the wrong room: an error, and nothing written.
+    std::vector<std::vector<uint32_t>> bad = {bags[0], {5, 3}};
+    const std::vector<std::span<const uint32_t>> bad_spans(bad.begin(), bad.end());
+    std::vector<double> untouched(2 * priors.size(), -1.0);
+    EXPECT_FALSE(c->PosteriorsInto(bad_spans, untouched).ok());
+    EXPECT_EQ(untouched, std::vector<double>(2 * priors.size(), -1.0));
+    std::vector<double> short_room(priors.size());
+    EXPECT_FALSE(c->PosteriorsInto(spans, short_room).ok());
+  }
+}
+
 TEST(ExemplarClassifierTest, RejectsBadInput) {
   EXPECT_FALSE(ExemplarClassifier::Create(SmallModel(0.0f, 1), {0.5, 0.5}, {}).ok());  // class 2 has no prior
   EXPECT_FALSE(ExemplarClassifier::Create(SmallModel(0.0f, 1), {0.0, 0.0, 0.0}, {}).ok());
