@@ -22,6 +22,24 @@
 namespace ul::learn {
 namespace {
 
+// A random model of `words` words and `exemplars` exemplars in `classes` classes.
+kernels::RandomModelOptions ModelOptions(uint32_t words, uint32_t exemplars, uint32_t classes, uint64_t seed) {
+  kernels::RandomModelOptions o;
+  o.num_words = words;
+  o.num_exemplars = exemplars;
+  o.num_classes = classes;
+  o.seed = seed;
+  return o;
+}
+
+// A classifier of `model` with `kernel`.
+Result<ExemplarClassifier> ClassifierWithKernel(const kernels::ExemplarModel& model, const std::vector<double>& priors,
+                                                kernels::LikelihoodKernel kernel) {
+  ClassifierConfig config;
+  config.kernel = kernel;
+  return ExemplarClassifier::Create(model, priors, config);
+}
+
 TEST(PosteriorTest, MatchesHandComputation) {
   const std::vector<double> ll = {-3.0, -5.0, -4.0, -200.0};
   const std::vector<uint16_t> cls = {0, 0, 1, 2};
@@ -142,21 +160,15 @@ TEST(ExemplarClassifierTest, OnlineExemplarAppendFavoursItsClass) {
 // after an online append (which rebuilds the evaluator and its class sums). Many exemplars
 // of few words each, so sparse_exact's postings reach a small share of them, as on KITTI.
 TEST(ExemplarClassifierTest, EveryKernelMatchesReferencePosterior) {
-  kernels::RandomModelOptions o;
-  o.num_words = 900;
-  o.num_exemplars = 400;
-  o.num_classes = 4;
+  kernels::RandomModelOptions o = ModelOptions(900, 400, 4, 21);
   o.min_words = 3;
   o.max_words = 12;
-  o.seed = 21;
   const kernels::ExemplarModel model = kernels::RandomExemplarModel(o);
   const std::vector<double> priors = {0.1, 0.4, 0.2, 0.25, 0.05};  // class 4: no exemplars
   double listed_share = 0.0;  // sparse_exact: the largest share of exemplars it listed
   for (kernels::LikelihoodKernel kernel : kernels::AllLikelihoodKernels()) {
     SCOPED_TRACE(kernels::LikelihoodKernelName(kernel));
-    ClassifierConfig config;
-    config.kernel = kernel;
-    auto c = ExemplarClassifier::Create(model, priors, config);
+    auto c = ClassifierWithKernel(model, priors, kernel);
     ASSERT_TRUE(c.ok()) << c.status().message();
     for (int round = 0; round < 2; ++round) {
       for (uint64_t r = 0; r < 40; ++r) {
@@ -193,11 +205,7 @@ TEST(ExemplarClassifierTest, EveryKernelMatchesReferencePosterior) {
 // Passes of several patches (EvaluateBatch) give every kernel's posteriors to the bit, over more
 // patches than one pass takes and with an empty observation among them.
 TEST(ExemplarClassifierTest, PosteriorsIntoEqualsOnePatchAtATime) {
-  kernels::RandomModelOptions o;
-  o.num_words = 700;
-  o.num_exemplars = 150;
-  o.num_classes = 3;
-  o.seed = 5;
+  const kernels::RandomModelOptions o = ModelOptions(700, 150, 3, 5);
   const kernels::ExemplarModel model = kernels::RandomExemplarModel(o);
   const std::vector<double> priors = {0.5, 0.3, 0.2};
   std::vector<std::vector<uint32_t>> bags;
@@ -206,9 +214,7 @@ TEST(ExemplarClassifierTest, PosteriorsIntoEqualsOnePatchAtATime) {
   const std::vector<std::span<const uint32_t>> spans(bags.begin(), bags.end());
   for (kernels::LikelihoodKernel kernel : kernels::AllLikelihoodKernels()) {
     SCOPED_TRACE(kernels::LikelihoodKernelName(kernel));
-    ClassifierConfig config;
-    config.kernel = kernel;
-    auto c = ExemplarClassifier::Create(model, priors, config);
+    auto c = ClassifierWithKernel(model, priors, kernel);
     ASSERT_TRUE(c.ok()) << c.status().message();
     std::vector<double> batched(bags.size() * priors.size(), -1.0);
     ASSERT_TRUE(c->PosteriorsInto(spans, batched).ok());
