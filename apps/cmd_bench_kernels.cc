@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <utility>
 
 #include "apps/command_registry.h"
 #include "apps/frontend_data.h"
@@ -77,14 +78,20 @@ std::vector<std::vector<uint32_t>> PatchesFromData(const learn::TrainedModel& mo
 // The bail-out and random-model settings through the learn side's own checks (the kernels
 // abort on what these refuse: NaN passes CLI11's range checks), each problem named by its option.
 void CheckSettings(const BenchKernelsArgs& a) {
-  const auto fail = [](const char* option, const frontend::ConfigProblem& p) {
-    throw CommandError{std::string("bench kernels: ") + option + " = " + p.value + "; expected " + p.expected};
+  const auto fail = [](const std::string& option, const frontend::ConfigProblem& p) {
+    throw CommandError{"bench kernels: " + option + " = " + p.value + "; expected " + p.expected};
   };
   learn::ClassifierConfig classifier;
   classifier.bailout = a.bailout;
   if (const auto p = learn::ValidateClassifierConfig(classifier)) {
-    fail(p->field == "bailout_epsilon" ? "--epsilon" : p->field == "margin_nats" ? "--margin" : "--posterior-tolerance",
-         *p);
+    // The option of each config key the check may name (a key without one is named as such).
+    const std::pair<const char*, const char*> options[] = {
+        {"bailout_epsilon", "--epsilon"}, {"margin_nats", "--margin"}, {"posterior_tolerance", "--posterior-tolerance"}};
+    std::string option = "classifier." + p->field;
+    for (const auto& [key, flag] : options) {
+      if (p->field == key) option = flag;
+    }
+    fail(option, *p);
   }
   if (!(a.min_seconds >= 0.0 && a.min_seconds <= 600.0)) {
     throw CommandError{"bench kernels: --min-seconds = " + std::to_string(a.min_seconds) + "; expected in [0, 600]"};
@@ -168,18 +175,15 @@ int RunBenchKernels(const BenchKernelsArgs& a) {
                   {"posterior_patches_per_s", s.posterior_patches_per_s},
                   {"simd_target", s.simd_target}};
   }
-  auto rate = [&](kernels::LikelihoodKernel k) {
+  // Each kernel's figures (CompareKernels times every kernel; all zero for one it did not).
+  const auto of = [&](kernels::LikelihoodKernel k) -> kernels::KernelRunStats {
     for (const auto& s : stats) {
-      if (s.kernel == k) return s.patches_per_s;
+      if (s.kernel == k) return s;
     }
-    return 0.0;
+    return {};
   };
-  auto posterior_rate = [&](kernels::LikelihoodKernel k) {
-    for (const auto& s : stats) {
-      if (s.kernel == k) return s.posterior_patches_per_s;
-    }
-    return 0.0;
-  };
+  const auto rate = [&](kernels::LikelihoodKernel k) { return of(k).patches_per_s; };
+  const auto posterior_rate = [&](kernels::LikelihoodKernel k) { return of(k).posterior_patches_per_s; };
   using K = kernels::LikelihoodKernel;
   std::printf("ratios: simd_full/scalar_full %.1fx, simd_bailout/scalar_bailout %.1fx, "
               "scalar_bailout/scalar_full %.1fx, simd_bailout/simd_full %.1fx, "
@@ -194,12 +198,6 @@ int RunBenchKernels(const BenchKernelsArgs& a) {
   // The speed targets (SPEC section 7, issue 6) against this run's rates, each ratio rounded down
   // (a shown figure never passes a target it missed); a bail-out's also needs the top class of
   // >= 99.5% of the patches unchanged.
-  auto agreement = [&](kernels::LikelihoodKernel k) {
-    for (const auto& s : stats) {
-      if (s.kernel == k) return s.top_class_agreement;
-    }
-    return 0.0;
-  };
   struct Target {
     K fast, slow;
     double at_least;
@@ -212,7 +210,7 @@ int RunBenchKernels(const BenchKernelsArgs& a) {
                           Target{K::kSimdBailout, K::kSimdFull, 20.0, true},
                           Target{K::kSparseExact, K::kSimdBailout, 10.0, false}}) {
     const double ratio = rate(t.fast) / rate(t.slow);
-    const bool top_class_kept = !t.keeps_top_class || agreement(t.fast) >= 0.995;
+    const bool top_class_kept = !t.keeps_top_class || of(t.fast).top_class_agreement >= 0.995;
     const std::string name = std::string(kernels::LikelihoodKernelName(t.fast)) + " >= " +
                              std::to_string(static_cast<int>(t.at_least)) + "x " +
                              kernels::LikelihoodKernelName(t.slow);

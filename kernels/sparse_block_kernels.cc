@@ -21,7 +21,8 @@ using DD = hn::ScalableTag<double>;
 // compact value of that rank (the lanes outside m are zeroed after); compress[m][i]: output lane
 // i takes m's i-th set lane. Namespace-level tables: Highway 1.0.3's own for Compress and
 // CompressStore are function-local arrays that GCC copies onto the stack on every call (a `rep
-// movs` per call: the listing ran 10x slower on AVX2 than on AVX-512).
+// movs` per call: perf put the listing at 53% of the kernel on AVX2, and the kernel ran below the
+// scalar build's rate: 168k against 279k random patches/s).
 template <size_t N>
 struct LanePatterns {
   int64_t expand[1 << N][N] = {};

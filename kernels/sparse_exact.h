@@ -38,8 +38,8 @@
 // 128-byte copy of its entries into the patch's list (more for runs past 16 entries); per entry
 // (~142 on KITTI for 294 corrections, ~172 on the random model for 508): 8 bytes of entry, its
 // deltas (8 bytes each), one touched-flag byte stored, one expanding load and one 64-byte
-// load-add-store of the block (AVX-512; the row built in memory and two vector adds on AVX2,
-// four on SSE4, eight scalar); per patch a SIMD scan of the E / 8 touched flags; per touched
+// load-add-store of the block (AVX-512; on AVX2 two and on SSE4 four vector loads, table
+// permutations and adds, all in registers; eight scalar adds); per patch a SIMD scan of the E / 8 touched flags; per touched
 // block (~75 on the random model) one compare, the constants added and the listed lanes' ids and
 // values compressed and stored whole (12 bytes a listed exemplar: ~149 on KITTI, ~294 on the
 // random model), the block reset. Limits (perf, random model, session 7): the adds ~35%, the

@@ -143,7 +143,12 @@ Status ExemplarClassifier::PosteriorsInto(std::span<const std::span<const uint32
                                                    std::to_string(observed.size()) + " patches x " +
                                                    std::to_string(K) + " classes");
   }
-  for (std::span<const uint32_t> z : observed) UL_RETURN_IF_ERROR(CheckObserved(z));
+  for (size_t p = 0; p < observed.size(); ++p) {
+    if (Status s = CheckObserved(observed[p]); !s.ok()) {
+      return Status(s.code(), s.message() + " (observation " + std::to_string(p) + " of " +
+                                  std::to_string(observed.size()) + ")");
+    }
+  }
   // Passes of up to kPass patches: enough for every kernel's batching, outputs kept per thread.
   constexpr size_t kPass = 16;
   thread_local std::vector<kernels::LikelihoodOutput> outs(kPass);

@@ -227,7 +227,9 @@ TEST(ExemplarClassifierTest, PosteriorsIntoEqualsOnePatchAtATime) {
     std::vector<std::vector<uint32_t>> bad = {bags[0], {5, 3}};
     const std::vector<std::span<const uint32_t>> bad_spans(bad.begin(), bad.end());
     std::vector<double> untouched(2 * priors.size(), -1.0);
-    EXPECT_FALSE(c->PosteriorsInto(bad_spans, untouched).ok());
+    const Status bad_status = c->PosteriorsInto(bad_spans, untouched);
+    EXPECT_FALSE(bad_status.ok());
+    EXPECT_NE(bad_status.message().find("(observation 1 of 2)"), std::string::npos) << bad_status.message();
     EXPECT_EQ(untouched, std::vector<double>(2 * priors.size(), -1.0));
     std::vector<double> short_room(priors.size());
     EXPECT_FALSE(c->PosteriorsInto(spans, short_room).ok());
