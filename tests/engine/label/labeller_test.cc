@@ -1,8 +1,9 @@
 // Tests engine/label/labeller end to end on a small synthetic city, online and batch mode:
 // outputs do not depend on the thread count, a resumed run (second half of the frames redone,
 // with their window context) gives the same bytes as an uninterrupted one, batch windows are
-// centred, a corrupt frame is reported in failures.json while the others are labelled, and the
-// held-out tuning of the pairwise weights (pairwise_tuning.h) scores what the labeller labels.
+// centred, a corrupt frame is reported in failures.json while the others are labelled, the
+// held-out tuning of the pairwise weights (pairwise_tuning.h) scores what the labeller labels, and
+// training and tuning do not depend on the thread count either.
 #include "engine/label/labeller.h"
 #include "engine/label/pairwise_tuning.h"
 
@@ -11,6 +12,8 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <omp.h>
+#include <tbb/task_arena.h>
 
 #include "engine/eval/patch_records.h"
 #include "engine/io/atomic_file.h"
@@ -286,6 +289,56 @@ TEST_F(LabellerTest, TuningScoresTheHeldOutFramesAsTheLabellerLabelsThem) {
     EXPECT_DOUBLE_EQ(eval::ScoreConfusion(point).mean_f05.value_or(0.0),
                      own.spatiotemporal.per_point);
     fs::remove_all(dir);
+  }
+}
+
+// Training (the front end's frames, FAISS's OpenMP search in the vocabulary, the TBB-built
+// quantiser graph) and the held-out tuning give the same bytes and scores on one thread as on
+// two; both sides are forced, so the test compares a real parallel run on a one-core machine too.
+TEST_F(LabellerTest, TrainingAndTuningIndependentOfThreads) {
+  auto dataset = io::Dataset::Open(*root_, std::vector<std::string>{"00"}).value();
+  std::vector<learn::FrameRef> refs;
+  for (size_t i = 0; i < dataset.sequences()[0].size(); ++i) refs.push_back({&dataset.sequences()[0], i});
+  const io::ClassMap class_map = io::ClassMap::Load("paper7").value();
+  learn::LearnConfig config;
+  config.vocabulary.tau = 3.0f;
+  const int omp_threads = omp_get_max_threads();
+  const auto train_on = [&](int threads) {
+    omp_set_num_threads(threads);
+    std::string bytes;
+    tbb::task_arena(threads).execute([&] {
+      auto frames = learn::RunFrontendOnFrames(refs, frontend::FrontendConfig{}, threads, true);
+      ASSERT_TRUE(frames.ok()) << frames.status().ToString();
+      auto trained = learn::Train(*frames, class_map, config);
+      ASSERT_TRUE(trained.ok()) << trained.status().ToString();
+      bytes = learn::SerializeModel(trained->model);
+    });
+    omp_set_num_threads(omp_threads);
+    return bytes;
+  };
+  const std::string one = train_on(1);
+  ASSERT_FALSE(one.empty());
+  EXPECT_TRUE(one == train_on(2)) << "the model differs between 1 and 2 threads";
+  EXPECT_TRUE(one == *model_bytes_) << "the model differs from the default thread count's";
+
+  std::shared_ptr<const Labeller> labeller = MakeLabeller();
+  auto held_out = io::Dataset::Open(*root_, std::vector<std::string>{"01"}).value();
+  const std::vector<size_t> indices = {0, 1, 2, 3, 4};
+  std::vector<HeldOutFold> folds;
+  folds.push_back(PrepareHeldOutFold(labeller, held_out.sequences()[0], indices, 2).value());
+  TuningGrid grid;
+  grid.lambda_s = {0.0f, 0.02f, 0.05f};
+  grid.lambda_t = {0.0f, 0.5f, 1.0f};
+  grid.terms = {mrf::TemporalTerm::kPotts, mrf::TemporalTerm::kAgreement};
+  grid.patch_weights = {mrf::PatchWeight::kUniform, mrf::PatchWeight::kLogPoints};
+  const TuningResult serial = TunePairwiseWeights(folds, grid, 0.5, 1).value();
+  const TuningResult parallel = TunePairwiseWeights(folds, grid, 0.5, 2).value();
+  ASSERT_EQ(serial.candidates.size(), parallel.candidates.size());
+  EXPECT_EQ(serial.best, parallel.best);
+  for (size_t c = 0; c < serial.candidates.size(); ++c) {
+    SCOPED_TRACE(c);
+    EXPECT_EQ(serial.candidates[c].spatiotemporal.per_patch, parallel.candidates[c].spatiotemporal.per_patch);
+    EXPECT_EQ(serial.candidates[c].spatiotemporal.per_point, parallel.candidates[c].spatiotemporal.per_point);
   }
 }
 
