@@ -1,11 +1,13 @@
 // apps/cmd_train.cc
 // `urbanlabel train`: runs the front end on every frame of the training sequences (in
 // parallel), learns vocabulary, quantiser, Chow-Liu tree, exemplars, priors and the MRF's
-// spatial counts (engine/learn/training.h), and writes one model file.
+// spatial counts (engine/learn/training.h), and writes one model file. With --extend, adds the
+// sequences' labelled patches to an existing model instead (learn::ExtendModel).
 #include <CLI/CLI.hpp>
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 
 #include "apps/command_registry.h"
 #include "apps/frontend_data.h"
@@ -22,9 +24,10 @@ namespace {
 struct TrainArgs {
   std::string data = DefaultKittiRoot();
   std::vector<std::string> sequences;
-  std::string classmap = "semantickitti";
+  std::string classmap;  // empty: semantickitti, or with --extend the model's
   std::string out;
   std::string config;
+  std::string extend;  // a model to add the sequences' exemplars to
   int threads = 0;
   bool quiet = false;
 };
@@ -33,16 +36,10 @@ void Progress(const TrainArgs& args, std::string_view msg) {
   if (!args.quiet) std::fprintf(stderr, "[train] %.*s\n", static_cast<int>(msg.size()), msg.data());
 }
 
-int RunTrain(const TrainArgs& args) {
+// The training sequences' frames through the front end with `frontend` settings.
+std::vector<learn::TrainingFrame> TrainingFrames(const TrainArgs& args, const frontend::FrontendConfig& frontend,
+                                                 double* seconds) {
   const auto start = std::chrono::steady_clock::now();
-  learn::LearnConfig config;
-  if (!args.config.empty()) {
-    auto c = learn::LoadLearnConfig(args.config);
-    if (!c.ok()) throw CommandError{c.status().message()};
-    config = std::move(*c);
-  }
-  auto class_map = io::ClassMap::Load(args.classmap);
-  if (!class_map.ok()) throw CommandError{class_map.status().message()};
   auto dataset = io::Dataset::Open(args.data, args.sequences);
   if (!dataset.ok()) throw CommandError{dataset.status().message()};
   std::vector<learn::FrameRef> refs;
@@ -50,15 +47,58 @@ int RunTrain(const TrainArgs& args) {
     for (size_t i = 0; i < seq.size(); ++i) refs.push_back({&seq, i});
   }
   if (refs.empty()) throw CommandError{"no frames in the training sequences under '" + args.data + "'"};
-  const auto progress = [&](std::string_view m) { Progress(args, m); };
-  auto frames = learn::RunFrontendOnFrames(refs, config.frontend, args.threads,
-                                           /*require_labels=*/true, progress);
+  auto frames = learn::RunFrontendOnFrames(refs, frontend, args.threads, /*require_labels=*/true,
+                                           [&](std::string_view m) { Progress(args, m); });
   if (!frames.ok()) throw CommandError{frames.status().message()};
-  const double frontend_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  auto trained = learn::Train(*frames, *class_map, config, progress);
+  *seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return std::move(*frames);
+}
+
+io::ClassMap LoadClassMap(const std::string& name) {
+  auto class_map = io::ClassMap::Load(name);
+  if (!class_map.ok()) throw CommandError{class_map.status().message()};
+  return std::move(*class_map);
+}
+
+int RunExtend(const TrainArgs& args) {
+  auto base = learn::LoadModel(args.extend);
+  if (!base.ok()) throw CommandError{base.status().message()};
+  const io::ClassMap class_map = LoadClassMap(args.classmap.empty() ? base->class_map_name : args.classmap);
+  double frontend_s = 0.0;
+  const auto frames = TrainingFrames(args, base->config.frontend, &frontend_s);
+  const std::vector<std::string> class_names = base->class_names;
+  auto extended = learn::ExtendModel(std::move(*base), frames, class_map,
+                                     [&](std::string_view m) { Progress(args, m); });
+  if (!extended.ok()) throw CommandError{args.extend + ": " + extended.status().message()};
+  if (const Status s = learn::SaveModel(extended->model, args.out); !s.ok()) throw CommandError{s.message()};
+  std::printf("model: %s (%s extended by %zu frames)\nfront end: %zu frames in %.2f s\n%s", args.out.c_str(),
+              args.extend.c_str(), frames.size(), frames.size(), frontend_s,
+              extended->summary.ToString(class_names).c_str());
+  // The tuned MRF weights belong to the model they were chosen for; label reads <out>.mrf.json.
+  const auto weights = std::filesystem::path(args.extend + ".mrf.json");
+  if (std::filesystem::exists(weights) && args.out != args.extend) {
+    std::printf("note: %s (the MRF weights tuned for %s) is not carried over; run `urbanlabel tune --model %s` "
+                "or copy it to %s.mrf.json\n",
+                weights.c_str(), args.extend.c_str(), args.out.c_str(), args.out.c_str());
+  }
+  return 0;
+}
+
+int RunTrain(const TrainArgs& args) {
+  if (!args.extend.empty()) return RunExtend(args);
+  learn::LearnConfig config;
+  if (!args.config.empty()) {
+    auto c = learn::LoadLearnConfig(args.config);
+    if (!c.ok()) throw CommandError{c.status().message()};
+    config = std::move(*c);
+  }
+  const io::ClassMap class_map = LoadClassMap(args.classmap.empty() ? "semantickitti" : args.classmap);
+  double frontend_s = 0.0;
+  const auto frames = TrainingFrames(args, config.frontend, &frontend_s);
+  auto trained = learn::Train(frames, class_map, config, [&](std::string_view m) { Progress(args, m); });
   if (!trained.ok()) throw CommandError{trained.status().message()};
   if (const Status s = learn::SaveModel(trained->model, args.out); !s.ok()) throw CommandError{s.message()};
-  std::printf("model: %s\nfront end: %zu frames in %.2f s\n%s", args.out.c_str(), frames->size(), frontend_s,
+  std::printf("model: %s\nfront end: %zu frames in %.2f s\n%s", args.out.c_str(), frames.size(), frontend_s,
               trained->summary.ToString(trained->model.class_names).c_str());
   return 0;
 }
@@ -69,11 +109,16 @@ const CommandRegistrar kTrain{
       auto args = std::make_shared<TrainArgs>();
       sub->add_option("--data", args->data, "KITTI-layout root (holds sequences/)")->capture_default_str();
       sub->add_option("--sequences", args->sequences, "Training sequences, e.g. 00 02")->required();
-      sub->add_option("--classmap", args->classmap, "Class map name (data/classmaps) or JSON file")
-          ->capture_default_str();
+      sub->add_option("--classmap", args->classmap,
+                      "Class map name (data/classmaps) or JSON file (default: semantickitti; with --extend the "
+                      "model's)");
       sub->add_option("--out", args->out, "Model file to write (.ulm)")->required();
-      sub->add_option("--config", args->config,
-                      "Learning config JSON (engine/learn/config.h documents every key and default)");
+      auto* config = sub->add_option("--config", args->config,
+                                     "Learning config JSON (engine/learn/config.h documents every key and default)");
+      sub->add_option("--extend", args->extend,
+                      "Add the sequences' labelled patches to this model as exemplars, with its vocabulary, tree, "
+                      "front-end settings and class map (priors and spatial counts updated) instead of learning anew")
+          ->excludes(config);
       sub->add_option("--threads", args->threads, "Front-end threads (0: all cores)")->capture_default_str();
       sub->add_flag("--quiet", args->quiet, "No progress messages");
       return std::function<int()>([args] { return RunTrain(*args); });

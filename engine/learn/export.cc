@@ -87,6 +87,7 @@ Status ExportModel(const TrainedModel& m, const std::filesystem::path& dir) {
   manifest["class_map"] = m.class_map_name;
   manifest["class_names"] = m.class_names;
   manifest["class_priors"] = m.class_priors;
+  manifest["labelled_patches"] = m.labelled_patches;  // the priors' counts; [] for a version-2 model
   manifest["vocabulary_size"] = V;
   manifest["feature_dim"] = D;
   manifest["exemplars"] = e.num_exemplars();

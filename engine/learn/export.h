@@ -19,7 +19,8 @@ std::string NpyBytes(const std::string& descr, const std::vector<uint64_t>& shap
                      size_t bytes);
 
 /// Writes into `dir` (created if missing):
-///   manifest.json            format, class map, class names, priors, sizes, config, file list
+///   manifest.json            format, class map, class names, priors and their labelled-patch
+///                            counts, sizes, config, file list
 ///   standardiser_mean.npy    float32 (D,)      standardiser_inv_std.npy float32 (D,)
 ///   vocabulary.npy           float32 (V, D)    word centres, standardised units
 ///   vocabulary_counts.npy    uint32 (V,)       training points per word

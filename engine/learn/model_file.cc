@@ -2,6 +2,7 @@
 // The versioned, checksummed binary model file (.ulm).
 #include "engine/learn/model_file.h"
 
+#include <cmath>
 #include <cstring>
 #include <type_traits>
 
@@ -130,6 +131,7 @@ std::string SerializeModel(const TrainedModel& m) {
   w.Array(m.spatial.per_class);
   w.Pod<uint64_t>(m.spatial.edges);
   w.Pod<uint64_t>(m.training_observations);
+  w.Array(m.labelled_patches);
   const std::string& payload = w.bytes();
 
   std::string file(kMagic, sizeof(kMagic));
@@ -154,9 +156,11 @@ Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where
   const auto version = header.Pod<uint32_t>("version");
   const auto payload_size = header.Pod<uint64_t>("payload size");
   const auto checksum = header.Pod<uint64_t>("checksum");
-  if (version != kModelFormatVersion) {
+  if (version < kOldestReadableModelVersion || version > kModelFormatVersion) {
     return Status(ErrorCode::kUnsupported, "model file '" + where + "': format version " + std::to_string(version) +
-                                               "; this build reads version " + std::to_string(kModelFormatVersion) +
+                                               "; this build reads versions " +
+                                               std::to_string(kOldestReadableModelVersion) + " to " +
+                                               std::to_string(kModelFormatVersion) +
                                                (version < kModelFormatVersion
                                                     ? " (retrain it with `urbanlabel train`)"
                                                     : " (written by a newer urbanlabel)"));
@@ -201,6 +205,7 @@ Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where
   m.spatial.per_class = r.Array<uint64_t>("spatial per-class counts");
   m.spatial.edges = r.Pod<uint64_t>("spatial edge count");
   m.training_observations = r.Pod<uint64_t>("training observation count");
+  if (version >= 3) m.labelled_patches = r.Array<uint64_t>("labelled patches per class");
   if (!r.ok()) return Corrupt(where, std::string("truncated while reading the ") + r.failed());
   if (!r.at_end()) return Corrupt(where, "trailing bytes after the last section");
 
@@ -214,6 +219,18 @@ Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where
   if (K == 0 || m.class_priors.size() != K || m.spatial.num_classes != K || m.spatial.counts.size() != K * K ||
       m.spatial.per_class.size() != K) {
     return Corrupt(where, "class count, priors and spatial counts disagree");
+  }
+  if (version >= 3) {
+    // The priors are these counts normalised (Train, ExtendModel): a file where they disagree
+    // was not written by either.
+    uint64_t labelled = 0;
+    for (uint64_t c : m.labelled_patches) labelled += c;
+    bool agree = m.labelled_patches.size() == K && labelled > 0;
+    for (size_t k = 0; agree && k < K; ++k) {
+      const double expected = static_cast<double>(m.labelled_patches[k]) / static_cast<double>(labelled);
+      agree = std::abs(m.class_priors[k] - expected) <= 1e-12;
+    }
+    if (!agree) return Corrupt(where, "the class priors and the labelled patches per class disagree");
   }
   if (d == 0 || m.standardiser.mean.size() != d || m.standardiser.inv_std.size() != d ||
       m.vocabulary.centres.size() != V * d) {

@@ -29,6 +29,9 @@ struct TrainedModel {
   Quantiser quantiser;                   ///< nearest word, built over vocabulary.centres
   kernels::ExemplarModel exemplar_model; ///< Chow-Liu tables, sensor model, exemplars
   std::vector<double> class_priors;      ///< from labelled patch counts, sums to 1
+  /// Per class: the labelled training patches the priors count (so that ExtendModel can add
+  /// new drives' patches to them). Empty for a version-2 file, which cannot be extended.
+  std::vector<uint64_t> labelled_patches;
   SpatialCooccurrence spatial;           ///< L_ij for the MRF (eq. 22)
   uint64_t training_observations = 0;    ///< patches the tree was learned from
 };
@@ -41,12 +44,15 @@ struct TrainedModel {
 ///   bytes 28-   payload: config JSON, class map name and names, standardiser, vocabulary,
 ///               quantiser (kind + FAISS index bytes, or the seeded kind's centre graph:
 ///               CentreGraph::Serialize), tree tables, sensor model, exemplar set
-///               (levels as one byte per exemplar and word), priors, spatial counts, in that
-///               order; each array as uint64 count then raw elements, each string as uint64
-///               length then bytes.
+///               (levels as one byte per exemplar and word), priors, spatial counts, training
+///               observation count, labelled patches per class, in that order; each array as
+///               uint64 count then raw elements, each string as uint64 length then bytes.
 /// Version 2 added the "seeded" quantiser (its graph bytes and the config key
-/// "seeded_neighbours"); version 1 files are refused (kUnsupported): retrain them.
-inline constexpr uint32_t kModelFormatVersion = 2;
+/// "seeded_neighbours"); version 3 the labelled patches per class (ExtendModel's counts).
+/// Version 2 files are still read (no counts: they label, but cannot be extended); version 1
+/// files are refused (kUnsupported): retrain them.
+inline constexpr uint32_t kModelFormatVersion = 3;
+inline constexpr uint32_t kOldestReadableModelVersion = 2;
 
 /// The file's bytes.
 std::string SerializeModel(const TrainedModel& model);

@@ -32,6 +32,77 @@ class StepTimer {
   std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
 };
 
+// Every frame valid and of one feature dimension (frame 0's, or `dim` when non-zero); returns it.
+Result<uint32_t> CheckFrames(std::span<const TrainingFrame> frames, uint32_t dim, const std::string& who) {
+  if (frames.empty()) return Status(ErrorCode::kInvalidArgument, who + ": no training frames");
+  const uint32_t d = dim != 0 ? dim : frames[0].feature_dim;
+  for (size_t f = 0; f < frames.size(); ++f) {
+    UL_RETURN_IF_ERROR(ValidateTrainingFrame(frames[f], f));
+    if (frames[f].feature_dim != d) {
+      return Status(ErrorCode::kInvalidArgument,
+                    who + ": frame " + std::to_string(f) + " has feature dimension " +
+                        std::to_string(frames[f].feature_dim) + (dim != 0 ? ", the model's is " : ", frame 0 has ") +
+                        std::to_string(d));
+    }
+  }
+  return d;
+}
+
+// What learning takes from the patches of `frames` (`words`: one per point, frame after frame):
+// every patch's observation, the labelled patches per class (the priors' counts), the exemplars
+// (labelled patches of purity >= min_purity, with points) and, into `spatial`, the edges between
+// labelled patches (eq. 22). Train and ExtendModel both harvest this way, so that extending a
+// model with a drive counts it as training on it would.
+struct PatchHarvest {
+  Observations obs;
+  std::vector<uint32_t> exemplar_rows;  // into obs
+  std::vector<uint16_t> exemplar_classes;
+  std::vector<uint64_t> labelled_count;  // per class
+  uint64_t labelled_total = 0;
+};
+
+Result<PatchHarvest> HarvestPatches(std::span<const TrainingFrame> frames, std::span<const uint32_t> words,
+                                    uint32_t num_words, const io::ClassMap& class_map, double min_purity,
+                                    SpatialCooccurrence* spatial) {
+  PatchHarvest h;
+  h.obs.num_words = num_words;
+  h.labelled_count.assign(static_cast<size_t>(class_map.num_classes()), 0);
+  size_t point_base = 0;
+  for (const auto& f : frames) {
+    const std::span<const uint32_t> frame_words = words.subspan(point_base, f.num_points());
+    const Observations frame_obs = ObservationsFromPointWords(frame_words, f.point_patch, f.num_patches(), num_words);
+    const size_t row_base = h.obs.size();
+    std::vector<int32_t> frame_labels(f.num_patches(), -1);
+    for (size_t p = 0; p < f.num_patches(); ++p) {
+      const auto row = frame_obs.row(p);
+      h.obs.words.insert(h.obs.words.end(), row.begin(), row.end());
+      h.obs.offsets.push_back(h.obs.words.size());
+      const PatchLabel label = LabelPatch(f.patch_raw_labels[p], class_map);
+      // A patch without laser points has no observation to learn from.
+      if (label.majority < 0 || row.empty()) continue;
+      frame_labels[p] = label.majority;
+      ++h.labelled_count[static_cast<size_t>(label.majority)];
+      ++h.labelled_total;
+      if (label.purity >= min_purity) {
+        h.exemplar_rows.push_back(static_cast<uint32_t>(row_base + p));
+        h.exemplar_classes.push_back(static_cast<uint16_t>(label.majority));
+      }
+    }
+    UL_RETURN_IF_ERROR(spatial->Add(f.patch_edges, frame_labels));
+    point_base += f.num_points();
+  }
+  return h;
+}
+
+// Class priors of eqs. (1), (4): the labelled patch counts, normalised (total > 0).
+std::vector<double> PriorsFromCounts(std::span<const uint64_t> counts) {
+  uint64_t total = 0;
+  for (uint64_t c : counts) total += c;
+  std::vector<double> priors(counts.size());
+  for (size_t k = 0; k < counts.size(); ++k) priors[k] = static_cast<double>(counts[k]) / static_cast<double>(total);
+  return priors;
+}
+
 }  // namespace
 
 Status ValidateTrainingFrame(const TrainingFrame& f, size_t index) {
@@ -138,18 +209,9 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
         ValidateChowLiuConfig(config.chow_liu), ValidateClassifierConfig(config.classifier)}) {
     UL_RETURN_IF_ERROR(frontend::ConfigProblemStatus("Train", problem));
   }
-  if (frames.empty()) return Status(ErrorCode::kInvalidArgument, "Train: no training frames");
   const auto K = static_cast<size_t>(class_map.num_classes());
   if (K == 0) return Status(ErrorCode::kInvalidArgument, "Train: the class map has no classes");
-  const uint32_t d = frames[0].feature_dim;
-  for (size_t f = 0; f < frames.size(); ++f) {
-    UL_RETURN_IF_ERROR(ValidateTrainingFrame(frames[f], f));
-    if (frames[f].feature_dim != d) {
-      return Status(ErrorCode::kInvalidArgument, "Train: frame " + std::to_string(f) + " has feature dimension " +
-                                                     std::to_string(frames[f].feature_dim) + ", frame 0 has " +
-                                                     std::to_string(d));
-    }
-  }
+  UL_ASSIGN_OR_RETURN(const uint32_t d, CheckFrames(frames, 0, "Train"));
   TrainingResult result;
   TrainingSummary& sum = result.summary;
   TrainedModel& model = result.model;
@@ -202,38 +264,14 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
 
   // Observations and labels of every patch, frame after frame.
   const auto V = static_cast<uint32_t>(model.vocabulary.size());
-  Observations obs;
-  obs.num_words = V;
-  std::vector<int32_t> patch_class;
-  std::vector<uint32_t> exemplar_rows;
-  std::vector<uint16_t> exemplar_classes;
-  std::vector<uint64_t> labelled_count(K, 0);
   model.spatial.num_classes = static_cast<uint32_t>(K);
-  size_t point_base = 0;
-  for (const auto& f : frames) {
-    const std::span<const uint32_t> frame_words(words.data() + point_base, f.num_points());
-    const Observations frame_obs = ObservationsFromPointWords(frame_words, f.point_patch, f.num_patches(), V);
-    const size_t row_base = obs.size();
-    std::vector<int32_t> frame_labels(f.num_patches(), -1);
-    for (size_t p = 0; p < f.num_patches(); ++p) {
-      const auto row = frame_obs.row(p);
-      obs.words.insert(obs.words.end(), row.begin(), row.end());
-      obs.offsets.push_back(obs.words.size());
-      const PatchLabel label = LabelPatch(f.patch_raw_labels[p], class_map);
-      // A patch without laser points has no observation to learn from.
-      if (label.majority < 0 || row.empty()) continue;
-      frame_labels[p] = label.majority;
-      ++labelled_count[static_cast<size_t>(label.majority)];
-      if (label.purity >= config.min_purity) {
-        exemplar_rows.push_back(static_cast<uint32_t>(row_base + p));
-        exemplar_classes.push_back(static_cast<uint16_t>(label.majority));
-      }
-    }
-    UL_RETURN_IF_ERROR(model.spatial.Add(f.patch_edges, frame_labels));
-    point_base += f.num_points();
-  }
+  UL_ASSIGN_OR_RETURN(PatchHarvest harvest,
+                      HarvestPatches(frames, words, V, class_map, config.min_purity, &model.spatial));
+  const Observations& obs = harvest.obs;
+  const std::vector<uint32_t>& exemplar_rows = harvest.exemplar_rows;
+  const std::vector<uint16_t>& exemplar_classes = harvest.exemplar_classes;
   sum.patches = obs.size();
-  for (uint64_t c : labelled_count) sum.labelled_patches += c;
+  sum.labelled_patches = harvest.labelled_total;
   sum.spatial_edges = model.spatial.edges;
   timer.Done("observations");
 
@@ -252,13 +290,92 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
                                      K));
   sum.exemplars_per_class.assign(K, 0);
   for (uint16_t k : exemplar_classes) ++sum.exemplars_per_class[k];
-  model.class_priors.assign(K, 0.0);
-  for (size_t k = 0; k < labelled_count.size(); ++k) {
-    model.class_priors[k] = static_cast<double>(labelled_count[k]) / static_cast<double>(sum.labelled_patches);
-  }
+  model.labelled_patches = harvest.labelled_count;
+  model.class_priors = PriorsFromCounts(model.labelled_patches);
   timer.Done("exemplars");
   say("exemplars: " + std::to_string(exemplar_rows.size()) + " of " + std::to_string(sum.labelled_patches) +
       " labelled patches");
+  return result;
+}
+
+std::string ExtensionSummary::ToString(const std::vector<std::string>& class_names) const {
+  std::ostringstream s;
+  s << "frames " << frames << ", points " << points << ", patches " << patches << " (" << labelled_patches
+    << " labelled)\n";
+  s << "exemplars added:";
+  size_t added = 0, total = 0;
+  for (size_t k = 0; k < exemplars_added.size(); ++k) {
+    s << " " << (k < class_names.size() ? class_names[k] : std::to_string(k)) << "=+" << exemplars_added[k];
+    added += exemplars_added[k];
+    total += exemplars_per_class[k];
+  }
+  s << " (" << added << "; " << total << " in all)\n";
+  s << "class priors:";
+  for (size_t k = 0; k < priors_after.size(); ++k) {
+    s << " " << (k < class_names.size() ? class_names[k] : std::to_string(k)) << " " << priors_before[k] << " -> "
+      << priors_after[k];
+  }
+  s << "\nspatial co-occurrence: +" << spatial_edges_added << " labelled edges\n";
+  return s.str();
+}
+
+Result<ExtensionResult> ExtendModel(TrainedModel base, std::span<const TrainingFrame> frames,
+                                    const io::ClassMap& class_map, const ProgressFn& progress) {
+  const auto K = static_cast<size_t>(class_map.num_classes());
+  bool same_classes = class_map.name() == base.class_map_name && K == base.class_names.size();
+  for (size_t k = 0; same_classes && k < K; ++k) same_classes = class_map.class_name(static_cast<int>(k)) == base.class_names[k];
+  if (!same_classes) {
+    return Status(ErrorCode::kInvalidArgument, "ExtendModel: the class map '" + class_map.name() +
+                                                   "' is not the model's ('" + base.class_map_name +
+                                                   "', the same classes in the same order)");
+  }
+  if (base.labelled_patches.size() != K) {
+    return Status(ErrorCode::kUnsupported,
+                  "ExtendModel: the model has no labelled-patch counts (a version-2 model file); retrain it with "
+                  "`urbanlabel train` to extend it");
+  }
+  if (const auto checked = CheckFrames(frames, static_cast<uint32_t>(base.standardiser.dim()), "ExtendModel");
+      !checked.ok()) {
+    return checked.status();
+  }
+  ExtensionResult result;
+  ExtensionSummary& sum = result.summary;
+  sum.frames = frames.size();
+  // Words by the model's own standardiser and quantiser, frame by frame as `label` finds them.
+  std::vector<uint32_t> words;
+  for (const auto& f : frames) {
+    UL_ASSIGN_OR_RETURN(const std::vector<uint32_t> frame_words, QuantiseFeatures(base, f.features));
+    words.insert(words.end(), frame_words.begin(), frame_words.end());
+  }
+  sum.points = words.size();
+  const uint64_t edges_before = base.spatial.edges;
+  UL_ASSIGN_OR_RETURN(const PatchHarvest harvest,
+                      HarvestPatches(frames, words, static_cast<uint32_t>(base.vocabulary.size()), class_map,
+                                     base.config.min_purity, &base.spatial));
+  sum.patches = harvest.obs.size();
+  sum.labelled_patches = harvest.labelled_total;
+  sum.spatial_edges_added = base.spatial.edges - edges_before;
+  if (harvest.exemplar_rows.empty()) {
+    return Status(ErrorCode::kInvalidArgument,
+                  "ExtendModel: no labelled patch of the new frames reaches purity " +
+                      std::to_string(base.config.min_purity) + "; nothing to add");
+  }
+  UL_RETURN_IF_ERROR(AppendExemplars(&base.exemplar_model.exemplars, harvest.obs, harvest.exemplar_rows,
+                                     harvest.exemplar_classes, K));
+  sum.exemplars_added.assign(K, 0);
+  for (uint16_t k : harvest.exemplar_classes) ++sum.exemplars_added[k];
+  sum.exemplars_per_class.assign(K, 0);
+  for (uint16_t k : base.exemplar_model.exemplars.exemplar_class) ++sum.exemplars_per_class[k];
+  sum.priors_before = base.class_priors;
+  for (size_t k = 0; k < K; ++k) base.labelled_patches[k] += harvest.labelled_count[k];
+  base.class_priors = PriorsFromCounts(base.labelled_patches);
+  sum.priors_after = base.class_priors;
+  if (progress) {
+    progress("exemplars: +" + std::to_string(harvest.exemplar_rows.size()) + " from " +
+             std::to_string(sum.labelled_patches) + " labelled patches of " + std::to_string(frames.size()) +
+             " frames");
+  }
+  result.model = std::move(base);
   return result;
 }
 

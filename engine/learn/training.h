@@ -76,6 +76,35 @@ using ProgressFn = std::function<void(std::string_view)>;
 Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::ClassMap& class_map,
                              const LearnConfig& config, const ProgressFn& progress = {});
 
+/// What ExtendModel added.
+struct ExtensionSummary {
+  size_t frames = 0, points = 0, patches = 0, labelled_patches = 0;
+  std::vector<size_t> exemplars_added;      ///< per class
+  std::vector<size_t> exemplars_per_class;  ///< per class, after the extension
+  std::vector<double> priors_before, priors_after;
+  uint64_t spatial_edges_added = 0;
+  /// Multi-line human-readable summary.
+  std::string ToString(const std::vector<std::string>& class_names) const;
+};
+
+struct ExtensionResult {
+  TrainedModel model;
+  ExtensionSummary summary;
+};
+
+/// The online class update of SPEC section 3 for whole drives: `base` with one two-level
+/// exemplar appended per labelled patch of `frames` (purity >= the base's min_purity), the
+/// frames' labelled patches added to the priors' counts and their edges between labelled
+/// patches to the spatial co-occurrence. The standardiser, vocabulary, quantiser, Chow-Liu tree
+/// and config stay the base's, so `frames` should come from the front end with the base's
+/// settings (config.frontend). Priors, spatial counts and exemplar classes then equal those of
+/// training on the base's drives and these together (the exemplars' words differ: Train would
+/// learn another vocabulary). kInvalidArgument for a class map other than the base's (name and
+/// classes), a frame that fails ValidateTrainingFrame or has another feature dimension, or no
+/// new exemplar; kUnsupported for a base without labelled-patch counts (a version-2 file).
+Result<ExtensionResult> ExtendModel(TrainedModel base, std::span<const TrainingFrame> frames,
+                                    const io::ClassMap& class_map, const ProgressFn& progress = {});
+
 /// Standardises and quantises a frame's raw features (num_points x dim): one word per point.
 /// kInvalidArgument when the feature count is not a multiple of the model's dimension.
 Result<std::vector<uint32_t>> QuantiseFeatures(const TrainedModel& model, std::span<const float> features);

@@ -212,6 +212,22 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
   ASSERT_EQ(run.exit_code, 0) << run.output;
   EXPECT_TRUE(Contains(run.output, "exemplars per class")) << run.output;
 
+  // The other drive's labelled patches added to the model (its class map by default).
+  const std::string extended = (dir / "extended.ulm").string();
+  run = RunCli({"train", "--data", city, "--sequences", "01", "--extend", model, "--out", extended, "--quiet"});
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, "m.ulm extended by 4 frames")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "exemplars added: grass=+")) << run.output;
+  EXPECT_TRUE(fs::exists(extended));
+  run = RunCli({"train", "--data", city, "--sequences", "01", "--extend", model, "--out", extended, "--config",
+                (dir / "c.json").string()});
+  EXPECT_EQ(run.exit_code, 2) << run.output;
+  run = RunCli({"train", "--data", city, "--sequences", "01", "--extend", model, "--out",
+                (dir / "x.ulm").string(), "--classmap", "semantickitti", "--quiet"});
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_TRUE(Contains(run.output, "is not the model's ('paper7'")) << run.output;
+  EXPECT_FALSE(fs::exists(dir / "x.ulm"));
+
   const fs::path bad_scan = dir / "city" / "sequences" / "01" / "velodyne" / "000001.bin";
   fs::resize_file(bad_scan, fs::file_size(bad_scan) - 3);
   const fs::path out = dir / "out";

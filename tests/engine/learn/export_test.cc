@@ -9,6 +9,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "engine/io/atomic_file.h"
 #include "engine/learn/synthetic_data.h"
@@ -66,7 +67,9 @@ TEST(ExportTest, NpyFilesHoldTheModelTables) {
   for (size_t i = 0; i < e.num_exemplars(); ++i) {
     for (int64_t k = off[i]; k < off[i + 1]; ++k) EXPECT_EQ(e.level(i, w[k]), 1);
   }
-  EXPECT_TRUE(std::filesystem::exists(dir / "manifest.json"));
+  const auto manifest = nlohmann::json::parse(io::ReadFile(dir / "manifest.json").value());
+  EXPECT_EQ(manifest["labelled_patches"].get<std::vector<uint64_t>>(), m.labelled_patches);
+  EXPECT_EQ(manifest["model_format_version"].get<uint32_t>(), kModelFormatVersion);
   EXPECT_TRUE(std::filesystem::exists(dir / "spatial_cooccurrence.npy"));
 }
 

@@ -1,13 +1,15 @@
 // tests/engine/learn/model_file_test.cc
 // The .ulm model file: save -> load -> classify gives bit-identical posteriors (every table is
 // stored as raw bytes, the FAISS index too); truncated, bit-flipped, wrong-magic and
-// wrong-version files fail with a message naming the fault; online appends survive a save.
+// wrong-version files fail with a message naming the fault; version-2 files (no labelled-patch
+// counts) still load; online appends survive a save.
 #include "engine/learn/model_file.h"
 
 #include <gtest/gtest.h>
 
 #include <cstring>
 
+#include "engine/io/checksum.h"
 #include "engine/learn/synthetic_data.h"
 #include "engine/learn/training.h"
 #include "tests/testing/shared_data.h"
@@ -120,6 +122,42 @@ TEST(ModelFileTest, DamagedFilesFailCleanly) {
   expect_error(version, ErrorCode::kUnsupported, "retrain it with `urbanlabel train`");
   expect_error(good + "x", ErrorCode::kCorruptData, "padded");
   EXPECT_EQ(LoadModel("/nonexistent/model.ulm").status().code(), ErrorCode::kNotFound);
+}
+
+// The file as version 2 wrote it: no labelled-patch counts after the training observation count.
+std::string AsVersion2(TrainedModel model) {
+  model.labelled_patches.clear();
+  const std::string v3 = SerializeModel(model);
+  constexpr size_t kHeader = 28;
+  const std::string payload = v3.substr(kHeader, v3.size() - kHeader - sizeof(uint64_t));  // the empty array's count
+  std::string file = v3.substr(0, kHeader);
+  const uint32_t version = 2;
+  const uint64_t size = payload.size(), checksum = io::Fnv1a64(payload);
+  std::memcpy(file.data() + 8, &version, sizeof(version));
+  std::memcpy(file.data() + 12, &size, sizeof(size));
+  std::memcpy(file.data() + 20, &checksum, sizeof(checksum));
+  return file + payload;
+}
+
+TEST(ModelFileTest, LabelledPatchCountsRoundTripAndVersion2FilesStillLoad) {
+  const Fixture& f = Trained();
+  ASSERT_EQ(f.model.labelled_patches.size(), f.model.class_names.size());
+  auto loaded = ParseModel(SerializeModel(f.model), "v3.ulm");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().message();
+  EXPECT_EQ(loaded->labelled_patches, f.model.labelled_patches);
+
+  auto old = ParseModel(AsVersion2(f.model), "v2.ulm");
+  ASSERT_TRUE(old.ok()) << old.status().message();
+  EXPECT_TRUE(old->labelled_patches.empty());
+  EXPECT_EQ(old->class_priors, f.model.class_priors);
+  ExpectSamePosteriors(f.model, *old, f.frames[2]);  // it labels as before; only ExtendModel needs counts
+
+  TrainedModel disagree = f.model;
+  disagree.labelled_patches[0] += 5;
+  auto r = ParseModel(SerializeModel(disagree), "m.ulm");
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), ErrorCode::kCorruptData);
+  EXPECT_NE(r.status().message().find("priors and the labelled patches"), std::string::npos) << r.status().message();
 }
 
 TEST(ModelFileTest, OnlineAppendSurvivesSave) {

@@ -1,13 +1,15 @@
 // tests/engine/learn/training_test.cc
 // End-to-end learning on synthetic labelled frames: held-out patches are classified well above
-// the class-prior baseline; patch labels, spatial co-occurrence counts (eq. 22) and the config
-// parser are checked on small hand cases.
+// the class-prior baseline; extending a model with more drives counts them as training on them
+// would; patch labels, spatial co-occurrence counts (eq. 22) and the config parser are checked on
+// small hand cases.
 #include "engine/learn/training.h"
 
 #include <gtest/gtest.h>
 
 #include <algorithm>
 
+#include "engine/learn/exemplars.h"
 #include "engine/learn/synthetic_data.h"
 
 namespace ul::learn {
@@ -66,6 +68,97 @@ TEST(TrainingTest, RejectsBadFrames) {
   frames[0].features.pop_back();
   EXPECT_FALSE(Train(frames, SyntheticClassMap(2), SyntheticConfig()).ok());
   EXPECT_FALSE(Train({}, SyntheticClassMap(2), SyntheticConfig()).ok());
+}
+
+// Extending a model with more drives counts them as training on them would (priors, spatial
+// counts, exemplar classes), keeps what the base learned (standardiser, vocabulary, tree), and
+// makes each new exemplar the patch's observation under the base's own words.
+TEST(ExtendModelTest, CountsTheNewDrivesAsTrainingOnThemWould) {
+  const size_t K = 4;
+  const auto frames = SyntheticTrainingFrames(6, 40, K, 6, 40, 0.1f, 17);
+  const io::ClassMap map = SyntheticClassMap(K);
+  const TrainedModel base = Train(std::span(frames).first(3), map, SyntheticConfig()).value().model;
+  const TrainedModel both = Train(frames, map, SyntheticConfig()).value().model;
+  const auto added = std::span(frames).subspan(3);
+  std::vector<std::string> progress;
+  auto extended = ExtendModel(base, added, map, [&](std::string_view m) { progress.emplace_back(m); });
+  ASSERT_TRUE(extended.ok()) << extended.status().message();
+  const TrainedModel& m = extended->model;
+  EXPECT_EQ(m.labelled_patches, both.labelled_patches);
+  EXPECT_EQ(m.class_priors, both.class_priors);
+  EXPECT_EQ(m.spatial.counts, both.spatial.counts);
+  EXPECT_EQ(m.spatial.per_class, both.spatial.per_class);
+  EXPECT_EQ(m.spatial.edges, both.spatial.edges);
+  EXPECT_EQ(m.exemplar_model.exemplars.exemplar_class, both.exemplar_model.exemplars.exemplar_class);
+  EXPECT_EQ(m.vocabulary.centres, base.vocabulary.centres);
+  EXPECT_EQ(m.standardiser.mean, base.standardiser.mean);
+  EXPECT_EQ(m.exemplar_model.tree.parent, base.exemplar_model.tree.parent);
+  EXPECT_EQ(m.exemplar_model.tree.p_z1, base.exemplar_model.tree.p_z1);
+  EXPECT_EQ(m.training_observations, base.training_observations);
+  const size_t E0 = base.exemplar_model.exemplars.num_exemplars();
+  ASSERT_GT(m.exemplar_model.exemplars.num_exemplars(), E0);
+  for (size_t i = 0; i < E0; ++i) {
+    ASSERT_EQ(ExemplarWords(m.exemplar_model.exemplars, i), ExemplarWords(base.exemplar_model.exemplars, i));
+  }
+  // The first added exemplar is the first patch of the first added frame that has points and
+  // reaches the purity: its words by the base's standardiser and quantiser.
+  const TrainingFrame& f = added[0];
+  const std::vector<uint32_t> words = QuantiseFeatures(base, f.features).value();
+  const Observations obs = ObservationsFromPointWords(words, f.point_patch, f.num_patches(),
+                                                      static_cast<uint32_t>(base.vocabulary.size()));
+  size_t p = 0;
+  while (p < f.num_patches() && (obs.row(p).empty() || LabelPatch(f.patch_raw_labels[p], map).purity <
+                                                             base.config.min_purity)) {
+    ++p;
+  }
+  ASSERT_LT(p, f.num_patches());
+  const auto row = obs.row(p);
+  EXPECT_EQ(ExemplarWords(m.exemplar_model.exemplars, E0), std::vector<uint32_t>(row.begin(), row.end()));
+
+  const ExtensionSummary& s = extended->summary;
+  EXPECT_EQ(s.frames, 3u);
+  EXPECT_EQ(s.patches, 120u);
+  size_t added_exemplars = 0;
+  for (size_t k = 0; k < K; ++k) {
+    added_exemplars += s.exemplars_added[k];
+    EXPECT_EQ(s.priors_before[k], base.class_priors[k]);
+    EXPECT_EQ(s.priors_after[k], both.class_priors[k]);
+  }
+  EXPECT_EQ(E0 + added_exemplars, m.exemplar_model.exemplars.num_exemplars());
+  EXPECT_NE(s.ToString(m.class_names).find("exemplars added: c0=+"), std::string::npos) << s.ToString(m.class_names);
+  EXPECT_FALSE(progress.empty());
+  // It saves, loads and classifies like any model.
+  auto loaded = ParseModel(SerializeModel(m), "extended.ulm");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().message();
+  auto classifier = MakeClassifier(*loaded);
+  ASSERT_TRUE(classifier.ok()) << classifier.status().message();
+  EXPECT_TRUE(ClassifyFrame(*loaded, *classifier, f.features, f.point_patch, f.num_patches()).ok());
+}
+
+TEST(ExtendModelTest, RefusesAnotherClassMapOldFilesAndFramesItCannotUse) {
+  const size_t K = 3;
+  const auto frames = SyntheticTrainingFrames(3, 20, K, 4, 30, 0.1f, 5);
+  const TrainedModel base = Train(std::span(frames).first(2), SyntheticClassMap(K), SyntheticConfig()).value().model;
+  const auto added = std::span(frames).subspan(2);
+  auto expect_error = [](const Result<ExtensionResult>& r, ErrorCode code, const std::string& needle) {
+    ASSERT_FALSE(r.ok()) << needle;
+    EXPECT_EQ(r.status().code(), code) << r.status().message();
+    EXPECT_NE(r.status().message().find(needle), std::string::npos) << r.status().message();
+  };
+  expect_error(ExtendModel(base, added, SyntheticClassMap(K + 1)), ErrorCode::kInvalidArgument,
+               "is not the model's");
+  TrainedModel version2 = base;
+  version2.labelled_patches.clear();
+  expect_error(ExtendModel(version2, added, SyntheticClassMap(K)), ErrorCode::kUnsupported, "retrain it");
+  auto narrow = SyntheticTrainingFrames(1, 5, K, 2, 10, 0.0f, 3);
+  narrow[0].feature_dim = 5;
+  narrow[0].features.resize(narrow[0].num_points() * 5);
+  expect_error(ExtendModel(base, narrow, SyntheticClassMap(K)), ErrorCode::kInvalidArgument,
+               "feature dimension 5, the model's is 35");
+  auto unlabelled = std::vector<TrainingFrame>(added.begin(), added.end());
+  for (auto& patch : unlabelled[0].patch_raw_labels) std::fill(patch.begin(), patch.end(), 0u);  // all ignore
+  expect_error(ExtendModel(base, unlabelled, SyntheticClassMap(K)), ErrorCode::kInvalidArgument, "nothing to add");
+  expect_error(ExtendModel(base, {}, SyntheticClassMap(K)), ErrorCode::kInvalidArgument, "no training frames");
 }
 
 TEST(PatchLabelTest, MajorityPurityAndIgnore) {
