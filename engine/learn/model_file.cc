@@ -2,6 +2,7 @@
 // The versioned, checksummed binary model file (.ulm).
 #include "engine/learn/model_file.h"
 
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <type_traits>
@@ -93,13 +94,65 @@ class Reader {
   const char* failed_ = nullptr;
 };
 
+// Bits a stored exemplar level takes (version 3): enough for num_levels - 1, at least one. Two
+// levels, what training makes, need one bit (SPEC section 3: "bit-packed"), 8x less than a byte
+// each: the levels are most of a model file (KITTI: 4,693 exemplars x 4,843 words).
+uint32_t LevelBits(uint32_t num_levels) {
+  uint32_t bits = 1;
+  while (bits < 8 && (1u << bits) < num_levels) ++bits;
+  return bits;
+}
+
+// Each level in `bits` bits, in order, from the low bit of each byte up.
+std::vector<uint8_t> PackLevels(const std::vector<uint8_t>& levels, uint32_t bits) {
+  std::vector<uint8_t> packed((levels.size() * bits + 7) / 8, 0);
+  uint64_t at = 0;
+  for (const uint8_t level : levels) {
+    const uint64_t byte = at >> 3, shift = at & 7;
+    packed[byte] = static_cast<uint8_t>(packed[byte] | level << shift);
+    if (shift + bits > 8) packed[byte + 1] = static_cast<uint8_t>(level >> (8 - shift));
+    at += bits;
+  }
+  return packed;
+}
+
+// PackLevels' inverse for `count` levels; `packed` holds (count * bits + 7) / 8 bytes.
+std::vector<uint8_t> UnpackLevels(const std::vector<uint8_t>& packed, uint32_t bits, size_t count) {
+  std::vector<uint8_t> levels(count);
+  size_t i = 0;
+  if (bits == 1) {
+    // Two levels, the trained models' case: a packed byte gives eight levels at once, its bits
+    // spread into eight bytes by a table (bit j to byte j's low bit).
+    static constexpr auto kSpread = [] {
+      std::array<uint64_t, 256> t{};
+      for (uint32_t b = 0; b < 256; ++b) {
+        for (uint32_t j = 0; j < 8; ++j) t[b] |= uint64_t{(b >> j) & 1u} << (8 * j);
+      }
+      return t;
+    }();
+    for (; i + 8 <= count; i += 8) std::memcpy(levels.data() + i, &kSpread[packed[i / 8]], sizeof(uint64_t));
+  }
+  const uint32_t mask = (1u << bits) - 1;
+  uint64_t at = uint64_t{i} * bits;
+  for (; i < count; ++i, at += bits) {
+    const uint64_t byte = at >> 3, shift = at & 7;
+    uint32_t window = packed[byte];
+    if (shift + bits > 8) window |= static_cast<uint32_t>(packed[byte + 1]) << 8;
+    levels[i] = static_cast<uint8_t>((window >> shift) & mask);
+  }
+  return levels;
+}
+
 Status Corrupt(const std::string& where, const std::string& what) {
   return Status(ErrorCode::kCorruptData, "model file '" + where + "': " + what);
 }
 
 }  // namespace
 
-std::string SerializeModel(const TrainedModel& m) {
+std::string SerializeModel(const TrainedModel& m) { return internal::SerializeModelAsVersion(m, kModelFormatVersion); }
+
+std::string internal::SerializeModelAsVersion(const TrainedModel& m, uint32_t version) {
+  UL_CHECK(version >= kOldestReadableModelVersion && version <= kModelFormatVersion);
   Writer w;
   w.String(LearnConfigToJson(m.config));
   w.String(m.class_map_name);
@@ -123,7 +176,7 @@ std::string SerializeModel(const TrainedModel& m) {
   w.Pod<uint32_t>(e.num_words);
   w.Pod<uint32_t>(e.num_levels);
   w.Array(e.level_pe1);
-  w.Array(e.levels);
+  w.Array(version >= 3 ? PackLevels(e.levels, LevelBits(e.num_levels)) : e.levels);
   w.Array(e.exemplar_class);
   w.Array(m.class_priors);
   w.Pod<uint32_t>(m.spatial.num_classes);
@@ -131,12 +184,12 @@ std::string SerializeModel(const TrainedModel& m) {
   w.Array(m.spatial.per_class);
   w.Pod<uint64_t>(m.spatial.edges);
   w.Pod<uint64_t>(m.training_observations);
-  w.Array(m.labelled_patches);
+  if (version >= 3) w.Array(m.labelled_patches);
   const std::string& payload = w.bytes();
 
   std::string file(kMagic, sizeof(kMagic));
   Writer h;
-  h.Pod<uint32_t>(kModelFormatVersion);
+  h.Pod<uint32_t>(version);
   h.Pod<uint64_t>(payload.size());
   h.Pod<uint64_t>(Fnv1a64(payload));
   file += h.bytes();
@@ -197,7 +250,8 @@ Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where
   e.num_words = r.Pod<uint32_t>("exemplar word count");
   e.num_levels = r.Pod<uint32_t>("exemplar level count");
   e.level_pe1 = r.Array<float>("exemplar level values");
-  e.levels = r.Array<uint8_t>("exemplar levels");
+  // Version 2: one byte per level; version 3: LevelBits(num_levels) bits, unpacked below.
+  std::vector<uint8_t> stored_levels = r.Array<uint8_t>("exemplar levels");
   e.exemplar_class = r.Array<uint16_t>("exemplar classes");
   m.class_priors = r.Array<double>("class priors");
   m.spatial.num_classes = r.Pod<uint32_t>("spatial class count");
@@ -209,6 +263,19 @@ Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where
   if (!r.ok()) return Corrupt(where, std::string("truncated while reading the ") + r.failed());
   if (!r.at_end()) return Corrupt(where, "trailing bytes after the last section");
 
+  if (version >= 3) {
+    if (e.num_levels < 1 || e.num_levels > 16) return Corrupt(where, "exemplar level count " + std::to_string(e.num_levels));
+    const uint32_t bits = LevelBits(e.num_levels);
+    const uint64_t count = uint64_t{e.num_words} * e.exemplar_class.size();
+    if (count > stored_levels.size() * 8 / bits + 7 || stored_levels.size() != (count * bits + 7) / 8) {
+      return Corrupt(where, std::to_string(stored_levels.size()) + " bytes of packed levels for " +
+                                std::to_string(e.exemplar_class.size()) + " exemplars x " +
+                                std::to_string(e.num_words) + " words at " + std::to_string(bits) + " bits");
+    }
+    e.levels = UnpackLevels(stored_levels, bits, count);
+  } else {
+    e.levels = std::move(stored_levels);
+  }
   // Consistency: every size agrees with every other, so nothing downstream indexes out of range.
   auto config = ParseLearnConfig(config_json);
   if (!config.ok()) return Corrupt(where, "stored config: " + config.status().message());

@@ -43,12 +43,14 @@ struct TrainedModel {
 ///   bytes 20-27 uint64 FNV-1a 64 checksum of the payload
 ///   bytes 28-   payload: config JSON, class map name and names, standardiser, vocabulary,
 ///               quantiser (kind + FAISS index bytes, or the seeded kind's centre graph:
-///               CentreGraph::Serialize), tree tables, sensor model, exemplar set
-///               (levels as one byte per exemplar and word), priors, spatial counts, training
+///               CentreGraph::Serialize), tree tables, sensor model, exemplar set (its
+///               levels exemplar-major, bit-packed: b bits each for L levels, b the smallest
+///               >= 1 with 2^b >= L, from the low bit of each byte up), priors, spatial counts, training
 ///               observation count, labelled patches per class, in that order; each array as
 ///               uint64 count then raw elements, each string as uint64 length then bytes.
 /// Version 2 added the "seeded" quantiser (its graph bytes and the config key
-/// "seeded_neighbours"); version 3 the labelled patches per class (ExtendModel's counts).
+/// "seeded_neighbours"); version 3 the labelled patches per class (ExtendModel's counts) and
+/// the bit-packed levels (a byte each before: a KITTI-trained model shrinks from 26.7 to ~6 MB).
 /// Version 2 files are still read (no counts: they label, but cannot be extended); version 1
 /// files are refused (kUnsupported): retrain them.
 inline constexpr uint32_t kModelFormatVersion = 3;
@@ -56,6 +58,11 @@ inline constexpr uint32_t kOldestReadableModelVersion = 2;
 
 /// The file's bytes.
 std::string SerializeModel(const TrainedModel& model);
+namespace internal {
+/// The bytes of format `version` (kOldestReadableModelVersion..kModelFormatVersion), for the
+/// tests of older files: version 2 stores a byte per level and no labelled-patch counts.
+std::string SerializeModelAsVersion(const TrainedModel& model, uint32_t version);
+}  // namespace internal
 /// Parses SerializeModel's bytes. kCorruptData for a wrong magic, a truncated file, a checksum
 /// mismatch or inconsistent contents; kUnsupported for another format version. `where` (a path)
 /// prefixes every message.

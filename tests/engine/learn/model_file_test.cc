@@ -8,8 +8,8 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <random>
 
-#include "engine/io/checksum.h"
 #include "engine/learn/synthetic_data.h"
 #include "engine/learn/training.h"
 #include "tests/testing/shared_data.h"
@@ -124,21 +124,6 @@ TEST(ModelFileTest, DamagedFilesFailCleanly) {
   EXPECT_EQ(LoadModel("/nonexistent/model.ulm").status().code(), ErrorCode::kNotFound);
 }
 
-// The file as version 2 wrote it: no labelled-patch counts after the training observation count.
-std::string AsVersion2(TrainedModel model) {
-  model.labelled_patches.clear();
-  const std::string v3 = SerializeModel(model);
-  constexpr size_t kHeader = 28;
-  const std::string payload = v3.substr(kHeader, v3.size() - kHeader - sizeof(uint64_t));  // the empty array's count
-  std::string file = v3.substr(0, kHeader);
-  const uint32_t version = 2;
-  const uint64_t size = payload.size(), checksum = io::Fnv1a64(payload);
-  std::memcpy(file.data() + 8, &version, sizeof(version));
-  std::memcpy(file.data() + 12, &size, sizeof(size));
-  std::memcpy(file.data() + 20, &checksum, sizeof(checksum));
-  return file + payload;
-}
-
 TEST(ModelFileTest, LabelledPatchCountsRoundTripAndVersion2FilesStillLoad) {
   const Fixture& f = Trained();
   ASSERT_EQ(f.model.labelled_patches.size(), f.model.class_names.size());
@@ -146,11 +131,16 @@ TEST(ModelFileTest, LabelledPatchCountsRoundTripAndVersion2FilesStillLoad) {
   ASSERT_TRUE(loaded.ok()) << loaded.status().message();
   EXPECT_EQ(loaded->labelled_patches, f.model.labelled_patches);
 
-  auto old = ParseModel(AsVersion2(f.model), "v2.ulm");
+  auto old = ParseModel(internal::SerializeModelAsVersion(f.model, 2), "v2.ulm");
   ASSERT_TRUE(old.ok()) << old.status().message();
   EXPECT_TRUE(old->labelled_patches.empty());
   EXPECT_EQ(old->class_priors, f.model.class_priors);
   ExpectSamePosteriors(f.model, *old, f.frames[2]);  // it labels as before; only ExtendModel needs counts
+
+  // Version 3 packs two levels into one bit each (SPEC section 3), version 2 took a byte.
+  const size_t level_bytes = f.model.exemplar_model.exemplars.levels.size();
+  EXPECT_EQ(internal::SerializeModelAsVersion(f.model, 2).size() - SerializeModel(f.model).size(),
+            level_bytes - (level_bytes + 7) / 8 - sizeof(uint64_t) * (1 + f.model.labelled_patches.size()));
 
   TrainedModel disagree = f.model;
   disagree.labelled_patches[0] += 5;
@@ -158,6 +148,26 @@ TEST(ModelFileTest, LabelledPatchCountsRoundTripAndVersion2FilesStillLoad) {
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), ErrorCode::kCorruptData);
   EXPECT_NE(r.status().message().find("priors and the labelled patches"), std::string::npos) << r.status().message();
+}
+
+// Multi-level exemplars (online updates, SPEC section 3) pack into 1-4 bits a level, entries
+// crossing byte boundaries at 3 bits; both formats give every level back.
+TEST(ModelFileTest, PackedLevelsRoundTripForEveryLevelCount) {
+  std::mt19937 rng(5);
+  for (uint32_t L : {1u, 2u, 3u, 4u, 5u, 8u, 9u, 16u}) {
+    SCOPED_TRACE(L);
+    TrainedModel m = Trained().model;
+    auto& e = m.exemplar_model.exemplars;
+    e.num_levels = L;
+    e.level_pe1.resize(size_t{e.num_words} * L);
+    for (size_t i = 0; i < e.level_pe1.size(); ++i) e.level_pe1[i] = 0.05f + 0.9f * static_cast<float>(i % L) / L;
+    for (uint8_t& level : e.levels) level = static_cast<uint8_t>(rng() % L);
+    for (uint32_t version : {2u, 3u}) {
+      auto loaded = ParseModel(internal::SerializeModelAsVersion(m, version), "levels.ulm");
+      ASSERT_TRUE(loaded.ok()) << "version " << version << ": " << loaded.status().message();
+      EXPECT_EQ(loaded->exemplar_model.exemplars.levels, e.levels) << "version " << version;
+    }
+  }
 }
 
 TEST(ModelFileTest, OnlineAppendSurvivesSave) {
