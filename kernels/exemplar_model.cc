@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <span>
 
 namespace ul::kernels {
 namespace {
@@ -17,6 +19,27 @@ double Eq9(double p_s, double p_s_given_e, double p_s_given_parent) {
   const double a = (1.0 - p_s) * p_s_given_e * p_s_given_parent;
   const double b = p_s * (1.0 - p_s_given_e) * (1.0 - p_s_given_parent);
   return Clamp(a / (a + b));
+}
+
+// Whether every level is < num_levels. The E x V bytes (22.7 M for the KITTI model, checked on
+// every load) are OR-ed eight at a time, which settles it when num_levels is a power of two (the
+// OR of bytes < 2^b iff each is), as for every trained model (2 levels); a test per byte took ~9%
+// of loading a model. Other level counts compare the bytes one by one.
+bool LevelsBelow(std::span<const uint8_t> levels, uint32_t num_levels) {
+  if ((num_levels & (num_levels - 1)) != 0) {
+    return std::all_of(levels.begin(), levels.end(), [&](uint8_t l) { return l < num_levels; });
+  }
+  uint64_t any = 0;
+  size_t i = 0;
+  for (; i + sizeof(uint64_t) <= levels.size(); i += sizeof(uint64_t)) {
+    uint64_t word;
+    std::memcpy(&word, levels.data() + i, sizeof(word));
+    any |= word;
+  }
+  uint32_t bits = 0;
+  for (; i < levels.size(); ++i) bits |= levels[i];
+  for (; any != 0; any >>= 8) bits |= static_cast<uint32_t>(any & 0xFF);
+  return bits < num_levels;
 }
 
 }  // namespace
@@ -50,9 +73,7 @@ std::string ValidateExemplarModel(const ExemplarModel& m) {
   if (e.num_levels < 1 || e.num_levels > 16) return "num_levels " + std::to_string(e.num_levels) + " outside 1..16";
   if (e.level_pe1.size() != size_t{V} * e.num_levels) return "level_pe1 has the wrong size";
   if (e.levels.size() != e.num_exemplars() * size_t{V}) return "levels has the wrong size";
-  for (uint8_t l : e.levels) {
-    if (l >= e.num_levels) return "an exemplar level is >= num_levels";
-  }
+  if (!LevelsBelow(e.levels, e.num_levels)) return "an exemplar level is >= num_levels";
   return "";
 }
 

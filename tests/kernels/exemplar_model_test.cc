@@ -1,5 +1,5 @@
-// Tests kernels/exemplar_model against eq. (9) worked by hand on a 3-word tree, and checks
-// that FP = 0 yields finite terms.
+// Tests kernels/exemplar_model against eq. (9) worked by hand on a 3-word tree, checks that
+// FP = 0 yields finite terms, and that validation finds any level out of range.
 #include "kernels/exemplar_model.h"
 
 #include <gtest/gtest.h>
@@ -51,6 +51,29 @@ TEST(ExemplarModelTest, Eq9ByHandOnThreeWordTree) {
   double ll;
   ExemplarLogLikelihoodsRef(m, observed, &ll);
   EXPECT_NEAR(ll, double(t[1]) + double(t[2]) + double(t[5]), 1e-6);
+}
+
+// The level check (eight bytes at a time for power-of-two level counts, byte by byte else)
+// finds one level too high anywhere: in a whole word, in the tail, for every level count.
+TEST(ExemplarModelTest, ValidationFindsAnyLevelOutOfRange) {
+  for (uint32_t L = 1; L <= 16; ++L) {
+    ExemplarModel m = ThreeWordChain(0.0f);
+    m.exemplars.num_levels = L;
+    m.exemplars.level_pe1.assign(3 * L, 0.5f);
+    m.exemplars.exemplar_class.assign(7, 0);  // 21 levels: two whole 8-byte words and a tail of 5
+    // Every level once or more: their OR reaches L for a level count that is no power of two.
+    m.exemplars.levels.resize(21);
+    for (size_t i = 0; i < 21; ++i) m.exemplars.levels[i] = static_cast<uint8_t>((i * 5) % L);
+    ASSERT_EQ(ValidateExemplarModel(m), "") << "L " << L;
+    for (size_t at : {0u, 9u, 15u, 16u, 20u}) {
+      for (uint32_t bad : {L, L + 1, 255u}) {
+        ExemplarModel broken = m;
+        broken.exemplars.levels[at] = static_cast<uint8_t>(bad);
+        EXPECT_EQ(ValidateExemplarModel(broken), "an exemplar level is >= num_levels")
+            << "L " << L << ", level " << bad << " at " << at;
+      }
+    }
+  }
 }
 
 TEST(ExemplarModelTest, ZeroFalsePositiveRateStaysFinite) {
