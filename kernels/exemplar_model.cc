@@ -72,6 +72,9 @@ std::string ValidateExemplarModel(const ExemplarModel& m) {
   if (e.num_words != V) return "exemplars have " + std::to_string(e.num_words) + " words; tree has " + std::to_string(V);
   if (e.num_levels < 1 || e.num_levels > 16) return "num_levels " + std::to_string(e.num_levels) + " outside 1..16";
   if (e.level_pe1.size() != size_t{V} * e.num_levels) return "level_pe1 has the wrong size";
+  for (const float v : e.level_pe1) {
+    if (!(v >= 0.0f && v <= 1.0f)) return "a level's existence probability is outside [0, 1]";
+  }
   if (e.levels.size() != e.num_exemplars() * size_t{V}) return "levels has the wrong size";
   if (!LevelsBelow(e.levels, e.num_levels)) return "an exemplar level is >= num_levels";
   return "";

@@ -7,9 +7,11 @@
 #include <faiss/IndexIVFFlat.h>
 #include <faiss/impl/FaissException.h>
 #include <faiss/impl/io.h>
+#include <faiss/invlists/InvertedLists.h>
 #include <faiss/index_io.h>
 
 #include <cmath>
+#include <string>
 #include <vector>
 
 namespace ul::learn {
@@ -104,6 +106,93 @@ Result<Quantiser> Quantiser::Build(const Vocabulary& vocabulary, const Quantiser
   return q;
 }
 
+namespace {
+
+// faiss::read_index trusts the bytes: a damaged (or crafted) index whose checksum still matches
+// (the model file's covers only what was written) crashes its search, e.g. on an HNSW neighbour
+// id past the end. So every array an index of our three kinds reads by index is checked here:
+// sizes against each other and ids against ntotal. "" when the index is sound, else what is not.
+std::string FlatCodesProblem(const faiss::Index* index, FaissIdx ntotal, int d) {
+  const auto* flat = dynamic_cast<const faiss::IndexFlat*>(index);
+  if (flat == nullptr) return "its storage is not a flat index";
+  if (flat->d != d || flat->ntotal != ntotal) return "its flat storage's size disagrees";
+  if (flat->code_size != sizeof(float) * static_cast<size_t>(d) ||
+      flat->codes.size() != flat->code_size * static_cast<size_t>(ntotal)) {
+    return "its flat storage holds " + std::to_string(flat->codes.size()) + " bytes";
+  }
+  return "";
+}
+
+std::string HnswProblem(const faiss::IndexHNSW& index) {
+  const FaissIdx n = index.ntotal;
+  const faiss::HNSW& h = index.hnsw;
+  if (const std::string storage = FlatCodesProblem(index.storage, n, index.d); !storage.empty()) return storage;
+  if (h.levels.size() != static_cast<size_t>(n) || h.offsets.size() != static_cast<size_t>(n) + 1 || h.offsets[0] != 0 ||
+      h.offsets.back() != h.neighbors.size() || h.cum_nneighbor_per_level.empty() || h.cum_nneighbor_per_level[0] != 0) {
+    return "its HNSW graph's arrays disagree in size";
+  }
+  for (size_t l = 1; l < h.cum_nneighbor_per_level.size(); ++l) {
+    if (h.cum_nneighbor_per_level[l] < h.cum_nneighbor_per_level[l - 1]) return "its HNSW level table is not cumulative";
+  }
+  const auto top = static_cast<int>(h.cum_nneighbor_per_level.size()) - 1;
+  for (FaissIdx i = 0; i < n; ++i) {
+    const int levels = h.levels[static_cast<size_t>(i)];
+    if (levels < 1 || levels > top || levels > h.max_level + 1 ||
+        h.offsets[static_cast<size_t>(i) + 1] - h.offsets[static_cast<size_t>(i)] !=
+            static_cast<size_t>(h.cum_nneighbor_per_level[static_cast<size_t>(levels)])) {
+      return "its HNSW node " + std::to_string(i) + " has an inconsistent level";
+    }
+  }
+  for (const faiss::HNSW::storage_idx_t v : h.neighbors) {
+    if (v < -1 || v >= n) return "an HNSW neighbour id is out of range";
+  }
+  if (h.entry_point < 0 || h.entry_point >= n || h.max_level < 0 ||
+      h.levels[static_cast<size_t>(h.entry_point)] != h.max_level + 1) {
+    return "its HNSW entry point is inconsistent";
+  }
+  return "";
+}
+
+std::string IvfProblem(const faiss::IndexIVFFlat& index) {
+  if (const std::string centroids = FlatCodesProblem(index.quantizer, static_cast<FaissIdx>(index.nlist), index.d);
+      !centroids.empty()) {
+    return "coarse quantiser: " + centroids;
+  }
+  const auto* lists = dynamic_cast<const faiss::ArrayInvertedLists*>(index.invlists);
+  if (lists == nullptr || lists->nlist != index.nlist || lists->code_size != index.code_size ||
+      lists->ids.size() != index.nlist || lists->codes.size() != index.nlist) {
+    return "its inverted lists disagree with the index";
+  }
+  size_t total = 0;
+  for (size_t l = 0; l < index.nlist; ++l) {
+    if (lists->codes[l].size() != lists->ids[l].size() * index.code_size) return "an inverted list's codes and ids disagree";
+    for (const FaissIdx id : lists->ids[l]) {
+      if (id < 0 || id >= index.ntotal) return "an inverted list id is out of range";
+    }
+    total += lists->ids[l].size();
+  }
+  if (total != static_cast<size_t>(index.ntotal)) return "its inverted lists hold " + std::to_string(total) + " vectors";
+  return "";
+}
+
+std::string FaissIndexProblem(const faiss::Index& index, QuantiserKind kind) {
+  switch (kind) {
+    case QuantiserKind::kFlat:
+      return FlatCodesProblem(&index, index.ntotal, index.d);
+    case QuantiserKind::kHnsw:
+      if (const auto* hnsw = dynamic_cast<const faiss::IndexHNSWFlat*>(&index)) return HnswProblem(*hnsw);
+      return "it is not an HNSW index";
+    case QuantiserKind::kIvf:
+      if (const auto* ivf = dynamic_cast<const faiss::IndexIVFFlat*>(&index)) return IvfProblem(*ivf);
+      return "it is not an IVF index";
+    case QuantiserKind::kSeeded:
+      break;
+  }
+  return "it is not a FAISS kind";
+}
+
+}  // namespace
+
 std::string Quantiser::Serialize() const {
   if (graph_ != nullptr) return graph_->Serialize();
   faiss::VectorIOWriter writer;
@@ -130,6 +219,9 @@ Result<Quantiser> Quantiser::Deserialize(std::string_view bytes, const Quantiser
   }
   if (q.index_ == nullptr || q.index_->ntotal <= 0 || q.index_->d <= 0) {
     return Status(ErrorCode::kCorruptData, "Quantiser: the stored FAISS index is empty");
+  }
+  if (const std::string problem = FaissIndexProblem(*q.index_, config.kind); !problem.empty()) {
+    return Status(ErrorCode::kCorruptData, "Quantiser: the stored FAISS index is damaged: " + problem);
   }
   q.dim_ = static_cast<uint32_t>(q.index_->d);
   q.size_ = static_cast<size_t>(q.index_->ntotal);

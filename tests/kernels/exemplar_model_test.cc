@@ -65,6 +65,11 @@ TEST(ExemplarModelTest, ValidationFindsAnyLevelOutOfRange) {
     m.exemplars.levels.resize(21);
     for (size_t i = 0; i < 21; ++i) m.exemplars.levels[i] = static_cast<uint8_t>((i * 5) % L);
     ASSERT_EQ(ValidateExemplarModel(m), "") << "L " << L;
+    for (float bad : {-0.1f, 1.5f, std::nanf("")}) {
+      ExemplarModel broken = m;
+      broken.exemplars.level_pe1[3 * L - 1] = bad;
+      EXPECT_EQ(ValidateExemplarModel(broken), "a level's existence probability is outside [0, 1]") << bad;
+    }
     for (size_t at : {0u, 9u, 15u, 16u, 20u}) {
       for (uint32_t bad : {L, L + 1, 255u}) {
         ExemplarModel broken = m;

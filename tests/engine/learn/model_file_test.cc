@@ -7,9 +7,11 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
 #include <random>
 
+#include "engine/io/checksum.h"
 #include "engine/learn/synthetic_data.h"
 #include "engine/learn/training.h"
 #include "tests/testing/shared_data.h"
@@ -169,6 +171,65 @@ TEST(ModelFileTest, PackedLevelsRoundTripForEveryLevelCount) {
     }
   }
 }
+
+// Damage that the checksum does not catch (a file written wrong, or crafted): bytes of the
+// payload flipped, overwritten with large or random words, deleted or cut, and the header's size
+// and checksum made to match. Every parse gives an error naming the file, or a model that builds
+// a classifier and classifies a frame (or refuses with a Status): no crash, UL_CHECK or
+// exception (assertions are on in the test build). Fixed seeds; a few seconds.
+class ModelFileDamageTest : public ::testing::TestWithParam<QuantiserKind> {};
+
+TEST_P(ModelFileDamageTest, ChecksummedDamageFailsCleanlyOrStillClassifies) {
+  const Fixture f = GetParam() == QuantiserKind::kHnsw ? Trained() : TrainWith(GetParam());
+  const std::string good = SerializeModel(f.model);
+  constexpr size_t kHeader = 28;
+  std::mt19937_64 rng(29);
+  size_t parsed = 0;
+  for (int round = 0; round < 300; ++round) {
+    std::string payload = good.substr(kHeader);
+    const size_t at = rng() % payload.size();
+    switch (round % 4) {
+      case 0:
+        payload[at] = static_cast<char>(payload[at] ^ (1 << (rng() % 8)));
+        break;
+      case 1: {  // a count or size made huge, or a word made random
+        const uint64_t word = round % 8 == 1 ? ~uint64_t{0} >> (rng() % 40) : rng();
+        std::memcpy(payload.data() + at, &word, std::min(sizeof(word), payload.size() - at));
+        break;
+      }
+      case 2:
+        payload.erase(at, 1 + rng() % 16);
+        break;
+      default:
+        payload.resize(at);
+        break;
+    }
+    std::string file = good.substr(0, kHeader);
+    const uint64_t size = payload.size(), checksum = io::Fnv1a64(payload);
+    std::memcpy(file.data() + 12, &size, sizeof(size));
+    std::memcpy(file.data() + 20, &checksum, sizeof(checksum));
+    auto model = ParseModel(file + payload, "fuzzed.ulm");
+    if (!model.ok()) {
+      EXPECT_NE(model.status().message().find("fuzzed.ulm"), std::string::npos) << model.status().message();
+      continue;
+    }
+    ++parsed;
+    auto classifier = MakeClassifier(*model);
+    if (!classifier.ok()) continue;
+    const TrainingFrame& frame = f.frames[2];
+    auto out = ClassifyFrame(*model, *classifier, frame.features, frame.point_patch, frame.num_patches());
+    if (!out.ok()) continue;
+    for (const auto& posterior : out->posteriors) {
+      for (double p : posterior) EXPECT_TRUE(p >= 0.0 && p <= 1.0) << "round " << round << ": posterior " << p;
+    }
+  }
+  EXPECT_GT(parsed, 0u);  // some damage lands where the parser cannot see it (a float, a count of words)
+}
+
+INSTANTIATE_TEST_SUITE_P(EveryQuantiser, ModelFileDamageTest,
+                         ::testing::Values(QuantiserKind::kSeeded, QuantiserKind::kFlat, QuantiserKind::kHnsw,
+                                           QuantiserKind::kIvf),
+                         [](const auto& info) { return std::string(QuantiserKindName(info.param)); });
 
 TEST(ModelFileTest, OnlineAppendSurvivesSave) {
   TrainedModel m = ParseModel(SerializeModel(Trained().model), "copy").value();
