@@ -1,6 +1,7 @@
 // tests/engine/io/reader_fuzz_test.cc
 // A small deterministic fuzz loop over every reader of user files: a few hundred random byte
-// flips, overwrites, deletions and truncations (fixed seeds) of a valid file each. Every result
+// flips, overwrites, deletions and truncations (fixed seeds) of a valid file each, checksummed
+// files also with the checksum made to match (model files: tests/engine/learn). Every result
 // must be a value that keeps the reader's contract or an error whose message names the file; a
 // scan that still loads also goes through the front end. No crash, UL_CHECK or exception (the
 // test build has assertions on). Kept to a few seconds in all.
@@ -16,6 +17,7 @@
 #include "engine/eval/timings.h"
 #include "engine/frontend/frontend.h"
 #include "engine/io/atomic_file.h"
+#include "engine/io/checksum.h"
 #include "engine/io/classmap.h"
 #include "engine/io/kitti.h"
 #include "engine/pipeline/batch_runner.h"
@@ -223,12 +225,18 @@ TEST(ReaderFuzzTest, EvalAndResumeFilesDecodeOrFail) {
   const std::string marker = "ul_done 1\n4 sequences/00/labels/000001.label\n";
   std::mt19937 rng(14);
   for (int iter = 0; iter < 300; ++iter) {
-    const std::string r = Mutate(records, &rng, false);
-    const auto decoded = eval::DecodePatchRecords(r, "f.patches");
-    if (decoded.ok()) {
-      EXPECT_TRUE(eval::ValidatePatchRecords(*decoded).ok());
-    } else {
-      EXPECT_TRUE(Contains(decoded.status().message(), "f.patches")) << decoded.status().message();
+    // Damage the checksum sees, and damage behind a checksum made to match (a file written
+    // wrong, or crafted), which only the decoder's own checks can catch.
+    std::string body = Mutate(records.substr(0, records.size() - sizeof(uint64_t)), &rng, false);
+    const uint64_t hash = io::Fnv1a64(body);
+    body.append(reinterpret_cast<const char*>(&hash), sizeof(hash));
+    for (const std::string& r : {Mutate(records, &rng, false), body}) {
+      const auto decoded = eval::DecodePatchRecords(r, "f.patches");
+      if (decoded.ok()) {
+        EXPECT_TRUE(eval::ValidatePatchRecords(*decoded).ok());
+      } else {
+        EXPECT_TRUE(Contains(decoded.status().message(), "f.patches")) << decoded.status().message();
+      }
     }
     ::ul::testing::WriteText(dir / "timings.jsonl", Mutate(timing_lines, &rng, true));
     const auto read = eval::ReadTimings(dir / "timings.jsonl");
