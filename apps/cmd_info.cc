@@ -2,9 +2,12 @@
 // `urbanlabel info <root>`: per-sequence summary of a KITTI-layout archive (data layer, SPEC
 // section 1): frames, image size, points per scan, camera-view share, label histogram by class
 // map, calibration sanity checks. Bad frames are listed and the rest carries on (exit 1 at the end).
+// `urbanlabel info --model M`: what a model file holds (classes, priors, exemplars, vocabulary,
+// quantiser, kernel, front-end settings, the MRF weights label will use).
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
@@ -15,6 +18,8 @@
 #include "engine/io/classmap.h"
 #include "engine/io/dataset.h"
 #include "engine/io/dataset_summary.h"
+#include "engine/label/pairwise_tuning.h"
+#include "engine/learn/model_file.h"
 
 namespace ul::app {
 namespace {
@@ -23,6 +28,7 @@ using nlohmann::json;
 
 struct InfoArgs {
   std::string root;
+  std::string model;
   std::vector<std::string> sequences;
   std::string classmap = "semantickitti";
   std::string json_path;
@@ -226,11 +232,92 @@ int RunInfo(const InfoArgs& args) {
   return 0;
 }
 
+// The model file's summary: printed, and as JSON with --json.
+int RunModelInfo(const InfoArgs& args) {
+  auto model = learn::LoadModel(args.model);
+  if (!model.ok()) throw CommandError{model.status().message()};
+  const learn::TrainedModel& m = *model;
+  const auto& e = m.exemplar_model.exemplars;
+  const size_t K = m.class_names.size();
+  std::vector<size_t> exemplars(K, 0);
+  for (uint16_t k : e.exemplar_class) ++exemplars[k];
+  const bool counts = m.labelled_patches.size() == K;
+  const uint64_t bytes = std::filesystem::file_size(args.model);
+  std::printf("model %s: %.1f MB, %s\n", args.model.c_str(), static_cast<double>(bytes) / 1e6,
+              counts ? "format 3" : "format 2 (no labelled-patch counts: `train --extend` needs a retrained model)");
+  std::printf("classes (class map %s):\n  %-20s %8s %17s %10s\n", m.class_map_name.c_str(), "class", "prior",
+              "labelled patches", "exemplars");
+  json classes = json::array();
+  for (size_t k = 0; k < K; ++k) {
+    const std::string labelled = counts ? Grouped(m.labelled_patches[k]) : "-";
+    std::printf("  %-20s %8.4f %17s %10s\n", m.class_names[k].c_str(), m.class_priors[k], labelled.c_str(),
+                Grouped(exemplars[k]).c_str());
+    classes.push_back({{"name", m.class_names[k]}, {"prior", m.class_priors[k]}, {"exemplars", exemplars[k]},
+                       {"labelled_patches", counts ? json(m.labelled_patches[k]) : json(nullptr)}});
+  }
+  const char* kernel = kernels::LikelihoodKernelName(m.config.classifier.kernel);
+  std::printf("exemplars: %s, %u levels; kernel %s; sensor TP %g FP %g\n", Grouped(e.num_exemplars()).c_str(),
+              e.num_levels, kernel, m.exemplar_model.sensor.true_positive, m.exemplar_model.sensor.false_positive);
+  std::printf("vocabulary: %s words, %u-d features; quantiser %s; Chow-Liu tree from %s observations\n",
+              Grouped(m.vocabulary.size()).c_str(), m.vocabulary.dim,
+              learn::QuantiserKindName(m.config.quantiser.kind), Grouped(m.training_observations).c_str());
+  const auto& fe = m.config.frontend;
+  std::printf("front end: superpixels sigma %g k %g min_size %d; plane cells %g m; patches of >= %d points\n",
+              fe.superpixels.sigma, fe.superpixels.k, fe.superpixels.min_size, fe.planes.cell_size_m,
+              fe.patches.min_points);
+  std::printf("spatial co-occurrence: %s labelled edges\n", Grouped(m.spatial.edges).c_str());
+  // What `label` will use for the MRF's pairwise terms, as it decides it.
+  const std::filesystem::path weights_path = label::PairwiseWeightsPath(args.model);
+  auto weights = label::LoadPairwiseWeights(weights_path);
+  json weights_json = nullptr;
+  if (!weights.ok()) {
+    std::printf("MRF weights: %s is unreadable (%s)\n", weights_path.c_str(), weights.status().message().c_str());
+  } else if (!weights->has_value()) {
+    std::printf("MRF weights: no %s; label uses its defaults\n", weights_path.c_str());
+  } else {
+    const label::PairwiseWeights& w = **weights;
+    std::printf("MRF weights (%s): lambda_s %g, lambda_t %g, temporal term %s, patch weight %s\n",
+                weights_path.c_str(), w.lambda_s, w.lambda_t, mrf::TemporalTermName(w.temporal_term),
+                mrf::PatchWeightName(w.patch_weight));
+    weights_json = {{"file", weights_path.string()}, {"lambda_s", w.lambda_s}, {"lambda_t", w.lambda_t},
+                    {"temporal_term", mrf::TemporalTermName(w.temporal_term)},
+                    {"patch_weight", mrf::PatchWeightName(w.patch_weight)}};
+  }
+  if (!args.json_path.empty()) {
+    json doc = {{"model", args.model},
+                {"bytes", bytes},
+                {"extendable", counts},
+                {"class_map", m.class_map_name},
+                {"classes", classes},
+                {"exemplars", e.num_exemplars()},
+                {"levels", e.num_levels},
+                {"vocabulary_size", m.vocabulary.size()},
+                {"feature_dim", m.vocabulary.dim},
+                {"training_observations", m.training_observations},
+                {"spatial_edges", m.spatial.edges},
+                {"mrf_weights", weights_json},
+                {"config", json::parse(learn::LearnConfigToJson(m.config))}};
+    const Status written = io::WriteFileAtomic(args.json_path, doc.dump(2) + "\n");
+    if (!written.ok()) throw CommandError{written.message()};
+    std::printf("summary written to %s\n", args.json_path.c_str());
+  }
+  return 0;
+}
+
 const CommandRegistrar kInfo(
-    "info", "Summarise a KITTI-layout dataset: frames, points, camera view, labels, calibration checks",
+    "info",
+    "Summarise a KITTI-layout dataset (frames, points, camera view, labels, calibration checks) or, with --model, a "
+    "model file",
     [](CLI::App* sub) -> std::function<int()> {
       auto args = std::make_shared<InfoArgs>();
-      sub->add_option("root", args->root, "Dataset root (holds sequences/<seq>/)")->required();
+      auto* root = sub->add_option("root", args->root, "Dataset root (holds sequences/<seq>/)");
+      auto* model = sub->add_option("--model", args->model,
+                                    "Summarise this model file instead (classes, priors, exemplars, vocabulary, "
+                                    "kernel, front end, MRF weights)");
+      root->excludes(model);
+      sub->callback([root, model] {
+        if (root->count() == 0 && model->count() == 0) throw CLI::RequiredError("root or --model");
+      });
       sub->add_option("--sequences", args->sequences, "Only these sequences, e.g. 00,02")
           ->delimiter(',');
       sub->add_option("--classmap", args->classmap,
@@ -243,7 +330,7 @@ const CommandRegistrar kInfo(
       sub->add_option("--max-frames", args->max_frames,
                       "Summarise only the first N frames of each sequence; 0: all")
           ->capture_default_str();
-      return [args] { return RunInfo(*args); };
+      return [args] { return args->model.empty() ? RunInfo(*args) : RunModelInfo(*args); };
     });
 
 }  // namespace

@@ -227,6 +227,18 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
   EXPECT_EQ(run.exit_code, 1) << run.output;
   EXPECT_TRUE(Contains(run.output, "is not the model's ('paper7'")) << run.output;
   EXPECT_FALSE(fs::exists(dir / "x.ulm"));
+  // What the extended model holds: its classes' priors, patches and exemplars; the MRF weights.
+  run = RunCli({"info", "--model", extended, "--json", (dir / "model.json").string()});
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, "format 3")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "class map paper7")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "label uses its defaults")) << run.output;
+  const json model_info = json::parse(*io::ReadFile(dir / "model.json"));
+  EXPECT_TRUE(model_info["extendable"].get<bool>());
+  size_t listed = 0;
+  for (const auto& c : model_info["classes"]) listed += c["exemplars"].get<size_t>();
+  EXPECT_EQ(listed, model_info["exemplars"].get<size_t>());
+  EXPECT_EQ(RunCli({"info"}).exit_code, 2);
 
   const fs::path bad_scan = dir / "city" / "sequences" / "01" / "velodyne" / "000001.bin";
   fs::resize_file(bad_scan, fs::file_size(bad_scan) - 3);
