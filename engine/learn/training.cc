@@ -94,6 +94,48 @@ Result<PatchHarvest> HarvestPatches(std::span<const TrainingFrame> frames, std::
   return h;
 }
 
+// Recall@1 of the quantiser's words against exact search (SPEC section 2, step 5), on up to
+// kRecallSample rows of `x` drawn with a fixed seed. A word counts as right when it is as near as
+// the exact one (so ties count either way); the seeded kind's words were found in scan order,
+// as every frame's are.
+constexpr size_t kRecallSample = 2000;
+
+Result<QuantiserRecall> MeasureRecall(const Vocabulary& vocabulary, const float* x, size_t n,
+                                      std::span<const uint32_t> words, uint64_t seed) {
+  QuantiserRecall recall;
+  recall.sampled = std::min(n, kRecallSample);
+  if (recall.sampled == 0) return recall;
+  const size_t d = vocabulary.dim;
+  std::mt19937_64 rng(seed ^ 0xA5A5A5A5ull);
+  std::vector<size_t> rows(recall.sampled);
+  std::vector<float> sample(recall.sampled * d);
+  for (size_t i = 0; i < recall.sampled; ++i) {
+    rows[i] = n <= kRecallSample ? i : static_cast<size_t>(rng() % n);
+    std::copy_n(x + rows[i] * d, d, sample.begin() + static_cast<std::ptrdiff_t>(i * d));
+  }
+  QuantiserConfig flat;
+  flat.kind = QuantiserKind::kFlat;
+  UL_ASSIGN_OR_RETURN(const Quantiser exact, Quantiser::Build(vocabulary, flat));
+  std::vector<uint32_t> exact_words(recall.sampled);
+  exact.Assign(sample.data(), recall.sampled, exact_words.data());
+  const auto distance2 = [&](const float* q, uint32_t w) {
+    double sum = 0.0;
+    for (size_t k = 0; k < d; ++k) {
+      const double diff = double(q[k]) - double(vocabulary.centres[size_t{w} * d + k]);
+      sum += diff * diff;
+    }
+    return sum;
+  };
+  size_t right = 0;
+  for (size_t i = 0; i < recall.sampled; ++i) {
+    const float* q = sample.data() + i * d;
+    const uint32_t got = words[rows[i]];
+    right += got == exact_words[i] || distance2(q, got) <= distance2(q, exact_words[i]) * (1.0 + 1e-6);
+  }
+  recall.recall = static_cast<double>(right) / static_cast<double>(recall.sampled);
+  return recall;
+}
+
 // Class priors of eqs. (1), (4): the labelled patch counts, normalised (total > 0).
 std::vector<double> PriorsFromCounts(std::span<const uint64_t> counts) {
   uint64_t total = 0;
@@ -136,7 +178,8 @@ std::string TrainingSummary::ToString(const std::vector<std::string>& class_name
   std::ostringstream s;
   s << "frames " << frames << ", points " << points << ", patches " << patches << " (" << labelled_patches
     << " labelled)\n";
-  s << "vocabulary: " << vocabulary_size << " words from " << vocabulary_points << " points\n";
+  s << "vocabulary: " << vocabulary_size << " words from " << vocabulary_points << " points; quantiser recall@1 "
+    << quantiser_recall.recall << " against exact search (" << quantiser_recall.sampled << " sampled points)\n";
   s << "exemplars per class:";
   for (size_t k = 0; k < exemplars_per_class.size(); ++k) {
     s << " " << (k < class_names.size() ? class_names[k] : std::to_string(k)) << "=" << exemplars_per_class[k];
@@ -260,7 +303,11 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
   std::vector<uint32_t> words(n);
   model.quantiser.Assign(x.data(), n, words.data());
   timer.Done("quantise");
-  say(std::string("quantised ") + std::to_string(n) + " points (" + QuantiserKindName(config.quantiser.kind) + ")");
+  UL_ASSIGN_OR_RETURN(sum.quantiser_recall, MeasureRecall(model.vocabulary, x.data(), n, words, config.vocabulary.seed));
+  timer.Done("recall");
+  say(std::string("quantised ") + std::to_string(n) + " points (" + QuantiserKindName(config.quantiser.kind) +
+      "): recall@1 " + std::to_string(sum.quantiser_recall.recall) + " against exact search on " +
+      std::to_string(sum.quantiser_recall.sampled) + " sampled points");
 
   // Observations and labels of every patch, frame after frame.
   const auto V = static_cast<uint32_t>(model.vocabulary.size());

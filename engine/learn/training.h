@@ -46,10 +46,17 @@ struct StepTime {
   double seconds = 0.0;
 };
 
+/// How often the quantiser's word is the exact nearest centre (SPEC section 2, step 5).
+struct QuantiserRecall {
+  double recall = 1.0;  ///< share of the sampled points whose word is as near as the nearest centre
+  size_t sampled = 0;   ///< training points compared with exact search
+};
+
 struct TrainingSummary {
   size_t frames = 0, points = 0, patches = 0, labelled_patches = 0;
   size_t vocabulary_points = 0;  ///< points the vocabulary was clustered from
   size_t vocabulary_size = 0;
+  QuantiserRecall quantiser_recall;  ///< of the model's quantiser on its training points
   std::vector<size_t> exemplars_per_class;
   ChowLiuStats tree;
   uint64_t spatial_edges = 0;

@@ -35,6 +35,10 @@ TEST(TrainingTest, SyntheticClassificationBeatsPriorBaseline) {
   EXPECT_GT(s.vocabulary_size, 10u);
   EXPECT_FALSE(progress.empty());
   EXPECT_NE(s.ToString(model.class_names).find("exemplars per class"), std::string::npos);
+  EXPECT_NE(s.ToString(model.class_names).find("quantiser recall@1"), std::string::npos);
+  EXPECT_EQ(s.quantiser_recall.sampled, std::min<size_t>(s.points, 2000));
+  EXPECT_GE(s.quantiser_recall.recall, 0.9);  // the seeded search on its own training points
+  EXPECT_LE(s.quantiser_recall.recall, 1.0);
   double prior_total = 0.0;
   for (double p : model.class_priors) prior_total += p;
   EXPECT_NEAR(prior_total, 1.0, 1e-12);
@@ -56,6 +60,21 @@ TEST(TrainingTest, SyntheticClassificationBeatsPriorBaseline) {
   const double baseline = *std::max_element(model.class_priors.begin(), model.class_priors.end());
   EXPECT_GT(accuracy, 0.9) << "baseline " << baseline;
   EXPECT_GT(accuracy, baseline + 0.4);
+}
+
+// The recall report compares with exact search: the flat kind is exact, so it scores 1; an IVF
+// index probing one list of many misses some.
+TEST(TrainingTest, QuantiserRecallIsExactForFlatAndBelowOneForACoarseIvf) {
+  const auto frames = SyntheticTrainingFrames(3, 30, 3, 6, 40, 0.1f, 23);
+  LearnConfig c = SyntheticConfig();
+  c.quantiser.kind = QuantiserKind::kFlat;
+  EXPECT_EQ(Train(frames, SyntheticClassMap(3), c).value().summary.quantiser_recall.recall, 1.0);
+  c.quantiser.kind = QuantiserKind::kIvf;
+  c.quantiser.ivf_nlist = 32;
+  c.quantiser.ivf_nprobe = 1;
+  const double ivf = Train(frames, SyntheticClassMap(3), c).value().summary.quantiser_recall.recall;
+  EXPECT_GT(ivf, 0.3);
+  EXPECT_LT(ivf, 1.0);
 }
 
 TEST(TrainingTest, RejectsBadFrames) {
