@@ -23,8 +23,8 @@ constexpr double kTrustedSum = 1e-200;
 constexpr double kTrustedShare = 1.0 / 512.0;
 
 // ln sum over the values v that for_each(f) passes to f of exp(v) - shift, about their own
-// maximum (the reference's way), for a class whose sum about the overall maximum is too small
-// to trust. Rare: every exemplar of the class trails the maximum by > ~460 nats.
+// maximum (the reference's way), for a sparse class whose sum about the overall maximum is too
+// small to trust. Rare: every exemplar of the class trails the maximum by > ~460 nats.
 template <class ForEach>
 double OwnPeakLogSum(double shift, ForEach for_each) {
   double peak = kNegInf;
@@ -35,22 +35,78 @@ double OwnPeakLogSum(double shift, ForEach for_each) {
   return (peak - shift) + std::log(sum);
 }
 
-// OwnPeakLogSum over the entries i < n of class k (class_of(i) == k).
-template <class ClassOf, class Value>
-double OwnPeakLogSum(size_t n, ClassOf class_of, size_t k, double shift, Value value) {
-  return OwnPeakLogSum(shift, [&](auto f) {
-    for (size_t i = 0; i < n; ++i) {
-      if (class_of(i) == k) f(value(i));
+// Every class's log-sum about its own peak, less `shift`, from SIMD passes over an output made
+// on the first call: `peaks_of(peaks)` (the classes' largest values, ClassPeaks), then, only if
+// some class with a value needs it, `sums_about(shifts, sums)` (each class's sum of exps about its
+// own shift, ClassExpSumsAboutShifts). LogsOfSums' fallback for the dense and survivor forms; a
+// class whose sum is too small to trust most often has no value at all (a class the bail-out
+// discarded whole), which the peaks alone tell. Each class sum about its own peak is >= 1 (its
+// peak adds exp(0) = 1), so no exp that counts is flushed. Scratch: per thread, 3K doubles.
+template <class PeaksOf, class SumsAbout>
+class OwnPeakLogSums {
+ public:
+  OwnPeakLogSums(size_t num_classes, double shift, PeaksOf peaks_of, SumsAbout sums_about)
+      : num_classes_(num_classes), shift_(shift), peaks_of_(peaks_of), sums_about_(sums_about) {}
+  double operator()(size_t k) {
+    thread_local std::vector<double> scratch;
+    const size_t K = num_classes_;
+    if (peak_ == nullptr) {
+      if (scratch.size() < 3 * K) scratch.resize(3 * K);
+      peak_ = scratch.data();
+      peaks_of_(peak_);
     }
-  });
-}
+    if (peak_[k] == kNegInf) return kNegInf;
+    if (sum_ == nullptr) {
+      double* own_shift = scratch.data() + K;
+      sum_ = scratch.data() + 2 * K;
+      for (size_t c = 0; c < K; ++c) own_shift[c] = peak_[c] == kNegInf ? 0.0 : peak_[c];
+      sums_about_(own_shift, sum_);
+    }
+    return (peak_[k] - shift_) + std::log(sum_[k]);
+  }
 
-// Replaces per-class sums of exps with their logarithms, and those too small to trust
-// (< kTrustedSum, 0 included) with own_peak(k). (Highway's vector Log over the K classes was
+ private:
+  size_t num_classes_;
+  double shift_;
+  PeaksOf peaks_of_;
+  SumsAbout sums_about_;
+  double* peak_ = nullptr;  // in the thread's scratch once made
+  double* sum_ = nullptr;
+};
+
+// Replaces per-class sums of exps with their logarithms; a class without members
+// (class_members[k] == 0; class_members empty: not known) gets -infinity, and those too small to
+// trust (< kTrustedSum, 0 included) own_peak(k). (Highway's vector Log over the K classes was
 // tried: slower than K libm calls for K = 5-7.)
 template <class OwnPeak>
-void LogsOfSums(std::span<double> sums, OwnPeak own_peak) {
-  for (size_t k = 0; k < sums.size(); ++k) sums[k] = sums[k] >= kTrustedSum ? std::log(sums[k]) : own_peak(k);
+void LogsOfSums(std::span<double> sums, std::span<const uint32_t> class_members, OwnPeak&& own_peak) {
+  for (size_t k = 0; k < sums.size(); ++k) {
+    if (sums[k] >= kTrustedSum) {
+      sums[k] = std::log(sums[k]);
+    } else {
+      sums[k] = !class_members.empty() && class_members[k] == 0 ? kNegInf : own_peak(k);
+    }
+  }
+}
+
+// The dense form's sums of exps about the returned shift, the overall maximum (-infinity, sums
+// untouched, when every entry is -infinity).
+double DenseSums(std::span<const double> log_lik, std::span<const uint16_t> exemplar_class, std::span<double> sums) {
+  const double shift = MaxOfDoubles(log_lik.data(), log_lik.size());
+  if (shift != kNegInf) ClassExpSums(log_lik.data(), exemplar_class.data(), log_lik.size(), shift, sums.size(), sums.data());
+  return shift;
+}
+
+// DenseSums' sums about `shift` to log-sums (LogsOfSums, own peaks by SIMD passes over E).
+void DenseLogsOfSums(std::span<const double> log_lik, std::span<const uint16_t> exemplar_class,
+                     std::span<const uint32_t> class_members, double shift, std::span<double> sums) {
+  const double* value = log_lik.data();
+  const uint16_t* cls = exemplar_class.data();
+  const size_t E = log_lik.size(), K = sums.size();
+  LogsOfSums(sums, class_members,
+             OwnPeakLogSums(
+                 K, shift, [&](double* peaks) { ClassPeaks(value, cls, E, K, peaks); },
+                 [&](const double* shifts, double* own) { ClassExpSumsAboutShifts(value, cls, E, shifts, K, own); }));
 }
 
 // Fills slot[ids[j]] = j for the listed exemplars (slot: E entries, all -1 before) and clears
@@ -73,24 +129,24 @@ class ListedSlots {
 }  // namespace
 
 double DenseClassLogSums(std::span<const double> log_lik, std::span<const uint16_t> exemplar_class,
-                         std::span<double> log_sums) {
-  const double shift = MaxOfDoubles(log_lik.data(), log_lik.size());
+                         std::span<double> log_sums, std::span<const uint32_t> class_members) {
+  UL_CHECK(class_members.empty() || class_members.size() == log_sums.size());
+  const double shift = DenseSums(log_lik, exemplar_class, log_sums);
   if (shift == kNegInf) {
     std::fill(log_sums.begin(), log_sums.end(), kNegInf);
     return 0.0;
   }
-  ClassExpSums(log_lik.data(), exemplar_class.data(), log_lik.size(), shift, log_sums.size(), log_sums.data());
-  LogsOfSums(log_sums, [&](size_t k) {
-    return OwnPeakLogSum(log_lik.size(), [&](size_t i) { return size_t{exemplar_class[i]}; }, k, shift,
-                         [&](size_t i) { return log_lik[i]; });
-  });
+  DenseLogsOfSums(log_lik, exemplar_class, class_members, shift, log_sums);
   return shift;
 }
 
 ClassLogSums::ClassLogSums(std::span<const uint16_t> exemplar_class, size_t num_classes,
                            std::span<const double> sparse_baseline)
-    : class_(exemplar_class), num_classes_(num_classes), baseline_(sparse_baseline) {
-  for (uint16_t k : class_) UL_CHECK(k < num_classes_);
+    : class_(exemplar_class), num_classes_(num_classes), baseline_(sparse_baseline), class_size_(num_classes, 0) {
+  for (uint16_t k : class_) {
+    UL_CHECK(k < num_classes_);
+    ++class_size_[k];
+  }
   if (baseline_.empty()) {
     table_ = ExemplarWeightClassTable(class_, {});
     return;
@@ -119,34 +175,58 @@ ClassLogSums::ClassLogSums(std::span<const uint16_t> exemplar_class, size_t num_
 }
 
 double ClassLogSums::Compute(const LikelihoodOutput& out, std::span<double> log_sums) const {
-  UL_CHECK(log_sums.size() == num_classes_ && out.num_exemplars == class_.size());
-  if (out.form == LikelihoodOutput::Form::kDense) return DenseClassLogSums(out.log_lik, class_, log_sums);
-  return ComputeListed(out, log_sums);
-}
-
-double ClassLogSums::ComputeListed(const LikelihoodOutput& out, std::span<double> log_sums) const {
-  UL_CHECK(out.log_lik.size() == out.exemplars.size());
-  if (out.form == LikelihoodOutput::Form::kSparse) {
-    UL_CHECK(out.baseline.data() == baseline_.data());
-    const double shift = SparseSums(out, log_sums);
-    LogsOfSums(log_sums, [&](size_t k) { return SparseOwnPeakLogSum(out, k, shift); });
-    return shift;
-  }
-  // kSurvivors: the listed exemplars are all there is.
-  const size_t n = out.exemplars.size();
-  const double* value = out.log_lik.data();
-  const uint32_t* ids = out.exemplars.data();
-  const double shift = MaxOfDoubles(value, n);
+  UL_CHECK(log_sums.size() == num_classes_);
+  const std::span<double> peaks = Peaks();
+  const double shift = Sums(out, log_sums, peaks);
   if (shift == kNegInf) {
     std::fill(log_sums.begin(), log_sums.end(), kNegInf);
     return 0.0;
   }
-  ListedClassExpSums(value, ids, n, table_, shift, 0.0, num_classes_, log_sums.data());
-  LogsOfSums(log_sums, [&](size_t k) {
-    return OwnPeakLogSum(n, [&](size_t j) { return size_t{class_[ids[j]]}; }, k, shift,
-                         [&](size_t j) { return value[j]; });
-  });
+  SumsToLogSums(out, shift, peaks, log_sums);
   return shift;
+}
+
+double ClassLogSums::Sums(const LikelihoodOutput& out, std::span<double> sums, std::span<double> peaks) const {
+  UL_CHECK(sums.size() == num_classes_ && out.num_exemplars == class_.size());
+  if (out.form == LikelihoodOutput::Form::kDense) return DenseSums(out.log_lik, class_, sums);
+  UL_CHECK(out.log_lik.size() == out.exemplars.size());
+  if (out.form == LikelihoodOutput::Form::kSparse) {
+    UL_CHECK(out.baseline.data() == baseline_.data());
+    return SparseSums(out, sums);
+  }
+  // kSurvivors: the listed exemplars are all there is; their peaks come with the sums.
+  const size_t n = out.exemplars.size();
+  const double shift = MaxOfDoubles(out.log_lik.data(), n);
+  if (shift != kNegInf) {
+    ListedClassExpSums(out.log_lik.data(), out.exemplars.data(), n, table_, shift, 0.0, num_classes_, sums.data(),
+                       peaks.data());
+  }
+  return shift;
+}
+
+void ClassLogSums::SumsToLogSums(const LikelihoodOutput& out, double shift, std::span<const double> peaks,
+                                 std::span<double> sums) const {
+  if (out.form == LikelihoodOutput::Form::kDense) {
+    DenseLogsOfSums(out.log_lik, class_, class_size_, shift, sums);
+  } else if (out.form == LikelihoodOutput::Form::kSparse) {
+    LogsOfSums(sums, class_size_, [&](size_t k) { return SparseOwnPeakLogSum(out, k, shift); });
+  } else {  // kSurvivors: the peaks are known; sums about them by a SIMD pass over the list
+    const double* value = out.log_lik.data();
+    const uint32_t* ids = out.exemplars.data();
+    const size_t n = out.exemplars.size(), K = num_classes_;
+    LogsOfSums(sums, class_size_,
+               OwnPeakLogSums(
+                   K, shift, [&](double* own_peaks) { std::copy(peaks.begin(), peaks.end(), own_peaks); },
+                   [&](const double* shifts, double* own) {
+                     ListedClassExpSumsAboutShifts(value, ids, n, table_, shifts, K, own);
+                   }));
+  }
+}
+
+std::span<double> ClassLogSums::Peaks() const {
+  thread_local std::vector<double> peaks;
+  if (peaks.size() < num_classes_) peaks.resize(num_classes_);
+  return {peaks.data(), num_classes_};
 }
 
 std::vector<int32_t>& ClassLogSums::Slots() const {
@@ -201,17 +281,19 @@ double ClassLogSums::SparseOwnPeakLogSum(const LikelihoodOutput& out, size_t k, 
 void ClassLogSums::Posterior(const LikelihoodOutput& out, std::span<const double> priors,
                              std::span<const uint32_t> class_members, std::span<double> posterior) const {
   UL_CHECK(priors.size() == num_classes_ && class_members.size() == num_classes_);
-  if (out.form != LikelihoodOutput::Form::kSparse) {
-    Compute(out, posterior);
-    PosteriorFromClassLogSums(priors, class_members, posterior);
+  const std::span<double> peaks = Peaks();
+  const double shift = Sums(out, posterior, peaks);
+  if (shift == kNegInf) {  // every exemplar discarded: no class has a score
+    std::fill(posterior.begin(), posterior.end(), 0.0);
     return;
   }
-  UL_CHECK(posterior.size() == num_classes_ && out.num_exemplars == class_.size());
-  UL_CHECK(out.baseline.data() == baseline_.data() && out.log_lik.size() == out.exemplars.size());
-  const double shift = SparseSums(out, posterior);
   // Linear when every class that counts has a trusted sum and a normal score: eq. (4)'s
-  // prior_k s_k / n_k, normalised, with no logarithm or exp per class.
-  const auto counts = [&](size_t k) { return class_members[k] != 0 && priors[k] > 0.0; };
+  // prior_k s_k / n_k, normalised, with no logarithm or exp per class. A class the bail-out
+  // discarded whole (kSurvivors, no value listed) counts for nothing, as in the reference.
+  const bool survivors = out.form == LikelihoodOutput::Form::kSurvivors;
+  const auto counts = [&](size_t k) {
+    return class_members[k] != 0 && priors[k] > 0.0 && !(survivors && peaks[k] == kNegInf);
+  };
   double total = 0.0;
   bool linear = true;
   for (size_t k = 0; k < num_classes_ && linear; ++k) {
@@ -220,13 +302,13 @@ void ClassLogSums::Posterior(const LikelihoodOutput& out, std::span<const double
     linear = posterior[k] >= kTrustedSum && score >= kTrustedSum && score <= 1e200;
     total += score;
   }
-  if (linear) {
+  if (linear && total > 0.0) {
     for (size_t k = 0; k < num_classes_; ++k) {
       posterior[k] = counts(k) ? posterior[k] * (priors[k] / class_members[k]) / total : 0.0;
     }
     return;
   }
-  LogsOfSums(posterior, [&](size_t k) { return SparseOwnPeakLogSum(out, k, shift); });
+  SumsToLogSums(out, shift, peaks, posterior);
   PosteriorFromClassLogSums(priors, class_members, posterior);
 }
 

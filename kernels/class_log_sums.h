@@ -58,18 +58,27 @@ class ClassLogSums {
   size_t num_classes() const { return num_classes_; }
 
  private:
-  double ComputeListed(const LikelihoodOutput& out, std::span<double> log_sums) const;
-  // kSparse: sums[k] = the class's sum of exp(ln p(z | C_i) - shift) (not yet trusted below
-  // 1e-200); returns the shift.
+  // sums[k] = class k's sum of exp(ln p(z | C_i) - shift) for any form (not yet trusted below
+  // 1e-200), and for kSurvivors peaks[k] its largest survivor (-infinity: none); returns the
+  // shift, -infinity (sums unset) when every exemplar was discarded.
+  double Sums(const LikelihoodOutput& out, std::span<double> sums, std::span<double> peaks) const;
+  // Sums()' sums and peaks (shift finite) to Compute()'s log-sums: own peaks where a sum is too
+  // small to trust.
+  void SumsToLogSums(const LikelihoodOutput& out, double shift, std::span<const double> peaks,
+                     std::span<double> sums) const;
+  // kSparse: Sums().
   double SparseSums(const LikelihoodOutput& out, std::span<double> sums) const;
   // kSparse: class k's log-sum about its own maximum, less the shift.
   double SparseOwnPeakLogSum(const LikelihoodOutput& out, size_t k, double shift) const;
+  // Per-thread scratch of num_classes_ entries for Sums()' peaks.
+  std::span<double> Peaks() const;
   // Per-thread listed slots, E entries of -1.
   std::vector<int32_t>& Slots() const;
 
   std::span<const uint16_t> class_;  ///< per exemplar (the model's, which outlives this)
   size_t num_classes_;
   std::span<const double> baseline_;
+  std::vector<uint32_t> class_size_;  ///< exemplars per class
   // Per exemplar its class and, kSparse, its weight u_i = e^(baseline_i - top_peak_),
   // interleaved (ExemplarWeightClassTable) for the SIMD pass over a list. kSparse only: per class
   // V_k = the sum of its u_i, the largest baseline, and members by class.
@@ -81,9 +90,10 @@ class ClassLogSums {
 
 /// The dense form's sums (what Compute() does for kDense): log_sums[k] for k < log_sums.size()
 /// over E = log_lik.size() exemplars, relative to the returned shift (the overall maximum; 0
-/// when every entry is -infinity), by SIMD exps.
+/// when every entry is -infinity), by SIMD exps. `class_members` (exemplars per class, or empty:
+/// not known) spares the classes without exemplars the own-peak passes.
 double DenseClassLogSums(std::span<const double> log_lik, std::span<const uint16_t> exemplar_class,
-                       std::span<double> log_sums);
+                         std::span<double> log_sums, std::span<const uint32_t> class_members = {});
 
 /// posterior[k] holds a class log-sum (Compute(), DenseClassLogSums(); any common shift);
 /// replaces it with the class posterior of eqs. (1), (4): prior_k * exp(log-sum) / n_k,

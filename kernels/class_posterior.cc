@@ -28,9 +28,17 @@ double MaxOfDoublesImpl(const double* HWY_RESTRICT x, size_t n) {
   const DF d;
   const size_t N = hn::Lanes(d);
   constexpr double kNegInf = -std::numeric_limits<double>::infinity();
-  auto peak = hn::Set(d, kNegInf);
+  // Four independent maxima: one chain would wait out Max's latency (4 cycles) every vector.
+  auto peak0 = hn::Set(d, kNegInf), peak1 = peak0, peak2 = peak0, peak3 = peak0;
   size_t i = 0;
-  for (; i + N <= n; i += N) peak = hn::Max(peak, hn::LoadU(d, x + i));
+  for (; i + 4 * N <= n; i += 4 * N) {
+    peak0 = hn::Max(peak0, hn::LoadU(d, x + i));
+    peak1 = hn::Max(peak1, hn::LoadU(d, x + i + N));
+    peak2 = hn::Max(peak2, hn::LoadU(d, x + i + 2 * N));
+    peak3 = hn::Max(peak3, hn::LoadU(d, x + i + 3 * N));
+  }
+  for (; i + N <= n; i += N) peak0 = hn::Max(peak0, hn::LoadU(d, x + i));
+  const auto peak = hn::Max(hn::Max(peak0, peak1), hn::Max(peak2, peak3));
   double result = hn::GetLane(hn::MaxOfLanes(d, peak));
   for (; i < n; ++i) result = std::max(result, x[i]);
   return result;
@@ -118,68 +126,148 @@ class ListedLanes {
   uint32_t pad_id_;
 };
 
-// Adds exp(log_lik - shift), less weight_scale times the lane's weight where Source::kWeights, of
-// one vector to the accumulators of classes first .. first + G - 1.
-template <size_t G, bool kWeights, class VC>
-HWY_INLINE void AddToClasses(DF d, const Lanes<VC>& lanes, hn::Vec<DF> shift, hn::Vec<DF> weight_scale,
-                             uint16_t first, hn::Vec<DF>* acc) {
+// Whether each lane of `lanes` is of class k.
+template <class VC>
+HWY_INLINE hn::Mask<DF> InClass(DF d, const Lanes<VC>& lanes, size_t k) {
   const hn::DFromV<VC> dc;
-  using TC = hn::TFromD<decltype(dc)>;
-  auto term = hn::Exp(d, hn::Sub(lanes.log_lik, shift));
+  return hn::RebindMask(d, hn::Eq(lanes.cls, hn::Set(dc, static_cast<hn::TFromD<decltype(dc)>>(k))));
+}
+
+// Adds exp(log_lik - shift), less weight_scale times the lane's weight where kWeights, of one
+// vector to the accumulators of classes first .. first + G - 1, and with kPeaks its values to
+// their running maxima. shift[j]: class first + j's shift with kPerClassShift (each lane takes its
+// class's; lanes of other classes add to no accumulator), else shift[0] for every lane.
+template <size_t G, bool kWeights, bool kPerClassShift, bool kPeaks, class VC>
+HWY_INLINE void AddToClasses(DF d, const Lanes<VC>& lanes, const hn::Vec<DF>* shift, hn::Vec<DF> weight_scale,
+                             size_t first, hn::Vec<DF>* acc, hn::Vec<DF>* peak) {
+  auto lane_shift = shift[0];
+  if constexpr (kPerClassShift) {
+    for (size_t j = 1; j < G; ++j) lane_shift = hn::IfThenElse(InClass(d, lanes, first + j), shift[j], lane_shift);
+  }
+  auto term = hn::Exp(d, hn::Sub(lanes.log_lik, lane_shift));
   if constexpr (kWeights) term = hn::NegMulAdd(weight_scale, lanes.weight, term);  // one rounding
   for (size_t j = 0; j < G; ++j) {
-    const auto in_class = hn::RebindMask(d, hn::Eq(lanes.cls, hn::Set(dc, static_cast<TC>(first + j))));
+    const auto in_class = InClass(d, lanes, first + j);
     acc[j] = hn::IfThenElse(in_class, hn::Add(acc[j], term), acc[j]);  // one masked add on AVX-512
+    if constexpr (kPeaks) peak[j] = hn::IfThenElse(in_class, hn::Max(peak[j], lanes.log_lik), peak[j]);
   }
 }
 
-// One pass over the n lanes of `source` for G <= kGroup classes starting at `first`.
-template <size_t G, class Source>
-void ClassGroupSums(const Source& source, size_t n, double shift, double weight_scale, uint16_t first,
-                    double* HWY_RESTRICT sums) {
+// One pass over the n lanes of `source` for G <= kGroup classes starting at `first`: shifts
+// as AddToClasses' (shifts[first + j] with kPerClassShift, else shifts[0]); with kPeaks also
+// peaks[first + j], the class's largest value (-infinity: none).
+template <size_t G, bool kPerClassShift, bool kPeaks, class Source>
+void ClassGroupSums(const Source& source, size_t n, const double* HWY_RESTRICT shifts, double weight_scale,
+                    size_t first, double* HWY_RESTRICT sums, double* HWY_RESTRICT peaks) {
   const DF d;
   const size_t N = hn::Lanes(d);
-  const auto vshift = hn::Set(d, shift), vscale = hn::Set(d, weight_scale);
-  hn::Vec<DF> acc[G];
-  for (size_t j = 0; j < G; ++j) acc[j] = hn::Zero(d);
-  constexpr bool kWeights = Source::kWeights;
+  hn::Vec<DF> vshift[G];
+  for (size_t j = 0; j < G; ++j) vshift[j] = hn::Set(d, shifts[kPerClassShift ? first + j : 0]);
+  const auto vscale = hn::Set(d, weight_scale);
+  hn::Vec<DF> acc[G], peak[G];
+  for (size_t j = 0; j < G; ++j) {
+    acc[j] = hn::Zero(d);
+    peak[j] = hn::Set(d, -std::numeric_limits<double>::infinity());
+  }
+  const auto add = [&](const auto& lanes) {
+    AddToClasses<G, Source::kWeights, kPerClassShift, kPeaks>(d, lanes, vshift, vscale, first, acc, peak);
+  };
   size_t i = 0;
-  for (; i + N <= n; i += N) AddToClasses<G, kWeights>(d, source.Load(d, i), vshift, vscale, first, acc);
-  if (i < n) AddToClasses<G, kWeights>(d, source.LoadTail(d, i, n), vshift, vscale, first, acc);
-  for (size_t j = 0; j < G; ++j) sums[first + j] = hn::GetLane(hn::SumOfLanes(d, acc[j]));
+  for (; i + N <= n; i += N) add(source.Load(d, i));
+  if (i < n) add(source.LoadTail(d, i, n));
+  for (size_t j = 0; j < G; ++j) {
+    sums[first + j] = hn::GetLane(hn::SumOfLanes(d, acc[j]));
+    if constexpr (kPeaks) peaks[first + j] = hn::GetLane(hn::MaxOfLanes(d, peak[j]));
+  }
 }
 
-template <class Source>
-void ClassSums(const Source& source, size_t n, double shift, double weight_scale, size_t num_classes,
-               double* HWY_RESTRICT sums) {
+// peaks[first + j] = the largest log_lik of class first + j's lanes (-infinity: none), j < G,
+// in one pass of a compare and a masked max per class and vector (padding lanes at -infinity).
+template <size_t G, class Source>
+void ClassGroupPeaks(const Source& source, size_t n, size_t first, double* HWY_RESTRICT peaks) {
+  const DF d;
+  const size_t N = hn::Lanes(d);
+  hn::Vec<DF> peak[G];
+  for (size_t j = 0; j < G; ++j) peak[j] = hn::Set(d, -std::numeric_limits<double>::infinity());
+  const auto add = [&](const auto& lanes) {
+    for (size_t j = 0; j < G; ++j) {
+      peak[j] = hn::IfThenElse(InClass(d, lanes, first + j), hn::Max(peak[j], lanes.log_lik), peak[j]);
+    }
+  };
+  size_t i = 0;
+  for (; i + N <= n; i += N) add(source.Load(d, i));
+  if (i < n) add(source.LoadTail(d, i, n));
+  for (size_t j = 0; j < G; ++j) peaks[first + j] = hn::GetLane(hn::MaxOfLanes(d, peak[j]));
+}
+
+// Calls group.template operator()<G>(first) for each group of G <= kGroup classes.
+template <class Group>
+void ForClassGroups(size_t num_classes, const Group& group) {
   for (size_t first = 0; first < num_classes; first += kGroup) {
-    const auto f = static_cast<uint16_t>(first);
     switch (std::min(kGroup, num_classes - first)) {
-      case 1: ClassGroupSums<1>(source, n, shift, weight_scale, f, sums); break;
-      case 2: ClassGroupSums<2>(source, n, shift, weight_scale, f, sums); break;
-      case 3: ClassGroupSums<3>(source, n, shift, weight_scale, f, sums); break;
-      case 4: ClassGroupSums<4>(source, n, shift, weight_scale, f, sums); break;
-      case 5: ClassGroupSums<5>(source, n, shift, weight_scale, f, sums); break;
-      case 6: ClassGroupSums<6>(source, n, shift, weight_scale, f, sums); break;
-      case 7: ClassGroupSums<7>(source, n, shift, weight_scale, f, sums); break;
-      default: ClassGroupSums<8>(source, n, shift, weight_scale, f, sums); break;
+      case 1: group.template operator()<1>(first); break;
+      case 2: group.template operator()<2>(first); break;
+      case 3: group.template operator()<3>(first); break;
+      case 4: group.template operator()<4>(first); break;
+      case 5: group.template operator()<5>(first); break;
+      case 6: group.template operator()<6>(first); break;
+      case 7: group.template operator()<7>(first); break;
+      default: group.template operator()<8>(first); break;
     }
   }
 }
 
+template <bool kPerClassShift, bool kPeaks = false, class Source>
+void ClassSums(const Source& source, size_t n, const double* HWY_RESTRICT shifts, double weight_scale,
+               size_t num_classes, double* HWY_RESTRICT sums, double* HWY_RESTRICT peaks = nullptr) {
+  ForClassGroups(num_classes, [&]<size_t G>(size_t first) {
+    ClassGroupSums<G, kPerClassShift, kPeaks>(source, n, shifts, weight_scale, first, sums, peaks);
+  });
+}
+
+template <class Source>
+void ClassPeaks(const Source& source, size_t n, size_t num_classes, double* HWY_RESTRICT peaks) {
+  ForClassGroups(num_classes, [&]<size_t G>(size_t first) { ClassGroupPeaks<G>(source, n, first, peaks); });
+}
+
 void ClassExpSumsImpl(const double* HWY_RESTRICT log_lik, const uint16_t* HWY_RESTRICT cls, size_t n,
                       double shift, size_t num_classes, double* HWY_RESTRICT sums) {
-  ClassSums(DenseLanes(log_lik, cls), n, shift, 0.0, num_classes, sums);
+  ClassSums<false>(DenseLanes(log_lik, cls), n, &shift, 0.0, num_classes, sums);
+}
+
+void ClassExpSumsAboutShiftsImpl(const double* HWY_RESTRICT log_lik, const uint16_t* HWY_RESTRICT cls, size_t n,
+                                 const double* HWY_RESTRICT shifts, size_t num_classes, double* HWY_RESTRICT sums) {
+  ClassSums<true>(DenseLanes(log_lik, cls), n, shifts, 0.0, num_classes, sums);
+}
+
+void ClassPeaksImpl(const double* HWY_RESTRICT log_lik, const uint16_t* HWY_RESTRICT cls, size_t n,
+                    size_t num_classes, double* HWY_RESTRICT peaks) {
+  ClassPeaks(DenseLanes(log_lik, cls), n, num_classes, peaks);
 }
 
 void ListedClassExpSumsImpl(const double* HWY_RESTRICT log_lik, const uint32_t* HWY_RESTRICT ids, size_t n,
                             const double* HWY_RESTRICT table, uint32_t pad_id, double shift, double weight_scale,
-                            size_t num_classes, double* HWY_RESTRICT sums) {
+                            size_t num_classes, double* HWY_RESTRICT sums, double* HWY_RESTRICT peaks) {
+  const ListedLanes<true> weighted(log_lik, ids, table, pad_id);
+  const ListedLanes<false> unweighted(log_lik, ids, table, pad_id);  // no weight term: no weight gathers
   if (weight_scale != 0.0) {
-    ClassSums(ListedLanes<true>(log_lik, ids, table, pad_id), n, shift, weight_scale, num_classes, sums);
-  } else {  // no weight term: no weight gathers
-    ClassSums(ListedLanes<false>(log_lik, ids, table, pad_id), n, shift, 0.0, num_classes, sums);
+    if (peaks != nullptr) {
+      ClassSums<false, true>(weighted, n, &shift, weight_scale, num_classes, sums, peaks);
+    } else {
+      ClassSums<false>(weighted, n, &shift, weight_scale, num_classes, sums);
+    }
+  } else if (peaks != nullptr) {
+    ClassSums<false, true>(unweighted, n, &shift, 0.0, num_classes, sums, peaks);
+  } else {
+    ClassSums<false>(unweighted, n, &shift, 0.0, num_classes, sums);
   }
+}
+
+void ListedClassExpSumsAboutShiftsImpl(const double* HWY_RESTRICT log_lik, const uint32_t* HWY_RESTRICT ids,
+                                       size_t n, const double* HWY_RESTRICT table, uint32_t pad_id,
+                                       const double* HWY_RESTRICT shifts, size_t num_classes,
+                                       double* HWY_RESTRICT sums) {
+  ClassSums<true>(ListedLanes<false>(log_lik, ids, table, pad_id), n, shifts, 0.0, num_classes, sums);
 }
 
 }  // namespace HWY_NAMESPACE
@@ -188,9 +276,22 @@ HWY_AFTER_NAMESPACE();
 
 #if HWY_ONCE
 namespace ul::kernels {
+namespace {
+
+// The padding entry's id (the last) of an ExemplarWeightClassTable.
+uint32_t TablePadId(std::span<const double> table) {
+  UL_CHECK(table.size() >= 2 && table.size() % 2 == 0);
+  return static_cast<uint32_t>(table.size() / 2 - 1);
+}
+
+}  // namespace
+
 HWY_EXPORT(MaxOfDoublesImpl);
 HWY_EXPORT(ClassExpSumsImpl);
 HWY_EXPORT(ListedClassExpSumsImpl);
+HWY_EXPORT(ClassExpSumsAboutShiftsImpl);
+HWY_EXPORT(ClassPeaksImpl);
+HWY_EXPORT(ListedClassExpSumsAboutShiftsImpl);
 
 double MaxOfDoubles(const double* x, size_t n) { return HWY_DYNAMIC_DISPATCH(MaxOfDoublesImpl)(x, n); }
 
@@ -211,6 +312,26 @@ void ClassExpSumsRef(const double* log_lik, const uint16_t* cls, size_t n, doubl
   for (size_t i = 0; i < n; ++i) sums[cls[i]] += std::exp(log_lik[i] - shift);
 }
 
+void ClassExpSumsAboutShifts(const double* log_lik, const uint16_t* cls, size_t n, const double* shifts,
+                             size_t num_classes, double* sums) {
+  HWY_DYNAMIC_DISPATCH(ClassExpSumsAboutShiftsImpl)(log_lik, cls, n, shifts, num_classes, sums);
+}
+
+void ClassExpSumsAboutShiftsRef(const double* log_lik, const uint16_t* cls, size_t n, const double* shifts,
+                                size_t num_classes, double* sums) {
+  std::fill(sums, sums + num_classes, 0.0);
+  for (size_t i = 0; i < n; ++i) sums[cls[i]] += std::exp(log_lik[i] - shifts[cls[i]]);
+}
+
+void ClassPeaks(const double* log_lik, const uint16_t* cls, size_t n, size_t num_classes, double* peaks) {
+  HWY_DYNAMIC_DISPATCH(ClassPeaksImpl)(log_lik, cls, n, num_classes, peaks);
+}
+
+void ClassPeaksRef(const double* log_lik, const uint16_t* cls, size_t n, size_t num_classes, double* peaks) {
+  std::fill(peaks, peaks + num_classes, -std::numeric_limits<double>::infinity());
+  for (size_t i = 0; i < n; ++i) peaks[cls[i]] = std::max(peaks[cls[i]], log_lik[i]);
+}
+
 std::vector<double> ExemplarWeightClassTable(std::span<const uint16_t> cls, std::span<const double> weight) {
   UL_CHECK(weight.empty() || weight.size() == cls.size());
   std::vector<double> table(2 * (cls.size() + 1));
@@ -224,19 +345,39 @@ std::vector<double> ExemplarWeightClassTable(std::span<const uint16_t> cls, std:
 }
 
 void ListedClassExpSums(const double* log_lik, const uint32_t* ids, size_t n, std::span<const double> table,
-                        double shift, double weight_scale, size_t num_classes, double* sums) {
-  UL_CHECK(table.size() >= 2 && table.size() % 2 == 0);
-  const auto pad_id = static_cast<uint32_t>(table.size() / 2 - 1);
+                        double shift, double weight_scale, size_t num_classes, double* sums, double* peaks) {
+  const uint32_t pad_id = TablePadId(table);
   HWY_DYNAMIC_DISPATCH(ListedClassExpSumsImpl)(log_lik, ids, n, table.data(), pad_id, shift, weight_scale,
-                                               num_classes, sums);
+                                               num_classes, sums, peaks);
+}
+
+void ListedClassExpSumsAboutShifts(const double* log_lik, const uint32_t* ids, size_t n,
+                                   std::span<const double> table, const double* shifts, size_t num_classes,
+                                   double* sums) {
+  const uint32_t pad_id = TablePadId(table);
+  HWY_DYNAMIC_DISPATCH(ListedClassExpSumsAboutShiftsImpl)(log_lik, ids, n, table.data(), pad_id, shifts, num_classes,
+                                                          sums);
+}
+
+void ListedClassExpSumsAboutShiftsRef(const double* log_lik, const uint32_t* ids, size_t n,
+                                      std::span<const double> table, const double* shifts, size_t num_classes,
+                                      double* sums) {
+  std::fill(sums, sums + num_classes, 0.0);
+  for (size_t j = 0; j < n; ++j) {
+    const auto k = static_cast<size_t>(table[2 * size_t{ids[j]} + 1]);
+    sums[k] += std::exp(log_lik[j] - shifts[k]);
+  }
 }
 
 void ListedClassExpSumsRef(const double* log_lik, const uint32_t* ids, size_t n, std::span<const double> table,
-                           double shift, double weight_scale, size_t num_classes, double* sums) {
+                           double shift, double weight_scale, size_t num_classes, double* sums, double* peaks) {
   std::fill(sums, sums + num_classes, 0.0);
+  if (peaks != nullptr) std::fill(peaks, peaks + num_classes, -std::numeric_limits<double>::infinity());
   for (size_t j = 0; j < n; ++j) {
     const size_t at = 2 * size_t{ids[j]};
-    sums[static_cast<size_t>(table[at + 1])] += std::exp(log_lik[j] - shift) - weight_scale * table[at];
+    const auto k = static_cast<size_t>(table[at + 1]);
+    sums[k] += std::exp(log_lik[j] - shift) - weight_scale * table[at];
+    if (peaks != nullptr) peaks[k] = std::max(peaks[k], log_lik[j]);
   }
 }
 }  // namespace ul::kernels

@@ -40,6 +40,22 @@ void ClassExpSums(const double* log_lik, const uint16_t* cls, size_t n, double s
 void ClassExpSumsRef(const double* log_lik, const uint16_t* cls, size_t n, double shift, size_t num_classes,
                      double* sums);
 
+/// ClassExpSums with a shift per class: sums[k] = sum over i with cls[i] == k of
+/// exp(log_lik[i] - shifts[k]); every shifts[k] finite and >= the values of class k (the own-peak
+/// sums of a class far below the others). The same precision as ClassExpSums' against
+/// ClassExpSumsAboutShiftsRef. Per vector: ClassExpSums' operations and one select per class.
+void ClassExpSumsAboutShifts(const double* log_lik, const uint16_t* cls, size_t n, const double* shifts,
+                             size_t num_classes, double* sums);
+/// Scalar reference: std::exp per exemplar, summed in index order.
+void ClassExpSumsAboutShiftsRef(const double* log_lik, const uint16_t* cls, size_t n, const double* shifts,
+                                size_t num_classes, double* sums);
+
+/// peaks[k] = the largest log_lik[i] with cls[i] == k (-infinity when none), k < num_classes,
+/// exactly. Per vector one compare and one masked max per class.
+void ClassPeaks(const double* log_lik, const uint16_t* cls, size_t n, size_t num_classes, double* peaks);
+/// Scalar reference of ClassPeaks.
+void ClassPeaksRef(const double* log_lik, const uint16_t* cls, size_t n, size_t num_classes, double* peaks);
+
 /// The per-exemplar table of the listed forms' sums: exemplar i's weight at [2i] and its class
 /// (exactly, as a double) at [2i + 1], so that a listed exemplar's two look-ups share a cache
 /// line; then one padding entry (weight 0, class -1, no class's), which the SIMD lanes past the
@@ -53,11 +69,28 @@ std::vector<double> ExemplarWeightClassTable(std::span<const uint16_t> cls, std:
 /// mass less their share of its baseline mass; weight_scale 0: no weights read). Each term is
 /// rounded once after its exp (a fused multiply-add; the exp within 1 ulp of std::exp); lanes
 /// sum in another order than the reference: each sum is within (n + 2) * eps times the sum of
-/// its terms' magnitudes of ListedClassExpSumsRef's, plus n * DBL_MIN absolute.
+/// its terms' magnitudes of ListedClassExpSumsRef's, plus n * DBL_MIN absolute. `peaks`
+/// (num_classes entries, or nullptr): also each class's largest listed log_lik (-infinity: none
+/// listed), exactly, from the same pass (one masked max per class and vector), so that a class
+/// the bail-out discarded whole costs no own-peak pass.
 void ListedClassExpSums(const double* log_lik, const uint32_t* ids, size_t n, std::span<const double> table,
-                        double shift, double weight_scale, size_t num_classes, double* sums);
+                        double shift, double weight_scale, size_t num_classes, double* sums,
+                        double* peaks = nullptr);
 /// Scalar reference: std::exp per listed exemplar, summed in list order.
 void ListedClassExpSumsRef(const double* log_lik, const uint32_t* ids, size_t n, std::span<const double> table,
-                           double shift, double weight_scale, size_t num_classes, double* sums);
+                           double shift, double weight_scale, size_t num_classes, double* sums,
+                           double* peaks = nullptr);
+
+/// The listed forms' ClassExpSumsAboutShifts (no weights): sums[k] = sum over j with k(j) == k of
+/// exp(log_lik[j] - shifts[k]), each shifts[k] finite and >= the values of class k's listed
+/// exemplars; the same precision as ListedClassExpSums' against its reference.
+void ListedClassExpSumsAboutShifts(const double* log_lik, const uint32_t* ids, size_t n,
+                                   std::span<const double> table, const double* shifts, size_t num_classes,
+                                   double* sums);
+/// Scalar reference: std::exp per listed exemplar, summed in list order.
+void ListedClassExpSumsAboutShiftsRef(const double* log_lik, const uint32_t* ids, size_t n,
+                                      std::span<const double> table, const double* shifts, size_t num_classes,
+                                      double* sums);
+
 
 }  // namespace ul::kernels
