@@ -89,12 +89,38 @@ void LogsOfSums(std::span<double> sums, std::span<const uint32_t> class_members,
   }
 }
 
-// The dense form's sums of exps about the returned shift, the overall maximum (-infinity, sums
-// untouched, when every entry is -infinity).
-double DenseSums(std::span<const double> log_lik, std::span<const uint16_t> exemplar_class, std::span<double> sums) {
-  const double shift = MaxOfDoubles(log_lik.data(), log_lik.size());
-  if (shift != kNegInf) ClassExpSums(log_lik.data(), exemplar_class.data(), log_lik.size(), shift, sums.size(), sums.data());
+// The shift of the dense and survivor forms' sums in one pass over the values instead of two
+// (a maximum pass, then the exps): the largest of the first kShiftSample values, a lower bound of
+// the maximum, which the sums pass finds as well (sums_about(shift) returns it). The shift holds
+// if it is at most kShiftSlack below the maximum: every exp is then <= e^300 (no overflow: the
+// sums stay < E e^300, and the linear posterior's scores < 1e200), and the precision is that
+// about the maximum (each exp within 1 ulp wherever it is normal; a class is trusted when its
+// sum about the shift is >= 1e-200, whatever the shift). Otherwise (a sample far below the best,
+// or all -infinity) the pass runs again about the maximum. Returns the shift, -infinity when
+// every value is -infinity (sums unset).
+constexpr size_t kShiftSample = 16;
+constexpr double kShiftSlack = 300.0;
+
+template <class SumsAbout>
+double SumsAboutSampledShift(const double* values, size_t n, SumsAbout sums_about) {
+  double shift = MaxOfDoublesRef(values, std::min(n, kShiftSample));
+  if (shift != kNegInf) {
+    const double max = sums_about(shift);
+    if (max - shift <= kShiftSlack) return shift;
+    shift = max;
+  } else {
+    shift = MaxOfDoubles(values, n);
+    if (shift == kNegInf) return kNegInf;
+  }
+  sums_about(shift);
   return shift;
+}
+
+// The dense form's sums of exps about the returned shift (SumsAboutSampledShift).
+double DenseSums(std::span<const double> log_lik, std::span<const uint16_t> exemplar_class, std::span<double> sums) {
+  return SumsAboutSampledShift(log_lik.data(), log_lik.size(), [&](double shift) {
+    return ClassExpSums(log_lik.data(), exemplar_class.data(), log_lik.size(), shift, sums.size(), sums.data());
+  });
 }
 
 // DenseSums' sums about `shift` to log-sums (LogsOfSums, own peaks by SIMD passes over E).
@@ -196,12 +222,11 @@ double ClassLogSums::Sums(const LikelihoodOutput& out, std::span<double> sums, s
   }
   // kSurvivors: the listed exemplars are all there is; their peaks come with the sums.
   const size_t n = out.exemplars.size();
-  const double shift = MaxOfDoubles(out.log_lik.data(), n);
-  if (shift != kNegInf) {
+  return SumsAboutSampledShift(out.log_lik.data(), n, [&](double shift) {
     ListedClassExpSums(out.log_lik.data(), out.exemplars.data(), n, table_, shift, 0.0, num_classes_, sums.data(),
                        peaks.data());
-  }
-  return shift;
+    return num_classes_ == 0 ? MaxOfDoubles(out.log_lik.data(), n) : *std::max_element(peaks.begin(), peaks.end());
+  });
 }
 
 void ClassLogSums::SumsToLogSums(const LikelihoodOutput& out, double shift, std::span<const double> peaks,

@@ -133,11 +133,15 @@ HWY_INLINE hn::Mask<DF> InClass(DF d, const Lanes<VC>& lanes, size_t k) {
   return hn::RebindMask(d, hn::Eq(lanes.cls, hn::Set(dc, static_cast<hn::TFromD<decltype(dc)>>(k))));
 }
 
+// What a sums pass tracks beside the sums: nothing, the largest value of all lanes (one max per
+// vector), or each class's largest (one masked max per class and vector).
+enum class Track { kNothing, kMax, kClassPeaks };
+
 // Adds exp(log_lik - shift), less weight_scale times the lane's weight where kWeights, of one
-// vector to the accumulators of classes first .. first + G - 1, and with kPeaks its values to
-// their running maxima. shift[j]: class first + j's shift with kPerClassShift (each lane takes its
-// class's; lanes of other classes add to no accumulator), else shift[0] for every lane.
-template <size_t G, bool kWeights, bool kPerClassShift, bool kPeaks, class VC>
+// vector to the accumulators of classes first .. first + G - 1, and tracks kTrack's maxima in
+// peak[] (kMax: peak[0]). shift[j]: class first + j's shift with kPerClassShift (each lane takes
+// its class's; lanes of other classes add to no accumulator), else shift[0] for every lane.
+template <size_t G, bool kWeights, bool kPerClassShift, Track kTrack, class VC>
 HWY_INLINE void AddToClasses(DF d, const Lanes<VC>& lanes, const hn::Vec<DF>* shift, hn::Vec<DF> weight_scale,
                              size_t first, hn::Vec<DF>* acc, hn::Vec<DF>* peak) {
   auto lane_shift = shift[0];
@@ -146,17 +150,20 @@ HWY_INLINE void AddToClasses(DF d, const Lanes<VC>& lanes, const hn::Vec<DF>* sh
   }
   auto term = hn::Exp(d, hn::Sub(lanes.log_lik, lane_shift));
   if constexpr (kWeights) term = hn::NegMulAdd(weight_scale, lanes.weight, term);  // one rounding
+  if constexpr (kTrack == Track::kMax) peak[0] = hn::Max(peak[0], lanes.log_lik);
   for (size_t j = 0; j < G; ++j) {
     const auto in_class = InClass(d, lanes, first + j);
     acc[j] = hn::IfThenElse(in_class, hn::Add(acc[j], term), acc[j]);  // one masked add on AVX-512
-    if constexpr (kPeaks) peak[j] = hn::IfThenElse(in_class, hn::Max(peak[j], lanes.log_lik), peak[j]);
+    if constexpr (kTrack == Track::kClassPeaks) {
+      peak[j] = hn::IfThenElse(in_class, hn::Max(peak[j], lanes.log_lik), peak[j]);
+    }
   }
 }
 
 // One pass over the n lanes of `source` for G <= kGroup classes starting at `first`: shifts
-// as AddToClasses' (shifts[first + j] with kPerClassShift, else shifts[0]); with kPeaks also
-// peaks[first + j], the class's largest value (-infinity: none).
-template <size_t G, bool kPerClassShift, bool kPeaks, class Source>
+// as AddToClasses' (shifts[first + j] with kPerClassShift, else shifts[0]); kTrack's maxima
+// (-infinity: no lane) to peaks[first + j] (kClassPeaks) or peaks[0] (kMax, every group's the same).
+template <size_t G, bool kPerClassShift, Track kTrack, class Source>
 void ClassGroupSums(const Source& source, size_t n, const double* HWY_RESTRICT shifts, double weight_scale,
                     size_t first, double* HWY_RESTRICT sums, double* HWY_RESTRICT peaks) {
   const DF d;
@@ -170,15 +177,16 @@ void ClassGroupSums(const Source& source, size_t n, const double* HWY_RESTRICT s
     peak[j] = hn::Set(d, -std::numeric_limits<double>::infinity());
   }
   const auto add = [&](const auto& lanes) {
-    AddToClasses<G, Source::kWeights, kPerClassShift, kPeaks>(d, lanes, vshift, vscale, first, acc, peak);
+    AddToClasses<G, Source::kWeights, kPerClassShift, kTrack>(d, lanes, vshift, vscale, first, acc, peak);
   };
   size_t i = 0;
   for (; i + N <= n; i += N) add(source.Load(d, i));
   if (i < n) add(source.LoadTail(d, i, n));
   for (size_t j = 0; j < G; ++j) {
     sums[first + j] = hn::GetLane(hn::SumOfLanes(d, acc[j]));
-    if constexpr (kPeaks) peaks[first + j] = hn::GetLane(hn::MaxOfLanes(d, peak[j]));
+    if constexpr (kTrack == Track::kClassPeaks) peaks[first + j] = hn::GetLane(hn::MaxOfLanes(d, peak[j]));
   }
+  if constexpr (kTrack == Track::kMax) peaks[0] = hn::GetLane(hn::MaxOfLanes(d, peak[0]));
 }
 
 // peaks[first + j] = the largest log_lik of class first + j's lanes (-infinity: none), j < G,
@@ -217,11 +225,11 @@ void ForClassGroups(size_t num_classes, const Group& group) {
   }
 }
 
-template <bool kPerClassShift, bool kPeaks = false, class Source>
+template <bool kPerClassShift, Track kTrack = Track::kNothing, class Source>
 void ClassSums(const Source& source, size_t n, const double* HWY_RESTRICT shifts, double weight_scale,
                size_t num_classes, double* HWY_RESTRICT sums, double* HWY_RESTRICT peaks = nullptr) {
   ForClassGroups(num_classes, [&]<size_t G>(size_t first) {
-    ClassGroupSums<G, kPerClassShift, kPeaks>(source, n, shifts, weight_scale, first, sums, peaks);
+    ClassGroupSums<G, kPerClassShift, kTrack>(source, n, shifts, weight_scale, first, sums, peaks);
   });
 }
 
@@ -230,9 +238,12 @@ void ClassPeaks(const Source& source, size_t n, size_t num_classes, double* HWY_
   ForClassGroups(num_classes, [&]<size_t G>(size_t first) { ClassGroupPeaks<G>(source, n, first, peaks); });
 }
 
-void ClassExpSumsImpl(const double* HWY_RESTRICT log_lik, const uint16_t* HWY_RESTRICT cls, size_t n,
-                      double shift, size_t num_classes, double* HWY_RESTRICT sums) {
-  ClassSums<false>(DenseLanes(log_lik, cls), n, &shift, 0.0, num_classes, sums);
+double ClassExpSumsImpl(const double* HWY_RESTRICT log_lik, const uint16_t* HWY_RESTRICT cls, size_t n,
+                        double shift, size_t num_classes, double* HWY_RESTRICT sums) {
+  if (num_classes == 0) return MaxOfDoublesImpl(log_lik, n);
+  double max = -std::numeric_limits<double>::infinity();
+  ClassSums<false, Track::kMax>(DenseLanes(log_lik, cls), n, &shift, 0.0, num_classes, sums, &max);
+  return max;
 }
 
 void ClassExpSumsAboutShiftsImpl(const double* HWY_RESTRICT log_lik, const uint16_t* HWY_RESTRICT cls, size_t n,
@@ -252,12 +263,12 @@ void ListedClassExpSumsImpl(const double* HWY_RESTRICT log_lik, const uint32_t* 
   const ListedLanes<false> unweighted(log_lik, ids, table, pad_id);  // no weight term: no weight gathers
   if (weight_scale != 0.0) {
     if (peaks != nullptr) {
-      ClassSums<false, true>(weighted, n, &shift, weight_scale, num_classes, sums, peaks);
+      ClassSums<false, Track::kClassPeaks>(weighted, n, &shift, weight_scale, num_classes, sums, peaks);
     } else {
       ClassSums<false>(weighted, n, &shift, weight_scale, num_classes, sums);
     }
   } else if (peaks != nullptr) {
-    ClassSums<false, true>(unweighted, n, &shift, 0.0, num_classes, sums, peaks);
+    ClassSums<false, Track::kClassPeaks>(unweighted, n, &shift, 0.0, num_classes, sums, peaks);
   } else {
     ClassSums<false>(unweighted, n, &shift, 0.0, num_classes, sums);
   }
@@ -301,15 +312,16 @@ double MaxOfDoublesRef(const double* x, size_t n) {
   return result;
 }
 
-void ClassExpSums(const double* log_lik, const uint16_t* cls, size_t n, double shift, size_t num_classes,
-                  double* sums) {
-  HWY_DYNAMIC_DISPATCH(ClassExpSumsImpl)(log_lik, cls, n, shift, num_classes, sums);
+double ClassExpSums(const double* log_lik, const uint16_t* cls, size_t n, double shift, size_t num_classes,
+                    double* sums) {
+  return HWY_DYNAMIC_DISPATCH(ClassExpSumsImpl)(log_lik, cls, n, shift, num_classes, sums);
 }
 
-void ClassExpSumsRef(const double* log_lik, const uint16_t* cls, size_t n, double shift, size_t num_classes,
-                     double* sums) {
+double ClassExpSumsRef(const double* log_lik, const uint16_t* cls, size_t n, double shift, size_t num_classes,
+                       double* sums) {
   std::fill(sums, sums + num_classes, 0.0);
   for (size_t i = 0; i < n; ++i) sums[cls[i]] += std::exp(log_lik[i] - shift);
+  return MaxOfDoublesRef(log_lik, n);
 }
 
 void ClassExpSumsAboutShifts(const double* log_lik, const uint16_t* cls, size_t n, const double* shifts,

@@ -30,15 +30,19 @@ double MaxOfDoubles(const double* x, size_t n);
 double MaxOfDoublesRef(const double* x, size_t n);
 
 /// sums[k] = sum over i < n with cls[i] == k of exp(log_lik[i] - shift), for k < num_classes
-/// (every cls[i] < num_classes). `shift` is finite and >= every log_lik[i], which may be
-/// -infinity (adds 0). Each exp is within 1 ulp of std::exp (Highway's Exp; results below the
-/// normal range may flush to 0), and lanes sum in another order than the reference: each sum is
-/// within (n + 2) * eps relative of ClassExpSumsRef's, plus n * DBL_MIN absolute.
-void ClassExpSums(const double* log_lik, const uint16_t* cls, size_t n, double shift, size_t num_classes,
-                  double* sums);
+/// (every cls[i] < num_classes); returns the largest log_lik[i] (-infinity when n == 0), found
+/// in the same pass (one max per vector), so that a caller may pass an estimate of it as
+/// `shift` and check it after one pass over the values instead of two. `shift` is finite;
+/// log_lik[i] may be -infinity (adds 0) and may exceed shift, up to ~700 (e^709 overflows: past
+/// that the sums are meaningless, which the returned maximum tells). Each exp is within 1 ulp
+/// of std::exp (Highway's Exp; results below the normal range may flush to 0), and lanes sum in
+/// another order than the reference: each sum is within (n + 2) * eps relative of
+/// ClassExpSumsRef's, plus n * DBL_MIN absolute.
+double ClassExpSums(const double* log_lik, const uint16_t* cls, size_t n, double shift, size_t num_classes,
+                    double* sums);
 /// Scalar reference: std::exp per exemplar, summed in index order.
-void ClassExpSumsRef(const double* log_lik, const uint16_t* cls, size_t n, double shift, size_t num_classes,
-                     double* sums);
+double ClassExpSumsRef(const double* log_lik, const uint16_t* cls, size_t n, double shift, size_t num_classes,
+                       double* sums);
 
 /// ClassExpSums with a shift per class: sums[k] = sum over i with cls[i] == k of
 /// exp(log_lik[i] - shifts[k]); every shifts[k] finite and >= the values of class k (the own-peak
