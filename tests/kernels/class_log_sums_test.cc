@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -211,6 +212,71 @@ void RandomSurvivorOutputs() {
 
 TEST(ClassLogSumsTest, RandomSurvivorOutputs) { RandomSurvivorOutputs(); }
 
+// Dense and survivor outputs of the cases the own-peak passes and the sampled shift exist for,
+// every length from 1 to 40 and some long ones (vector tails), on random classes: classes
+// thousands of nats below the best (summed about their own peaks, by SIMD passes), a class all
+// -infinity or without survivors, one without exemplars, and the first 16 values (the shift's
+// sample) at the top, within the 300-nat slack below it, or far below it (the pass again about
+// the maximum), or all -infinity. Compute(), Posterior() and DenseClassLogSums() (with and
+// without the class sizes) against the long-double reference.
+void FarBelowClassesAndSampledShifts() {
+  std::mt19937_64 rng(29);
+  std::vector<size_t> lengths(40);
+  std::iota(lengths.begin(), lengths.end(), size_t{1});
+  for (size_t n : {63, 64, 65, 1000, 4693}) lengths.push_back(n);
+  for (size_t K : {1, 3, 6, 9}) {
+    for (size_t E : lengths) {
+      const Model m = RandomModel(rng, E, K);  // class K: no exemplars
+      const ClassLogSums sums(m.cls, K + 1, {});
+      std::vector<uint32_t> members(K + 1, 0);
+      for (uint16_t c : m.cls) ++members[c];
+      std::vector<double> level(K);
+      for (double& l : level) l = rng() % 3 == 0 ? -std::uniform_real_distribution<double>(600.0, 4000.0)(rng) : 0.0;
+      const size_t discarded = rng() % 2 == 0 ? rng() % K : K;  // a class all -infinity
+      const int sample = static_cast<int>(rng() % 4);  // first 16: as the rest, -200, -1500 or -infinity
+      std::normal_distribution<double> spread(-300.0, 40.0);
+      LikelihoodOutput dense;
+      dense.SetDense(static_cast<uint32_t>(E));
+      for (size_t i = 0; i < E; ++i) {
+        double& v = dense.log_lik[i];
+        v = m.cls[i] == discarded || rng() % 13 == 0 ? kNegInf : level[m.cls[i]] + spread(rng);
+        if (i < 16 && sample > 0 && v != kNegInf) v = std::array<double, 4>{0.0, -500.0, -1800.0, kNegInf}[sample];
+      }
+      SCOPED_TRACE(testing::Message() << "K=" << K << " E=" << E << " sample=" << sample);
+      if (MaxOfDoublesRef(dense.log_lik.data(), E) == kNegInf) continue;  // checked in DenseAndSurvivorOutputs
+      ExpectMatchesReference(sums, dense, m.cls, K + 1);
+      ExpectPosteriorMatchesReference(sums, dense, m.cls, K + 1, rng);
+      const std::vector<double> want = ReferenceLogSums(dense.log_lik, m.cls, K + 1);
+      for (bool sizes : {false, true}) {
+        std::vector<double> got(K + 1);
+        const double shift = DenseClassLogSums(dense.log_lik, m.cls, got, sizes ? std::span<const uint32_t>(members)
+                                                                                : std::span<const uint32_t>());
+        for (size_t k = 0; k <= K; ++k) {
+          if (want[k] == kNegInf) {
+            EXPECT_EQ(got[k], kNegInf) << "class " << k;
+          } else {
+            EXPECT_NEAR(got[k] + shift, want[k], 1e-9 * std::max(1.0, std::abs(want[k]))) << "class " << k;
+          }
+        }
+      }
+      // The same values as survivors: every other exemplar (and all of one class) discarded.
+      LikelihoodOutput survivors;
+      survivors.form = LikelihoodOutput::Form::kSurvivors;
+      survivors.num_exemplars = static_cast<uint32_t>(E);
+      for (uint32_t e = 0; e < E; ++e) {
+        if (dense.log_lik[e] == kNegInf || (e % 2 == 1 && rng() % 2 == 0)) continue;
+        survivors.exemplars.push_back(e);
+        survivors.log_lik.push_back(dense.log_lik[e]);
+      }
+      if (survivors.exemplars.empty()) continue;
+      ExpectMatchesReference(sums, survivors, m.cls, K + 1);
+      ExpectPosteriorMatchesReference(sums, survivors, m.cls, K + 1, rng);
+    }
+  }
+}
+
+TEST(ClassLogSumsTest, FarBelowClassesAndSampledShifts) { FarBelowClassesAndSampledShifts(); }
+
 // PosteriorFromClassLogSums against the plain formula in long double: random log-sums (some
 // -infinity, some far apart), priors (some 0) and class sizes (some 0).
 void PosteriorMatchesReference() {
@@ -261,6 +327,7 @@ TEST_P(ClassLogSumsTargetTest, SparseOutputsMatchReference) { SparseOutputsMatch
 TEST_P(ClassLogSumsTargetTest, CancellationAndFarBelowClasses) { CancellationAndFarBelowClasses(); }
 TEST_P(ClassLogSumsTargetTest, DenseAndSurvivorOutputs) { DenseAndSurvivorOutputs(); }
 TEST_P(ClassLogSumsTargetTest, RandomSurvivorOutputs) { RandomSurvivorOutputs(); }
+TEST_P(ClassLogSumsTargetTest, FarBelowClassesAndSampledShifts) { FarBelowClassesAndSampledShifts(); }
 
 TEST(ClassLogSumsTest, PosteriorFromClassLogSumsWeighsPriorsAndClassSizes) {
   // Two classes of 1 and 3 exemplars with equal log-sums: the mean likelihood (eq. 4) favours

@@ -8,6 +8,7 @@
 
 #include <cfloat>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -51,14 +52,17 @@ TEST_P(ClassPosteriorKernelTest, ClassSumsMatchReference) {
           cls[i] = static_cast<uint16_t>(rng() % classes);
           if (rng() % 17 == 0) ll[i] = kNegInf;  // a bail-out's discarded exemplar
         }
-        const double shift = MaxOfDoublesRef(ll.data() + 1, n) + (rng() % 2 ? 0.0 : 1.5);
-        if (!std::isfinite(shift)) continue;
+        const double max = MaxOfDoublesRef(ll.data() + 1, n);
+        if (!std::isfinite(max)) continue;
+        // Shifts at and above the maximum, and below it (values up to 250 nats over the shift,
+        // as with a sampled shift, kernels/class_log_sums.cc).
+        const double shift = max + std::array<double, 3>{0.0, 1.5, -250.0}[rng() % 3];
         std::vector<double> want(classes, -1.0), got(classes, -1.0);
-        ClassExpSumsRef(ll.data() + 1, cls.data() + 1, n, shift, classes, want.data());
-        ClassExpSums(ll.data() + 1, cls.data() + 1, n, shift, classes, got.data());
+        EXPECT_EQ(ClassExpSumsRef(ll.data() + 1, cls.data() + 1, n, shift, classes, want.data()), max);
+        EXPECT_EQ(ClassExpSums(ll.data() + 1, cls.data() + 1, n, shift, classes, got.data()), max) << "n=" << n;
         for (size_t k = 0; k < classes; ++k) {
           SCOPED_TRACE(testing::Message() << "spread=" << spread << " classes=" << classes << " n=" << n
-                                          << " k=" << k);
+                                          << " k=" << k << " shift-max=" << shift - max);
           const double tol = double(n + 2) * DBL_EPSILON * want[k] + double(n) * DBL_MIN;
           EXPECT_NEAR(got[k], want[k], tol);
         }
@@ -67,9 +71,71 @@ TEST_P(ClassPosteriorKernelTest, ClassSumsMatchReference) {
   }
 }
 
+// Random dense values for the own-peak kernels: n entries of `classes` classes (the last one
+// without entries), each class at its own level (some thousands of nats below the others), a
+// class in three all -infinity, and scattered -infinity entries; one entry of offset (unaligned).
+struct ClassedValues {
+  std::vector<double> ll;
+  std::vector<uint16_t> cls;
+};
+ClassedValues RandomClassedValues(std::mt19937& rng, size_t n, size_t classes, double spread) {
+  std::vector<double> level(classes);
+  for (double& l : level) l = rng() % 3 == 0 ? -std::uniform_real_distribution<double>(500.0, 5000.0)(rng) : 0.0;
+  const size_t discarded = rng() % 3 == 0 ? rng() % classes : classes;  // all -infinity
+  std::normal_distribution<double> value(0.0, spread);
+  ClassedValues v{std::vector<double>(n + 1), std::vector<uint16_t>(n + 1)};
+  for (size_t i = 0; i < n + 1; ++i) {
+    const auto k = static_cast<uint16_t>(classes == 1 ? 0 : rng() % (classes - 1));
+    v.cls[i] = k;
+    v.ll[i] = k == discarded || rng() % 17 == 0 ? kNegInf : level[k] + value(rng);
+  }
+  return v;
+}
+
+TEST_P(ClassPosteriorKernelTest, ClassPeaksMatchReference) {
+  std::mt19937 rng(21);
+  for (size_t classes : {1, 2, 5, 8, 9, 17}) {
+    for (size_t n : {0, 1, 3, 7, 8, 9, 31, 64, 100, 4693}) {
+      const ClassedValues v = RandomClassedValues(rng, n, classes, 30.0);
+      std::vector<double> want(classes, -1.0), got(classes, -1.0);
+      ClassPeaksRef(v.ll.data() + 1, v.cls.data() + 1, n, classes, want.data());
+      ClassPeaks(v.ll.data() + 1, v.cls.data() + 1, n, classes, got.data());
+      EXPECT_EQ(got, want) << "classes=" << classes << " n=" << n;  // exact: maxima only
+      EXPECT_EQ(want[classes - 1], classes == 1 && n > 0 ? want[0] : kNegInf);
+    }
+  }
+}
+
+TEST_P(ClassPosteriorKernelTest, ClassSumsAboutShiftsMatchReference) {
+  std::mt19937 rng(22);
+  for (double spread : {3.0, 50.0, 800.0}) {
+    for (size_t classes : {1, 2, 5, 8, 9, 17}) {
+      for (size_t n : {1, 3, 8, 9, 31, 64, 100, 4693}) {
+        const ClassedValues v = RandomClassedValues(rng, n, classes, spread);
+        std::vector<double> peaks(classes), shifts(classes);
+        ClassPeaksRef(v.ll.data() + 1, v.cls.data() + 1, n, classes, peaks.data());
+        // Each class about its own peak (or a little above it); 0 for a class without values.
+        for (size_t k = 0; k < classes; ++k) shifts[k] = peaks[k] == kNegInf ? 0.0 : peaks[k] + (rng() % 2) * 0.7;
+        std::vector<double> want(classes, -1.0), got(classes, -1.0);
+        ClassExpSumsAboutShiftsRef(v.ll.data() + 1, v.cls.data() + 1, n, shifts.data(), classes, want.data());
+        ClassExpSumsAboutShifts(v.ll.data() + 1, v.cls.data() + 1, n, shifts.data(), classes, got.data());
+        for (size_t k = 0; k < classes; ++k) {
+          SCOPED_TRACE(testing::Message() << "spread=" << spread << " classes=" << classes << " n=" << n
+                                          << " k=" << k);
+          // About its own peak a class sums >= e^-0.7 unless it has no value: nothing flushes that counts.
+          if (peaks[k] != kNegInf) {
+            EXPECT_GE(want[k], std::exp(-0.7) * (1 - 1e-9));  // the shift rounded at ~5,000 nats
+          }
+          EXPECT_NEAR(got[k], want[k], double(n + 2) * DBL_EPSILON * want[k] + double(n) * DBL_MIN);
+        }
+      }
+    }
+  }
+}
+
 TEST_P(ClassPosteriorKernelTest, EmptyAndExactValues) {
   std::vector<double> sums(3, -1.0);
-  ClassExpSums(nullptr, nullptr, 0, 0.0, 3, sums.data());
+  EXPECT_EQ(ClassExpSums(nullptr, nullptr, 0, 0.0, 3, sums.data()), kNegInf);
   EXPECT_EQ(sums, std::vector<double>(3, 0.0));
   // exp(0) = 1 exactly and exp(-inf) = 0 on every target: the class of the maximum sums >= 1.
   const std::vector<double> ll = {-2.0, 0.0, kNegInf, 0.0, kNegInf};
@@ -109,8 +175,15 @@ TEST_P(ClassPosteriorKernelTest, ListedClassSumsMatchReference) {
           // Weight scales: none (no weights read), and ones that make terms of both signs.
           for (double scale : {0.0, 1e-3, 1.0, 7.5}) {
             std::vector<double> want(classes, -1.0), got(classes, -1.0), magnitude(classes, 0.0);
-            ListedClassExpSumsRef(ll.data() + 1, ids.data() + 1, n, table, shift, scale, classes, want.data());
-            ListedClassExpSums(ll.data() + 1, ids.data() + 1, n, table, shift, scale, classes, got.data());
+            std::vector<double> want_peaks(classes, -1.0), got_peaks(classes, -1.0);
+            const bool peaks = rng() % 2 == 0;  // with and without the classes' peaks
+            ListedClassExpSumsRef(ll.data() + 1, ids.data() + 1, n, table, shift, scale, classes, want.data(),
+                                  want_peaks.data());
+            ListedClassExpSums(ll.data() + 1, ids.data() + 1, n, table, shift, scale, classes, got.data(),
+                               peaks ? got_peaks.data() : nullptr);
+            if (peaks) {
+              EXPECT_EQ(got_peaks, want_peaks);  // exact: maxima only
+            }
             for (size_t j = 1; j <= n; ++j) {
               magnitude[cls[ids[j]]] += std::exp(ll[j] - shift) + scale * weight[ids[j]];
             }
@@ -120,6 +193,40 @@ TEST_P(ClassPosteriorKernelTest, ListedClassSumsMatchReference) {
               EXPECT_NEAR(got[k], want[k], double(n + 2) * DBL_EPSILON * magnitude[k] + double(n) * DBL_MIN);
             }
           }
+        }
+      }
+    }
+  }
+}
+
+// The listed form's sums each about its class's own shift, on lists of the own-peak cases'
+// values (classes far apart, a class all -infinity, one without entries).
+TEST_P(ClassPosteriorKernelTest, ListedClassSumsAboutShiftsMatchReference) {
+  std::mt19937 rng(23);
+  for (size_t classes : {1, 2, 5, 8, 9, 17}) {
+    for (size_t E : {1, 9, 300, 4693}) {
+      ClassedValues v = RandomClassedValues(rng, E, classes, 40.0);
+      v.cls.erase(v.cls.begin());  // exemplar i's class: cls[i]
+      const std::vector<double> table = ExemplarWeightClassTable(v.cls, {});
+      std::vector<uint32_t> order(E);
+      std::iota(order.begin(), order.end(), 0u);
+      for (size_t n : {size_t{0}, size_t{1}, size_t{7}, size_t{8}, size_t{9}, size_t{31}, E / 3, E}) {
+        if (n > E) continue;
+        std::shuffle(order.begin(), order.end(), rng);
+        std::vector<uint32_t> ids(order.begin(), order.begin() + n);
+        ids.insert(ids.begin(), 0u);
+        std::vector<double> ll(n + 1);
+        for (size_t j = 1; j <= n; ++j) ll[j] = v.ll[ids[j] + 1];  // the exemplar's value
+        std::vector<double> sums(classes), peaks(classes), shifts(classes);
+        ListedClassExpSumsRef(ll.data() + 1, ids.data() + 1, n, table, 0.0, 0.0, classes, sums.data(), peaks.data());
+        for (size_t k = 0; k < classes; ++k) shifts[k] = peaks[k] == kNegInf ? 0.0 : peaks[k];
+        std::vector<double> want(classes, -1.0), got(classes, -1.0);
+        ListedClassExpSumsAboutShiftsRef(ll.data() + 1, ids.data() + 1, n, table, shifts.data(), classes, want.data());
+        ListedClassExpSumsAboutShifts(ll.data() + 1, ids.data() + 1, n, table, shifts.data(), classes, got.data());
+        for (size_t k = 0; k < classes; ++k) {
+          SCOPED_TRACE(testing::Message() << "classes=" << classes << " E=" << E << " n=" << n << " k=" << k);
+          EXPECT_EQ(want[k] >= 1.0, peaks[k] != kNegInf);  // its peak adds exp(0) = 1
+          EXPECT_NEAR(got[k], want[k], double(n + 2) * DBL_EPSILON * want[k] + double(n) * DBL_MIN);
         }
       }
     }
