@@ -18,10 +18,26 @@
 // 300 listed); below that (listed exemplars that held most of the class's baseline mass lost
 // it) the class is summed directly, unlisted members by weight, listed ones by exp.
 //
+// kDense and kSurvivors (the full kernels, the bail-outs): one SIMD pass over the values
+// (ClassExpSums / ListedClassExpSums) about a shift sampled from the first 16 values, the pass
+// finding the true maximum beside the sums (one max per vector; kSurvivors: each class's peak,
+// one masked max per class and vector). The sample is a lower bound of the maximum; while the
+// maximum is at most 300 nats above it every exp is <= e^300 (sums < E e^300, no overflow,
+// linear scores < 1e200) and the precision is the same as about the maximum: each exp within
+// 1 ulp of std::exp wherever it is normal, and the trust rule below holds for any shift. Past
+// 300 nats (a sample far below the best, or all -infinity) the pass runs again about the
+// maximum. One read of the E values instead of two (KITTI: 37 KB a patch), the whole step being
+// that pass (~90% of it on KITTI's 100 patches of 02).
+//
 // Precision as kernels/class_posterior.h: exps within 1 ulp of std::exp, another summation
-// order than the scalar reference; a class whose sum about the overall maximum falls below
-// 1e-200 (where exps lose precision or flush) is summed about its own maximum, as the reference
-// does.
+// order than the scalar reference. A class whose sum about the shift falls below 1e-200 (exps
+// that lost precision or flushed, < 2.3e-308 each, so < E * 2.3e-308 in all: under 1e-100 of the
+// sum once it is >= 1e-200) is summed about its own maximum, as the reference does: a class
+// without exemplars gets -infinity at no cost; for kDense and kSurvivors the others take SIMD
+// passes (ClassPeaks, unless the survivors' peaks came with the sums; then
+// ClassExpSumsAboutShifts, each class about its own peak, where its sum is >= 1 and nothing that
+// counts flushes), only when some class with a value needs it; a class the bail-out discarded
+// whole (no survivor, peak -infinity) costs nothing. kSparse sums such a class from its members.
 #pragma once
 
 #include <cstdint>
@@ -49,9 +65,10 @@ class ClassLogSums {
 
   /// The class posterior of eqs. (1), (4) from `out`: the same as Compute() then
   /// PosteriorFromClassLogSums(priors, class_members, posterior), to rounding (~1e-15
-  /// relative). For kSparse with every counted class's sum trusted (>= 1e-200 about the shift)
-  /// it is linear, prior_k s_k / n_k normalised: no logarithm or exp per class (2K libm calls
-  /// and K exps fewer a patch).
+  /// relative). With every counted class's sum trusted (>= 1e-200 about the shift; a class
+  /// whose exemplars the bail-out all discarded counts for nothing) it is linear, prior_k s_k /
+  /// n_k normalised: no logarithm or exp per class (2K libm calls and K exps fewer a patch),
+  /// whatever the form.
   void Posterior(const LikelihoodOutput& out, std::span<const double> priors,
                  std::span<const uint32_t> class_members, std::span<double> posterior) const;
 

@@ -5,16 +5,20 @@
 // (kernels/likelihood_evaluator.h) straight from the kernel's list of exemplar ids.
 //
 // Cost model per observation of n exemplars and K classes, one vector of N lanes at a time: one
-// pass for the maximum (a load and a max per vector) and one for the sums (per vector: ~30
-// vector operations of exp, the lanes' classes and, per class, a compare and a masked add).
-// Dense form: the classes are the 16-bit ids, loaded and widened (two conversions). Listed form
-// (n listed ids): two gathers from one interleaved per-exemplar table (weight, class), which
-// share a cache line per exemplar, and one fused multiply-add taking the listed exemplars'
-// weights off their exps in the same accumulators; nothing is copied first. With K <= 8 one
-// pass holds every class's accumulators in registers; more classes take one pass per group of 8
-// (each recomputing the exps). KITTI (E = 4,691, K = 5, AVX-512): ~4.7 k vector operations,
-// against 4,691 scalar libm calls (~2.8 ns each). Listed, per vector of 8: ~12 ns on the shared
-// 2-vCPU AVX-512 machine (random model, 7 classes, ~300 listed: ~0.5 us of the 0.61 us posterior).
+// pass for the sums (per vector: ~25 vector operations of exp, the lanes' classes, one max for
+// the overall maximum and, per class, a compare and a masked add; the caller's shift is sampled,
+// kernels/class_log_sums.h, so no maximum pass comes first). Dense form: the classes are the
+// 16-bit ids, loaded and widened (one conversion). Listed form (n listed ids): two gathers from
+// one interleaved per-exemplar table (weight, class), which share a cache line per exemplar, and
+// one fused multiply-add taking the listed exemplars' weights off their exps in the same
+// accumulators; nothing is copied first; optionally each class's peak (one masked max per class).
+// With K <= 8 one pass holds every class's accumulators in registers; more classes take one pass
+// per group of 8 (each recomputing the exps). The own-peak passes (rare: a class > ~460 nats
+// below the others): ClassPeaks, a compare and a masked max per class and vector, then
+// ClassExpSumsAboutShifts, the sums' pass plus one select per class. KITTI (E = 4,693, K = 5,
+// AVX-512): ~590 vectors of ~40 operations, ~5 us a patch from memory on the shared 2-vCPU
+// machine (~1 ns an exemplar; 4,693 libm exps would take ~13 us). Listed, per vector of 8:
+// ~12 ns (random model, 7 classes, ~300 listed: ~0.5 us of the 0.61 us posterior).
 #pragma once
 
 #include <cstddef>
@@ -24,7 +28,8 @@
 
 namespace ul::kernels {
 
-/// Largest of x[0..n); -infinity when n == 0. The inputs hold no NaN.
+/// Largest of x[0..n); -infinity when n == 0. The inputs hold no NaN. Four chains of maxima (one
+/// would wait out Max's latency every vector).
 double MaxOfDoubles(const double* x, size_t n);
 /// Scalar reference of MaxOfDoubles.
 double MaxOfDoublesRef(const double* x, size_t n);
