@@ -287,7 +287,8 @@ BENCHMARK(BM_LikelihoodKernelKitti)
     ->Unit(benchmark::kMicrosecond);
 
 // The class posterior (eq. 4) alone on the same 100 patches and model as BM_LikelihoodKernelKitti:
-// each kernel's outputs (arg 0: simd_bailout, survivors or dense; sparse_exact, sparse) made once
+// each kernel's outputs (arg 0: simd_bailout, survivors or dense; sparse_exact, sparse; simd_full,
+// dense: all 4,693 exemplars) made once
 // beforehand, then ClassLogSums::Posterior per patch (eq. 4 from the output form), as
 // ExemplarClassifier runs it. Items = patches, CPU time.
 void BM_ClassPosteriorFromOutputKitti(benchmark::State& state) {
@@ -315,6 +316,7 @@ BENCHMARK(BM_ClassPosteriorFromOutputKitti)
     ->ArgName("kernel")
     ->Arg(static_cast<int>(kernels::LikelihoodKernel::kSimdBailout))
     ->Arg(static_cast<int>(kernels::LikelihoodKernel::kSparseExact))
+    ->Arg(static_cast<int>(kernels::LikelihoodKernel::kSimdFull))
     ->Unit(benchmark::kMicrosecond);
 
 // The floors under any exact per-exemplar inverted-index evaluation (bench/correction_floors.h) on the same

@@ -113,7 +113,7 @@ void KernelArgs(benchmark::internal::Benchmark* b) {
 BENCHMARK(BM_LikelihoodKernel)->Apply(KernelArgs);
 
 // The class posterior (eq. 4) alone, from outputs made once beforehand in the kernel's own form
-// (arg kernel: LikelihoodKernel; simd_bailout: survivors, sparse_exact: sparse), as the
+// (arg kernel: LikelihoodKernel; simd_bailout: survivors, sparse_exact: sparse, simd_full: dense), as the
 // classifier computes it: ClassLogSums::Posterior (uniform priors),
 // for the same 64 patches of the 2-level random model. Items = patches; set against
 // BM_LikelihoodKernel's rate of the same kernel.
@@ -149,6 +149,7 @@ BENCHMARK(BM_ClassPosteriorFromOutput)
     ->ArgName("kernel")
     ->Arg(int(LikelihoodKernel::kSimdBailout))
     ->Arg(int(LikelihoodKernel::kSparseExact))
+    ->Arg(int(LikelihoodKernel::kSimdFull))
     ->Unit(benchmark::kMicrosecond);
 
 }  // namespace
