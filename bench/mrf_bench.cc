@@ -287,11 +287,12 @@ BENCHMARK(BM_BuildKittiShapedWindow)->Unit(benchmark::kMillisecond);
 // A real window written by `urbanlabel label --dump-mrf DIR` (UL_BENCH_UAI=DIR/<seq>_<frame>.uai),
 // its per-edge UAI tables pooled back into the few distinct matrices the labeller built it from.
 // Arg: TrwsOptions::labels_every (1, the labeller's, reads labels off every iteration).
-void BM_TrwsDumpedWindow(benchmark::State& state) {
+// The window of UL_BENCH_UAI, or nullptr (the benchmark skipped) when it is not set.
+const mrf::PairwiseModel* DumpedWindow(benchmark::State& state) {
   const char* path = std::getenv("UL_BENCH_UAI");
   if (path == nullptr) {
     state.SkipWithError("set UL_BENCH_UAI to a window from `urbanlabel label --dump-mrf`");
-    return;
+    return nullptr;
   }
   static const mrf::PairwiseModel model = [&] {
     const mrf::PairwiseModel read = mrf::ReadUai(path).value();
@@ -309,6 +310,12 @@ void BM_TrwsDumpedWindow(benchmark::State& state) {
     }
     return pooled;
   }();
+  return &model;
+}
+void BM_TrwsDumpedWindow(benchmark::State& state) {
+  const mrf::PairwiseModel* dumped = DumpedWindow(state);
+  if (dumped == nullptr) return;
+  const mrf::PairwiseModel& model = *dumped;
   double energy = 0;
   for (auto _ : state) {
     auto r = mrf::SolveTrws(model, {.max_iterations = 10, .labels_every = int(state.range(0))});
@@ -326,10 +333,14 @@ BENCHMARK(BM_TrwsDumpedWindow)->Arg(1)->Arg(5)->Arg(10)->Unit(benchmark::kMillis
 // The pieces of one TRW-S iteration on the shaped KITTI window, each alone (CPU ms per call):
 // 0 forward pass, 1 backward pass, 2 labelling read off the messages, 3 ICM polish (5 sweeps).
 // Second arg: 1 = the 3-frame window, 0 = one frame (its messages fit in L2).
+// 4: building the padded layout (BuildMessageGraph). Second arg 2: the window of UL_BENCH_UAI.
 void BM_TrwsPiecesKittiShaped(benchmark::State& state) {
   const bool window = state.range(1) == 1;
+  const mrf::PairwiseModel* dumped = nullptr;
+  if (state.range(1) == 2 && (dumped = DumpedWindow(state)) == nullptr) return;
   const mrf::WindowMrf w = BuildShapedWindow(window ? 0 : 2, window ? 3 : 1, window).value();
-  const mrf::internal::MessageGraph g = mrf::internal::BuildMessageGraph(w.model);
+  const mrf::PairwiseModel& model = dumped != nullptr ? *dumped : w.model;
+  const mrf::internal::MessageGraph g = mrf::internal::BuildMessageGraph(model);
   std::vector<float> gamma(g.num_nodes);
   for (int i = 0; i < g.num_nodes; ++i) {
     gamma[i] = 1.0f / float(std::max({1, g.adj_mid[i] - g.adj_begin[i], g.adj_begin[i + 1] - g.adj_mid[i]}));
@@ -348,6 +359,7 @@ void BM_TrwsPiecesKittiShaped(benchmark::State& state) {
       case 0: mrf::internal::TrwsForwardPass(g, gamma.data(), msg.data()); break;
       case 1: benchmark::DoNotOptimize(mrf::internal::TrwsBackwardPass(g, gamma.data(), msg.data(), 0.0)); break;
       case 2: mrf::internal::ExtractStoredLabels(g, false, settled.data(), &labels); break;
+      case 4: benchmark::DoNotOptimize(mrf::internal::BuildMessageGraph(model)); break;
       default: {
         std::vector<int> x = labels;
         mrf::internal::PolishIcm(g, 5, &x, &scratch);
@@ -357,4 +369,4 @@ void BM_TrwsPiecesKittiShaped(benchmark::State& state) {
   }
   state.SetLabel(std::string("simd_target=") + simd::DispatchedTargetName());
 }
-BENCHMARK(BM_TrwsPiecesKittiShaped)->ArgsProduct({{0, 1, 2, 3}, {0, 1}})->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_TrwsPiecesKittiShaped)->ArgsProduct({{0, 1, 2, 3, 4}, {0, 1, 2}})->Unit(benchmark::kMicrosecond);

@@ -2,6 +2,7 @@
 // Padded, two-orientation layout of a pairwise model for the message-passing solvers.
 #include "engine/mrf/message_graph.h"
 
+#include <bit>
 #include <cstddef>
 #include <tuple>
 #include <utility>
@@ -68,20 +69,33 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
   // Pool offsets (in matrices of L x P) of forward[e] and backward[e], for the adjacency below.
   std::vector<int32_t> forward_offset(E), backward_offset(E);
   if (shared) {
-    // For matrix m: slot 2m rows-by-s, slot 2m+1 rows-by-t.
+    // For matrix m: its rows-by-s orientation, then its rows-by-t one unless that is the same
+    // (a symmetric matrix, as the windows' spatial and Potts ones are): the AVX-512 sends take
+    // a node's edges sixteen at a time when the pool has at most 32 oriented matrices
+    // (trws_passes.cc), and the labeller's weighted windows have ~18 symmetric ones.
+    std::vector<int32_t> slot_st(num_matrices), slot_ts(num_matrices);
     g.pool.assign(2 * num_matrices * lp, 0.0f);
+    int32_t slots = 0;
     for (size_t m = 0; m < num_matrices; ++m) {
-      write(int(m), false, g.pool.data() + 2 * m * lp);
-      write(int(m), true, g.pool.data() + (2 * m + 1) * lp);
+      float* st = g.pool.data() + size_t(slots) * lp;
+      write(int(m), false, st);
+      slot_st[m] = slots++;
+      float* ts = g.pool.data() + size_t(slots) * lp;
+      write(int(m), true, ts);
+      slot_ts[m] = std::equal(st, st + lp, ts, [](float x, float y) {
+                     return std::bit_cast<uint32_t>(x) == std::bit_cast<uint32_t>(y);
+                   })
+                       ? slot_st[m]
+                       : slots++;
     }
+    g.pool.resize(size_t(slots) * lp);
     for (size_t e = 0; e < E; ++e) {
       const Edge& edge = model.edges()[g.model_edge[e]];
-      const float* st = g.pool.data() + 2 * size_t(edge.matrix) * lp;
-      const float* ts = st + lp;
-      g.forward[e] = edge.s < edge.t ? st : ts;
-      g.backward[e] = edge.s < edge.t ? ts : st;
-      forward_offset[e] = 2 * edge.matrix + (edge.s < edge.t ? 0 : 1);
-      backward_offset[e] = 2 * edge.matrix + (edge.s < edge.t ? 1 : 0);
+      const bool s_first = edge.s < edge.t;
+      forward_offset[e] = s_first ? slot_st[size_t(edge.matrix)] : slot_ts[size_t(edge.matrix)];
+      backward_offset[e] = s_first ? slot_ts[size_t(edge.matrix)] : slot_st[size_t(edge.matrix)];
+      g.forward[e] = g.pool_matrix(forward_offset[e]);
+      g.backward[e] = g.pool_matrix(backward_offset[e]);
     }
   } else {
     // Forward matrices in internal order; backward ones in order of (b, a).

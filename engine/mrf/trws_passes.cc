@@ -195,21 +195,28 @@ struct EdgeLaneShuffles {
   }
 };
 
-// Per lane (edge) costs of a pool of at most 16 matrices: entries[r * 8 + c] lane m is entry
-// (r, c) of pool matrix m, so one permute by the lanes' matrix numbers gives every lane's entry.
+// Per lane (edge) costs of a pool of at most 32 oriented matrices: entries[r * 8 + c] lane m is
+// entry (r, c) of pool matrix m, so one two-source permute by the lanes' matrix numbers gives
+// every lane's entry (one shuffle uop, as a one-source permute).
 struct PoolEntries {
+  static constexpr size_t kMaxMatrices = 32;
   bool usable = false;
-  HWY_ALIGN float entries[64][16];
+  HWY_ALIGN float entries[64][kMaxMatrices];
   explicit PoolEntries(const MessageGraph& g) {
     const size_t lp = size_t(g.num_labels) * size_t(g.padded);
     const size_t matrices = lp == 0 ? 0 : g.pool.size() / lp;
-    usable = g.padded == 8 && matrices <= 16;
+    usable = g.padded == 8 && matrices <= kMaxMatrices;
     if (!usable) return;
     for (size_t rc = 0; rc < 64; ++rc) {
-      for (size_t m = 0; m < 16; ++m) {
+      for (size_t m = 0; m < kMaxMatrices; ++m) {
         entries[rc][m] = m < matrices && rc < lp ? g.pool[m * lp + rc] : 0.0f;
       }
     }
+  }
+  // Lane j: entry rc of matrix lane_matrix[j] (< 32).
+  HWY_INLINE V16 Lookup(size_t rc, __m512i lane_matrix) const {
+    return V16{_mm512_permutex2var_ps(_mm512_load_ps(entries[rc]), lane_matrix,
+                                      _mm512_load_ps(entries[rc] + 16))};
   }
 };
 
@@ -381,7 +388,7 @@ HWY_INLINE void SendAlong(const Flat& f, const Row<kNV>& scaled, int k, int end,
     };
     // Sixteen slots at a time, lanes = edges (at least kMinBlock: fewer are cheaper in pairs):
     // the costs broadcast when the slots share a matrix, else permuted from the pool's entries
-    // (when it has at most 16 matrices, else in pairs). A last block of n < 16 slots fills its
+    // (when it has at most 32 oriented matrices, else in pairs). A last block of n < 16 slots fills its
     // spare lanes with its first slot.
     constexpr int kMinBlock = 8;
     const D16 d;
@@ -406,12 +413,9 @@ HWY_INLINE void SendAlong(const Flat& f, const Row<kNV>& scaled, int k, int end,
         SendSixteen<kL>(edge, n, [&](int rc) { return hn::Set(d, M[rc]); }, scaled.v[0], L,
                         lanes.sixteen, msg, mins);
       } else if (lanes.pool.usable) {
-        const auto lane_matrix = hn::IndicesFromVec(d, matrix);
+        const __m512i lane_matrix = matrix.raw;
         SendSixteen<kL>(
-            edge, n,
-            [&](int rc) {
-              return hn::TableLookupLanes(hn::Load(d, lanes.pool.entries[rc]), lane_matrix);
-            },
+            edge, n, [&](int rc) { return lanes.pool.Lookup(size_t(rc), lane_matrix); },
             scaled.v[0], L, lanes.sixteen, msg, mins);
       } else {
         send_pairs(k + n);

@@ -20,9 +20,10 @@ namespace {
 
 // A random model with `matrices` shared matrices (0: one per edge, as MakeRandomModel gives).
 // With `ordered`, every edge (s, t) has s < t, so a node's edges with one matrix share one
-// orientation of it.
+// orientation of it. With `symmetric`, the shared matrices are symmetric (as the labeller's
+// spatial and Potts ones), so the layout keeps one orientation of each.
 PairwiseModel Model(int nodes, int labels, int edges, int matrices, uint64_t seed,
-                    int locality = 20, bool ordered = false) {
+                    int locality = 20, bool ordered = false, bool symmetric = false) {
   const PairwiseModel general = MakeRandomModel({.num_nodes = nodes, .num_labels = labels,
                                                  .num_edges = edges, .locality = locality,
                                                  .seed = seed});
@@ -33,7 +34,11 @@ PairwiseModel Model(int nodes, int labels, int edges, int matrices, uint64_t see
   }
   for (int m = 0; m < matrices; ++m) {
     const auto costs = general.matrix(m);
-    EXPECT_EQ(shared.AddMatrix({costs.begin(), costs.end()}).value(), m);
+    std::vector<float> matrix(costs.begin(), costs.end());
+    for (int r = 0; symmetric && r < labels; ++r) {
+      for (int c = 0; c < r; ++c) matrix[size_t(r) * labels + c] = matrix[size_t(c) * labels + r];
+    }
+    EXPECT_EQ(shared.AddMatrix(matrix).value(), m);
   }
   for (size_t e = 0; e < general.num_edges(); ++e) {
     const Edge& edge = general.edges()[e];
@@ -101,20 +106,57 @@ TEST(MrfTrwsPasses, VectorPassesMatchReferenceOnEveryTarget) {
 
 // Nodes with dozens of edges each way, as KITTI windows have: the AVX-512 passes send sixteen
 // edges at once (lanes = edges) with one shared matrix (every block of sixteen when the edges
-// are ordered) or mixed ones (a pool of at most 16 oriented matrices), the others in pairs
-// (one matrix per edge: 0, or 9 shared, 18 oriented).
+// are ordered) or mixed ones (a pool of at most 32 oriented matrices: 9 or 16 shared, 18 or
+// 32 oriented; 17 or 30 symmetric ones, one orientation each), the others in pairs (one matrix
+// per edge: 0, or 17 shared, 34 oriented).
 TEST(MrfTrwsPasses, DenseNodesMatchReferenceOnEveryTarget) {
   TargetGuard guard;
+  struct Pool {
+    int matrices;
+    bool symmetric;
+  };
+  const Pool kPools[] = {{0, false},  {1, false},  {2, false}, {3, false}, {9, false},
+                         {16, false}, {17, false}, {17, true}, {30, true}};
   for (const std::string& target : simd::AvailableTargetNames()) {
     ASSERT_TRUE(simd::ForceTarget(target));
     for (const int labels : {1, 2, 5, 7, 8}) {
-      for (const int matrices : {0, 1, 2, 3, 9}) {
+      for (const Pool& pool : kPools) {
         for (const bool ordered : {true, false}) {
           SCOPED_TRACE(target + " L " + std::to_string(labels) + " matrices " +
-                       std::to_string(matrices) + " ordered " + std::to_string(ordered));
-          ExpectPassesMatchReference(Model(120, labels, 3000, matrices, 7 * labels + matrices,
-                                           /*locality=*/0, ordered));
+                       std::to_string(pool.matrices) + " symmetric " +
+                       std::to_string(pool.symmetric) + " ordered " + std::to_string(ordered));
+          ExpectPassesMatchReference(Model(120, labels, 3000, pool.matrices,
+                                           7 * labels + pool.matrices, /*locality=*/0, ordered,
+                                           pool.symmetric));
         }
+      }
+    }
+  }
+}
+
+// A symmetric shared matrix is laid out once (both orientations the same slot), any other
+// twice, and every edge's matrices are the model's in its two orientations.
+TEST(MrfTrwsPasses, LayoutKeepsOneOrientationOfSymmetricMatrices) {
+  for (const bool symmetric : {false, true}) {
+    SCOPED_TRACE("symmetric " + std::to_string(symmetric));
+    const int L = 5, P = internal::PaddedLabels(L);
+    const PairwiseModel model = Model(40, L, 200, 3, 11, 20, false, symmetric);
+    const internal::MessageGraph g = internal::BuildMessageGraph(model);
+    EXPECT_EQ(g.pool.size(), size_t(symmetric ? 3 : 6) * L * P);
+    for (size_t e = 0; e < g.a.size(); ++e) {
+      const Edge& edge = model.edges()[size_t(g.model_edge[e])];
+      const auto m = model.matrix(edge.matrix);
+      for (int r = 0; r < L; ++r) {
+        for (int c = 0; c < L; ++c) {
+          // forward[e]: rows by the lower node's label; backward[e] its transpose.
+          const float st = m[size_t(r) * L + c];
+          const float want = edge.s < edge.t ? st : m[size_t(c) * L + r];
+          ASSERT_EQ(g.forward[e][r * P + c], want);
+          ASSERT_EQ(g.backward[e][c * P + r], want);
+        }
+      }
+      if (symmetric) {
+        EXPECT_EQ(g.forward[e], g.backward[e]);
       }
     }
   }
