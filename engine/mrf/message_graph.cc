@@ -13,18 +13,22 @@ namespace {
 
 // Reorders `order` (indices into `ends`, node ids in [0, N)) by (first, second), keeping equal
 // pairs in their order: what std::stable_sort with pair comparison gives, as two stable counting
-// passes (by second, then by first), O(E + N) instead of O(E log E).
+// passes (by second, then by first), O(E + N) instead of O(E log E). The passes' counts, how many
+// pairs have each node as first and as second end, go to *first_count and *second_count.
 void StableSortByEnds(const std::vector<std::pair<int32_t, int32_t>>& ends, int N,
-                      std::vector<int32_t>* order) {
+                      std::vector<int32_t>* order, std::vector<int32_t>* first_count,
+                      std::vector<int32_t>* second_count) {
   std::vector<int32_t> count(size_t(N) + 1), tmp(order->size());
-  auto pass = [&](auto key, const std::vector<int32_t>& in, std::vector<int32_t>* out) {
+  auto pass = [&](auto key, const std::vector<int32_t>& in, std::vector<int32_t>* out,
+                  std::vector<int32_t>* counts) {
     std::fill(count.begin(), count.end(), 0);
     for (int32_t x : in) ++count[size_t(key(x)) + 1];
+    counts->assign(count.begin() + 1, count.end());
     for (int i = 0; i < N; ++i) count[size_t(i) + 1] += count[size_t(i)];
     for (int32_t x : in) (*out)[size_t(count[size_t(key(x))]++)] = x;
   };
-  pass([&](int32_t x) { return ends[x].second; }, *order, &tmp);
-  pass([&](int32_t x) { return ends[x].first; }, tmp, order);
+  pass([&](int32_t x) { return ends[x].second; }, *order, &tmp, second_count);
+  pass([&](int32_t x) { return ends[x].first; }, tmp, order, first_count);
 }
 
 }  // namespace
@@ -48,7 +52,9 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
     ends[e] = {std::min(edge.s, edge.t), std::max(edge.s, edge.t)};
     g.model_edge[e] = int32_t(e);
   }
-  StableSortByEnds(ends, N, &g.model_edge);
+  // Node i has higher_count[i] edges to higher nodes (as a), lower_count[i] to lower ones.
+  std::vector<int32_t> higher_count, lower_count;
+  StableSortByEnds(ends, N, &g.model_edge, &higher_count, &lower_count);
   g.a.resize(E);
   g.b.resize(E);
   for (size_t e = 0; e < E; ++e) std::tie(g.a[e], g.b[e]) = ends[g.model_edge[e]];
@@ -104,7 +110,8 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
     for (size_t e = 0; e < E; ++e) by_b[e] = int32_t(e);
     std::vector<std::pair<int32_t, int32_t>> flipped(E);
     for (size_t e = 0; e < E; ++e) flipped[e] = {g.b[e], g.a[e]};
-    StableSortByEnds(flipped, N, &by_b);
+    std::vector<int32_t> unused_first, unused_second;
+    StableSortByEnds(flipped, N, &by_b, &unused_first, &unused_second);
     for (size_t e = 0; e < E; ++e) {
       const Edge& edge = model.edges()[g.model_edge[e]];
       float* fwd = g.pool.data() + e * lp;
@@ -122,25 +129,18 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
     }
   }
 
-  std::vector<int32_t> lower_count(N, 0), higher_count(N, 0);
-  for (size_t e = 0; e < E; ++e) {
-    ++higher_count[g.a[e]];
-    ++lower_count[g.b[e]];
-  }
   g.adj_begin.assign(N + 1, 0);
   g.adj_mid.assign(N, 0);
   for (int i = 0; i < N; ++i) g.adj_begin[i + 1] = g.adj_begin[i] + lower_count[i] + higher_count[i];
-  std::vector<int32_t> lo(N), hi(N);
-  for (int i = 0; i < N; ++i) {
-    g.adj_mid[i] = g.adj_begin[i] + lower_count[i];
-    lo[i] = g.adj_begin[i];
-    hi[i] = g.adj_mid[i];
-  }
+  for (int i = 0; i < N; ++i) g.adj_mid[i] = g.adj_begin[i] + lower_count[i];
   g.adj.resize(g.adj_begin[N]);
-  for (size_t e = 0; e < E; ++e) {
-    g.adj[lo[g.b[e]]++] = int32_t(e);
-    g.adj[hi[g.a[e]]++] = int32_t(e);
+  // Node i's edges to higher nodes are the run of internal edges with a == i, in order (a
+  // counter per node incremented edge by edge would wait on itself along the run).
+  for (int i = 0, e = 0; i < N; ++i) {
+    for (int j = 0; j < higher_count[i]; ++j) g.adj[size_t(g.adj_mid[i] + j)] = e++;
   }
+  std::vector<int32_t> lo(g.adj_begin.begin(), g.adj_begin.end() - 1);
+  for (size_t e = 0; e < E; ++e) g.adj[size_t(lo[g.b[e]]++)] = int32_t(e);
 
   g.adj_other.resize(g.adj.size());
   g.adj_send.resize(g.adj.size());
