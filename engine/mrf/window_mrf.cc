@@ -56,10 +56,14 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
   // always (matrices 0 and 1, as before scales existed), the others when an edge first needs one;
   // a flat table of ids, as every edge of a weighted window looks its matrix up.
   std::vector<int> matrix_ids(size_t(2) * (kTemporalScaleSteps + 1) * kNumPairScaleLevels, -1);
+  const auto id_of = [&](bool temporal_edge, int step, int level) -> int& {
+    return matrix_ids[(size_t(temporal_edge) * (kTemporalScaleSteps + 1) + size_t(step)) *
+                          kNumPairScaleLevels +
+                      size_t(level - kMinPairScaleLevel)];
+  };
+  // The edges look their ids up in id_of and come here only for a matrix not made yet.
   const auto matrix_of = [&](bool temporal_edge, int step, int level) -> Result<int> {
-    int& id = matrix_ids[(size_t(temporal_edge) * (kTemporalScaleSteps + 1) + size_t(step)) *
-                             kNumPairScaleLevels +
-                         size_t(level - kMinPairScaleLevel)];
+    int& id = id_of(temporal_edge, step, level);
     if (id >= 0) return id;
     std::vector<float> scaled(temporal_edge ? potentials.temporal : potentials.spatial);
     if (step != kTemporalScaleSteps || level != 0) {
@@ -117,7 +121,11 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
     edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
     for (auto [a, b] : edges) {
       const int32_t s = w.node(int32_t(f), a), t = w.node(int32_t(f), b);
-      UL_ASSIGN_OR_RETURN(const int spatial, matrix_of(false, kTemporalScaleSteps, level_of(s, t)));
+      const int level = level_of(s, t);
+      int spatial = id_of(false, kTemporalScaleSteps, level);
+      if (spatial < 0) {
+        UL_ASSIGN_OR_RETURN(spatial, matrix_of(false, kTemporalScaleSteps, level));
+      }
       UL_RETURN_IF_ERROR(w.model.AddEdge(s, t, spatial));
     }
     w.num_spatial_edges += edges.size();
@@ -149,7 +157,11 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
       const int step = set.scales.empty() ? kTemporalScaleSteps : TemporalScaleStep(set.scales[l]);
       if (step == 0) continue;
       const int32_t s = w.node(set.earlier, link.earlier), t = w.node(set.later, link.later);
-      UL_ASSIGN_OR_RETURN(const int temporal_id, matrix_of(true, step, level_of(s, t)));
+      const int level = level_of(s, t);
+      int temporal_id = id_of(true, step, level);
+      if (temporal_id < 0) {
+        UL_ASSIGN_OR_RETURN(temporal_id, matrix_of(true, step, level));
+      }
       UL_RETURN_IF_ERROR(w.model.AddEdge(s, t, temporal_id));
       ++w.num_temporal_edges;
     }
