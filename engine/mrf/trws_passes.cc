@@ -291,9 +291,12 @@ HWY_INLINE void SendSixteen(const int32_t* HWY_RESTRICT edge, int n, CostFn cost
 }
 #endif
 
-// SumRowsRef (message_graph.h) in vectors: four chains of adds in flight.
-template <size_t kNV, typename RowFn>
-HWY_INLINE Row<kNV> SumRows(const float* HWY_RESTRICT u, int begin, int end, RowFn row) {
+// SumRowsRef (message_graph.h) in vectors, four chains of adds in flight, with the rows of the
+// slots before `split` from first(k) and the others from second(k): no choice per slot where a
+// labelling takes the rows of labelled neighbours from matrices and the others from messages.
+template <size_t kNV, typename FirstFn, typename SecondFn>
+HWY_INLINE Row<kNV> SumRowsSplit(const float* HWY_RESTRICT u, int begin, int split, int end,
+                                 FirstFn first, SecondFn second) {
   static_assert(kSumChains == 4);
   const D d;
   Row<kNV> s[kSumChains];
@@ -301,11 +304,26 @@ HWY_INLINE Row<kNV> SumRows(const float* HWY_RESTRICT u, int begin, int end, Row
     for (size_t j = 0; j < kNV; ++j) r.v[j] = hn::Zero(d);
   }
   int k = begin;
-  for (; k + kSumChains <= end; k += kSumChains) {
+  for (; k + kSumChains <= split; k += kSumChains) {
+    AddRow(first(k), &s[0]);
+    AddRow(first(k + 1), &s[1]);
+    AddRow(first(k + 2), &s[2]);
+    AddRow(first(k + 3), &s[3]);
+  }
+  // The group of four that `split` falls in (slot k + j is in chain j).
+  auto row = [&](int slot) { return slot < split ? first(slot) : second(slot); };
+  if (k + kSumChains <= end) {
     AddRow(row(k), &s[0]);
     AddRow(row(k + 1), &s[1]);
     AddRow(row(k + 2), &s[2]);
     AddRow(row(k + 3), &s[3]);
+    k += kSumChains;
+    for (; k + kSumChains <= end; k += kSumChains) {
+      AddRow(second(k), &s[0]);
+      AddRow(second(k + 1), &s[1]);
+      AddRow(second(k + 2), &s[2]);
+      AddRow(second(k + 3), &s[3]);
+    }
   }
   for (int j = 0; k < end; ++k, ++j) AddRow(row(k), &s[j]);
   Row<kNV> out = LoadRow<kNV>(u);
@@ -314,6 +332,12 @@ HWY_INLINE Row<kNV> SumRows(const float* HWY_RESTRICT u, int begin, int end, Row
                                          hn::Add(s[2].v[j], s[3].v[j])));
   }
   return out;
+}
+
+// All rows from row(k).
+template <size_t kNV, typename RowFn>
+HWY_INLINE Row<kNV> SumRows(const float* HWY_RESTRICT u, int begin, int end, RowFn row) {
+  return SumRowsSplit<kNV>(u, begin, end, end, row, row);
 }
 
 // The graph's arrays as plain pointers, read once per pass: the compiler cannot keep vector
@@ -476,21 +500,21 @@ HWY_INLINE int ArgMinOf(const Row<kNV>& r, int L) {
   return ArgMin(row, L);
 }
 
-template <size_t kNV>
-void ExtractT(const MessageGraph& g, bool descending, const float* HWY_RESTRICT msg,
-              int* HWY_RESTRICT x) {
+template <size_t kNV, bool kDescending>
+void ExtractT(const MessageGraph& g, const float* HWY_RESTRICT msg, int* HWY_RESTRICT x) {
   constexpr size_t P = kNV * kLanes;
   const Flat f(g);
   const int N = g.num_nodes, L = g.num_labels;
+  // Edges to nodes labelled before i: the true costs; the others: their messages. Ascending,
+  // those are the edges to lower nodes (the slots before mid), descending the others.
+  const auto cost = [&](int k) { return f.matrix(f.read[k]) + size_t(x[f.other[k]]) * P; };
+  const auto message = [&](int k) { return msg + size_t(f.edge[k]) * P; };
   for (int n = 0; n < N; ++n) {
-    const int i = descending ? N - 1 - n : n;
-    const int mid = f.mid[i];
+    const int i = kDescending ? N - 1 - n : n;
+    const float* u = f.unary + size_t(i) * P;
     const Row<kNV> acc =
-        SumRows<kNV>(f.unary + size_t(i) * P, f.begin[i], f.begin[i + 1], [&](int k) {
-          // Edges to nodes labelled before i: the true costs; the others: their messages.
-          return (k < mid) != descending ? f.matrix(f.read[k]) + size_t(x[f.other[k]]) * P
-                                         : msg + size_t(f.edge[k]) * P;
-        });
+        kDescending ? SumRowsSplit<kNV>(u, f.begin[i], f.mid[i], f.begin[i + 1], message, cost)
+                    : SumRowsSplit<kNV>(u, f.begin[i], f.mid[i], f.begin[i + 1], cost, message);
     x[i] = ArgMinOf(acc, L);
   }
 }
@@ -572,7 +596,13 @@ double BackwardImpl(const MessageGraph& g, const float* gamma, float* msg, doubl
   return done ? out : TrwsBackwardPassRef(g, gamma, msg, bound);
 }
 void ExtractImpl(const MessageGraph& g, bool descending, const float* msg, int* x) {
-  WithRowWidth(g.padded, [&](auto nv) { ExtractT<decltype(nv)::value>(g, descending, msg, x); });
+  WithRowWidth(g.padded, [&](auto nv) {
+    if (descending) {
+      ExtractT<decltype(nv)::value, true>(g, msg, x);
+    } else {
+      ExtractT<decltype(nv)::value, false>(g, msg, x);
+    }
+  });
 }
 void IcmImpl(const MessageGraph& g, int sweeps, int* x, uint8_t* stale) {
   WithRowWidth(g.padded, [&](auto nv) { IcmT<decltype(nv)::value>(g, sweeps, x, stale); });
