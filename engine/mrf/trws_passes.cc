@@ -13,6 +13,7 @@
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "engine/mrf/trws_passes.cc"
 #include "hwy/foreach_target.h"  // IWYU pragma: keep (re-includes this file)
+#include "hwy/cache_control.h"
 #include "hwy/highway.h"
 
 HWY_BEFORE_NAMESPACE();
@@ -486,6 +487,14 @@ double BackwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* 
       b.v[j] = hn::IfThenElse(lanes.labels.m[j], hn::Sub(b.v[j], vmin), b.v[j]);
     }
     bound += dmin;
+    // Node i - 1's messages from lower nodes were written in the forward pass, most of them out
+    // of L2 by now (a KITTI window's messages are 3 MB): fetched while i sends. One prefetch
+    // every second slot (measured on the KITTI window: backward pass 0.94x; every slot 0.97x).
+    if (i > 0) {
+      for (int k = f.begin[i - 1]; k < f.mid[i - 1]; k += 2) {
+        hwy::Prefetch(msg + size_t(f.edge[k]) * (kNV * kLanes));
+      }
+    }
     SendAlong<kNV, kL, true>(f, Scale(b, gamma[i]), f.begin[i], f.mid[i], L, lanes, msg, &bound);
   }
   return bound;
