@@ -21,7 +21,8 @@ struct MessageGraph {
   int padded = 0;      ///< P >= L
   /// Edges renumbered in order of (a, b) with a < b, so the forward pass streams through them.
   /// forward[e] is L x P (rows: label of a, columns: label of b), backward[e] L x P the
-  /// transpose; padding columns are 0. Shared model matrices stay shared; models with a matrix
+  /// transpose; padding columns are 0. Shared model matrices stay shared, a symmetric one in one
+  /// orientation (forward[e] == backward[e]: the pool stays small); models with a matrix
   /// per edge get their forward matrices laid out in forward-pass order and their backward ones
   /// in backward-pass order, since the passes are bound by streaming them from memory.
   std::vector<int32_t> a, b;
