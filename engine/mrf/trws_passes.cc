@@ -13,6 +13,7 @@
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "engine/mrf/trws_passes.cc"
 #include "hwy/foreach_target.h"  // IWYU pragma: keep (re-includes this file)
+#include "hwy/cache_control.h"
 #include "hwy/highway.h"
 
 HWY_BEFORE_NAMESPACE();
@@ -195,21 +196,28 @@ struct EdgeLaneShuffles {
   }
 };
 
-// Per lane (edge) costs of a pool of at most 16 matrices: entries[r * 8 + c] lane m is entry
-// (r, c) of pool matrix m, so one permute by the lanes' matrix numbers gives every lane's entry.
+// Per lane (edge) costs of a pool of at most 32 oriented matrices: entries[r * 8 + c] lane m is
+// entry (r, c) of pool matrix m, so one two-source permute by the lanes' matrix numbers gives
+// every lane's entry (one shuffle uop, as a one-source permute).
 struct PoolEntries {
+  static constexpr size_t kMaxMatrices = 32;
   bool usable = false;
-  HWY_ALIGN float entries[64][16];
+  HWY_ALIGN float entries[64][kMaxMatrices];
   explicit PoolEntries(const MessageGraph& g) {
     const size_t lp = size_t(g.num_labels) * size_t(g.padded);
     const size_t matrices = lp == 0 ? 0 : g.pool.size() / lp;
-    usable = g.padded == 8 && matrices <= 16;
+    usable = g.padded == 8 && matrices <= kMaxMatrices;
     if (!usable) return;
     for (size_t rc = 0; rc < 64; ++rc) {
-      for (size_t m = 0; m < 16; ++m) {
+      for (size_t m = 0; m < kMaxMatrices; ++m) {
         entries[rc][m] = m < matrices && rc < lp ? g.pool[m * lp + rc] : 0.0f;
       }
     }
+  }
+  // Lane j: entry rc of matrix lane_matrix[j] (< 32).
+  HWY_INLINE V16 Lookup(size_t rc, __m512i lane_matrix) const {
+    return V16{_mm512_permutex2var_ps(_mm512_load_ps(entries[rc]), lane_matrix,
+                                      _mm512_load_ps(entries[rc] + 16))};
   }
 };
 
@@ -284,9 +292,12 @@ HWY_INLINE void SendSixteen(const int32_t* HWY_RESTRICT edge, int n, CostFn cost
 }
 #endif
 
-// SumRowsRef (message_graph.h) in vectors: four chains of adds in flight.
-template <size_t kNV, typename RowFn>
-HWY_INLINE Row<kNV> SumRows(const float* HWY_RESTRICT u, int begin, int end, RowFn row) {
+// SumRowsRef (message_graph.h) in vectors, four chains of adds in flight, with the rows of the
+// slots before `split` from first(k) and the others from second(k): no choice per slot where a
+// labelling takes the rows of labelled neighbours from matrices and the others from messages.
+template <size_t kNV, typename FirstFn, typename SecondFn>
+HWY_INLINE Row<kNV> SumRowsSplit(const float* HWY_RESTRICT u, int begin, int split, int end,
+                                 FirstFn first, SecondFn second) {
   static_assert(kSumChains == 4);
   const D d;
   Row<kNV> s[kSumChains];
@@ -294,11 +305,26 @@ HWY_INLINE Row<kNV> SumRows(const float* HWY_RESTRICT u, int begin, int end, Row
     for (size_t j = 0; j < kNV; ++j) r.v[j] = hn::Zero(d);
   }
   int k = begin;
-  for (; k + kSumChains <= end; k += kSumChains) {
+  for (; k + kSumChains <= split; k += kSumChains) {
+    AddRow(first(k), &s[0]);
+    AddRow(first(k + 1), &s[1]);
+    AddRow(first(k + 2), &s[2]);
+    AddRow(first(k + 3), &s[3]);
+  }
+  // The group of four that `split` falls in (slot k + j is in chain j).
+  auto row = [&](int slot) { return slot < split ? first(slot) : second(slot); };
+  if (k + kSumChains <= end) {
     AddRow(row(k), &s[0]);
     AddRow(row(k + 1), &s[1]);
     AddRow(row(k + 2), &s[2]);
     AddRow(row(k + 3), &s[3]);
+    k += kSumChains;
+    for (; k + kSumChains <= end; k += kSumChains) {
+      AddRow(second(k), &s[0]);
+      AddRow(second(k + 1), &s[1]);
+      AddRow(second(k + 2), &s[2]);
+      AddRow(second(k + 3), &s[3]);
+    }
   }
   for (int j = 0; k < end; ++k, ++j) AddRow(row(k), &s[j]);
   Row<kNV> out = LoadRow<kNV>(u);
@@ -307,6 +333,12 @@ HWY_INLINE Row<kNV> SumRows(const float* HWY_RESTRICT u, int begin, int end, Row
                                          hn::Add(s[2].v[j], s[3].v[j])));
   }
   return out;
+}
+
+// All rows from row(k).
+template <size_t kNV, typename RowFn>
+HWY_INLINE Row<kNV> SumRows(const float* HWY_RESTRICT u, int begin, int end, RowFn row) {
+  return SumRowsSplit<kNV>(u, begin, end, end, row, row);
 }
 
 // The graph's arrays as plain pointers, read once per pass: the compiler cannot keep vector
@@ -381,7 +413,7 @@ HWY_INLINE void SendAlong(const Flat& f, const Row<kNV>& scaled, int k, int end,
     };
     // Sixteen slots at a time, lanes = edges (at least kMinBlock: fewer are cheaper in pairs):
     // the costs broadcast when the slots share a matrix, else permuted from the pool's entries
-    // (when it has at most 16 matrices, else in pairs). A last block of n < 16 slots fills its
+    // (when it has at most 32 oriented matrices, else in pairs). A last block of n < 16 slots fills its
     // spare lanes with its first slot.
     constexpr int kMinBlock = 8;
     const D16 d;
@@ -406,12 +438,9 @@ HWY_INLINE void SendAlong(const Flat& f, const Row<kNV>& scaled, int k, int end,
         SendSixteen<kL>(edge, n, [&](int rc) { return hn::Set(d, M[rc]); }, scaled.v[0], L,
                         lanes.sixteen, msg, mins);
       } else if (lanes.pool.usable) {
-        const auto lane_matrix = hn::IndicesFromVec(d, matrix);
+        const __m512i lane_matrix = matrix.raw;
         SendSixteen<kL>(
-            edge, n,
-            [&](int rc) {
-              return hn::TableLookupLanes(hn::Load(d, lanes.pool.entries[rc]), lane_matrix);
-            },
+            edge, n, [&](int rc) { return lanes.pool.Lookup(size_t(rc), lane_matrix); },
             scaled.v[0], L, lanes.sixteen, msg, mins);
       } else {
         send_pairs(k + n);
@@ -458,6 +487,14 @@ double BackwardT(const MessageGraph& g, const float* HWY_RESTRICT gamma, float* 
       b.v[j] = hn::IfThenElse(lanes.labels.m[j], hn::Sub(b.v[j], vmin), b.v[j]);
     }
     bound += dmin;
+    // Node i - 1's messages from lower nodes were written in the forward pass, most of them out
+    // of L2 by now (a KITTI window's messages are 3 MB): fetched while i sends. One prefetch
+    // every second slot (measured on the KITTI window: backward pass 0.94x; every slot 0.97x).
+    if (i > 0) {
+      for (int k = f.begin[i - 1]; k < f.mid[i - 1]; k += 2) {
+        hwy::Prefetch(msg + size_t(f.edge[k]) * (kNV * kLanes));
+      }
+    }
     SendAlong<kNV, kL, true>(f, Scale(b, gamma[i]), f.begin[i], f.mid[i], L, lanes, msg, &bound);
   }
   return bound;
@@ -472,21 +509,21 @@ HWY_INLINE int ArgMinOf(const Row<kNV>& r, int L) {
   return ArgMin(row, L);
 }
 
-template <size_t kNV>
-void ExtractT(const MessageGraph& g, bool descending, const float* HWY_RESTRICT msg,
-              int* HWY_RESTRICT x) {
+template <size_t kNV, bool kDescending>
+void ExtractT(const MessageGraph& g, const float* HWY_RESTRICT msg, int* HWY_RESTRICT x) {
   constexpr size_t P = kNV * kLanes;
   const Flat f(g);
   const int N = g.num_nodes, L = g.num_labels;
+  // Edges to nodes labelled before i: the true costs; the others: their messages. Ascending,
+  // those are the edges to lower nodes (the slots before mid), descending the others.
+  const auto cost = [&](int k) { return f.matrix(f.read[k]) + size_t(x[f.other[k]]) * P; };
+  const auto message = [&](int k) { return msg + size_t(f.edge[k]) * P; };
   for (int n = 0; n < N; ++n) {
-    const int i = descending ? N - 1 - n : n;
-    const int mid = f.mid[i];
+    const int i = kDescending ? N - 1 - n : n;
+    const float* u = f.unary + size_t(i) * P;
     const Row<kNV> acc =
-        SumRows<kNV>(f.unary + size_t(i) * P, f.begin[i], f.begin[i + 1], [&](int k) {
-          // Edges to nodes labelled before i: the true costs; the others: their messages.
-          return (k < mid) != descending ? f.matrix(f.read[k]) + size_t(x[f.other[k]]) * P
-                                         : msg + size_t(f.edge[k]) * P;
-        });
+        kDescending ? SumRowsSplit<kNV>(u, f.begin[i], f.mid[i], f.begin[i + 1], message, cost)
+                    : SumRowsSplit<kNV>(u, f.begin[i], f.mid[i], f.begin[i + 1], cost, message);
     x[i] = ArgMinOf(acc, L);
   }
 }
@@ -568,7 +605,13 @@ double BackwardImpl(const MessageGraph& g, const float* gamma, float* msg, doubl
   return done ? out : TrwsBackwardPassRef(g, gamma, msg, bound);
 }
 void ExtractImpl(const MessageGraph& g, bool descending, const float* msg, int* x) {
-  WithRowWidth(g.padded, [&](auto nv) { ExtractT<decltype(nv)::value>(g, descending, msg, x); });
+  WithRowWidth(g.padded, [&](auto nv) {
+    if (descending) {
+      ExtractT<decltype(nv)::value, true>(g, msg, x);
+    } else {
+      ExtractT<decltype(nv)::value, false>(g, msg, x);
+    }
+  });
 }
 void IcmImpl(const MessageGraph& g, int sweeps, int* x, uint8_t* stale) {
   WithRowWidth(g.padded, [&](auto nv) { IcmT<decltype(nv)::value>(g, sweeps, x, stale); });
