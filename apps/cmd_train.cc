@@ -104,7 +104,9 @@ int RunTrain(const TrainArgs& args) {
 }
 
 const CommandRegistrar kTrain{
-    "train", "Learn a model (vocabulary, Chow-Liu tree, exemplars, MRF counts) from labelled drives",
+    "train",
+    "Learn a model (vocabulary, Chow-Liu tree, exemplars, MRF counts) from labelled drives, or add drives to one "
+    "(--extend)",
     [](CLI::App* sub) {
       auto args = std::make_shared<TrainArgs>();
       sub->add_option("--data", args->data, "KITTI-layout root (holds sequences/)")->capture_default_str();
