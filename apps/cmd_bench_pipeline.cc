@@ -1,6 +1,8 @@
 // apps/cmd_bench_pipeline.cc
 // `urbanlabel bench pipeline`: end-to-end scenes per second of `label` on 1 and 2 threads (and
-// any others asked for), with the per-stage breakdown laid out like Table 4 of the paper.
+// any others asked for), with the per-stage breakdown laid out like Table 4 of the paper. Beside
+// the wall clock it gives the process's CPU time per scene, which other jobs on a shared host
+// barely move (the wall-clock figures of one binary swing up to 1.5x there).
 #include <CLI/CLI.hpp>
 
 #include <cmath>
@@ -8,6 +10,7 @@
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <time.h>
 #include <unistd.h>
 
 #include "apps/command_registry.h"
@@ -19,6 +22,13 @@
 namespace ul::app {
 namespace {
 namespace fs = std::filesystem;
+
+// CPU seconds of every thread of this process so far.
+double ProcessCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
 
 struct BenchArgs {
   std::string model, data, json, kernel;
@@ -46,7 +56,7 @@ int RunBenchPipeline(const BenchArgs& a) {
   out["simd_target"] = simd::DispatchedTargetName();
   out["kernel"] = kernels::LikelihoodKernelName(labeller->model().config.classifier.kernel);
   if (!a.kernel.empty()) out["kernel"] = a.kernel;
-  std::map<int, double> rate;
+  std::map<int, double> rate, cpu_ms_per_scene;
   std::vector<eval::StageTimingRow> one_thread_rows;
   for (int t : a.threads) {
     fs::remove_all(scratch);
@@ -55,15 +65,21 @@ int RunBenchPipeline(const BenchArgs& a) {
     run.batch.out_dir = scratch;
     run.batch.threads = t;
     run.batch.progress = pipeline::ProgressMode::kOff;
+    const double cpu_start = ProcessCpuSeconds();
     const auto summary = ValueOrThrow(label::LabelDataset(*labeller, a.data, run));
+    const double cpu_seconds = ProcessCpuSeconds() - cpu_start;
     if (!summary.all_ok()) {
       throw CommandError{std::to_string(summary.failed) + " frame(s) failed, first: " +
                          summary.failures.front().message};
     }
     rate[t] = double(summary.processed) / summary.seconds;
     out["scenes_per_s"][std::to_string(t)] = rate[t];
-    std::printf("threads %d: %zu scenes in %.2f s = %.2f scenes/s (%.1f ms per scene)\n", t,
-                summary.processed, summary.seconds, rate[t], 1000.0 / rate[t]);
+    const double cpu_ms = 1000.0 * cpu_seconds / double(summary.processed);
+    cpu_ms_per_scene[t] = cpu_ms;
+    out["cpu_ms_per_scene"][std::to_string(t)] = cpu_ms;
+    std::printf("threads %d: %zu scenes in %.2f s = %.2f scenes/s (%.1f ms per scene; CPU %.1f ms per scene, all "
+                "threads)\n",
+                t, summary.processed, summary.seconds, rate[t], 1000.0 / rate[t], cpu_ms);
     auto times = eval::ReadTimings(eval::TimingsPath(scratch));
     if (times.ok() && t == a.threads.front()) one_thread_rows = eval::SummariseTimings(*times);
   }
@@ -84,6 +100,12 @@ int RunBenchPipeline(const BenchArgs& a) {
     const double ms = 1000.0 / rate[1];
     std::printf("targets, this run:\n  %-36s %8.1f ms  %s\n", "one scene <= 100 ms on one thread",
                 std::ceil(ms * 10) / 10, ms <= 100.0 ? "met" : "MISSED");
+    // One thread's wall clock well above its CPU time: the core was not ours the whole run.
+    if (ms > 1.2 * cpu_ms_per_scene[1]) {
+      std::printf("  (wall clock %.1fx the CPU time of %.1f ms a scene: other jobs shared the cores, so these\n"
+                  "   wall-clock verdicts say little; rerun on an idle machine)\n",
+                  ms / cpu_ms_per_scene[1], cpu_ms_per_scene[1]);
+    }
   }
   if (rate.count(1) && rate.count(2)) {
     const double ratio = rate[2] / rate[1];
@@ -108,7 +130,7 @@ const CommandRegistrar kBenchPipeline{
           ->delimiter(',')
           ->capture_default_str();
       sub->add_option("--kernel", a->kernel, "Likelihood kernel override");
-      sub->add_option("--json", a->json, "Write scenes_per_s and stage_ms here");
+      sub->add_option("--json", a->json, "Write scenes_per_s, cpu_ms_per_scene and stage_ms here");
       return std::function<int()>([a] { return RunBenchPipeline(*a); });
     }};
 

@@ -298,6 +298,13 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
   auto pipeline_json = io::ReadFile(dir / "pipeline.json");
   ASSERT_TRUE(pipeline_json.ok()) << pipeline_json.status().ToString();
   EXPECT_TRUE(Contains(*pipeline_json, "speedup_2_over_1")) << *pipeline_json;
+  // The CPU time per scene beside the wall clock, for each thread count.
+  const json pipeline = json::parse(*pipeline_json);
+  for (const char* threads : {"1", "2"}) {
+    ASSERT_TRUE(pipeline["cpu_ms_per_scene"].contains(threads)) << *pipeline_json;
+    EXPECT_GT(pipeline["cpu_ms_per_scene"][threads].get<double>(), 0.0);
+  }
+  EXPECT_TRUE(Contains(run.output, "ms per scene, all threads)")) << run.output;
   fs::remove_all(dir);
 }
 
