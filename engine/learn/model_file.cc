@@ -267,6 +267,7 @@ Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where
     if (e.num_levels < 1 || e.num_levels > 16) return Corrupt(where, "exemplar level count " + std::to_string(e.num_levels));
     const uint32_t bits = LevelBits(e.num_levels);
     const uint64_t count = uint64_t{e.num_words} * e.exemplar_class.size();
+    // The first test keeps count * bits from overflowing in the second.
     if (count > stored_levels.size() * 8 / bits + 7 || stored_levels.size() != (count * bits + 7) / 8) {
       return Corrupt(where, std::to_string(stored_levels.size()) + " bytes of packed levels for " +
                                 std::to_string(e.exemplar_class.size()) + " exemplars x " +

@@ -50,7 +50,7 @@ struct TrainedModel {
 ///               uint64 count then raw elements, each string as uint64 length then bytes.
 /// Version 2 added the "seeded" quantiser (its graph bytes and the config key
 /// "seeded_neighbours"); version 3 the labelled patches per class (ExtendModel's counts) and
-/// the bit-packed levels (a byte each before: a KITTI-trained model shrinks from 26.7 to ~6 MB).
+/// the bit-packed levels (a byte each before: a KITTI-trained model shrinks from 26.7 to 6.8 MB).
 /// Version 2 files are still read (no counts: they label, but cannot be extended); version 1
 /// files are refused (kUnsupported): retrain them.
 inline constexpr uint32_t kModelFormatVersion = 3;
