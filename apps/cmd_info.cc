@@ -19,6 +19,7 @@
 #include "engine/io/dataset.h"
 #include "engine/io/dataset_summary.h"
 #include "engine/label/pairwise_tuning.h"
+#include "engine/learn/exemplars.h"
 #include "engine/learn/model_file.h"
 
 namespace ul::app {
@@ -239,8 +240,7 @@ int RunModelInfo(const InfoArgs& args) {
   const learn::TrainedModel& m = *model;
   const auto& e = m.exemplar_model.exemplars;
   const size_t K = m.class_names.size();
-  std::vector<size_t> exemplars(K, 0);
-  for (uint16_t k : e.exemplar_class) ++exemplars[k];
+  const std::vector<size_t> exemplars = learn::ExemplarsPerClass(e, K);
   const bool counts = m.labelled_patches.size() == K;
   const uint64_t bytes = std::filesystem::file_size(args.model);
   std::printf("model %s: %.1f MB, %s\n", args.model.c_str(), static_cast<double>(bytes) / 1e6,

@@ -13,6 +13,7 @@
 #include "apps/frontend_data.h"
 #include "engine/io/classmap.h"
 #include "engine/io/dataset.h"
+#include "engine/label/pairwise_tuning.h"
 #include "engine/learn/config.h"
 #include "engine/learn/model_file.h"
 #include "engine/learn/scene_frames.h"
@@ -66,20 +67,20 @@ int RunExtend(const TrainArgs& args) {
   const io::ClassMap class_map = LoadClassMap(args.classmap.empty() ? base->class_map_name : args.classmap);
   double frontend_s = 0.0;
   const auto frames = TrainingFrames(args, base->config.frontend, &frontend_s);
-  const std::vector<std::string> class_names = base->class_names;
   auto extended = learn::ExtendModel(std::move(*base), frames, class_map,
                                      [&](std::string_view m) { Progress(args, m); });
-  if (!extended.ok()) throw CommandError{args.extend + ": " + extended.status().message()};
+  if (!extended.ok()) throw CommandError{"extending " + args.extend + ": " + extended.status().message()};
   if (const Status s = learn::SaveModel(extended->model, args.out); !s.ok()) throw CommandError{s.message()};
   std::printf("model: %s (%s extended by %zu frames)\nfront end: %zu frames in %.2f s\n%s", args.out.c_str(),
               args.extend.c_str(), frames.size(), frames.size(), frontend_s,
-              extended->summary.ToString(class_names).c_str());
+              extended->summary.ToString(extended->model.class_names).c_str());
   // The tuned MRF weights belong to the model they were chosen for; label reads <out>.mrf.json.
-  const auto weights = std::filesystem::path(args.extend + ".mrf.json");
-  if (std::filesystem::exists(weights) && args.out != args.extend) {
+  const std::filesystem::path weights = label::PairwiseWeightsPath(args.extend);
+  const std::filesystem::path out_weights = label::PairwiseWeightsPath(args.out);
+  if (std::filesystem::exists(weights) && weights != out_weights) {
     std::printf("note: %s (the MRF weights tuned for %s) is not carried over; run `urbanlabel tune --model %s` "
-                "or copy it to %s.mrf.json\n",
-                weights.c_str(), args.extend.c_str(), args.out.c_str(), args.out.c_str());
+                "or copy it to %s\n",
+                weights.c_str(), args.extend.c_str(), args.out.c_str(), out_weights.c_str());
   }
   return 0;
 }

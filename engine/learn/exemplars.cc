@@ -81,6 +81,12 @@ Status AppendExemplars(kernels::ExemplarSet* set, const Observations& obs, std::
   return Status::Ok();
 }
 
+std::vector<size_t> ExemplarsPerClass(const kernels::ExemplarSet& set, size_t num_classes) {
+  std::vector<size_t> count(num_classes, 0);
+  for (const uint16_t k : set.exemplar_class) ++count[k];
+  return count;
+}
+
 std::vector<uint32_t> ExemplarWords(const kernels::ExemplarSet& set, size_t exemplar) {
   std::vector<uint32_t> words;
   for (uint32_t q = 0; q < set.num_words; ++q) {

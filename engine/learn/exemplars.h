@@ -42,6 +42,9 @@ Status AppendExemplar(kernels::ExemplarSet* set, std::span<const uint32_t> obser
 Status AppendExemplars(kernels::ExemplarSet* set, const Observations& obs, std::span<const uint32_t> rows,
                        std::span<const uint16_t> classes, size_t num_classes);
 
+/// Exemplars of each class k < num_classes (every class of `set` is < num_classes).
+std::vector<size_t> ExemplarsPerClass(const kernels::ExemplarSet& set, size_t num_classes);
+
 /// The words (level 1) of exemplar i of a two-level set, ascending.
 std::vector<uint32_t> ExemplarWords(const kernels::ExemplarSet& set, size_t exemplar);
 

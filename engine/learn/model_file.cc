@@ -2,6 +2,7 @@
 // The versioned, checksummed binary model file (.ulm).
 #include "engine/learn/model_file.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstring>
@@ -149,6 +150,14 @@ Status Corrupt(const std::string& where, const std::string& what) {
 
 }  // namespace
 
+std::vector<double> PriorsFromLabelledPatches(std::span<const uint64_t> counts) {
+  uint64_t total = 0;
+  for (uint64_t c : counts) total += c;
+  std::vector<double> priors(counts.size());
+  for (size_t k = 0; k < counts.size(); ++k) priors[k] = static_cast<double>(counts[k]) / static_cast<double>(total);
+  return priors;
+}
+
 std::string SerializeModel(const TrainedModel& m) { return internal::SerializeModelAsVersion(m, kModelFormatVersion); }
 
 std::string internal::SerializeModelAsVersion(const TrainedModel& m, uint32_t version) {
@@ -291,13 +300,10 @@ Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where
   if (version >= 3) {
     // The priors are these counts normalised (Train, ExtendModel): a file where they disagree
     // was not written by either.
-    uint64_t labelled = 0;
-    for (uint64_t c : m.labelled_patches) labelled += c;
-    bool agree = m.labelled_patches.size() == K && labelled > 0;
-    for (size_t k = 0; agree && k < K; ++k) {
-      const double expected = static_cast<double>(m.labelled_patches[k]) / static_cast<double>(labelled);
-      agree = std::abs(m.class_priors[k] - expected) <= 1e-12;
-    }
+    bool agree = m.labelled_patches.size() == K &&
+                 std::any_of(m.labelled_patches.begin(), m.labelled_patches.end(), [](uint64_t c) { return c > 0; });
+    const std::vector<double> expected = agree ? PriorsFromLabelledPatches(m.labelled_patches) : std::vector<double>{};
+    for (size_t k = 0; agree && k < K; ++k) agree = std::abs(m.class_priors[k] - expected[k]) <= 1e-12;
     if (!agree) return Corrupt(where, "the class priors and the labelled patches per class disagree");
   }
   if (d == 0 || m.standardiser.mean.size() != d || m.standardiser.inv_std.size() != d ||

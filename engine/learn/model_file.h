@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -35,6 +36,10 @@ struct TrainedModel {
   SpatialCooccurrence spatial;           ///< L_ij for the MRF (eq. 22)
   uint64_t training_observations = 0;    ///< patches the tree was learned from
 };
+
+/// The class priors of eqs. (1), (4) from labelled patch counts (TrainedModel::labelled_patches):
+/// the counts normalised; their total must be > 0.
+std::vector<double> PriorsFromLabelledPatches(std::span<const uint64_t> counts);
 
 /// File layout, little-endian:
 ///   bytes 0-7   magic "ULMODEL\0"

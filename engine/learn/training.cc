@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <numeric>
 #include <random>
 #include <sstream>
 
@@ -32,6 +33,11 @@ class StepTimer {
   std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
 };
 
+// Class k's name for a summary line (its index when the names are missing).
+std::string ClassLabel(const std::vector<std::string>& class_names, size_t k) {
+  return k < class_names.size() ? class_names[k] : std::to_string(k);
+}
+
 // Every frame valid and of one feature dimension (frame 0's, or `dim` when non-zero); returns it.
 Result<uint32_t> CheckFrames(std::span<const TrainingFrame> frames, uint32_t dim, const std::string& who) {
   if (frames.empty()) return Status(ErrorCode::kInvalidArgument, who + ": no training frames");
@@ -58,7 +64,7 @@ struct PatchHarvest {
   std::vector<uint32_t> exemplar_rows;  // into obs
   std::vector<uint16_t> exemplar_classes;
   std::vector<uint64_t> labelled_count;  // per class
-  uint64_t labelled_total = 0;
+  uint64_t labelled_total() const { return std::accumulate(labelled_count.begin(), labelled_count.end(), uint64_t{0}); }
 };
 
 Result<PatchHarvest> HarvestPatches(std::span<const TrainingFrame> frames, std::span<const uint32_t> words,
@@ -82,7 +88,6 @@ Result<PatchHarvest> HarvestPatches(std::span<const TrainingFrame> frames, std::
       if (label.majority < 0 || row.empty()) continue;
       frame_labels[p] = label.majority;
       ++h.labelled_count[static_cast<size_t>(label.majority)];
-      ++h.labelled_total;
       if (label.purity >= min_purity) {
         h.exemplar_rows.push_back(static_cast<uint32_t>(row_base + p));
         h.exemplar_classes.push_back(static_cast<uint16_t>(label.majority));
@@ -136,15 +141,6 @@ Result<QuantiserRecall> MeasureRecall(const Vocabulary& vocabulary, const float*
   return recall;
 }
 
-// Class priors of eqs. (1), (4): the labelled patch counts, normalised (total > 0).
-std::vector<double> PriorsFromCounts(std::span<const uint64_t> counts) {
-  uint64_t total = 0;
-  for (uint64_t c : counts) total += c;
-  std::vector<double> priors(counts.size());
-  for (size_t k = 0; k < counts.size(); ++k) priors[k] = static_cast<double>(counts[k]) / static_cast<double>(total);
-  return priors;
-}
-
 }  // namespace
 
 Status ValidateTrainingFrame(const TrainingFrame& f, size_t index) {
@@ -182,7 +178,7 @@ std::string TrainingSummary::ToString(const std::vector<std::string>& class_name
     << quantiser_recall.recall << " against exact search (" << quantiser_recall.sampled << " sampled points)\n";
   s << "exemplars per class:";
   for (size_t k = 0; k < exemplars_per_class.size(); ++k) {
-    s << " " << (k < class_names.size() ? class_names[k] : std::to_string(k)) << "=" << exemplars_per_class[k];
+    s << " " << ClassLabel(class_names, k) << "=" << exemplars_per_class[k];
   }
   s << "\nChow-Liu tree: " << tree.num_words << " words (" << tree.unseen_words << " unseen), "
     << tree.num_observations << " observations, total MI " << tree.total_mi_nats << " nats, depth " << tree.depth
@@ -318,7 +314,7 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
   const std::vector<uint32_t>& exemplar_rows = harvest.exemplar_rows;
   const std::vector<uint16_t>& exemplar_classes = harvest.exemplar_classes;
   sum.patches = obs.size();
-  sum.labelled_patches = harvest.labelled_total;
+  sum.labelled_patches = harvest.labelled_total();
   sum.spatial_edges = model.spatial.edges;
   timer.Done("observations");
 
@@ -335,10 +331,9 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
   model.exemplar_model.exemplars = MakeExemplarSet(model.exemplar_model.tree, config.sensor);
   UL_RETURN_IF_ERROR(AppendExemplars(&model.exemplar_model.exemplars, obs, exemplar_rows, exemplar_classes,
                                      K));
-  sum.exemplars_per_class.assign(K, 0);
-  for (uint16_t k : exemplar_classes) ++sum.exemplars_per_class[k];
+  sum.exemplars_per_class = ExemplarsPerClass(model.exemplar_model.exemplars, K);
   model.labelled_patches = harvest.labelled_count;
-  model.class_priors = PriorsFromCounts(model.labelled_patches);
+  model.class_priors = PriorsFromLabelledPatches(model.labelled_patches);
   timer.Done("exemplars");
   say("exemplars: " + std::to_string(exemplar_rows.size()) + " of " + std::to_string(sum.labelled_patches) +
       " labelled patches");
@@ -352,14 +347,14 @@ std::string ExtensionSummary::ToString(const std::vector<std::string>& class_nam
   s << "exemplars added:";
   size_t added = 0, total = 0;
   for (size_t k = 0; k < exemplars_added.size(); ++k) {
-    s << " " << (k < class_names.size() ? class_names[k] : std::to_string(k)) << "=+" << exemplars_added[k];
+    s << " " << ClassLabel(class_names, k) << "=+" << exemplars_added[k];
     added += exemplars_added[k];
     total += exemplars_per_class[k];
   }
   s << " (" << added << "; " << total << " in all)\n";
   s << "class priors:";
   for (size_t k = 0; k < priors_after.size(); ++k) {
-    s << " " << (k < class_names.size() ? class_names[k] : std::to_string(k)) << " " << priors_before[k] << " -> "
+    s << " " << ClassLabel(class_names, k) << " " << priors_before[k] << " -> "
       << priors_after[k];
   }
   s << "\nspatial co-occurrence: +" << spatial_edges_added << " labelled edges\n";
@@ -400,22 +395,22 @@ Result<ExtensionResult> ExtendModel(TrainedModel base, std::span<const TrainingF
                       HarvestPatches(frames, words, static_cast<uint32_t>(base.vocabulary.size()), class_map,
                                      base.config.min_purity, &base.spatial));
   sum.patches = harvest.obs.size();
-  sum.labelled_patches = harvest.labelled_total;
+  sum.labelled_patches = harvest.labelled_total();
   sum.spatial_edges_added = base.spatial.edges - edges_before;
   if (harvest.exemplar_rows.empty()) {
     return Status(ErrorCode::kInvalidArgument,
                   "ExtendModel: no labelled patch of the new frames reaches purity " +
                       std::to_string(base.config.min_purity) + "; nothing to add");
   }
+  const std::vector<size_t> before = ExemplarsPerClass(base.exemplar_model.exemplars, K);
   UL_RETURN_IF_ERROR(AppendExemplars(&base.exemplar_model.exemplars, harvest.obs, harvest.exemplar_rows,
                                      harvest.exemplar_classes, K));
-  sum.exemplars_added.assign(K, 0);
-  for (uint16_t k : harvest.exemplar_classes) ++sum.exemplars_added[k];
-  sum.exemplars_per_class.assign(K, 0);
-  for (uint16_t k : base.exemplar_model.exemplars.exemplar_class) ++sum.exemplars_per_class[k];
+  sum.exemplars_per_class = ExemplarsPerClass(base.exemplar_model.exemplars, K);
+  sum.exemplars_added.resize(K);
+  for (size_t k = 0; k < K; ++k) sum.exemplars_added[k] = sum.exemplars_per_class[k] - before[k];
   sum.priors_before = base.class_priors;
   for (size_t k = 0; k < K; ++k) base.labelled_patches[k] += harvest.labelled_count[k];
-  base.class_priors = PriorsFromCounts(base.labelled_patches);
+  base.class_priors = PriorsFromLabelledPatches(base.labelled_patches);
   sum.priors_after = base.class_priors;
   if (progress) {
     progress("exemplars: +" + std::to_string(harvest.exemplar_rows.size()) + " from " +
