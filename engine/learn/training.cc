@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <iomanip>
 #include <numeric>
 #include <random>
 #include <sstream>
@@ -141,6 +142,29 @@ Result<QuantiserRecall> MeasureRecall(const Vocabulary& vocabulary, const float*
   return recall;
 }
 
+// VocabularyCoverage of `n` standardised row-major points given `words` by the quantiser: the
+// distance to the given word, not to the nearest (the word `label` would use; recall@1 says how
+// often they differ). O(n * dim).
+VocabularyCoverage MeasureCoverage(const Vocabulary& vocabulary, double tau, const float* x, size_t n,
+                                   std::span<const uint32_t> words) {
+  VocabularyCoverage coverage;
+  coverage.points = n;
+  coverage.tau = tau;
+  const size_t d = vocabulary.dim;
+  const double tau2 = tau * tau;
+  for (size_t i = 0; i < n; ++i) {
+    const float* q = x + i * d;
+    const float* c = vocabulary.centres.data() + size_t{words[i]} * d;
+    double sum = 0.0;
+    for (size_t k = 0; k < d; ++k) {
+      const double diff = double(q[k]) - double(c[k]);
+      sum += diff * diff;
+    }
+    coverage.beyond_radius += sum > tau2;
+  }
+  return coverage;
+}
+
 }  // namespace
 
 Status ValidateTrainingFrame(const TrainingFrame& f, size_t index) {
@@ -170,12 +194,20 @@ Status ValidateTrainingFrame(const TrainingFrame& f, size_t index) {
   return Status::Ok();
 }
 
+std::string VocabularyCoverage::ToString() const {
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(1) << 100.0 * share_beyond() << "% of " << points
+    << " points lie farther than tau " << std::setprecision(2) << tau << " from their word";
+  return s.str();
+}
+
 std::string TrainingSummary::ToString(const std::vector<std::string>& class_names) const {
   std::ostringstream s;
   s << "frames " << frames << ", points " << points << ", patches " << patches << " (" << labelled_patches
     << " labelled)\n";
   s << "vocabulary: " << vocabulary_size << " words from " << vocabulary_points << " points; quantiser recall@1 "
     << quantiser_recall.recall << " against exact search (" << quantiser_recall.sampled << " sampled points)\n";
+  s << "coverage: " << coverage.ToString() << "\n";
   s << "exemplars per class:";
   for (size_t k = 0; k < exemplars_per_class.size(); ++k) {
     s << " " << ClassLabel(class_names, k) << "=" << exemplars_per_class[k];
@@ -301,6 +333,7 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
   timer.Done("quantise");
   UL_ASSIGN_OR_RETURN(sum.quantiser_recall, MeasureRecall(model.vocabulary, x.data(), n, words, config.vocabulary.seed));
   timer.Done("recall");
+  sum.coverage = MeasureCoverage(model.vocabulary, config.vocabulary.tau, x.data(), n, words);
   say(std::string("quantised ") + std::to_string(n) + " points (" + QuantiserKindName(config.quantiser.kind) +
       "): recall@1 " + std::to_string(sum.quantiser_recall.recall) + " against exact search on " +
       std::to_string(sum.quantiser_recall.sampled) + " sampled points");
@@ -358,6 +391,12 @@ std::string ExtensionSummary::ToString(const std::vector<std::string>& class_nam
       << priors_after[k];
   }
   s << "\nspatial co-occurrence: +" << spatial_edges_added << " labelled edges\n";
+  s << "coverage by the model's words: " << coverage.ToString() << "\n";
+  if (coverage.share_beyond() > 0.5) {
+    // On the demo city, 88% beyond tau went with 12 points of F0.5 lost to training on both drives.
+    s << "note: most new points are farther than tau from their word (a model's own training points: ~1-3%): "
+         "its vocabulary fits this drive poorly, and training on all drives may label better\n";
+  }
   return s.str();
 }
 
@@ -385,8 +424,17 @@ Result<ExtensionResult> ExtendModel(TrainedModel base, std::span<const TrainingF
   sum.frames = frames.size();
   // Words by the model's own standardiser and quantiser, frame by frame as `label` finds them.
   std::vector<uint32_t> words;
+  std::vector<float> x;
+  sum.coverage.tau = base.config.vocabulary.tau;
   for (const auto& f : frames) {
-    UL_ASSIGN_OR_RETURN(const std::vector<uint32_t> frame_words, QuantiseFeatures(base, f.features));
+    x.assign(f.features.begin(), f.features.end());
+    const size_t n = f.num_points();
+    base.standardiser.Apply(x.data(), n);
+    std::vector<uint32_t> frame_words(n);
+    base.quantiser.Assign(x.data(), n, frame_words.data());
+    const VocabularyCoverage c = MeasureCoverage(base.vocabulary, sum.coverage.tau, x.data(), n, frame_words);
+    sum.coverage.points += c.points;
+    sum.coverage.beyond_radius += c.beyond_radius;
     words.insert(words.end(), frame_words.begin(), frame_words.end());
   }
   sum.points = words.size();

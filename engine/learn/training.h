@@ -52,11 +52,31 @@ struct QuantiserRecall {
   size_t sampled = 0;   ///< training points compared with exact search
 };
 
+/// How well a vocabulary covers some points: the share of them farther than the radius tau from
+/// the word the quantiser gives them. Leader-follower founds a word for every clustered point
+/// farther than tau from all words (SPEC section 2, step 4), so the share is small on the points
+/// the words were learned from (only the centres' drift to their points' mean leaves some beyond:
+/// 0.5-2.7% on the demo city and KITTI) and grows with how unlike them the points are (33-47% for
+/// one KITTI drive's points by another's words, 88% on the city where extending lost 12 points
+/// of F0.5; bench/RESULTS.md "learn"): a drive whose points
+/// lie beyond tau far more often than the training drive's is described by words that do not
+/// fit it (its exemplars then blur together), and is better retrained on than added. A point the
+/// quantiser gives another word than its nearest (1 - recall@1 of them) mostly counts too.
+struct VocabularyCoverage {
+  size_t points = 0;
+  size_t beyond_radius = 0;  ///< points farther than tau from their word
+  double tau = 0.0;          ///< the vocabulary's radius (LeaderFollowerConfig::tau)
+  double share_beyond() const { return points == 0 ? 0.0 : double(beyond_radius) / double(points); }
+  /// "3.1% of 442101 points lie farther than tau 2.60 from their word".
+  std::string ToString() const;
+};
+
 struct TrainingSummary {
   size_t frames = 0, points = 0, patches = 0, labelled_patches = 0;
   size_t vocabulary_points = 0;  ///< points the vocabulary was clustered from
   size_t vocabulary_size = 0;
   QuantiserRecall quantiser_recall;  ///< of the model's quantiser on its training points
+  VocabularyCoverage coverage;       ///< of all training points (the unclustered ones too)
   std::vector<size_t> exemplars_per_class;
   ChowLiuStats tree;
   uint64_t spatial_edges = 0;
@@ -90,6 +110,7 @@ struct ExtensionSummary {
   std::vector<size_t> exemplars_per_class;  ///< per class, after the extension
   std::vector<double> priors_before, priors_after;
   uint64_t spatial_edges_added = 0;
+  VocabularyCoverage coverage;  ///< of the new frames' points by the base's words
   /// Multi-line human-readable summary.
   std::string ToString(const std::vector<std::string>& class_names) const;
 };

@@ -77,6 +77,42 @@ TEST(TrainingTest, QuantiserRecallIsExactForFlatAndBelowOneForACoarseIvf) {
   EXPECT_LT(ivf, 1.0);
 }
 
+// Coverage counts the points farther than tau from their word: a plain recount here. On the
+// clustered points themselves it is small (each one that was farther than tau from every word
+// founded one; only the centres' drift to their points' mean leaves a few beyond).
+TEST(TrainingTest, CoverageCountsThePointsBeyondTau) {
+  const auto frames = SyntheticTrainingFrames(3, 30, 3, 6, 40, 0.1f, 23);
+  LearnConfig c = SyntheticConfig();
+  c.max_training_points = 0;
+  const TrainingResult r = Train(frames, SyntheticClassMap(3), c).value();
+  const TrainingSummary& s = r.summary;
+  size_t beyond = 0, points = 0;
+  for (const TrainingFrame& f : frames) {
+    std::vector<float> x = f.features;
+    const size_t d = r.model.standardiser.dim();
+    r.model.standardiser.Apply(x.data(), x.size() / d);
+    const std::vector<uint32_t> words = QuantiseFeatures(r.model, f.features).value();
+    for (size_t i = 0; i < words.size(); ++i, ++points) {
+      double d2 = 0.0;
+      for (size_t k = 0; k < d; ++k) {
+        const double diff = double(x[i * d + k]) - double(r.model.vocabulary.centres[words[i] * d + k]);
+        d2 += diff * diff;
+      }
+      beyond += d2 > double(c.vocabulary.tau) * double(c.vocabulary.tau);
+    }
+  }
+  EXPECT_EQ(s.coverage.points, points);
+  EXPECT_EQ(s.coverage.beyond_radius, beyond);
+  EXPECT_EQ(s.coverage.tau, c.vocabulary.tau);
+  EXPECT_NE(s.ToString({"a", "b", "c"}).find("coverage: "), std::string::npos) << s.ToString({"a", "b", "c"});
+  // The seeded quantiser's misses (recall@1 ~0.9 on these clusters) count as well: a point given
+  // a word other than its nearest mostly lies beyond tau. Exact search leaves only the drift.
+  c.quantiser.kind = QuantiserKind::kFlat;
+  const TrainingSummary exact = Train(frames, SyntheticClassMap(3), c).value().summary;
+  EXPECT_LT(exact.coverage.share_beyond(), 0.05) << exact.ToString({"a", "b", "c"});
+  EXPECT_LT(exact.coverage.beyond_radius, s.coverage.beyond_radius);
+}
+
 TEST(TrainingTest, RejectsBadFrames) {
   auto frames = SyntheticTrainingFrames(1, 5, 2, 2, 10, 0.0f, 3);
   frames[0].point_patch[3] = 99;
@@ -152,6 +188,29 @@ TEST(ExtendModelTest, CountsTheNewDrivesAsTrainingOnThemWould) {
   auto classifier = MakeClassifier(*loaded);
   ASSERT_TRUE(classifier.ok()) << classifier.status().message();
   EXPECT_TRUE(ClassifyFrame(*loaded, *classifier, f.features, f.point_patch, f.num_patches()).ok());
+}
+
+// The extension reports how well the base's words cover the new drive: a drive like the base's
+// mostly within tau, one whose features lie far from every word (here moved by 100 standard
+// deviations in the first dimension) entirely beyond it.
+TEST(ExtendModelTest, ReportsHowWellTheBasesWordsCoverTheNewDrive) {
+  const size_t K = 3;
+  const auto frames = SyntheticTrainingFrames(4, 30, K, 6, 40, 0.1f, 29);
+  const io::ClassMap map = SyntheticClassMap(K);
+  const TrainedModel base = Train(std::span(frames).first(2), map, SyntheticConfig()).value().model;
+  const std::vector<TrainingFrame> alike(frames.begin() + 2, frames.end());
+  const ExtensionSummary like = ExtendModel(base, alike, map).value().summary;
+  EXPECT_EQ(like.coverage.points, like.points);
+  EXPECT_LT(like.coverage.share_beyond(), 0.5);
+  std::vector<TrainingFrame> unlike = alike;
+  const size_t d = base.standardiser.dim();
+  for (TrainingFrame& f : unlike) {
+    for (size_t i = 0; i < f.features.size(); i += d) f.features[i] += 100.0f / base.standardiser.inv_std[0];
+  }
+  const ExtensionSummary far = ExtendModel(base, unlike, map).value().summary;
+  EXPECT_EQ(far.coverage.beyond_radius, far.points);
+  EXPECT_NE(far.ToString(base.class_names).find("coverage by the model's words: 100.0% of"), std::string::npos)
+      << far.ToString(base.class_names);
 }
 
 TEST(ExtendModelTest, RefusesAnotherClassMapOldFilesAndFramesItCannotUse) {
