@@ -1,8 +1,7 @@
 // engine/frontend/features.cc
-// Table 2 features (front end step 4). Window statistics are O(1) per point: the rows that the
-// windows touch are swept top to bottom keeping per-column sums over the 15 window rows (two
-// updates per pixel per row step), and a prefix sum of those columns along the row turns each
-// window into one subtraction of two 36-lane integer vectors.
+// Table 2 features (front end step 4). The rows that the windows touch are swept top to bottom
+// keeping per-column sums over the 15 window rows (one add and one remove per pixel per row
+// step); along each row the window over those columns slides from point to point in ascending x.
 #include "engine/frontend/features.h"
 
 #include <algorithm>
@@ -14,11 +13,13 @@
 namespace ul::frontend {
 namespace {
 
-// Integer lanes per column: 15 hue bins, 15 saturation bins, 2 pad, then sum cos, sum sin,
-// sum s, sum s^2. 40 keeps the rows a multiple of 8 lanes for the vectoriser.
-constexpr int kLanes = 40;
-constexpr int kCos = 32, kSin = 33, kSum = 34, kSumSq = 35;
 constexpr int kHalf = kWindow / 2;
+// Per column: 15 hue bins, 15 saturation bins and 2 pad as uint16 (a column holds at most 15
+// pixels, a window 225: no wrap), 64 bytes; then the moments as int32: sum cos, sum sin,
+// sum s, sum s^2 (|window sum| <= 225 * 65025).
+constexpr int kBinLanes = 32;
+constexpr int kMoments = 4;
+constexpr int kCos = 0, kSin = 1, kSum = 2, kSumSq = 3;
 
 struct Tables {
   std::array<uint8_t, 256> hue_bin{}, sat_bin{};
@@ -28,7 +29,7 @@ struct Tables {
       // Hue is 0..179 in OpenCV's 8-bit HSV; clamp defensively.
       const int hh = std::min(h, 179);
       hue_bin[h] = static_cast<uint8_t>(hh / 12);
-      sat_bin[h] = static_cast<uint8_t>(h * kSatBins / 256);
+      sat_bin[h] = static_cast<uint8_t>(kHueBins + h * kSatBins / 256);
       const double a = 2.0 * M_PI * hh / 180.0;
       cos_q[h] = static_cast<int32_t>(std::lround(std::cos(a) * kHueTrigScale));
       sin_q[h] = static_cast<int32_t>(std::lround(std::sin(a) * kHueTrigScale));
@@ -40,22 +41,85 @@ const Tables& GetTables() {
   return t;
 }
 
-// Adds (sign = +1) or removes (-1) image row `hsv_row` to the column sums.
-// Sums are uint32 and wrap: a window sum is a difference of prefix sums, exact modulo 2^32, and
-// every true window sum fits (|sum| <= 225 * 65025).
-void AccumulateRow(const uint8_t* hsv_row, int width, int32_t sign, uint32_t* col) {
+// The vertical running sums over the window rows, one entry per image column.
+struct ColumnSums {
+  std::vector<uint16_t> bins;    // width x kBinLanes
+  std::vector<int32_t> moments;  // width x kMoments
+};
+
+// Adds image row `add` and removes row `remove` (either may be null: the window is clipped at
+// the image's top or bottom) in one pass over the columns. Cost per column: 2 bin increments and
+// 2 decrements (scattered within its line) and one 4-lane moment update per row step.
+void SlideRows(const uint8_t* add, const uint8_t* remove, int width, ColumnSums* sums) {
   const Tables& t = GetTables();
-  const auto u = [](int32_t v) { return static_cast<uint32_t>(v); };
-  for (int x = 0; x < width; ++x, col += kLanes) {
-    const int h = hsv_row[3 * x], s = hsv_row[3 * x + 1];
-    col[t.hue_bin[h]] += u(sign);
-    col[kHueBins + t.sat_bin[s]] += u(sign);
-    col[kCos] += u(sign * t.cos_q[h]);
-    col[kSin] += u(sign * t.sin_q[h]);
-    col[kSum] += u(sign * s);
-    col[kSumSq] += u(sign * s * s);
+  uint16_t* bins = sums->bins.data();
+  int32_t* m = sums->moments.data();
+  for (int x = 0; x < width; ++x, bins += kBinLanes, m += kMoments) {
+    int32_t dc = 0, ds = 0, d1 = 0, d2 = 0;
+    if (add != nullptr) {
+      const int h = add[3 * x], s = add[3 * x + 1];
+      ++bins[t.hue_bin[h]];
+      ++bins[t.sat_bin[s]];
+      dc += t.cos_q[h];
+      ds += t.sin_q[h];
+      d1 += s;
+      d2 += s * s;
+    }
+    if (remove != nullptr) {
+      const int h = remove[3 * x], s = remove[3 * x + 1];
+      --bins[t.hue_bin[h]];
+      --bins[t.sat_bin[s]];
+      dc -= t.cos_q[h];
+      ds -= t.sin_q[h];
+      d1 -= s;
+      d2 -= s * s;
+    }
+    m[kCos] += dc;
+    m[kSin] += ds;
+    m[kSum] += d1;
+    m[kSumSq] += d2;
   }
 }
+
+// The sums over the window's columns [x0, x1], kept while the points of one row are visited in
+// ascending x: both ends only move right, so the window slides (a column added at the right, one
+// removed at the left) or, past a gap wider than the window, is summed afresh, whichever touches
+// fewer columns. Cost per row: about min(2 * gap, 15) column updates per point (36 lanes each),
+// instead of a prefix sum over the whole row (width x 36 lanes) per row with points.
+class WindowSums {
+ public:
+  explicit WindowSums(const ColumnSums& columns) : columns_(&columns) {}
+  // Moves the window to columns [x0, x1] (x0 >= the previous x0, x1 >= the previous x1 since
+  // Reset()).
+  void MoveTo(int x0, int x1) {
+    if (x0_ < 0 || (x0 - x0_) + (x1 - x1_) > x1 - x0 + 1) {
+      std::fill(std::begin(bins_), std::end(bins_), uint16_t{0});
+      std::fill(std::begin(moments_), std::end(moments_), 0);
+      for (int x = x0; x <= x1; ++x) Column<+1>(x);
+    } else {
+      for (int x = x1_ + 1; x <= x1; ++x) Column<+1>(x);
+      for (int x = x0_; x < x0; ++x) Column<-1>(x);
+    }
+    x0_ = x0;
+    x1_ = x1;
+  }
+  void Reset() { x0_ = x1_ = -1; }
+  uint16_t bin(int b) const { return bins_[b]; }
+  int32_t moment(int k) const { return moments_[k]; }
+
+ private:
+  template <int kSign>  // +1: add column x, -1: remove it
+  void Column(int x) {
+    const uint16_t* b = columns_->bins.data() + static_cast<size_t>(x) * kBinLanes;
+    const int32_t* m = columns_->moments.data() + static_cast<size_t>(x) * kMoments;
+    for (int l = 0; l < kBinLanes; ++l) bins_[l] = static_cast<uint16_t>(kSign > 0 ? bins_[l] + b[l] : bins_[l] - b[l]);
+    for (int k = 0; k < kMoments; ++k) moments_[k] += kSign > 0 ? m[k] : -m[k];
+  }
+  const ColumnSums* columns_;
+  int x0_ = -1, x1_ = -1;
+  alignas(64) uint16_t bins_[kBinLanes] = {};
+  int32_t moments_[kMoments] = {};
+};
 
 }  // namespace
 
@@ -88,13 +152,18 @@ Result<std::vector<float>> ComputePointFeatures(const cv::Mat& bgr,
   std::vector<float> out(n * kFeatureDim);
   if (n == 0) return out;
 
-  // Points bucketed by row (counting sort), so the sweep visits each row once.
+  // Points bucketed by row, ascending x inside each row (two stable counting sorts: by column,
+  // then by row), so the sweep visits each row once and each row's windows move rightwards.
   std::vector<uint32_t> row_start(height + 1, 0), by_row(n);
-  for (size_t i = 0; i < n; ++i) ++row_start[static_cast<int>(pixels[i].y()) + 1];
-  for (int y = 0; y < height; ++y) row_start[y + 1] += row_start[y];
   {
+    std::vector<uint32_t> col_start(width + 1, 0), by_col(n);
+    for (size_t i = 0; i < n; ++i) ++col_start[static_cast<int>(pixels[i].x()) + 1];
+    for (int x = 0; x < width; ++x) col_start[x + 1] += col_start[x];
+    for (size_t i = 0; i < n; ++i) by_col[col_start[static_cast<int>(pixels[i].x())]++] = static_cast<uint32_t>(i);
+    for (size_t i = 0; i < n; ++i) ++row_start[static_cast<int>(pixels[i].y()) + 1];
+    for (int y = 0; y < height; ++y) row_start[y + 1] += row_start[y];
     std::vector<uint32_t> cursor(row_start.begin(), row_start.end() - 1);
-    for (size_t i = 0; i < n; ++i) by_row[cursor[static_cast<int>(pixels[i].y())]++] = static_cast<uint32_t>(i);
+    for (const uint32_t i : by_col) by_row[cursor[static_cast<int>(pixels[i].y())]++] = i;
   }
   int first_row = 0, last_row = height - 1;
   while (row_start[first_row + 1] == 0) ++first_row;
@@ -106,43 +175,36 @@ Result<std::vector<float>> ComputePointFeatures(const cv::Mat& bgr,
   cv::cvtColor(bgr.rowRange(r0, r1 + 1), hsv, cv::COLOR_BGR2HSV);
   auto hsv_row = [&](int y) { return hsv.ptr<uint8_t>(y - r0); };
 
-  std::vector<uint32_t> col(static_cast<size_t>(width) * kLanes, 0);
-  std::vector<uint32_t> prefix(static_cast<size_t>(width + 1) * kLanes, 0);
+  ColumnSums columns;
+  columns.bins.assign(static_cast<size_t>(width) * kBinLanes, 0);
+  columns.moments.assign(static_cast<size_t>(width) * kMoments, 0);
   // Window rows of the current row y are [y - kHalf, y + kHalf] clipped; start at first_row.
   for (int y = std::max(0, first_row - kHalf); y <= std::min(height - 1, first_row + kHalf); ++y) {
-    AccumulateRow(hsv_row(y), width, 1, col.data());
+    SlideRows(hsv_row(y), nullptr, width, &columns);
   }
+  WindowSums window(columns);
   for (int y = first_row; y <= last_row; ++y) {
     if (y > first_row) {
-      if (y + kHalf < height) AccumulateRow(hsv_row(y + kHalf), width, 1, col.data());
-      if (y - kHalf - 1 >= 0) AccumulateRow(hsv_row(y - kHalf - 1), width, -1, col.data());
-    }
-    if (row_start[y] == row_start[y + 1]) continue;
-    for (int x = 0; x < width; ++x) {
-      const uint32_t* c = col.data() + static_cast<size_t>(x) * kLanes;
-      const uint32_t* p = prefix.data() + static_cast<size_t>(x) * kLanes;
-      uint32_t* q = prefix.data() + static_cast<size_t>(x + 1) * kLanes;
-      for (int l = 0; l < kLanes; ++l) q[l] = p[l] + c[l];
+      SlideRows(y + kHalf < height ? hsv_row(y + kHalf) : nullptr,
+                y - kHalf - 1 >= 0 ? hsv_row(y - kHalf - 1) : nullptr, width, &columns);
     }
     const int rows_in = std::min(height - 1, y + kHalf) - std::max(0, y - kHalf) + 1;
+    window.Reset();
     for (uint32_t k = row_start[y]; k < row_start[y + 1]; ++k) {
       const uint32_t i = by_row[k];
       const int x = static_cast<int>(pixels[i].x());
       const int x0 = std::max(0, x - kHalf), x1 = std::min(width - 1, x + kHalf);
-      const uint32_t* hi = prefix.data() + static_cast<size_t>(x1 + 1) * kLanes;
-      const uint32_t* lo = prefix.data() + static_cast<size_t>(x0) * kLanes;
-      uint32_t s[kLanes];
-      for (int l = 0; l < kLanes; ++l) s[l] = hi[l] - lo[l];
+      window.MoveTo(x0, x1);
       const int count = rows_in * (x1 - x0 + 1);
       const float inv = 1.0f / static_cast<float>(count);
       float* f = out.data() + static_cast<size_t>(i) * kFeatureDim;
-      for (int b = 0; b < kHueBins + kSatBins; ++b) f[b] = static_cast<float>(s[b]) * inv;
+      for (int b = 0; b < kHueBins + kSatBins; ++b) f[b] = static_cast<float>(window.bin(b)) * inv;
       const double cnt = count;
-      const double mc = static_cast<int32_t>(s[kCos]) / (cnt * kHueTrigScale);
-      const double ms = static_cast<int32_t>(s[kSin]) / (cnt * kHueTrigScale);
+      const double mc = window.moment(kCos) / (cnt * kHueTrigScale);
+      const double ms = window.moment(kSin) / (cnt * kHueTrigScale);
       f[feature_index::kHueVar] =
           static_cast<float>(std::clamp(1.0 - std::sqrt(mc * mc + ms * ms), 0.0, 1.0));
-      const double mean = s[kSum] / cnt, mean_sq = s[kSumSq] / cnt;
+      const double mean = window.moment(kSum) / cnt, mean_sq = window.moment(kSumSq) / cnt;
       f[feature_index::kSatVar] =
           static_cast<float>(std::max(0.0, mean_sq - mean * mean) / (255.0 * 255.0));
       f[feature_index::kCosVertical] = std::abs(normals[i].dot(up));

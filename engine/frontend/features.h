@@ -38,8 +38,9 @@ inline constexpr int kHueHist = 0, kSatHist = 15, kHueVar = 30, kSatVar = 31, kC
 /// Computes the features of `pixels` (u, v inside the image) with normals `normals` (unit or
 /// zero; same length), `up` the unit vertical axis in the normals' frame. The image is BGR
 /// CV_8UC3 of at least 15x15 pixels. Returns pixels.size() * 35 floats.
-/// Cost: O(1) per point after an O(W) per-row pass over the rows the windows touch (vertical
-/// running column sums, then a prefix sum along the row: a row-wise integral image).
+/// Cost: an O(W) pass per row the windows touch (vertical running column sums), then per point
+/// about min(2 * gap to the previous point of its row, 15) column updates (the window slides
+/// along the row).
 /// kInvalidArgument for a small/empty/wrong-type image, mismatched lengths, a pixel outside the
 /// image (names its index) or a non-unit `up`. Thread-safe; single-threaded.
 Result<std::vector<float>> ComputePointFeatures(const cv::Mat& bgr,

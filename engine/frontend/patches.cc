@@ -14,6 +14,31 @@ std::optional<ConfigProblem> ValidatePatchConfig(const PatchConfig& c) {
   return problem.problem();
 }
 
+Status SortEdgesByCounting(std::vector<std::pair<int, int>>* edges, int num_nodes) {
+  for (size_t e = 0; e < edges->size(); ++e) {
+    const auto [a, b] = (*edges)[e];
+    if (a < 0 || b < 0 || a >= num_nodes || b >= num_nodes) {
+      return Status(ErrorCode::kInvalidArgument,
+                    "SortEdgesByCounting: edge " + std::to_string(e) + " (" + std::to_string(a) + ", " +
+                        std::to_string(b) + ") is outside 0.." + std::to_string(num_nodes - 1));
+    }
+  }
+  // LSD radix sort with one digit per member: a stable pass on the second, then one on the
+  // first, leaves the pairs in lexicographic order (equal pairs are indistinguishable).
+  std::vector<std::pair<int, int>> tmp(edges->size());
+  std::vector<uint32_t> start(static_cast<size_t>(num_nodes) + 1);
+  const auto pass = [&](const std::vector<std::pair<int, int>>& from, std::vector<std::pair<int, int>>& to,
+                        auto key) {
+    std::fill(start.begin(), start.end(), 0u);
+    for (const auto& e : from) ++start[key(e) + 1];
+    for (int v = 0; v < num_nodes; ++v) start[v + 1] += start[v];
+    for (const auto& e : from) to[start[key(e)]++] = e;
+  };
+  pass(*edges, tmp, [](const std::pair<int, int>& e) { return e.second; });
+  pass(tmp, *edges, [](const std::pair<int, int>& e) { return e.first; });
+  return Status::Ok();
+}
+
 Result<PatchResult> BuildPatches(const Superpixels& superpixels,
                                  std::span<const Eigen::Vector2f> pixels,
                                  std::span<const Eigen::Vector3f> xyz_cam0,
@@ -73,8 +98,9 @@ Result<PatchResult> BuildPatches(const Superpixels& superpixels,
         p.superpixel = s;
         p.plane_segment = segment[*it];
         p.pixel_support = superpixels.size_px.empty() ? 0 : superpixels.size_px[s];
+        // Already ascending: the counting sort by superpixel keeps index order and the stable
+        // sort by segment keeps it within each segment.
         p.points.assign(it, run_end);
-        std::sort(p.points.begin(), p.points.end());
         Eigen::Vector2d px = Eigen::Vector2d::Zero();
         Eigen::Vector3d xyz = Eigen::Vector3d::Zero();
         for (const uint32_t i : p.points) {
@@ -104,7 +130,7 @@ Result<PatchResult> BuildPatches(const Superpixels& superpixels,
       }
     }
   }
-  std::sort(out.edges.begin(), out.edges.end());
+  UL_RETURN_IF_ERROR(SortEdgesByCounting(&out.edges, static_cast<int>(out.patches.size())));
   return out;
 }
 

@@ -1,11 +1,13 @@
 // Compares the O(1)-per-window features with a brute-force loop over each 15x15 window (clipped
-// at the borders), on random images and points including corners, edges and rows far apart.
+// at the borders), on random images and points including corners, edges, rows far apart and rows
+// crowded enough that the window slides along them column by column.
 // Histograms and the integer moment sums are exact; the variances go through double arithmetic
 // in both, so they agree to 1e-6.
 #include "engine/frontend/features.h"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <random>
@@ -59,6 +61,10 @@ TEST(FeaturesTest, MatchesBruteForceIncludingBorders) {
     for (int i = 0; i < 200; ++i) px.emplace_back(uu(rng), vv(rng));
     // Rows far apart (gaps wider than a window) and one crowded row.
     for (int i = 0; i < 10; ++i) px.emplace_back(uu(rng), 1.5f);
+    // Three crowded rows (the window slides column by column, repeated columns included) in a
+    // shuffled order, so rows are not visited in input order.
+    for (int i = 0; i < 300; ++i) px.emplace_back(uu(rng), static_cast<float>(i % 3) * (h - 1) / 2.0f + 0.3f);
+    std::shuffle(px.begin() + 6, px.end(), rng);
     std::vector<Eigen::Vector3f> normals;
     for (size_t i = 0; i < px.size(); ++i) {
       Eigen::Vector3f n(nn(rng), nn(rng), nn(rng));

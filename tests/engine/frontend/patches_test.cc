@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 #include <set>
 
@@ -55,6 +56,7 @@ TEST(PatchesTest, GroupsDropsAndLinks) {
                 patch.superpixel);
       c += px[i];
     }
+    EXPECT_TRUE(std::is_sorted(patch.points.begin(), patch.points.end()));
     EXPECT_TRUE(patch.centroid_px.isApprox(c / static_cast<float>(patch.points.size()), 1e-4f));
     in_patches += patch.points.size();
   }
@@ -91,6 +93,27 @@ TEST(PatchesTest, BadInputIsAnError) {
   ASSERT_TRUE(empty.ok());
   EXPECT_TRUE(empty->patches.empty());
   EXPECT_TRUE(empty->edges.empty());
+}
+
+// The counting sort against std::sort on random pairs, duplicates and unordered members
+// included (BuildPatches relies on it for PatchResult::edges).
+TEST(PatchesTest, SortEdgesByCountingMatchesStdSort) {
+  std::mt19937 rng(11);
+  for (const int num_nodes : {1, 2, 7, 50, 600}) {
+    for (const size_t n : {size_t{0}, size_t{1}, size_t{5}, size_t{1000}, size_t{30000}}) {
+      std::uniform_int_distribution<int> node(0, num_nodes - 1);
+      std::vector<std::pair<int, int>> edges(n);
+      for (auto& e : edges) e = {node(rng), node(rng)};
+      std::vector<std::pair<int, int>> want = edges;
+      std::sort(want.begin(), want.end());
+      ASSERT_TRUE(SortEdgesByCounting(&edges, num_nodes).ok());
+      EXPECT_EQ(edges, want) << "num_nodes " << num_nodes << ", " << n << " edges";
+    }
+  }
+  std::vector<std::pair<int, int>> bad = {{0, 1}, {2, 3}};
+  const Status st = SortEdgesByCounting(&bad, 3);
+  EXPECT_EQ(st.code(), ErrorCode::kInvalidArgument);
+  EXPECT_NE(st.message().find("edge 1 (2, 3)"), std::string::npos) << st.message();
 }
 
 }  // namespace
