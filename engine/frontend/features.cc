@@ -47,37 +47,31 @@ struct ColumnSums {
   std::vector<int32_t> moments;  // width x kMoments
 };
 
+// One pixel of an HSV row into (kSign +1) or out of (-1) its column's bin counts (uint16
+// arithmetic wraps, and the true counts never leave 0..225), its moments into `delta`.
+template <int kSign>
+void CountPixel(const Tables& t, const uint8_t* hsv, uint16_t* bins, int32_t* delta) {
+  const int h = hsv[0], s = hsv[1];
+  bins[t.hue_bin[h]] = static_cast<uint16_t>(bins[t.hue_bin[h]] + kSign);
+  bins[t.sat_bin[s]] = static_cast<uint16_t>(bins[t.sat_bin[s]] + kSign);
+  delta[kCos] += kSign * t.cos_q[h];
+  delta[kSin] += kSign * t.sin_q[h];
+  delta[kSum] += kSign * s;
+  delta[kSumSq] += kSign * s * s;
+}
+
 // Adds image row `add` and removes row `remove` (either may be null: the window is clipped at
 // the image's top or bottom) in one pass over the columns. Cost per column: 2 bin increments and
-// 2 decrements (scattered within its line) and one 4-lane moment update per row step.
+// 2 decrements (scattered within its 64 bytes) and one 4-lane moment update per row step.
 void SlideRows(const uint8_t* add, const uint8_t* remove, int width, ColumnSums* sums) {
   const Tables& t = GetTables();
   uint16_t* bins = sums->bins.data();
   int32_t* m = sums->moments.data();
   for (int x = 0; x < width; ++x, bins += kBinLanes, m += kMoments) {
-    int32_t dc = 0, ds = 0, d1 = 0, d2 = 0;
-    if (add != nullptr) {
-      const int h = add[3 * x], s = add[3 * x + 1];
-      ++bins[t.hue_bin[h]];
-      ++bins[t.sat_bin[s]];
-      dc += t.cos_q[h];
-      ds += t.sin_q[h];
-      d1 += s;
-      d2 += s * s;
-    }
-    if (remove != nullptr) {
-      const int h = remove[3 * x], s = remove[3 * x + 1];
-      --bins[t.hue_bin[h]];
-      --bins[t.sat_bin[s]];
-      dc -= t.cos_q[h];
-      ds -= t.sin_q[h];
-      d1 -= s;
-      d2 -= s * s;
-    }
-    m[kCos] += dc;
-    m[kSin] += ds;
-    m[kSum] += d1;
-    m[kSumSq] += d2;
+    int32_t delta[kMoments] = {0, 0, 0, 0};
+    if (add != nullptr) CountPixel<+1>(t, add + 3 * x, bins, delta);
+    if (remove != nullptr) CountPixel<-1>(t, remove + 3 * x, bins, delta);
+    for (int k = 0; k < kMoments; ++k) m[k] += delta[k];
   }
 }
 
