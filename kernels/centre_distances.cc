@@ -55,10 +55,56 @@ HWY_INLINE void SquaredDistancesFixed(const float* HWY_RESTRICT q, const float* 
   }
 }
 
-void SquaredDistancesImpl(const float* HWY_RESTRICT q, const float* HWY_RESTRICT rows, size_t stride,
+#if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+// The 48-float stride with values only in elements 0-39 (35-d features) on the AVX-512 targets,
+// in 256-bit halves with the bits of the 512-bit path. Lane j of SquaredDistancesFixed's 512-bit
+// accumulator is the FMA chain over elements j, 16 + j, 32 + j: its lanes 0-7 are the chain over
+// elements 0-7, 16-23, 32-39 (`lo` here), its lanes 8-15 the chain over 8-15, 24-31, 40-47
+// (`hi`), where 40-47 are zero in q and the row: that FMA adds +0 to a sum >= +0, exactly
+// nothing, and is left out. SumOfLanes (_mm512_reduce_add_ps) then adds upper + lower 256
+// bits, upper + lower 128, lanes (0 + 2) and (1 + 3), then those two: the same additions here,
+// in the same pairs. Why: 512-bit operations issue on two ports, 256-bit ones on three, the
+// sum starts without the 512-to-256 extract and one FMA goes. Cost per pair: 5 loads, 5
+// subtracts, 5 FMAs, 3 adds, 2 shuffles and a scalar add on three ports, against 3 + 3 + 3 of
+// 512 bits, 4 adds and 4 shuffles on two (~10% off the KITTI word look-up; all six halves, for
+// any 48-float data, measured slower than the 512-bit path, so that case keeps it).
+HWY_INLINE void SquaredDistancesFirst40InHalves(const float* HWY_RESTRICT q, const float* HWY_RESTRICT rows,
+                                                const uint32_t* HWY_RESTRICT ids, size_t n,
+                                                float* HWY_RESTRICT out) {
+  constexpr size_t kStride = PaddedCentreDim(35);
+  static_assert(kStride == 48);
+  const hn::Full256<float> d8;
+  const hn::Full128<float> d4;
+  const auto q0 = hn::LoadU(d8, q), q1 = hn::LoadU(d8, q + 8), q2 = hn::LoadU(d8, q + 16);
+  const auto q3 = hn::LoadU(d8, q + 24), q4 = hn::LoadU(d8, q + 32);
+  for (size_t i = 0; i < n; ++i) {
+    const float* HWY_RESTRICT row = rows + size_t{ids[i]} * kStride;
+    const auto e0 = hn::Sub(q0, hn::LoadU(d8, row)), e1 = hn::Sub(q1, hn::LoadU(d8, row + 8));
+    const auto e2 = hn::Sub(q2, hn::LoadU(d8, row + 16)), e3 = hn::Sub(q3, hn::LoadU(d8, row + 24));
+    const auto e4 = hn::Sub(q4, hn::LoadU(d8, row + 32));
+    const auto lo = hn::MulAdd(e4, e4, hn::MulAdd(e2, e2, hn::MulAdd(e0, e0, hn::Zero(d8))));
+    const auto hi = hn::MulAdd(e3, e3, hn::MulAdd(e1, e1, hn::Zero(d8)));
+    const auto sum8 = hn::Add(hi, lo);
+    const auto sum4 = hn::Add(hn::UpperHalf(d4, sum8), hn::LowerHalf(d4, sum8));
+    const auto sum2 = hn::Add(sum4, hn::Shuffle1032(sum4));  // lanes 0 + 2 and 1 + 3
+    out[i] = hn::GetLane(sum2) + hn::ExtractLane(sum2, 1);
+  }
+}
+#endif
+
+void SquaredDistancesImpl(const float* HWY_RESTRICT q, const float* HWY_RESTRICT rows, size_t stride, size_t dim,
                           const uint32_t* HWY_RESTRICT ids, size_t n, float* HWY_RESTRICT out) {
   if (stride == PaddedCentreDim(35)) {
+#if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+    if (dim <= 40) {  // elements 40-47 are padding (the 35-d features)
+      SquaredDistancesFirst40InHalves(q, rows, ids, n, out);
+    } else {
+      SquaredDistancesFixed<PaddedCentreDim(35)>(q, rows, ids, n, out);
+    }
+#else
+    (void)dim;
     SquaredDistancesFixed<PaddedCentreDim(35)>(q, rows, ids, n, out);
+#endif
     return;
   }
   for (size_t i = 0; i < n; ++i) out[i] = PairSquaredDistance(q, rows + size_t{ids[i]} * stride, stride);
@@ -114,9 +160,9 @@ HWY_EXPORT(SquaredDistancesImpl);
 HWY_EXPORT(SquaredDistancesAllImpl);
 HWY_EXPORT(SquaredDistancesBlockedImpl);
 
-void SquaredDistances(const float* q, const float* rows, size_t stride, const uint32_t* ids, size_t n,
-                      float* out) {
-  HWY_DYNAMIC_DISPATCH(SquaredDistancesImpl)(q, rows, stride, ids, n, out);
+void SquaredDistances(const float* q, const float* rows, size_t stride, size_t dim, const uint32_t* ids,
+                      size_t n, float* out) {
+  HWY_DYNAMIC_DISPATCH(SquaredDistancesImpl)(q, rows, stride, dim, ids, n, out);
 }
 
 void SquaredDistancesAll(const float* q, const float* rows, size_t stride, size_t n, float* out) {

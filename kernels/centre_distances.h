@@ -17,12 +17,13 @@ constexpr size_t PaddedCentreDim(size_t dim) {
 }
 
 /// out[i] = sum_k (q[k] - rows[ids[i] * stride + k])^2 over k < stride, for i < n. `stride` is
-/// a multiple of kCentreAlignFloats; q and every row are zero-padded to it (padding adds 0).
-/// Each distance is computed by the same operations whatever n, ids or i, so one (q, row) pair
-/// gives the same bits in every call on one target (the seeded search relies on it to break
-/// ties the same way as a full scan). Targets differ in summation order (vector width, fused
-/// multiply-add): within n * eps relative of SquaredDistancesRef. Unaligned pointers are fine.
-void SquaredDistances(const float* q, const float* rows, size_t stride, const uint32_t* ids,
+/// a multiple of kCentreAlignFloats; q and every row hold `dim` <= stride values, zero-padded to
+/// the stride (padding adds 0). Each distance has the bits of SquaredDistancesAll's for the same
+/// pair, whatever n, ids or i (the seeded search relies on it to break ties the same way as a
+/// full scan): the padding lets a target skip whole zero vectors only where that adds exactly
+/// nothing. Targets differ in summation order (vector width, fused multiply-add): within
+/// stride * eps relative of SquaredDistancesRef. Unaligned pointers are fine.
+void SquaredDistances(const float* q, const float* rows, size_t stride, size_t dim, const uint32_t* ids,
                       size_t n, float* out);
 
 /// SquaredDistances for rows 0..n-1 (ids = 0, 1, ..., n-1), without an id array: the full scan.

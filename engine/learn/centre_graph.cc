@@ -116,7 +116,7 @@ uint32_t CentreGraph::NearestExactPadded(const float* q, std::vector<float>& sca
       auto c = static_cast<uint32_t>(b * kB + j);
       if (!(scan[c] <= window) || c >= size_) continue;
       float pair = 0.0f;
-      kernels::SquaredDistances(q, centres_.data(), stride_, &c, 1, &pair);
+      kernels::SquaredDistances(q, centres_.data(), stride_, dim_, &c, 1, &pair);
       if (Nearer(pair, c, best_d2, best)) {
         best = c;
         best_d2 = pair;
@@ -161,7 +161,7 @@ bool CentreGraph::ScanNeighbours(const float* q, uint32_t from, float from_dista
       m += seen[c] != stamp;  // branch-free compaction of the centres not yet measured
       seen[c] = stamp;
     }
-    kernels::SquaredDistances(q, centres_.data(), stride_, batch, m, d2);
+    kernels::SquaredDistances(q, centres_.data(), stride_, dim_, batch, m, d2);
     stats.distances += m;
     bool improved = false;
     for (size_t t = 0; t < m; ++t) {
@@ -208,7 +208,7 @@ void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearch
     uint32_t best = words[i - 1];
     visited[best] = stamp;
     float best_d2 = 0.0f;
-    kernels::SquaredDistances(q.data(), centres_.data(), stride_, &best, 1, &best_d2);
+    kernels::SquaredDistances(q.data(), centres_.data(), stride_, dim_, &best, 1, &best_d2);
     ++stats.distances;
     float best_distance = std::sqrt(best_d2);
     // Greedy descent: each hop strictly lowers (distance, index), so it ends.

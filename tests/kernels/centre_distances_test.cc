@@ -22,7 +22,7 @@ HWY_TARGET_INSTANTIATE_TEST_SUITE_P(CentreDistancesTest);
 TEST_P(CentreDistancesTest, MatchesScalarReference) {
   std::mt19937 rng(11);
   std::normal_distribution<float> value(0.0f, 2.0f);
-  for (size_t dim : {1, 15, 16, 17, 35, 48, 64}) {
+  for (size_t dim : {1, 15, 16, 17, 35, 40, 41, 48, 64}) {  // 40, 41: either side of the 35-d path
     const size_t stride = PaddedCentreDim(dim);
     ASSERT_EQ(stride % kCentreAlignFloats, 0u);
     ASSERT_GE(stride, dim);
@@ -38,7 +38,7 @@ TEST_P(CentreDistancesTest, MatchesScalarReference) {
       for (size_t i = 0; i < 2 * rows; ++i) ids.push_back(static_cast<uint32_t>(rng() % rows));
       std::vector<float> want(ids.size()), got(ids.size()), all(rows), all_want(rows);
       SquaredDistancesRef(&q[1], &centres[1], stride, ids.data(), ids.size(), want.data());
-      SquaredDistances(&q[1], &centres[1], stride, ids.data(), ids.size(), got.data());
+      SquaredDistances(&q[1], &centres[1], stride, dim, ids.data(), ids.size(), got.data());
       SquaredDistancesRef(&q[1], &centres[1], stride, nullptr, rows, all_want.data());
       SquaredDistancesAll(&q[1], &centres[1], stride, rows, all.data());
       for (size_t i = 0; i < ids.size(); ++i) {
@@ -56,12 +56,14 @@ TEST_P(CentreDistancesTest, MatchesScalarReference) {
   // An empty list writes nothing.
   float untouched = -1.0f;
   const std::vector<float> zero(16, 0.0f);
-  SquaredDistances(zero.data(), zero.data(), 16, nullptr, 0, &untouched);
+  SquaredDistances(zero.data(), zero.data(), 16, 16, nullptr, 0, &untouched);
   EXPECT_EQ(untouched, -1.0f);
 }
 
 // The 35-d stride (48 floats) has its own path (the query held in registers, the loop over k
-// unrolled): every list length and position gives the bits of the per-pair full scan.
+// unrolled; on the AVX-512 targets in 256-bit halves that replay the 512-bit FMAs and
+// SumOfLanes' additions): every list length and position gives the bits of the per-pair full
+// scan.
 TEST_P(CentreDistancesTest, PaddedFeatureStrideGivesPerPairBits) {
   std::mt19937 rng(13);
   std::normal_distribution<float> value(0.0f, 1.5f);
@@ -77,7 +79,7 @@ TEST_P(CentreDistancesTest, PaddedFeatureStrideGivesPerPairBits) {
     std::vector<uint32_t> ids(n);
     for (uint32_t& id : ids) id = static_cast<uint32_t>(rng() % kRows);
     std::vector<float> got(n + 1, -1.0f);
-    SquaredDistances(q.data(), centres.data(), stride, ids.data(), n, got.data());
+    SquaredDistances(q.data(), centres.data(), stride, kDim, ids.data(), n, got.data());
     for (size_t i = 0; i < n; ++i) {
       ASSERT_EQ(std::memcmp(&got[i], &all[ids[i]], sizeof(float)), 0) << "n=" << n << " i=" << i;
     }
