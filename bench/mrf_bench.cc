@@ -331,7 +331,8 @@ void BM_TrwsDumpedWindow(benchmark::State& state) {
 BENCHMARK(BM_TrwsDumpedWindow)->Arg(1)->Arg(5)->Arg(10)->Unit(benchmark::kMillisecond);
 
 // The pieces of one TRW-S iteration on the shaped KITTI window, each alone (CPU ms per call):
-// 0 forward pass, 1 backward pass, 2 labelling read off the messages, 3 ICM polish (5 sweeps).
+// 0 forward pass, 1 backward pass, 2 labelling read off the messages, 3 ICM polish (5 sweeps),
+// 5 labelling read off in descending order (its messages, from lower nodes, are scattered rows).
 // Second arg: 1 = the 3-frame window, 0 = one frame (its messages fit in L2).
 // 4: building the padded layout (BuildMessageGraph). Second arg 2: the window of UL_BENCH_UAI.
 void BM_TrwsPiecesKittiShaped(benchmark::State& state) {
@@ -359,6 +360,7 @@ void BM_TrwsPiecesKittiShaped(benchmark::State& state) {
       case 0: mrf::internal::TrwsForwardPass(g, gamma.data(), msg.data()); break;
       case 1: benchmark::DoNotOptimize(mrf::internal::TrwsBackwardPass(g, gamma.data(), msg.data(), 0.0)); break;
       case 2: mrf::internal::ExtractStoredLabels(g, false, settled.data(), &labels); break;
+      case 5: mrf::internal::ExtractStoredLabels(g, true, settled.data(), &labels); break;
       case 4: benchmark::DoNotOptimize(mrf::internal::BuildMessageGraph(model)); break;
       default: {
         std::vector<int> x = labels;
@@ -369,4 +371,4 @@ void BM_TrwsPiecesKittiShaped(benchmark::State& state) {
   }
   state.SetLabel(std::string("simd_target=") + simd::DispatchedTargetName());
 }
-BENCHMARK(BM_TrwsPiecesKittiShaped)->ArgsProduct({{0, 1, 2, 3, 4}, {0, 1, 2}})->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_TrwsPiecesKittiShaped)->ArgsProduct({{0, 1, 2, 3, 4, 5}, {0, 1, 2}})->Unit(benchmark::kMicrosecond);

@@ -65,14 +65,14 @@ Result<SolveResult> SolveBp(const PairwiseModel& model, const BpOptions& options
       belief(i);
       for (int k = g.adj_mid[i]; k < g.adj_begin[i + 1]; ++k) {
         const size_t e = g.adj[k];
-        send(to_b.data() + e * P, to_a.data() + e * P, g.forward[e]);
+        send(to_b.data() + e * P, to_a.data() + e * P, g.forward(e));
       }
     }
     for (int i = N - 1; i >= 0; --i) {
       belief(i);
       for (int k = g.adj_begin[i]; k < g.adj_mid[i]; ++k) {
         const size_t e = g.adj[k];
-        send(to_a.data() + e * P, to_b.data() + e * P, g.backward[e]);
+        send(to_a.data() + e * P, to_b.data() + e * P, g.backward(e));
       }
     }
     std::vector<int> labels = internal::ExtractLabels(

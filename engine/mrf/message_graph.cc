@@ -2,6 +2,7 @@
 // Padded, two-orientation layout of a pairwise model for the message-passing solvers.
 #include "engine/mrf/message_graph.h"
 
+#include <algorithm>
 #include <bit>
 #include <cstddef>
 #include <tuple>
@@ -11,24 +12,32 @@
 namespace ul::mrf::internal {
 namespace {
 
-// Reorders `order` (indices into `ends`, node ids in [0, N)) by (first, second), keeping equal
-// pairs in their order: what std::stable_sort with pair comparison gives, as two stable counting
-// passes (by second, then by first), O(E + N) instead of O(E log E). The passes' counts, how many
-// pairs have each node as first and as second end, go to *first_count and *second_count.
-void StableSortByEnds(const std::vector<std::pair<int32_t, int32_t>>& ends, int N,
-                      std::vector<int32_t>* order, std::vector<int32_t>* first_count,
-                      std::vector<int32_t>* second_count) {
-  std::vector<int32_t> count(size_t(N) + 1), tmp(order->size());
-  auto pass = [&](auto key, const std::vector<int32_t>& in, std::vector<int32_t>* out,
-                  std::vector<int32_t>* counts) {
-    std::fill(count.begin(), count.end(), 0);
-    for (int32_t x : in) ++count[size_t(key(x)) + 1];
-    counts->assign(count.begin() + 1, count.end());
-    for (int i = 0; i < N; ++i) count[size_t(i) + 1] += count[size_t(i)];
-    for (int32_t x : in) (*out)[size_t(count[size_t(key(x))]++)] = x;
-  };
-  pass([&](int32_t x) { return ends[x].second; }, *order, &tmp, second_count);
-  pass([&](int32_t x) { return ends[x].first; }, tmp, order, first_count);
+// Sorts one node's run of internal edges [begin, end) by higher end b, keeping equal ends in
+// their order (what std::stable_sort gives), moving model_edge along with b. A window's runs
+// arrive sorted (spatial edges sorted per frame, then the links to later frames, nearly
+// sorted), so the check is all most runs cost; the others take an insertion sort, or a stable
+// sort when long (general models in any order: O(d log d), not O(d^2)).
+void SortRunByHigherEnd(int32_t* b, int32_t* model_edge, size_t n) {
+  if (std::is_sorted(b, b + n)) return;
+  constexpr size_t kInsertionSortMax = 64;
+  if (n <= kInsertionSortMax) {
+    for (size_t j = 1; j < n; ++j) {
+      const int32_t key = b[j], edge = model_edge[j];
+      size_t k = j;
+      for (; k > 0 && b[k - 1] > key; --k) {  // strictly greater: equal ends keep their order
+        b[k] = b[k - 1];
+        model_edge[k] = model_edge[k - 1];
+      }
+      b[k] = key;
+      model_edge[k] = edge;
+    }
+    return;
+  }
+  std::vector<std::pair<int32_t, int32_t>> run(n);
+  for (size_t j = 0; j < n; ++j) run[j] = {b[j], model_edge[j]};
+  std::stable_sort(run.begin(), run.end(),
+                   [](const auto& x, const auto& y) { return x.first < y.first; });
+  for (size_t j = 0; j < n; ++j) std::tie(b[j], model_edge[j]) = run[j];
 }
 
 }  // namespace
@@ -42,22 +51,68 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
   g.num_labels = L;
   g.padded = P;
   const size_t lp = size_t(L) * P;  // one oriented matrix: L rows of P
-  const size_t E = model.num_edges();
+  const std::vector<Edge>& edges = model.edges();
+  const size_t E = edges.size();
 
-  // Internal order: by (lower node, higher node).
-  g.model_edge.resize(E);
-  std::vector<std::pair<int32_t, int32_t>> ends(E);
-  for (size_t e = 0; e < E; ++e) {
-    const Edge& edge = model.edges()[e];
-    ends[e] = {std::min(edge.s, edge.t), std::max(edge.s, edge.t)};
-    g.model_edge[e] = int32_t(e);
+  // Node i has higher_count[i] edges to higher nodes (as a), lower_count[i] to lower ones (as
+  // b); its adjacency slots are the lower ones, then the higher ones.
+  // Edges come in runs of one lower end (a window's spatial edges, sorted), which are counted
+  // and placed a run at a time: a count in memory incremented edge by edge would wait on itself
+  // (store to load) along the run.
+  const auto lower_end = [&](size_t e) { return std::min(edges[e].s, edges[e].t); };
+  const auto higher_end = [&](size_t e) { return std::max(edges[e].s, edges[e].t); };
+  const auto for_each_run = [&](auto fn) {  // fn(a, begin, end): edges [begin, end) have lower end a
+    for (size_t begin = 0, end; begin < E; begin = end) {
+      const int32_t a = lower_end(begin);
+      for (end = begin + 1; end < E && lower_end(end) == a; ++end) {
+      }
+      fn(a, begin, end);
+    }
+  };
+  std::vector<int32_t> higher_count(size_t(N), 0), lower_count(size_t(N), 0);
+  for_each_run([&](int32_t a, size_t begin, size_t end) { higher_count[size_t(a)] += int32_t(end - begin); });
+  for (size_t e = 0; e < E; ++e) ++lower_count[size_t(higher_end(e))];
+  g.adj_begin.resize(size_t(N) + 1);
+  g.adj_mid.resize(size_t(N));
+  g.adj_begin[0] = 0;
+  for (int i = 0; i < N; ++i) {
+    g.adj_mid[i] = g.adj_begin[i] + lower_count[i];
+    g.adj_begin[i + 1] = g.adj_mid[i] + higher_count[i];
   }
-  // Node i has higher_count[i] edges to higher nodes (as a), lower_count[i] to lower ones.
-  std::vector<int32_t> higher_count, lower_count;
-  StableSortByEnds(ends, N, &g.model_edge, &higher_count, &lower_count);
+
+  // Internal order: by (lower node, higher node), equal pairs in model order. Edges with a == i
+  // form the run [run_begin[i], run_begin[i + 1]): a stable counting pass by a, then each run by b.
+  std::vector<int32_t> next(size_t(N) + 1);
+  next[0] = 0;
+  for (int i = 0; i < N; ++i) next[i + 1] = next[i] + higher_count[i];
+  const std::vector<int32_t> run_begin = next;
+  g.model_edge.resize(E);
   g.a.resize(E);
   g.b.resize(E);
-  for (size_t e = 0; e < E; ++e) std::tie(g.a[e], g.b[e]) = ends[g.model_edge[e]];
+  for_each_run([&](int32_t a, size_t begin, size_t end) {
+    const size_t at = size_t(next[size_t(a)]);
+    for (size_t e = begin; e < end; ++e) {
+      g.model_edge[at + (e - begin)] = int32_t(e);
+      g.b[at + (e - begin)] = higher_end(e);
+    }
+    next[size_t(a)] += int32_t(end - begin);
+  });
+  for (int i = 0; i < N; ++i) {
+    const size_t begin = size_t(run_begin[i]), n = size_t(run_begin[i + 1]) - begin;
+    std::fill_n(g.a.begin() + std::ptrdiff_t(begin), n, i);
+    SortRunByHigherEnd(g.b.data() + begin, g.model_edge.data() + begin, n);
+  }
+
+  // Adjacency: node i's edges to higher nodes are its run, in order (a counter per node
+  // incremented edge by edge would wait on itself along the run); those to lower nodes are
+  // scattered, in internal order.
+  g.adj.resize(size_t(g.adj_begin[N]));
+  for (int i = 0; i < N; ++i) {
+    int32_t* slot = g.adj.data() + g.adj_mid[i];
+    for (int32_t j = 0, e = run_begin[i]; j < higher_count[i]; ++j) slot[j] = e + j;
+  }
+  std::copy(g.adj_begin.begin(), g.adj_begin.end() - 1, next.begin());  // each node's lower slots
+  for (size_t e = 0; e < E; ++e) g.adj[size_t(next[size_t(g.b[e])]++)] = int32_t(e);
 
   // Writes matrix m of the model, oriented rows-by-s (or rows-by-t when transposed), to dst.
   auto write = [&](int m, bool transposed, float* dst) {
@@ -70,10 +125,8 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
   };
   const size_t num_matrices = model.num_matrices();
   const bool shared = num_matrices < E;
-  g.forward.resize(E);
-  g.backward.resize(E);
-  // Pool offsets (in matrices of L x P) of forward[e] and backward[e], for the adjacency below.
-  std::vector<int32_t> forward_offset(E), backward_offset(E);
+  g.forward_offset.resize(E);
+  g.backward_offset.resize(E);
   if (shared) {
     // For matrix m: its rows-by-s orientation, then its rows-by-t one unless that is the same
     // (a symmetric matrix, as the windows' spatial and Potts ones are): the AVX-512 sends take
@@ -96,51 +149,30 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
     }
     g.pool.resize(size_t(slots) * lp);
     for (size_t e = 0; e < E; ++e) {
-      const Edge& edge = model.edges()[g.model_edge[e]];
+      const Edge& edge = edges[size_t(g.model_edge[e])];
       const bool s_first = edge.s < edge.t;
-      forward_offset[e] = s_first ? slot_st[size_t(edge.matrix)] : slot_ts[size_t(edge.matrix)];
-      backward_offset[e] = s_first ? slot_ts[size_t(edge.matrix)] : slot_st[size_t(edge.matrix)];
-      g.forward[e] = g.pool_matrix(forward_offset[e]);
-      g.backward[e] = g.pool_matrix(backward_offset[e]);
+      g.forward_offset[e] = s_first ? slot_st[size_t(edge.matrix)] : slot_ts[size_t(edge.matrix)];
+      g.backward_offset[e] = s_first ? slot_ts[size_t(edge.matrix)] : slot_st[size_t(edge.matrix)];
     }
   } else {
-    // Forward matrices in internal order; backward ones in order of (b, a).
+    // Forward matrices in internal order; backward ones in order of (b, a), the order of the
+    // nodes' slots to lower nodes (the backward pass sends along those).
     g.pool.assign(2 * E * lp, 0.0f);
-    std::vector<int32_t> by_b(E);
-    for (size_t e = 0; e < E; ++e) by_b[e] = int32_t(e);
-    std::vector<std::pair<int32_t, int32_t>> flipped(E);
-    for (size_t e = 0; e < E; ++e) flipped[e] = {g.b[e], g.a[e]};
-    std::vector<int32_t> unused_first, unused_second;
-    StableSortByEnds(flipped, N, &by_b, &unused_first, &unused_second);
     for (size_t e = 0; e < E; ++e) {
-      const Edge& edge = model.edges()[g.model_edge[e]];
-      float* fwd = g.pool.data() + e * lp;
-      write(edge.matrix, edge.s > edge.t, fwd);
-      g.forward[e] = fwd;
-      forward_offset[e] = int32_t(e);
+      const Edge& edge = edges[size_t(g.model_edge[e])];
+      write(edge.matrix, edge.s > edge.t, g.pool.data() + e * lp);
+      g.forward_offset[e] = int32_t(e);
     }
-    for (size_t k = 0; k < E; ++k) {
-      const int32_t e = by_b[k];
-      const Edge& edge = model.edges()[g.model_edge[e]];
-      float* bwd = g.pool.data() + (E + k) * lp;
-      write(edge.matrix, edge.s < edge.t, bwd);
-      g.backward[e] = bwd;
-      backward_offset[e] = int32_t(E + k);
+    size_t k = 0;
+    for (int i = 0; i < N; ++i) {
+      for (int slot = g.adj_begin[i]; slot < g.adj_mid[i]; ++slot, ++k) {
+        const int32_t e = g.adj[size_t(slot)];
+        const Edge& edge = edges[size_t(g.model_edge[e])];
+        write(edge.matrix, edge.s < edge.t, g.pool.data() + (E + k) * lp);
+        g.backward_offset[e] = int32_t(E + k);
+      }
     }
   }
-
-  g.adj_begin.assign(N + 1, 0);
-  g.adj_mid.assign(N, 0);
-  for (int i = 0; i < N; ++i) g.adj_begin[i + 1] = g.adj_begin[i] + lower_count[i] + higher_count[i];
-  for (int i = 0; i < N; ++i) g.adj_mid[i] = g.adj_begin[i] + lower_count[i];
-  g.adj.resize(g.adj_begin[N]);
-  // Node i's edges to higher nodes are the run of internal edges with a == i, in order (a
-  // counter per node incremented edge by edge would wait on itself along the run).
-  for (int i = 0, e = 0; i < N; ++i) {
-    for (int j = 0; j < higher_count[i]; ++j) g.adj[size_t(g.adj_mid[i] + j)] = e++;
-  }
-  std::vector<int32_t> lo(g.adj_begin.begin(), g.adj_begin.end() - 1);
-  for (size_t e = 0; e < E; ++e) g.adj[size_t(lo[g.b[e]]++)] = int32_t(e);
 
   g.adj_other.resize(g.adj.size());
   g.adj_send.resize(g.adj.size());
@@ -150,8 +182,8 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
       const int32_t e = g.adj[k];
       const bool lower = k < g.adj_mid[i];  // edge (a < i): i == b
       g.adj_other[k] = lower ? g.a[e] : g.b[e];
-      g.adj_send[k] = lower ? backward_offset[e] : forward_offset[e];
-      g.adj_read[k] = lower ? forward_offset[e] : backward_offset[e];
+      g.adj_send[k] = lower ? g.backward_offset[e] : g.forward_offset[e];
+      g.adj_read[k] = lower ? g.forward_offset[e] : g.backward_offset[e];
     }
   }
 

@@ -5,7 +5,10 @@
 #pragma once
 
 #include <algorithm>
+#include <cstddef>
 #include <cstdint>
+#include <memory>
+#include <utility>
 #include <vector>
 
 #include "engine/mrf/pairwise_model.h"
@@ -15,36 +18,71 @@ namespace ul::mrf::internal {
 /// Padded width for L labels: a multiple of 8 floats (two SSE / one AVX register per row).
 inline int PaddedLabels(int num_labels) { return (num_labels + 7) / 8 * 8; }
 
+/// An allocator whose resize() leaves ints uninitialised: the layout of a KITTI window writes
+/// ~5 MB of index arrays (more than L2), and zeroing each before it is written doubled that.
+template <typename T>
+struct UninitialisedAllocator {
+  using value_type = T;
+  UninitialisedAllocator() = default;
+  template <typename U>
+  UninitialisedAllocator(const UninitialisedAllocator<U>&) noexcept {}
+  T* allocate(size_t n) { return std::allocator<T>().allocate(n); }
+  void deallocate(T* p, size_t n) noexcept { std::allocator<T>().deallocate(p, n); }
+  template <typename U>
+  void construct(U* p) noexcept {
+    ::new (static_cast<void*>(p)) U;  // default-initialised: no value for an int
+  }
+  template <typename U, typename... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+  friend bool operator==(const UninitialisedAllocator&, const UninitialisedAllocator&) {
+    return true;
+  }
+};
+/// Every entry of one written by BuildMessageGraph before it returns.
+using IndexArray = std::vector<int32_t, UninitialisedAllocator<int32_t>>;
+
 struct MessageGraph {
   int num_nodes = 0;
   int num_labels = 0;  ///< L
   int padded = 0;      ///< P >= L
   /// Edges renumbered in order of (a, b) with a < b, so the forward pass streams through them.
-  /// forward[e] is L x P (rows: label of a, columns: label of b), backward[e] L x P the
+  /// forward(e) is L x P (rows: label of a, columns: label of b), backward(e) L x P the
   /// transpose; padding columns are 0. Shared model matrices stay shared, a symmetric one in one
-  /// orientation (forward[e] == backward[e]: the pool stays small); models with a matrix
+  /// orientation (forward(e) == backward(e): the pool stays small); models with a matrix
   /// per edge get their forward matrices laid out in forward-pass order and their backward ones
   /// in backward-pass order, since the passes are bound by streaming them from memory.
-  std::vector<int32_t> a, b;
-  std::vector<int32_t> model_edge;  ///< internal edge -> index in the model
-  std::vector<const float*> forward, backward;
+  IndexArray a, b;
+  IndexArray model_edge;  ///< internal edge -> index in the model
+  /// Pool offsets (in matrices of L x P) of forward(e) and backward(e).
+  IndexArray forward_offset, backward_offset;
   std::vector<float> pool;
   std::vector<float> unary;  ///< N x P, padding 0
   /// Incident edges of node i: adj[adj_begin[i] .. adj_mid[i]) go to lower nodes (i == b),
   /// adj[adj_mid[i] .. adj_begin[i+1]) to higher nodes (i == a).
-  std::vector<int32_t> adj_begin, adj_mid, adj;
+  IndexArray adj_begin, adj_mid, adj;
   /// Per adjacency slot k of node i (edge adj[k]): the other node, and the edge's matrix in the
   /// two orientations seen from i, as pool offsets in units of L x P: `adj_send` has rows by i's
   /// label (sending from i), `adj_read` rows by the other node's label (i's costs given the other
   /// node's label). The passes stream these with adj instead of looking up a, b, forward and
   /// backward by edge, which for the edges to lower nodes are scattered.
-  std::vector<int32_t> adj_other, adj_send, adj_read;
+  IndexArray adj_other, adj_send, adj_read;
   const float* pool_matrix(int32_t offset) const {
     return pool.data() + size_t(offset) * size_t(num_labels) * size_t(padded);
   }
+  const float* forward(size_t e) const { return pool_matrix(forward_offset[e]); }
+  const float* backward(size_t e) const { return pool_matrix(backward_offset[e]); }
 };
 
 /// Builds the layout; every distinct model matrix is padded and transposed once.
+///
+/// Cost model (a KITTI window: N ~ 1.5k, E ~ 94k edges): a few passes over the edges, each
+/// streaming 4-byte indices; the output is ~13 int32 per edge (5 MB, more than L2), so the
+/// build is bound by writing it, and every array is written once (no zeroing, no temporary
+/// copy of the edges for sorting). The order by (a, b) is one counting pass by a, after which
+/// each node's run is already sorted by b when the edges came sorted per node (a window's do,
+/// but for links to a node's later frames that are out of order), else sorted in place.
 MessageGraph BuildMessageGraph(const PairwiseModel& model);
 
 /// out[c] = min_r (h[r] + M[r * P + c]) - m for c < L (M has L rows of P), with m the minimum over c < L, which it
@@ -131,9 +169,9 @@ std::vector<int> ExtractLabels(const MessageGraph& g, bool descending, IncomingF
                [&](int k) -> const float* {
                  const int e = g.adj[k];
                  if (k < mid) {  // edges (a < i)
-                   return descending ? incoming(e) : g.forward[e] + size_t(x[g.a[e]]) * P;
+                   return descending ? incoming(e) : g.forward(e) + size_t(x[g.a[e]]) * P;
                  }
-                 return descending ? g.backward[e] + size_t(x[g.b[e]]) * P : incoming(e);
+                 return descending ? g.backward(e) + size_t(x[g.b[e]]) * P : incoming(e);
                },
                d.data());
     x[i] = ArgMin(d.data(), L);

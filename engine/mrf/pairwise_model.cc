@@ -31,22 +31,19 @@ Result<int> PairwiseModel::AddMatrix(std::span<const float> costs) {
   }
   const int index = int(num_matrices());
   matrices_.insert(matrices_.end(), costs.begin(), costs.end());
+  ++num_matrices_;
   return index;
 }
 
-Status PairwiseModel::AddEdge(int s, int t, int matrix) {
+Status PairwiseModel::EdgeError(int s, int t, int matrix) const {
   if (s < 0 || t < 0 || s >= num_nodes_ || t >= num_nodes_ || s == t) {
     return Status(ErrorCode::kInvalidArgument,
                   "PairwiseModel::AddEdge: edge (" + std::to_string(s) + ", " +
                       std::to_string(t) + ") needs two distinct nodes in [0, " +
                       std::to_string(num_nodes_) + ")");
   }
-  if (matrix < 0 || size_t(matrix) >= num_matrices()) {
-    return Status(ErrorCode::kInvalidArgument, "PairwiseModel::AddEdge: matrix " +
-                                                   std::to_string(matrix) + " does not exist");
-  }
-  edges_.push_back({s, t, matrix});
-  return Status::Ok();
+  return Status(ErrorCode::kInvalidArgument,
+                "PairwiseModel::AddEdge: matrix " + std::to_string(matrix) + " does not exist");
 }
 
 double PairwiseModel::Energy(std::span<const int> labels) const {

@@ -37,7 +37,7 @@ class PairwiseModel {
   int num_nodes() const { return num_nodes_; }
   int num_labels() const { return num_labels_; }
   size_t num_edges() const { return edges_.size(); }
-  size_t num_matrices() const { return matrices_.size() / (size_t(num_labels_) * num_labels_); }
+  size_t num_matrices() const { return num_matrices_; }
 
   /// The L unary costs of `node` (theta_s, eq. 20).
   std::span<float> unary(int node) {
@@ -50,8 +50,16 @@ class PairwiseModel {
   /// Adds an L x L row-major cost matrix (row = label of the edge's s) and returns its index.
   /// kInvalidArgument if the size is not L*L or a value is not finite.
   Result<int> AddMatrix(std::span<const float> costs);
-  /// kInvalidArgument unless 0 <= s, t < N, s != t and `matrix` exists.
-  Status AddEdge(int s, int t, int matrix);
+  /// kInvalidArgument unless 0 <= s, t < N, s != t and `matrix` exists. Inline: a window adds
+  /// ~94k edges, and the call with its Status was a quarter of assembling it.
+  Status AddEdge(int s, int t, int matrix) {
+    if (s < 0 || t < 0 || s >= num_nodes_ || t >= num_nodes_ || s == t || matrix < 0 ||
+        size_t(matrix) >= num_matrices_) {
+      return EdgeError(s, t, matrix);
+    }
+    edges_.push_back({s, t, matrix});
+    return Status::Ok();
+  }
   /// Room for `n` edges in all, so that adding them does not reallocate.
   void ReserveEdges(size_t n) { edges_.reserve(n); }
 
@@ -73,8 +81,11 @@ class PairwiseModel {
  private:
   int num_nodes_ = 0;
   int num_labels_ = 1;
+  Status EdgeError(int s, int t, int matrix) const;  // AddEdge's message
+
   std::vector<float> unary_;     // N x L
   std::vector<float> matrices_;  // pool, each L x L
+  size_t num_matrices_ = 0;      // matrices_.size() / (L * L), kept: AddEdge checks it per edge
   std::vector<Edge> edges_;
   double constant_ = 0.0;
 };

@@ -28,12 +28,12 @@ std::optional<Enum> ValueNamed(std::string_view name, const std::vector<Enum>& a
 
 }  // namespace
 
-Result<std::vector<float>> UnaryFromPosterior(std::span<const float> posterior) {
+Status UnaryFromPosteriorInto(std::span<const float> posterior, std::span<float> cost) {
+  UL_CHECK(cost.size() == posterior.size());
   if (posterior.empty()) {
     return Status(ErrorCode::kInvalidArgument, "UnaryFromPosterior: empty posterior");
   }
   double sum = 0.0;
-  std::vector<float> cost(posterior.size());
   for (size_t k = 0; k < posterior.size(); ++k) {
     const float p = posterior[k];
     if (!(p >= 0.0f && p <= 1.0f)) {
@@ -48,6 +48,12 @@ Result<std::vector<float>> UnaryFromPosterior(std::span<const float> posterior) 
     return Status(ErrorCode::kInvalidArgument, "UnaryFromPosterior: the posterior sums to " +
                                                    std::to_string(sum) + "; expected 1");
   }
+  return Status::Ok();
+}
+
+Result<std::vector<float>> UnaryFromPosterior(std::span<const float> posterior) {
+  std::vector<float> cost(posterior.size());
+  UL_RETURN_IF_ERROR(UnaryFromPosteriorInto(posterior, cost));
   return cost;
 }
 

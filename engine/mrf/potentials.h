@@ -20,6 +20,9 @@ namespace ul::mrf {
 /// theta_s(k) = 1 - p_k (eq. 20). kInvalidArgument when a p_k is not in [0, 1] or finite, or the
 /// sum is off 1 by more than 1e-3 (names the index and the value).
 Result<std::vector<float>> UnaryFromPosterior(std::span<const float> posterior);
+/// The same into `cost` (as many entries as `posterior`; UL_CHECK), which is left partly written
+/// on an error: window assembly writes each patch's costs into the model in place.
+Status UnaryFromPosteriorInto(std::span<const float> posterior, std::span<float> cost);
 
 /// How the window MRF weighs each patch by its size. The paper's energy (eq. 19) counts every
 /// patch once, whatever its size, while per-point scoring weighs a patch by its points: a large

@@ -48,7 +48,10 @@ SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
     } else {
       internal::ExtractStoredLabels(g, descending, msg.data(), &labels);
     }
-    if (labels != seen.read) {
+    const Reading& other = last[descending ? 0 : 1];
+    if (labels != seen.read && labels == other.read) {
+      seen = other;  // the other direction read the same labelling: the same polish
+    } else if (labels != seen.read) {
       seen.read = labels;
       if (reference) {
         internal::PolishIcmRef(g, options.polish_sweeps, &labels);
@@ -56,7 +59,9 @@ SolveResult RunTrws(const PairwiseModel& model, const internal::MessageGraph& g,
         internal::PolishIcm(g, options.polish_sweeps, &labels, &icm);
       }
       seen.polished = labels;
-      seen.energy = model.Energy(labels);
+      // Polishing often lands on the best labelling already seen (on KITTI 02, 13 of 60
+      // polished labellings): its energy is known, and the ~95k-term sum is not taken again.
+      seen.energy = labels == result.labels ? result.energy : model.Energy(labels);
     }
     if (seen.energy < result.energy) {
       result.energy = seen.energy;

@@ -676,7 +676,7 @@ void TrwsForwardPassRef(const MessageGraph& g, const float* gamma, float* msg) {
     BeliefRef(g, i, msg, d.data());
     for (int k = g.adj_mid[i]; k < g.adj_begin[i + 1]; ++k) {
       const int e = g.adj[k];
-      SendRef(g, gamma[i], d.data(), g.forward[e], msg + size_t(e) * g.padded, h.data());
+      SendRef(g, gamma[i], d.data(), g.forward(e), msg + size_t(e) * g.padded, h.data());
     }
   }
 }
@@ -692,7 +692,7 @@ double TrwsBackwardPassRef(const MessageGraph& g, const float* gamma, float* msg
     bound += dmin;
     for (int k = g.adj_begin[i]; k < g.adj_mid[i]; ++k) {
       const int e = g.adj[k];
-      bound += SendRef(g, gamma[i], d.data(), g.backward[e], msg + size_t(e) * g.padded, h.data());
+      bound += SendRef(g, gamma[i], d.data(), g.backward(e), msg + size_t(e) * g.padded, h.data());
     }
   }
   return bound;
@@ -714,8 +714,8 @@ void PolishIcmRef(const MessageGraph& g, int sweeps, std::vector<int>* labels) {
       SumRowsRef(g.unary.data() + size_t(i) * P, P, g.adj_begin[i], g.adj_begin[i + 1],
                  [&](int k) -> const float* {
                    const int e = g.adj[k];
-                   return k < mid ? g.forward[e] + size_t(x[g.a[e]]) * P     // edge (a < i)
-                                  : g.backward[e] + size_t(x[g.b[e]]) * P;  // edge (i < b)
+                   return k < mid ? g.forward(e) + size_t(x[g.a[e]]) * P     // edge (a < i)
+                                  : g.backward(e) + size_t(x[g.b[e]]) * P;  // edge (i < b)
                  },
                  d.data());
       int best = x[i];

@@ -5,7 +5,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <span>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "engine/mrf/potentials.h"
 #include "engine/mrf/uai.h"
@@ -93,19 +96,17 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
   for (size_t f = 0; f < frames.size(); ++f) {
     const WindowFrame& fr = frames[f];
     for (int32_t p = 0; p < fr.num_patches; ++p) {
-      auto cost = UnaryFromPosterior(fr.posteriors.subspan(size_t(p) * K, K));
-      if (!cost.ok()) {
+      const std::span<float> cost = w.model.unary(w.node(int32_t(f), p));
+      const Status unary = UnaryFromPosteriorInto(fr.posteriors.subspan(size_t(p) * K, K), cost);
+      if (!unary.ok()) {
         return Status(ErrorCode::kInvalidArgument, "BuildWindowMrf: frame " + std::to_string(f) +
                                                        ", patch " + std::to_string(p) + ": " +
-                                                       cost.status().message());
+                                                       unary.message());
       }
       if (!fr.patch_weights.empty()) {
-        for (float& c : *cost) c *= fr.patch_weights[size_t(p)];
+        for (float& c : cost) c *= fr.patch_weights[size_t(p)];
       }
-      std::copy(cost->begin(), cost->end(), w.model.unary(w.node(int32_t(f), p)).begin());
     }
-    std::vector<std::pair<int32_t, int32_t>> edges;
-    edges.reserve(fr.spatial_edges.size());
     for (auto [a, b] : fr.spatial_edges) {
       if (a < 0 || b < 0 || a >= fr.num_patches || b >= fr.num_patches || a == b) {
         return Status(ErrorCode::kInvalidArgument,
@@ -114,11 +115,24 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
                           ") needs two distinct patches in [0, " +
                           std::to_string(fr.num_patches) + ")");
       }
-      edges.emplace_back(std::min(a, b), std::max(a, b));
     }
-    // The front end hands its edges over sorted already.
-    if (!std::is_sorted(edges.begin(), edges.end())) std::sort(edges.begin(), edges.end());
-    edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+    // The edges as (lower, higher) patch, sorted, each once. The front end hands them over so
+    // already (strictly increasing pairs with a < b), and then they are used as they are.
+    const auto out_of_order = [](std::pair<int32_t, int32_t> x, std::pair<int32_t, int32_t> y) {
+      return x.first > x.second || !(x < y);
+    };
+    std::span<const std::pair<int32_t, int32_t>> edges = fr.spatial_edges;
+    const bool as_given =
+        edges.empty() || (edges.back().first < edges.back().second &&
+                          std::adjacent_find(edges.begin(), edges.end(), out_of_order) == edges.end());
+    std::vector<std::pair<int32_t, int32_t>> normalised;
+    if (!as_given) {
+      normalised.reserve(edges.size());
+      for (auto [a, b] : edges) normalised.emplace_back(std::min(a, b), std::max(a, b));
+      std::sort(normalised.begin(), normalised.end());
+      normalised.erase(std::unique(normalised.begin(), normalised.end()), normalised.end());
+      edges = normalised;
+    }
     for (auto [a, b] : edges) {
       const int32_t s = w.node(int32_t(f), a), t = w.node(int32_t(f), b);
       const int level = level_of(s, t);

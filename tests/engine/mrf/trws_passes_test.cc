@@ -148,15 +148,15 @@ TEST(MrfTrwsPasses, LayoutKeepsOneOrientationOfSymmetricMatrices) {
       const auto m = model.matrix(edge.matrix);
       for (int r = 0; r < L; ++r) {
         for (int c = 0; c < L; ++c) {
-          // forward[e]: rows by the lower node's label; backward[e] its transpose.
+          // forward(e): rows by the lower node's label; backward(e) its transpose.
           const float st = m[size_t(r) * L + c];
           const float want = edge.s < edge.t ? st : m[size_t(c) * L + r];
-          ASSERT_EQ(g.forward[e][r * P + c], want);
-          ASSERT_EQ(g.backward[e][c * P + r], want);
+          ASSERT_EQ(g.forward(e)[r * P + c], want);
+          ASSERT_EQ(g.backward(e)[c * P + r], want);
         }
       }
       if (symmetric) {
-        EXPECT_EQ(g.forward[e], g.backward[e]);
+        EXPECT_EQ(g.forward(e), g.backward(e));
       }
     }
   }
