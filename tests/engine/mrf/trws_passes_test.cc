@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <limits>
 #include <random>
 #include <string>
 
@@ -198,6 +199,54 @@ TEST(MrfTrwsPasses, SolveMatchesScalarReference) {
     EXPECT_EQ(got.bound_history, want.bound_history);
     EXPECT_EQ(got.energy_history, want.energy_history);
     EXPECT_LE(got.lower_bound, got.energy + 1e-4);
+  }
+}
+
+// SolveTrws reuses work between labellings (a labelling read before, in either direction, is
+// not polished again; a polished one equal to the best so far takes its energy): the same
+// labels, energies and history as reading, polishing and evaluating every labelling afresh.
+TEST(MrfTrwsPasses, SolveMatchesPlainLabellingEveryTime) {
+  for (const int matrices : {0, 2}) {
+    for (const int every : {1, 3}) {
+      SCOPED_TRACE("matrices " + std::to_string(matrices) + " labels every " + std::to_string(every));
+      // Few labels and strong costs: the labellings settle, so the reuse is taken.
+      const PairwiseModel model = Model(60, 2, 150, matrices, 5 + matrices);
+      const int kIterations = 12;
+      const TrwsOptions options{.max_iterations = kIterations, .bound_tolerance = -1,
+                                .gap_tolerance = -1, .labels_every = every};
+      const SolveResult got = SolveTrws(model, options).value();
+
+      const internal::MessageGraph g = internal::BuildMessageGraph(model);
+      std::vector<float> gamma(g.num_nodes);
+      for (int i = 0; i < g.num_nodes; ++i) {
+        gamma[i] = 1.0f / float(std::max({1, g.adj_mid[i] - g.adj_begin[i],
+                                          g.adj_begin[i + 1] - g.adj_mid[i]}));
+      }
+      std::vector<float> msg(g.a.size() * g.padded, 0.0f);
+      double best = std::numeric_limits<double>::infinity();
+      std::vector<int> best_labels, labels;
+      std::vector<double> history;
+      auto consider = [&](bool descending) {
+        internal::ExtractStoredLabelsRef(g, descending, msg.data(), &labels);
+        internal::PolishIcmRef(g, options.polish_sweeps, &labels);
+        const double energy = model.Energy(labels);
+        if (energy < best) {
+          best = energy;
+          best_labels = labels;
+        }
+      };
+      for (int iter = 1; iter <= kIterations; ++iter) {
+        const bool label_now = iter % every == 0 || iter == kIterations;
+        internal::TrwsForwardPassRef(g, gamma.data(), msg.data());
+        if (label_now) consider(true);
+        internal::TrwsBackwardPassRef(g, gamma.data(), msg.data(), model.constant());
+        if (label_now) consider(false);
+        history.push_back(best);
+      }
+      EXPECT_EQ(got.labels, best_labels);
+      EXPECT_EQ(got.energy, best);
+      EXPECT_EQ(got.energy_history, history);
+    }
   }
 }
 
