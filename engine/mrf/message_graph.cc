@@ -12,11 +12,11 @@
 namespace ul::mrf::internal {
 namespace {
 
-// Sorts one node's run of internal edges [begin, end) by higher end b, keeping equal ends in
-// their order (what std::stable_sort gives), moving model_edge along with b. A window's runs
-// arrive sorted (spatial edges sorted per frame, then the links to later frames, nearly
-// sorted), so the check is all most runs cost; the others take an insertion sort, or a stable
-// sort when long (general models in any order: O(d log d), not O(d^2)).
+// Sorts one node's run of n internal edges by their higher ends b[0 .. n), keeping equal ends
+// in their order (what std::stable_sort gives), moving model_edge[0 .. n) along with b. A
+// window's runs arrive sorted (spatial edges sorted per frame, then the links to later frames,
+// nearly sorted), so the check is all most runs cost; the others take an insertion sort, or a
+// stable sort when long (general models in any order: O(d log d), not O(d^2)).
 void SortRunByHigherEnd(int32_t* b, int32_t* model_edge, size_t n) {
   if (std::is_sorted(b, b + n)) return;
   constexpr size_t kInsertionSortMax = 64;
@@ -55,13 +55,13 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
   const size_t E = edges.size();
 
   // Node i has higher_count[i] edges to higher nodes (as a), lower_count[i] to lower ones (as
-  // b); its adjacency slots are the lower ones, then the higher ones.
-  // Edges come in runs of one lower end (a window's spatial edges, sorted), which are counted
-  // and placed a run at a time: a count in memory incremented edge by edge would wait on itself
-  // (store to load) along the run.
+  // b); its adjacency slots are the lower ones, then the higher ones. Edges come in runs of one
+  // lower end (a window's spatial edges, sorted), which are counted and placed a run at a time:
+  // a count in memory incremented edge by edge would wait on itself (store to load) along the run.
   const auto lower_end = [&](size_t e) { return std::min(edges[e].s, edges[e].t); };
   const auto higher_end = [&](size_t e) { return std::max(edges[e].s, edges[e].t); };
-  const auto for_each_run = [&](auto fn) {  // fn(a, begin, end): edges [begin, end) have lower end a
+  // fn(a, begin, end) for each run: model edges [begin, end) have lower end a.
+  const auto for_each_run = [&](auto fn) {
     for (size_t begin = 0, end; begin < E; begin = end) {
       const int32_t a = lower_end(begin);
       for (end = begin + 1; end < E && lower_end(end) == a; ++end) {
@@ -70,7 +70,9 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
     }
   };
   std::vector<int32_t> higher_count(size_t(N), 0), lower_count(size_t(N), 0);
-  for_each_run([&](int32_t a, size_t begin, size_t end) { higher_count[size_t(a)] += int32_t(end - begin); });
+  for_each_run([&](int32_t a, size_t begin, size_t end) {
+    higher_count[size_t(a)] += int32_t(end - begin);
+  });
   for (size_t e = 0; e < E; ++e) ++lower_count[size_t(higher_end(e))];
   g.adj_begin.resize(size_t(N) + 1);
   g.adj_mid.resize(size_t(N));

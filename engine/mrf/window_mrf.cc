@@ -123,8 +123,9 @@ Result<WindowMrf> BuildWindowMrf(std::span<const WindowFrame> frames,
     };
     std::span<const std::pair<int32_t, int32_t>> edges = fr.spatial_edges;
     const bool as_given =
-        edges.empty() || (edges.back().first < edges.back().second &&
-                          std::adjacent_find(edges.begin(), edges.end(), out_of_order) == edges.end());
+        edges.empty() ||
+        (edges.back().first < edges.back().second &&
+         std::adjacent_find(edges.begin(), edges.end(), out_of_order) == edges.end());
     std::vector<std::pair<int32_t, int32_t>> normalised;
     if (!as_given) {
       normalised.reserve(edges.size());

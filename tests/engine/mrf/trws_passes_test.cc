@@ -208,7 +208,8 @@ TEST(MrfTrwsPasses, SolveMatchesScalarReference) {
 TEST(MrfTrwsPasses, SolveMatchesPlainLabellingEveryTime) {
   for (const int matrices : {0, 2}) {
     for (const int every : {1, 3}) {
-      SCOPED_TRACE("matrices " + std::to_string(matrices) + " labels every " + std::to_string(every));
+      SCOPED_TRACE("matrices " + std::to_string(matrices) + " labels every " +
+                   std::to_string(every));
       // Few labels and strong costs: the labellings settle, so the reuse is taken.
       const PairwiseModel model = Model(60, 2, 150, matrices, 5 + matrices);
       const int kIterations = 12;
