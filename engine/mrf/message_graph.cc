@@ -180,13 +180,17 @@ MessageGraph BuildMessageGraph(const PairwiseModel& model) {
   g.adj_send.resize(g.adj.size());
   g.adj_read.resize(g.adj.size());
   for (int i = 0; i < N; ++i) {
-    for (int k = g.adj_begin[i]; k < g.adj_begin[i + 1]; ++k) {
+    for (int k = g.adj_begin[i]; k < g.adj_mid[i]; ++k) {  // edges (a < i): i == b, scattered
       const int32_t e = g.adj[k];
-      const bool lower = k < g.adj_mid[i];  // edge (a < i): i == b
-      g.adj_other[k] = lower ? g.a[e] : g.b[e];
-      g.adj_send[k] = lower ? g.backward_offset[e] : g.forward_offset[e];
-      g.adj_read[k] = lower ? g.forward_offset[e] : g.backward_offset[e];
+      g.adj_other[k] = g.a[e];
+      g.adj_send[k] = g.backward_offset[e];
+      g.adj_read[k] = g.forward_offset[e];
     }
+    // Edges (i < b): i's run of internal edges, copied as it stands.
+    const int32_t k = g.adj_mid[i], n = higher_count[i], e = run_begin[i];
+    std::copy_n(g.b.begin() + e, n, g.adj_other.begin() + k);
+    std::copy_n(g.forward_offset.begin() + e, n, g.adj_send.begin() + k);
+    std::copy_n(g.backward_offset.begin() + e, n, g.adj_read.begin() + k);
   }
 
   g.unary.assign(size_t(N) * P, 0.0f);
