@@ -13,8 +13,10 @@
 #include <mutex>
 #include <numbers>
 #include <string>
+#include <tuple>
 
 #include "engine/embree_ray.h"
+#include "engine/mrf/scan_polar.h"
 
 namespace ul::mrf {
 namespace {
@@ -65,8 +67,29 @@ Status CheckPose(const char* what, const Eigen::Matrix4d& T) {
 
 namespace {
 
-// FindRings on the points' azimuths (atan2(y, x)), which ScanScene::Build needs as well.
-std::vector<uint32_t> RingsFromAzimuths(const std::vector<float>& az) {
+constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+float RangeOf(const io::LidarPoint& p) { return std::sqrt(p.x * p.x + p.y * p.y + p.z * p.z); }
+// z over the horizontal range; NaN on the sensor's axis (horizontal range 0).
+float SlopeOf(const io::LidarPoint& p) {
+  const float rho = std::sqrt(p.x * p.x + p.y * p.y);
+  return rho > 0.0f ? p.z / rho : kNaN;
+}
+// The slope of a patch point for the core's slope range: +-1e30 on the axis.
+float CoverSlope(const io::LidarPoint& p, float slope) {
+  return std::isnan(slope) ? (p.z >= 0 ? 1e30f : -1e30f) : slope;
+}
+
+// step[k] = WrapPi(az[k] - az[k - 1]), step[0] = 0: the azimuth travelled from point k - 1.
+void AzimuthSteps(std::span<const float> az, std::vector<float>* step) {
+  step->resize(az.size());
+  if (!az.empty()) (*step)[0] = 0.0f;
+  for (size_t k = 1; k < az.size(); ++k) (*step)[k] = WrapPi(az[k] - az[k - 1]);
+}
+
+// FindRings on the points' azimuths (atan2(y, x)) and their steps (AzimuthSteps).
+std::vector<uint32_t> RingsFromSteps(std::span<const float> az, std::span<const float> steps) {
   const size_t n = az.size();
   std::vector<uint32_t> start{0};
   if (n < 2) {
@@ -75,12 +98,12 @@ std::vector<uint32_t> RingsFromAzimuths(const std::vector<float>& az) {
   }
   // The turning direction: the sign of most wrapped steps.
   long votes = 0;
-  for (size_t k = 1; k < n; ++k) votes += WrapPi(az[k] - az[k - 1]) > 0 ? 1 : -1;
+  for (size_t k = 1; k < n; ++k) votes += steps[k] > 0 ? 1 : -1;
   const float dir = votes >= 0 ? 1.0f : -1.0f;
   float travelled = 0.0f;
   for (size_t k = 1; k < n; ++k) {
     const float raw = az[k] - az[k - 1];
-    const float step = dir * WrapPi(raw);
+    const float step = dir * steps[k];
     // A wrap-around after most of a turn, or a full turn: the next ring has begun.
     const bool wrapped = std::abs(raw) > kPi && travelled > 1.5f * kPi;
     if (wrapped || travelled + step >= 2 * kPi) {
@@ -94,17 +117,120 @@ std::vector<uint32_t> RingsFromAzimuths(const std::vector<float>& az) {
   return start;
 }
 
-// Per-thread scratch arrays of ScanScene::Build, kept between frames.
+void Azimuths(std::span<const io::LidarPoint> points, std::vector<float>* az) {
+  az->resize(points.size());
+  for (size_t k = 0; k < points.size(); ++k) (*az)[k] = std::atan2(points[k].y, points[k].x);
+}
+
+// The meshed sector [centre - half, centre + half] and the patch points' cover.
+struct MeshRegion {
+  float centre = 0.0f, half = 2 * kPi;
+  bool cover_empty = true;
+  float cover_half = 2 * kPi;  // half the azimuth sector the patch points cover
+  float slope_lo = 0.0f, slope_hi = 0.0f;  // their range of z / horizontal range
+};
+// The complement of the largest azimuth gap between the patch points (azimuths `patch_az`,
+// slopes in [slope_lo, slope_hi]), widened by the margin; the whole scan when the margin is
+// negative or there are no patch points.
+MeshRegion RegionOfPatchPoints(std::span<const float> patch_az, float slope_lo, float slope_hi,
+                               const ScanMeshOptions& options,
+                               std::vector<std::pair<float, float>>* buckets) {
+  MeshRegion region;
+  if (options.sector_margin_rad < 0 || patch_az.empty()) return region;
+  const internal::AzimuthGap g = internal::LargestAzimuthGap(patch_az, buckets);
+  const float covered = 2 * kPi - g.gap;
+  region.centre = WrapPi(g.gap_end + 0.5f * covered);
+  region.half = 0.5f * covered + options.sector_margin_rad;
+  region.cover_empty = false;
+  region.cover_half = 0.5f * covered;
+  region.slope_lo = slope_lo;
+  region.slope_hi = slope_hi;
+  return region;
+}
+
+// Whether triangle (a, b, c) with vertex ranges ra, rb, rc has no edge longer than
+// max(max_edge_m, max_edge_rel * the nearest vertex's range).
+bool EdgesWithinLimit(std::span<const io::LidarPoint> pts, uint32_t a, uint32_t b, uint32_t c,
+                      float ra, float rb, float rc, const ScanMeshOptions& options) {
+  auto dist = [&](uint32_t u, uint32_t v) {
+    const float dx = pts[u].x - pts[v].x, dy = pts[u].y - pts[v].y, dz = pts[u].z - pts[v].z;
+    return std::sqrt(dx * dx + dy * dy + dz * dz);
+  };
+  const float limit = std::max(options.max_edge_m, options.max_edge_rel * std::min({ra, rb, rc}));
+  return !(dist(a, b) > limit || dist(b, c) > limit || dist(a, c) > limit);
+}
+
+// Float error of the azimuths, slopes and Embree's hit test is ~1e-6; triangles are kept
+// with this much to spare.
+constexpr float kSpare = 1e-3f;
+
+// Whether a triangle whose vertices have azimuths `rel` (relative to the sector's centre,
+// wrapped) and slopes `slope` may meet a direction of the core (ScanMesh::core_half,
+// slope_lo, slope_hi). A ray from the sensor hits only triangles whose azimuth and slope ranges
+// contain its own, so for a ray inside the core the core mesh gives the full mesh's hit.
+bool MayMeetCore(const float rel[3], const float slope[3], const internal::ScanMesh& core) {
+  float rel_lo = kPi, rel_hi = -kPi, t_lo = kInf, t_hi = -kInf;
+  for (int k = 0; k < 3; ++k) {
+    if (std::isnan(slope[k])) return true;  // on the sensor's axis
+    rel_lo = std::min(rel_lo, rel[k]);
+    rel_hi = std::max(rel_hi, rel[k]);
+    t_lo = std::min(t_lo, slope[k]);
+    t_hi = std::max(t_hi, slope[k]);
+  }
+  const float span = rel_hi - rel_lo;
+  if (span > 0.5f * kPi) return true;  // wide or across the back (wrapped): keep
+  if (core.core_half < kPi &&
+      (rel_hi < -core.core_half - kSpare || rel_lo > core.core_half + kSpare)) {
+    return false;
+  }
+  // Along the triangle z / rho is a weighted mean of the vertices' slopes times a factor in
+  // [1, 1 / cos(span / 2)] (rho shrinks at most by that between vertices within the span);
+  // c <= cos(span / 2) (cos x >= 1 - x^2 / 2) widens that factor a little.
+  const float c = 1.0f - 0.125f * span * span;
+  const float lo = std::min(t_lo, t_lo / c) - kSpare, hi = std::max(t_hi, t_hi / c) + kSpare;
+  return hi >= core.slope_lo && lo <= core.slope_hi;
+}
+
+// The core region of a mesh whose sector is `region`.
+void SetCoreRegion(const MeshRegion& region, const ScanMeshOptions& options,
+                   internal::ScanMesh* mesh) {
+  mesh->has_core = options.core_margin_rad >= 0 && !region.cover_empty;
+  mesh->centre = region.centre;
+  mesh->core_half = region.cover_half + options.core_margin_rad;
+  mesh->slope_lo = region.slope_lo - options.core_slope_margin;
+  mesh->slope_hi = region.slope_hi + options.core_slope_margin;
+}
+
+// Zips ring A (points a0 + i, azimuth progress ta[i]) to ring B (b0 + j, tb[j]) by azimuth
+// progress: emit(a, b, c) for each candidate triangle, in order.
+template <class Emit>
+void ZipRingPair(uint32_t a0, std::span<const float> ta, uint32_t b0, std::span<const float> tb,
+                 const Emit& emit) {
+  size_t i = 0, j = 0;
+  const size_t na = ta.size(), nb = tb.size();
+  while (i + 1 < na || j + 1 < nb) {
+    if (j + 1 >= nb || (i + 1 < na && ta[i + 1] < tb[j + 1])) {
+      emit(a0 + uint32_t(i), a0 + uint32_t(i + 1), b0 + uint32_t(j));
+      ++i;
+    } else {
+      emit(a0 + uint32_t(i), b0 + uint32_t(j), b0 + uint32_t(j + 1));
+      ++j;
+    }
+  }
+}
+
+// Per-thread scratch arrays of ScanScene::Build, kept between frames: a frame's arrays are the
+// size of its scan (~120k points on KITTI), and fresh ones each frame would cost page faults
+// on every build.
 struct BuildScratch {
-  std::vector<float> az, range, slope, patch_az, ta, tb;
+  std::vector<float> az, step, range, slope, rel, patch_az, ta, tb;
   std::vector<uint8_t> usable;
   std::vector<int32_t> vertex_of_point;
   std::vector<std::pair<float, float>> gap_buckets;
 };
-
-void Azimuths(std::span<const io::LidarPoint> points, std::vector<float>* az) {
-  az->resize(points.size());
-  for (size_t k = 0; k < points.size(); ++k) (*az)[k] = std::atan2(points[k].y, points[k].x);
+BuildScratch& Scratch() {
+  thread_local BuildScratch scratch;
+  return scratch;
 }
 
 }  // namespace
@@ -123,7 +249,6 @@ AzimuthGap LargestAzimuthGap(std::span<const float> az,
   AzimuthGap best{lo + 2 * kPi - hi, lo};
   const size_t n = az.size();
   if (n < 2 || !(hi > lo)) return best;
-  constexpr float kInf = std::numeric_limits<float>::infinity();
   buckets->assign(n, {kInf, -kInf});  // (min, max) per bucket; empty while min > max
   const double scale = double(n) / (double(hi) - double(lo));
   for (float a : az) {
@@ -152,12 +277,168 @@ AzimuthGap LargestAzimuthGapRef(std::span<const float> az) {
   return best;
 }
 
+// Cost model (KITTI HDL-64: n ~ 120k points, 64 rings, ~18k patch points, ~78k triangles of
+// which ~43k in the core). Per point, one pass reading its 16 bytes: atan2f (~25 ns, glibc's,
+// kept: the rings and every azimuth comparison depend on its exact values), two sqrtf and a
+// division; then one WrapPi for its azimuth step and one for its azimuth about the sector's
+// centre; 5 float arrays of 4 bytes and a byte (~2.5 MB of scratch, reused). The zipping
+// visits every point twice (as ring A and as ring B) with one add and one compare; each of the
+// ~78k emitted triangles reads its 3 points and costs 3 sqrtf, and the core test reads 2
+// floats a vertex (instead of recomputing a WrapPi a vertex). The reference recomputes azimuth
+// steps and azimuths about the centre at every use and filters the core in a pass of its own.
+void MeshScan(const LinkFrame& frame, const ScanMeshOptions& options, ScanMesh* mesh) {
+  const auto& pts = frame.points;
+  const size_t n = pts.size();
+  BuildScratch& s = Scratch();
+  for (auto* v : {&s.az, &s.step, &s.range, &s.slope, &s.rel}) v->resize(n);
+  s.usable.resize(n);
+  // Raw pointers: the byte stores to `usable` could alias the vectors' own pointers, which the
+  // loops would then reload at every point.
+  float* const az = s.az.data();
+  float* const step = s.step.data();
+  float* const range = s.range.data();
+  float* const slope = s.slope.data();
+  float* const rel = s.rel.data();
+  uint8_t* const usable = s.usable.data();
+  const int32_t* const patch = frame.patch_of_point.data();
+  ScanPolar(pts, az, range, slope);  // std::atan2, RangeOf and SlopeOf, a vector at a time
+  AzimuthSteps(s.az, &s.step);
+  const std::vector<uint32_t> rings = RingsFromSteps(s.az, s.step);
+  mesh->num_rings = rings.size() - 1;
+
+  s.patch_az.clear();
+  float slope_lo = kInf, slope_hi = -kInf;
+  for (size_t k = 0; k < n; ++k) {
+    if (patch[k] < 0) continue;
+    s.patch_az.push_back(az[k]);
+    const float t = CoverSlope(pts[k], slope[k]);
+    slope_lo = std::min(slope_lo, t);
+    slope_hi = std::max(slope_hi, t);
+  }
+  const MeshRegion region =
+      RegionOfPatchPoints(s.patch_az, slope_lo, slope_hi, options, &s.gap_buckets);
+  SetCoreRegion(region, options, mesh);
+  // Per point, once: its azimuth about the centre; may it be a triangle's vertex (in the
+  // sector, beyond min_range_m)?
+  const float centre = region.centre, half = region.half, min_range = options.min_range_m;
+  size_t num_usable = 0;
+  for (size_t k = 0; k < n; ++k) {
+    rel[k] = WrapPi(az[k] - centre);
+    usable[k] = range[k] >= min_range && (half >= kPi || std::abs(rel[k]) <= half);
+    num_usable += usable[k];
+  }
+  // Each triangle steps past one usable point of ring A or B, and a point is in two rings'
+  // zippings: at most 2 triangles a usable point.
+  std::vector<uint32_t>& tris = mesh->triangles;
+  std::vector<uint32_t>& core = mesh->core_triangles;
+  const bool has_core = mesh->has_core;
+  tris.clear();
+  tris.reserve(6 * num_usable + 6);
+  core.clear();
+  if (has_core) core.reserve(6 * num_usable + 6);
+  const auto try_triangle = [&](uint32_t a, uint32_t b, uint32_t c) {
+    if (!(usable[a] & usable[b] & usable[c])) return;
+    if (!EdgesWithinLimit(pts, a, b, c, range[a], range[b], range[c], options)) return;
+    // One push_back a vertex: insert({a, b, c}) goes through a stack array whose 4-byte
+    // stores the 8-byte copy loads back (a store-forwarding stall, a quarter of the zipping).
+    tris.push_back(a);
+    tris.push_back(b);
+    tris.push_back(c);
+    const float rel3[3] = {rel[a], rel[b], rel[c]};
+    const float slope3[3] = {slope[a], slope[b], slope[c]};
+    if (has_core && MayMeetCore(rel3, slope3, *mesh)) {
+      core.push_back(a);
+      core.push_back(b);
+      core.push_back(c);
+    }
+  };
+  // Azimuth progress of ring [begin, end) unwrapped from `ref` in turning direction `dir`.
+  const auto progress = [&](uint32_t begin, uint32_t end, float ref, float dir,
+                            std::vector<float>* t) {
+    t->resize(end - begin);
+    float* const out = t->data();
+    float acc = dir * WrapPi(az[begin] - ref);
+    out[0] = acc;
+    for (uint32_t k = begin + 1; k < end; ++k) out[k - begin] = acc += dir * step[k];
+  };
+  for (size_t r = 0; r + 2 < rings.size(); ++r) {
+    const uint32_t a0 = rings[r], a1 = rings[r + 1], b0 = rings[r + 1], b1 = rings[r + 2];
+    if (a1 - a0 < 2 || b1 - b0 < 2) continue;
+    // Turning direction of ring A from its unwrapped travel.
+    float travel = 0.0f;
+    for (uint32_t k = a0 + 1; k < a1; ++k) travel += step[k];
+    const float dir = travel >= 0 ? 1.0f : -1.0f;
+    progress(a0, a1, az[a0], dir, &s.ta);
+    progress(b0, b1, az[a0], dir, &s.tb);
+    ZipRingPair(a0, s.ta, b0, s.tb, try_triangle);
+  }
+}
+
+ScanMesh MeshScanRef(const LinkFrame& frame, const ScanMeshOptions& options) {
+  const auto& pts = frame.points;
+  ScanMesh mesh;
+  std::vector<float> az;
+  Azimuths(pts, &az);
+  const std::vector<uint32_t> rings = FindRings(pts);
+  mesh.num_rings = rings.size() - 1;
+  std::vector<float> patch_az;
+  float slope_lo = kInf, slope_hi = -kInf;
+  for (size_t k = 0; k < pts.size(); ++k) {
+    if (frame.patch_of_point[k] < 0) continue;
+    patch_az.push_back(az[k]);
+    slope_lo = std::min(slope_lo, CoverSlope(pts[k], SlopeOf(pts[k])));
+    slope_hi = std::max(slope_hi, CoverSlope(pts[k], SlopeOf(pts[k])));
+  }
+  std::vector<std::pair<float, float>> buckets;
+  const MeshRegion region = RegionOfPatchPoints(patch_az, slope_lo, slope_hi, options, &buckets);
+  SetCoreRegion(region, options, &mesh);
+  auto usable = [&](uint32_t k) {
+    return RangeOf(pts[k]) >= options.min_range_m &&
+           (region.half >= kPi || std::abs(WrapPi(az[k] - region.centre)) <= region.half);
+  };
+  for (size_t r = 0; r + 2 < rings.size(); ++r) {
+    const uint32_t a0 = rings[r], a1 = rings[r + 1], b0 = rings[r + 1], b1 = rings[r + 2];
+    if (a1 - a0 < 2 || b1 - b0 < 2) continue;
+    float travel = 0.0f;
+    for (uint32_t k = a0 + 1; k < a1; ++k) travel += WrapPi(az[k] - az[k - 1]);
+    const float dir = travel >= 0 ? 1.0f : -1.0f;
+    std::vector<float> ta, tb;
+    for (auto [begin, end, t] : {std::tuple{a0, a1, &ta}, std::tuple{b0, b1, &tb}}) {
+      float acc = dir * WrapPi(az[begin] - az[a0]);
+      for (uint32_t k = begin; k < end; ++k) {
+        if (k > begin) acc += dir * WrapPi(az[k] - az[k - 1]);
+        t->push_back(acc);
+      }
+    }
+    ZipRingPair(a0, ta, b0, tb, [&](uint32_t a, uint32_t b, uint32_t c) {
+      if (!usable(a) || !usable(b) || !usable(c)) return;
+      if (!EdgesWithinLimit(pts, a, b, c, RangeOf(pts[a]), RangeOf(pts[b]), RangeOf(pts[c]),
+                            options)) {
+        return;
+      }
+      mesh.triangles.insert(mesh.triangles.end(), {a, b, c});
+    });
+  }
+  if (!mesh.has_core) return mesh;
+  for (size_t k = 0; k < mesh.triangles.size(); k += 3) {
+    const uint32_t* v = &mesh.triangles[k];
+    float rel[3], slope[3];
+    for (int c = 0; c < 3; ++c) {
+      rel[c] = WrapPi(az[v[c]] - mesh.centre);
+      slope[c] = SlopeOf(pts[v[c]]);
+    }
+    if (MayMeetCore(rel, slope, mesh)) mesh.core_triangles.insert(mesh.core_triangles.end(), v, v + 3);
+  }
+  return mesh;
+}
+
 }  // namespace internal
 
 std::vector<uint32_t> FindRings(std::span<const io::LidarPoint> points) {
-  std::vector<float> az;
+  std::vector<float> az, steps;
   Azimuths(points, &az);
-  return RingsFromAzimuths(az);
+  AzimuthSteps(az, &steps);
+  return RingsFromSteps(az, steps);
 }
 
 Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame,
@@ -190,185 +471,45 @@ Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame
     if (p >= 0) ++out->patch_size_[p];
   }
 
-  // Per-thread scratch: a frame's arrays are the size of its scan (~120k points on KITTI), and
-  // fresh ones each frame would cost page faults on every build.
-  thread_local BuildScratch scratch;
-  std::vector<float>& az = scratch.az;
-  Azimuths(pts, &az);
-  const std::vector<uint32_t> rings = RingsFromAzimuths(az);
-  out->num_rings_ = rings.size() - 1;
-  std::vector<float>& range = scratch.range;
-  range.resize(pts.size());
-  for (size_t k = 0; k < pts.size(); ++k) {
-    range[k] = std::sqrt(pts[k].x * pts[k].x + pts[k].y * pts[k].y + pts[k].z * pts[k].z);
-  }
-  // The meshed sector [centre - half, centre + half]: the complement of the largest azimuth gap
-  // between patch points, widened by the margin.
-  float centre = 0.0f, half = 2 * kPi;
-  struct {
-    bool empty = true;
-    float half = 2 * kPi;  // half the azimuth sector the patch points cover
-    float slope_lo = 0.0f, slope_hi = 0.0f;  // their range of z / horizontal range
-  } patch_az_cover;
-  if (options.sector_margin_rad >= 0) {
-    std::vector<float>& patch_az = scratch.patch_az;
-    patch_az.clear();
-    float slope_lo = std::numeric_limits<float>::infinity(), slope_hi = -slope_lo;
-    for (size_t k = 0; k < pts.size(); ++k) {
-      if (frame.patch_of_point[k] < 0) continue;
-      patch_az.push_back(az[k]);
-      const float rho = std::sqrt(pts[k].x * pts[k].x + pts[k].y * pts[k].y);
-      const float slope = rho > 0.0f ? pts[k].z / rho : (pts[k].z >= 0 ? 1e30f : -1e30f);
-      slope_lo = std::min(slope_lo, slope);
-      slope_hi = std::max(slope_hi, slope);
-    }
-    if (!patch_az.empty()) {
-      const internal::AzimuthGap g = internal::LargestAzimuthGap(patch_az, &scratch.gap_buckets);
-      const float covered = 2 * kPi - g.gap;
-      centre = WrapPi(g.gap_end + 0.5f * covered);
-      half = 0.5f * covered + options.sector_margin_rad;
-      patch_az_cover = {false, 0.5f * covered, slope_lo, slope_hi};
-    }
-  }
-  // Per point, once: may it be a triangle's vertex (in the sector, beyond min_range_m)?
-  std::vector<uint8_t>& usable = scratch.usable;
-  usable.resize(pts.size());
-  for (size_t k = 0; k < pts.size(); ++k) {
-    usable[k] = range[k] >= options.min_range_m &&
-                (half >= kPi || std::abs(WrapPi(az[k] - centre)) <= half);
-  }
-  auto dist = [&](uint32_t a, uint32_t b) {
-    const float dx = pts[a].x - pts[b].x, dy = pts[a].y - pts[b].y, dz = pts[a].z - pts[b].z;
-    return std::sqrt(dx * dx + dy * dy + dz * dz);
-  };
-  std::vector<uint32_t>& tris = out->full_.indices;  // point indices until compacted below
-  tris.reserve(6 * size_t(std::count(usable.begin(), usable.end(), uint8_t{1})) + 6);
-  auto try_triangle = [&](uint32_t a, uint32_t b, uint32_t c) {
-    if (!usable[a] || !usable[b] || !usable[c]) return;
-    const float rmin = std::min({range[a], range[b], range[c]});
-    const float limit = std::max(options.max_edge_m, options.max_edge_rel * rmin);
-    if (dist(a, b) > limit || dist(b, c) > limit || dist(a, c) > limit) return;
-    tris.insert(tris.end(), {a, b, c});
-  };
-  // Zip neighbouring rings together by azimuth progress (unwrapped from ring A's first point).
-  std::vector<float>& ta = scratch.ta;
-  std::vector<float>& tb = scratch.tb;
-  auto progress = [&](uint32_t begin, uint32_t end, float ref, float dir, std::vector<float>* t) {
-    t->resize(end - begin);
-    float acc = dir * WrapPi(az[begin] - ref);
-    for (uint32_t k = begin; k < end; ++k) {
-      if (k > begin) acc += dir * WrapPi(az[k] - az[k - 1]);
-      (*t)[k - begin] = acc;
-    }
-  };
-  for (size_t r = 0; r + 2 < rings.size(); ++r) {
-    const uint32_t a0 = rings[r], a1 = rings[r + 1], b0 = rings[r + 1], b1 = rings[r + 2];
-    if (a1 - a0 < 2 || b1 - b0 < 2) continue;
-    // Turning direction of ring A from its unwrapped travel.
-    float travel = 0.0f;
-    for (uint32_t k = a0 + 1; k < a1; ++k) travel += WrapPi(az[k] - az[k - 1]);
-    const float dir = travel >= 0 ? 1.0f : -1.0f;
-    progress(a0, a1, az[a0], dir, &ta);
-    progress(b0, b1, az[a0], dir, &tb);
-    size_t i = 0, j = 0;
-    const size_t na = ta.size(), nb = tb.size();
-    while (i + 1 < na || j + 1 < nb) {
-      if (j + 1 >= nb || (i + 1 < na && ta[i + 1] < tb[j + 1])) {
-        try_triangle(a0 + uint32_t(i), a0 + uint32_t(i + 1), b0 + uint32_t(j));
-        ++i;
-      } else {
-        try_triangle(a0 + uint32_t(i), b0 + uint32_t(j), b0 + uint32_t(j + 1));
-        ++j;
-      }
-    }
+  internal::ScanMesh mesh;
+  internal::MeshScan(frame, options, &mesh);
+  out->num_rings_ = mesh.num_rings;
+  out->core_everywhere_ =
+      !mesh.has_core || mesh.core_triangles.size() == mesh.triangles.size();
+  if (!out->core_everywhere_) {
+    out->core_cos_half_ = mesh.core_half < kPi ? std::cos(mesh.core_half) : -2.0f;
+    out->core_dir_x_ = std::cos(mesh.centre);
+    out->core_dir_y_ = std::sin(mesh.centre);
+    out->core_slope_lo_ = mesh.slope_lo;
+    out->core_slope_hi_ = mesh.slope_hi;
   }
 
-  // The core mesh: the triangles whose directions from the sensor may lie in the core region
-  // (the patch points' azimuth sector widened by core_margin_rad, their slope range widened by
-  // core_slope_margin). A ray from the sensor hits only triangles whose azimuth and slope
-  // ranges contain its own, so for a ray inside the core the core mesh gives the full mesh's
-  // hit; rays outside it use the full mesh, built when first needed.
-  const bool has_core = options.core_margin_rad >= 0 && !patch_az_cover.empty;
-  const float core_half = patch_az_cover.half + options.core_margin_rad;
-  const float slope_lo = patch_az_cover.slope_lo - options.core_slope_margin;
-  const float slope_hi = patch_az_cover.slope_hi + options.core_slope_margin;
-  // Float error of the azimuths, slopes and Embree's hit test is ~1e-6; triangles are kept
-  // with this much to spare.
-  constexpr float kSpare = 1e-3f;
-  // Slope z / rho (rho: horizontal range) of each possible vertex; NaN on the axis (rho 0).
-  std::vector<float>& slope = scratch.slope;
-  slope.resize(pts.size());
-  for (size_t k = 0; k < pts.size(); ++k) {
-    if (!usable[k]) continue;
-    const float rho = std::sqrt(pts[k].x * pts[k].x + pts[k].y * pts[k].y);
-    slope[k] = rho > 0.0f ? pts[k].z / rho : std::numeric_limits<float>::quiet_NaN();
-  }
-  auto may_meet_core = [&](const uint32_t* v) {
-    float rel_lo = kPi, rel_hi = -kPi, t_lo = std::numeric_limits<float>::infinity(),
-          t_hi = -t_lo;
-    for (int k = 0; k < 3; ++k) {
-      const float t = slope[v[k]];
-      if (std::isnan(t)) return true;  // on the sensor's axis
-      const float rel = WrapPi(az[v[k]] - centre);
-      rel_lo = std::min(rel_lo, rel);
-      rel_hi = std::max(rel_hi, rel);
-      t_lo = std::min(t_lo, t);
-      t_hi = std::max(t_hi, t);
-    }
-    const float span = rel_hi - rel_lo;
-    if (span > 0.5f * kPi) return true;  // wide or across the back (wrapped): keep
-    if (core_half < kPi && (rel_hi < -core_half - kSpare || rel_lo > core_half + kSpare)) {
-      return false;
-    }
-    // Along the triangle z / rho is a weighted mean of the vertices' slopes times a factor in
-    // [1, 1 / cos(span / 2)] (rho shrinks at most by that between vertices within the span);
-    // c <= cos(span / 2) (cos x >= 1 - x^2 / 2) widens that factor a little.
-    const float c = 1.0f - 0.125f * span * span;
-    const float lo = std::min(t_lo, t_lo / c) - kSpare, hi = std::max(t_hi, t_hi / c) + kSpare;
-    return hi >= slope_lo && lo <= slope_hi;
-  };
-  out->full_.patches.resize(tris.size());
-  for (size_t k = 0; k < tris.size(); ++k) out->full_.patches[k] = frame.patch_of_point[tris[k]];
-  out->core_everywhere_ = true;
-  if (has_core) {
-    out->core_.indices.reserve(tris.size());
-    out->core_.patches.reserve(tris.size());
-    for (size_t k = 0; k < tris.size(); k += 3) {
-      if (!may_meet_core(&tris[k])) continue;
-      out->core_.indices.insert(out->core_.indices.end(), tris.begin() + k, tris.begin() + k + 3);
-      out->core_.patches.insert(out->core_.patches.end(), out->full_.patches.begin() + k,
-                                out->full_.patches.begin() + k + 3);
-    }
-    out->core_everywhere_ = out->core_.indices.size() == tris.size();
-    if (!out->core_everywhere_) {
-      out->core_cos_half_ = core_half < kPi ? std::cos(core_half) : -2.0f;
-      out->core_dir_x_ = std::cos(centre);
-      out->core_dir_y_ = std::sin(centre);
-      out->core_slope_lo_ = slope_lo;
-      out->core_slope_hi_ = slope_hi;
-    }
-  }
-
-  // Only the triangles' vertices go to Embree (the sector holds about a third of the scan),
-  // in a buffer the scene owns and shares with Embree instead of copying it.
-  std::vector<int32_t>& vertex_of_point = scratch.vertex_of_point;
+  // Only the triangles' vertices go to Embree (the sector holds about a third of the scan), in
+  // point order, in a buffer the scene owns and shares with Embree instead of copying it. (The
+  // order of the vertex buffer does not matter to Embree's hits: its leaves and Morton codes
+  // are made from each triangle's three vertex positions, in the triangle's order.)
+  std::vector<int32_t>& vertex_of_point = Scratch().vertex_of_point;
   vertex_of_point.assign(pts.size(), -1);
-  auto compact = [&](std::vector<uint32_t>* indices) {
-    for (uint32_t& v : *indices) {
-      if (vertex_of_point[v] < 0) {
-        vertex_of_point[v] = int32_t(out->vertices_.size());
-        out->vertices_.push_back(pts[v]);
-      }
-      v = uint32_t(vertex_of_point[v]);
-    }
+  for (uint32_t v : mesh.triangles) vertex_of_point[v] = 0;
+  size_t num_vertices = 0;
+  for (int32_t used : vertex_of_point) num_vertices += used == 0;
+  out->vertices_.reserve(num_vertices);
+  out->vertex_patch_.reserve(num_vertices);
+  for (size_t k = 0; k < pts.size(); ++k) {
+    if (vertex_of_point[k] < 0) continue;
+    vertex_of_point[k] = int32_t(out->vertices_.size());
+    out->vertices_.push_back(pts[k]);
+    out->vertex_patch_.push_back(frame.patch_of_point[k]);
+  }
+  const auto compacted = [&](std::vector<uint32_t>* indices) {
+    for (uint32_t& v : *indices) v = uint32_t(vertex_of_point[v]);
+    return std::move(*indices);
   };
-  compact(&tris);
   if (out->core_everywhere_) {
-    out->core_.indices.clear();
-    out->core_.patches.clear();
-    std::swap(out->core_, out->full_);  // one mesh, cast against for every ray
+    out->core_.indices = compacted(&mesh.triangles);  // one mesh, cast against for every ray
   } else {
-    compact(&out->core_.indices);
+    out->core_.indices = compacted(&mesh.core_triangles);
+    out->full_.indices = compacted(&mesh.triangles);
   }
   UL_RETURN_IF_ERROR(out->MakeEmbreeScene(
       &out->core_, out->core_everywhere_ ? "ScanScene::Build" : "ScanScene::Build (core mesh)"));
@@ -451,7 +592,7 @@ bool ScanScene::full_mesh_built() const {
 }
 
 size_t ScanScene::num_triangles() const {
-  return (core_everywhere_ ? core_ : full_).patches.size() / 3;
+  return (core_everywhere_ ? core_ : full_).indices.size() / 3;
 }
 
 ScanScene::Hit ScanScene::HitOf(const Mesh& mesh, unsigned prim, float u, float v,
@@ -462,7 +603,7 @@ ScanScene::Hit ScanScene::HitOf(const Mesh& mesh, unsigned prim, float u, float 
   // Barycentric weights (1-u-v, u, v) of vertices 0, 1, 2: take the nearest vertex's patch.
   const float w0 = 1.0f - u - v;
   const int corner = (w0 >= u && w0 >= v) ? 0 : (u >= v ? 1 : 2);
-  hit.patch = mesh.patches[size_t(prim) * 3 + corner];
+  hit.patch = vertex_patch_[mesh.indices[size_t(prim) * 3 + corner]];
   return hit;
 }
 

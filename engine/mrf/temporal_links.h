@@ -76,6 +76,27 @@ struct ScanMeshOptions {
   float core_slope_margin = 0.02f;
 };
 
+namespace internal {
+/// A scan's triangles before Embree sees them, as point indices (3 a triangle, in the order the
+/// ring zipping makes them), and the core region they were filtered by (ScanMeshOptions).
+struct ScanMesh {
+  std::vector<uint32_t> triangles;       ///< the whole mesh
+  std::vector<uint32_t> core_triangles;  ///< those that may meet the core, in the same order
+  size_t num_rings = 0;
+  bool has_core = false;  ///< core_triangles filled (else no core: the whole mesh is cast at)
+  float centre = 0.0f;    ///< azimuth of the meshed sector's centre
+  float core_half = 0.0f;  ///< the core: azimuths within core_half of centre ...
+  float slope_lo = 0.0f, slope_hi = 0.0f;  ///< ... and slopes z / rho in [slope_lo, slope_hi]
+};
+/// The scan mesh of ScanScene::Build, fast: each point's azimuth, range, slope and azimuth
+/// step computed once, triangles filtered into the core as they are made. `frame` must have
+/// been validated (sizes, finite points). Output vectors are overwritten.
+void MeshScan(const LinkFrame& frame, const ScanMeshOptions& options, ScanMesh* mesh);
+/// The plain version MeshScan must equal exactly (same triangles, same order): every quantity
+/// recomputed where it is used, the core filter a pass of its own.
+ScanMesh MeshScanRef(const LinkFrame& frame, const ScanMeshOptions& options);
+}  // namespace internal
+
 /// The Embree scene of one frame's scan: triangles between neighbouring rings and azimuth
 /// steps, each carrying the patch ids of its three points. Built once per frame and shared (via
 /// shared_ptr) by every window that uses the frame as the earlier frame. Cast() is thread-safe.
@@ -94,7 +115,7 @@ class ScanScene {
 
   /// Triangles of the whole mesh, and of its core (what Build hands to Embree at once).
   size_t num_triangles() const;
-  size_t num_core_triangles() const { return core_.patches.size() / 3; }
+  size_t num_core_triangles() const { return core_.indices.size() / 3; }
   size_t num_vertices() const { return vertices_.size(); }
   /// Whether a ray in `direction` is cast against the core mesh alone.
   bool InCore(const Eigen::Vector3f& direction) const;
@@ -126,7 +147,6 @@ class ScanScene {
   struct Mesh {
     void* scene = nullptr;          // RTCScene
     std::vector<uint32_t> indices;  // 3 per triangle, into vertices_ (Embree's shared buffer)
-    std::vector<int32_t> patches;   // 3 per triangle: the vertices' patches
   };
   ScanScene() = default;
   /// `what` names the mesh in error messages.
@@ -136,6 +156,7 @@ class ScanScene {
   Result<const Mesh*> FullMesh() const;
   Hit HitOf(const Mesh& mesh, unsigned prim, float u, float v, float tfar) const;
   std::vector<io::LidarPoint> vertices_;  // the triangles' vertices (x, y, z; 16-byte stride)
+  std::vector<int32_t> vertex_patch_;     // patch of each vertex (-1: none)
   Mesh core_;
   mutable Mesh full_;  // its scene built on first need (unless core_everywhere_)
   mutable std::once_flag full_once_;

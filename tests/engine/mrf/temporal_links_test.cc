@@ -9,10 +9,15 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <filesystem>
 #include <map>
 #include <random>
 #include <thread>
 #include <tuple>
+
+#include "engine/io/kitti.h"
+#include "engine/mrf/voxel_patches.h"
+#include "tests/testing/shared_data.h"
 
 namespace ul::mrf {
 namespace {
@@ -232,7 +237,7 @@ TEST(MrfTemporalLinks, LargestAzimuthGapMatchesSortedScan) {
     for (float& a : az) a = std::remainder(a, 2.0f * float(M_PI));
     const auto want = internal::LargestAzimuthGapRef(az);
     const auto got = internal::LargestAzimuthGap(az, &buckets);
-    SCOPED_TRACE(testing::Message() << "trial " << trial << " n " << n);
+    SCOPED_TRACE(::testing::Message() << "trial " << trial << " n " << n);
     EXPECT_EQ(want.gap, got.gap);
     EXPECT_EQ(want.gap_end, got.gap_end);
   }
@@ -374,6 +379,96 @@ TEST(MrfTemporalLinks, WholeMeshBuildFailureIsAStatus) {
   ASSERT_TRUE(links.ok()) << links.status().ToString();
   EXPECT_FALSE(links->empty());
   EXPECT_TRUE(rebuilt->full_mesh_built());
+}
+
+// MeshScan (what ScanScene::Build meshes) against the plain MeshScanRef: the same triangles in
+// the same order, the same core triangles and region, to the bit.
+void ExpectSameMesh(const LinkFrame& frame, const ScanMeshOptions& options) {
+  internal::ScanMesh got;
+  got.triangles = {1, 2, 3};  // stale contents must be overwritten
+  got.core_triangles = {4, 5, 6};
+  internal::MeshScan(frame, options, &got);
+  const internal::ScanMesh want = internal::MeshScanRef(frame, options);
+  EXPECT_EQ(got.num_rings, want.num_rings);
+  EXPECT_EQ(got.has_core, want.has_core);
+  EXPECT_EQ(got.centre, want.centre);
+  EXPECT_EQ(got.core_half, want.core_half);
+  EXPECT_EQ(got.slope_lo, want.slope_lo);
+  EXPECT_EQ(got.slope_hi, want.slope_hi);
+  ASSERT_EQ(got.triangles.size(), want.triangles.size());
+  EXPECT_TRUE(got.triangles == want.triangles);
+  EXPECT_EQ(got.core_triangles.size(), want.core_triangles.size());
+  EXPECT_TRUE(got.core_triangles == want.core_triangles);
+}
+
+TEST(MrfTemporalLinks, ScanMeshMatchesReference) {
+  std::mt19937 rng(17);
+  ScanMeshOptions whole_scan, no_core, tight;
+  whole_scan.sector_margin_rad = -1.0f;
+  no_core.core_margin_rad = -1.0f;
+  tight.max_edge_m = 0.2f;
+  tight.min_range_m = 4.0f;
+  tight.core_margin_rad = 0.0f;
+  tight.core_slope_margin = 0.0f;
+  int meshes = 0;
+  for (int trial = 0; trial < 12; ++trial) {
+    Frame f = Scan(Street(), 0.7 * trial, 0.1 * (trial % 3), 0.4 * trial);
+    if (trial % 3 == 1) KeepPatchesAhead(&f);
+    if (trial % 3 == 2) {  // jittered points, some dropped, random patches
+      std::normal_distribution<float> jitter(0.0f, 0.05f);
+      Frame g = f;
+      g.points.clear();
+      g.patch.clear();
+      for (size_t k = 0; k < f.points.size(); ++k) {
+        if (rng() % 10 == 0) continue;
+        io::LidarPoint p = f.points[k];
+        p.x += jitter(rng), p.y += jitter(rng), p.z += jitter(rng);
+        g.points.push_back(p);
+        g.patch.push_back(rng() % 4 == 0 ? -1 : int32_t(rng() % 50));
+      }
+      f = std::move(g);
+    }
+    if (trial == 9) std::fill(f.patch.begin(), f.patch.end(), -1);  // no patch points
+    for (const ScanMeshOptions& options : {ScanMeshOptions{}, whole_scan, no_core, tight}) {
+      SCOPED_TRACE(::testing::Message() << "trial " << trial);
+      ExpectSameMesh(AsLink(f, f.T_world_cam0), options);
+      ++meshes;
+    }
+  }
+  EXPECT_EQ(meshes, 48);
+  // Degenerate scans: empty, one point, one ring.
+  const std::vector<io::LidarPoint> few = {{5, 0, 0, 0}, {5, 0.1f, 0, 0}, {5, 0.2f, 0.1f, 0}};
+  const std::vector<int32_t> few_patch = {0, -1, 0};
+  for (size_t n = 0; n <= few.size(); ++n) {
+    ExpectSameMesh({std::span(few).first(n), std::span(few_patch).first(n)}, {});
+  }
+}
+
+// The same on real scans: every frame of the KITTI mini set, patches from the camera's view.
+TEST(MrfTemporalLinks, ScanMeshOfKittiFramesMatchesReference) {
+  UL_REQUIRE_KITTI_MINI(root);
+  int frames = 0;
+  for (const char* seq : {"00", "02"}) {
+    const auto dir = root / "sequences" / seq;
+    const auto calib = io::LoadCalibration(dir / "calib.txt");
+    const auto poses = io::LoadPoses(dir / "poses.txt");
+    ASSERT_TRUE(calib.ok() && poses.ok());
+    for (size_t i = 0; i < 10; ++i) {
+      char name[16];
+      std::snprintf(name, sizeof(name), "%06zu", i);
+      const auto scene = io::LoadScene(dir, name, i, *calib, (*poses)[i]);
+      ASSERT_TRUE(scene.ok()) << scene.status().ToString();
+      const auto view =
+          io::ProjectToCamera(*calib, scene->points, scene->image.cols, scene->image.rows);
+      std::vector<uint8_t> in(scene->points.size(), 0);
+      for (uint32_t k : view.point) in[k] = 1;
+      const auto patches = MakeVoxelPatches(scene->points, in);
+      SCOPED_TRACE(::testing::Message() << seq << "/" << name);
+      ExpectSameMesh({scene->points, patches.patch_of_point}, {});
+      ++frames;
+    }
+  }
+  EXPECT_EQ(frames, 20);
 }
 
 TEST(MrfTemporalLinks, SceneCacheBuildsOncePerFrame) {
