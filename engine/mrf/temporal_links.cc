@@ -320,13 +320,18 @@ void MeshScan(const LinkFrame& frame, const ScanMeshOptions& options, ScanMesh* 
   SetCoreRegion(region, options, mesh);
   // Per point, once: its azimuth about the centre; may it be a triangle's vertex (in the
   // sector, beyond min_range_m)?
+  // The usable points, in point order, are the mesh's vertices.
   const float centre = region.centre, half = region.half, min_range = options.min_range_m;
-  size_t num_usable = 0;
+  s.vertex_of_point.resize(n);
+  int32_t* const vertex = s.vertex_of_point.data();
+  mesh->vertex_points.clear();
   for (size_t k = 0; k < n; ++k) {
     rel[k] = WrapPi(az[k] - centre);
     usable[k] = range[k] >= min_range && (half >= kPi || std::abs(rel[k]) <= half);
-    num_usable += usable[k];
+    vertex[k] = usable[k] ? int32_t(mesh->vertex_points.size()) : -1;
+    if (usable[k]) mesh->vertex_points.push_back(uint32_t(k));
   }
+  const size_t num_usable = mesh->vertex_points.size();
   // Each triangle steps past one usable point of ring A or B, and a point is in two rings'
   // zippings: at most 2 triangles a usable point.
   std::vector<uint32_t>& tris = mesh->triangles;
@@ -341,15 +346,16 @@ void MeshScan(const LinkFrame& frame, const ScanMeshOptions& options, ScanMesh* 
     if (!EdgesWithinLimit(pts, a, b, c, range[a], range[b], range[c], options)) return;
     // One push_back a vertex: insert({a, b, c}) goes through a stack array whose 4-byte
     // stores the 8-byte copy loads back (a store-forwarding stall, a quarter of the zipping).
-    tris.push_back(a);
-    tris.push_back(b);
-    tris.push_back(c);
+    const uint32_t va = uint32_t(vertex[a]), vb = uint32_t(vertex[b]), vc = uint32_t(vertex[c]);
+    tris.push_back(va);
+    tris.push_back(vb);
+    tris.push_back(vc);
     const float rel3[3] = {rel[a], rel[b], rel[c]};
     const float slope3[3] = {slope[a], slope[b], slope[c]};
     if (has_core && MayMeetCore(rel3, slope3, *mesh)) {
-      core.push_back(a);
-      core.push_back(b);
-      core.push_back(c);
+      core.push_back(va);
+      core.push_back(vb);
+      core.push_back(vc);
     }
   };
   // Azimuth progress of ring [begin, end) unwrapped from `ref` in turning direction `dir`.
@@ -484,32 +490,22 @@ Result<std::shared_ptr<const ScanScene>> ScanScene::Build(const LinkFrame& frame
     out->core_slope_hi_ = mesh.slope_hi;
   }
 
-  // Only the triangles' vertices go to Embree (the sector holds about a third of the scan), in
-  // point order, in a buffer the scene owns and shares with Embree instead of copying it. (The
-  // order of the vertex buffer does not matter to Embree's hits: its leaves and Morton codes
-  // are made from each triangle's three vertex positions, in the triangle's order.)
-  std::vector<int32_t>& vertex_of_point = Scratch().vertex_of_point;
-  vertex_of_point.assign(pts.size(), -1);
-  for (uint32_t v : mesh.triangles) vertex_of_point[v] = 0;
-  size_t num_vertices = 0;
-  for (int32_t used : vertex_of_point) num_vertices += used == 0;
-  out->vertices_.reserve(num_vertices);
-  out->vertex_patch_.reserve(num_vertices);
-  for (size_t k = 0; k < pts.size(); ++k) {
-    if (vertex_of_point[k] < 0) continue;
-    vertex_of_point[k] = int32_t(out->vertices_.size());
-    out->vertices_.push_back(pts[k]);
-    out->vertex_patch_.push_back(frame.patch_of_point[k]);
+  // Only the usable points (the sector holds about a third of the scan) go to Embree, in a
+  // buffer the scene owns and shares with Embree instead of copying it. (Which points the
+  // vertex buffer holds and in what order does not matter to Embree's hits: its leaves and
+  // Morton codes are made from each triangle's three vertex positions, in the triangle's
+  // order; points no triangle uses are never read.)
+  out->vertices_.resize(mesh.vertex_points.size());
+  out->vertex_patch_.resize(mesh.vertex_points.size());
+  for (size_t v = 0; v < mesh.vertex_points.size(); ++v) {
+    out->vertices_[v] = pts[mesh.vertex_points[v]];
+    out->vertex_patch_[v] = frame.patch_of_point[mesh.vertex_points[v]];
   }
-  const auto compacted = [&](std::vector<uint32_t>* indices) {
-    for (uint32_t& v : *indices) v = uint32_t(vertex_of_point[v]);
-    return std::move(*indices);
-  };
   if (out->core_everywhere_) {
-    out->core_.indices = compacted(&mesh.triangles);  // one mesh, cast against for every ray
+    out->core_.indices = std::move(mesh.triangles);  // one mesh, cast against for every ray
   } else {
-    out->core_.indices = compacted(&mesh.core_triangles);
-    out->full_.indices = compacted(&mesh.triangles);
+    out->core_.indices = std::move(mesh.core_triangles);
+    out->full_.indices = std::move(mesh.triangles);
   }
   UL_RETURN_IF_ERROR(out->MakeEmbreeScene(
       &out->core_, out->core_everywhere_ ? "ScanScene::Build" : "ScanScene::Build (core mesh)"));

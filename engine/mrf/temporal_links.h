@@ -77,9 +77,12 @@ struct ScanMeshOptions {
 };
 
 namespace internal {
-/// A scan's triangles before Embree sees them, as point indices (3 a triangle, in the order the
+/// A scan's triangles before Embree sees them (3 vertex indices a triangle, in the order the
 /// ring zipping makes them), and the core region they were filtered by (ScanMeshOptions).
 struct ScanMesh {
+  /// Point index of each vertex (MeshScan: the points that may be vertices, ascending); empty:
+  /// the vertices are the points (MeshScanRef).
+  std::vector<uint32_t> vertex_points;
   std::vector<uint32_t> triangles;       ///< the whole mesh
   std::vector<uint32_t> core_triangles;  ///< those that may meet the core, in the same order
   size_t num_rings = 0;
@@ -92,7 +95,8 @@ struct ScanMesh {
 /// step computed once, triangles filtered into the core as they are made. `frame` must have
 /// been validated (sizes, finite points). Output vectors are overwritten.
 void MeshScan(const LinkFrame& frame, const ScanMeshOptions& options, ScanMesh* mesh);
-/// The plain version MeshScan must equal exactly (same triangles, same order): every quantity
+/// The plain version MeshScan must equal exactly (same triangles of the same points in the same
+/// order, triangles indexing the points themselves): every quantity
 /// recomputed where it is used, the core filter a pass of its own.
 ScanMesh MeshScanRef(const LinkFrame& frame, const ScanMeshOptions& options);
 }  // namespace internal

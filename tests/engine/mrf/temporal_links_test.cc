@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <map>
@@ -385,7 +386,8 @@ TEST(MrfTemporalLinks, WholeMeshBuildFailureIsAStatus) {
 // the same order, the same core triangles and region, to the bit.
 void ExpectSameMesh(const LinkFrame& frame, const ScanMeshOptions& options) {
   internal::ScanMesh got;
-  got.triangles = {1, 2, 3};  // stale contents must be overwritten
+  got.vertex_points = {9};  // stale contents must be overwritten
+  got.triangles = {1, 2, 3};
   got.core_triangles = {4, 5, 6};
   internal::MeshScan(frame, options, &got);
   const internal::ScanMesh want = internal::MeshScanRef(frame, options);
@@ -395,10 +397,18 @@ void ExpectSameMesh(const LinkFrame& frame, const ScanMeshOptions& options) {
   EXPECT_EQ(got.core_half, want.core_half);
   EXPECT_EQ(got.slope_lo, want.slope_lo);
   EXPECT_EQ(got.slope_hi, want.slope_hi);
+  EXPECT_TRUE(want.vertex_points.empty());
+  EXPECT_TRUE(std::is_sorted(got.vertex_points.begin(), got.vertex_points.end()));
+  EXPECT_LE(got.vertex_points.size(), frame.points.size());
+  // MeshScan's triangles index its vertices; as points they are the reference's.
+  const auto as_points = [&](std::vector<uint32_t> triangles) {
+    for (uint32_t& v : triangles) v = v < got.vertex_points.size() ? got.vertex_points[v] : ~0u;
+    return triangles;
+  };
   ASSERT_EQ(got.triangles.size(), want.triangles.size());
-  EXPECT_TRUE(got.triangles == want.triangles);
+  EXPECT_TRUE(as_points(got.triangles) == want.triangles);
   EXPECT_EQ(got.core_triangles.size(), want.core_triangles.size());
-  EXPECT_TRUE(got.core_triangles == want.core_triangles);
+  EXPECT_TRUE(as_points(got.core_triangles) == want.core_triangles);
 }
 
 TEST(MrfTemporalLinks, ScanMeshMatchesReference) {
