@@ -1,13 +1,16 @@
 // bench/mrf_bench.cc
 // Spatio-temporal MRF (paper Sect. 6): TRW-S and BP time per iteration on random graphs with
 // general 7-label matrices (1k-100k nodes, 2.43 edges per node), the min-convolution kernel
-// against its scalar reference, and Embree scan-mesh building and temporal linking on KITTI.
+// against its scalar reference, and Embree scan-mesh building and temporal linking on KITTI
+// (with its pieces: per-point polar coordinates, the mesh before Embree, each against its
+// plain reference).
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <random>
 
@@ -18,6 +21,7 @@
 #include "engine/mrf/message_graph.h"
 #include "engine/mrf/potentials.h"
 #include "engine/mrf/random_model.h"
+#include "engine/mrf/scan_polar.h"
 #include "engine/mrf/temporal_links.h"
 #include "engine/mrf/trws.h"
 #include "engine/mrf/trws_passes.h"
@@ -185,6 +189,59 @@ void BM_LinkPatches(benchmark::State& state) {
   state.counters["landed"] = double(stats.landed);
 }
 BENCHMARK(BM_LinkPatches)->Unit(benchmark::kMillisecond);
+
+// Azimuth, range and slope of every point of a KITTI scan: arg 0 the scalar expressions
+// (std::atan2, std::sqrt, the division: what ScanScene::Build computed per point before),
+// arg 1 ScanPolar (the same values in Highway lanes).
+void BM_ScanPolar(benchmark::State& state) {
+  const auto& p = LoadPair();
+  if (!p.ok) {
+    state.SkipWithError("KITTI mini data missing (/work/shared/data/semantickitti-mini)");
+    return;
+  }
+  const auto& pts = p.a.points;
+  std::vector<float> az(pts.size()), range(pts.size()), slope(pts.size());
+  for (auto _ : state) {
+    if (state.range(0) == 0) {
+      for (size_t k = 0; k < pts.size(); ++k) {
+        az[k] = std::atan2(pts[k].y, pts[k].x);
+        range[k] = std::sqrt(pts[k].x * pts[k].x + pts[k].y * pts[k].y + pts[k].z * pts[k].z);
+        const float rho = std::sqrt(pts[k].x * pts[k].x + pts[k].y * pts[k].y);
+        slope[k] = rho > 0.0f ? pts[k].z / rho : std::numeric_limits<float>::quiet_NaN();
+      }
+    } else {
+      mrf::ScanPolar(pts, az.data(), range.data(), slope.data());
+    }
+    benchmark::DoNotOptimize(az.data());
+    benchmark::DoNotOptimize(slope.data());
+  }
+  state.SetItemsProcessed(state.iterations() * int64_t(pts.size()));
+  state.SetLabel(std::string("simd_target=") + simd::DispatchedTargetName());
+}
+BENCHMARK(BM_ScanPolar)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
+// The scan mesh before Embree (rings, sector, triangles, core filter) of a KITTI scan: arg 0
+// MeshScanRef (the plain version, as Build did it before), arg 1 MeshScan.
+void BM_MeshScan(benchmark::State& state) {
+  const auto& p = LoadPair();
+  if (!p.ok) {
+    state.SkipWithError("KITTI mini data missing (/work/shared/data/semantickitti-mini)");
+    return;
+  }
+  const mrf::LinkFrame f{p.a.points, p.pa.patch_of_point, p.a.T_world_cam0, p.T_cam0_lidar};
+  mrf::internal::ScanMesh mesh;
+  for (auto _ : state) {
+    if (state.range(0) == 0) {
+      mesh = mrf::internal::MeshScanRef(f, {});
+    } else {
+      mrf::internal::MeshScan(f, {}, &mesh);
+    }
+    benchmark::DoNotOptimize(mesh.triangles.data());
+  }
+  state.counters["triangles"] = double(mesh.triangles.size() / 3);
+  state.counters["core_triangles"] = double(mesh.core_triangles.size() / 3);
+}
+BENCHMARK(BM_MeshScan)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
