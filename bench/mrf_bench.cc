@@ -138,12 +138,18 @@ const KittiPair& LoadPair() {
   return pair;
 }
 
+// LoadPair(), or null with the benchmark skipped when the KITTI data is not there.
+const KittiPair* LoadPairOrSkip(benchmark::State& state) {
+  const KittiPair& p = LoadPair();
+  if (p.ok) return &p;
+  state.SkipWithError("KITTI mini data missing (/work/shared/data/semantickitti-mini)");
+  return nullptr;
+}
+
 void BM_ScanSceneBuild(benchmark::State& state) {
-  const auto& p = LoadPair();
-  if (!p.ok) {
-    state.SkipWithError("KITTI mini data missing (/work/shared/data/semantickitti-mini)");
-    return;
-  }
+  const KittiPair* pair = LoadPairOrSkip(state);
+  if (pair == nullptr) return;
+  const KittiPair& p = *pair;
   const mrf::LinkFrame f{p.a.points, p.pa.patch_of_point, p.a.T_world_cam0, p.T_cam0_lidar};
   for (auto _ : state) benchmark::DoNotOptimize(mrf::ScanScene::Build(f).value());
   state.SetItemsProcessed(state.iterations() * int64_t(p.a.points.size()));
@@ -153,11 +159,9 @@ BENCHMARK(BM_ScanSceneBuild)->Unit(benchmark::kMillisecond);
 // The same in a one-thread TBB arena, as `label --threads 1` builds it: Embree's BVH build then
 // runs on the calling thread, so its CPU time is all of the build's.
 void BM_ScanSceneBuildOneThread(benchmark::State& state) {
-  const auto& p = LoadPair();
-  if (!p.ok) {
-    state.SkipWithError("KITTI mini data missing (/work/shared/data/semantickitti-mini)");
-    return;
-  }
+  const KittiPair* pair = LoadPairOrSkip(state);
+  if (pair == nullptr) return;
+  const KittiPair& p = *pair;
   const mrf::LinkFrame f{p.a.points, p.pa.patch_of_point, p.a.T_world_cam0, p.T_cam0_lidar};
   tbb::task_arena arena(1);
   std::shared_ptr<const mrf::ScanScene> scene;
@@ -172,11 +176,9 @@ void BM_ScanSceneBuildOneThread(benchmark::State& state) {
 BENCHMARK(BM_ScanSceneBuildOneThread)->Unit(benchmark::kMillisecond);
 
 void BM_LinkPatches(benchmark::State& state) {
-  const auto& p = LoadPair();
-  if (!p.ok) {
-    state.SkipWithError("KITTI mini data missing (/work/shared/data/semantickitti-mini)");
-    return;
-  }
+  const KittiPair* pair = LoadPairOrSkip(state);
+  if (pair == nullptr) return;
+  const KittiPair& p = *pair;
   auto scene = mrf::ScanScene::Build(
                    {p.a.points, p.pa.patch_of_point, p.a.T_world_cam0, p.T_cam0_lidar})
                    .value();
@@ -194,11 +196,9 @@ BENCHMARK(BM_LinkPatches)->Unit(benchmark::kMillisecond);
 // (std::atan2, std::sqrt, the division: what ScanScene::Build computed per point before),
 // arg 1 ScanPolar (the same values in Highway lanes).
 void BM_ScanPolar(benchmark::State& state) {
-  const auto& p = LoadPair();
-  if (!p.ok) {
-    state.SkipWithError("KITTI mini data missing (/work/shared/data/semantickitti-mini)");
-    return;
-  }
+  const KittiPair* pair = LoadPairOrSkip(state);
+  if (pair == nullptr) return;
+  const KittiPair& p = *pair;
   const auto& pts = p.a.points;
   std::vector<float> az(pts.size()), range(pts.size()), slope(pts.size());
   for (auto _ : state) {
@@ -223,11 +223,9 @@ BENCHMARK(BM_ScanPolar)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 // The scan mesh before Embree (rings, sector, triangles, core filter) of a KITTI scan: arg 0
 // MeshScanRef (the plain version, as Build did it before), arg 1 MeshScan.
 void BM_MeshScan(benchmark::State& state) {
-  const auto& p = LoadPair();
-  if (!p.ok) {
-    state.SkipWithError("KITTI mini data missing (/work/shared/data/semantickitti-mini)");
-    return;
-  }
+  const KittiPair* pair = LoadPairOrSkip(state);
+  if (pair == nullptr) return;
+  const KittiPair& p = *pair;
   const mrf::LinkFrame f{p.a.points, p.pa.patch_of_point, p.a.T_world_cam0, p.T_cam0_lidar};
   mrf::internal::ScanMesh mesh;
   for (auto _ : state) {
