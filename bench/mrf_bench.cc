@@ -172,6 +172,7 @@ void BM_ScanSceneBuildOneThread(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * int64_t(p.a.points.size()));
   state.counters["triangles"] = double(scene->num_triangles());
   state.counters["core_triangles"] = double(scene->num_core_triangles());
+  state.counters["vertices"] = double(scene->num_vertices());
 }
 BENCHMARK(BM_ScanSceneBuildOneThread)->Unit(benchmark::kMillisecond);
 

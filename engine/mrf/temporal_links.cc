@@ -277,15 +277,19 @@ AzimuthGap LargestAzimuthGapRef(std::span<const float> az) {
   return best;
 }
 
-// Cost model (KITTI HDL-64: n ~ 120k points, 64 rings, ~18k patch points, ~78k triangles of
-// which ~43k in the core). Per point, one pass reading its 16 bytes: atan2f (~25 ns, glibc's,
-// kept: the rings and every azimuth comparison depend on its exact values), two sqrtf and a
-// division; then one WrapPi for its azimuth step and one for its azimuth about the sector's
-// centre; 5 float arrays of 4 bytes and a byte (~2.5 MB of scratch, reused). The zipping
-// visits every point twice (as ring A and as ring B) with one add and one compare; each of the
-// ~78k emitted triangles reads its 3 points and costs 3 sqrtf, and the core test reads 2
-// floats a vertex (instead of recomputing a WrapPi a vertex). The reference recomputes azimuth
-// steps and azimuths about the centre at every use and filters the core in a pass of its own.
+// Cost model (KITTI HDL-64: n ~ 125k points, 64 rings, ~18k patch points, ~42k usable points,
+// ~78k triangles of which ~43k in the core). Per point: ScanPolar reads its 16 bytes once and
+// gives azimuth (glibc's atan2f to the bit: the rings and every azimuth comparison depend on
+// its exact values), range and slope, a vector of 16 points at a time (~0.27 ms a scan against
+// 1.3 ms for the scalar calls, BM_ScanPolar); then one WrapPi for its azimuth step and one for
+// its azimuth about the sector's centre, and its vertex number; 6 arrays of 4 bytes and a
+// byte (~3 MB of per-thread scratch, reused). The zipping visits every point twice (as ring A
+// and as ring B) with one add and one compare; each of the ~78k emitted triangles reads its 3
+// points and costs 3 sqrtf, and the core test reads 2 floats a vertex (instead of recomputing
+// a WrapPi and a slope a vertex): ~2.8 ms a scan in all (BM_MeshScan/1). The reference
+// recomputes azimuth steps, ranges, slopes and azimuths about the centre at every use and
+// filters the core in a pass of its own (~6.7 ms, BM_MeshScan/0). Embree's Morton build of
+// the core is ~2.7 ms more (ScanScene::Build: ~6.3 ms a scan at one thread).
 void MeshScan(const LinkFrame& frame, const ScanMeshOptions& options, ScanMesh* mesh) {
   const auto& pts = frame.points;
   const size_t n = pts.size();

@@ -102,7 +102,8 @@ ScanMesh MeshScanRef(const LinkFrame& frame, const ScanMeshOptions& options);
 }  // namespace internal
 
 /// The Embree scene of one frame's scan: triangles between neighbouring rings and azimuth
-/// steps, each carrying the patch ids of its three points. Built once per frame and shared (via
+/// steps over the points that may be vertices (in the meshed sector, beyond min_range_m), each
+/// vertex carrying its point's patch id. Built once per frame and shared (via
 /// shared_ptr) by every window that uses the frame as the earlier frame. Cast() is thread-safe.
 /// The whole mesh, when it differs from the core, is built on the first cast that needs it; if
 /// Embree fails then (out of memory), that cast and every later one that needs it return the
@@ -120,6 +121,7 @@ class ScanScene {
   /// Triangles of the whole mesh, and of its core (what Build hands to Embree at once).
   size_t num_triangles() const;
   size_t num_core_triangles() const { return core_.indices.size() / 3; }
+  /// The points that may be vertices (some of them in no triangle).
   size_t num_vertices() const { return vertices_.size(); }
   /// Whether a ray in `direction` is cast against the core mesh alone.
   bool InCore(const Eigen::Vector3f& direction) const;
