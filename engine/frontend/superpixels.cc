@@ -144,20 +144,35 @@ constexpr size_t kAhead = 16;  // prefetch distance of the merge loop, in edges
 constexpr uint32_t kScatterAhead = 32;  // write-prefetch distance of the scatter, in edge words
 constexpr size_t kGroup = 4;   // edges whose finds are issued together (merge loop)
 
-// Stable LSD radix sort of `n` packed edges by the low `key_bits` bits of their keys, ping-ponging
-// between `data` and `scratch`; digits that are constant over the range are skipped. Returns the
-// buffer that holds the result.
+// The radix digit of packed edge words that starts `shift` bits up their key: the key is the
+// word's top part, so this is one shift of the word, not the key's shift and then the digit's
+// (shifts by a variable are 2-3 uops each, and the counting loops are a handful of uops an edge).
 template <typename Word>
-Word* SortByKey(Word* data, Word* scratch, size_t n, int key_bits, EdgePacking<Word> pk) {
-  uint32_t count[kDigitBuckets];
+struct KeyDigit {
+  int word_shift;
+  uint32_t mask;
+  KeyDigit(EdgePacking<Word> pk, int shift, int key_bits)
+      : word_shift(pk.id_bits + shift), mask((1u << std::min(kDigitBits, key_bits - shift)) - 1) {}
+  uint32_t operator()(Word e) const { return static_cast<uint32_t>(e >> word_shift) & mask; }
+};
+
+// Stable LSD radix sort of `n` packed edges by the low `key_bits` bits of their keys, ping-ponging
+// between `data` and `scratch`; digits that are constant over the range are skipped. `count`
+// (kDigitBuckets entries, clobbered) holds the histogram of the first digit on entry when
+// `first_counted`, else it is counted here. Returns the buffer that holds the result.
+template <typename Word>
+Word* SortByKey(Word* data, Word* scratch, size_t n, int key_bits, EdgePacking<Word> pk, uint32_t* count,
+                bool first_counted) {
   for (int shift = 0; shift < key_bits; shift += kDigitBits) {
-    const uint32_t mask = (1u << std::min(kDigitBits, key_bits - shift)) - 1;
-    std::fill(count, count + mask + 1, 0u);
-    for (size_t i = 0; i < n; ++i) ++count[(pk.Key(data[i]) >> shift) & mask];
-    if (count[(pk.Key(data[0]) >> shift) & mask] == n) continue;  // one digit value: order stays
+    const KeyDigit<Word> digit(pk, shift, key_bits);
+    if (shift > 0 || !first_counted) {
+      std::fill(count, count + digit.mask + 1, 0u);
+      for (size_t i = 0; i < n; ++i) ++count[digit(data[i])];
+    }
+    if (count[digit(data[0])] == n) continue;  // one digit value: order stays
     uint32_t run = 0;
-    for (uint32_t b = 0; b <= mask; ++b) run += std::exchange(count[b], run);
-    for (size_t i = 0; i < n; ++i) scratch[count[(pk.Key(data[i]) >> shift) & mask]++] = data[i];
+    for (uint32_t b = 0; b <= digit.mask; ++b) run += std::exchange(count[b], run);
+    for (size_t i = 0; i < n; ++i) scratch[count[digit(data[i])]++] = data[i];
     std::swap(data, scratch);
   }
   return data;
@@ -332,10 +347,24 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
   scratch->resize(largest_bucket);
   int32_t* par = forest.parent;
   ComponentStats* stats = forest.stats;
+  // First-digit histograms of the bucket being sorted and of the next non-empty one, which the
+  // merges of this bucket count on the side (below).
+  uint32_t digit_count[2][kDigitBuckets];
+  int current = 0;
+  bool counted = false;  // digit_count[current] holds bucket b's histogram
+  const KeyDigit<Word> first_digit(pk, 0, std::max(low_bits, 1));
   for (uint32_t b = 0; b < kDigitBuckets; ++b) {
     const size_t count = top_start[b + 1] - top_start[b];
     if (count == 0) continue;
-    const Word* sorted = SortByKey(bucketed + top_start[b], scratch->data(), count, low_bits, pk);
+    const Word* sorted =
+        SortByKey(bucketed + top_start[b], scratch->data(), count, low_bits, pk, digit_count[current], counted);
+    uint32_t next_b = b + 1;
+    while (next_b < kDigitBuckets && top_start[next_b + 1] == top_start[next_b]) ++next_b;
+    const Word* next_words = next_b < kDigitBuckets ? bucketed + top_start[next_b] : nullptr;
+    const size_t next_count = next_words == nullptr || low_bits == 0 ? 0 : top_start[next_b + 1] - top_start[next_b];
+    uint32_t* next_hist = digit_count[current ^ 1];
+    std::fill(next_hist, next_hist + kDigitBuckets, 0u);
+    size_t next_counted = 0;
     // Edges in groups of kGroup: first every end's candidate root (two parent loads with path
     // halving each, all independent, so their loads overlap), then the merges in order. A merge
     // earlier in the group can only turn a candidate root into a non-root, which the merge
@@ -391,8 +420,11 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
       }
     };
     size_t i0 = 0;
-    // The merges wait on the forest's loads and leave memory bandwidth unused: meanwhile the
-    // next bucket is fetched into L2, a line (16 edge words) per group, for its counting sort.
+    // The merges wait on the forest's loads and leave memory bandwidth and execution slots
+    // unused: meanwhile the next bucket is fetched into L2, a line (16 edge words) per group,
+    // and the first-digit histogram of its counting sort is counted, kGroup words per group
+    // (that histogram pass alone was ~2 ms a KITTI frame); whatever the merges leave is counted
+    // after them.
     const char* next_line = reinterpret_cast<const char*>(bucketed + top_start[b + 1]);
     const char* next_end = reinterpret_cast<const char*>(bucketed + top_start[std::min(b + 2, kDigitBuckets)]);
     for (; i0 + kGroup <= count; i0 += kGroup) {
@@ -400,9 +432,16 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
         __builtin_prefetch(next_line, 0, 2);  // locality 2: L2 and outward
         next_line += 64;
       }
+      if (next_counted + kGroup <= next_count) {
+        for (size_t j = 0; j < kGroup; ++j) ++next_hist[first_digit(next_words[next_counted + j])];
+        next_counted += kGroup;
+      }
       group(i0, std::integral_constant<size_t, kGroup>());
     }
     for (; i0 < count; ++i0) group(i0, std::integral_constant<size_t, 1>());
+    for (; next_counted < next_count; ++next_counted) ++next_hist[first_digit(next_words[next_counted])];
+    current ^= 1;
+    counted = next_count > 0;
   }
 }
 
@@ -513,8 +552,10 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
     }
   });
   ws.scratch64.resize(std::max(ws.scratch64.size(), ws.candidates.size()));
+  uint32_t candidate_count[kDigitBuckets];
   const uint64_t* sorted = ws.candidates.empty() ? nullptr
-      : SortByKey(ws.candidates.data(), ws.scratch64.data(), ws.candidates.size(), key_bits, kWidePacking);
+      : SortByKey(ws.candidates.data(), ws.scratch64.data(), ws.candidates.size(), key_bits, kWidePacking,
+                  candidate_count, false);
   for (size_t i = 0; i < ws.candidates.size(); ++i) {
     const int32_t p = static_cast<int32_t>(kWidePacking.Id(sorted[i]) >> 2);
     const int32_t a = forest.Find(p), c = forest.Find(p + offset[kWidePacking.Id(sorted[i]) & 3]);
