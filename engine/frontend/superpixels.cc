@@ -458,8 +458,10 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
 //     that the sort needs; ~200 buckets are in use, so the open output lines stay in L1), each
 //     bucket's next lines prefetched for writing (~5 ms without that prefetch, ~3 ms less with);
 //  3. per bucket, in weight order: a stable counting sort on the remaining key bits while the
-//     bucket is in cache (~5 ms), then FH's merges on it at once (the sorted list is never stored
-//     whole), four edges' finds at a time (~20 ms: ~11 ns an edge, 65% of them inside one
+//     bucket is in cache (~5 ms: histogram ~2.4, scatter ~2.6; the histogram is now counted
+//     during the previous bucket's merges, which wait on the forest and leave execution slots
+//     free, ~2 ms there by a profile), then FH's merges on it at once (the sorted list is never
+//     stored whole), four edges' finds at a time (~20 ms: ~11 ns an edge, 65% of them inside one
 //     component by then, 25% merges);
 //  4. the min-size pass visits only edges that can still merge: between two components of which
 //     one is smaller than min_size (components only grow, so an edge between two big ones or

@@ -174,6 +174,23 @@ TEST(SuperpixelsTest, MatchesReferenceOnRandomImages) {
   }
 }
 
+// Images big enough that many top-digit buckets hold thousands of edges: each bucket's first
+// digit is counted during the previous bucket's merges, partly in the merge loop and partly after
+// it (a next bucket larger than the current one), on the 32-bit (9 and 20 dropped bits) and the
+// 64-bit (0 dropped bits, two digits per bucket) edge words.
+TEST(SuperpixelsTest, MatchesReferenceOnLargerNoisyImages) {
+  uint32_t seed = 101;
+  for (const int drop_bits : {0, 9, 20}) {
+    for (const int palette : {3, 60}) {
+      SCOPED_TRACE(::testing::Message() << "drop bits " << drop_bits << " palette " << palette);
+      SuperpixelConfig cfg;
+      cfg.weight_drop_bits = drop_bits;
+      CheckAgainstReference(RandomImage(257, 193, palette, seed), cfg);
+      seed += 2;  // odd seeds: noisy images, so the weights spread over many buckets
+    }
+  }
+}
+
 TEST(SuperpixelsTest, MatchesReferenceOnKittiFrames) {
   UL_REQUIRE_KITTI_MINI(root);
   for (const char* seq : {"00", "02"}) {
