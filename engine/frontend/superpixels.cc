@@ -480,14 +480,23 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
   const int key_bits = 31 - drop;  // the sign bit of a non-negative weight is 0
   const int low_bits = std::max(0, key_bits - kDigitBits);
 
-  // 1. Sort keys in generation order and the top-digit histogram.
+  // 1. Sort keys in generation order and the top-digit histogram. The forest's singletons are
+  // written here too, a row at a time: the stores stream out while the weights are computed,
+  // instead of two passes of their own over 5.6 MB (KITTI).
   ws.row_weight.resize(g.width);
   ws.key.resize(4 * n);
+  ws.parent.resize(n);
+  ws.stats.resize(n);
   // Four histograms per direction, by x mod 4: neighbouring edges often share a bucket, and
   // increments of one counter in a row would wait on each other's stores.
   constexpr int kLanes = 4;
   uint32_t top_count[4 * kLanes][kDigitBuckets] = {};
   for (int y = 0; y < g.height; ++y) {
+    const size_t row_start = static_cast<size_t>(y) * g.width;
+    for (int x = 0; x < g.width; ++x) {
+      ws.parent[row_start + x] = static_cast<int32_t>(row_start + x);
+      ws.stats[row_start + x] = ComponentStats{config.k, 1};  // Int(C) = 0 for singletons
+    }
     for (int d = 0; d < 4; ++d) {
       uint32_t* key = ws.key.data() + (4 * static_cast<size_t>(y) + d) * g.width;
       std::fill(key, key + g.width, kNoKey);
@@ -523,12 +532,9 @@ Result<Superpixels> ComputeSuperpixels(const cv::Mat& bgr, const SuperpixelConfi
 
   // 2-3. Stable scatter into the top-digit buckets; per bucket, finish the sort in cache, then
   // merge (FH Algorithm 1, steps 3-4).
-  ws.parent.resize(n);
-  ws.stats.assign(n, ComponentStats{config.k, 1});  // Int(C) = 0 for singletons
   const Forest forest{ws.parent.data(), ws.stats.data()};
   ComponentStats* stats = forest.stats;
   int32_t* par = forest.parent;
-  for (size_t i = 0; i < n; ++i) par[i] = static_cast<int32_t>(i);
   const int32_t offset[4] = {1, g.width, g.width + 1, g.width - 1};
   int id_bits = 1;
   while ((uint64_t{4} * n - 1) >> id_bits) ++id_bits;
