@@ -423,7 +423,7 @@ void MergeInWeightOrder(const uint32_t* key, const Grid& g, const uint32_t* top_
     // The merges wait on the forest's loads and leave memory bandwidth and execution slots
     // unused: meanwhile the next bucket is fetched into L2, a line (16 edge words) per group,
     // and the first-digit histogram of its counting sort is counted, kGroup words per group
-    // (that histogram pass alone was ~2 ms a KITTI frame); whatever the merges leave is counted
+    // (that histogram pass alone was ~2.4 ms a KITTI frame); whatever the merges leave is counted
     // after them.
     const char* next_line = reinterpret_cast<const char*>(bucketed + top_start[b + 1]);
     const char* next_end = reinterpret_cast<const char*>(bucketed + top_start[std::min(b + 2, kDigitBuckets)]);
