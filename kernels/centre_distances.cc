@@ -74,18 +74,47 @@ HWY_INLINE void SquaredDistancesFirst40InHalves(const float* HWY_RESTRICT q, con
   constexpr size_t kStride = PaddedCentreDim(35);
   static_assert(kStride == 48);
   const hn::Full256<float> d8;
+  const hn::Full256<double> d64;  // 64-bit lanes: two floats moved as one (bit-exact)
   const hn::Full128<float> d4;
   const auto q0 = hn::LoadU(d8, q), q1 = hn::LoadU(d8, q + 8), q2 = hn::LoadU(d8, q + 16);
   const auto q3 = hn::LoadU(d8, q + 24), q4 = hn::LoadU(d8, q + 32);
-  for (size_t i = 0; i < n; ++i) {
-    const float* HWY_RESTRICT row = rows + size_t{ids[i]} * kStride;
+  // hi + lo of one pair: the 512-bit accumulator's upper and lower 256 bits added.
+  const auto sum8 = [&](uint32_t id) {
+    const float* HWY_RESTRICT row = rows + size_t{id} * kStride;
     const auto e0 = hn::Sub(q0, hn::LoadU(d8, row)), e1 = hn::Sub(q1, hn::LoadU(d8, row + 8));
     const auto e2 = hn::Sub(q2, hn::LoadU(d8, row + 16)), e3 = hn::Sub(q3, hn::LoadU(d8, row + 24));
     const auto e4 = hn::Sub(q4, hn::LoadU(d8, row + 32));
     const auto lo = hn::MulAdd(e4, e4, hn::MulAdd(e2, e2, hn::MulAdd(e0, e0, hn::Zero(d8))));
     const auto hi = hn::MulAdd(e3, e3, hn::MulAdd(e1, e1, hn::Zero(d8)));
-    const auto sum8 = hn::Add(hi, lo);
-    const auto sum4 = hn::Add(hn::UpperHalf(d4, sum8), hn::LowerHalf(d4, sum8));
+    return hn::Add(hi, lo);
+  };
+  size_t i = 0;
+  // Eight pairs at a time, reduced transposed: the same three levels of additions in the same
+  // pairs (s[j] + s[j + 4], then t[j] + t[j + 2], then u[0] + u[1]; IEEE addition commutes), so
+  // the same bits, but 14 shuffles and 7 adds for eight pairs instead of 24 and 24, and one store.
+  for (; i + 8 <= n; i += 8) {
+    hn::Vec<decltype(d8)> s[8];
+    for (size_t j = 0; j < 8; ++j) s[j] = sum8(ids[i + j]);
+    // Level 1, 128-bit halves: t_jk = [pair j's 4 sums | pair k's 4 sums].
+    const auto level1 = [&](size_t j, size_t k) {
+      return hn::Add(hn::ConcatLowerLower(d8, s[k], s[j]), hn::ConcatUpperUpper(d8, s[k], s[j]));
+    };
+    const auto t04 = level1(0, 4), t15 = level1(1, 5), t26 = level1(2, 6), t37 = level1(3, 7);
+    // Level 2, 64-bit lanes within each block: u = [a.01 + a.23, b.01 + b.23] per block.
+    const auto level2 = [&](decltype(t04) a, decltype(t04) b) {
+      const auto a64 = hn::BitCast(d64, a), b64 = hn::BitCast(d64, b);
+      return hn::Add(hn::BitCast(d8, hn::InterleaveLower(d64, a64, b64)),
+                     hn::BitCast(d8, hn::InterleaveUpper(d64, a64, b64)));
+    };
+    const auto u0145 = level2(t04, t15), u2367 = level2(t26, t37);  // blocks: pairs (0, 1 | 4, 5), (2, 3 | 6, 7)
+    // Level 3, even + odd lanes per block: pairs 0-3 | 4-7, in order.
+    const hn::Vec<decltype(d8)> even{_mm256_shuffle_ps(u0145.raw, u2367.raw, _MM_SHUFFLE(2, 0, 2, 0))};
+    const hn::Vec<decltype(d8)> odd{_mm256_shuffle_ps(u0145.raw, u2367.raw, _MM_SHUFFLE(3, 1, 3, 1))};
+    hn::StoreU(hn::Add(even, odd), d8, out + i);
+  }
+  for (; i < n; ++i) {
+    const auto s8 = sum8(ids[i]);
+    const auto sum4 = hn::Add(hn::UpperHalf(d4, s8), hn::LowerHalf(d4, s8));
     const auto sum2 = hn::Add(sum4, hn::Shuffle1032(sum4));  // lanes 0 + 2 and 1 + 3
     out[i] = hn::GetLane(sum2) + hn::ExtractLane(sum2, 1);
   }

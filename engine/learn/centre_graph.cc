@@ -63,8 +63,7 @@ Result<CentreGraph> CentreGraph::Build(const float* centres, size_t num_centres,
   g.SetCentres(centres, num_centres, dim);
   g.neighbours_ = std::min(neighbours, num_centres - 1);
   const size_t K = g.neighbours_;
-  g.neighbour_ids_.resize(num_centres * K);
-  g.neighbour_dist_.resize(num_centres * K);
+  g.neighbour_list_.resize(num_centres * K);
   tbb::parallel_for(size_t{0}, num_centres, [&](size_t c) {
     std::vector<float> d2(num_centres);
     kernels::SquaredDistancesAll(g.centres_.data() + c * g.stride_, g.centres_.data(), g.stride_, num_centres,
@@ -76,8 +75,7 @@ Result<CentreGraph> CentreGraph::Build(const float* centres, size_t num_centres,
     }
     std::partial_sort(others.begin(), others.begin() + static_cast<std::ptrdiff_t>(K), others.end());
     for (size_t k = 0; k < K; ++k) {
-      g.neighbour_ids_[c * K + k] = others[k].second;
-      g.neighbour_dist_[c * K + k] = std::sqrt(others[k].first);
+      g.neighbour_list_[c * K + k] = {others[k].second, std::sqrt(others[k].first)};
     }
   });
   return g;
@@ -137,8 +135,7 @@ bool CentreGraph::ScanNeighbours(const float* q, uint32_t from, float from_dista
                                  float* best_distance, std::vector<uint32_t>& visited, uint32_t stamp,
                                  CentreSearchStats& stats) const {
   const size_t K = neighbours_;
-  const uint32_t* ids = neighbour_ids_.data() + size_t{from} * K;
-  const float* dist = neighbour_dist_.data() + size_t{from} * K;
+  const Neighbour* list = neighbour_list_.data() + size_t{from} * K;
   uint32_t* seen = visited.data();  // a local pointer: the stores below cannot move it
   uint32_t batch[kChunk];
   float d2[kChunk];
@@ -149,14 +146,14 @@ bool CentreGraph::ScanNeighbours(const float* q, uint32_t from, float from_dista
     const float bound = (from_distance + *best_distance) * (1.0f + kBoundMargin);
     size_t end = std::min(K, k + kChunk);
     // The first listed centre beyond the bound (sorted list): the chunk ends there, proven.
-    const bool proven = dist[end - 1] > bound;
+    const bool proven = list[end - 1].distance > bound;
     if (proven) {
       end = k;
-      while (dist[end] <= bound) ++end;
+      while (list[end].distance <= bound) ++end;
     }
     size_t m = 0;
     for (size_t j = k; j < end; ++j) {
-      const uint32_t c = ids[j];
+      const uint32_t c = list[j].id;
       batch[m] = c;
       m += seen[c] != stamp;  // branch-free compaction of the centres not yet measured
       seen[c] = stamp;
@@ -222,7 +219,7 @@ void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearch
     // A local minimum of the graph is accepted (approximate) unless q lies well beyond the
     // farthest listed neighbour of `best`: then the descent is lost (the k-NN graph need not be
     // connected, e.g. across well-separated clusters), and an exact scan decides.
-    if (!proven && best_distance > kLostRadiusFactor * neighbour_dist_[(size_t{best} + 1) * neighbours_ - 1]) {
+    if (!proven && best_distance > kLostRadiusFactor * neighbour_list_[(size_t{best} + 1) * neighbours_ - 1].distance) {
       best = NearestExactPadded(q.data(), scan);
       ++stats.exact_scans;
       stats.distances += size_;
@@ -233,6 +230,36 @@ void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearch
   if (stats_out != nullptr) *stats_out = stats;
 }
 
+void CentreGraph::AssignReference(const float* x, size_t n, uint32_t* words) const {
+  std::vector<float> q(stride_, 0.0f);
+  for (size_t i = 0; i < n; ++i) {
+    std::copy_n(x + i * dim_, dim_, q.data());
+    if (i == 0) {
+      words[0] = NearestExact(q.data());
+      continue;
+    }
+    uint32_t best = words[i - 1];
+    float best_d2 = 0.0f;
+    kernels::SquaredDistances(q.data(), centres_.data(), stride_, dim_, &best, 1, &best_d2);
+    for (uint32_t from = UINT32_MAX; from != best;) {
+      from = best;
+      for (size_t k = 0; k < neighbours_; ++k) {
+        uint32_t c = neighbour_list_[size_t{from} * neighbours_ + k].id;
+        float d2 = 0.0f;
+        kernels::SquaredDistances(q.data(), centres_.data(), stride_, dim_, &c, 1, &d2);
+        if (Nearer(d2, c, best_d2, best)) {
+          best = c;
+          best_d2 = d2;
+        }
+      }
+    }
+    if (neighbours_ > 0 && std::sqrt(best_d2) > kLostRadiusFactor * neighbour_list_[(size_t{best} + 1) * neighbours_ - 1].distance) {
+      best = NearestExact(q.data());
+    }
+    words[i] = best;
+  }
+}
+
 std::string CentreGraph::Serialize() const {
   std::string out;
   const uint32_t dim = dim_;
@@ -240,8 +267,9 @@ std::string CentreGraph::Serialize() const {
   Put(out, &dim, 1);
   Put(out, sizes, 2);
   for (size_t c = 0; c < size_; ++c) Put(out, centres_.data() + c * stride_, dim_);
-  Put(out, neighbour_ids_.data(), neighbour_ids_.size());
-  Put(out, neighbour_dist_.data(), neighbour_dist_.size());
+  // The stored format keeps ids and distances in two sections.
+  for (const Neighbour& nb : neighbour_list_) Put(out, &nb.id, 1);
+  for (const Neighbour& nb : neighbour_list_) Put(out, &nb.distance, 1);
   return out;
 }
 
@@ -261,11 +289,9 @@ Result<CentreGraph> CentreGraph::Deserialize(std::string_view bytes) {
   if (V * dim > bytes.size() / sizeof(float) || V * K > bytes.size() / sizeof(float)) return corrupt("truncated");
   std::vector<float> centres(V * dim);
   if (!Take(bytes, centres.data(), centres.size())) return corrupt("truncated (centres)");
-  CentreGraph g;
-  g.neighbour_ids_.resize(V * K);
-  g.neighbour_dist_.resize(V * K);
-  if (!Take(bytes, g.neighbour_ids_.data(), g.neighbour_ids_.size()) ||
-      !Take(bytes, g.neighbour_dist_.data(), g.neighbour_dist_.size())) {
+  std::vector<uint32_t> ids(V * K);
+  std::vector<float> dists(V * K);
+  if (!Take(bytes, ids.data(), ids.size()) || !Take(bytes, dists.data(), dists.size())) {
     return corrupt("truncated (neighbour lists)");
   }
   if (!bytes.empty()) return corrupt("followed by " + std::to_string(bytes.size()) + " unexpected bytes");
@@ -274,15 +300,18 @@ Result<CentreGraph> CentreGraph::Deserialize(std::string_view bytes) {
   }
   for (uint64_t c = 0; c < V; ++c) {
     for (uint64_t k = 0; k < K; ++k) {
-      const uint32_t id = g.neighbour_ids_[c * K + k];
-      const float d = g.neighbour_dist_[c * K + k];
-      if (id >= V || id == c || !(d >= 0.0f) || !std::isfinite(d) || (k > 0 && d < g.neighbour_dist_[c * K + k - 1])) {
+      const uint32_t id = ids[c * K + k];
+      const float d = dists[c * K + k];
+      if (id >= V || id == c || !(d >= 0.0f) || !std::isfinite(d) || (k > 0 && d < dists[c * K + k - 1])) {
         return corrupt("inconsistent: neighbour " + std::to_string(k) + " of centre " + std::to_string(c));
       }
     }
   }
+  CentreGraph g;
   g.SetCentres(centres.data(), V, dim);
   g.neighbours_ = K;
+  g.neighbour_list_.resize(V * K);
+  for (size_t e = 0; e < V * K; ++e) g.neighbour_list_[e] = {ids[e], dists[e]};
   return g;
 }
 

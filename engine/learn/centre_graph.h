@@ -57,6 +57,15 @@ class CentreGraph {
   void Assign(const float* x, size_t n, uint32_t* words, CentreSearchStats* stats = nullptr,
               RowScaling scaling = {}) const;
 
+  /// Plain reference of Assign() (no scaling, no stats): the same greedy descent, but each hop
+  /// measures the current word's whole neighbour list one centre at a time (no chunks, no
+  /// triangle bound, no visited set), and every descent ends with the lost-descent test. The
+  /// same words as Assign(): a centre Assign() skips is either beyond the proven bound or was
+  /// measured before, so it cannot beat the best so far, and a proven best is the exact nearest,
+  /// which the reference's further hops and exact scan return too. Cost: (1 + hops) * neighbours
+  /// distances per row, for tests.
+  void AssignReference(const float* x, size_t n, uint32_t* words) const;
+
   /// Exact nearest word of one vector of dim() floats (full scan; ties: the lower index).
   uint32_t NearestExact(const float* x) const;
 
@@ -89,8 +98,13 @@ class CentreGraph {
   size_t neighbours_ = 0;
   std::vector<float> centres_;            ///< size_ x stride_, zero-padded
   std::vector<float> blocks_;             ///< the same, transposed for SquaredDistancesBlocked
-  std::vector<uint32_t> neighbour_ids_;   ///< size_ x neighbours_, nearest first
-  std::vector<float> neighbour_dist_;     ///< the matching L2 distances (not squared)
+  /// One neighbour-list entry: the id and its L2 distance (not squared) side by side, so a
+  /// hop reads one 512-byte list (64 neighbours) instead of two scattered 256-byte ones.
+  struct Neighbour {
+    uint32_t id;
+    float distance;
+  };
+  std::vector<Neighbour> neighbour_list_;  ///< size_ x neighbours_, nearest first
 };
 
 }  // namespace ul::learn

@@ -3,7 +3,8 @@
 // holds the whole vocabulary (each scan ends in a triangle-inequality proof or is exhaustive)
 // and reaches high recall on a scan-like query sequence over manifold-like centres; a descent
 // seeded on another island of the graph falls back to an exact scan; the graph does not depend on
-// the thread count and survives serialisation; damaged bytes fail cleanly.
+// the thread count and survives serialisation; damaged bytes fail cleanly. Assign() gives the
+// words of its plain reference (whole lists, no bound, no visited set) on every SIMD target.
 #include "engine/learn/centre_graph.h"
 
 #include <gtest/gtest.h>
@@ -18,6 +19,7 @@
 
 #include "engine/learn/synthetic_data.h"
 #include "engine/learn/vocabulary.h"
+#include "simd/targets.h"
 
 namespace ul::learn {
 namespace {
@@ -179,6 +181,49 @@ TEST(CentreGraphTest, LostDescentFallsBackToAnExactScan) {
   EXPECT_GE(Hits(got, want), 380u);  // recall >= 0.95
   EXPECT_GE(stats.exact_scans, 19u);  // at least one per switch of island
   EXPECT_LT(stats.exact_scans, 100u);
+}
+
+class TargetGuard {
+ public:
+  ~TargetGuard() { simd::ForceTarget("best"); }
+};
+
+// Assign's shortcuts (chunks, triangle bound, visited set, the transposed distance sums) leave
+// every word as the plain descent's, to the index: scan-like rows on manifold centres, random
+// rows on isotropic clusters (many lost descents), two islands, and exact ties (duplicated
+// centres, rows on centres), on every target.
+TEST(CentreGraphTest, AssignGivesTheWordsOfThePlainDescent) {
+  TargetGuard guard;
+  struct Case {
+    std::vector<float> centres, x;
+    size_t neighbours;
+  };
+  std::vector<Case> cases;
+  cases.push_back({ManifoldCentres(1500, 21), {}, 64});
+  cases.back().x = ScanLikeQueries(cases.back().centres, 2000, 22);
+  cases.push_back({Centres(800, 23), ClusteredFeatures(1500, kDim, 40, 1.0f, 24), 16});
+  cases.push_back({ManifoldCentres(400, 25), {}, 16});
+  for (size_t i = 200 * kDim; i < 400 * kDim; ++i) cases.back().centres[i] += 100.0f;
+  cases.back().x = ScanLikeQueries(cases.back().centres, 800, 26);
+  std::vector<float> dup = ManifoldCentres(300, 27);
+  dup.insert(dup.end(), dup.begin(), dup.begin() + 100 * kDim);  // centres 300-399 repeat 0-99
+  cases.push_back({dup, {}, 24});
+  cases.back().x = ScanLikeQueries(cases.back().centres, 1000, 28);
+  std::copy_n(dup.begin(), 50 * kDim, cases.back().x.begin() + 500 * kDim);  // rows on centres
+  cases.push_back({Centres(40, 29), ClusteredFeatures(300, kDim, 5, 1.0f, 30), 39});  // lists hold all
+  for (const std::string& target : simd::AvailableTargetNames()) {
+    ASSERT_TRUE(simd::ForceTarget(target));
+    for (size_t c = 0; c < cases.size(); ++c) {
+      const Case& k = cases[c];
+      const size_t V = k.centres.size() / kDim, n = k.x.size() / kDim;
+      auto g = CentreGraph::Build(k.centres.data(), V, kDim, k.neighbours);
+      ASSERT_TRUE(g.ok());
+      std::vector<uint32_t> got(n), want(n);
+      g->Assign(k.x.data(), n, got.data());
+      g->AssignReference(k.x.data(), n, want.data());
+      for (size_t i = 0; i < n; ++i) ASSERT_EQ(got[i], want[i]) << target << " case " << c << " row " << i;
+    }
+  }
 }
 
 TEST(CentreGraphTest, SameGraphForAnyThreadCountAndAfterSerialisation) {
