@@ -75,6 +75,16 @@ int RunLabel(const LabelArgs& a) {
   std::printf("label: %zu frames labelled, %zu skipped (already done), %zu failed, %.1f s -> %s\n",
               summary.processed, summary.skipped, summary.failed, summary.seconds,
               a.out.c_str());
+  if (summary.coverage.points > 0) {
+    // How unlike the training drives these are (learn::VocabularyCoverage): `train` printed the
+    // same share for the model's own points.
+    std::printf("label: coverage by the model's words: %s (sampled; the model's own training points: ~1-3%%)\n",
+                summary.coverage.ToString().c_str());
+    if (summary.coverage.share_beyond() > 0.5) {
+      std::printf("label: note: most points are farther than tau from their word: these drives are unlike the "
+                  "model's training drives, and its labels are less to be trusted\n");
+    }
+  }
   for (const auto& f : summary.failures) {
     std::fprintf(stderr, "urbanlabel: frame %s/%s failed (%s): %s\n", f.sequence.c_str(),
                  f.frame.c_str(), f.stage.c_str(), f.message.c_str());

@@ -181,6 +181,7 @@ Result<FrameResult> Labeller::ComputeFrame(const io::Sequence& sequence, size_t 
     thread_local std::vector<double> post;
     UL_RETURN_IF_ERROR(learn::ClassifyFramePosteriors(model_, classifier_, fe.features, row_patch,
                                                       patches.size(), &post, &scratch));
+    r.coverage = learn::SampledCoverage(model_, fe.features, scratch.words, kCoveragePointStride);
     r.posteriors.resize(patches.size() * K);
     r.pre_mrf_labels.resize(patches.size());
     for (size_t p = 0; p < patches.size(); ++p) {
@@ -492,8 +493,8 @@ Result<pipeline::FrameOutputs> Labeller::EmitFrame(
   return out;
 }
 
-Result<pipeline::BatchSummary> LabelDataset(const Labeller& labeller, const fs::path& data_root,
-                                            const LabelRunOptions& options) {
+Result<LabelSummary> LabelDataset(const Labeller& labeller, const fs::path& data_root,
+                                  const LabelRunOptions& options) {
   // A sequence that cannot be opened (a bad calib.txt, poses.txt or times.txt) is skipped, not
   // the whole run: each of its frames is reported failed with the reason, the others labelled.
   std::vector<io::SequenceFailure> bad_sequences;
@@ -541,6 +542,7 @@ Result<pipeline::BatchSummary> LabelDataset(const Labeller& labeller, const fs::
   UL_ASSIGN_OR_RETURN(eval::TimingsWriter timings,
                       eval::TimingsWriter::Open(eval::TimingsPath(batch.out_dir)));
   SequenceWindow window;
+  learn::VocabularyCoverage coverage;  // emit runs serially: no lock
   pipeline::FrameStages<FrameResult> stages;
   stages.compute = [&](const pipeline::FrameJob& job) {
     return labeller.ComputeFrame(*by_name.at(job.sequence), job.frame_index);
@@ -551,10 +553,17 @@ Result<pipeline::BatchSummary> LabelDataset(const Labeller& labeller, const fs::
     auto out = labeller.EmitFrame(frame, ahead, &window);
     if (!out.ok()) return out.status();
     // EmitFrame added its stages (links, inference) and its time to the frame's own timings.
-    if (!job.context_only) UL_RETURN_IF_ERROR(timings.Append(frame->timings));
+    if (!job.context_only) {
+      UL_RETURN_IF_ERROR(timings.Append(frame->timings));
+      coverage.Add(frame->coverage);
+    }
     return out;
   };
-  return pipeline::RunBatch<FrameResult>(jobs, std::move(stages), batch);
+  LabelSummary summary;
+  UL_ASSIGN_OR_RETURN(static_cast<pipeline::BatchSummary&>(summary),
+                      pipeline::RunBatch<FrameResult>(jobs, std::move(stages), batch));
+  summary.coverage = coverage;
+  return summary;
 }
 
 }  // namespace ul::label

@@ -91,6 +91,9 @@ struct FrameResult {
   std::vector<std::pair<int32_t, int32_t>> spatial_edges;
   std::vector<int32_t> patch_of_scene_point;  ///< per scene point: patch or -1
   std::vector<learn::PatchLabel> truth;   ///< per patch (majority -1 when unlabelled)
+  /// How well the model's words cover this frame's points (every kCoveragePointStride-th in-view
+  /// point): the share farther than tau from its word (learn::VocabularyCoverage).
+  learn::VocabularyCoverage coverage;
   std::shared_ptr<const mrf::ScanScene> scan_scene;  ///< frame's mesh, for later frames' links
   /// links_to_earlier[d - 1]: links from this frame's patches to frame (index - d)'s; filled
   /// when the frame enters a window.
@@ -185,10 +188,22 @@ struct LabelRunOptions {
   pipeline::BatchOptions batch;  ///< out_dir, threads, resume, progress
 };
 
+/// Every kCoveragePointStride-th in-view point of a frame is measured for FrameResult::coverage:
+/// ~2.5k of a KITTI frame's ~20k, ~0.05 ms, the share to within ~1%.
+inline constexpr size_t kCoveragePointStride = 8;
+
+/// What LabelDataset did: the batch's counts and failures, and how well the model's words cover
+/// the points of the frames labelled in this run (resumed and failed frames not counted): a share
+/// far above the model's own training points' (`train` prints it; ~1-3%) says that the drives
+/// are unlike the training drives, and the labels less to be trusted.
+struct LabelSummary : pipeline::BatchSummary {
+  learn::VocabularyCoverage coverage;
+};
+
 /// Labels every frame of the chosen sequences of `data_root` into options.batch.out_dir and
 /// appends per-frame timings to OUT/timings.jsonl. Failed frames are in the summary (and
 /// OUT/failures.json); the Status is an error only when nothing can run (dataset, writes).
-Result<pipeline::BatchSummary> LabelDataset(const Labeller& labeller,
+Result<LabelSummary> LabelDataset(const Labeller& labeller,
                                             const std::filesystem::path& data_root,
                                             const LabelRunOptions& options);
 

@@ -142,6 +142,17 @@ Result<QuantiserRecall> MeasureRecall(const Vocabulary& vocabulary, const float*
   return recall;
 }
 
+// Whether standardised point `x` lies farther than the radius (tau2 = tau^2) from `word`'s centre.
+bool BeyondRadius(const Vocabulary& vocabulary, double tau2, const float* x, uint32_t word) {
+  const float* c = vocabulary.centres.data() + size_t{word} * vocabulary.dim;
+  double sum = 0.0;
+  for (size_t k = 0; k < vocabulary.dim; ++k) {
+    const double diff = double(x[k]) - double(c[k]);
+    sum += diff * diff;
+  }
+  return sum > tau2;
+}
+
 // VocabularyCoverage of `n` standardised row-major points given `words` by the quantiser: the
 // distance to the given word, not to the nearest (the word `label` would use; recall@1 says how
 // often they differ). O(n * dim).
@@ -150,18 +161,7 @@ VocabularyCoverage MeasureCoverage(const Vocabulary& vocabulary, double tau, con
   VocabularyCoverage coverage;
   coverage.points = n;
   coverage.tau = tau;
-  const size_t d = vocabulary.dim;
-  const double tau2 = tau * tau;
-  for (size_t i = 0; i < n; ++i) {
-    const float* q = x + i * d;
-    const float* c = vocabulary.centres.data() + size_t{words[i]} * d;
-    double sum = 0.0;
-    for (size_t k = 0; k < d; ++k) {
-      const double diff = double(q[k]) - double(c[k]);
-      sum += diff * diff;
-    }
-    coverage.beyond_radius += sum > tau2;
-  }
+  for (size_t i = 0; i < n; ++i) coverage.beyond_radius += BeyondRadius(vocabulary, tau * tau, x + i * vocabulary.dim, words[i]);
   return coverage;
 }
 
@@ -220,6 +220,28 @@ std::string TrainingSummary::ToString(const std::vector<std::string>& class_name
   for (const auto& t : times) s << " " << t.step << "=" << t.seconds << "s";
   s << "\n";
   return s.str();
+}
+
+VocabularyCoverage SampledCoverage(const TrainedModel& model, std::span<const float> features,
+                                   std::span<const uint32_t> words, size_t stride) {
+  UL_CHECK(stride >= 1 && features.size() == words.size() * model.standardiser.dim());
+  const size_t d = model.standardiser.dim();
+  VocabularyCoverage coverage;
+  coverage.tau = model.config.vocabulary.tau;
+  std::vector<float> row(d);
+  for (size_t i = 0; i < words.size(); i += stride) {
+    std::copy_n(features.begin() + static_cast<std::ptrdiff_t>(i * d), d, row.begin());
+    model.standardiser.Apply(row.data(), 1);
+    ++coverage.points;
+    coverage.beyond_radius += BeyondRadius(model.vocabulary, coverage.tau * coverage.tau, row.data(), words[i]);
+  }
+  return coverage;
+}
+
+void VocabularyCoverage::Add(const VocabularyCoverage& other) {
+  points += other.points;
+  beyond_radius += other.beyond_radius;
+  if (other.points > 0) tau = other.tau;
 }
 
 Result<std::vector<uint32_t>> QuantiseFeatures(const TrainedModel& model, std::span<const float> features) {

@@ -67,6 +67,8 @@ struct VocabularyCoverage {
   size_t beyond_radius = 0;  ///< points farther than tau from their word
   double tau = 0.0;          ///< the vocabulary's radius (LeaderFollowerConfig::tau)
   double share_beyond() const { return points == 0 ? 0.0 : double(beyond_radius) / double(points); }
+  /// Counts `other`'s points too (the same vocabulary's).
+  void Add(const VocabularyCoverage& other);
   /// "3.1% of 442101 points lie farther than tau 2.60 from their word".
   std::string ToString() const;
 };
@@ -136,6 +138,13 @@ Result<ExtensionResult> ExtendModel(TrainedModel base, std::span<const TrainingF
 /// Standardises and quantises a frame's raw features (num_points x dim): one word per point.
 /// kInvalidArgument when the feature count is not a multiple of the model's dimension.
 Result<std::vector<uint32_t>> QuantiseFeatures(const TrainedModel& model, std::span<const float> features);
+
+/// VocabularyCoverage of every `stride`-th row (0, stride, 2 stride, ...) of raw `features`
+/// (words.size() rows of the model's dimension) given `words`, the model's words for those rows
+/// (QuantiseFeatures' or the labeller's): how unlike the model's training points a drive being
+/// labelled is. O(rows / stride * dim). stride >= 1.
+VocabularyCoverage SampledCoverage(const TrainedModel& model, std::span<const float> features,
+                                   std::span<const uint32_t> words, size_t stride);
 
 /// A classifier over the model's exemplars, priors and config.classifier.
 Result<ExemplarClassifier> MakeClassifier(const TrainedModel& model);

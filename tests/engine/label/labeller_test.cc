@@ -73,7 +73,7 @@ class LabellerTest : public ::testing::Test {
     return std::move(labeller).value();
   }
 
-  static pipeline::BatchSummary Run(const Labeller& labeller, const fs::path& data,
+  static LabelSummary Run(const Labeller& labeller, const fs::path& data,
                                     const fs::path& out, int threads, bool resume) {
     LabelRunOptions run;
     run.sequences = std::vector<std::string>{"01"};
@@ -83,7 +83,7 @@ class LabellerTest : public ::testing::Test {
     run.batch.progress = pipeline::ProgressMode::kOff;
     auto summary = LabelDataset(labeller, data, run);
     EXPECT_TRUE(summary.ok()) << summary.status().ToString();
-    return summary.ok() ? *summary : pipeline::BatchSummary{};
+    return summary.ok() ? *summary : LabelSummary{};
   }
 
   // Every output file (labels, patch records, overlays) by relative path.
@@ -145,6 +145,26 @@ TEST_P(LabellerModeTest, OutputsIndependentOfThreadsAndResumable) {
   const auto resumed = Run(*labeller, *root_, dir / "two", 2, true);
   EXPECT_EQ(resumed.processed, 3u);
   EXPECT_TRUE(Outputs(dir / "two") == a) << "resumed outputs differ from an uninterrupted run";
+
+  // The coverage of the labelled frames' points: the frames' own, summed; the same on any thread
+  // count; the resumed run counts the three frames it labelled, not its context frames.
+  auto dataset = io::Dataset::Open(*root_, std::vector<std::string>{"01"});
+  ASSERT_TRUE(dataset.ok()) << dataset.status().ToString();
+  learn::VocabularyCoverage frames, last_three;
+  for (size_t i = 0; i < 5; ++i) {
+    auto frame = labeller->ComputeFrame(dataset->sequences()[0], i);
+    ASSERT_TRUE(frame.ok()) << frame.status().ToString();
+    frames.Add(frame->coverage);
+    if (i >= 2) last_three.Add(frame->coverage);
+  }
+  EXPECT_GT(frames.points, 0u);
+  EXPECT_EQ(one.coverage.points, frames.points);
+  EXPECT_EQ(one.coverage.beyond_radius, frames.beyond_radius);
+  EXPECT_EQ(two.coverage.points, frames.points);
+  EXPECT_EQ(two.coverage.beyond_radius, frames.beyond_radius);
+  EXPECT_EQ(resumed.coverage.points, last_three.points);
+  EXPECT_EQ(resumed.coverage.beyond_radius, last_three.beyond_radius);
+  EXPECT_EQ(one.coverage.tau, labeller->model().config.vocabulary.tau);
   fs::remove_all(dir);
 }
 

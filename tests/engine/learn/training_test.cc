@@ -103,6 +103,28 @@ TEST(TrainingTest, CoverageCountsThePointsBeyondTau) {
   }
   EXPECT_EQ(s.coverage.points, points);
   EXPECT_EQ(s.coverage.beyond_radius, beyond);
+  // SampledCoverage (label's, from raw rows) counts the same on every row, and every third row
+  // of a frame as a recount of those rows does.
+  VocabularyCoverage all_rows;
+  for (const TrainingFrame& f : frames) {
+    all_rows.Add(SampledCoverage(r.model, f.features, QuantiseFeatures(r.model, f.features).value(), 1));
+  }
+  EXPECT_EQ(all_rows.points, points);
+  EXPECT_EQ(all_rows.beyond_radius, beyond);
+  {
+    const TrainingFrame& f = frames[0];
+    const std::vector<uint32_t> words = QuantiseFeatures(r.model, f.features).value();
+    const VocabularyCoverage thirds = SampledCoverage(r.model, f.features, words, 3);
+    EXPECT_EQ(thirds.points, (words.size() + 2) / 3);
+    size_t every_third_beyond = 0;
+    for (size_t i = 0; i < words.size(); i += 3) {
+      every_third_beyond += SampledCoverage(r.model, std::span(f.features).subspan(i * r.model.standardiser.dim(),
+                                                                                     r.model.standardiser.dim()),
+                                            std::span(words).subspan(i, 1), 1)
+                                .beyond_radius;
+    }
+    EXPECT_EQ(thirds.beyond_radius, every_third_beyond);
+  }
   EXPECT_EQ(s.coverage.tau, c.vocabulary.tau);
   EXPECT_NE(s.ToString({"a", "b", "c"}).find("coverage: "), std::string::npos) << s.ToString({"a", "b", "c"});
   // The seeded quantiser's misses (recall@1 ~0.9 on these clusters) count as well: a point given

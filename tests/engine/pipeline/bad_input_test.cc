@@ -270,7 +270,7 @@ class BadInputTest : public ::testing::Test {
     return std::move(labeller).value();
   }
 
-  static Result<BatchSummary> Label(const label::Labeller& labeller, const fs::path& data,
+  static Result<label::LabelSummary> Label(const label::Labeller& labeller, const fs::path& data,
                                     const fs::path& out) {
     label::LabelRunOptions run;
     run.batch.out_dir = out;
