@@ -80,7 +80,7 @@ int RunLabel(const LabelArgs& a) {
     // same share for the model's own points.
     std::printf("label: coverage by the model's words: %s (sampled; the model's own training points: ~1-3%%)\n",
                 summary.coverage.ToString().c_str());
-    if (summary.coverage.share_beyond() > 0.5) {
+    if (summary.coverage.MostlyBeyond()) {
       std::printf("label: note: most points are farther than tau from their word: these drives are unlike the "
                   "model's training drives, and its labels are less to be trusted\n");
     }

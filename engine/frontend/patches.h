@@ -44,16 +44,18 @@ struct PatchResult {
   size_t dropped_small_patch = 0;  ///< its (segment, superpixel) group had < min_points points
 };
 
+/// Sorts `edges` ascending as std::sort does (by first, then second), for pairs whose members
+/// all lie in [0, num_nodes): two stable counting passes (by second, then by first). Cost:
+/// O(edges + num_nodes) against std::sort's O(edges log edges) (~28k KITTI edges, whose std::sort
+/// was about half of BuildPatches' 1.8 ms by a profile; 0.77 ms with this and the per-patch sorts
+/// dropped, bench/RESULTS.md "classification stage"). kInvalidArgument when a member is outside
+/// [0, num_nodes), naming the edge.
+Status SortEdgesByCounting(std::vector<std::pair<int, int>>* edges, int num_nodes);
+
 /// Groups points by (plane segment, superpixel at pixel (floor(u), floor(v))). `pixels`,
 /// `xyz_cam0` and `segment` are per point and of equal length; segments are >= 0.
 /// kInvalidArgument for mismatched lengths, a pixel outside the label image (names its index),
 /// a negative segment or a bad config (ValidatePatchConfig). Deterministic; single-threaded.
-/// Sorts `edges` ascending as std::sort does (by first, then second), for pairs whose members
-/// all lie in [0, num_nodes): two stable counting passes (by second, then by first). Cost:
-/// O(edges + num_nodes) against std::sort's O(edges log edges) (28k KITTI edges: ~0.1 ms against
-/// ~1 ms). kInvalidArgument when a member is outside [0, num_nodes), naming the edge.
-Status SortEdgesByCounting(std::vector<std::pair<int, int>>* edges, int num_nodes);
-
 Result<PatchResult> BuildPatches(const Superpixels& superpixels,
                                  std::span<const Eigen::Vector2f> pixels,
                                  std::span<const Eigen::Vector3f> xyz_cam0,

@@ -189,7 +189,8 @@ struct LabelRunOptions {
 };
 
 /// Every kCoveragePointStride-th in-view point of a frame is measured for FrameResult::coverage:
-/// ~2.5k of a KITTI frame's ~20k, ~0.05 ms, the share to within ~1%.
+/// ~2.5k of a KITTI frame's ~20k, ~0.3 ms (0.27% of a one-thread `label` run on the 20 KITTI
+/// frames, perf), the share within 0.1 points of a count of every point on KITTI 02 and the city.
 inline constexpr size_t kCoveragePointStride = 8;
 
 /// What LabelDataset did: the batch's counts and failures, and how well the model's words cover

@@ -106,6 +106,17 @@ Result<PatchHarvest> HarvestPatches(std::span<const TrainingFrame> frames, std::
 // as every frame's are.
 constexpr size_t kRecallSample = 2000;
 
+// Squared L2 distance, in double, of standardised point `x` to word `word`'s centre.
+double SquaredDistanceToWord(const Vocabulary& vocabulary, const float* x, uint32_t word) {
+  const float* c = vocabulary.centres.data() + size_t{word} * vocabulary.dim;
+  double sum = 0.0;
+  for (size_t k = 0; k < vocabulary.dim; ++k) {
+    const double diff = double(x[k]) - double(c[k]);
+    sum += diff * diff;
+  }
+  return sum;
+}
+
 Result<QuantiserRecall> MeasureRecall(const Vocabulary& vocabulary, const float* x, size_t n,
                                       std::span<const uint32_t> words, uint64_t seed) {
   QuantiserRecall recall;
@@ -124,14 +135,7 @@ Result<QuantiserRecall> MeasureRecall(const Vocabulary& vocabulary, const float*
   UL_ASSIGN_OR_RETURN(const Quantiser exact, Quantiser::Build(vocabulary, flat));
   std::vector<uint32_t> exact_words(recall.sampled);
   exact.Assign(sample.data(), recall.sampled, exact_words.data());
-  const auto distance2 = [&](const float* q, uint32_t w) {
-    double sum = 0.0;
-    for (size_t k = 0; k < d; ++k) {
-      const double diff = double(q[k]) - double(vocabulary.centres[size_t{w} * d + k]);
-      sum += diff * diff;
-    }
-    return sum;
-  };
+  const auto distance2 = [&](const float* q, uint32_t w) { return SquaredDistanceToWord(vocabulary, q, w); };
   size_t right = 0;
   for (size_t i = 0; i < recall.sampled; ++i) {
     const float* q = sample.data() + i * d;
@@ -144,13 +148,7 @@ Result<QuantiserRecall> MeasureRecall(const Vocabulary& vocabulary, const float*
 
 // Whether standardised point `x` lies farther than the radius (tau2 = tau^2) from `word`'s centre.
 bool BeyondRadius(const Vocabulary& vocabulary, double tau2, const float* x, uint32_t word) {
-  const float* c = vocabulary.centres.data() + size_t{word} * vocabulary.dim;
-  double sum = 0.0;
-  for (size_t k = 0; k < vocabulary.dim; ++k) {
-    const double diff = double(x[k]) - double(c[k]);
-    sum += diff * diff;
-  }
-  return sum > tau2;
+  return SquaredDistanceToWord(vocabulary, x, word) > tau2;
 }
 
 // VocabularyCoverage of `n` standardised row-major points given `words` by the quantiser: the
@@ -414,8 +412,7 @@ std::string ExtensionSummary::ToString(const std::vector<std::string>& class_nam
   }
   s << "\nspatial co-occurrence: +" << spatial_edges_added << " labelled edges\n";
   s << "coverage by the model's words: " << coverage.ToString() << "\n";
-  if (coverage.share_beyond() > 0.5) {
-    // On the demo city, 88% beyond tau went with 12 points of F0.5 lost to training on both drives.
+  if (coverage.MostlyBeyond()) {
     s << "note: most new points are farther than tau from their word (a model's own training points: ~1-3%): "
          "its vocabulary fits this drive poorly, and training on all drives may label better\n";
   }
@@ -446,17 +443,9 @@ Result<ExtensionResult> ExtendModel(TrainedModel base, std::span<const TrainingF
   sum.frames = frames.size();
   // Words by the model's own standardiser and quantiser, frame by frame as `label` finds them.
   std::vector<uint32_t> words;
-  std::vector<float> x;
-  sum.coverage.tau = base.config.vocabulary.tau;
   for (const auto& f : frames) {
-    x.assign(f.features.begin(), f.features.end());
-    const size_t n = f.num_points();
-    base.standardiser.Apply(x.data(), n);
-    std::vector<uint32_t> frame_words(n);
-    base.quantiser.Assign(x.data(), n, frame_words.data());
-    const VocabularyCoverage c = MeasureCoverage(base.vocabulary, sum.coverage.tau, x.data(), n, frame_words);
-    sum.coverage.points += c.points;
-    sum.coverage.beyond_radius += c.beyond_radius;
+    UL_ASSIGN_OR_RETURN(const std::vector<uint32_t> frame_words, QuantiseFeatures(base, f.features));
+    sum.coverage.Add(SampledCoverage(base, f.features, frame_words, 1));
     words.insert(words.end(), frame_words.begin(), frame_words.end());
   }
   sum.points = words.size();

@@ -67,6 +67,10 @@ struct VocabularyCoverage {
   size_t beyond_radius = 0;  ///< points farther than tau from their word
   double tau = 0.0;          ///< the vocabulary's radius (LeaderFollowerConfig::tau)
   double share_beyond() const { return points == 0 ? 0.0 : double(beyond_radius) / double(points); }
+  /// Most points beyond tau: the vocabulary fits these points poorly (`train --extend` and
+  /// `label` then add a note). On the demo city, 87.6% beyond went with 12 points of F0.5 lost to
+  /// training on both drives; a model's own training points give ~1-3%.
+  bool MostlyBeyond() const { return share_beyond() > 0.5; }
   /// Counts `other`'s points too (the same vocabulary's).
   void Add(const VocabularyCoverage& other);
   /// "3.1% of 442101 points lie farther than tau 2.60 from their word".
