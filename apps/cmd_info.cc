@@ -256,8 +256,10 @@ int RunModelInfo(const InfoArgs& args) {
                        {"labelled_patches", counts ? json(m.labelled_patches[k]) : json(nullptr)}});
   }
   const char* kernel = kernels::LikelihoodKernelName(m.config.classifier.kernel);
-  std::printf("exemplars: %s, %u levels; kernel %s; sensor TP %g FP %g\n", Grouped(e.num_exemplars()).c_str(),
-              e.num_levels, kernel, m.exemplar_model.sensor.true_positive, m.exemplar_model.sensor.false_positive);
+  const uint64_t bound = m.config.max_exemplars_per_class;
+  std::printf("exemplars: %s (%s), %u levels; kernel %s; sensor TP %g FP %g\n", Grouped(e.num_exemplars()).c_str(),
+              bound == 0 ? "every candidate patch" : ("at most " + Grouped(bound) + " a class").c_str(), e.num_levels,
+              kernel, m.exemplar_model.sensor.true_positive, m.exemplar_model.sensor.false_positive);
   std::printf("vocabulary: %s words, %u-d features; quantiser %s; Chow-Liu tree from %s observations\n",
               Grouped(m.vocabulary.size()).c_str(), m.vocabulary.dim,
               learn::QuantiserKindName(m.config.quantiser.kind), Grouped(m.training_observations).c_str());
@@ -290,6 +292,7 @@ int RunModelInfo(const InfoArgs& args) {
                 {"class_map", m.class_map_name},
                 {"classes", classes},
                 {"exemplars", e.num_exemplars()},
+                {"max_exemplars_per_class", bound},  // 0: no bound
                 {"levels", e.num_levels},
                 {"vocabulary_size", m.vocabulary.size()},
                 {"feature_dim", m.vocabulary.dim},

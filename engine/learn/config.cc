@@ -60,7 +60,7 @@ class Section {
 
 }  // namespace
 
-Result<LearnConfig> ParseLearnConfig(std::string_view text) {
+Result<LearnConfig> ParseLearnConfig(std::string_view text, const LearnConfig& defaults) {
   json root;
   try {
     root = json::parse(text.begin(), text.end());
@@ -76,7 +76,7 @@ Result<LearnConfig> ParseLearnConfig(std::string_view text) {
       return Status(ErrorCode::kInvalidArgument, "learn config: unknown section '" + item.key() + "'");
     }
   }
-  LearnConfig c;
+  LearnConfig c = defaults;
   Status status;
   {
     auto& sp = c.frontend.superpixels;
@@ -154,6 +154,8 @@ Result<LearnConfig> ParseLearnConfig(std::string_view text) {
   {
     Section s(root, "exemplars", &status);
     s.Get("min_purity", &c.min_purity);
+    s.Get("max_per_class", &c.max_exemplars_per_class);
+    s.Get("seed", &c.exemplar_seed);
     s.Check(ValidateExemplarConfig(c.min_purity));
     s.RejectUnknown();
   }
@@ -216,7 +218,8 @@ std::string LearnConfigToJson(const LearnConfig& c) {
                        {"seeded_neighbours", c.quantiser.seeded_neighbours}};
   root["chow_liu"] = {{"smoothing", c.chow_liu.smoothing}};
   root["sensor"] = {{"true_positive", c.sensor.true_positive}, {"false_positive", c.sensor.false_positive}};
-  root["exemplars"] = {{"min_purity", c.min_purity}};
+  root["exemplars"] = {
+      {"min_purity", c.min_purity}, {"max_per_class", c.max_exemplars_per_class}, {"seed", c.exemplar_seed}};
   root["classifier"] = {{"kernel", kernels::LikelihoodKernelName(c.classifier.kernel)},
                         {"bailout_epsilon", c.classifier.bailout.epsilon},
                         {"hoeffding", c.classifier.bailout.hoeffding},

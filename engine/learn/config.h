@@ -34,7 +34,7 @@ namespace ul::learn {
 ///                 "ivf_nprobe": 1, "seed": 1234, "seeded_neighbours": 64},
 ///   "chow_liu": {"smoothing": 1.0},
 ///   "sensor": {"true_positive": 0.35, "false_positive": 0.0},
-///   "exemplars": {"min_purity": 0.7},
+///   "exemplars": {"min_purity": 0.7, "max_per_class": 10000, "seed": 1},
 ///   "classifier": {"kernel": "sparse_exact", "bailout_epsilon": 1e-6, "hoeffding": false,
 ///                  "block_words": 0}
 /// }
@@ -54,12 +54,22 @@ struct LearnConfig {
   /// A labelled patch becomes an exemplar when its majority class (not ignore) covers at least
   /// this share of its points.
   double min_purity = 0.7;
+  /// At most this many exemplars of a class (a seeded uniform sample of its candidates; 0: all).
+  /// Every kernel's cost and the model's size grow with the exemplars (sparse_exact's
+  /// corrections and its index build with E, the dense levels E x V bytes in memory): a whole
+  /// KITTI sequence has ~2M candidates, ~10 GB of levels. The default keeps every candidate of
+  /// the demo city and of the KITTI frames, and on a 300-frame city (108k candidates) it labels as
+  /// well as all of them with half the exemplars (bench/RESULTS.md "learn": accuracy against the
+  /// bound, 500 to all). Models stored before the key existed load with 0 (they kept all).
+  uint64_t max_exemplars_per_class = 10000;
+  uint64_t exemplar_seed = 1;  ///< the sample's seed
   ClassifierConfig classifier;
 };
 
 /// Parses a config document. kInvalidArgument naming the key for a wrong type, an unknown key
 /// or a value out of range; kCorruptData for malformed JSON.
-Result<LearnConfig> ParseLearnConfig(std::string_view json);
+/// Keys the document leaves out keep their values in `defaults`.
+Result<LearnConfig> ParseLearnConfig(std::string_view json, const LearnConfig& defaults = LearnConfig{});
 /// Reads and parses a config file (errors name the file).
 Result<LearnConfig> LoadLearnConfig(const std::string& path);
 /// The full document with every key, pretty-printed; ParseLearnConfig(ToJson(c)) == c.

@@ -2,6 +2,8 @@
 // Building and extending the exemplar set (SPEC section 3, eq. 10).
 #include "engine/learn/exemplars.h"
 
+#include <algorithm>
+#include <random>
 #include <string>
 
 namespace ul::learn {
@@ -79,6 +81,25 @@ Status AppendExemplars(kernels::ExemplarSet* set, const Observations& obs, std::
     UL_RETURN_IF_ERROR(AppendExemplar(set, obs.row(rows[i]), classes[i], num_classes));
   }
   return Status::Ok();
+}
+
+std::vector<uint32_t> SampleExemplarCandidates(std::span<const uint16_t> classes, std::span<const uint64_t> room,
+                                               uint64_t seed) {
+  std::vector<std::vector<uint32_t>> of_class(room.size());
+  for (uint32_t i = 0; i < classes.size(); ++i) of_class[classes[i]].push_back(i);
+  std::vector<uint32_t> kept;
+  for (size_t k = 0; k < of_class.size(); ++k) {
+    std::vector<uint32_t>& c = of_class[k];
+    if (c.size() > room[k]) {
+      // A partial Fisher-Yates shuffle: its first room[k] entries are a uniform sample.
+      std::mt19937_64 rng(seed * 0x9E3779B97F4A7C15ull + k);
+      for (size_t i = 0; i < room[k]; ++i) std::swap(c[i], c[i + static_cast<size_t>(rng() % (c.size() - i))]);
+      c.resize(room[k]);
+    }
+    kept.insert(kept.end(), c.begin(), c.end());
+  }
+  std::sort(kept.begin(), kept.end());
+  return kept;
 }
 
 std::vector<size_t> ExemplarsPerClass(const kernels::ExemplarSet& set, size_t num_classes) {

@@ -38,6 +38,16 @@ kernels::ExemplarSet MakeExemplarSet(const kernels::ChowLiuTables& tree, const k
 Status AppendExemplar(kernels::ExemplarSet* set, std::span<const uint32_t> observed, uint16_t class_index,
                       size_t num_classes);
 
+/// The candidate patches kept as exemplars (config section "exemplars", max_per_class): candidate
+/// i is of class classes[i] (< room.size()); of a class with at most room[k] candidates all are
+/// kept, else a uniform sample of room[k] of them, drawn with `seed` and the class index.
+/// Returned ascending, so the exemplars stay in training order. Why a sample within each class
+/// keeps the classifier honest: a class's score is the mean likelihood over its exemplars (eq. 4
+/// with p(C_i) = p(class) / its exemplars; ExemplarClassifier), which a uniform sample keeps in
+/// expectation, and the priors count every labelled patch, kept or not.
+std::vector<uint32_t> SampleExemplarCandidates(std::span<const uint16_t> classes, std::span<const uint64_t> room,
+                                               uint64_t seed);
+
 /// Appends one exemplar per selected observation: rows[i] of `obs` with class classes[i].
 Status AppendExemplars(kernels::ExemplarSet* set, const Observations& obs, std::span<const uint32_t> rows,
                        std::span<const uint16_t> classes, size_t num_classes);

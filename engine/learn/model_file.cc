@@ -287,7 +287,10 @@ Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where
     e.levels = std::move(stored_levels);
   }
   // Consistency: every size agrees with every other, so nothing downstream indexes out of range.
-  auto config = ParseLearnConfig(config_json);
+  // A model stored before exemplars.max_per_class existed kept every candidate: no bound.
+  LearnConfig stored_defaults;
+  stored_defaults.max_exemplars_per_class = 0;
+  auto config = ParseLearnConfig(config_json, stored_defaults);
   if (!config.ok()) return Corrupt(where, "stored config: " + config.status().message());
   m.config = std::move(*config);
   const size_t K = m.class_names.size();

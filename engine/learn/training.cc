@@ -100,6 +100,33 @@ Result<PatchHarvest> HarvestPatches(std::span<const TrainingFrame> frames, std::
   return h;
 }
 
+// Appends the harvest's exemplar candidates that SampleExemplarCandidates keeps with `room` per
+// class (UINT64_MAX: all of them).
+Status AppendSampledExemplars(const PatchHarvest& harvest, std::span<const uint64_t> room, uint64_t seed, size_t K,
+                              kernels::ExemplarSet* set) {
+  const std::vector<uint32_t> kept = SampleExemplarCandidates(harvest.exemplar_classes, room, seed);
+  std::vector<uint32_t> rows(kept.size());
+  std::vector<uint16_t> classes(kept.size());
+  for (size_t i = 0; i < kept.size(); ++i) {
+    rows[i] = harvest.exemplar_rows[kept[i]];
+    classes[i] = harvest.exemplar_classes[kept[i]];
+  }
+  return AppendExemplars(set, harvest.obs, rows, classes, K);
+}
+
+// "0.7": a purity as the config file spells it.
+std::string PurityText(double purity) {
+  std::ostringstream s;
+  s << purity;
+  return s.str();
+}
+
+// "; at most 5000 a class by exemplars.max_per_class", or "" for no bound.
+std::string CapNote(uint64_t max_per_class) {
+  if (max_per_class == 0) return "";
+  return "; at most " + std::to_string(max_per_class) + " a class by exemplars.max_per_class";
+}
+
 // Recall@1 of the quantiser's words against exact search (SPEC section 2, step 5), on up to
 // kRecallSample rows of `x` drawn with a fixed seed. A word counts as right when it is as near as
 // the exact one (so ties count either way); the seeded kind's words were found in scan order,
@@ -207,9 +234,12 @@ std::string TrainingSummary::ToString(const std::vector<std::string>& class_name
     << quantiser_recall.recall << " against exact search (" << quantiser_recall.sampled << " sampled points)\n";
   s << "coverage: " << coverage.ToString() << "\n";
   s << "exemplars per class:";
+  size_t exemplars = 0;
   for (size_t k = 0; k < exemplars_per_class.size(); ++k) {
     s << " " << ClassLabel(class_names, k) << "=" << exemplars_per_class[k];
+    exemplars += exemplars_per_class[k];
   }
+  s << " (" << exemplars << " of " << exemplar_candidates << " candidates" << CapNote(max_exemplars_per_class) << ")";
   s << "\nChow-Liu tree: " << tree.num_words << " words (" << tree.unseen_words << " unseen), "
     << tree.num_observations << " observations, total MI " << tree.total_mi_nats << " nats, depth " << tree.depth
     << ", leaves " << tree.leaves << ", max children " << tree.max_children << "\n";
@@ -364,8 +394,6 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
   UL_ASSIGN_OR_RETURN(PatchHarvest harvest,
                       HarvestPatches(frames, words, V, class_map, config.min_purity, &model.spatial));
   const Observations& obs = harvest.obs;
-  const std::vector<uint32_t>& exemplar_rows = harvest.exemplar_rows;
-  const std::vector<uint16_t>& exemplar_classes = harvest.exemplar_classes;
   sum.patches = obs.size();
   sum.labelled_patches = harvest.labelled_total();
   sum.spatial_edges = model.spatial.edges;
@@ -376,20 +404,23 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
   timer.Done("chow_liu");
   say("Chow-Liu tree over " + std::to_string(V) + " words from " + std::to_string(obs.size()) + " observations");
 
-  if (exemplar_rows.empty()) {
+  if (harvest.exemplar_rows.empty()) {
     return Status(ErrorCode::kInvalidArgument,
                   "Train: no labelled patch reaches purity " + std::to_string(config.min_purity) + "; no exemplars");
   }
   model.exemplar_model.sensor = config.sensor;
   model.exemplar_model.exemplars = MakeExemplarSet(model.exemplar_model.tree, config.sensor);
-  UL_RETURN_IF_ERROR(AppendExemplars(&model.exemplar_model.exemplars, obs, exemplar_rows, exemplar_classes,
-                                     K));
+  sum.exemplar_candidates = harvest.exemplar_rows.size();
+  sum.max_exemplars_per_class = config.max_exemplars_per_class;
+  const std::vector<uint64_t> room(K, config.max_exemplars_per_class == 0 ? UINT64_MAX : config.max_exemplars_per_class);
+  UL_RETURN_IF_ERROR(AppendSampledExemplars(harvest, room, config.exemplar_seed, K, &model.exemplar_model.exemplars));
   sum.exemplars_per_class = ExemplarsPerClass(model.exemplar_model.exemplars, K);
   model.labelled_patches = harvest.labelled_count;
   model.class_priors = PriorsFromLabelledPatches(model.labelled_patches);
   timer.Done("exemplars");
-  say("exemplars: " + std::to_string(exemplar_rows.size()) + " of " + std::to_string(sum.labelled_patches) +
-      " labelled patches");
+  say("exemplars: " + std::to_string(model.exemplar_model.exemplars.num_exemplars()) + " of " +
+      std::to_string(sum.exemplar_candidates) + " candidates (labelled patches of purity >= " +
+      PurityText(config.min_purity) + ")" + CapNote(config.max_exemplars_per_class));
   return result;
 }
 
@@ -404,7 +435,8 @@ std::string ExtensionSummary::ToString(const std::vector<std::string>& class_nam
     added += exemplars_added[k];
     total += exemplars_per_class[k];
   }
-  s << " (" << added << "; " << total << " in all)\n";
+  s << " (" << added << " of " << exemplar_candidates << " candidates; " << total << " in all"
+    << CapNote(max_exemplars_per_class) << ")\n";
   s << "class priors:";
   for (size_t k = 0; k < priors_after.size(); ++k) {
     s << " " << ClassLabel(class_names, k) << " " << priors_before[k] << " -> "
@@ -412,6 +444,17 @@ std::string ExtensionSummary::ToString(const std::vector<std::string>& class_nam
   }
   s << "\nspatial co-occurrence: +" << spatial_edges_added << " labelled edges\n";
   s << "coverage by the model's words: " << coverage.ToString() << "\n";
+  std::string full;
+  for (size_t k = 0; max_exemplars_per_class != 0 && k < exemplars_per_class.size(); ++k) {
+    if (exemplars_per_class[k] >= max_exemplars_per_class && candidates_per_class[k] > exemplars_added[k]) {
+      full += (full.empty() ? "" : ", ") + ClassLabel(class_names, k);
+    }
+  }
+  if (!full.empty()) {
+    s << "note: " << full << " reached the model's " << max_exemplars_per_class
+      << " exemplars a class and kept only some of the new patches; retraining on all drives samples them "
+         "all alike\n";
+  }
   if (coverage.MostlyBeyond()) {
     s << "note: most new points are farther than tau from their word (a model's own training points: ~1-3%): "
          "its vocabulary fits this drive poorly, and training on all drives may label better\n";
@@ -462,8 +505,18 @@ Result<ExtensionResult> ExtendModel(TrainedModel base, std::span<const TrainingF
                       std::to_string(base.config.min_purity) + "; nothing to add");
   }
   const std::vector<size_t> before = ExemplarsPerClass(base.exemplar_model.exemplars, K);
-  UL_RETURN_IF_ERROR(AppendExemplars(&base.exemplar_model.exemplars, harvest.obs, harvest.exemplar_rows,
-                                     harvest.exemplar_classes, K));
+  const size_t before_total = base.exemplar_model.exemplars.num_exemplars();
+  // The base's bound on a class's exemplars holds for the extended model too: a class that
+  // reached it takes no more (ExtensionSummary notes it: retraining on all drives samples anew).
+  const uint64_t cap = base.config.max_exemplars_per_class;
+  std::vector<uint64_t> room(K, UINT64_MAX);
+  for (size_t k = 0; cap != 0 && k < K; ++k) room[k] = cap > before[k] ? cap - before[k] : 0;
+  sum.exemplar_candidates = harvest.exemplar_rows.size();
+  sum.candidates_per_class.assign(K, 0);
+  for (const uint16_t k : harvest.exemplar_classes) ++sum.candidates_per_class[k];
+  sum.max_exemplars_per_class = cap;
+  UL_RETURN_IF_ERROR(
+      AppendSampledExemplars(harvest, room, base.config.exemplar_seed, K, &base.exemplar_model.exemplars));
   sum.exemplars_per_class = ExemplarsPerClass(base.exemplar_model.exemplars, K);
   sum.exemplars_added.resize(K);
   for (size_t k = 0; k < K; ++k) sum.exemplars_added[k] = sum.exemplars_per_class[k] - before[k];
@@ -472,9 +525,10 @@ Result<ExtensionResult> ExtendModel(TrainedModel base, std::span<const TrainingF
   base.class_priors = PriorsFromLabelledPatches(base.labelled_patches);
   sum.priors_after = base.class_priors;
   if (progress) {
-    progress("exemplars: +" + std::to_string(harvest.exemplar_rows.size()) + " from " +
+    progress("exemplars: +" + std::to_string(base.exemplar_model.exemplars.num_exemplars() - before_total) +
+             " of " + std::to_string(sum.exemplar_candidates) + " candidates from " +
              std::to_string(sum.labelled_patches) + " labelled patches of " + std::to_string(frames.size()) +
-             " frames");
+             " frames" + CapNote(cap));
   }
   result.model = std::move(base);
   return result;

@@ -84,6 +84,8 @@ struct TrainingSummary {
   QuantiserRecall quantiser_recall;  ///< of the model's quantiser on its training points
   VocabularyCoverage coverage;       ///< of all training points (the unclustered ones too)
   std::vector<size_t> exemplars_per_class;
+  size_t exemplar_candidates = 0;       ///< labelled patches of purity >= min_purity
+  uint64_t max_exemplars_per_class = 0;  ///< the config's bound (0: none)
   ChowLiuStats tree;
   uint64_t spatial_edges = 0;
   std::vector<StepTime> times;
@@ -100,7 +102,8 @@ struct TrainingResult {
 using ProgressFn = std::function<void(std::string_view)>;
 
 /// Learns everything: standardisation, vocabulary, quantiser, observations of every patch, the
-/// Chow-Liu tree (all patches), exemplars (labelled patches with purity >= min_purity), class
+/// Chow-Liu tree (all patches), exemplars (labelled patches with purity >= min_purity, at most
+/// max_exemplars_per_class of a class: SampleExemplarCandidates), class
 /// priors (labelled patch counts), spatial co-occurrence (edges between labelled patches).
 /// kInvalidArgument for no frames, a bad frame, a feature-dimension mismatch, no exemplars, or
 /// a bad config (the sensor and exemplars sections, ValidateSensorConfig and
@@ -114,6 +117,9 @@ struct ExtensionSummary {
   size_t frames = 0, points = 0, patches = 0, labelled_patches = 0;
   std::vector<size_t> exemplars_added;      ///< per class
   std::vector<size_t> exemplars_per_class;  ///< per class, after the extension
+  std::vector<size_t> candidates_per_class;  ///< the new frames' labelled patches of purity >= min_purity
+  size_t exemplar_candidates = 0;            ///< their sum
+  uint64_t max_exemplars_per_class = 0;      ///< the base model's bound (0: none)
   std::vector<double> priors_before, priors_after;
   uint64_t spatial_edges_added = 0;
   VocabularyCoverage coverage;  ///< of the new frames' points by the base's words
