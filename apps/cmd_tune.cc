@@ -8,6 +8,7 @@
 // the final one, which favours heavier smoothing than the final model wants).
 #include <CLI/CLI.hpp>
 
+#include <chrono>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
@@ -127,8 +128,26 @@ int RunTune(const TuneArgs& a) {
       grid.patch_weights.push_back(*mrf::ParsePatchWeight(w));
     }
   }
+  // A line every ~10 s and at the end: a long drive's grid takes minutes (each candidate solves
+  // every held-out window).
+  const auto start = std::chrono::steady_clock::now();
+  auto last_line = start;
+  const auto grid_progress = [&](size_t done, size_t total, const label::TuningCandidate& best) {
+    const auto now = std::chrono::steady_clock::now();
+    if (done < total && now - last_line < std::chrono::seconds(10)) return;
+    last_line = now;
+    const double elapsed = std::chrono::duration<double>(now - start).count();
+    char line[200];
+    std::snprintf(line, sizeof line,
+                  "grid %zu/%zu candidates, %.0f s, ETA %.0f s; best so far %s, %s %.2f / %.2f (%.3f / %.3f)", done,
+                  total, elapsed, elapsed / double(done) * double(total - done),
+                  mrf::PatchWeightName(best.weights.patch_weight), mrf::TemporalTermName(best.weights.temporal_term),
+                  best.weights.lambda_s, best.weights.lambda_t, best.spatiotemporal.per_patch,
+                  best.spatiotemporal.per_point);
+    progress(line);
+  };
   const label::TuningResult result =
-      ValueOrThrow(label::TunePairwiseWeights(folds, grid, a.min_purity, a.threads));
+      ValueOrThrow(label::TunePairwiseWeights(folds, grid, a.min_purity, a.threads, grid_progress));
 
   // The best candidate of each term, and the paper's term at the untuned defaults.
   std::printf("held-out mean F0.5 (per patch / per point), online window %d, history %d:\n",

@@ -124,8 +124,27 @@ std::vector<const FrameResult*> OnlineWindow(const HeldOutFold& fold, size_t tar
 
 }  // namespace
 
-Result<TuningResult> TunePairwiseWeights(std::span<const HeldOutFold> folds,
-                                         const TuningGrid& grid, double min_purity, int threads) {
+std::vector<PairwiseWeights> GridCandidates(const TuningGrid& grid) {
+  std::vector<PairwiseWeights> out;
+  for (mrf::PatchWeight patch_weight : grid.patch_weights) {
+    for (mrf::TemporalTerm term : grid.terms) {
+      for (float lambda_s : grid.lambda_s) {
+        for (float lambda_t : grid.lambda_t) {
+          // Without a temporal weight every term is the same MRF: score it once. Without any
+          // pairwise weight the labels are the argmax under every patch weighting (w_p > 0
+          // scales a unary, never reorders it): once in all, under the first weighting.
+          if (lambda_t == 0.0f && term != grid.terms.front()) continue;
+          if (lambda_t == 0.0f && lambda_s == 0.0f && patch_weight != grid.patch_weights.front()) continue;
+          out.push_back({lambda_s, lambda_t, term, patch_weight});
+        }
+      }
+    }
+  }
+  return out;
+}
+
+Result<TuningResult> TunePairwiseWeights(std::span<const HeldOutFold> folds, const TuningGrid& grid,
+                                         double min_purity, int threads, const TuningProgressFn& progress) {
   if (folds.empty() || grid.lambda_s.empty() || grid.lambda_t.empty() || grid.terms.empty() ||
       grid.patch_weights.empty()) {
     return Status(ErrorCode::kInvalidArgument, "tune: no held-out folds or an empty grid");
@@ -142,51 +161,35 @@ Result<TuningResult> TunePairwiseWeights(std::span<const HeldOutFold> folds,
     }
     result.pre_mrf = Score(patch, point);
   }
+  const std::vector<PairwiseWeights> candidates = GridCandidates(grid);
   tbb::task_arena arena(threads > 0 ? threads : tbb::task_arena::automatic);
-  for (mrf::PatchWeight patch_weight : grid.patch_weights) {
-    for (mrf::TemporalTerm term : grid.terms) {
-      for (float lambda_s : grid.lambda_s) {
-        for (float lambda_t : grid.lambda_t) {
-          // Without a temporal weight every term is the same MRF: score it once. Without any
-          // pairwise weight the labels are the argmax under every patch weighting (w_p > 0
-          // scales a unary, never reorders it): once in all, under the first weighting.
-          if (lambda_t == 0.0f && term != grid.terms.front()) continue;
-          if (lambda_t == 0.0f && lambda_s == 0.0f && patch_weight != grid.patch_weights.front()) {
-            continue;
-          }
-          TuningCandidate c;
-          c.weights = {lambda_s, lambda_t, term, patch_weight};
-          eval::ConfusionMatrix patch(K), point(K);
-          for (const HeldOutFold& fold : folds) {
-            const Labeller& labeller = *fold.labeller;
-            UL_ASSIGN_OR_RETURN(const PairwiseCosts costs,
-                                MakePairwiseCosts(labeller.model(), K, lambda_s, lambda_t, term,
-                                                  patch_weight));
-            std::vector<Result<std::vector<int>>> labels(fold.frames.size(), std::vector<int>{});
-            arena.execute([&] {
-              tbb::parallel_for(size_t(0), fold.frames.size(), [&](size_t i) {
-                const std::vector<const FrameResult*> window = OnlineWindow(fold, i);
-                labels[i] = labeller.SolveWindow(window, window.size() - 1,
-                                                 labeller.config().window > 1, "", &costs);
-              });
-            });
-            for (size_t i = 0; i < fold.frames.size(); ++i) {
-              if (!labels[i].ok()) return labels[i].status();
-              AddToConfusions(fold.frames[i], *labels[i], labeller.class_map(), min_purity, &patch,
-                              &point);
-            }
-          }
-          c.spatiotemporal = Score(patch, point);
-          const double best_so_far =
-              result.candidates.empty() ? -1.0
-                                        : result.candidates[result.best].spatiotemporal.objective();
-          if (c.spatiotemporal.objective() > best_so_far) {
-            result.best = result.candidates.size();
-          }
-          result.candidates.push_back(c);
-        }
+  for (const PairwiseWeights& weights : candidates) {
+    TuningCandidate c;
+    c.weights = weights;
+    eval::ConfusionMatrix patch(K), point(K);
+    for (const HeldOutFold& fold : folds) {
+      const Labeller& labeller = *fold.labeller;
+      UL_ASSIGN_OR_RETURN(const PairwiseCosts costs,
+                          MakePairwiseCosts(labeller.model(), K, weights.lambda_s, weights.lambda_t,
+                                            weights.temporal_term, weights.patch_weight));
+      std::vector<Result<std::vector<int>>> labels(fold.frames.size(), std::vector<int>{});
+      arena.execute([&] {
+        tbb::parallel_for(size_t(0), fold.frames.size(), [&](size_t i) {
+          const std::vector<const FrameResult*> window = OnlineWindow(fold, i);
+          labels[i] = labeller.SolveWindow(window, window.size() - 1, labeller.config().window > 1, "", &costs);
+        });
+      });
+      for (size_t i = 0; i < fold.frames.size(); ++i) {
+        if (!labels[i].ok()) return labels[i].status();
+        AddToConfusions(fold.frames[i], *labels[i], labeller.class_map(), min_purity, &patch, &point);
       }
     }
+    c.spatiotemporal = Score(patch, point);
+    const double best_so_far =
+        result.candidates.empty() ? -1.0 : result.candidates[result.best].spatiotemporal.objective();
+    if (c.spatiotemporal.objective() > best_so_far) result.best = result.candidates.size();
+    result.candidates.push_back(c);
+    if (progress) progress(result.candidates.size(), candidates.size(), result.candidates[result.best]);
   }
   return result;
 }

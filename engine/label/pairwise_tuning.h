@@ -7,6 +7,7 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <span>
@@ -85,10 +86,16 @@ struct TuningResult {
   size_t best = 0;
 };
 
+/// The grid's candidates in TuningResult::candidates' order (with its skips).
+std::vector<PairwiseWeights> GridCandidates(const TuningGrid& grid);
+
+/// After each candidate is scored: how many are done, of how many, and the best so far.
+using TuningProgressFn = std::function<void(size_t done, size_t total, const TuningCandidate& best)>;
+
 /// Labels every held-out frame of every fold from its online window (the frame and the W - 1
 /// before it among the fold's frames) under each candidate, pooling the confusions of all folds.
 /// kInvalidArgument for an empty grid or no folds.
-Result<TuningResult> TunePairwiseWeights(std::span<const HeldOutFold> folds,
-                                         const TuningGrid& grid, double min_purity, int threads);
+Result<TuningResult> TunePairwiseWeights(std::span<const HeldOutFold> folds, const TuningGrid& grid,
+                                         double min_purity, int threads, const TuningProgressFn& progress = {});
 
 }  // namespace ul::label

@@ -261,10 +261,25 @@ TEST_F(LabellerTest, TuningScoresTheHeldOutFramesAsTheLabellerLabelsThem) {
   grid.lambda_t = {0.0f, own_config.lambda_t};
   grid.terms = {mrf::TemporalTerm::kPotts, mrf::TemporalTerm::kLinkStrength};
   grid.patch_weights = {mrf::PatchWeight::kUniform, mrf::PatchWeight::kSqrtPoints};
-  const TuningResult r = TunePairwiseWeights(folds, grid, 0.5, 2).value();
+  std::vector<std::pair<size_t, size_t>> progress;  // (done, total) per call
+  std::vector<double> best_objective;
+  const TuningResult r = TunePairwiseWeights(folds, grid, 0.5, 2, [&](size_t done, size_t total,
+                                                                      const TuningCandidate& best) {
+                           progress.emplace_back(done, total);
+                           best_objective.push_back(best.spatiotemporal.objective());
+                         }).value();
   // Per patch weight, lambda_t = 0 once per lambda_s (under the first term): 2 x (2 + 2 x 2),
   // less the all-zero weights under the second patch weight (the same argmax labelling).
   ASSERT_EQ(r.candidates.size(), 11u);
+  ASSERT_EQ(GridCandidates(grid).size(), 11u);
+  for (size_t i = 0; i < r.candidates.size(); ++i) {
+    EXPECT_EQ(GridCandidates(grid)[i].lambda_t, r.candidates[i].weights.lambda_t);
+  }
+  // One progress call per candidate, counting up to the total, the best so far never worse.
+  ASSERT_EQ(progress.size(), 11u);
+  for (size_t i = 0; i < progress.size(); ++i) EXPECT_EQ(progress[i], std::make_pair(i + 1, size_t{11}));
+  EXPECT_TRUE(std::is_sorted(best_objective.begin(), best_objective.end()));
+  EXPECT_EQ(best_objective.back(), r.candidates[r.best].spatiotemporal.objective());
   EXPECT_EQ(r.candidates[6].weights.patch_weight, mrf::PatchWeight::kSqrtPoints);
   EXPECT_EQ(r.candidates[5].weights.patch_weight, mrf::PatchWeight::kUniform);
   EXPECT_EQ(r.candidates[6].weights.lambda_t, own_config.lambda_t);  // (0, 0) left out
