@@ -10,6 +10,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <span>
 #include <nlohmann/json.hpp>
 
 #include "apps/command_registry.h"
@@ -29,6 +30,7 @@ struct TuneArgs {
   std::string model, data = DefaultKittiRoot(), out;
   std::vector<std::string> sequences, terms, patch_weights;
   int folds = 3, threads = 0, window = 3, history = 1;
+  size_t scored_per_block = 100;
   double min_purity = 0.5;
   bool quiet = false;
 };
@@ -38,9 +40,17 @@ struct Block {
   const io::Sequence* sequence = nullptr;
   std::vector<size_t> indices;
   int fold = 0;
-  std::string name() const {
-    return sequence->name() + "/" + sequence->frame_id(indices.front()) + ".." +
-           sequence->frame_id(indices.back());
+  std::string name() const { return RangeName(indices); }
+  std::string RangeName(std::span<const size_t> run) const {
+    return sequence->name() + "/" + sequence->frame_id(run.front()) + ".." + sequence->frame_id(run.back());
+  }
+  // The frames its fold labels and scores under every candidate: all, or the `max_scored` at its
+  // centre (consecutive, so each keeps its online window of earlier frames). The grid's time
+  // grows with them: ~1 s a candidate for 300 frames on 2 cores, 737 candidates by default.
+  std::vector<size_t> Scored(size_t max_scored) const {
+    if (max_scored == 0 || indices.size() <= max_scored) return indices;
+    const auto first = indices.begin() + ptrdiff_t((indices.size() - max_scored) / 2);
+    return {first, first + ptrdiff_t(max_scored)};
   }
 };
 
@@ -90,7 +100,7 @@ int RunTune(const TuneArgs& a) {
   config.window = a.window;
   config.history = a.history;
   std::vector<label::HeldOutFold> folds;
-  nlohmann::json fold_names = nlohmann::json::array();
+  nlohmann::json fold_names = nlohmann::json::array(), scored_fold_names = nlohmann::json::array();
   for (int k = 0; k < a.folds; ++k) {
     std::vector<learn::TrainingFrame> training;
     std::string held_out;
@@ -109,12 +119,16 @@ int RunTune(const TuneArgs& a) {
         ValueOrThrow(learn::Train(training, class_map, model.config, {}));
     std::shared_ptr<const label::Labeller> labeller =
         ValueOrThrow(label::Labeller::Create(std::move(trained.model), config));
+    std::string scored_names;
     for (const Block& b : blocks) {
       if (b.fold != k) continue;
-      folds.push_back(
-          ValueOrThrow(label::PrepareHeldOutFold(labeller, *b.sequence, b.indices, a.threads)));
+      const std::vector<size_t> scored = b.Scored(a.scored_per_block);
+      scored_names += (scored_names.empty() ? "" : ", ") + b.RangeName(scored);
+      folds.push_back(ValueOrThrow(label::PrepareHeldOutFold(labeller, *b.sequence, scored, a.threads)));
     }
+    if (scored_names != held_out) progress("  scoring " + scored_names + " (--scored-per-block)");
     fold_names.push_back(held_out);
+    scored_fold_names.push_back(scored_names);
   }
   progress("scoring the grid on the held-out frames");
   label::TuningGrid grid;
@@ -195,6 +209,8 @@ int RunTune(const TuneArgs& a) {
   nlohmann::json provenance = {
       {"data", a.data},
       {"held_out", fold_names},
+      {"scored", scored_fold_names},
+      {"scored_per_block", a.scored_per_block},
       {"window", a.window},
       {"history", a.history},
       {"min_purity", a.min_purity},
@@ -233,6 +249,11 @@ const CommandRegistrar kTune{
       sub->add_option("--folds", a->folds,
                       "Consecutive blocks each sequence is cut into; fold k holds out block k "
                       "of every sequence")
+          ->capture_default_str();
+      sub->add_option("--scored-per-block", a->scored_per_block,
+                      "Held-out frames labelled under every candidate, at most, per block: a consecutive run at "
+                      "the block's centre (0: all; the grid's time grows with them, ~1 s a candidate for 300 "
+                      "frames on 2 cores)")
           ->capture_default_str();
       sub->add_option("--window", a->window, "Frames per joint MRF (W), as for label")
           ->capture_default_str();

@@ -281,6 +281,17 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
   EXPECT_EQ(run.exit_code, 1) << run.output;
   EXPECT_TRUE(Contains(run.output, "urbanlabel: tune: min purity nan is outside [0, 1]")) << run.output;
   EXPECT_FALSE(fs::exists(dir / "w.json"));
+  // A small grid with one held-out frame scored per block (the centre run of each 2-frame block),
+  // its progress and what the weights file says was scored.
+  run = RunCli({"tune", "--model", model, "--data", city, "--sequences", "00", "--folds", "2", "--terms", "potts",
+                "--patch-weights", "uniform", "--scored-per-block", "1", "--out", (dir / "w.json").string()});
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, "[tune]   scoring 00/000000..000000 (--scored-per-block)")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "[tune] grid 35/35 candidates")) << run.output;
+  const json tuned = json::parse(*io::ReadFile(dir / "w.json"));
+  EXPECT_EQ(tuned["tuning"]["scored"], json({"00/000000..000000", "00/000002..000002"})) << tuned.dump();
+  EXPECT_EQ(tuned["tuning"]["held_out"], json({"00/000000..000001", "00/000002..000003"})) << tuned.dump();
+  EXPECT_EQ(tuned["tuning"]["candidates"], 35);
 
   // `bench pipeline` on the intact sequence: both thread counts, and the SPEC's two end-to-end
   // targets against the run's rates, each with its verdict.
