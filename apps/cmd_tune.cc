@@ -93,7 +93,7 @@ int RunTune(const TuneArgs& a) {
     for (size_t i : b.indices) refs.push_back({b.sequence, i});
   }
   block_begin.push_back(refs.size());
-  const std::vector<learn::TrainingFrame> frames = ValueOrThrow(learn::RunFrontendOnFrames(
+  std::vector<learn::TrainingFrame> frames = ValueOrThrow(learn::RunFrontendOnFrames(
       refs, model.config.frontend, a.threads, /*require_labels=*/true, progress));
 
   label::LabelConfig config;
@@ -102,21 +102,27 @@ int RunTune(const TuneArgs& a) {
   std::vector<label::HeldOutFold> folds;
   nlohmann::json fold_names = nlohmann::json::array(), scored_fold_names = nlohmann::json::array();
   for (int k = 0; k < a.folds; ++k) {
-    std::vector<learn::TrainingFrame> training;
     std::string held_out;
-    for (size_t b = 0; b < blocks.size(); ++b) {
-      if (blocks[b].fold == k) {
-        held_out += (held_out.empty() ? "" : ", ") + blocks[b].name();
-        continue;
-      }
-      training.insert(training.end(), frames.begin() + ptrdiff_t(block_begin[b]),
-                      frames.begin() + ptrdiff_t(block_begin[b + 1]));
+    for (const Block& b : blocks) {
+      if (b.fold == k) held_out += (held_out.empty() ? "" : ", ") + b.name();
     }
     if (held_out.empty()) continue;
     progress("fold " + std::to_string(k + 1) + "/" + std::to_string(a.folds) +
              ": training without " + held_out);
-    learn::TrainingResult trained =
-        ValueOrThrow(learn::Train(training, class_map, model.config, {}));
+    // The fold's training frames are moved in and back out, in block order: a copy would hold
+    // the drives' features twice (a 300-frame drive: 640 MB of them).
+    std::vector<learn::TrainingFrame> training;
+    std::vector<size_t> taken;
+    for (size_t b = 0; b < blocks.size(); ++b) {
+      if (blocks[b].fold == k) continue;
+      for (size_t i = block_begin[b]; i < block_begin[b + 1]; ++i) {
+        taken.push_back(i);
+        training.push_back(std::move(frames[i]));
+      }
+    }
+    Result<learn::TrainingResult> fold_model = learn::Train(training, class_map, model.config, {});
+    for (size_t j = 0; j < taken.size(); ++j) frames[taken[j]] = std::move(training[j]);
+    learn::TrainingResult trained = ValueOrThrow(std::move(fold_model));
     std::shared_ptr<const label::Labeller> labeller =
         ValueOrThrow(label::Labeller::Create(std::move(trained.model), config));
     std::string scored_names;
