@@ -176,7 +176,7 @@ bool CentreGraph::ScanNeighbours(const float* q, uint32_t from, float from_dista
 }
 
 void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearchStats* stats_out,
-                         RowScaling scaling) const {
+                         RowScaling scaling, std::optional<uint32_t> previous) const {
   if (n == 0) return;
   // Row i into the zero-padded query (a plain loop: no library call per row).
   const auto load_row = [&](size_t i, float* q) {
@@ -192,17 +192,23 @@ void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearch
   std::vector<uint32_t> visited(size_, 0);
   std::vector<float> scan;  // the full scans' distances
   uint32_t stamp = 0;
-  load_row(0, q.data());
-  words[0] = NearestExactPadded(q.data(), scan);
-  stats.exact_scans = 1;
-  stats.distances = size_;
-  for (size_t i = 1; i < n; ++i) {
+  size_t first_descent = 0;  // the first row found by descent (row 0 continues from `previous`)
+  if (!previous.has_value()) {
+    load_row(0, q.data());
+    words[0] = NearestExactPadded(q.data(), scan);
+    stats.exact_scans = 1;
+    stats.distances = size_;
+    first_descent = 1;
+  } else {
+    UL_CHECK(*previous < size_);
+  }
+  for (size_t i = first_descent; i < n; ++i) {
     load_row(i, q.data());
     if (++stamp == 0) {  // wrapped: forget every mark
       std::fill(visited.begin(), visited.end(), 0u);
       stamp = 1;
     }
-    uint32_t best = words[i - 1];
+    uint32_t best = i == 0 ? *previous : words[i - 1];
     visited[best] = stamp;
     float best_d2 = 0.0f;
     kernels::SquaredDistances(q.data(), centres_.data(), stride_, dim_, &best, 1, &best_d2);

@@ -7,6 +7,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -53,9 +54,12 @@ class CentreGraph {
   /// neighbouring points, as the front end emits them (CameraView order, i.e. along the scan
   /// lines); in any other order the descent starts far away and is slower and less accurate.
   /// The result depends only on the rows and their order, never on threads.
+  /// `previous`: the word of the row just before row 0 in the same scan (an earlier call's last
+  /// word); row 0 then starts its descent there as rows i > 0 do, so rows assigned in pieces,
+  /// each piece given the last word of the one before, get the words of one call over them all.
   /// Cost: about (1 + hops) * neighbours distances per row (35-d: 48 padded floats each).
   void Assign(const float* x, size_t n, uint32_t* words, CentreSearchStats* stats = nullptr,
-              RowScaling scaling = {}) const;
+              RowScaling scaling = {}, std::optional<uint32_t> previous = std::nullopt) const;
 
   /// Plain reference of Assign() (no scaling, no stats): the same greedy descent, but each hop
   /// measures the current word's whole neighbour list one centre at a time (no chunks, no

@@ -229,10 +229,10 @@ Result<Quantiser> Quantiser::Deserialize(std::string_view bytes, const Quantiser
   return q;
 }
 
-void Quantiser::Assign(const float* x, size_t n, uint32_t* words) const {
+void Quantiser::Assign(const float* x, size_t n, uint32_t* words, std::optional<uint32_t> previous_word) const {
   if (n == 0) return;
   if (graph_ != nullptr) {
-    graph_->Assign(x, n, words);
+    graph_->Assign(x, n, words, nullptr, {}, previous_word);
     return;
   }
   std::vector<float> dist(n);

@@ -74,7 +74,10 @@ class Quantiser {
   /// figures); "seeded" runs on the calling thread, in row order, and its speed and recall
   /// assume that consecutive rows are usually neighbouring laser points, as the front end emits
   /// them (CentreGraph::Assign). No kind's result depends on the thread count.
-  void Assign(const float* x, size_t n, uint32_t* words) const;
+  /// `previous_word`: the word of the row just before x's row 0 (the last word of the previous
+  /// piece of one long scan): "seeded" continues its descent from it, so a long array assigned
+  /// in pieces gets the words of one call; the FAISS kinds' words do not depend on other rows.
+  void Assign(const float* x, size_t n, uint32_t* words, std::optional<uint32_t> previous_word = std::nullopt) const;
   /// Assign() of the rows standardised by `standardiser` (dim() dimensions), without modifying
   /// or copying `raw`: the same words as standardiser.Apply() then Assign(). "seeded" maps each
   /// row as it reads it; the FAISS kinds standardise a copy first.

@@ -16,22 +16,42 @@ void Standardiser::Apply(float* x, size_t n) const {
 }
 
 Result<Standardiser> FitStandardiser(const float* x, size_t n, size_t dim) {
+  const std::span<const float> whole(x, n * dim);
+  return FitStandardiser(std::span<const std::span<const float>>(&whole, 1), dim);
+}
+
+Result<Standardiser> FitStandardiser(std::span<const std::span<const float>> parts, size_t dim) {
+  size_t n = 0;
+  for (const std::span<const float> part : parts) {
+    if (dim != 0 && part.size() % dim != 0) {
+      return Status(ErrorCode::kInvalidArgument, "FitStandardiser: a part of " + std::to_string(part.size()) +
+                                                     " values after row " + std::to_string(n) +
+                                                     " is not a whole number of rows of dimension " +
+                                                     std::to_string(dim));
+    }
+    if (dim != 0) n += part.size() / dim;
+  }
   if (n == 0 || dim == 0) {
     return Status(ErrorCode::kInvalidArgument,
                   "FitStandardiser: need at least one vector of at least one dimension; got n=" +
                       std::to_string(n) + ", dim=" + std::to_string(dim));
   }
+  // Both passes visit the rows part after part, each part's in order: the sums of one array.
   std::vector<double> sum(dim, 0.0);
-  for (size_t i = 0; i < n; ++i) {
-    for (size_t j = 0; j < dim; ++j) {
-      const float v = x[i * dim + j];
-      if (!std::isfinite(v)) {
-        return Status(ErrorCode::kInvalidArgument, "FitStandardiser: feature row " + std::to_string(i) +
-                                                       ", dimension " + std::to_string(j) +
-                                                       " is not finite");
+  size_t row_base = 0;
+  for (const std::span<const float> part : parts) {
+    const size_t rows = part.size() / dim;
+    for (size_t i = 0; i < rows; ++i) {
+      for (size_t j = 0; j < dim; ++j) {
+        const float v = part[i * dim + j];
+        if (!std::isfinite(v)) {
+          return Status(ErrorCode::kInvalidArgument, "FitStandardiser: feature row " + std::to_string(row_base + i) +
+                                                         ", dimension " + std::to_string(j) + " is not finite");
+        }
+        sum[j] += v;
       }
-      sum[j] += v;
     }
+    row_base += rows;
   }
   Standardiser s;
   s.mean.resize(dim);
@@ -39,10 +59,13 @@ Result<Standardiser> FitStandardiser(const float* x, size_t n, size_t dim) {
   std::vector<double> sq(dim, 0.0);
   for (size_t j = 0; j < dim; ++j) sum[j] /= static_cast<double>(n);
   // Second pass about the mean: no catastrophic cancellation for features with a large offset.
-  for (size_t i = 0; i < n; ++i) {
-    for (size_t j = 0; j < dim; ++j) {
-      const double dv = x[i * dim + j] - sum[j];
-      sq[j] += dv * dv;
+  for (const std::span<const float> part : parts) {
+    const size_t rows = part.size() / dim;
+    for (size_t i = 0; i < rows; ++i) {
+      for (size_t j = 0; j < dim; ++j) {
+        const double dv = part[i * dim + j] - sum[j];
+        sq[j] += dv * dv;
+      }
     }
   }
   for (size_t j = 0; j < dim; ++j) {

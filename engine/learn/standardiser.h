@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstddef>
+#include <span>
 #include <vector>
 
 #include "engine/status.h"
@@ -24,5 +25,11 @@ struct Standardiser {
 /// Mean and standard deviation over `n` row-major vectors of `dim` floats (two passes in double).
 /// kInvalidArgument when n == 0, dim == 0 or a value is not finite (the message names the row).
 Result<Standardiser> FitStandardiser(const float* x, size_t n, size_t dim);
+
+/// The same over the rows of several arrays taken one after another (each training frame's own
+/// features), without concatenating them: the same sums in the same order, so the standardiser
+/// of their concatenation to the bit. Empty parts are allowed; kInvalidArgument also for a part
+/// whose size is not a multiple of `dim` (rows are then numbered across the parts).
+Result<Standardiser> FitStandardiser(std::span<const std::span<const float>> parts, size_t dim);
 
 }  // namespace ul::learn

@@ -15,6 +15,7 @@
 #include "engine/frontend/superpixels.h"
 #include "engine/learn/exemplars.h"
 #include "engine/learn/quantiser.h"
+#include "engine/learn/training_points.h"
 #include "engine/learn/vocabulary.h"
 
 namespace ul::learn {
@@ -101,7 +102,7 @@ Result<PatchHarvest> HarvestPatches(std::span<const TrainingFrame> frames, std::
 }
 
 // Recall@1 of the quantiser's words against exact search (SPEC section 2, step 5), on up to
-// kRecallSample rows of `x` drawn with a fixed seed. A word counts as right when it is as near as
+// kRecallSample of the standardised `points` drawn with a fixed seed. A word counts as right when it is as near as
 // the exact one (so ties count either way); the seeded kind's words were found in scan order,
 // as every frame's are.
 constexpr size_t kRecallSample = 2000;
@@ -117,19 +118,18 @@ double SquaredDistanceToWord(const Vocabulary& vocabulary, const float* x, uint3
   return sum;
 }
 
-Result<QuantiserRecall> MeasureRecall(const Vocabulary& vocabulary, const float* x, size_t n,
-                                      std::span<const uint32_t> words, uint64_t seed) {
+Result<QuantiserRecall> MeasureRecall(const Vocabulary& vocabulary, const TrainingPoints& points,
+                                      const Standardiser& standardiser, std::span<const uint32_t> words,
+                                      uint64_t seed) {
   QuantiserRecall recall;
+  const size_t n = points.size();
   recall.sampled = std::min(n, kRecallSample);
   if (recall.sampled == 0) return recall;
   const size_t d = vocabulary.dim;
   std::mt19937_64 rng(seed ^ 0xA5A5A5A5ull);
   std::vector<size_t> rows(recall.sampled);
-  std::vector<float> sample(recall.sampled * d);
-  for (size_t i = 0; i < recall.sampled; ++i) {
-    rows[i] = n <= kRecallSample ? i : static_cast<size_t>(rng() % n);
-    std::copy_n(x + rows[i] * d, d, sample.begin() + static_cast<std::ptrdiff_t>(i * d));
-  }
+  for (size_t i = 0; i < recall.sampled; ++i) rows[i] = n <= kRecallSample ? i : static_cast<size_t>(rng() % n);
+  const std::vector<float> sample = GatherStandardised(points, rows, standardiser);
   QuantiserConfig flat;
   flat.kind = QuantiserKind::kFlat;
   UL_ASSIGN_OR_RETURN(const Quantiser exact, Quantiser::Build(vocabulary, flat));
@@ -151,16 +151,14 @@ bool BeyondRadius(const Vocabulary& vocabulary, double tau2, const float* x, uin
   return SquaredDistanceToWord(vocabulary, x, word) > tau2;
 }
 
-// VocabularyCoverage of `n` standardised row-major points given `words` by the quantiser: the
-// distance to the given word, not to the nearest (the word `label` would use; recall@1 says how
-// often they differ). O(n * dim).
-VocabularyCoverage MeasureCoverage(const Vocabulary& vocabulary, double tau, const float* x, size_t n,
-                                   std::span<const uint32_t> words) {
-  VocabularyCoverage coverage;
-  coverage.points = n;
-  coverage.tau = tau;
-  for (size_t i = 0; i < n; ++i) coverage.beyond_radius += BeyondRadius(vocabulary, tau * tau, x + i * vocabulary.dim, words[i]);
-  return coverage;
+// Adds `n` standardised row-major points given `words` by the quantiser to `coverage` (radius
+// coverage->tau): the distance to the given word, not to the nearest (the word `label` would
+// use; recall@1 says how often they differ). O(n * dim).
+void AddCoverage(const Vocabulary& vocabulary, const float* x, size_t n, const uint32_t* words,
+                 VocabularyCoverage* coverage) {
+  const double tau2 = coverage->tau * coverage->tau;
+  coverage->points += n;
+  for (size_t i = 0; i < n; ++i) coverage->beyond_radius += BeyondRadius(vocabulary, tau2, x + i * vocabulary.dim, words[i]);
 }
 
 }  // namespace
@@ -312,48 +310,49 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
   StepTimer timer(&sum.times);
   sum.frames = frames.size();
 
-  // All features in one standardised array.
-  std::vector<float> x;
-  for (const auto& f : frames) x.insert(x.end(), f.features.begin(), f.features.end());
-  const size_t n = x.size() / d;
+  // The features stay in their frames, held once: each step reads the rows there, one or a
+  // chunk at a time (a concatenated copy would double train's peak memory).
+  const TrainingPoints points(frames, d);
+  const size_t n = points.size();
   sum.points = n;
   if (n == 0) return Status(ErrorCode::kInvalidArgument, "Train: the training frames hold no points");
-  UL_ASSIGN_OR_RETURN(model.standardiser, FitStandardiser(x.data(), n, d));
-  model.standardiser.Apply(x.data(), n);
+  UL_ASSIGN_OR_RETURN(model.standardiser, FitStandardiser(points.parts(), d));
   timer.Done("standardise");
 
   // Vocabulary from all points, or a seeded sample of them.
-  std::vector<float> sample;
-  const float* vocab_x = x.data();
-  size_t vocab_n = n;
+  std::vector<float> vocab_x;
   if (config.max_training_points > 0 && config.max_training_points < n) {
-    std::vector<uint32_t> idx(n);
-    for (size_t i = 0; i < n; ++i) idx[i] = static_cast<uint32_t>(i);
-    std::mt19937_64 rng(config.vocabulary.seed + 0x9E3779B97F4A7C15ull);
-    for (size_t i = 0; i < config.max_training_points; ++i) {
-      std::swap(idx[i], idx[i + static_cast<size_t>(rng() % (n - i))]);
-    }
-    idx.resize(config.max_training_points);
-    std::sort(idx.begin(), idx.end());
-    sample.reserve(idx.size() * d);
-    for (uint32_t i : idx) sample.insert(sample.end(), x.begin() + i * d, x.begin() + (i + 1) * d);
-    vocab_x = sample.data();
-    vocab_n = idx.size();
+    vocab_x = GatherStandardised(
+        points, SampleRowIndices(n, config.max_training_points, config.vocabulary.seed + 0x9E3779B97F4A7C15ull),
+        model.standardiser);
+  } else {
+    // LeaderFollower takes one array: all points then are copied (max_training_points 0, or a
+    // drive smaller than it).
+    vocab_x.resize(n * d);
+    points.CopyRows(0, n, vocab_x.data());
+    model.standardiser.Apply(vocab_x.data(), n);
   }
-  UL_ASSIGN_OR_RETURN(model.vocabulary, LeaderFollower(vocab_x, vocab_n, d, config.vocabulary));
+  const size_t vocab_n = vocab_x.size() / d;
+  UL_ASSIGN_OR_RETURN(model.vocabulary, LeaderFollower(vocab_x.data(), vocab_n, d, config.vocabulary));
+  std::vector<float>().swap(vocab_x);
   sum.vocabulary_points = vocab_n;
   sum.vocabulary_size = model.vocabulary.size();
   timer.Done("vocabulary");
   say("vocabulary: " + std::to_string(sum.vocabulary_size) + " words from " + std::to_string(vocab_n) +
       " points (tau " + std::to_string(config.vocabulary.tau) + ")");
 
+  // Words and the coverage of all points in one pass over the features.
   UL_ASSIGN_OR_RETURN(model.quantiser, Quantiser::Build(model.vocabulary, config.quantiser));
-  std::vector<uint32_t> words(n);
-  model.quantiser.Assign(x.data(), n, words.data());
+  sum.coverage.tau = config.vocabulary.tau;
+  const std::vector<uint32_t> words = QuantiseTrainingPoints(
+      points, model.standardiser, model.quantiser, kQuantiseChunkRows,
+      [&](size_t, const float* standardised, size_t rows, const uint32_t* chunk_words) {
+        AddCoverage(model.vocabulary, standardised, rows, chunk_words, &sum.coverage);
+      });
   timer.Done("quantise");
-  UL_ASSIGN_OR_RETURN(sum.quantiser_recall, MeasureRecall(model.vocabulary, x.data(), n, words, config.vocabulary.seed));
+  UL_ASSIGN_OR_RETURN(sum.quantiser_recall,
+                      MeasureRecall(model.vocabulary, points, model.standardiser, words, config.vocabulary.seed));
   timer.Done("recall");
-  sum.coverage = MeasureCoverage(model.vocabulary, config.vocabulary.tau, x.data(), n, words);
   say(std::string("quantised ") + std::to_string(n) + " points (" + QuantiserKindName(config.quantiser.kind) +
       "): recall@1 " + std::to_string(sum.quantiser_recall.recall) + " against exact search on " +
       std::to_string(sum.quantiser_recall.sampled) + " sampled points");
