@@ -102,9 +102,9 @@ Result<PatchHarvest> HarvestPatches(std::span<const TrainingFrame> frames, std::
 }
 
 // Recall@1 of the quantiser's words against exact search (SPEC section 2, step 5), on up to
-// kRecallSample of the standardised `points` drawn with a fixed seed. A word counts as right when it is as near as
-// the exact one (so ties count either way); the seeded kind's words were found in scan order,
-// as every frame's are.
+// kRecallSample of the standardised `points` drawn with a fixed seed. A word counts as right when
+// it is as near as the exact one (so ties count either way); the seeded kind's words were found
+// in scan order, as every frame's are.
 constexpr size_t kRecallSample = 2000;
 
 // Squared L2 distance, in double, of standardised point `x` to word `word`'s centre.
@@ -158,7 +158,9 @@ void AddCoverage(const Vocabulary& vocabulary, const float* x, size_t n, const u
                  VocabularyCoverage* coverage) {
   const double tau2 = coverage->tau * coverage->tau;
   coverage->points += n;
-  for (size_t i = 0; i < n; ++i) coverage->beyond_radius += BeyondRadius(vocabulary, tau2, x + i * vocabulary.dim, words[i]);
+  for (size_t i = 0; i < n; ++i) {
+    coverage->beyond_radius += BeyondRadius(vocabulary, tau2, x + i * vocabulary.dim, words[i]);
+  }
 }
 
 }  // namespace
@@ -334,7 +336,7 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
   }
   const size_t vocab_n = vocab_x.size() / d;
   UL_ASSIGN_OR_RETURN(model.vocabulary, LeaderFollower(vocab_x.data(), vocab_n, d, config.vocabulary));
-  std::vector<float>().swap(vocab_x);
+  std::vector<float>().swap(vocab_x);  // freed before the words are made
   sum.vocabulary_points = vocab_n;
   sum.vocabulary_size = model.vocabulary.size();
   timer.Done("vocabulary");

@@ -63,7 +63,9 @@ std::vector<float> GatherStandardised(const TrainingPoints& points, std::span<co
                                       const Standardiser& standardiser) {
   const size_t d = points.dim();
   std::vector<float> out(rows.size() * d);
-  for (size_t i = 0; i < rows.size(); ++i) std::copy_n(points.row(rows[i]), d, out.begin() + static_cast<std::ptrdiff_t>(i * d));
+  for (size_t i = 0; i < rows.size(); ++i) {
+    std::copy_n(points.row(rows[i]), d, out.begin() + static_cast<std::ptrdiff_t>(i * d));
+  }
   // Standardising is per value, so these are the floats of standardising every row first.
   standardiser.Apply(out.data(), rows.size());
   return out;

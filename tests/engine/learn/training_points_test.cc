@@ -107,7 +107,9 @@ TEST(TrainingPointsTest, RowsAndRangesAcrossFramesAreTheConcatenations) {
   const std::vector<TrainingFrame> frames = SplitIntoFrames(x, RandomFrameRows(n, 6));
   const TrainingPoints points(frames, kDim);
   ASSERT_EQ(points.size(), n);
-  for (size_t i = 0; i < n; ++i) ASSERT_TRUE(std::equal(x.begin() + i * kDim, x.begin() + (i + 1) * kDim, points.row(i))) << i;
+  for (size_t i = 0; i < n; ++i) {
+    ASSERT_TRUE(std::equal(x.begin() + i * kDim, x.begin() + (i + 1) * kDim, points.row(i))) << i;
+  }
   std::mt19937_64 rng(7);
   for (int t = 0; t < 200; ++t) {
     const size_t begin = rng() % n, len = rng() % (n - begin + 1);
@@ -185,13 +187,13 @@ TEST(TrainingPointsTest, ChunkedQuantisationGivesTheWordsOfOneCallForEveryKind) 
     for (size_t chunk : chunks) {
       size_t next_row = 0;
       bool chunks_ok = true;
-      const std::vector<uint32_t> got = QuantiseTrainingPoints(
-          points, *standardiser, *q, chunk, [&](size_t first, const float* standardised, size_t rows, const uint32_t* w) {
-            chunks_ok = chunks_ok && first == next_row && rows >= std::min(chunk, n) && rows < 2 * chunk &&
-                        std::equal(standardised, standardised + rows * kDim, x.begin() + first * kDim) &&
-                        std::equal(w, w + rows, want.begin() + first);
-            next_row = first + rows;
-          });
+      const auto check_chunk = [&](size_t first, const float* standardised, size_t rows, const uint32_t* w) {
+        chunks_ok = chunks_ok && first == next_row && rows >= std::min(chunk, n) && rows < 2 * chunk &&
+                    std::equal(standardised, standardised + rows * kDim, x.begin() + first * kDim) &&
+                    std::equal(w, w + rows, want.begin() + first);
+        next_row = first + rows;
+      };
+      const std::vector<uint32_t> got = QuantiseTrainingPoints(points, *standardiser, *q, chunk, check_chunk);
       EXPECT_EQ(got, want) << QuantiserKindName(kind) << " chunk " << chunk;
       EXPECT_TRUE(chunks_ok && next_row == n) << QuantiserKindName(kind) << " chunk " << chunk;
     }
@@ -210,7 +212,8 @@ TEST(TrainingPointsTest, SeededDescentContinuesFromThePreviousPiecesWord) {
   graph->Assign(x.data(), n, whole.data());
   for (size_t begin = 0; begin < n; begin += 5) {
     const size_t len = std::min<size_t>(5, n - begin);
-    const std::optional<uint32_t> previous = begin == 0 ? std::nullopt : std::optional<uint32_t>(continued[begin - 1]);
+    const std::optional<uint32_t> previous =
+        begin == 0 ? std::nullopt : std::optional<uint32_t>(continued[begin - 1]);
     graph->Assign(x.data() + begin * kDim, len, continued.data() + begin, nullptr, {}, previous);
     graph->Assign(x.data() + begin * kDim, len, restarted.data() + begin);
   }
