@@ -192,15 +192,19 @@ void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearch
   std::vector<uint32_t> visited(size_, 0);
   std::vector<float> scan;  // the full scans' distances
   uint32_t stamp = 0;
-  size_t first_descent = 0;  // the first row found by descent (row 0 continues from `previous`)
-  if (!previous.has_value()) {
+  // Each descent starts at the word of the row before: an exact scan's for row 0, unless an
+  // earlier piece's last word continues the scan.
+  size_t first_descent = 0;
+  uint32_t last_word = 0;
+  if (previous.has_value()) {
+    UL_CHECK(*previous < size_);
+    last_word = *previous;
+  } else {
     load_row(0, q.data());
-    words[0] = NearestExactPadded(q.data(), scan);
+    words[0] = last_word = NearestExactPadded(q.data(), scan);
     stats.exact_scans = 1;
     stats.distances = size_;
     first_descent = 1;
-  } else {
-    UL_CHECK(*previous < size_);
   }
   for (size_t i = first_descent; i < n; ++i) {
     load_row(i, q.data());
@@ -208,7 +212,7 @@ void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearch
       std::fill(visited.begin(), visited.end(), 0u);
       stamp = 1;
     }
-    uint32_t best = i == 0 ? *previous : words[i - 1];
+    uint32_t best = last_word;
     visited[best] = stamp;
     float best_d2 = 0.0f;
     kernels::SquaredDistances(q.data(), centres_.data(), stride_, dim_, &best, 1, &best_d2);
@@ -230,7 +234,7 @@ void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearch
       ++stats.exact_scans;
       stats.distances += size_;
     }
-    words[i] = best;
+    words[i] = last_word = best;
   }
   stats.rows = n;
   if (stats_out != nullptr) *stats_out = stats;
