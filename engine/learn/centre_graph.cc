@@ -176,7 +176,7 @@ bool CentreGraph::ScanNeighbours(const float* q, uint32_t from, float from_dista
 }
 
 void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearchStats* stats_out,
-                         RowScaling scaling) const {
+                         RowScaling scaling, std::optional<uint32_t> previous) const {
   if (n == 0) return;
   // Row i into the zero-padded query (a plain loop: no library call per row).
   const auto load_row = [&](size_t i, float* q) {
@@ -192,17 +192,27 @@ void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearch
   std::vector<uint32_t> visited(size_, 0);
   std::vector<float> scan;  // the full scans' distances
   uint32_t stamp = 0;
-  load_row(0, q.data());
-  words[0] = NearestExactPadded(q.data(), scan);
-  stats.exact_scans = 1;
-  stats.distances = size_;
-  for (size_t i = 1; i < n; ++i) {
+  // Each descent starts at the word of the row before: an exact scan's for row 0, unless an
+  // earlier piece's last word continues the scan.
+  size_t first_descent = 0;
+  uint32_t last_word = 0;
+  if (previous.has_value()) {
+    UL_CHECK(*previous < size_);
+    last_word = *previous;
+  } else {
+    load_row(0, q.data());
+    words[0] = last_word = NearestExactPadded(q.data(), scan);
+    stats.exact_scans = 1;
+    stats.distances = size_;
+    first_descent = 1;
+  }
+  for (size_t i = first_descent; i < n; ++i) {
     load_row(i, q.data());
     if (++stamp == 0) {  // wrapped: forget every mark
       std::fill(visited.begin(), visited.end(), 0u);
       stamp = 1;
     }
-    uint32_t best = words[i - 1];
+    uint32_t best = last_word;
     visited[best] = stamp;
     float best_d2 = 0.0f;
     kernels::SquaredDistances(q.data(), centres_.data(), stride_, dim_, &best, 1, &best_d2);
@@ -224,7 +234,7 @@ void CentreGraph::Assign(const float* x, size_t n, uint32_t* words, CentreSearch
       ++stats.exact_scans;
       stats.distances += size_;
     }
-    words[i] = best;
+    words[i] = last_word = best;
   }
   stats.rows = n;
   if (stats_out != nullptr) *stats_out = stats;
