@@ -42,7 +42,7 @@ int RunClassify(const ClassifyArgs& args) {
   const learn::TrainingFrame& f = frames->front();
   auto classifier = learn::MakeClassifier(*model);
   if (!classifier.ok()) throw CommandError{classifier.status().message()};
-  auto out = learn::ClassifyFrame(*model, *classifier, f.features, f.point_patch, f.num_patches());
+  auto out = learn::ClassifyFrame(*model, *classifier, f.feature_values(), f.point_patch, f.num_patches());
   if (!out.ok()) throw CommandError{out.status().message()};
 
   // Ground truth, when the frame has labels and the model's class map is available.

@@ -30,6 +30,7 @@ struct TrainArgs {
   std::string config;
   std::string extend;  // a model to add the sequences' exemplars to
   int threads = 0;
+  std::string spill_features = "auto";
   bool quiet = false;
 };
 
@@ -48,8 +49,10 @@ std::vector<learn::TrainingFrame> TrainingFrames(const TrainArgs& args, const fr
     for (size_t i = 0; i < seq.size(); ++i) refs.push_back({&seq, i});
   }
   if (refs.empty()) throw CommandError{"no frames in the training sequences under '" + args.data + "'"};
+  auto spill = learn::FeatureSpillPolicy::FromMode(args.spill_features);
+  if (!spill.ok()) throw CommandError{spill.status().message()};
   auto frames = learn::RunFrontendOnFrames(refs, frontend, args.threads, /*require_labels=*/true,
-                                           [&](std::string_view m) { Progress(args, m); });
+                                           [&](std::string_view m) { Progress(args, m); }, *spill);
   if (!frames.ok()) throw CommandError{frames.status().message()};
   *seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return std::move(*frames);
@@ -123,6 +126,9 @@ const CommandRegistrar kTrain{
                       "front-end settings and class map (priors and spatial counts updated) instead of learning anew")
           ->excludes(config);
       sub->add_option("--threads", args->threads, "Front-end threads (0: all cores)")->capture_default_str();
+      sub->add_option("--spill-features", args->spill_features, learn::kFeatureSpillModeHelp)
+          ->check(CLI::IsMember({"auto", "always", "never"}))
+          ->capture_default_str();
       sub->add_flag("--quiet", args->quiet, "No progress messages");
       return std::function<int()>([args] { return RunTrain(*args); });
     }};

@@ -32,6 +32,7 @@ struct TuneArgs {
   int folds = 3, threads = 0, window = 3, history = 1;
   size_t scored_per_block = 100;
   double min_purity = 0.5;
+  std::string spill_features = "auto";
   bool quiet = false;
 };
 
@@ -94,7 +95,8 @@ int RunTune(const TuneArgs& a) {
   }
   block_begin.push_back(refs.size());
   std::vector<learn::TrainingFrame> frames = ValueOrThrow(learn::RunFrontendOnFrames(
-      refs, model.config.frontend, a.threads, /*require_labels=*/true, progress));
+      refs, model.config.frontend, a.threads, /*require_labels=*/true, progress,
+      ValueOrThrow(learn::FeatureSpillPolicy::FromMode(a.spill_features))));
 
   label::LabelConfig config;
   config.window = a.window;
@@ -266,6 +268,9 @@ const CommandRegistrar kTune{
       sub->add_option("--history", a->history, "Temporal edges to frames i-1..i-history")
           ->capture_default_str();
       sub->add_option("--min-purity", a->min_purity, "Patches scored per patch: purity >= this")
+          ->capture_default_str();
+      sub->add_option("--spill-features", a->spill_features, learn::kFeatureSpillModeHelp)
+          ->check(CLI::IsMember({"auto", "always", "never"}))
           ->capture_default_str();
       sub->add_option("--terms", a->terms, "Temporal terms to try (default: all)")
           ->delimiter(',')

@@ -45,8 +45,10 @@ Result<TrainingFrame> FrameFromFrontend(const io::Scene& scene, const io::Camera
 
 Result<std::vector<TrainingFrame>> RunFrontendOnFrames(const std::vector<FrameRef>& frames,
                                                        const frontend::FrontendConfig& config, int max_threads,
-                                                       bool require_labels, const ProgressFn& progress) {
+                                                       bool require_labels, const ProgressFn& progress,
+                                                       const FeatureSpillPolicy& spill) {
   std::vector<TrainingFrame> out(frames.size());
+  FeatureSpill spilled_features(spill);
   std::vector<Status> status(frames.size());
   std::mutex progress_mutex;
   size_t done = 0;
@@ -76,6 +78,10 @@ Result<std::vector<TrainingFrame>> RunFrontendOnFrames(const std::vector<FrameRe
         return;
       }
       out[i] = std::move(*frame);
+      if (const Status s = spilled_features.Offer(&out[i]); !s.ok()) {
+        status[i] = Status(s.code(), ref.name() + ": " + s.message());
+        return;
+      }
       if (progress) {
         std::lock_guard<std::mutex> lock(progress_mutex);
         ++done;
@@ -87,6 +93,11 @@ Result<std::vector<TrainingFrame>> RunFrontendOnFrames(const std::vector<FrameRe
   });
   for (const Status& s : status) {
     if (!s.ok()) return s;
+  }
+  UL_RETURN_IF_ERROR(spilled_features.Finish());
+  if (progress && spilled_features.spilled_bytes() > 0) {
+    progress("front end: " + std::to_string(spilled_features.spilled_bytes() >> 20) +
+             " MiB of features in a mapped scratch file");
   }
   return out;
 }

@@ -11,6 +11,7 @@
 #include "engine/frontend/frontend.h"
 #include "engine/io/dataset.h"
 #include "engine/io/kitti.h"
+#include "engine/learn/feature_spill.h"
 #include "engine/learn/training.h"
 #include "engine/status.h"
 
@@ -33,10 +34,14 @@ struct FrameRef {
 /// Loads each frame, runs the front end and converts it, in parallel on `max_threads` threads
 /// (0: all cores; TBB task arena); the output keeps the order of `frames`. `require_labels`:
 /// a frame without a .label file is an error (training needs ground truth). `progress` is
-/// called once per finished frame (serialised). The first error (in frame order) is returned,
-/// naming the frame.
+/// called once per finished frame (serialised). Once the frames' features held exceed
+/// `spill.budget_bytes`, each further frame's features go to a scratch file, mapped when all
+/// are done (engine/learn/feature_spill.h; read any frame's through feature_values()). The
+/// first error (in frame order) is returned, naming the frame; a scratch-file failure names
+/// the scratch directory.
 Result<std::vector<TrainingFrame>> RunFrontendOnFrames(const std::vector<FrameRef>& frames,
                                                        const frontend::FrontendConfig& config, int max_threads,
-                                                       bool require_labels, const ProgressFn& progress = {});
+                                                       bool require_labels, const ProgressFn& progress = {},
+                                                       const FeatureSpillPolicy& spill = {});
 
 }  // namespace ul::learn

@@ -195,8 +195,9 @@ void AddCoverage(const Vocabulary& vocabulary, const float* x, size_t n, const u
 Status ValidateTrainingFrame(const TrainingFrame& f, size_t index) {
   const std::string where = "training frame " + std::to_string(index) + ": ";
   if (f.feature_dim == 0) return Status(ErrorCode::kInvalidArgument, where + "feature_dim is 0");
-  if (f.features.size() != f.point_patch.size() * f.feature_dim) {
-    return Status(ErrorCode::kInvalidArgument, where + std::to_string(f.features.size()) + " feature values for " +
+  const std::span<const float> features = f.feature_values();
+  if (features.size() != f.point_patch.size() * f.feature_dim) {
+    return Status(ErrorCode::kInvalidArgument, where + std::to_string(features.size()) + " feature values for " +
                                                    std::to_string(f.point_patch.size()) + " points of dimension " +
                                                    std::to_string(f.feature_dim));
   }
@@ -207,7 +208,7 @@ Status ValidateTrainingFrame(const TrainingFrame& f, size_t index) {
                                                      std::to_string(f.num_patches()) + " patches");
     }
   }
-  for (float v : f.features) {
+  for (float v : features) {
     if (!std::isfinite(v)) return Status(ErrorCode::kInvalidArgument, where + "a feature value is not finite");
   }
   for (const auto& [a, b] : f.patch_edges) {
@@ -488,8 +489,8 @@ Result<ExtensionResult> ExtendModel(TrainedModel base, std::span<const TrainingF
   // Words by the model's own standardiser and quantiser, frame by frame as `label` finds them.
   std::vector<uint32_t> words;
   for (const auto& f : frames) {
-    UL_ASSIGN_OR_RETURN(const std::vector<uint32_t> frame_words, QuantiseFeatures(base, f.features));
-    sum.coverage.Add(SampledCoverage(base, f.features, frame_words, 1));
+    UL_ASSIGN_OR_RETURN(const std::vector<uint32_t> frame_words, QuantiseFeatures(base, f.feature_values()));
+    sum.coverage.Add(SampledCoverage(base, f.feature_values(), frame_words, 1));
     words.insert(words.end(), frame_words.begin(), frame_words.end());
   }
   sum.points = words.size();

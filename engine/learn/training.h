@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <span>
 #include <string>
 #include <string_view>
@@ -25,10 +26,21 @@ namespace ul::learn {
 /// Points outside every patch carry this patch index.
 inline constexpr uint32_t kNoPatch = 0xFFFFFFFFu;
 
+class MappedFeatures;  // engine/learn/feature_spill.h
+
 /// One training frame as the front end produces it.
 struct TrainingFrame {
   uint32_t feature_dim = 35;
-  std::vector<float> features;        ///< num_points x feature_dim, raw (not standardised), row-major
+  /// num_points x feature_dim, raw (not standardised), row-major, on the heap; empty once the
+  /// front end spilled them to its scratch file (engine/learn/feature_spill.h). Read them only
+  /// through feature_values(), which sees either storage.
+  std::vector<float> features;
+  std::shared_ptr<const MappedFeatures> mapping;  ///< set when the features lie in the mapping
+  std::span<const float> mapped_features;          ///< this frame's rows in `mapping`
+  /// The raw features wherever they lie: the mapped rows of a spilled frame, else `features`.
+  std::span<const float> feature_values() const {
+    return mapping ? mapped_features : std::span<const float>(features);
+  }
   std::vector<uint32_t> point_patch;  ///< per point: its patch, or kNoPatch
   /// Per patch: the raw ground-truth ids of its points (any order); size() = number of patches.
   std::vector<std::vector<uint32_t>> patch_raw_labels;

@@ -14,8 +14,8 @@ TrainingPoints::TrainingPoints(std::span<const TrainingFrame> frames, size_t dim
   starts_.reserve(frames.size() + 1);
   starts_.push_back(0);
   for (const TrainingFrame& f : frames) {
-    UL_CHECK(f.features.size() == f.num_points() * dim);
-    parts_.emplace_back(f.features);
+    UL_CHECK(f.feature_values().size() == f.num_points() * dim);
+    parts_.emplace_back(f.feature_values());
     starts_.push_back(starts_.back() + f.num_points());
   }
 }

@@ -20,7 +20,7 @@ namespace ul::learn {
 /// Row i of the frames' features concatenated in frame order, without the concatenation.
 class TrainingPoints {
  public:
-  /// `frames` (each with features.size() == num_points() * dim, as CheckFrames ensures) must
+  /// `frames` (each with feature_values().size() == num_points() * dim, as CheckFrames ensures) must
   /// outlive this.
   TrainingPoints(std::span<const TrainingFrame> frames, size_t dim);
   size_t size() const { return starts_.back(); }

@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "tests/testing/shared_data.h"
@@ -26,7 +27,7 @@ TEST(SceneFramesTest, KittiFramesTrainAndClassify) {
   ASSERT_TRUE(serial.ok());
   for (size_t f = 0; f < 2; ++f) {
     const TrainingFrame& t = (*frames)[f];
-    EXPECT_EQ(t.features, (*serial)[f].features);
+    EXPECT_TRUE(std::ranges::equal(t.feature_values(), (*serial)[f].feature_values()));
     EXPECT_EQ(t.point_patch, (*serial)[f].point_patch);
     EXPECT_TRUE(ValidateTrainingFrame(t, f).ok());
     std::vector<size_t> points(t.num_patches(), 0);
@@ -50,7 +51,7 @@ TEST(SceneFramesTest, KittiFramesTrainAndClassify) {
   const TrainingFrame& held_out = (*frames)[1];
   std::vector<uint32_t> point_patch = held_out.point_patch;
   for (uint32_t& p : point_patch) p = p < 40 ? p : kNoPatch;
-  auto out = ClassifyFrame(trained->model, *classifier, held_out.features, point_patch, 40);
+  auto out = ClassifyFrame(trained->model, *classifier, held_out.feature_values(), point_patch, 40);
   ASSERT_TRUE(out.ok());
   for (size_t p = 0; p < 40; ++p) {
     if (out->observations.row(p).empty()) continue;
