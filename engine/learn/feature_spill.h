@@ -61,6 +61,10 @@ class MappedFeatures {
 /// Collects frames' features as the front end finishes them (any thread), keeping them on the
 /// heap while within the budget and appending the rest to the scratch file (created on first
 /// use, unlinked at once); Finish() then maps the file and points each spilled frame at its rows.
+/// Cost: one pwrite of the frame's 140 B a point into the page cache under a lock (~2.5 MB, about
+/// a millisecond, for a KITTI frame whose front end takes ~80 ms; the kernel writes it back to
+/// disk in the background), then page faults as Train reads the rows: on the 300-frame city
+/// drive no slower than the heap (bench/RESULTS.md "learn", session 10).
 class FeatureSpill {
  public:
   explicit FeatureSpill(FeatureSpillPolicy policy);

@@ -2,8 +2,9 @@
 // Training frames' features spilled to the mapped scratch file: spilled frames read the same
 // floats as in-memory ones (all spilled, or only those beyond a budget); Train and ExtendModel on
 // spilled frames give models byte-identical to in-memory frames; the front end's spilled KITTI
-// frames equal its in-memory ones; the mapping outlives the spill and moves with its frames; and
-// an unusable scratch directory or a failing write gives a clear kIoError, not a crash.
+// frames equal its in-memory ones; the mapping outlives the spill and moves with its frames;
+// the scratch file leaves no name behind; and an unusable scratch directory or a failing write
+// gives a clear kIoError, not a crash.
 #include "engine/learn/feature_spill.h"
 
 #include <gtest/gtest.h>
@@ -50,7 +51,12 @@ LearnConfig SyntheticConfig() {
 TEST(FeatureSpillTest, SpilledFramesReadTheSameFloats) {
   const auto frames = SyntheticTrainingFrames(5, 20, 3, 4, 30, 0.1f, 5);
   auto spilled = frames;
-  ASSERT_TRUE(SpillAll(spilled, Budget(0)).ok());
+  FeatureSpillPolicy policy = Budget(0);
+  policy.directory = ul::testing::MakeTempDir("feature_spill");
+  ASSERT_TRUE(SpillAll(spilled, policy).ok());
+  // The scratch file never has a name: nothing in the directory, even while it is mapped.
+  EXPECT_TRUE(std::filesystem::is_empty(policy.directory));
+  std::filesystem::remove_all(policy.directory);
   for (const TrainingFrame& f : spilled) {
     EXPECT_TRUE(f.features.empty());  // the heap copy is freed
     EXPECT_NE(f.mapping, nullptr);
