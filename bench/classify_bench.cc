@@ -121,9 +121,9 @@ void BM_ClassifyStageKitti(benchmark::State& state) {
     for (const TrainingFrame& f : k.frames) {
       const size_t P = f.num_patches();
       if (fused) {
-        (void)ClassifyFramePosteriors(*k.model, *k.classifier, f.features, f.point_patch, P, &flat, &scratch);
+        (void)ClassifyFramePosteriors(*k.model, *k.classifier, f.feature_values(), f.point_patch, P, &flat, &scratch);
       } else {
-        auto post = ClassifyFrame(*k.model, *k.classifier, f.features, f.point_patch, P);
+        auto post = ClassifyFrame(*k.model, *k.classifier, f.feature_values(), f.point_patch, P);
         flat.resize(P * K);
         for (size_t p = 0; p < P; ++p) std::copy(post->posteriors[p].begin(), post->posteriors[p].end(), &flat[p * K]);
       }
@@ -150,7 +150,7 @@ void BM_QuantiseStageKitti(benchmark::State& state) {
   for (auto _ : state) {
     checksum = 0;
     for (const TrainingFrame& f : k.frames) {
-      auto words = QuantiseFeatures(*k.model, f.features);
+      auto words = QuantiseFeatures(*k.model, f.feature_values());
       for (uint32_t w : *words) checksum = (checksum * 1000003 + w) % 1000000007;
       benchmark::DoNotOptimize(words->data());
     }
@@ -172,7 +172,7 @@ void BM_PatchPosteriorsKitti(benchmark::State& state) {
   std::vector<Observations> obs;
   size_t patches = 0;
   for (const TrainingFrame& f : k.frames) {
-    auto words = QuantiseFeatures(*k.model, f.features);
+    auto words = QuantiseFeatures(*k.model, f.feature_values());
     obs.push_back(ObservationsFromPointWords(*words, f.point_patch, f.num_patches(),
                                              static_cast<uint32_t>(k.model->vocabulary.size())));
     patches += f.num_patches();
@@ -240,7 +240,7 @@ const std::vector<std::vector<uint32_t>>& KittiPatches() {
     std::vector<std::vector<uint32_t>> out;
     for (size_t i = k.first_02; i < k.frames.size(); ++i) {
       const TrainingFrame& f = k.frames[i];
-      auto words = QuantiseFeatures(*k.model, f.features);
+      auto words = QuantiseFeatures(*k.model, f.feature_values());
       const Observations o = ObservationsFromPointWords(*words, f.point_patch, f.num_patches(),
                                                         static_cast<uint32_t>(k.model->vocabulary.size()));
       for (size_t p = 0; p < o.size() && out.size() < 100; ++p) {

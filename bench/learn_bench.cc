@@ -53,7 +53,7 @@ std::vector<float> RawKittiFeatures(const std::string& sequence) {
   for (size_t i = 0; i < 5 && i < dataset->sequences()[0].size(); ++i) refs.push_back({&dataset->sequences()[0], i});
   auto frames = RunFrontendOnFrames(refs, frontend::FrontendConfig{}, 0, false);
   if (!frames.ok()) return {};
-  for (const auto& f : *frames) v.insert(v.end(), f.features.begin(), f.features.end());
+  for (const auto& f : *frames) v.insert(v.end(), f.feature_values().begin(), f.feature_values().end());
   return v;
 }
 
