@@ -7,6 +7,7 @@
 #include <exception>
 #include <map>
 #include <memory>
+#include <new>
 #include <sstream>
 
 #include "apps/command_registry.h"
@@ -69,6 +70,13 @@ int main(int argc, char** argv) {
     return 2;
   } catch (const ul::app::CommandError& e) {
     std::fprintf(stderr, "urbanlabel: %s\n", e.message.c_str());
+    return 1;
+  } catch (const std::bad_alloc&) {
+    // Training's largest holding is the frames' features: they can leave the heap.
+    std::fprintf(stderr,
+                 "urbanlabel: out of memory (std::bad_alloc). train and tune keep the training features "
+                 "in a mapped scratch file with --spill-features always (past 2 GiB of them by "
+                 "default); a smaller exemplars.max_per_class makes models smaller\n");
     return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "urbanlabel: %s\n", e.what());
