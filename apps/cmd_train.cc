@@ -127,7 +127,7 @@ const CommandRegistrar kTrain{
           ->excludes(config);
       sub->add_option("--threads", args->threads, "Front-end threads (0: all cores)")->capture_default_str();
       sub->add_option("--spill-features", args->spill_features, learn::kFeatureSpillModeHelp)
-          ->check(CLI::IsMember({"auto", "always", "never"}))
+          ->check(CLI::IsMember(learn::FeatureSpillPolicy::ModeNames()))
           ->capture_default_str();
       sub->add_flag("--quiet", args->quiet, "No progress messages");
       return std::function<int()>([args] { return RunTrain(*args); });

@@ -47,7 +47,8 @@ struct Block {
   }
   // The frames its fold labels and scores under every candidate: all, or the `max_scored` at its
   // centre (consecutive, so each keeps its online window of earlier frames). The grid's time
-  // grows with them: ~1 s a candidate for 300 frames on 2 cores, 737 candidates by default.
+  // grows with them: 0.6-1.1 s a candidate for 300 frames on 2 cores (idle or loaded), 737
+  // candidates by default (bench/RESULTS.md "learn", session 10).
   std::vector<size_t> Scored(size_t max_scored) const {
     if (max_scored == 0 || indices.size() <= max_scored) return indices;
     const auto first = indices.begin() + ptrdiff_t((indices.size() - max_scored) / 2);
@@ -260,8 +261,8 @@ const CommandRegistrar kTune{
           ->capture_default_str();
       sub->add_option("--scored-per-block", a->scored_per_block,
                       "Held-out frames labelled under every candidate, at most, per block: a consecutive run at "
-                      "the block's centre (0: all; the grid's time grows with them, ~1 s a candidate for 300 "
-                      "frames on 2 cores)")
+                      "the block's centre (0: all; the grid's time grows with them, 0.6-1.1 s a candidate for "
+                      "300 frames on 2 cores)")
           ->capture_default_str();
       sub->add_option("--window", a->window, "Frames per joint MRF (W), as for label")
           ->capture_default_str();
@@ -270,7 +271,7 @@ const CommandRegistrar kTune{
       sub->add_option("--min-purity", a->min_purity, "Patches scored per patch: purity >= this")
           ->capture_default_str();
       sub->add_option("--spill-features", a->spill_features, learn::kFeatureSpillModeHelp)
-          ->check(CLI::IsMember({"auto", "always", "never"}))
+          ->check(CLI::IsMember(learn::FeatureSpillPolicy::ModeNames()))
           ->capture_default_str();
       sub->add_option("--terms", a->terms, "Temporal terms to try (default: all)")
           ->delimiter(',')

@@ -75,8 +75,8 @@ int main(int argc, char** argv) {
     // Training's largest holding is the frames' features: they can leave the heap.
     std::fprintf(stderr,
                  "urbanlabel: out of memory (std::bad_alloc). train and tune keep the training features "
-                 "in a mapped scratch file with --spill-features always (past 2 GiB of them by "
-                 "default); a smaller exemplars.max_per_class makes models smaller\n");
+                 "in a mapped scratch file with --spill-features always; a smaller exemplars.max_per_class "
+                 "makes models smaller\n");
     return 1;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "urbanlabel: %s\n", e.what());

@@ -83,6 +83,13 @@ Status AppendExemplars(kernels::ExemplarSet* set, const Observations& obs, std::
   return Status::Ok();
 }
 
+std::vector<uint64_t> RoomUnderBound(uint64_t max_per_class, std::span<const size_t> held) {
+  std::vector<uint64_t> room(held.size(), UINT64_MAX);
+  if (max_per_class == 0) return room;
+  for (size_t k = 0; k < held.size(); ++k) room[k] = max_per_class > held[k] ? max_per_class - held[k] : 0;
+  return room;
+}
+
 std::vector<uint32_t> SampleExemplarCandidates(std::span<const uint16_t> classes, std::span<const uint64_t> room,
                                                uint64_t seed) {
   std::vector<std::vector<uint32_t>> of_class(room.size());

@@ -45,6 +45,10 @@ Status AppendExemplar(kernels::ExemplarSet* set, std::span<const uint32_t> obser
 /// keeps the classifier honest: a class's score is the mean likelihood over its exemplars (eq. 4
 /// with p(C_i) = p(class) / its exemplars; ExemplarClassifier), which a uniform sample keeps in
 /// expectation, and the priors count every labelled patch, kept or not.
+/// What SampleExemplarCandidates may still keep of each class under the bound `max_per_class`
+/// (0: none, every candidate) when the set already holds `held[k]` exemplars of class k.
+std::vector<uint64_t> RoomUnderBound(uint64_t max_per_class, std::span<const size_t> held);
+
 std::vector<uint32_t> SampleExemplarCandidates(std::span<const uint16_t> classes, std::span<const uint64_t> room,
                                                uint64_t seed);
 

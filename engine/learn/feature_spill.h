@@ -14,6 +14,7 @@
 #include <memory>
 #include <mutex>
 #include <span>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -36,6 +37,8 @@ struct FeatureSpillPolicy {
   static constexpr uint64_t kNeverSpill = std::numeric_limits<uint64_t>::max();
   /// "auto" (the budget), "always" or "never" (the CLI's --spill-features); kInvalidArgument else.
   static Result<FeatureSpillPolicy> FromMode(std::string_view mode);
+  /// The modes FromMode takes, for command-line checks.
+  static std::vector<std::string> ModeNames() { return {"auto", "always", "never"}; }
 };
 
 /// train's and tune's --spill-features.

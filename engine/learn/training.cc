@@ -102,7 +102,7 @@ Result<PatchHarvest> HarvestPatches(std::span<const TrainingFrame> frames, std::
 }
 
 // Appends the harvest's exemplar candidates that SampleExemplarCandidates keeps with `room` per
-// class (UINT64_MAX: all of them).
+// class (RoomUnderBound).
 Status AppendSampledExemplars(const PatchHarvest& harvest, std::span<const uint64_t> room, uint64_t seed, size_t K,
                               kernels::ExemplarSet* set) {
   const std::vector<uint32_t> kept = SampleExemplarCandidates(harvest.exemplar_classes, room, seed);
@@ -414,7 +414,7 @@ Result<TrainingResult> Train(std::span<const TrainingFrame> frames, const io::Cl
   model.exemplar_model.exemplars = MakeExemplarSet(model.exemplar_model.tree, config.sensor);
   sum.exemplar_candidates = harvest.exemplar_rows.size();
   sum.max_exemplars_per_class = config.max_exemplars_per_class;
-  const std::vector<uint64_t> room(K, config.max_exemplars_per_class == 0 ? UINT64_MAX : config.max_exemplars_per_class);
+  const std::vector<uint64_t> room = RoomUnderBound(config.max_exemplars_per_class, std::vector<size_t>(K, 0));
   UL_RETURN_IF_ERROR(AppendSampledExemplars(harvest, room, config.exemplar_seed, K, &model.exemplar_model.exemplars));
   sum.exemplars_per_class = ExemplarsPerClass(model.exemplar_model.exemplars, K);
   model.labelled_patches = harvest.labelled_count;
@@ -511,8 +511,7 @@ Result<ExtensionResult> ExtendModel(TrainedModel base, std::span<const TrainingF
   // The base's bound on a class's exemplars holds for the extended model too: a class that
   // reached it takes no more (ExtensionSummary notes it: retraining on all drives samples anew).
   const uint64_t cap = base.config.max_exemplars_per_class;
-  std::vector<uint64_t> room(K, UINT64_MAX);
-  for (size_t k = 0; cap != 0 && k < K; ++k) room[k] = cap > before[k] ? cap - before[k] : 0;
+  const std::vector<uint64_t> room = RoomUnderBound(cap, before);
   sum.exemplar_candidates = harvest.exemplar_rows.size();
   sum.candidates_per_class.assign(K, 0);
   for (const uint16_t k : harvest.exemplar_classes) ++sum.candidates_per_class[k];

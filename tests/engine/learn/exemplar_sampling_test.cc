@@ -59,6 +59,12 @@ TEST(SampleExemplarCandidatesTest, KeepsAllUnderTheBoundElseAUniformSampleInTrai
   }
 }
 
+TEST(SampleExemplarCandidatesTest, RoomUnderTheBoundIsWhatEachClassMayStillTake) {
+  const std::vector<size_t> held = {3, 5, 0, 9};
+  EXPECT_EQ(RoomUnderBound(4, held), (std::vector<uint64_t>{1, 0, 4, 0}));
+  EXPECT_EQ(RoomUnderBound(0, held), std::vector<uint64_t>(4, UINT64_MAX));  // no bound
+}
+
 TEST(ExemplarBoundTest, TrainingSamplesEachClassAndKeepsWhatThePriorsAndTheMrfCount) {
   const size_t K = 4;
   const auto frames = SyntheticTrainingFrames(6, 40, K, 6, 40, 0.1f, 17);
