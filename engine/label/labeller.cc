@@ -6,7 +6,6 @@
 #include <cstring>
 #include <map>
 #include <set>
-#include <omp.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -113,9 +112,6 @@ Result<std::unique_ptr<Labeller>> Labeller::Create(learn::TrainedModel model, La
 }
 
 Result<FrameResult> Labeller::ComputeFrame(const io::Sequence& sequence, size_t index) const {
-  // Frames are the unit of parallelism (the runner's TBB arena): FAISS's OpenMP threads inside a
-  // frame would oversubscribe the cores and make "one thread" use them all. Per calling thread.
-  omp_set_num_threads(1);
   FrameResult r;
   r.sequence = sequence.name();
   r.frame = sequence.frame_id(index);

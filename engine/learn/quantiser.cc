@@ -14,6 +14,8 @@
 #include <string>
 #include <vector>
 
+#include "engine/learn/faiss_threads.h"
+
 namespace ul::learn {
 namespace {
 
@@ -71,6 +73,7 @@ Result<Quantiser> Quantiser::Build(const Vocabulary& vocabulary, const Quantiser
   }
   const auto fd = static_cast<FaissIdx>(d);
   const auto fV = static_cast<FaissIdx>(V);
+  const FaissOnCallingThread one_thread;  // engine/learn/faiss_threads.h
   try {
     switch (config.kind) {
       case QuantiserKind::kFlat:
@@ -237,6 +240,7 @@ void Quantiser::Assign(const float* x, size_t n, uint32_t* words, std::optional<
   }
   std::vector<float> dist(n);
   std::vector<FaissIdx> label(n);
+  const FaissOnCallingThread one_thread;  // engine/learn/faiss_threads.h
   index_->search(static_cast<FaissIdx>(n), x, 1, dist.data(), label.data());
   for (size_t i = 0; i < n; ++i) {
     // Approximate indexes may find nothing for a query (an empty probe); word 0 is then as good

@@ -70,10 +70,10 @@ class Quantiser {
   std::string Serialize() const;
 
   /// Nearest word of each of `n` standardised row-major vectors of dim() floats into words[n].
-  /// FAISS kinds use FAISS's OpenMP threads (set omp_set_num_threads(1) for single-core
-  /// figures); "seeded" runs on the calling thread, in row order, and its speed and recall
-  /// assume that consecutive rows are usually neighbouring laser points, as the front end emits
-  /// them (CentreGraph::Assign). No kind's result depends on the thread count.
+  /// Every kind runs on the calling thread alone (FAISS's through FaissOnCallingThread,
+  /// engine/learn/faiss_threads.h), since the engine's parallelism is TBB's. "Seeded" goes in
+  /// row order, and its speed and recall assume that consecutive rows are usually neighbouring
+  /// laser points, as the front end emits them (CentreGraph::Assign). No kind's result depends on the thread count.
   /// `previous_word`: the word of the row just before x's row 0 (the last word of the previous
   /// piece of one long scan): "seeded" continues its descent from it, so a long array assigned
   /// in pieces gets the words of one call; the FAISS kinds' words do not depend on other rows.

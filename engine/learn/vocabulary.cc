@@ -12,6 +12,8 @@
 #include <random>
 #include <string>
 
+#include "engine/learn/faiss_threads.h"
+
 namespace ul::learn {
 namespace {
 
@@ -154,6 +156,7 @@ Result<Vocabulary> LeaderFollower(const float* x, size_t n, size_t dim, const Le
   const size_t batch = config.batch_size;
   const double tau_sq = static_cast<double>(config.tau) * static_cast<double>(config.tau);
   Clusters clusters(dim, config);
+  const FaissOnCallingThread one_thread;  // engine/learn/faiss_threads.h
   try {
     faiss::IndexFlatL2 index(static_cast<FaissIdx>(dim));
     std::vector<float> xb(batch * dim);

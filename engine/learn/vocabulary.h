@@ -52,7 +52,8 @@ struct Vocabulary {
 /// exact scan whenever the FAISS bound cannot prove the winner. The result is therefore the same,
 /// bit for bit, as LeaderFollowerRef's one-by-one algorithm. Deterministic for a config.
 /// kInvalidArgument for a config outside its ranges (ValidateLeaderFollowerConfig), n == 0,
-/// dim == 0 or a non-finite value. FAISS uses its OpenMP threads for the batch search.
+/// dim == 0 or a non-finite value. FAISS searches on the calling thread
+/// (engine/learn/faiss_threads.h).
 Result<Vocabulary> LeaderFollower(const float* x, size_t n, size_t dim, const LeaderFollowerConfig& config);
 
 /// The plain one-by-one algorithm (exact scan of all centres per vector), the reference that

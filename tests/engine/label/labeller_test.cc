@@ -12,7 +12,6 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <omp.h>
 #include <tbb/task_arena.h>
 
 #include "engine/eval/patch_records.h"
@@ -327,8 +326,8 @@ TEST_F(LabellerTest, TuningScoresTheHeldOutFramesAsTheLabellerLabelsThem) {
   }
 }
 
-// Training (the front end's frames, FAISS's OpenMP search in the vocabulary, the TBB-built
-// quantiser graph) and the held-out tuning give the same bytes and scores on one thread as on
+// Training (the front end's frames, the TBB-built quantiser graph; FAISS runs on the calling
+// thread whatever the OpenMP setting, engine/learn/faiss_threads.h) and the held-out tuning give the same bytes and scores on one thread as on
 // two; both sides are forced, so the test compares a real parallel run on a one-core machine too.
 TEST_F(LabellerTest, TrainingAndTuningIndependentOfThreads) {
   auto dataset = io::Dataset::Open(*root_, std::vector<std::string>{"00"}).value();
@@ -337,9 +336,7 @@ TEST_F(LabellerTest, TrainingAndTuningIndependentOfThreads) {
   const io::ClassMap class_map = io::ClassMap::Load("paper7").value();
   learn::LearnConfig config;
   config.vocabulary.tau = 3.0f;
-  const int omp_threads = omp_get_max_threads();
   const auto train_on = [&](int threads) {
-    omp_set_num_threads(threads);
     std::string bytes;
     tbb::task_arena(threads).execute([&] {
       auto frames = learn::RunFrontendOnFrames(refs, frontend::FrontendConfig{}, threads, true);
@@ -348,7 +345,6 @@ TEST_F(LabellerTest, TrainingAndTuningIndependentOfThreads) {
       ASSERT_TRUE(trained.ok()) << trained.status().ToString();
       bytes = learn::SerializeModel(trained->model);
     });
-    omp_set_num_threads(omp_threads);
     return bytes;
   };
   const std::string one = train_on(1);

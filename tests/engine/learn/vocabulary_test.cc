@@ -10,6 +10,7 @@
 #include <cmath>
 #include <limits>
 
+#include "engine/learn/faiss_threads.h"
 #include "engine/learn/standardiser.h"
 #include "engine/learn/synthetic_data.h"
 
@@ -25,10 +26,6 @@ void ExpectSame(const Vocabulary& a, const Vocabulary& b) {
 }
 
 TEST(LeaderFollowerTest, BatchedEqualsOneByOne) {
-  // One FAISS thread: batch size 1 opens an OpenMP region per vector, which is slow on a loaded
-  // machine; the result does not depend on the thread count.
-  const int threads = omp_get_max_threads();
-  omp_set_num_threads(1);
   const size_t dim = 35;
   const std::vector<float> x = ClusteredFeatures(1500, dim, 40, 1.0f, 7);
   for (float tau : {8.0f, 11.0f}) {
@@ -48,7 +45,31 @@ TEST(LeaderFollowerTest, BatchedEqualsOneByOne) {
       }
     }
   }
-  omp_set_num_threads(threads);
+}
+
+// FAISS's searches run on the calling thread (engine/learn/faiss_threads.h): inside the guard an
+// OpenMP region has one thread, whatever the caller's setting, and the setting comes back after.
+TEST(FaissOnCallingThreadTest, OneThreadInsideAndTheCallersCountAfter) {
+  const int before = omp_get_max_threads();
+  omp_set_num_threads(3);
+  {
+    const FaissOnCallingThread guard;
+    EXPECT_EQ(omp_get_max_threads(), 1);
+    int team = 0;
+#pragma omp parallel
+    {
+#pragma omp single
+      team = omp_get_num_threads();
+    }
+    EXPECT_EQ(team, 1);
+    {
+      const FaissOnCallingThread nested;
+      EXPECT_EQ(omp_get_max_threads(), 1);
+    }
+    EXPECT_EQ(omp_get_max_threads(), 1);
+  }
+  EXPECT_EQ(omp_get_max_threads(), 3);
+  omp_set_num_threads(before);
 }
 
 TEST(LeaderFollowerTest, MaxWordsAndInputOrderMatchReference) {
