@@ -5,11 +5,13 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "apps/command_registry.h"
 #include "engine/eval/evaluate.h"
+#include "engine/eval/labelling_record.h"
 #include "engine/eval/output_layout.h"
 #include "engine/eval/patch_records.h"
 #include "engine/eval/report.h"
@@ -26,7 +28,7 @@ struct EvalArgs {
   std::string pred;
   std::string data;
   std::vector<std::string> sequences;
-  std::string classmap = "semantickitti";
+  std::string classmap;  // empty: the predictions' (labelling.json), else semantickitti
   std::string json;
   std::string plots;
   std::string csv;
@@ -55,8 +57,61 @@ void ExportCsv(const EvalArgs& args, const io::ClassMap& classes) {
   }
 }
 
+// The records of the scored sequences that have one (OUT/sequences/<seq>/labelling.json).
+std::vector<std::pair<std::string, eval::LabellingRecord>> LabellingRecords(const EvalArgs& args) {
+  std::vector<std::string> seqs = args.sequences;
+  if (seqs.empty()) {
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(fs::path(args.pred) / "sequences", ec)) {
+      if (e.is_directory()) seqs.push_back(e.path().filename().string());
+    }
+    std::sort(seqs.begin(), seqs.end());
+  }
+  std::vector<std::pair<std::string, eval::LabellingRecord>> records;
+  for (const std::string& seq : seqs) {
+    if (auto record = ValueOrThrow(eval::ReadLabellingRecord(args.pred, seq))) records.emplace_back(seq, *record);
+  }
+  return records;
+}
+
+// --classmap, else the class map the predictions were made with, else semantickitti. A class
+// map other than the predictions' would score their output ids as another class set's.
+io::ClassMap ChooseClassMap(const EvalArgs& args,
+                            const std::vector<std::pair<std::string, eval::LabellingRecord>>& records) {
+  for (const auto& [seq, r] : records) {
+    if (r.class_map != records.front().second.class_map) {
+      throw CommandError{"the predictions of sequence " + records.front().first + " were made with class map '" +
+                         records.front().second.class_map + "' and those of " + seq + " with '" + r.class_map +
+                         "' (" + eval::LabellingRecordPath(args.pred, seq).string() + "): score them apart"};
+    }
+  }
+  if (args.classmap.empty() && !records.empty()) {
+    std::fprintf(stderr, "eval: class map '%s', the predictions' (%s)\n", records.front().second.class_map.c_str(),
+                 eval::LabellingRecordPath(args.pred, records.front().first).c_str());
+  }
+  const std::string name =
+      !args.classmap.empty() ? args.classmap : records.empty() ? "semantickitti" : records.front().second.class_map;
+  io::ClassMap classes = ValueOrThrow(io::ClassMap::Load(name));
+  if (!records.empty() && classes.name() != records.front().second.class_map) {
+    throw CommandError{"the predictions were made with class map '" + records.front().second.class_map + "' (" +
+                       eval::LabellingRecordPath(args.pred, records.front().first).string() +
+                       "), not '" + classes.name() + "': leave out --classmap, or pass --classmap " +
+                       records.front().second.class_map};
+  }
+  return classes;
+}
+
 int RunEval(const EvalArgs& args) {
-  const auto classes = ValueOrThrow(io::ClassMap::Load(args.classmap));
+  const auto records = LabellingRecords(args);
+  const auto classes = ChooseClassMap(args, records);
+  for (const auto& [seq, r] : records) {
+    const auto settings = nlohmann::json::parse(r.settings_json);
+    std::printf("predictions of %s: model %s (checksum %016llx); window %d %s, lambda_s %g, lambda_t %g, %s, %s, %s\n",
+                seq.c_str(), r.model_path.c_str(), static_cast<unsigned long long>(r.model_checksum),
+                settings.value("window", 0), settings.value("mode", "?").c_str(), settings.value("lambda_s", 0.0),
+                settings.value("lambda_t", 0.0), settings.value("temporal_term", "?").c_str(),
+                settings.value("patch_weight", "?").c_str(), settings.value("kernel", "?").c_str());
+  }
   eval::EvaluateOptions options;
   options.pred_dir = args.pred;
   options.data_root = args.data;
@@ -72,8 +127,11 @@ int RunEval(const EvalArgs& args) {
   }
   std::fputs(eval::FormatReport(evaluation, classes, args.min_purity, timings).c_str(), stdout);
   if (!args.json.empty()) {
-    ThrowIfError(io::WriteFileAtomic(args.json,
-                              eval::ReportJson(evaluation, classes, args.min_purity, timings)));
+    auto report = nlohmann::ordered_json::parse(eval::ReportJson(evaluation, classes, args.min_purity, timings));
+    for (const auto& [seq, r] : records) {
+      report["labellings"][seq] = nlohmann::ordered_json::parse(eval::LabellingRecordJson(r));
+    }
+    ThrowIfError(io::WriteFileAtomic(args.json, report.dump(2) + "\n"));
     std::printf("\nJSON report: %s\n", args.json.c_str());
   }
   if (!args.plots.empty()) {
@@ -96,8 +154,8 @@ const CommandRegistrar kEval(
       sub->add_option("--data", args->data, "dataset ROOT with sequences/<seq>/labels")->required();
       sub->add_option("--sequences", args->sequences, "sequences to score (default: all in OUT)");
       sub->add_option("--classmap", args->classmap,
-                      "class map: paper7, semantickitti or a JSON path")
-          ->capture_default_str();
+                      "class map: paper7, semantickitti or a JSON path (default: the one the predictions "
+                      "were made with, from sequences/<seq>/labelling.json, else semantickitti)");
       sub->add_option("--json", args->json, "write the JSON report to this file");
       sub->add_option("--plots", args->plots, "write confusion-matrix PNGs into this folder");
       sub->add_option("--csv", args->csv, "export the patch records as CSV into this folder");

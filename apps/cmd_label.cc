@@ -67,6 +67,7 @@ int RunLabel(const LabelArgs& a) {
   run.batch.out_dir = a.out;
   run.batch.threads = a.threads;
   run.batch.resume = a.resume;
+  run.model_path = a.model;
   run.batch.progress = a.progress == "off"     ? pipeline::ProgressMode::kOff
                        : a.progress == "plain" ? pipeline::ProgressMode::kPlain
                        : a.progress == "terminal" ? pipeline::ProgressMode::kTerminal
@@ -75,6 +76,11 @@ int RunLabel(const LabelArgs& a) {
   std::printf("label: %zu frames labelled, %zu skipped (already done), %zu failed, %.1f s -> %s\n",
               summary.processed, summary.skipped, summary.failed, summary.seconds,
               a.out.c_str());
+  if (summary.replaced > 0) {
+    std::printf("label: %zu frame(s) had outputs made with another model or other settings (or by an urbanlabel "
+                "before labelling.json): replaced\n",
+                summary.replaced);
+  }
   if (summary.coverage.points > 0) {
     // How unlike the training drives these are (learn::VocabularyCoverage): `train` printed the
     // same share for the model's own points.
@@ -142,7 +148,9 @@ const CommandRegistrar kLabel{
                       "Likelihood kernel: scalar_full, scalar_bailout, simd_full, simd_bailout, "
                       "sparse_exact (default: the model's)");
       sub->add_flag("--overlays", a->overlays, "Write PNG overlays coloured by class");
-      sub->add_flag("--resume", a->resume, "Skip frames whose outputs are complete");
+      sub->add_flag("--resume", a->resume,
+                    "Skip frames whose outputs are complete and were made with this model and these settings "
+                    "(sequences/<seq>/labelling.json); frames made otherwise are labelled again");
       sub->add_option("--dump-mrf", a->dump_mrf, "Write each window's MRF as a UAI file here");
       sub->add_option("--progress", a->progress, "auto, terminal, plain or off")
           ->check(CLI::IsMember({"auto", "terminal", "plain", "off"}))

@@ -6,11 +6,13 @@
 #include <CLI/CLI.hpp>
 
 #include <chrono>
+#include <cstring>
 #include <cstdio>
 #include <filesystem>
 
 #include "apps/command_registry.h"
 #include "apps/frontend_data.h"
+#include "engine/io/atomic_file.h"
 #include "engine/io/classmap.h"
 #include "engine/io/dataset.h"
 #include "engine/label/pairwise_tuning.h"
@@ -39,11 +41,47 @@ void Progress(const TrainArgs& args, std::string_view msg) {
 }
 
 // The training sequences' frames through the front end with `frontend` settings.
-std::vector<learn::TrainingFrame> TrainingFrames(const TrainArgs& args, const frontend::FrontendConfig& frontend,
-                                                 double* seconds) {
+// Before the front end (minutes on a long drive): the first label file of each sequence must
+// hold points that `class_map` claims, else it is the wrong class map (a synthetic city's paper7
+// ids under the default semantickitti one) and training would end in "no exemplars".
+void CheckClassMapClaimsLabels(const io::Dataset& dataset, const io::ClassMap& class_map) {
+  std::vector<uint32_t> raw;  // the sampled files' labels, one after another
+  std::string sampled;
+  for (const auto& seq : dataset.sequences()) {
+    if (seq.size() == 0 || sampled.size() > 400) continue;
+    const auto bytes = io::ReadFile(seq.LabelPath(0));
+    if (!bytes.ok() || bytes->size() % 4 != 0) continue;  // the front end reports it, naming the frame
+    raw.resize(raw.size() + bytes->size() / 4);
+    std::memcpy(raw.data() + raw.size() - bytes->size() / 4, bytes->data(), bytes->size());
+    sampled += (sampled.empty() ? "" : ", ") + seq.LabelPath(0).string();
+  }
+  const io::LabelClaims claims = io::ClaimsOfLabels(class_map, raw);
+  if (claims.labelled == 0 || claims.claimed > 0) return;
+  std::string ids;
+  for (size_t i = 0; i < claims.unclaimed_ids.size() && i < 12; ++i) {
+    ids += (i ? ", " : "") + std::to_string(claims.unclaimed_ids[i]);
+  }
+  if (claims.unclaimed_ids.size() > 12) ids += ", ...";
+  std::string message = "class map '" + class_map.name() + "' claims none of the " + std::to_string(claims.labelled) +
+                        " labelled points of " + sampled + " (their ids: " + ids + ")";
+  for (const char* other : {"semantickitti", "paper7"}) {
+    auto candidate = io::ClassMap::Load(other);
+    if (other == class_map.name() || !candidate.ok()) continue;
+    const io::LabelClaims c = io::ClaimsOfLabels(*candidate, raw);
+    if (c.claimed * 2 > c.labelled) {
+      throw CommandError{message + "; class map '" + other + "' claims " + std::to_string(100 * c.claimed / c.labelled) +
+                         "% of them: pass --classmap " + other};
+    }
+  }
+  throw CommandError{message + "; pass --classmap with the map the labels were made for"};
+}
+
+std::vector<learn::TrainingFrame> TrainingFrames(const TrainArgs& args, const io::ClassMap& class_map,
+                                                 const frontend::FrontendConfig& frontend, double* seconds) {
   const auto start = std::chrono::steady_clock::now();
   auto dataset = io::Dataset::Open(args.data, args.sequences);
   if (!dataset.ok()) throw CommandError{dataset.status().message()};
+  CheckClassMapClaimsLabels(*dataset, class_map);
   std::vector<learn::FrameRef> refs;
   for (const auto& seq : dataset->sequences()) {
     for (size_t i = 0; i < seq.size(); ++i) refs.push_back({&seq, i});
@@ -68,8 +106,11 @@ int RunExtend(const TrainArgs& args) {
   auto base = learn::LoadModel(args.extend);
   if (!base.ok()) throw CommandError{base.status().message()};
   const io::ClassMap class_map = LoadClassMap(args.classmap.empty() ? base->class_map_name : args.classmap);
+  if (const Status s = learn::CheckExtendable(*base, class_map); !s.ok()) {
+    throw CommandError{"extending " + args.extend + ": " + s.message()};
+  }
   double frontend_s = 0.0;
-  const auto frames = TrainingFrames(args, base->config.frontend, &frontend_s);
+  const auto frames = TrainingFrames(args, class_map, base->config.frontend, &frontend_s);
   auto extended = learn::ExtendModel(std::move(*base), frames, class_map,
                                      [&](std::string_view m) { Progress(args, m); });
   if (!extended.ok()) throw CommandError{"extending " + args.extend + ": " + extended.status().message()};
@@ -98,7 +139,7 @@ int RunTrain(const TrainArgs& args) {
   }
   const io::ClassMap class_map = LoadClassMap(args.classmap.empty() ? "semantickitti" : args.classmap);
   double frontend_s = 0.0;
-  const auto frames = TrainingFrames(args, config.frontend, &frontend_s);
+  const auto frames = TrainingFrames(args, class_map, config.frontend, &frontend_s);
   auto trained = learn::Train(frames, class_map, config, [&](std::string_view m) { Progress(args, m); });
   if (!trained.ok()) throw CommandError{trained.status().message()};
   if (const Status s = learn::SaveModel(trained->model, args.out); !s.ok()) throw CommandError{s.message()};

@@ -21,6 +21,8 @@ inline std::filesystem::path PatchRecordPath(const std::filesystem::path& out,
   return out / "sequences" / seq / "patches" / (frame + ".patches");
 }
 
+/// OUT/sequences/<seq>/labelling.json, what made the sequence's outputs: labelling_record.h.
+
 /// OUT/timings.jsonl: per-frame stage durations (timings.h). Diagnostic: not byte-stable.
 inline std::filesystem::path TimingsPath(const std::filesystem::path& out) {
   return out / "timings.jsonl";

@@ -171,6 +171,25 @@ std::optional<int> ClassMap::FindClass(std::string_view name) const {
   return std::nullopt;
 }
 
+LabelClaims ClaimsOfLabels(const ClassMap& class_map, std::span<const uint32_t> raw_labels) {
+  LabelClaims claims;
+  std::vector<bool> unclaimed(1u << 16, false);
+  for (const uint32_t raw : raw_labels) {
+    const uint32_t id = raw & 0xFFFFu;
+    if (id == 0) continue;
+    ++claims.labelled;
+    if (class_map.ClassOf(raw) != ClassMap::kIgnore) {
+      ++claims.claimed;
+    } else {
+      unclaimed[id] = true;
+    }
+  }
+  for (uint32_t id = 0; id < unclaimed.size(); ++id) {
+    if (unclaimed[id]) claims.unclaimed_ids.push_back(id);
+  }
+  return claims;
+}
+
 Result<fs::path> ResolveClassMapPath(std::string_view name_or_path) {
   const std::string arg(name_or_path);
   std::error_code ec;

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <optional>
+#include <span>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -71,6 +72,17 @@ class ClassMap {
   std::vector<Class> classes_;
   std::vector<int16_t> lookup_;  ///< raw id -> class index or kIgnore, up to the largest raw id
 };
+
+/// How much of some ground truth a class map claims: points with a non-zero semantic id (0 is
+/// "unlabelled" in SemanticKITTI and in the synthetic city), how many of them a class claims,
+/// and the distinct semantic ids no class claims, ascending. `urbanlabel train` checks a few
+/// frames with it before its front end runs: a class map that claims nothing is the wrong one.
+struct LabelClaims {
+  uint64_t labelled = 0;
+  uint64_t claimed = 0;
+  std::vector<uint32_t> unclaimed_ids;
+};
+LabelClaims ClaimsOfLabels(const ClassMap& class_map, std::span<const uint32_t> raw_labels);
 
 /// Finds the file of a class map. A value containing '/' or ending in ".json" is a path, used as
 /// is. A bare name resolves to classmaps/<name>.json under, in order: $UL_DATA_DIR,

@@ -5,12 +5,15 @@
 #include <cstdio>
 #include <cstring>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "engine/eval/labelling_record.h"
 #include "engine/eval/output_layout.h"
 #include "engine/eval/patch_records.h"
+#include "engine/io/atomic_file.h"
 #include "engine/io/label_file.h"
 #include "engine/learn/frame_classification.h"
 #include "engine/learn/scene_frames.h"
@@ -489,6 +492,30 @@ Result<pipeline::FrameOutputs> Labeller::EmitFrame(
   return out;
 }
 
+std::string Labeller::OutputSettingsJson() const {
+  const LabelConfig& c = config_;
+  nlohmann::ordered_json j;
+  j["window"] = c.window;
+  j["mode"] = WindowModeName(c.mode);
+  j["history"] = c.history;
+  j["lambda_s"] = c.lambda_s;
+  j["lambda_t"] = c.lambda_t;
+  j["temporal_term"] = mrf::TemporalTermName(c.temporal_term);
+  j["patch_weight"] = mrf::PatchWeightName(c.patch_weight);
+  j["trws"] = {{"max_iterations", c.trws.max_iterations}, {"bound_tolerance", c.trws.bound_tolerance},
+               {"gap_tolerance", c.trws.gap_tolerance}, {"polish_sweeps", c.trws.polish_sweeps},
+               {"labels_every", c.trws.labels_every}};
+  j["mesh"] = {{"max_edge_m", c.mesh.max_edge_m}, {"max_edge_rel", c.mesh.max_edge_rel},
+               {"min_range_m", c.mesh.min_range_m}, {"sector_margin_rad", c.mesh.sector_margin_rad},
+               {"core_margin_rad", c.mesh.core_margin_rad}, {"core_slope_margin", c.mesh.core_slope_margin}};
+  j["links"] = {{"range_tolerance_m", c.links.range_tolerance_m},
+                {"range_tolerance_rel", c.links.range_tolerance_rel},
+                {"min_shared_fraction", c.links.min_shared_fraction}};
+  j["kernel"] = kernels::LikelihoodKernelName(model_.config.classifier.kernel);  // the one that runs
+  j["overlays"] = c.overlays;
+  return j.dump();
+}
+
 Result<LabelSummary> LabelDataset(const Labeller& labeller, const fs::path& data_root,
                                   const LabelRunOptions& options) {
   // A sequence that cannot be opened (a bad calib.txt, poses.txt or times.txt) is skipped, not
@@ -532,6 +559,23 @@ Result<LabelSummary> LabelDataset(const Labeller& labeller, const fs::path& data
       job.input_file = seq.ScanPath(i).string();
       jobs.push_back(std::move(job));
     }
+  }
+  // What makes these outputs, recorded per sequence before any frame is written: a resume
+  // with another model or other settings then makes the frames again (the run key).
+  eval::LabellingRecord record;
+  record.model_path = options.model_path;
+  record.model_checksum = learn::ModelChecksum(labeller.model());
+  record.class_map = labeller.class_map().name();
+  for (int k = 0; k < labeller.class_map().num_classes(); ++k) {
+    record.class_names.push_back(labeller.class_map().class_name(k));
+    record.output_ids.push_back(labeller.class_map().output_id(k));
+  }
+  record.settings_json = labeller.OutputSettingsJson();
+  record.data_root = data_root.string();
+  batch.run_key = record.RunKey();
+  const std::string record_json = eval::LabellingRecordJson(record);
+  for (const std::string& name : names) {
+    UL_RETURN_IF_ERROR(io::WriteFileAtomic(eval::LabellingRecordPath(batch.out_dir, name), record_json));
   }
   batch.context_frames = std::max(0, labeller.config().window - 1);
   batch.lookahead = labeller.lookahead();

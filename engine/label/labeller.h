@@ -153,6 +153,12 @@ class Labeller {
                                            std::span<const std::shared_ptr<FrameResult>> ahead,
                                            SequenceWindow* window) const;
 
+  /// Everything of the config that decides the outputs' bytes besides the model, as one compact
+  /// JSON object (window, mode, history, pairwise weights and terms, TRW-S, mesh and link
+  /// options, the kernel that runs, overlays): the "settings" of OUT/sequences/<seq>/
+  /// labelling.json (engine/eval/labelling_record.h), whose run key decides what a resume skips.
+  std::string OutputSettingsJson() const;
+
   const io::ClassMap& class_map() const { return class_map_; }
   const learn::TrainedModel& model() const { return model_; }
   const LabelConfig& config() const { return config_; }
@@ -185,7 +191,8 @@ class Labeller {
 
 struct LabelRunOptions {
   std::optional<std::vector<std::string>> sequences;
-  pipeline::BatchOptions batch;  ///< out_dir, threads, resume, progress
+  pipeline::BatchOptions batch;  ///< out_dir, threads, resume, progress (run_key: set by LabelDataset)
+  std::string model_path;        ///< recorded in each sequence's labelling.json (informative)
 };
 
 /// Every kCoveragePointStride-th in-view point of a frame is measured for FrameResult::coverage:
@@ -202,7 +209,10 @@ struct LabelSummary : pipeline::BatchSummary {
 };
 
 /// Labels every frame of the chosen sequences of `data_root` into options.batch.out_dir and
-/// appends per-frame timings to OUT/timings.jsonl. Failed frames are in the summary (and
+/// appends per-frame timings to OUT/timings.jsonl. First writes each sequence's
+/// OUT/sequences/<seq>/labelling.json (the model's checksum, class map and OutputSettingsJson)
+/// and runs the batch with its run key: frames done with another model or other settings are
+/// made again (their old outputs removed first; LabelSummary::replaced counts them). Failed frames are in the summary (and
 /// OUT/failures.json); the Status is an error only when nothing can run (dataset, writes).
 Result<LabelSummary> LabelDataset(const Labeller& labeller,
                                             const std::filesystem::path& data_root,

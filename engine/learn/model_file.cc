@@ -206,6 +206,13 @@ std::string internal::SerializeModelAsVersion(const TrainedModel& m, uint32_t ve
   return file;
 }
 
+uint64_t ModelChecksum(const TrainedModel& model) {
+  const std::string file = SerializeModel(model);
+  uint64_t checksum = 0;
+  std::memcpy(&checksum, file.data() + kHeaderBytes - sizeof(checksum), sizeof(checksum));  // bytes 20-27
+  return checksum;
+}
+
 Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where) {
   if (bytes.size() < kHeaderBytes) {
     return Corrupt(where, "has " + std::to_string(bytes.size()) + " bytes, fewer than the " +

@@ -73,6 +73,11 @@ std::string SerializeModelAsVersion(const TrainedModel& model, uint32_t version)
 /// prefixes every message.
 Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where);
 
+/// FNV-1a 64 of the model's payload in the current format: the checksum in the header of a file
+/// SaveModel writes from it (equal to a loaded file's own for a current-format file).
+/// Serialises the model (~0.1 s for a 36 MB model).
+uint64_t ModelChecksum(const TrainedModel& model);
+
 /// Atomic write (engine/io/atomic_file.h).
 Status SaveModel(const TrainedModel& model, const std::filesystem::path& path);
 Result<TrainedModel> LoadModel(const std::filesystem::path& path);

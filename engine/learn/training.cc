@@ -464,8 +464,7 @@ std::string ExtensionSummary::ToString(const std::vector<std::string>& class_nam
   return s.str();
 }
 
-Result<ExtensionResult> ExtendModel(TrainedModel base, std::span<const TrainingFrame> frames,
-                                    const io::ClassMap& class_map, const ProgressFn& progress) {
+Status CheckExtendable(const TrainedModel& base, const io::ClassMap& class_map) {
   const auto K = static_cast<size_t>(class_map.num_classes());
   bool same_classes = class_map.name() == base.class_map_name && K == base.class_names.size();
   for (size_t k = 0; same_classes && k < K; ++k) same_classes = class_map.class_name(static_cast<int>(k)) == base.class_names[k];
@@ -479,6 +478,13 @@ Result<ExtensionResult> ExtendModel(TrainedModel base, std::span<const TrainingF
                   "ExtendModel: the model has no labelled-patch counts (a version-2 model file); retrain it with "
                   "`urbanlabel train` to extend it");
   }
+  return Status::Ok();
+}
+
+Result<ExtensionResult> ExtendModel(TrainedModel base, std::span<const TrainingFrame> frames,
+                                    const io::ClassMap& class_map, const ProgressFn& progress) {
+  UL_RETURN_IF_ERROR(CheckExtendable(base, class_map));
+  const auto K = static_cast<size_t>(class_map.num_classes());
   if (const auto checked = CheckFrames(frames, static_cast<uint32_t>(base.standardiser.dim()), "ExtendModel");
       !checked.ok()) {
     return checked.status();

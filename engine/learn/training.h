@@ -144,6 +144,11 @@ struct ExtensionResult {
   ExtensionSummary summary;
 };
 
+/// Whether ExtendModel can extend `base` with drives labelled under `class_map`: the model's own
+/// classes in the same order (kInvalidArgument), and its labelled-patch counts (kUnsupported for a
+/// version-2 file). `train --extend` asks before its front end runs.
+Status CheckExtendable(const TrainedModel& base, const io::ClassMap& class_map);
+
 /// The online class update of SPEC section 3 for whole drives: `base` with one two-level
 /// exemplar appended per labelled patch of `frames` (purity >= the base's min_purity), the
 /// frames' labelled patches added to the priors' counts and their edges between labelled

@@ -37,22 +37,40 @@ fs::path DoneMarkerPath(const fs::path& out_dir, const FrameJob& job) {
 
 fs::path FailuresPath(const fs::path& out_dir) { return out_dir / "failures.json"; }
 
-bool IsFrameDone(const fs::path& out_dir, const FrameJob& job) {
-  auto marker = io::ReadFile(DoneMarkerPath(out_dir, job));
-  if (!marker.ok()) return false;
-  std::istringstream in(*marker);
+std::optional<DoneMarker> ReadDoneMarker(const fs::path& out_dir, const FrameJob& job) {
+  auto text = io::ReadFile(DoneMarkerPath(out_dir, job));
+  if (!text.ok()) return std::nullopt;
+  std::istringstream in(*text);
   std::string header;
-  if (!std::getline(in, header) || header != "ul_done 1") return false;
+  if (!std::getline(in, header)) return std::nullopt;
+  DoneMarker marker;
+  if (header == "ul_done 2") {
+    std::string key_line;
+    if (!std::getline(in, key_line) || key_line.rfind("key ", 0) != 0) return std::nullopt;
+    marker.run_key = key_line.substr(4);
+  } else if (header != "ul_done 1") {  // version 1: no key line, the empty key
+    return std::nullopt;
+  }
   uintmax_t bytes = 0;
   std::string rel;
   while (in >> bytes) {
-    if (in.get() != ' ') return false;  // the single space before the path
-    if (!std::getline(in, rel) || rel.empty()) return false;
+    if (in.get() != ' ') return std::nullopt;  // the single space before the path
+    if (!std::getline(in, rel) || rel.empty()) return std::nullopt;
+    marker.files.emplace_back(bytes, rel);
+  }
+  if (!in.eof()) return std::nullopt;
+  return marker;
+}
+
+bool IsFrameDone(const fs::path& out_dir, const FrameJob& job, const std::string& run_key) {
+  const std::optional<DoneMarker> marker = ReadDoneMarker(out_dir, job);
+  if (!marker || marker->run_key != run_key) return false;
+  for (const auto& [bytes, rel] : marker->files) {
     std::error_code ec;
     const uintmax_t size = fs::file_size(out_dir / rel, ec);
     if (ec || size != bytes) return false;
   }
-  return in.eof();
+  return true;
 }
 
 namespace {
@@ -189,6 +207,25 @@ void RemoveStaleTemporaries(const fs::path& out_dir) {
   for (const auto& p : stale) fs::remove(p, ec);
 }
 
+// A frame about to be made again whose marker names another run key: its marker goes first (so
+// that a run killed here leaves the frame not done), then the files it lists, so that nothing
+// of the other run's settings stays beside this run's outputs, even where this run writes fewer
+// files (no overlays) or the frame fails. Only plain relative paths inside OUT are removed.
+bool RemoveOtherRunsOutputs(const fs::path& out_dir, const FrameJob& job, const std::string& run_key) {
+  const std::optional<DoneMarker> marker = ReadDoneMarker(out_dir, job);
+  if (!marker || marker->run_key == run_key) return false;
+  std::error_code ec;
+  fs::remove(DoneMarkerPath(out_dir, job), ec);
+  for (const auto& [bytes, rel] : marker->files) {
+    const fs::path path(rel);
+    const bool inside = path.is_relative() && std::none_of(path.begin(), path.end(), [](const fs::path& part) {
+      return part == "..";
+    });
+    if (inside) fs::remove(out_dir / path, ec);
+  }
+  return true;
+}
+
 // One frame in flight: its compute result until emit, then its outputs until written.
 struct Item {
   size_t job = 0;
@@ -294,6 +331,9 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
                                                      ", which is not a job");
     }
   }
+  if (options.run_key.find_first_of("\r\n") != std::string::npos) {
+    return Status(ErrorCode::kInvalidArgument, "RunBatch: the run key must be one line");
+  }
   std::error_code ec;
   fs::create_directories(options.out_dir, ec);
   if (ec) {
@@ -310,7 +350,7 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
   if (options.resume) {
     RemoveStaleTemporaries(options.out_dir);
     for (size_t i = 0; i < jobs.size(); ++i) {
-      if (IsFrameDone(options.out_dir, jobs[i])) plan[i] = Plan::kSkip;
+      if (IsFrameDone(options.out_dir, jobs[i], options.run_key)) plan[i] = Plan::kSkip;
     }
     for (size_t i = 0; i < jobs.size(); ++i) {
       if (plan[i] != Plan::kRun) continue;
@@ -328,6 +368,17 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
     }
     // Context frames count as skipped too: their outputs stay as they were.
     for (Plan p : plan) summary.skipped += p != Plan::kRun ? 1 : 0;
+  }
+  for (size_t i = 0; i < jobs.size(); ++i) {
+    if (plan[i] == Plan::kRun && RemoveOtherRunsOutputs(options.out_dir, jobs[i], options.run_key)) {
+      ++summary.replaced;
+    }
+  }
+  if (summary.replaced > 0 && options.progress != ProgressMode::kOff && options.progress_stream) {
+    std::fprintf(options.progress_stream,
+                 "%s: %zu done before with another run key (model or settings): their outputs are removed, to be "
+                 "made again\n",
+                 options.progress_label.c_str(), summary.replaced);
   }
 
   tbb::task_arena arena(options.threads > 0 ? options.threads : tbb::task_arena::automatic);
@@ -363,7 +414,7 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
   };
 
   auto write_frame = [&](const FrameJob& job, const FrameOutputs& outputs) -> Status {
-    std::string marker = "ul_done 1\n";
+    std::string marker = "ul_done 2\nkey " + options.run_key + "\n";
     for (const auto& file : outputs.files) {
       if (file.relative_path.empty() || file.relative_path.is_absolute()) {
         return Status(

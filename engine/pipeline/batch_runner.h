@@ -5,10 +5,13 @@
 // progress on stderr. Knows nothing of the labelling stages.
 //
 // Outputs of a frame are files relative to OUT, each written atomically (io::WriteFileAtomic),
-// then the frame's done marker OUT/.ul_done/<seq>/<frame>.done (also atomic) listing
-// "<bytes> <relative path>" per file. A frame is done iff its marker parses and every file it
-// lists exists with that size; --resume skips done frames, so a run killed at any instant and
-// resumed ends with the same bytes as an uninterrupted run. OUT/failures.json (atomic) lists the
+// then the frame's done marker OUT/.ul_done/<seq>/<frame>.done (also atomic): "ul_done 2", then
+// "key <run key>" (BatchOptions::run_key: what made the outputs), then "<bytes> <relative path>"
+// per file. A frame is done iff its marker parses, carries this run's key and every file it lists
+// exists with that size; --resume skips done frames, so a run killed at any instant and resumed
+// ends with the same bytes as an uninterrupted run. A frame made with another key is made again,
+// its old outputs removed first, so OUT never mixes two runs' settings. (Version-1 markers, with
+// no key line, carry the empty key.) OUT/failures.json (atomic) lists the
 // failed frames of the run in job order.
 #pragma once
 
@@ -17,6 +20,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <utility>
@@ -67,6 +71,11 @@ struct BatchOptions {
   int tokens = 0;                 ///< frames in flight at once (bounds memory); 0: 2 x threads
   int io_threads = 0;             ///< writer threads outside the arena (fsync waits); 0: 4
   bool resume = false;            ///< skip done frames (see the file comment)
+  /// What determines the outputs (`urbanlabel label`: the model's checksum and the settings),
+  /// written into each done marker: a frame done with another key is not done, and a frame to
+  /// run whose marker has another key loses that marker and the files it lists before it runs.
+  /// One line of text (no newline).
+  std::string run_key;
   /// With resume: for each frame to redo, also recompute (context_only) up to this many done
   /// frames before it in its sequence, so an emit stage with a window sees the same history as
   /// in an uninterrupted run. 0: none.
@@ -91,6 +100,7 @@ struct BatchSummary {
   size_t total = 0;      ///< jobs given
   size_t skipped = 0;    ///< done before the run (resume), context frames included
   size_t processed = 0;  ///< computed and written in this run (context frames not counted)
+  size_t replaced = 0;   ///< frames whose outputs of another run key were removed to be made again
   size_t failed = 0;
   double seconds = 0.0;
   std::vector<FrameFailure> failures;  ///< job order
@@ -157,8 +167,17 @@ Result<BatchSummary> RunBatch(const std::vector<FrameJob>& jobs,
 
 /// OUT/.ul_done/<seq>/<frame>.done
 std::filesystem::path DoneMarkerPath(const std::filesystem::path& out_dir, const FrameJob& job);
-/// Whether the frame's marker parses and every file it lists exists with the listed size.
-bool IsFrameDone(const std::filesystem::path& out_dir, const FrameJob& job);
+/// A done marker's contents: the run key and, per file, (bytes, path relative to OUT).
+struct DoneMarker {
+  std::string run_key;
+  std::vector<std::pair<uintmax_t, std::string>> files;
+};
+/// The frame's marker, or nullopt when it is missing or does not parse.
+std::optional<DoneMarker> ReadDoneMarker(const std::filesystem::path& out_dir, const FrameJob& job);
+/// Whether the frame's marker parses, carries `run_key` and every file it lists exists with the
+/// listed size.
+bool IsFrameDone(const std::filesystem::path& out_dir, const FrameJob& job,
+                 const std::string& run_key = "");
 /// OUT/failures.json
 std::filesystem::path FailuresPath(const std::filesystem::path& out_dir);
 

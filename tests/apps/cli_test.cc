@@ -207,6 +207,13 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
   CliRun run = RunCli({"synth", "--out", city, "--sequences", "2", "--frames", "4", "--width", "480",
                        "--height", "144", "--beams", "32", "--azimuth-step", "0.35"});
   ASSERT_EQ(run.exit_code, 0) << run.output;
+  // The default class map (semantickitti) claims none of the city's paper7 ids: refused before
+  // the front end, with the map that fits named.
+  run = RunCli({"train", "--data", city, "--sequences", "00", "--out", model, "--quiet"});
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_TRUE(Contains(run.output, "class map 'semantickitti' claims none of the")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "class map 'paper7' claims 100% of them: pass --classmap paper7")) << run.output;
+  EXPECT_FALSE(fs::exists(model));
   run = RunCli({"train", "--data", city, "--sequences", "00", "--classmap", "paper7", "--out", model,
                 "--quiet"});
   ASSERT_EQ(run.exit_code, 0) << run.output;
@@ -257,6 +264,17 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
                 "paper7", "--json", (dir / "eval.json").string()});
   EXPECT_EQ(run.exit_code, 0) << run.output;
   EXPECT_TRUE(Contains(run.output, "Spatio-Temporal")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "predictions of 01: model " + model)) << run.output;
+  const auto report = nlohmann::json::parse(*io::ReadFile(dir / "eval.json"));
+  EXPECT_EQ(report["labellings"]["01"]["class_map"], "paper7");
+  // Without --classmap, eval scores against the predictions' class map (their labelling.json);
+  // another class map is refused, since it would read their output ids as its own classes.
+  run = RunCli({"eval", "--pred", out.string(), "--data", city, "--sequences", "01"});
+  EXPECT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, "eval: class map 'paper7', the predictions'")) << run.output;
+  run = RunCli({"eval", "--pred", out.string(), "--data", city, "--sequences", "01", "--classmap", "semantickitti"});
+  EXPECT_EQ(run.exit_code, 1) << run.output;
+  EXPECT_TRUE(Contains(run.output, "the predictions were made with class map 'paper7'")) << run.output;
 
   run = RunCli({"label", "--model", model, "--data", city, "--out", out.string(), "--window", "0"});
   EXPECT_EQ(run.exit_code, 1) << run.output;

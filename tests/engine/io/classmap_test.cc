@@ -56,6 +56,26 @@ TEST(ClassMapTest, SemanticKittiMapsRawIds) {
   for (int k = 0; k < map->num_classes(); ++k) EXPECT_EQ(map->ClassOf(map->output_id(k)), k);
 }
 
+// What a class map claims of some labels: 0 is unlabelled, the instance bits are ignored, and
+// the ids no class claims come back once each, ascending.
+TEST(ClassMapTest, ClaimsOfLabelsCountsLabelledAndClaimedPoints) {
+  auto kitti = ClassMap::Load("semantickitti");
+  auto paper7 = ClassMap::Load("paper7");
+  ASSERT_TRUE(kitti.ok() && paper7.ok());
+  const std::vector<uint32_t> labels = {0, 40, (3u << 16) | 10u, 80, 80, 1, 0, 30, 7};
+  const LabelClaims k = ClaimsOfLabels(*kitti, labels);
+  EXPECT_EQ(k.labelled, 7u);
+  EXPECT_EQ(k.claimed, 2u);  // road, car
+  EXPECT_EQ(k.unclaimed_ids, (std::vector<uint32_t>{1, 7, 30, 80}));
+  const LabelClaims p = ClaimsOfLabels(*paper7, labels);
+  EXPECT_EQ(p.labelled, 7u);
+  EXPECT_EQ(p.claimed, 2u);  // ids 1 and 7
+  EXPECT_EQ(p.unclaimed_ids, (std::vector<uint32_t>{10, 30, 40, 80}));
+  const LabelClaims none = ClaimsOfLabels(*kitti, std::vector<uint32_t>{0, 0, 1u << 16});
+  EXPECT_EQ(none.labelled, 0u);
+  EXPECT_TRUE(none.unclaimed_ids.empty());
+}
+
 TEST(ClassMapTest, Paper7HasTableOnesClasses) {
   auto map = ClassMap::Load("paper7");
   ASSERT_TRUE(map.ok()) << map.status().ToString();

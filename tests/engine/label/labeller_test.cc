@@ -9,11 +9,13 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <tbb/task_arena.h>
 
+#include "engine/eval/labelling_record.h"
 #include "engine/eval/patch_records.h"
 #include "engine/io/atomic_file.h"
 #include "engine/learn/scene_frames.h"
@@ -132,7 +134,7 @@ TEST_P(LabellerModeTest, OutputsIndependentOfThreadsAndResumable) {
   EXPECT_EQ(one.failed, 0u);
   const auto two = Run(*labeller, *root_, dir / "two", 2, false);
   const auto a = Outputs(dir / "one"), b = Outputs(dir / "two");
-  ASSERT_EQ(a.size(), 15u);  // 5 frames x (.label, .patches, overlay)
+  ASSERT_EQ(a.size(), 16u);  // 5 frames x (.label, .patches, overlay), labelling.json
   EXPECT_TRUE(a == b) << "outputs differ between 1 and 2 threads";
 
   // An interrupted run: the last three frames never finished. Resuming redoes them with the
@@ -164,6 +166,49 @@ TEST_P(LabellerModeTest, OutputsIndependentOfThreadsAndResumable) {
   EXPECT_EQ(resumed.coverage.points, last_three.points);
   EXPECT_EQ(resumed.coverage.beyond_radius, last_three.beyond_radius);
   EXPECT_EQ(one.coverage.tau, labeller->model().config.vocabulary.tau);
+  fs::remove_all(dir);
+}
+
+// OUT/sequences/<seq>/labelling.json says what made the outputs, and its run key decides what a
+// resume skips: resuming with other settings labels every frame again, removes what the first
+// run wrote and this one does not (the overlays), and ends as a fresh run with those settings.
+TEST_F(LabellerTest, ResumeWithOtherSettingsRelabelsAndTheRecordSaysWhatMadeTheOutputs) {
+  const fs::path dir = testing::MakeTempDir("label_record");
+  auto first = MakeLabeller();
+  Run(*first, *root_, dir / "out", 2, false);
+  auto record = eval::ReadLabellingRecord(dir / "out", "01");
+  ASSERT_TRUE(record.ok()) << record.status().ToString();
+  ASSERT_TRUE(record->has_value());
+  const eval::LabellingRecord& r = **record;
+  EXPECT_EQ(r.class_map, "paper7");
+  EXPECT_EQ(r.class_names.size(), 7u);
+  EXPECT_EQ(r.data_root, root_->string());
+  uint64_t header_checksum = 0;  // bytes 20-27 of the model file
+  std::memcpy(&header_checksum, model_bytes_->data() + 20, 8);
+  EXPECT_EQ(r.model_checksum, header_checksum);
+  EXPECT_EQ(r.model_checksum, learn::ModelChecksum(first->model()));
+  EXPECT_EQ(r.settings_json, first->OutputSettingsJson());
+  EXPECT_NE(r.settings_json.find("\"overlays\":true"), std::string::npos);
+  EXPECT_EQ(pipeline::ReadDoneMarker(dir / "out", {"01", "000003", 0, "", false})->run_key, r.RunKey());
+
+  auto model = learn::ParseModel(*model_bytes_, "test model");
+  ASSERT_TRUE(model.ok());
+  LabelConfig other_config;
+  other_config.lambda_s = 0.5f;
+  auto other = Labeller::Create(std::move(model).value(), other_config);
+  ASSERT_TRUE(other.ok()) << other.status().ToString();
+  EXPECT_NE((*other)->OutputSettingsJson(), first->OutputSettingsJson());
+  const auto resumed = Run(**other, *root_, dir / "out", 2, true);
+  EXPECT_EQ(resumed.skipped, 0u);
+  EXPECT_EQ(resumed.replaced, 5u);
+  EXPECT_EQ(resumed.processed, 5u);
+  Run(**other, *root_, dir / "fresh", 1, false);
+  const auto out = Outputs(dir / "out");
+  EXPECT_EQ(out.size(), 11u);  // 5 x (.label, .patches), labelling.json: no overlay left
+  EXPECT_TRUE(out == Outputs(dir / "fresh")) << "the replaced outputs differ from a fresh run's";
+  const auto again = Run(**other, *root_, dir / "out", 2, true);
+  EXPECT_EQ(again.skipped, 5u);
+  EXPECT_EQ(again.replaced, 0u);
   fs::remove_all(dir);
 }
 

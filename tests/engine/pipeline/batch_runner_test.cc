@@ -517,5 +517,75 @@ TEST(BatchRunnerTest, SimpleFormWritesEachFrame) {
   fs::remove_all(dir);
 }
 
+// The run key (what made the outputs: `urbanlabel label`'s model and settings): a resume skips
+// only frames done with the same key; a frame done with another key is made again after its
+// old files are removed, also those this run does not write, and also when it then fails.
+TEST(BatchRunnerTest, RunKeyDecidesWhatIsDoneAndOtherRunsOutputsAreReplaced) {
+  const fs::path dir = testing::MakeTempDir("runner_key");
+  const auto jobs = MakeJobs(1, 4);
+  const auto per_frame = [](bool overlay, std::string fail_frame) {
+    return [overlay, fail_frame](const FrameJob& job) -> Result<FrameOutputs> {
+      if (job.frame == fail_frame) return Status(ErrorCode::kCorruptData, "bad scan");
+      FrameOutputs out;
+      out.files.push_back({fs::path("sequences") / job.sequence / "labels" / (job.frame + ".label"),
+                           FakeBytes(job) + (overlay ? "a" : "b")});
+      if (overlay) {
+        out.files.push_back({fs::path("sequences") / job.sequence / "overlays" / (job.frame + ".png"), "png"});
+      }
+      return out;
+    };
+  };
+  BatchOptions o = Options(dir, 1);
+  o.run_key = "model 1 overlays";
+  ASSERT_TRUE(RunBatch(jobs, per_frame(true, ""), o).ok());
+  const fs::path overlay0 = dir / "sequences/00/overlays/000000.png";
+  ASSERT_TRUE(fs::exists(overlay0));
+  for (const auto& job : jobs) {
+    EXPECT_TRUE(IsFrameDone(dir, job, o.run_key));
+    EXPECT_FALSE(IsFrameDone(dir, job, "model 2"));
+    EXPECT_FALSE(IsFrameDone(dir, job));
+    const auto marker = ReadDoneMarker(dir, job);
+    ASSERT_TRUE(marker.has_value());
+    EXPECT_EQ(marker->run_key, o.run_key);
+    EXPECT_EQ(marker->files.size(), 2u);
+  }
+  o.resume = true;
+  auto same = RunBatch(jobs, per_frame(true, ""), o);
+  ASSERT_TRUE(same.ok());
+  EXPECT_EQ(same->skipped, 4u);
+  EXPECT_EQ(same->replaced, 0u);
+
+  // Another key, without overlays, frame 2 failing: every frame is replaced, no overlay stays,
+  // and the failed frame keeps nothing of the first run.
+  o.run_key = "model 2";
+  auto other = RunBatch(jobs, per_frame(false, "000002"), o);
+  ASSERT_TRUE(other.ok()) << other.status().ToString();
+  EXPECT_EQ(other->skipped, 0u);
+  EXPECT_EQ(other->replaced, 4u);
+  EXPECT_EQ(other->processed, 3u);
+  EXPECT_EQ(other->failed, 1u);
+  EXPECT_TRUE(fs::is_empty(dir / "sequences/00/overlays"));
+  EXPECT_FALSE(fs::exists(dir / "sequences/00/labels/000002.label"));
+  EXPECT_FALSE(fs::exists(DoneMarkerPath(dir, jobs[2])));
+  EXPECT_EQ(*io::ReadFile(dir / "sequences/00/labels/000001.label"), FakeBytes(jobs[1]) + "b");
+  EXPECT_TRUE(IsFrameDone(dir, jobs[1], "model 2"));
+
+  // A version-1 marker (before run keys) carries the empty key.
+  ASSERT_TRUE(io::WriteFileAtomic(DoneMarkerPath(dir, jobs[0]),
+                                  "ul_done 1\n" + std::to_string(FakeBytes(jobs[0]).size() + 1) +
+                                      " sequences/00/labels/000000.label\n")
+                  .ok());
+  EXPECT_TRUE(IsFrameDone(dir, jobs[0]));
+  EXPECT_FALSE(IsFrameDone(dir, jobs[0], "model 2"));
+  EXPECT_EQ(ReadDoneMarker(dir, jobs[0])->run_key, "");
+  // A marker whose key line is missing does not parse.
+  ASSERT_TRUE(io::WriteFileAtomic(DoneMarkerPath(dir, jobs[3]), "ul_done 2\n12 x.label\n").ok());
+  EXPECT_FALSE(ReadDoneMarker(dir, jobs[3]).has_value());
+
+  o.run_key = "two\nlines";
+  EXPECT_EQ(RunBatch(jobs, per_frame(false, ""), o).status().code(), ErrorCode::kInvalidArgument);
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace ul::pipeline
