@@ -6,6 +6,7 @@
 #include <cstdio>
 
 #include "apps/command_registry.h"
+#include "engine/io/atomic_file.h"
 #include "engine/label/labeller.h"
 #include "engine/label/pairwise_tuning.h"
 
@@ -50,7 +51,12 @@ void ChoosePairwiseWeights(const LabelArgs& a, label::LabelConfig* config) {
 }
 
 int RunLabel(const LabelArgs& a) {
-  learn::TrainedModel model = ValueOrThrow(learn::LoadModel(a.model));
+  uint64_t model_checksum = 0;  // the file's, for labelling.json; its bytes are freed before labelling
+  learn::TrainedModel model = [&] {
+    const std::string bytes = ValueOrThrow(io::ReadFile(a.model));
+    model_checksum = learn::ModelFileChecksum(bytes);
+    return ValueOrThrow(learn::ParseModel(bytes, a.model));
+  }();
   label::LabelConfig config;
   config.window = a.window;
   config.history = a.history;
@@ -68,6 +74,7 @@ int RunLabel(const LabelArgs& a) {
   run.batch.threads = a.threads;
   run.batch.resume = a.resume;
   run.model_path = a.model;
+  run.model_checksum = model_checksum;
   run.batch.progress = a.progress == "off"     ? pipeline::ProgressMode::kOff
                        : a.progress == "plain" ? pipeline::ProgressMode::kPlain
                        : a.progress == "terminal" ? pipeline::ProgressMode::kTerminal

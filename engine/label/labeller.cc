@@ -564,7 +564,7 @@ Result<LabelSummary> LabelDataset(const Labeller& labeller, const fs::path& data
   // with another model or other settings then makes the frames again (the run key).
   eval::LabellingRecord record;
   record.model_path = options.model_path;
-  record.model_checksum = learn::ModelChecksum(labeller.model());
+  record.model_checksum = options.model_checksum ? *options.model_checksum : learn::ModelChecksum(labeller.model());
   record.class_map = labeller.class_map().name();
   for (int k = 0; k < labeller.class_map().num_classes(); ++k) {
     record.class_names.push_back(labeller.class_map().class_name(k));

@@ -193,6 +193,10 @@ struct LabelRunOptions {
   std::optional<std::vector<std::string>> sequences;
   pipeline::BatchOptions batch;  ///< out_dir, threads, resume, progress (run_key: set by LabelDataset)
   std::string model_path;        ///< recorded in each sequence's labelling.json (informative)
+  /// The model file's checksum (learn::ModelFileChecksum of the bytes the labeller's model was
+  /// parsed from); unset: learn::ModelChecksum of the labeller's model, which serialises it and
+  /// includes a --kernel override in the model's config.
+  std::optional<uint64_t> model_checksum;
 };
 
 /// Every kCoveragePointStride-th in-view point of a frame is measured for FrameResult::coverage:

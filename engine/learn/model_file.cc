@@ -206,12 +206,14 @@ std::string internal::SerializeModelAsVersion(const TrainedModel& m, uint32_t ve
   return file;
 }
 
-uint64_t ModelChecksum(const TrainedModel& model) {
-  const std::string file = SerializeModel(model);
+uint64_t ModelFileChecksum(std::string_view file_bytes) {
   uint64_t checksum = 0;
-  std::memcpy(&checksum, file.data() + kHeaderBytes - sizeof(checksum), sizeof(checksum));  // bytes 20-27
+  if (file_bytes.size() < kHeaderBytes) return 0;
+  std::memcpy(&checksum, file_bytes.data() + kHeaderBytes - sizeof(checksum), sizeof(checksum));  // bytes 20-27
   return checksum;
 }
+
+uint64_t ModelChecksum(const TrainedModel& model) { return ModelFileChecksum(SerializeModel(model)); }
 
 Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where) {
   if (bytes.size() < kHeaderBytes) {

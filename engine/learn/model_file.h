@@ -75,8 +75,11 @@ Result<TrainedModel> ParseModel(std::string_view bytes, const std::string& where
 
 /// FNV-1a 64 of the model's payload in the current format: the checksum in the header of a file
 /// SaveModel writes from it (equal to a loaded file's own for a current-format file).
-/// Serialises the model (~0.1 s for a 36 MB model).
+/// Serialises the model (~0.35 s for a 36 MB model).
 uint64_t ModelChecksum(const TrainedModel& model);
+/// The checksum in the header of a model file's bytes (bytes 20-27), which ParseModel has
+/// accepted: free, where ModelChecksum serialises.
+uint64_t ModelFileChecksum(std::string_view file_bytes);
 
 /// Atomic write (engine/io/atomic_file.h).
 Status SaveModel(const TrainedModel& model, const std::filesystem::path& path);
