@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <set>
@@ -259,6 +260,25 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
   ASSERT_TRUE(failures.ok()) << failures.status().ToString();
   EXPECT_TRUE(Contains(*failures, "000001")) << *failures;
   EXPECT_TRUE(fs::exists(out / "sequences" / "01" / "labels" / "000002.label"));
+  // labelling.json names the model file by its own header checksum (bytes 20-27), and the kernel
+  // that ran; a --kernel override changes the settings, not the model's checksum.
+  const std::string model_file = *io::ReadFile(model);
+  char header_checksum[17];
+  uint64_t checksum = 0;
+  std::memcpy(&checksum, model_file.data() + 20, 8);
+  std::snprintf(header_checksum, sizeof(header_checksum), "%016llx", static_cast<unsigned long long>(checksum));
+  const json record = json::parse(*io::ReadFile(out / "sequences" / "01" / "labelling.json"));
+  EXPECT_EQ(record["model"]["checksum"], header_checksum);
+  EXPECT_EQ(record["model"]["path"], model);
+  EXPECT_EQ(record["settings"]["kernel"], "sparse_exact");
+  const fs::path kernel_out = dir / "out_bailout";
+  run = RunCli({"label", "--model", model, "--data", city, "--sequences", "01", "--out", kernel_out.string(),
+                "--kernel", "simd_bailout", "--progress", "off"});
+  EXPECT_EQ(run.exit_code, 3) << run.output;
+  const json kernel_record = json::parse(*io::ReadFile(kernel_out / "sequences" / "01" / "labelling.json"));
+  EXPECT_EQ(kernel_record["model"]["checksum"], header_checksum);
+  EXPECT_EQ(kernel_record["settings"]["kernel"], "simd_bailout");
+  EXPECT_NE(kernel_record["run_key"], record["run_key"]);
 
   run = RunCli({"eval", "--pred", out.string(), "--data", city, "--sequences", "01", "--classmap",
                 "paper7", "--json", (dir / "eval.json").string()});
