@@ -13,7 +13,6 @@
 #include "engine/eval/labelling_record.h"
 #include "engine/eval/output_layout.h"
 #include "engine/eval/patch_records.h"
-#include "engine/io/atomic_file.h"
 #include "engine/io/label_file.h"
 #include "engine/learn/frame_classification.h"
 #include "engine/learn/scene_frames.h"
@@ -560,8 +559,8 @@ Result<LabelSummary> LabelDataset(const Labeller& labeller, const fs::path& data
       jobs.push_back(std::move(job));
     }
   }
-  // What makes these outputs, recorded per sequence before any frame is written: a resume
-  // with another model or other settings then makes the frames again (the run key).
+  // What makes these outputs, recorded per sequence before any frame is written (the runner's
+  // run files): a resume with another model or other settings then makes the frames again.
   eval::LabellingRecord record;
   record.model_path = options.model_path;
   record.model_checksum = options.model_checksum ? *options.model_checksum : learn::ModelChecksum(labeller.model());
@@ -575,7 +574,7 @@ Result<LabelSummary> LabelDataset(const Labeller& labeller, const fs::path& data
   batch.run_key = record.RunKey();
   const std::string record_json = eval::LabellingRecordJson(record);
   for (const std::string& name : names) {
-    UL_RETURN_IF_ERROR(io::WriteFileAtomic(eval::LabellingRecordPath(batch.out_dir, name), record_json));
+    batch.run_files.push_back({eval::LabellingRecordPath({}, name), record_json});  // relative to OUT
   }
   batch.context_frames = std::max(0, labeller.config().window - 1);
   batch.lookahead = labeller.lookahead();

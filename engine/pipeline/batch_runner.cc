@@ -4,7 +4,9 @@
 // progress (batch_runner.h).
 #include "engine/pipeline/batch_runner.h"
 
+#include <fcntl.h>
 #include <signal.h>
+#include <sys/file.h>
 #include <tbb/parallel_pipeline.h>
 #include <tbb/task_arena.h>
 #include <unistd.h>
@@ -15,6 +17,7 @@
 #include <charconv>
 #include <chrono>
 #include <condition_variable>
+#include <cstring>
 #include <deque>
 #include <exception>
 #include <limits>
@@ -71,6 +74,37 @@ bool IsFrameDone(const fs::path& out_dir, const FrameJob& job, const std::string
     if (ec || size != bytes) return false;
   }
   return true;
+}
+
+Result<OutDirLock> OutDirLock::Acquire(const fs::path& out_dir) {
+  const fs::path path = out_dir / ".ul_lock";
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    return Status(ErrorCode::kIoError, "cannot open the lock file '" + path.string() + "': " + std::strerror(errno));
+  }
+  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+    const int error = errno;
+    char holder[32] = {0};
+    const ssize_t n = ::pread(fd, holder, sizeof(holder) - 1, 0);
+    ::close(fd);
+    if (error == EWOULDBLOCK) {
+      std::string pid = n > 0 ? std::string(holder, static_cast<size_t>(n)) : "";
+      while (!pid.empty() && (pid.back() == '\n' || pid.back() == ' ')) pid.pop_back();
+      return Status(ErrorCode::kIoError, "'" + out_dir.string() + "' is being written by another run" +
+                                             (pid.empty() ? "" : " (pid " + pid + ")") +
+                                             ": wait for it to end, or write into another folder");
+    }
+    return Status(ErrorCode::kIoError, "cannot lock '" + path.string() + "': " + std::strerror(error));
+  }
+  const std::string pid = std::to_string(::getpid()) + "\n";
+  if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, pid.data(), pid.size(), 0) != static_cast<ssize_t>(pid.size())) {
+    // Only the message of a later, refused run loses the pid; the lock holds.
+  }
+  return OutDirLock(fd);
+}
+
+OutDirLock::~OutDirLock() {
+  if (fd_ >= 0) ::close(fd_);
 }
 
 namespace {
@@ -340,6 +374,7 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
     return Status(ErrorCode::kIoError,
                   "RunBatch: cannot create '" + options.out_dir.string() + "': " + ec.message());
   }
+  UL_ASSIGN_OR_RETURN(const OutDirLock lock, OutDirLock::Acquire(options.out_dir));
   const auto start = Clock::now();
 
   // Plan: which jobs run, which only feed context to a later one.
@@ -373,6 +408,9 @@ Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
     if (plan[i] == Plan::kRun && RemoveOtherRunsOutputs(options.out_dir, jobs[i], options.run_key)) {
       ++summary.replaced;
     }
+  }
+  for (const OutputFile& file : options.run_files) {
+    UL_RETURN_IF_ERROR(io::WriteFileAtomic(options.out_dir / file.relative_path, file.bytes));
   }
   if (summary.replaced > 0 && options.progress != ProgressMode::kOff && options.progress_stream) {
     std::fprintf(options.progress_stream,

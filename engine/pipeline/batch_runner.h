@@ -76,6 +76,10 @@ struct BatchOptions {
   /// run whose marker has another key loses that marker and the files it lists before it runs.
   /// One line of text (no newline).
   std::string run_key;
+  /// Files that describe the run as a whole (`urbanlabel label`: each sequence's
+  /// labelling.json), written atomically once the run holds OUT and has removed other runs'
+  /// outputs, before any frame's.
+  std::vector<OutputFile> run_files;
   /// With resume: for each frame to redo, also recompute (context_only) up to this many done
   /// frames before it in its sequence, so an emit stage with a window sees the same history as
   /// in an uninterrupted run. 0: none.
@@ -134,8 +138,9 @@ struct FrameStages {
 
 /// Runs the jobs (grouped by sequence, frames in order: the caller's order is kept). A job whose
 /// compute or emit returns an error (or throws) is recorded in failures and skipped; the run
-/// carries on. Fails only for a bad request (empty out_dir, duplicate job, threads < 0) or when
-/// an output cannot be written (disk full: continuing would fail every frame).
+/// carries on. Fails only for a bad request (empty out_dir, duplicate job, threads < 0), when
+/// another run holds OUT (OutDirLock), or when an output cannot be written (disk full:
+/// continuing would fail every frame).
 /// Outputs do not depend on `threads` or `tokens`.
 Result<BatchSummary> RunBatchErased(const std::vector<FrameJob>& jobs,
                                     const ErasedFrameStages& stages, const BatchOptions& options);
@@ -164,6 +169,23 @@ Result<BatchSummary> RunBatch(const std::vector<FrameJob>& jobs, FrameStages<T> 
 Result<BatchSummary> RunBatch(const std::vector<FrameJob>& jobs,
                               std::function<Result<FrameOutputs>(const FrameJob&)> per_frame,
                               const BatchOptions& options);
+
+/// Holds OUT for one run: an exclusive flock on OUT/.ul_lock (which names the holder's pid), so
+/// that two runs never write the same folder at once; the lock goes with the process, however it
+/// ends. RunBatch takes it itself.
+class OutDirLock {
+ public:
+  /// kIoError when another run holds OUT (naming its pid) or the lock file cannot be opened.
+  static Result<OutDirLock> Acquire(const std::filesystem::path& out_dir);
+  OutDirLock(OutDirLock&& other) noexcept : fd_(other.fd_) { other.fd_ = -1; }
+  OutDirLock& operator=(OutDirLock&&) = delete;
+  OutDirLock(const OutDirLock&) = delete;
+  ~OutDirLock();
+
+ private:
+  explicit OutDirLock(int fd) : fd_(fd) {}
+  int fd_ = -1;
+};
 
 /// OUT/.ul_done/<seq>/<frame>.done
 std::filesystem::path DoneMarkerPath(const std::filesystem::path& out_dir, const FrameJob& job);

@@ -587,5 +587,37 @@ TEST(BatchRunnerTest, RunKeyDecidesWhatIsDoneAndOtherRunsOutputsAreReplaced) {
   fs::remove_all(dir);
 }
 
+// One run at a time per OUT: while another holds it (here a lock taken in this process, which
+// flock treats as another holder), RunBatch refuses with the holder's pid and writes nothing;
+// once released, the run goes ahead, writing its run files before the frames.
+TEST(BatchRunnerTest, AnotherRunHoldingOutIsRefused) {
+  const fs::path dir = testing::MakeTempDir("runner_lock");
+  const auto jobs = MakeJobs(1, 3);
+  BatchOptions o = Options(dir, 1);
+  o.run_files.push_back({"sequences/00/run.json", "{}\n"});
+  const auto per_frame = [](const FrameJob& job) -> Result<FrameOutputs> {
+    FrameOutputs out;
+    out.files.push_back({fs::path("sequences") / job.sequence / "labels" / (job.frame + ".label"), FakeBytes(job)});
+    return out;
+  };
+  {
+    auto held = OutDirLock::Acquire(dir);
+    ASSERT_TRUE(held.ok()) << held.status().ToString();
+    auto refused = RunBatch(jobs, per_frame, o);
+    ASSERT_FALSE(refused.ok());
+    EXPECT_EQ(refused.status().code(), ErrorCode::kIoError);
+    EXPECT_NE(refused.status().message().find("is being written by another run (pid " + std::to_string(::getpid()) + ")"),
+              std::string::npos)
+        << refused.status().message();
+    EXPECT_FALSE(fs::exists(dir / "sequences"));
+  }
+  auto ran = RunBatch(jobs, per_frame, o);
+  ASSERT_TRUE(ran.ok()) << ran.status().ToString();
+  EXPECT_EQ(ran->processed, 3u);
+  EXPECT_EQ(*io::ReadFile(dir / "sequences/00/run.json"), "{}\n");
+  EXPECT_TRUE(OutDirLock::Acquire(dir).ok());  // released when the run ended
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace ul::pipeline
