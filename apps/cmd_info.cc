@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -203,8 +204,17 @@ int RunInfo(const InfoArgs& args) {
     }
     const io::SequenceSummary summary = io::SummarizeSequence(*seq, *class_map, options);
     PrintSequence(summary, *class_map);
+    json seq_json = SequenceJson(summary, *class_map);
+    if (summary.labelled_frames > 0 && seq->size() > 0) {
+      // The class map claims nothing of the first frame: most likely the wrong one (train refuses it).
+      const std::filesystem::path first = seq->LabelPath(0);
+      if (const auto mismatch = io::ClassMapMismatch(*class_map, std::span(&first, 1))) {
+        std::printf("  %-18s %s\n", "class map check", mismatch->c_str());
+        seq_json["class_map_check"] = *mismatch;
+      }
+    }
     std::fflush(stdout);
-    doc["sequences"].push_back(SequenceJson(summary, *class_map));
+    doc["sequences"].push_back(std::move(seq_json));
     bad_frames += summary.bad_frames.size();
     total_frames += summary.num_frames;
   }

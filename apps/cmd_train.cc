@@ -6,13 +6,11 @@
 #include <CLI/CLI.hpp>
 
 #include <chrono>
-#include <cstring>
 #include <cstdio>
 #include <filesystem>
 
 #include "apps/command_registry.h"
 #include "apps/frontend_data.h"
-#include "engine/io/atomic_file.h"
 #include "engine/io/classmap.h"
 #include "engine/io/dataset.h"
 #include "engine/label/pairwise_tuning.h"
@@ -41,39 +39,15 @@ void Progress(const TrainArgs& args, std::string_view msg) {
 }
 
 // The training sequences' frames through the front end with `frontend` settings.
-// Before the front end (minutes on a long drive): the first label file of each sequence must
-// hold points that `class_map` claims, else it is the wrong class map (a synthetic city's paper7
-// ids under the default semantickitti one) and training would end in "no exemplars".
+// Before the front end (minutes on a long drive): a class map that claims none of the first
+// frames' labelled points is the wrong one (a synthetic city's paper7 ids under the default
+// semantickitti), and training would end in "no exemplars".
 void CheckClassMapClaimsLabels(const io::Dataset& dataset, const io::ClassMap& class_map) {
-  std::vector<uint32_t> raw;  // the sampled files' labels, one after another
-  std::string sampled;
+  std::vector<std::filesystem::path> first_labels;
   for (const auto& seq : dataset.sequences()) {
-    if (seq.size() == 0 || sampled.size() > 400) continue;
-    const auto bytes = io::ReadFile(seq.LabelPath(0));
-    if (!bytes.ok() || bytes->size() % 4 != 0) continue;  // the front end reports it, naming the frame
-    raw.resize(raw.size() + bytes->size() / 4);
-    std::memcpy(raw.data() + raw.size() - bytes->size() / 4, bytes->data(), bytes->size());
-    sampled += (sampled.empty() ? "" : ", ") + seq.LabelPath(0).string();
+    if (seq.size() > 0 && first_labels.size() < 8) first_labels.push_back(seq.LabelPath(0));
   }
-  const io::LabelClaims claims = io::ClaimsOfLabels(class_map, raw);
-  if (claims.labelled == 0 || claims.claimed > 0) return;
-  std::string ids;
-  for (size_t i = 0; i < claims.unclaimed_ids.size() && i < 12; ++i) {
-    ids += (i ? ", " : "") + std::to_string(claims.unclaimed_ids[i]);
-  }
-  if (claims.unclaimed_ids.size() > 12) ids += ", ...";
-  std::string message = "class map '" + class_map.name() + "' claims none of the " + std::to_string(claims.labelled) +
-                        " labelled points of " + sampled + " (their ids: " + ids + ")";
-  for (const char* other : {"semantickitti", "paper7"}) {
-    auto candidate = io::ClassMap::Load(other);
-    if (other == class_map.name() || !candidate.ok()) continue;
-    const io::LabelClaims c = io::ClaimsOfLabels(*candidate, raw);
-    if (c.claimed * 2 > c.labelled) {
-      throw CommandError{message + "; class map '" + other + "' claims " + std::to_string(100 * c.claimed / c.labelled) +
-                         "% of them: pass --classmap " + other};
-    }
-  }
-  throw CommandError{message + "; pass --classmap with the map the labels were made for"};
+  if (const auto mismatch = io::ClassMapMismatch(class_map, first_labels)) throw CommandError{*mismatch};
 }
 
 std::vector<learn::TrainingFrame> TrainingFrames(const TrainArgs& args, const io::ClassMap& class_map,

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -188,6 +189,41 @@ LabelClaims ClaimsOfLabels(const ClassMap& class_map, std::span<const uint32_t> 
     if (unclaimed[id]) claims.unclaimed_ids.push_back(id);
   }
   return claims;
+}
+
+std::vector<std::string> ShippedClassMapNames() { return {"semantickitti", "paper7"}; }
+
+std::optional<std::string> ClassMapMismatch(const ClassMap& class_map, std::span<const fs::path> label_files) {
+  std::vector<uint32_t> raw;  // the files' labels, one after another
+  std::string read;
+  for (const fs::path& file : label_files) {
+    const auto bytes = ReadFile(file);
+    if (!bytes.ok() || bytes->size() % 4 != 0) continue;
+    const size_t n = bytes->size() / 4;
+    raw.resize(raw.size() + n);
+    std::memcpy(raw.data() + raw.size() - n, bytes->data(), bytes->size());
+    read += (read.empty() ? "" : ", ") + file.string();
+  }
+  const LabelClaims claims = ClaimsOfLabels(class_map, raw);
+  if (claims.labelled == 0 || claims.claimed > 0) return std::nullopt;
+  std::string ids;
+  for (size_t i = 0; i < claims.unclaimed_ids.size() && i < 12; ++i) {
+    ids += (i ? ", " : "") + std::to_string(claims.unclaimed_ids[i]);
+  }
+  if (claims.unclaimed_ids.size() > 12) ids += ", ...";
+  const std::string problem = "class map '" + class_map.name() + "' claims none of the " +
+                              std::to_string(claims.labelled) + " labelled points of " + read + " (their ids: " +
+                              ids + ")";
+  for (const std::string& other : ShippedClassMapNames()) {
+    auto candidate = ClassMap::Load(other);
+    if (other == class_map.name() || !candidate.ok()) continue;
+    const LabelClaims c = ClaimsOfLabels(*candidate, raw);
+    if (c.claimed * 2 > c.labelled) {
+      return problem + "; class map '" + other + "' claims " + std::to_string(100 * c.claimed / c.labelled) +
+             "% of them: pass --classmap " + other;
+    }
+  }
+  return problem + "; pass --classmap with the map the labels were made for";
 }
 
 Result<fs::path> ResolveClassMapPath(std::string_view name_or_path) {

@@ -84,6 +84,18 @@ struct LabelClaims {
 };
 LabelClaims ClaimsOfLabels(const ClassMap& class_map, std::span<const uint32_t> raw_labels);
 
+/// The class maps shipped in data/classmaps, by name.
+std::vector<std::string> ShippedClassMapNames();
+
+/// When `class_map` claims none of the labelled points of `label_files` (.label files, read
+/// whole; unreadable ones are skipped, their readers report them): what is wrong, with the ids
+/// seen and a shipped class map that claims more than half of them ("class map 'semantickitti'
+/// claims none of the 125,764 labelled points of F (their ids: 1, 2, 3); class map 'paper7'
+/// claims 100% of them: pass --classmap paper7"). nullopt when it claims some, or nothing is
+/// labelled. `train` refuses to start with it; `info` prints it.
+std::optional<std::string> ClassMapMismatch(const ClassMap& class_map,
+                                            std::span<const std::filesystem::path> label_files);
+
 /// Finds the file of a class map. A value containing '/' or ending in ".json" is a path, used as
 /// is. A bare name resolves to classmaps/<name>.json under, in order: $UL_DATA_DIR,
 /// UL_SOURCE_DIR "/data" (the source tree this was built from), and <folder of the running

@@ -215,6 +215,11 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
   EXPECT_TRUE(Contains(run.output, "class map 'semantickitti' claims none of the")) << run.output;
   EXPECT_TRUE(Contains(run.output, "class map 'paper7' claims 100% of them: pass --classmap paper7")) << run.output;
   EXPECT_FALSE(fs::exists(model));
+  run = RunCli({"info", city, "--sequences", "00"});  // info says the same, and goes on
+  EXPECT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, "class map check    class map 'semantickitti' claims none")) << run.output;
+  run = RunCli({"info", city, "--sequences", "00", "--classmap", "paper7"});
+  EXPECT_FALSE(Contains(run.output, "class map check")) << run.output;
   run = RunCli({"train", "--data", city, "--sequences", "00", "--classmap", "paper7", "--out", model,
                 "--quiet"});
   ASSERT_EQ(run.exit_code, 0) << run.output;

@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include "engine/io/atomic_file.h"
 #include "tests/engine/io/fake_kitti.h"
 #include "tests/testing/shared_data.h"
 
@@ -74,6 +75,38 @@ TEST(ClassMapTest, ClaimsOfLabelsCountsLabelledAndClaimedPoints) {
   const LabelClaims none = ClaimsOfLabels(*kitti, std::vector<uint32_t>{0, 0, 1u << 16});
   EXPECT_EQ(none.labelled, 0u);
   EXPECT_TRUE(none.unclaimed_ids.empty());
+}
+
+// A class map that claims nothing of some label files is named as the wrong one, with the ids
+// seen and the shipped map that fits; one that claims some, or unlabelled files, pass.
+TEST(ClassMapTest, MismatchNamesTheIdsAndTheMapThatFits) {
+  const fs::path dir = MakeTempDir("classmap_mismatch");
+  const auto write = [&](const std::string& name, const std::vector<uint32_t>& labels) {
+    const fs::path path = dir / name;
+    EXPECT_TRUE(WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(labels.data()),
+                                                       labels.size() * 4))
+                    .ok());
+    return path;
+  };
+  const std::vector<fs::path> city = {write("city.label", {0, 1, 2, 2, 7, 0, 5})};
+  const std::vector<fs::path> kitti = {write("kitti.label", {0, 40, 48, (2u << 16) | 10u, 70})};
+  const std::vector<fs::path> blank = {write("blank.label", {0, 0, 0}), dir / "missing.label"};
+  auto semantickitti = ClassMap::Load("semantickitti");
+  auto paper7 = ClassMap::Load("paper7");
+  ASSERT_TRUE(semantickitti.ok() && paper7.ok());
+  const auto wrong = ClassMapMismatch(*semantickitti, city);
+  ASSERT_TRUE(wrong.has_value());
+  EXPECT_NE(wrong->find("class map 'semantickitti' claims none of the 5 labelled points of " + city[0].string() +
+                        " (their ids: 1, 2, 5, 7); class map 'paper7' claims 100% of them: pass --classmap paper7"),
+            std::string::npos)
+      << *wrong;
+  EXPECT_FALSE(ClassMapMismatch(*paper7, city).has_value());
+  const auto other_way = ClassMapMismatch(*paper7, kitti);
+  ASSERT_TRUE(other_way.has_value());
+  EXPECT_NE(other_way->find("pass --classmap semantickitti"), std::string::npos) << *other_way;
+  EXPECT_FALSE(ClassMapMismatch(*semantickitti, kitti).has_value());
+  EXPECT_FALSE(ClassMapMismatch(*semantickitti, blank).has_value());
+  fs::remove_all(dir);
 }
 
 TEST(ClassMapTest, Paper7HasTableOnesClasses) {
