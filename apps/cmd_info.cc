@@ -245,16 +245,22 @@ int RunInfo(const InfoArgs& args) {
 
 // The model file's summary: printed, and as JSON with --json.
 int RunModelInfo(const InfoArgs& args) {
-  auto model = learn::LoadModel(args.model);
+  const auto file_bytes = io::ReadFile(args.model);
+  if (!file_bytes.ok()) throw CommandError{file_bytes.status().message()};
+  auto model = learn::ParseModel(*file_bytes, args.model);
   if (!model.ok()) throw CommandError{model.status().message()};
+  char checksum[17];  // as labelling.json names the model
+  std::snprintf(checksum, sizeof(checksum), "%016llx",
+                static_cast<unsigned long long>(learn::ModelFileChecksum(*file_bytes)));
   const learn::TrainedModel& m = *model;
   const auto& e = m.exemplar_model.exemplars;
   const size_t K = m.class_names.size();
   const std::vector<size_t> exemplars = learn::ExemplarsPerClass(e, K);
   const bool counts = m.labelled_patches.size() == K;
   const uint64_t bytes = std::filesystem::file_size(args.model);
-  std::printf("model %s: %.1f MB, %s\n", args.model.c_str(), static_cast<double>(bytes) / 1e6,
-              counts ? "format 3" : "format 2 (no labelled-patch counts: `train --extend` needs a retrained model)");
+  std::printf("model %s: %.1f MB, %s, checksum %s\n", args.model.c_str(), static_cast<double>(bytes) / 1e6,
+              counts ? "format 3" : "format 2 (no labelled-patch counts: `train --extend` needs a retrained model)",
+              checksum);
   std::printf("classes (class map %s):\n  %-20s %8s %17s %10s\n", m.class_map_name.c_str(), "class", "prior",
               "labelled patches", "exemplars");
   json classes = json::array();
@@ -298,6 +304,7 @@ int RunModelInfo(const InfoArgs& args) {
   if (!args.json_path.empty()) {
     json doc = {{"model", args.model},
                 {"bytes", bytes},
+                {"checksum", checksum},
                 {"extendable", counts},
                 {"class_map", m.class_map_name},
                 {"classes", classes},

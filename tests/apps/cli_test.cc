@@ -274,6 +274,9 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
   std::snprintf(header_checksum, sizeof(header_checksum), "%016llx", static_cast<unsigned long long>(checksum));
   const json record = json::parse(*io::ReadFile(out / "sequences" / "01" / "labelling.json"));
   EXPECT_EQ(record["model"]["checksum"], header_checksum);
+  run = RunCli({"info", "--model", model, "--json", (dir / "m.json").string()});  // the same checksum
+  EXPECT_TRUE(Contains(run.output, std::string("checksum ") + header_checksum)) << run.output;
+  EXPECT_EQ(json::parse(*io::ReadFile(dir / "m.json"))["checksum"], header_checksum);
   EXPECT_EQ(record["model"]["path"], model);
   EXPECT_EQ(record["settings"]["kernel"], "sparse_exact");
   const fs::path kernel_out = dir / "out_bailout";
