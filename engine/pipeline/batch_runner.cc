@@ -97,9 +97,9 @@ Result<OutDirLock> OutDirLock::Acquire(const fs::path& out_dir) {
     return Status(ErrorCode::kIoError, "cannot lock '" + path.string() + "': " + std::strerror(error));
   }
   const std::string pid = std::to_string(::getpid()) + "\n";
-  if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, pid.data(), pid.size(), 0) != static_cast<ssize_t>(pid.size())) {
-    // Only the message of a later, refused run loses the pid; the lock holds.
-  }
+  const bool named = ::ftruncate(fd, 0) == 0 &&
+                     ::pwrite(fd, pid.data(), pid.size(), 0) == static_cast<ssize_t>(pid.size());
+  (void)named;  // the pid only serves a later, refused run's message: the lock holds without it
   return OutDirLock(fd);
 }
 
