@@ -61,6 +61,8 @@ int RunLabel(const LabelArgs& a) {
   config.window = a.window;
   config.history = a.history;
   config.mode = *label::ParseWindowMode(a.mode);  // CLI11 checked the name
+  std::fprintf(stderr, "label: model %s (checksum %016llx), recorded with the settings in OUT/sequences/<seq>/labelling.json\n",
+               a.model.c_str(), static_cast<unsigned long long>(model_checksum));
   ChoosePairwiseWeights(a, &config);
   config.kernel = a.kernel;
   config.overlays = a.overlays;
