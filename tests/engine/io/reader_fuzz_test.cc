@@ -13,6 +13,7 @@
 #include <random>
 #include <string>
 
+#include "engine/eval/labelling_record.h"
 #include "engine/eval/patch_records.h"
 #include "engine/eval/timings.h"
 #include "engine/frontend/frontend.h"
@@ -223,6 +224,15 @@ TEST(ReaderFuzzTest, EvalAndResumeFilesDecodeOrFail) {
   job.frame = "000001";
   ::ul::testing::WriteText(dir / "out" / "sequences" / "00" / "labels" / "000001.label", "abcd");
   const std::string marker = "ul_done 1\n4 sequences/00/labels/000001.label\n";
+  const std::string key = "model 0123456789abcdef settings fedcba9876543210";
+  const std::string keyed_marker = "ul_done 2\nkey " + key + "\n4 sequences/00/labels/000001.label\n";
+  eval::LabellingRecord record;
+  record.model_path = "m.ulm";
+  record.class_map = "paper7";
+  record.class_names = {"grass"};
+  record.output_ids = {1};
+  record.settings_json = R"({"window":3,"overlays":true})";
+  const std::string record_json = eval::LabellingRecordJson(record);
   std::mt19937 rng(14);
   for (int iter = 0; iter < 300; ++iter) {
     // Damage the checksum sees, and damage behind a checksum made to match (a file written
@@ -250,6 +260,21 @@ TEST(ReaderFuzzTest, EvalAndResumeFilesDecodeOrFail) {
     if (pipeline::IsFrameDone(dir / "out", job)) {
       const std::string whole = m.back() == '\n' ? m : m + "\n";
       EXPECT_TRUE(whole == marker || whole == "ul_done 1\n") << m;
+    }
+    // The same for a keyed marker, and it is done only for its own key.
+    const std::string k = Mutate(keyed_marker, &rng, true);
+    ::ul::testing::WriteText(pipeline::DoneMarkerPath(dir / "out", job), k);
+    if (pipeline::IsFrameDone(dir / "out", job, key)) {
+      const std::string whole = k.back() == '\n' ? k : k + "\n";
+      EXPECT_TRUE(whole == keyed_marker || whole == "ul_done 2\nkey " + key + "\n") << k;
+    }
+    // A damaged labelling.json reads back whole or fails naming the file.
+    ::ul::testing::WriteText(eval::LabellingRecordPath(dir / "out", "00"), Mutate(record_json, &rng, true));
+    const auto read_record = eval::ReadLabellingRecord(dir / "out", "00");
+    if (!read_record.ok()) {
+      EXPECT_TRUE(Contains(read_record.status().message(), "labelling.json")) << read_record.status().message();
+    } else if (read_record->has_value()) {
+      EXPECT_EQ((*read_record)->RunKey(), record.RunKey());
     }
   }
   fs::remove_all(dir);
