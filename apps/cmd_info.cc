@@ -4,6 +4,7 @@
 // map, calibration sanity checks. Bad frames are listed and the rest carries on (exit 1 at the end).
 // `urbanlabel info --model M`: what a model file holds (classes, priors, exemplars, vocabulary,
 // quantiser, kernel, front-end settings, the MRF weights label will use).
+// `urbanlabel info --pred OUT`: where an OUT of `label` stands (engine/eval/output_status.h).
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
@@ -15,6 +16,8 @@
 #include <vector>
 
 #include "apps/command_registry.h"
+#include "engine/eval/labelling_record.h"
+#include "engine/eval/output_status.h"
 #include "engine/io/atomic_file.h"
 #include "engine/io/classmap.h"
 #include "engine/io/dataset.h"
@@ -31,6 +34,8 @@ using nlohmann::json;
 struct InfoArgs {
   std::string root;
   std::string model;
+  std::string pred;  // an OUT of `label`
+  std::string data;  // with --pred: the dataset, for the frames to do
   std::vector<std::string> sequences;
   std::string classmap = "semantickitti";
   std::string json_path;
@@ -324,6 +329,48 @@ int RunModelInfo(const InfoArgs& args) {
   return 0;
 }
 
+// Where an OUT of `label` stands: per sequence the labelling that made it, frames done, frames
+// holding something else, the last run's failures; and whether a run writes it now.
+int RunPredInfo(const InfoArgs& args) {
+  const eval::OutputStatus status = ValueOrThrow(eval::ReadOutputStatus(args.pred, args.data, args.sequences));
+  std::printf("output '%s': %s\n", args.pred.c_str(),
+              status.writer ? ("being written now by a run (pid " + *status.writer + ")").c_str()
+                            : "no run is writing it");
+  json doc = {{"out", args.pred}, {"writer_pid", status.writer ? json(*status.writer) : json(nullptr)}};
+  doc["sequences"] = json::array();
+  for (const auto& s : status.sequences) {
+    std::string of = s.dataset_frames ? " of " + Grouped(*s.dataset_frames) : "";
+    std::printf("\nsequence %s: %s%s frames done, %s failed in the last run\n", s.sequence.c_str(),
+                Grouped(s.done).c_str(), of.c_str(), Grouped(s.failed).c_str());
+    json j = {{"sequence", s.sequence}, {"done", s.done}, {"other", s.other}, {"failed", s.failed},
+              {"dataset_frames", s.dataset_frames ? json(*s.dataset_frames) : json(nullptr)}};
+    if (s.record) {
+      const auto settings = json::parse(s.record->settings_json);
+      std::printf("  made by model %s (checksum %016llx), class map %s; window %d %s, lambda_s %g, lambda_t %g, "
+                  "%s, %s, %s%s\n",
+                  s.record->model_path.c_str(), static_cast<unsigned long long>(s.record->model_checksum),
+                  s.record->class_map.c_str(), settings.value("window", 0), settings.value("mode", "?").c_str(),
+                  settings.value("lambda_s", 0.0), settings.value("lambda_t", 0.0),
+                  settings.value("temporal_term", "?").c_str(), settings.value("patch_weight", "?").c_str(),
+                  settings.value("kernel", "?").c_str(), settings.value("overlays", false) ? ", overlays" : "");
+      j["labelling"] = json::parse(eval::LabellingRecordJson(*s.record));
+    } else {
+      std::printf("  no labelling.json (outputs of an urbanlabel before it): what made them is not recorded\n");
+    }
+    if (s.other > 0) {
+      std::printf("  %s frame(s) hold another labelling's outputs or miss a file: `label --resume` with this "
+                  "labelling's model and settings makes them again\n",
+                  Grouped(s.other).c_str());
+    }
+    doc["sequences"].push_back(std::move(j));
+  }
+  if (!args.json_path.empty()) {
+    ThrowIfError(io::WriteFileAtomic(args.json_path, doc.dump(2) + "\n"));
+    std::printf("summary written to %s\n", args.json_path.c_str());
+  }
+  return 0;
+}
+
 const CommandRegistrar kInfo(
     "info",
     "Summarise a KITTI-layout dataset (frames, points, camera view, labels, calibration checks) or, with --model, a "
@@ -334,9 +381,18 @@ const CommandRegistrar kInfo(
       auto* model = sub->add_option("--model", args->model,
                                     "Summarise this model file instead (classes, priors, exemplars, vocabulary, "
                                     "kernel, front end, MRF weights)");
+      auto* pred = sub->add_option("--pred", args->pred,
+                                   "Summarise this OUT folder of `label` instead: per sequence the labelling that "
+                                   "made it, frames done, the last run's failures, a run writing it now");
+      sub->add_option("--data", args->data, "With --pred: the dataset labelled, to count the frames to do")
+          ->needs(pred);
       root->excludes(model);
-      sub->callback([root, model] {
-        if (root->count() == 0 && model->count() == 0) throw CLI::RequiredError("root or --model");
+      root->excludes(pred);
+      model->excludes(pred);
+      sub->callback([root, model, pred] {
+        if (root->count() == 0 && model->count() == 0 && pred->count() == 0) {
+          throw CLI::RequiredError("root, --model or --pred");
+        }
       });
       sub->add_option("--sequences", args->sequences, "Only these sequences, e.g. 00,02")
           ->delimiter(',');
@@ -350,7 +406,10 @@ const CommandRegistrar kInfo(
       sub->add_option("--max-frames", args->max_frames,
                       "Summarise only the first N frames of each sequence; 0: all")
           ->capture_default_str();
-      return [args] { return args->model.empty() ? RunInfo(*args) : RunModelInfo(*args); };
+      return [args] {
+        if (!args->pred.empty()) return RunPredInfo(*args);
+        return args->model.empty() ? RunInfo(*args) : RunModelInfo(*args);
+      };
     });
 
 }  // namespace

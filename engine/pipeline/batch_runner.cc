@@ -76,6 +76,35 @@ bool IsFrameDone(const fs::path& out_dir, const FrameJob& job, const std::string
   return true;
 }
 
+namespace {
+
+// The pid a lock file names, without its newline.
+std::string LockHolderPid(int fd) {
+  char holder[32] = {0};
+  const ssize_t n = ::pread(fd, holder, sizeof(holder) - 1, 0);
+  std::string pid = n > 0 ? std::string(holder, static_cast<size_t>(n)) : "";
+  while (!pid.empty() && (pid.back() == '\n' || pid.back() == ' ')) pid.pop_back();
+  return pid;
+}
+
+}  // namespace
+
+std::optional<std::string> OutDirLock::Holder(const fs::path& out_dir) {
+  const int fd = ::open((out_dir / ".ul_lock").c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return std::nullopt;  // never locked
+  std::optional<std::string> holder;
+  if (::flock(fd, LOCK_SH | LOCK_NB) != 0) {
+    if (errno == EWOULDBLOCK) {
+      const std::string pid = LockHolderPid(fd);
+      holder = pid.empty() ? "?" : pid;
+    }
+  } else {
+    ::flock(fd, LOCK_UN);
+  }
+  ::close(fd);
+  return holder;
+}
+
 Result<OutDirLock> OutDirLock::Acquire(const fs::path& out_dir) {
   const fs::path path = out_dir / ".ul_lock";
   const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
@@ -84,12 +113,9 @@ Result<OutDirLock> OutDirLock::Acquire(const fs::path& out_dir) {
   }
   if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
     const int error = errno;
-    char holder[32] = {0};
-    const ssize_t n = ::pread(fd, holder, sizeof(holder) - 1, 0);
+    const std::string pid = LockHolderPid(fd);
     ::close(fd);
     if (error == EWOULDBLOCK) {
-      std::string pid = n > 0 ? std::string(holder, static_cast<size_t>(n)) : "";
-      while (!pid.empty() && (pid.back() == '\n' || pid.back() == ' ')) pid.pop_back();
       return Status(ErrorCode::kIoError, "'" + out_dir.string() + "' is being written by another run" +
                                              (pid.empty() ? "" : " (pid " + pid + ")") +
                                              ": wait for it to end, or write into another folder");

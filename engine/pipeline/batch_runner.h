@@ -177,6 +177,9 @@ class OutDirLock {
  public:
   /// kIoError when another run holds OUT (naming its pid) or the lock file cannot be opened.
   static Result<OutDirLock> Acquire(const std::filesystem::path& out_dir);
+  /// Whether a run holds OUT now: its pid as the lock file names it ("?" when it names none), or
+  /// nullopt. Probes with a shared lock released at once, so it never holds OUT up.
+  static std::optional<std::string> Holder(const std::filesystem::path& out_dir);
   OutDirLock(OutDirLock&& other) noexcept : fd_(other.fd_) { other.fd_ = -1; }
   OutDirLock& operator=(OutDirLock&&) = delete;
   OutDirLock(const OutDirLock&) = delete;

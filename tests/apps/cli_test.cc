@@ -279,6 +279,11 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
   EXPECT_EQ(json::parse(*io::ReadFile(dir / "m.json"))["checksum"], header_checksum);
   EXPECT_EQ(record["model"]["path"], model);
   EXPECT_EQ(record["settings"]["kernel"], "sparse_exact");
+  run = RunCli({"info", "--pred", out.string(), "--data", city, "--json", (dir / "pred.json").string()});
+  EXPECT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, "sequence 01: 3 of 4 frames done, 1 failed in the last run")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "made by model " + model)) << run.output;
+  EXPECT_EQ(json::parse(*io::ReadFile(dir / "pred.json"))["sequences"][0]["done"], 3);
   const fs::path kernel_out = dir / "out_bailout";
   run = RunCli({"label", "--model", model, "--data", city, "--sequences", "01", "--out", kernel_out.string(),
                 "--kernel", "simd_bailout", "--progress", "off"});
