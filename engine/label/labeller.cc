@@ -491,6 +491,11 @@ Result<pipeline::FrameOutputs> Labeller::EmitFrame(
   return out;
 }
 
+// A field added to one of these must also go into OutputSettingsJson (the run key).
+static_assert(sizeof(mrf::ScanMeshOptions) == 6 * sizeof(float), "ScanMeshOptions changed: update OutputSettingsJson");
+static_assert(sizeof(mrf::TemporalLinkOptions) == 3 * sizeof(float), "TemporalLinkOptions changed: update OutputSettingsJson");
+static_assert(sizeof(mrf::TrwsOptions) == 32, "TrwsOptions changed: update OutputSettingsJson");
+
 std::string Labeller::OutputSettingsJson() const {
   const LabelConfig& c = config_;
   nlohmann::ordered_json j;
