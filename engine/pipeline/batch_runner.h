@@ -11,8 +11,8 @@
 // exists with that size; --resume skips done frames, so a run killed at any instant and resumed
 // ends with the same bytes as an uninterrupted run. A frame made with another key is made again,
 // its old outputs removed first, so OUT never mixes two runs' settings. (Version-1 markers, with
-// no key line, carry the empty key.) OUT/failures.json (atomic) lists the
-// failed frames of the run in job order.
+// no key line, carry the empty key.) OUT/failures.json (atomic) lists the failed frames of the
+// run in job order. A run holds OUT/.ul_lock (OutDirLock) from start to end: one run per OUT.
 #pragma once
 
 #include <cstdio>
