@@ -40,15 +40,9 @@ struct EvalArgs {
 void ExportCsv(const EvalArgs& args, const io::ClassMap& classes) {
   std::vector<std::string> names;
   for (int c = 0; c < classes.num_classes(); ++c) names.push_back(classes.class_name(c));
-  const fs::path seq_root = fs::path(args.pred) / "sequences";
   std::error_code ec;
-  for (const auto& seq_entry : fs::directory_iterator(seq_root, ec)) {
-    const std::string seq = seq_entry.path().filename().string();
-    if (!args.sequences.empty() &&
-        std::find(args.sequences.begin(), args.sequences.end(), seq) == args.sequences.end()) {
-      continue;
-    }
-    for (const auto& entry : fs::directory_iterator(seq_entry.path() / "patches", ec)) {
+  for (const std::string& seq : eval::OutputSequences(args.pred, args.sequences)) {
+    for (const auto& entry : fs::directory_iterator(fs::path(args.pred) / "sequences" / seq / "patches", ec)) {
       if (entry.path().extension() != ".patches") continue;
       const auto table = ValueOrThrow(eval::ReadPatchRecords(entry.path()));
       ThrowIfError(io::WriteFileAtomic(fs::path(args.csv) / seq / (entry.path().stem().string() + ".csv"),
@@ -59,16 +53,8 @@ void ExportCsv(const EvalArgs& args, const io::ClassMap& classes) {
 
 // The records of the scored sequences that have one (OUT/sequences/<seq>/labelling.json).
 std::vector<std::pair<std::string, eval::LabellingRecord>> LabellingRecords(const EvalArgs& args) {
-  std::vector<std::string> seqs = args.sequences;
-  if (seqs.empty()) {
-    std::error_code ec;
-    for (const auto& e : fs::directory_iterator(fs::path(args.pred) / "sequences", ec)) {
-      if (e.is_directory()) seqs.push_back(e.path().filename().string());
-    }
-    std::sort(seqs.begin(), seqs.end());
-  }
   std::vector<std::pair<std::string, eval::LabellingRecord>> records;
-  for (const std::string& seq : seqs) {
+  for (const std::string& seq : eval::OutputSequences(args.pred, args.sequences)) {
     if (auto record = ValueOrThrow(eval::ReadLabellingRecord(args.pred, seq))) records.emplace_back(seq, *record);
   }
   return records;
@@ -104,14 +90,7 @@ io::ClassMap ChooseClassMap(const EvalArgs& args,
 int RunEval(const EvalArgs& args) {
   const auto records = LabellingRecords(args);
   const auto classes = ChooseClassMap(args, records);
-  for (const auto& [seq, r] : records) {
-    const auto settings = nlohmann::json::parse(r.settings_json);
-    std::printf("predictions of %s: model %s (checksum %016llx); window %d %s, lambda_s %g, lambda_t %g, %s, %s, %s\n",
-                seq.c_str(), r.model_path.c_str(), static_cast<unsigned long long>(r.model_checksum),
-                settings.value("window", 0), settings.value("mode", "?").c_str(), settings.value("lambda_s", 0.0),
-                settings.value("lambda_t", 0.0), settings.value("temporal_term", "?").c_str(),
-                settings.value("patch_weight", "?").c_str(), settings.value("kernel", "?").c_str());
-  }
+  for (const auto& [seq, r] : records) std::printf("predictions of %s: %s\n", seq.c_str(), r.Summary().c_str());
   eval::EvaluateOptions options;
   options.pred_dir = args.pred;
   options.data_root = args.data;

@@ -345,14 +345,7 @@ int RunPredInfo(const InfoArgs& args) {
     json j = {{"sequence", s.sequence}, {"done", s.done}, {"other", s.other}, {"failed", s.failed},
               {"dataset_frames", s.dataset_frames ? json(*s.dataset_frames) : json(nullptr)}};
     if (s.record) {
-      const auto settings = json::parse(s.record->settings_json);
-      std::printf("  made by model %s (checksum %016llx), class map %s; window %d %s, lambda_s %g, lambda_t %g, "
-                  "%s, %s, %s%s\n",
-                  s.record->model_path.c_str(), static_cast<unsigned long long>(s.record->model_checksum),
-                  s.record->class_map.c_str(), settings.value("window", 0), settings.value("mode", "?").c_str(),
-                  settings.value("lambda_s", 0.0), settings.value("lambda_t", 0.0),
-                  settings.value("temporal_term", "?").c_str(), settings.value("patch_weight", "?").c_str(),
-                  settings.value("kernel", "?").c_str(), settings.value("overlays", false) ? ", overlays" : "");
+      std::printf("  made by %s\n", s.record->Summary().c_str());
       j["labelling"] = json::parse(eval::LabellingRecordJson(*s.record));
     } else {
       std::printf("  no labelling.json (outputs of an urbanlabel before it): what made them is not recorded\n");

@@ -213,13 +213,7 @@ Result<std::vector<FrameRef>> ListFrames(const EvaluateOptions& options) {
     return Status(ErrorCode::kNotFound,
                   "eval: '" + seq_root.string() + "' is not a folder (is --pred an OUT of label?)");
   }
-  std::vector<std::string> sequences = options.sequences;
-  if (sequences.empty()) {
-    for (const auto& entry : fs::directory_iterator(seq_root, ec)) {
-      if (entry.is_directory()) sequences.push_back(entry.path().filename().string());
-    }
-    std::sort(sequences.begin(), sequences.end());
-  }
+  const std::vector<std::string> sequences = OutputSequences(options.pred_dir, options.sequences);
   std::vector<FrameRef> frames;
   for (const auto& seq : sequences) {
     const fs::path dir = seq_root / seq;

@@ -24,6 +24,19 @@ std::string LabellingRecord::RunKey() const {
   return "model " + Hex64(model_checksum) + " settings " + Hex64(io::Fnv1a64(settings_json));
 }
 
+std::string LabellingRecord::Summary() const {
+  const nlohmann::json s = nlohmann::json::parse(settings_json, nullptr, /*allow_exceptions=*/false);
+  const auto text = [&](const char* key) { return s.is_object() ? s.value(key, std::string("?")) : "?"; };
+  const auto number = [&](const char* key) { return s.is_object() ? s.value(key, 0.0) : 0.0; };
+  char line[512];
+  std::snprintf(line, sizeof(line), "model %s (checksum %s), class map %s; window %g %s, lambda_s %g, lambda_t %g, %s, %s, %s%s",
+                model_path.c_str(), Hex64(model_checksum).c_str(), class_map.c_str(), number("window"),
+                text("mode").c_str(), number("lambda_s"), number("lambda_t"), text("temporal_term").c_str(),
+                text("patch_weight").c_str(), text("kernel").c_str(),
+                s.is_object() && s.value("overlays", false) ? ", overlays" : "");
+  return line;
+}
+
 std::filesystem::path LabellingRecordPath(const std::filesystem::path& out, const std::string& seq) {
   return out / "sequences" / seq / "labelling.json";
 }

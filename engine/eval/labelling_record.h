@@ -28,6 +28,9 @@ struct LabellingRecord {
   /// "model <16 hex digits> settings <16 hex digits>": the model's checksum and FNV-1a 64 of
   /// settings_json. Equal keys, equal outputs.
   std::string RunKey() const;
+  /// One line for people: "model M (checksum C), class map X; window 3 online, lambda_s 0.02,
+  /// lambda_t 1, potts, log_points, sparse_exact[, overlays]".
+  std::string Summary() const;
 };
 
 /// OUT/sequences/<seq>/labelling.json

@@ -3,10 +3,27 @@
 // (`urbanlabel label`) and the reader (`urbanlabel eval`) so the two never disagree.
 #pragma once
 
+#include <algorithm>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 namespace ul::eval {
+
+/// The sequences of an OUT to read: `chosen` when it names any, else every folder under
+/// OUT/sequences; ascending.
+inline std::vector<std::string> OutputSequences(const std::filesystem::path& out,
+                                                const std::vector<std::string>& chosen) {
+  std::vector<std::string> names = chosen;
+  if (names.empty()) {
+    std::error_code ec;
+    for (const auto& entry : std::filesystem::directory_iterator(out / "sequences", ec)) {
+      if (entry.is_directory()) names.push_back(entry.path().filename().string());
+    }
+  }
+  std::sort(names.begin(), names.end());
+  return names;
+}
 
 /// OUT/sequences/<seq>/labels/<frame>.label: one uint32 per point of the .bin (SemanticKITTI
 /// format); the value is the class map's output id, 0 = unlabelled / out of view.

@@ -6,6 +6,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "engine/eval/output_layout.h"
 #include "engine/io/atomic_file.h"
 #include "engine/io/dataset.h"
 #include "engine/pipeline/batch_runner.h"
@@ -39,13 +40,7 @@ Result<OutputStatus> ReadOutputStatus(const fs::path& out, const fs::path& data_
   if (!fs::is_directory(out / "sequences", ec)) {
     return Status(ErrorCode::kNotFound, "'" + out.string() + "' holds no sequences/ folder (not an OUT of `label`)");
   }
-  std::vector<std::string> names = sequences;
-  if (names.empty()) {
-    for (const auto& e : fs::directory_iterator(out / "sequences", ec)) {
-      if (e.is_directory()) names.push_back(e.path().filename().string());
-    }
-  }
-  std::sort(names.begin(), names.end());
+  const std::vector<std::string> names = OutputSequences(out, sequences);
   UL_ASSIGN_OR_RETURN(const auto failed, FailedPerSequence(out));
   OutputStatus status;
   status.writer = pipeline::OutDirLock::Holder(out);

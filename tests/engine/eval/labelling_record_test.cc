@@ -58,6 +58,8 @@ TEST(LabellingRecordTest, RoundTripAndRunKey) {
   EXPECT_EQ((*back)->settings_json, r.settings_json);
   EXPECT_EQ((*back)->data_root, r.data_root);
   EXPECT_EQ((*back)->RunKey(), r.RunKey());
+  EXPECT_EQ(r.Summary(), "model /models/city.ulm (checksum 0123456789abcdef), class map paper7; window 3 online, "
+                         "lambda_s 0.02, lambda_t 0, ?, ?, ?, overlays");
   fs::remove_all(dir);
 }
 
