@@ -210,8 +210,11 @@ int RunInfo(const InfoArgs& args) {
     const io::SequenceSummary summary = io::SummarizeSequence(*seq, *class_map, options);
     PrintSequence(summary, *class_map);
     json seq_json = SequenceJson(summary, *class_map);
-    if (summary.labelled_frames > 0 && seq->size() > 0) {
-      // The class map claims nothing of the first frame: most likely the wrong one (train refuses it).
+    uint64_t claimed = 0;
+    for (const uint64_t n : summary.class_points) claimed += n;
+    if (summary.labelled_points > 0 && claimed == 0 && seq->size() > 0) {
+      // The class map claims nothing of the sequence: most likely the wrong one (train refuses it).
+      // Only then is the first frame's label file read again, for the ids and the map that fits.
       const std::filesystem::path first = seq->LabelPath(0);
       if (const auto mismatch = io::ClassMapMismatch(*class_map, std::span(&first, 1))) {
         std::printf("  %-18s %s\n", "class map check", mismatch->c_str());

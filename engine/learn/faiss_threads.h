@@ -3,9 +3,10 @@
 // graph rows); FAISS's OpenMP team on top of them, and OpenBLAS's threads inside its searches,
 // oversubscribe a 2-core machine: every search ends in spin-waits that a busy core turns into
 // whole time slices. Measured (bench/RESULTS.md "learn", session 11): `train` on KITTI 00 took
-// 2.6 s with FAISS's default team and 1.3 s with one thread, and 2.3-14.5 s against 1.5 s while
-// another process kept one core busy; on the 300-frame synthetic drive 9.6 s against 8.2 s, and
-// 23 s against 11.5 s under that load. No FAISS result here depends on the thread count.
+// 2.7-3.4 s with FAISS's default team and 1.3-1.4 s with one thread, and 2.2-16.5 s against
+// 1.4-1.5 s while another process kept one core busy; on the 300-frame synthetic drive 9.1 s
+// against 8.5 s, and 16.9 s against 11.0 s under that load. No FAISS result here depends on the
+// thread count.
 #pragma once
 
 namespace ul::learn {
