@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/bench_stats.h"
 #include "apps/command_registry.h"
 #include "apps/frontend_data.h"
 #include "engine/frontend/frontend.h"
@@ -19,13 +20,6 @@
 
 namespace ul::app {
 namespace {
-
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  const size_t m = v.size() / 2;
-  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
-}
 
 // Thread CPU time, not wall time: the machines this runs on are shared, and CPU time of the one
 // thread doing the work is what a one-core figure means. Both implementations are timed alike.

@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "apps/bench_stats.h"
 #include "apps/command_registry.h"
 #include "engine/io/atomic_file.h"
 #include "engine/frontend/frontend.h"
@@ -39,11 +40,6 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 double Ms(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
-}
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0.0;
-  std::sort(v.begin(), v.end());
-  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
 }
 double Max(const std::vector<double>& v) { return v.empty() ? 0.0 : *std::max_element(v.begin(), v.end()); }
 

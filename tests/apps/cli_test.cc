@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -344,13 +345,18 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
   EXPECT_EQ(tuned["tuning"]["held_out"], json({"00/000000..000001", "00/000002..000003"})) << tuned.dump();
   EXPECT_EQ(tuned["tuning"]["candidates"], 35);
 
-  // `bench pipeline` on the intact sequence: both thread counts, and the SPEC's two end-to-end
-  // targets against the run's rates, each with its verdict.
+  // `bench pipeline` on the intact sequence: an untimed warm-up, then both thread counts once a
+  // round for three rounds, and the SPEC's two end-to-end targets against the medians, each with
+  // its verdict.
   run = RunCli({"bench", "pipeline", "--model", model, "--data", city, "--sequences", "00", "--json",
                 (dir / "pipeline.json").string()});
   ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_TRUE(Contains(run.output, "warm-up (untimed), threads 2: 4 scenes")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "round 3, threads 2: 4 scenes")) << run.output;
+  EXPECT_FALSE(Contains(run.output, "round 4,")) << run.output;
   EXPECT_TRUE(Contains(run.output, "2 threads / 1 thread:")) << run.output;
-  EXPECT_TRUE(Contains(run.output, "targets, this run:")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "(median; rounds ")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "targets, this run (medians of 3 round(s)):")) << run.output;
   for (const char* target : {"one scene <= 100 ms on one thread", "2 threads >= 1.8x one thread"}) {
     const size_t at = run.output.find(target);
     ASSERT_NE(at, std::string::npos) << target << "\n" << run.output;
@@ -367,6 +373,24 @@ TEST(CliTest, SynthTrainLabelEvalAndPartialFailure) {
     EXPECT_GT(pipeline["cpu_ms_per_scene"][threads].get<double>(), 0.0);
   }
   EXPECT_TRUE(Contains(run.output, "ms per scene, all threads)")) << run.output;
+  // Every round's figures beside the medians, which lie within them.
+  ASSERT_EQ(pipeline["per_round"]["1"].size(), 3u) << *pipeline_json;
+  ASSERT_EQ(pipeline["per_round_speedup_2_over_1"].size(), 3u) << *pipeline_json;
+  std::vector<double> one_thread;
+  for (const auto& r : pipeline["per_round"]["1"]) one_thread.push_back(r["scenes_per_s"].get<double>());
+  std::sort(one_thread.begin(), one_thread.end());
+  EXPECT_EQ(pipeline["scenes_per_s"]["1"].get<double>(), one_thread[1]) << *pipeline_json;
+  EXPECT_EQ(pipeline["warmup"], true);
+  // One round without the warm-up; no rounds is refused.
+  run = RunCli({"bench", "pipeline", "--model", model, "--data", city, "--sequences", "00", "--threads", "1",
+                "--rounds", "1", "--no-warmup"});
+  ASSERT_EQ(run.exit_code, 0) << run.output;
+  EXPECT_FALSE(Contains(run.output, "warm-up")) << run.output;
+  EXPECT_TRUE(Contains(run.output, "round 1, threads 1: 4 scenes")) << run.output;
+  EXPECT_FALSE(Contains(run.output, "threads 2")) << run.output;
+  run = RunCli({"bench", "pipeline", "--model", model, "--data", city, "--rounds", "0"});
+  EXPECT_EQ(run.exit_code, 2) << run.output;
+  EXPECT_TRUE(Contains(run.output, "--rounds")) << run.output;
   fs::remove_all(dir);
 }
 
