@@ -17,7 +17,7 @@ TEST_DIR := build/test
 CLI := $(RELEASE_DIR)/apps/urbanlabel
 DEMO_DIR ?= build/demo
 
-.PHONY: deps build build-test test demo bench clean
+.PHONY: deps build build-test test demo bench fuzz clean
 
 deps:
 	@missing=""; for p in $(DEB_PACKAGES); do \
@@ -45,6 +45,14 @@ demo: build
 
 bench: build
 	$(RELEASE_DIR)/bench/ul_bench --benchmark_min_time=0.2
+
+# Coverage-guided fuzzing of the readers (tests/fuzz/README.md): needs clang, not part of `make test`.
+FUZZ_SECONDS ?= 60
+fuzz: build
+	@dpkg-query -W -f='$${Status}' libclang-rt-14-dev 2>/dev/null | grep -q "install ok installed" && command -v clang++ > /dev/null || \
+	  { SUDO=$$([ "$$(id -u)" = 0 ] || echo sudo); $$SUDO apt-get update -qq && \
+	    DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends clang libclang-rt-14-dev; }
+	tests/fuzz/run.sh $(FUZZ_SECONDS)
 
 clean:
 	rm -rf build

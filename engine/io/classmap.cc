@@ -76,6 +76,8 @@ Result<ClassMap> ClassMap::FromJson(std::string_view json_text, const std::strin
     return Status(ErrorCode::kCorruptData,
                   "class map '" + source + "' line " + std::to_string(LineOf(json_text, e.byte)) +
                       ": not valid JSON (" + e.what() + ")");
+  } catch (const json::exception& e) {  // out_of_range: a number past a double's range (tests/fuzz)
+    return Status(ErrorCode::kCorruptData, "class map '" + source + "': not valid JSON (" + e.what() + ")");
   }
   const Parser p(source);
   if (!doc.is_object()) return p.Fault("(top level)", "expected a JSON object");
@@ -142,6 +144,8 @@ Result<ClassMap> ClassMap::FromJson(std::string_view json_text, const std::strin
       const std::string field = where + ".raw_ids[" + std::to_string(r) + "]";
       UL_ASSIGN_OR_RETURN(const uint32_t v, p.Unsigned((*raw)[r], field, 0, kMaxRawId));
       if (!by_raw.emplace(v, int(k)).second) {
+        // The class being read is not in classes_ yet: a repeat inside it has no name to look up.
+        if (by_raw[v] == int(k)) return p.Fault(field, "raw id " + std::to_string(v) + " is listed twice");
         return p.Fault(field, "raw id " + std::to_string(v) + " is already mapped to classes[" +
                                   std::to_string(by_raw[v]) + "] ('" +
                                   map.classes_[by_raw[v]].name + "')");

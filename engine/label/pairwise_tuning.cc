@@ -4,6 +4,7 @@
 #include "engine/label/pairwise_tuning.h"
 
 #include <cmath>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
@@ -38,7 +39,14 @@ Result<std::optional<PairwiseWeights>> LoadPairwiseWeights(const fs::path& path)
   const auto bad = [&](const std::string& what) {
     return Status(ErrorCode::kCorruptData, path.string() + ": " + what);
   };
-  const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::exception& e) {
+    // Not only parse_error: a number past a double's range throws out_of_range even from the
+    // non-throwing parse (found by tests/fuzz).
+    return bad(std::string("not valid JSON (") + e.what() + ")");
+  }
   if (!j.is_object()) return bad("not a JSON object");
   PairwiseWeights w;
   // What a file without the key was tuned with, whatever today's defaults.
@@ -46,8 +54,12 @@ Result<std::optional<PairwiseWeights>> LoadPairwiseWeights(const fs::path& path)
   w.patch_weight = mrf::PatchWeight::kUniform;
   for (auto [key, out] : {std::pair{"lambda_s", &w.lambda_s}, std::pair{"lambda_t", &w.lambda_t}}) {
     if (!j.contains(key) || !j[key].is_number()) return bad(std::string("no number \"") + key + "\"");
-    *out = j[key].get<float>();
-    if (!(std::isfinite(*out) && *out >= 0.0f)) return bad(std::string(key) + " must be >= 0");
+    // Checked as a double: one past a float's range would not convert.
+    const double v = j[key].get<double>();
+    if (!(std::isfinite(v) && v >= 0.0 && v <= std::numeric_limits<float>::max())) {
+      return bad(std::string(key) + " must be >= 0 (and a float)");
+    }
+    *out = static_cast<float>(v);
   }
   if (j.contains("temporal_term")) {
     if (!j["temporal_term"].is_string()) return bad("\"temporal_term\" must be a string");

@@ -61,7 +61,7 @@ class Reader {
       return v;
     }
     v.resize(n);
-    std::memcpy(v.data(), in_.data() + pos_, n * sizeof(T));
+    if (n > 0) std::memcpy(v.data(), in_.data() + pos_, n * sizeof(T));  // an empty v has no data()
     pos_ += n * sizeof(T);
     return v;
   }

@@ -186,6 +186,12 @@ TEST(ClassMapTest, MalformedFilesNameFileAndField) {
       {R"({"name": "x", "classes": [)" + ok_class +
            R"(, {"name": "b", "id": 2, "color": [1,2,3], "raw_ids": [6, 5]}]})",
        "classes[1].raw_ids[1]: raw id 5 is already mapped to classes[0] ('a')"},
+      // Found by tests/fuzz (reader "classmap"): a repeat inside one class read past the list.
+      {R"({"name": "x", "classes": [{"name": "a", "id": 1, "color": [1,2,3], "raw_ids": [40, 48, 40]}]})",
+       "classes[0].raw_ids[2]: raw id 40 is listed twice"},
+      // And a number past a double's range, which nlohmann reports as out_of_range, not as a parse error.
+      {R"({"name": "x", "classes": [{"name": "a", "id": 1e4555, "color": [1,2,3], "raw_ids": []}]})",
+       "not valid JSON"},
       {R"({"name": "x", "classes": [)" + ok_class +
            R"(, {"name": "b", "id": 1, "color": [1,2,3], "raw_ids": [6]}]})",
        "classes[1].id: 1 is also the id of classes[0]"},

@@ -441,6 +441,9 @@ TEST(PairwiseWeightsFile, RoundTripMissingAndCorrupt) {
                           R"({"lambda_s": 0.1, "lambda_t": 1, "temporal_term": "uniform"})",
                           R"({"lambda_s": 0.1, "lambda_t": 1, "patch_weight": "potts"})",
                           R"({"lambda_s": 0.1, "lambda_t": 1, "patch_weight": 2})",
+                          // Found by tests/fuzz: past a double's range (nlohmann throws even
+                          // from its non-throwing parse), and past a float's.
+                          R"({"lambda_s": 5e4555, "lambda_t": 1})", R"({"lambda_s": 1e300, "lambda_t": 1})",
                           "not json"}) {
     ASSERT_TRUE(io::WriteFileAtomic(dir / "bad.json", bad).ok());
     const auto r = LoadPairwiseWeights(dir / "bad.json");
