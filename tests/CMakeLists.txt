@@ -1,5 +1,7 @@
 # One test executable: tests/<layer>/<module>_test.cc tests <layer>/<module>.cc.
 file(GLOB_RECURSE UL_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+# libFuzzer's entry points (tests/fuzz, clang only); its checks replay in ul_tests.
+list(FILTER UL_TEST_SOURCES EXCLUDE REGEX "/fuzz/reader_fuzzer\\.cc$")
 add_executable(ul_tests ${UL_TEST_SOURCES})
 ul_defaults(ul_tests)
 target_include_directories(ul_tests PRIVATE ${PROJECT_SOURCE_DIR})

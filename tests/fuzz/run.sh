@@ -9,40 +9,44 @@ cd "$(dirname "$0")/../.."
 seconds=${1:-60}
 shift || true
 readers=("$@")
-[ ${#readers[@]} -gt 0 ] || readers=(png png_synth model uai patches config classmap calib poses times scan labels pairwise timings)
+[ ${#readers[@]} -gt 0 ] || readers=(png png_synth model uai patches config classmap output calib poses times scan labels pairwise timings)
 cli=build/release/apps/urbanlabel
 dir=build/fuzz
+mkdir -p "$dir"
 command -v clang++ > /dev/null || { echo "fuzz: clang++ is missing (apt-get install clang)"; exit 2; }
 [ -x "$cli" ] || make build
-CC=clang CXX=clang++ cmake -S . -B "$dir/build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DUL_BUILD_TESTS=OFF \
+build=${FUZZ_BUILD:-$dir/build}  # the clang build folder (FUZZ_BUILD: another one, e.g. kept between checkouts)
+CC=clang CXX=clang++ cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DUL_BUILD_TESTS=OFF \
   -DUL_ASSERTIONS=ON -DUL_FUZZ=ON \
   "-DCMAKE_CXX_FLAGS=-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer" \
-  > "$dir.cmake.log"
-cmake --build "$dir/build" -j "$(nproc)" --target ul_reader_fuzzer
-fuzzer=$dir/build/tests/fuzz/ul_reader_fuzzer
+  > "$dir.cmake.log" || { cat "$dir.cmake.log"; exit 1; }
+cmake --build "$build" -j "$(nproc)" --target ul_reader_fuzzer
+fuzzer=$build/tests/fuzz/ul_reader_fuzzer
 
 seeds=$dir/seeds
 if [ ! -d "$seeds" ]; then
   work=$(mktemp -d)
-  "$cli" synth --out "$work/city" --sequences 1 --frames 3 --width 96 --height 48 --beams 16 --seed 3 > /dev/null
-  "$cli" train --data "$work/city" --sequences 00 --classmap paper7 --out "$work/m.ulm" > /dev/null
-  "$cli" label --model "$work/m.ulm" --data "$work/city" --out "$work/out" --progress off > /dev/null
+  echo "== seeds: a 3-frame city, a model and its labelling (log: $dir/seeds.log)"
+  {
+    "$cli" synth --out "$work/city" --sequences 1 --frames 3 --width 96 --height 48 --beams 16 --seed 3
+    "$cli" train --data "$work/city" --sequences 00 --classmap paper7 --out "$work/m.ulm"
+    "$cli" label --model "$work/m.ulm" --data "$work/city" --out "$work/out" --progress off
+  } > "$dir/seeds.log" 2>&1 || { cat "$dir/seeds.log"; exit 1; }
   s=$work/city/sequences/00
-  mkdir -p "$seeds".tmp/{png,png_synth,model,uai,patches,config,classmap,calib,poses,times,scan,labels,pairwise,timings}
+  mkdir -p "$seeds".tmp/{png,png_synth,model,uai,patches,config,classmap,output,calib,poses,times,scan,labels,pairwise,timings}
   cp "$s/image_2/000000.png" "$seeds.tmp/png/"
   cp "$s/image_2_labels/000000.png" "$seeds.tmp/png/labels.png"
   head -c 300 /dev/urandom > "$seeds.tmp/png_synth/random"
   cp "$work/m.ulm" "$seeds.tmp/model/"
-  cp tests/fuzz/seeds/small.uai "$seeds.tmp/uai/"
   cp "$work/out/sequences/00/patches/000000.patches" "$seeds.tmp/patches/"
-  cp tests/fuzz/seeds/config.json "$seeds.tmp/config/"
   cp data/classmaps/*.json "$seeds.tmp/classmap/"
+  { cat "$work/out/sequences/00/labelling.json"; printf '\n====\n'; cat "$work/out/failures.json"
+    printf '\n====\n'; cat "$work/out/.ul_done/00/000000.done"; } > "$seeds.tmp/output/out.txt"
   cp "$s/calib.txt" "$seeds.tmp/calib/"
   cp "$s/poses.txt" "$seeds.tmp/poses/"
   cp "$s/times.txt" "$seeds.tmp/times/"
   head -c 4096 "$s/velodyne/000000.bin" > "$seeds.tmp/scan/000000.bin"     # 256 points
   head -c 1024 "$s/labels/000000.label" > "$seeds.tmp/labels/000000.label"
-  cp tests/fuzz/seeds/pairwise.json "$seeds.tmp/pairwise/"
   cp "$work/out/timings.jsonl" "$seeds.tmp/timings/"
   rm -rf "$work"
   mv "$seeds.tmp" "$seeds"
@@ -53,7 +57,8 @@ for r in "${readers[@]}"; do
   mkdir -p "$dir/corpus/$r" "$dir/findings/$r"
   echo "== fuzz $r for ${seconds}s"
   if ! UL_FUZZ_READER=$r "$fuzzer" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=4096 -print_final_stats=1 \
-      -artifact_prefix="$dir/findings/$r/" "$dir/corpus/$r" "$seeds/$r" 2> "$dir/$r.log"; then
+      -artifact_prefix="$dir/findings/$r/" "$dir/corpus/$r" "$seeds/$r" $([ -d "tests/fuzz/corpus/$r" ] && echo "tests/fuzz/corpus/$r") \
+      2> "$dir/$r.log"; then
     echo "   FOUND: $(ls "$dir/findings/$r" | tail -1) (log: $dir/$r.log)"
     status=1
   fi
