@@ -19,6 +19,7 @@
 #include "engine/eval/patch_records.h"
 #include "engine/eval/timings.h"
 #include "engine/io/atomic_file.h"
+#include "engine/frontend/frontend.h"
 #include "engine/io/checksum.h"
 #include "engine/io/classmap.h"
 #include "engine/io/kitti.h"
@@ -27,6 +28,7 @@
 #include "engine/learn/config.h"
 #include "engine/learn/model_file.h"
 #include "engine/learn/training.h"
+#include "engine/mrf/temporal_links.h"
 #include "engine/mrf/trws.h"
 #include "engine/mrf/uai.h"
 #include "engine/pipeline/batch_runner.h"
@@ -212,12 +214,43 @@ void FuzzOutputFolder(std::string_view in) {
   fs::remove_all(out, ec);
 }
 
+// A scan read as `label` reads it (LoadScan: non-finite points dropped), then what a frame does
+// with its points: the front end against a fixed 96x48 textured image and a KITTI-like camera
+// 60 px of focal length, and the scan mesh of the temporal links with rays cast from the frame
+// at itself. Coordinates anywhere in a float's range must end in a result or an error.
+void FuzzFrame(std::string_view in) {
+  WriteScratch(in);
+  io::Scene scene;
+  const Status loaded = io::LoadScan(g_scratch, &scene);
+  CheckError(loaded, true);
+  if (!loaded.ok()) return;
+  static const cv::Mat kImage = [] {
+    cv::Mat m(48, 96, CV_8UC3);
+    for (int y = 0; y < m.rows; ++y)
+      for (int x = 0; x < m.cols; ++x) m.at<cv::Vec3b>(y, x) = cv::Vec3b(uint8_t(x * 5), uint8_t(y * 9), uint8_t((x / 8 + y / 8) % 2 * 200));
+    return m;
+  }();
+  scene.image = kImage;
+  scene.calib.P2 << 60, 0, 48, 0, 0, 60, 24, 0, 0, 0, 1, 0;
+  scene.calib.T_cam0_lidar << 0, -1, 0, 0, 0, 0, -1, -0.08, 1, 0, 0, -0.27, 0, 0, 0, 1;  // x forward -> z forward
+  CheckError(frontend::RunFrontend(scene, frontend::FrontendConfig{}).status(), false);
+  std::vector<int32_t> patch_of_point(scene.points.size());
+  for (size_t i = 0; i < patch_of_point.size(); ++i) patch_of_point[i] = static_cast<int32_t>(i % 5) - 1;
+  mrf::LinkFrame frame;
+  frame.points = scene.points;
+  frame.patch_of_point = patch_of_point;
+  frame.T_cam0_lidar = scene.calib.T_cam0_lidar;
+  auto mesh = mrf::ScanScene::Build(frame);
+  CheckError(mesh.status(), false);
+  if (mesh.ok()) CheckError(mrf::LinkPatches(**mesh, frame).status(), false);
+}
+
 }  // namespace
 
 const std::vector<std::string>& Readers() {
   static const std::vector<std::string> kReaders = {"png",     "png_synth", "model", "uai",   "patches",
                                                     "config",  "classmap",  "output", "calib", "poses",
-                                                    "times",   "scan",      "labels", "pairwise", "timings"};
+                                                    "times",   "scan",      "labels", "pairwise", "timings", "frame"};
   return kReaders;
 }
 
@@ -244,6 +277,8 @@ void CheckReader(const std::string& reader, std::string_view in) {
     FuzzOutputFolder(in);
   } else if (r == "classmap") {
     CheckError(io::ClassMap::FromJson(in, "fuzz.json").status(), false);
+  } else if (r == "frame") {
+    FuzzFrame(in);
   } else {
     WriteScratch(in);
     if (r == "calib") {

@@ -9,7 +9,7 @@ cd "$(dirname "$0")/../.."
 seconds=${1:-60}
 shift || true
 readers=("$@")
-[ ${#readers[@]} -gt 0 ] || readers=(png png_synth model uai patches config classmap output calib poses times scan labels pairwise timings)
+[ ${#readers[@]} -gt 0 ] || readers=(png png_synth model uai patches config classmap output frame calib poses times scan labels pairwise timings)
 cli=build/release/apps/urbanlabel
 dir=build/fuzz
 mkdir -p "$dir"
@@ -33,7 +33,7 @@ if [ ! -d "$seeds" ]; then
     "$cli" label --model "$work/m.ulm" --data "$work/city" --out "$work/out" --progress off
   } > "$dir/seeds.log" 2>&1 || { cat "$dir/seeds.log"; exit 1; }
   s=$work/city/sequences/00
-  mkdir -p "$seeds".tmp/{png,png_synth,model,uai,patches,config,classmap,output,calib,poses,times,scan,labels,pairwise,timings}
+  mkdir -p "$seeds".tmp/{png,png_synth,model,uai,patches,config,classmap,output,frame,calib,poses,times,scan,labels,pairwise,timings}
   cp "$s/image_2/000000.png" "$seeds.tmp/png/"
   cp "$s/image_2_labels/000000.png" "$seeds.tmp/png/labels.png"
   head -c 300 /dev/urandom > "$seeds.tmp/png_synth/random"
@@ -46,6 +46,7 @@ if [ ! -d "$seeds" ]; then
   cp "$s/poses.txt" "$seeds.tmp/poses/"
   cp "$s/times.txt" "$seeds.tmp/times/"
   head -c 4096 "$s/velodyne/000000.bin" > "$seeds.tmp/scan/000000.bin"     # 256 points
+  head -c 16384 "$s/velodyne/000000.bin" > "$seeds.tmp/frame/000000.bin"   # 1024 points, a quarter in view
   head -c 1024 "$s/labels/000000.label" > "$seeds.tmp/labels/000000.label"
   cp "$work/out/timings.jsonl" "$seeds.tmp/timings/"
   rm -rf "$work"
