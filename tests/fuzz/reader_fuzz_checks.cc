@@ -24,6 +24,7 @@
 #include "engine/io/classmap.h"
 #include "engine/io/kitti.h"
 #include "engine/io/png_decode.h"
+#include "engine/label/labeller.h"
 #include "engine/label/pairwise_tuning.h"
 #include "engine/learn/config.h"
 #include "engine/learn/model_file.h"
@@ -143,7 +144,7 @@ void FuzzSynthesisedPng(std::string_view in) {
 }
 
 // The model file with its payload size and checksum made to match, then what `label` does with
-// it before any frame: the classifier, one posterior and a word look-up.
+// it before any frame: the classifier, one posterior, a word look-up and the labeller.
 void FuzzModel(std::string_view in) {
   std::string bytes(in);
   constexpr size_t kHeader = 28;
@@ -171,6 +172,7 @@ void FuzzModel(std::string_view in) {
     q.AssignStandardised(x.data(), 2, model->standardiser, words);
     if (words[0] >= q.size() || words[1] >= q.size()) Fail("a word look-up outside the vocabulary");
   }
+  CheckError(label::Labeller::Create(*std::move(model), label::LabelConfig{}).status(), false);
 }
 
 void FuzzUai(std::string_view in) {
