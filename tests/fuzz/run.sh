@@ -9,7 +9,8 @@ cd "$(dirname "$0")/../.."
 seconds=${1:-60}
 shift || true
 readers=("$@")
-[ ${#readers[@]} -gt 0 ] || readers=(png png_synth model uai patches config classmap output frame calib poses times scan labels pairwise timings)
+all_readers=(png png_synth model uai patches config classmap output frame calib poses times scan labels pairwise timings)
+[ ${#readers[@]} -gt 0 ] || readers=("${all_readers[@]}")
 cli=build/release/apps/urbanlabel
 dir=build/fuzz
 mkdir -p "$dir"
@@ -24,6 +25,8 @@ cmake --build "$build" -j "$(nproc)" --target ul_reader_fuzzer
 fuzzer=$build/tests/fuzz/ul_reader_fuzzer
 
 seeds=$dir/seeds
+# Made again when a reader has no seed folder (seeds of an older checkout).
+for r in "${all_readers[@]}"; do [ -d "$seeds/$r" ] || rm -rf "$seeds"; done
 if [ ! -d "$seeds" ]; then
   work=$(mktemp -d)
   echo "== seeds: a 3-frame city, a model and its labelling (log: $dir/seeds.log)"
@@ -60,9 +63,14 @@ for r in "${readers[@]}"; do
   if ! UL_FUZZ_READER=$r "$fuzzer" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=4096 -print_final_stats=1 \
       -artifact_prefix="$dir/findings/$r/" "$dir/corpus/$r" "$seeds/$r" $([ -d "tests/fuzz/corpus/$r" ] && echo "tests/fuzz/corpus/$r") \
       2> "$dir/$r.log"; then
-    echo "   FOUND: $(ls "$dir/findings/$r" | tail -1) (log: $dir/$r.log)"
+    finding=$(ls -t "$dir/findings/$r" | head -1)
+    if [ -n "$finding" ]; then
+      echo "   FOUND: $dir/findings/$r/$finding (log: $dir/$r.log)"
+    else
+      echo "   the fuzzer stopped without a finding: $(tail -1 "$dir/$r.log")"
+    fi
     status=1
   fi
-  grep -E "stat::number_of_executed_units|cov:" "$dir/$r.log" | tail -2 | sed 's/^/   /'
+  grep -E "stat::number_of_executed_units|DONE" "$dir/$r.log" | tail -2 | sed 's/^/   /' || true
 done
 exit $status
