@@ -18,7 +18,6 @@
 #include "engine/eval/output_status.h"
 #include "engine/eval/patch_records.h"
 #include "engine/eval/timings.h"
-#include "engine/io/atomic_file.h"
 #include "engine/frontend/frontend.h"
 #include "engine/io/checksum.h"
 #include "engine/io/classmap.h"
